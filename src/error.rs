@@ -1,0 +1,50 @@
+//! The one error type of the library: every failure a user can cause or meet, with the numbers
+//! that explain it and, in its message, what to change.
+
+use thiserror::Error;
+
+/// Everything that can go wrong in a run, a check or a solve.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum PbmError {
+    #[error("unknown {kind} '{name}'; known: {known}")]
+    UnknownName { kind: &'static str, name: String, known: String },
+
+    #[error("model '{model}' has no parameter '{key}'; its parameters are: {known}")]
+    UnknownParameter { model: String, key: String, known: String },
+
+    #[error("parameter '{key}' of model '{model}': {reason} (got '{value}')")]
+    InvalidParameter { model: String, key: String, value: String, reason: String },
+
+    #[error("malformed --param '{given}': write it as key=value, e.g. k=100")]
+    MalformedParameter { given: String },
+
+    #[error("time step h must be positive and finite (got {h}); pass e.g. --h 0.001")]
+    NonPositiveStep { h: f64 },
+
+    #[error("{what} must be {requirement} (got {value})")]
+    InvalidSetting { what: &'static str, requirement: &'static str, value: String },
+
+    #[error("the state became non-finite at t = {t} (step {step}); the step h is probably beyond the integrator's stability limit: try a smaller --h or an implicit integrator")]
+    NonFiniteState { t: f64, step: usize },
+
+    #[error("Newton did not converge at t = {t}: {iterations} iterations, residual {residual:.3e} (tolerance {tolerance:.3e}); try a smaller --h or a larger iteration cap")]
+    NewtonDidNotConverge { t: f64, iterations: usize, residual: f64, tolerance: f64 },
+
+    #[error("static equilibrium not found after {iterations} Newton iterations (residual {residual:.3e}); the model may have no equilibrium (a free body under gravity) or need pins")]
+    NoEquilibrium { iterations: usize, residual: f64 },
+
+    #[error("linear solver '{solver}' failed: {reason}; try another --solver (e.g. sparse-lu)")]
+    LinearSolveFailed { solver: &'static str, reason: String },
+
+    #[error("conjugate gradients did not converge: {iterations} iterations, relative residual {residual:.3e}; the system may be indefinite: try --solver sparse-lu")]
+    CgDidNotConverge { iterations: usize, residual: f64 },
+
+    #[error("{what}: expected length {expected}, got {got}")]
+    DimensionMismatch { what: &'static str, expected: usize, got: usize },
+
+    #[error("i/o on '{path}': {reason}")]
+    Io { path: String, reason: String },
+}
+
+/// The library's result type.
+pub type Result<T> = std::result::Result<T, PbmError>;

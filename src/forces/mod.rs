@@ -1,0 +1,42 @@
+//! Forces: the physics of a model, one small type per file.
+//!
+//! A model's force is the sum `F(y, ẏ, t) = Σ Fᵢ(y, ẏ, t)`. Each force adds its part into the
+//! global force vector and writes its Jacobians `∂Fᵢ/∂y` and `∂Fᵢ/∂ẏ` as values in a fixed list of
+//! `(row, col)` positions that it declares once (`jacobian_pattern`). The assembly concatenates
+//! all patterns, analyses the union once per run, and refills values every evaluation.
+//!
+//! To add a force: copy `spring.rs`, change the physics, and add it to the property test in
+//! `tests/jacobians.rs` (it checks both Jacobians against central finite differences and, where
+//! `potential` is given, `F = −∇U` and the symmetry of `∂F/∂y`).
+
+pub mod contact;
+pub mod gravity;
+pub mod linear;
+pub mod linearized;
+pub mod spring;
+
+/// One force term of a model. Works on the global vectors `y`, `ẏ` (its own dof indices inside).
+pub trait Force: Send + Sync {
+    /// A short name for reports ("spring", "gravity", ...).
+    fn name(&self) -> &str;
+
+    /// Append the `(row, col)` positions of this force's entries of `∂F/∂y` and of `∂F/∂ẏ`,
+    /// in the order `jacobians` writes them. Duplicates are allowed (they add up).
+    fn jacobian_pattern(&self, dfdy: &mut Vec<(usize, usize)>, dfdv: &mut Vec<(usize, usize)>);
+
+    /// Add `F(y, ẏ, t)` into `f`.
+    fn add_force(&self, y: &[f64], v: &[f64], t: f64, f: &mut [f64]);
+
+    /// Overwrite `dfdy` and `dfdv` (exactly as long as the declared patterns) with the values of
+    /// `∂F/∂y` and `∂F/∂ẏ` at `(y, ẏ, t)`.
+    fn jacobians(&self, y: &[f64], v: &[f64], t: f64, dfdy: &mut [f64], dfdv: &mut [f64]);
+
+    /// The potential energy `U(y)` if the force at rest derives from one, `F(y, 0, t) = −∇U(y)`;
+    /// `None` for forces that have none (drag, driving forces). Energy reports sum these.
+    fn potential(&self, y: &[f64]) -> Option<f64>;
+
+    /// Whether `∂F/∂y` and `∂F/∂ẏ` are symmetric (lets the solvers use Cholesky or CG).
+    fn symmetric(&self) -> bool {
+        true
+    }
+}

@@ -1,0 +1,204 @@
+//! The implicit stage shared by backward Euler, semi-implicit, implicit midpoint and BDF2:
+//! find the new velocity `v` with
+//!
+//! ```text
+//! r(v) = M·(v − v̂) − a·F(ŷ + c_y·v, ŵ + c_w·v, t) = 0 ,   ∂r/∂v = M − a·c_w·∂F/∂ẏ − a·c_y·∂F/∂y
+//! ```
+//!
+//! Iteration 1 linearises `F` at the start state `(y_lin, ẏ_lin)` of the step: for backward Euler
+//! this is exactly the Baraff & Witkin (1998, eq. 6) step `(M − h·∂F/∂ẏ − h²·∂F/∂y)·Δv =
+//! h·(F₀ + h·∂F/∂y·v₀)`, i.e. the first Newton iterate of the first-order form `(I − h·∂G/∂x)·Δx =
+//! h·G(xₙ)`. The semi-implicit integrator stops there; the others continue with full Newton on
+//! `r(v)` with a backtracking (Armijo) line search until `‖r‖ ≤ abs_tol + rel_tol·‖r_lin‖`.
+
+use super::stats::StepStats;
+use super::workspace::Workspace;
+use crate::error::{PbmError, Result};
+use crate::model::Model;
+
+/// Newton settings (tolerances on the residual `‖r‖₂`, in N·s for particle models).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NewtonSettings {
+    /// Absolute tolerance on `‖r‖₂`.
+    pub abs_tol: f64,
+    /// Tolerance relative to the norm of the first linearised right-hand side (the step's impulse).
+    pub rel_tol: f64,
+    /// Most Newton iterations per step, the linearised first one included.
+    pub max_iterations: usize,
+    /// Backtracking line search on `‖r‖₂`.
+    pub line_search: bool,
+    /// Most halvings of the step length in one line search.
+    pub max_backtracks: usize,
+}
+
+impl Default for NewtonSettings {
+    fn default() -> Self {
+        NewtonSettings { abs_tol: 1e-12, rel_tol: 1e-9, max_iterations: 25, line_search: true, max_backtracks: 12 }
+    }
+}
+
+/// The scalars of a stage; its vectors `ŷ, ŵ, v̂` are in `ws.b, ws.c, ws.d` and the starting
+/// guess for `v` in `ws.vn`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stage {
+    pub c_y: f64,
+    pub c_w: f64,
+    pub a: f64,
+    /// Time at which the residual's force is evaluated.
+    pub t: f64,
+    /// Time of the linearisation point.
+    pub t_lin: f64,
+}
+
+/// `r = M(v − v̂) − a·F(ŷ + c_y·v, ŵ + c_w·v, t)` (zero on fixed dofs); returns `‖r‖₂`.
+#[allow(clippy::too_many_arguments)]
+fn residual(
+    model: &Model,
+    st: &Stage,
+    y_mass: &[f64],
+    (y_hat, w_hat, v_hat): (&[f64], &[f64], &[f64]),
+    v: &[f64],
+    (ya, wa, f, mv): (&mut [f64], &mut [f64], &mut [f64], &mut [f64]),
+    r: &mut [f64],
+) -> f64 {
+    for i in 0..v.len() {
+        ya[i] = y_hat[i] + st.c_y * v[i];
+        wa[i] = w_hat[i] + st.c_w * v[i];
+        mv[i] = v[i] - v_hat[i];
+    }
+    model.force(ya, wa, st.t, f);
+    model.mass.apply(y_mass, mv, r);
+    for i in 0..v.len() {
+        r[i] -= st.a * f[i];
+    }
+    model.zero_fixed(r);
+    norm(r)
+}
+
+fn norm(x: &[f64]) -> f64 {
+    x.iter().map(|v| v * v).sum::<f64>().sqrt()
+}
+
+/// Solve the stage; `one_step` stops after the linearised first iteration (semi-implicit).
+/// On success `ws.vn` holds the new velocity.
+pub fn solve_stage(
+    model: &Model,
+    ws: &mut Workspace,
+    st: &Stage,
+    y_lin: &[f64],
+    w_lin: &[f64],
+    settings: &NewtonSettings,
+    one_step: bool,
+) -> Result<StepStats> {
+    let n = model.ndof();
+    let mut stats = StepStats::default();
+    ws.residual_history.clear();
+
+    // Iteration 1: linearise at (y_lin, w_lin).
+    model.force(y_lin, w_lin, st.t_lin, &mut ws.f);
+    ws.asm.eval_jacobians(model, y_lin, w_lin, st.t_lin);
+    ws.asm.eval_mass(model, y_lin);
+    stats.force_evals += 1;
+    stats.jacobian_evals += 1;
+    for i in 0..n {
+        ws.e[i] = ws.b[i] + st.c_y * ws.vn[i] - y_lin[i];
+        ws.a[i] = ws.c[i] + st.c_w * ws.vn[i] - w_lin[i];
+        ws.r[i] = ws.vn[i] - ws.d[i];
+    }
+    model.mass.apply(y_lin, &ws.r, &mut ws.rhs);
+    for i in 0..n {
+        ws.rhs[i] = st.a * ws.f[i] - ws.rhs[i];
+    }
+    ws.asm.dfdy.mul_vec_add(st.a, &ws.e, &mut ws.rhs);
+    ws.asm.dfdv.mul_vec_add(st.a, &ws.a, &mut ws.rhs);
+    model.zero_fixed(&mut ws.rhs);
+    let tol = settings.abs_tol + settings.rel_tol * norm(&ws.rhs);
+    linear_solve(ws, st, &mut stats, true)?;
+    for i in 0..n {
+        ws.vn[i] += ws.dx[i];
+    }
+    stats.newton_iterations = 1;
+    if one_step {
+        return Ok(stats);
+    }
+
+    // Full Newton on r(v) with a backtracking line search.
+    let mut rnorm = residual(
+        model,
+        st,
+        y_lin,
+        (&ws.b, &ws.c, &ws.d),
+        &ws.vn,
+        (&mut ws.e, &mut ws.a, &mut ws.f, &mut ws.rhs),
+        &mut ws.r,
+    );
+    stats.force_evals += 1;
+    loop {
+        if ws.residual_history.len() < ws.residual_history.capacity() {
+            ws.residual_history.push(rnorm);
+        }
+        if rnorm.is_finite() && rnorm <= tol {
+            stats.residual = Some(rnorm);
+            return Ok(stats);
+        }
+        if !rnorm.is_finite() || stats.newton_iterations >= settings.max_iterations {
+            return Err(PbmError::NewtonDidNotConverge {
+                t: st.t,
+                iterations: stats.newton_iterations,
+                residual: rnorm,
+                tolerance: tol,
+            });
+        }
+        for i in 0..n {
+            ws.e[i] = ws.b[i] + st.c_y * ws.vn[i];
+            ws.a[i] = ws.c[i] + st.c_w * ws.vn[i];
+        }
+        ws.asm.eval_jacobians(model, &ws.e, &ws.a, st.t);
+        stats.jacobian_evals += 1;
+        for i in 0..n {
+            ws.rhs[i] = -ws.r[i];
+        }
+        linear_solve(ws, st, &mut stats, false)?;
+        stats.newton_iterations += 1;
+        let mut alpha = 1.0;
+        let mut backtracks = 0;
+        loop {
+            for i in 0..n {
+                ws.vt[i] = ws.vn[i] + alpha * ws.dx[i];
+            }
+            let trial = residual(
+                model,
+                st,
+                y_lin,
+                (&ws.b, &ws.c, &ws.d),
+                &ws.vt,
+                (&mut ws.e, &mut ws.a, &mut ws.f, &mut ws.rhs),
+                &mut ws.r,
+            );
+            stats.force_evals += 1;
+            let sufficient = trial.is_finite() && trial <= (1.0 - 1e-4 * alpha) * rnorm;
+            if sufficient || !settings.line_search || backtracks >= settings.max_backtracks {
+                rnorm = trial;
+                break;
+            }
+            alpha *= 0.5;
+            backtracks += 1;
+        }
+        std::mem::swap(&mut ws.vn, &mut ws.vt);
+    }
+}
+
+/// Assemble `M − a·c_w·∂F/∂ẏ − a·c_y·∂F/∂y`, factorise, and solve for `ws.dx` from `ws.rhs`.
+fn linear_solve(ws: &mut Workspace, st: &Stage, stats: &mut StepStats, warm: bool) -> Result<()> {
+    ws.asm.assemble(1.0, st.a * st.c_w, st.a * st.c_y);
+    ws.mass_factored = false;
+    ws.solver.factor(&ws.asm.system)?;
+    stats.factorizations += 1;
+    if !warm {
+        ws.dx.iter_mut().for_each(|x| *x = 0.0);
+    }
+    let info = ws.solver.solve(&ws.asm.system, &ws.rhs, &mut ws.dx)?;
+    stats.linear_solves += 1;
+    stats.linear_iterations += info.iterations;
+    Ok(())
+}

@@ -1,0 +1,136 @@
+//! The state being integrated and the workspace of buffers every integrator steps in.
+//! Everything is allocated by [`Workspace::new`]; a step allocates nothing.
+
+use crate::assembly::Assembly;
+use crate::error::Result;
+use crate::model::Model;
+use crate::solvers::{self, LinearSolver};
+
+/// The state `(t, y, ẏ)`, with the previous step kept for multistep methods (BDF2).
+#[derive(Debug, Clone, PartialEq)]
+pub struct State {
+    pub t: f64,
+    pub y: Vec<f64>,
+    pub v: Vec<f64>,
+    /// `y` one step back (valid when `steps > 0`).
+    pub y_prev: Vec<f64>,
+    /// `ẏ` one step back (valid when `steps > 0`).
+    pub v_prev: Vec<f64>,
+    /// Steps taken since the start (a multistep method starts itself while this is 0).
+    pub steps: usize,
+}
+
+impl State {
+    /// The model's initial state at `t = 0`.
+    pub fn initial(model: &Model) -> State {
+        State::new(0.0, model.y0.clone(), model.v0.clone())
+    }
+
+    /// A state with no history.
+    pub fn new(t: f64, y: Vec<f64>, v: Vec<f64>) -> State {
+        let n = y.len();
+        State { t, y, v, y_prev: vec![0.0; n], v_prev: vec![0.0; n], steps: 0 }
+    }
+
+    /// Remember the current state as the previous one (call at the start of a step).
+    pub fn push_history(&mut self) {
+        self.y_prev.copy_from_slice(&self.y);
+        self.v_prev.copy_from_slice(&self.v);
+    }
+
+    /// Finish a step of size `h`: advance the clock and the step count.
+    pub fn advance(&mut self, h: f64) {
+        self.t += h;
+        self.steps += 1;
+    }
+
+    /// Whether every entry is finite.
+    pub fn is_finite(&self) -> bool {
+        self.y.iter().chain(&self.v).all(|x| x.is_finite())
+    }
+}
+
+/// Buffers, Jacobian storage and the linear solver for one run of one model.
+pub struct Workspace {
+    pub asm: Assembly,
+    pub solver: Box<dyn LinearSolver>,
+    /// Force vector `F`.
+    pub f: Vec<f64>,
+    /// Newton residual.
+    pub r: Vec<f64>,
+    /// Right-hand side of a linear solve.
+    pub rhs: Vec<f64>,
+    /// Solution of a linear solve (kept between steps as a warm start for iterative solvers).
+    pub dx: Vec<f64>,
+    /// Velocity unknown of the implicit stage.
+    pub vn: Vec<f64>,
+    /// Scratch vectors.
+    pub a: Vec<f64>,
+    pub b: Vec<f64>,
+    pub c: Vec<f64>,
+    pub d: Vec<f64>,
+    pub e: Vec<f64>,
+    /// Trial velocity of the line search.
+    pub vt: Vec<f64>,
+    /// The `2n×2n` first-order system, built by `prepare` of the first-order integrator only.
+    pub first_order: Option<super::first_order::FirstOrderSystem>,
+    /// `‖r‖₂` after each Newton iteration of the last implicit step (capacity reserved up front).
+    pub residual_history: Vec<f64>,
+    /// Whether the system matrix currently holds just `M` (factorised), for explicit steps with
+    /// a non-diagonal constant mass.
+    pub mass_factored: bool,
+}
+
+impl Workspace {
+    /// Analyse the model's patterns and build the solver called `solver` (see `solvers::NAMES`).
+    pub fn new(model: &Model, solver: &str) -> Result<Workspace> {
+        let n = model.ndof();
+        let asm = Assembly::new(model);
+        let mut solver = solvers::by_name(solver, n, model.symmetric())?;
+        solver.analyze(&asm.system)?;
+        let z = || vec![0.0; n];
+        Ok(Workspace {
+            asm,
+            solver,
+            f: z(),
+            r: z(),
+            rhs: z(),
+            dx: z(),
+            vn: z(),
+            a: z(),
+            b: z(),
+            c: z(),
+            d: z(),
+            e: z(),
+            vt: z(),
+            first_order: None,
+            residual_history: Vec::with_capacity(256),
+            mass_factored: false,
+        })
+    }
+
+    /// `a = M(y)⁻¹·f` (both workspace buffers), zero on fixed dofs: a division for lumped
+    /// masses, a linear solve otherwise. Returns the number of factorisations done.
+    pub fn acceleration_from_force(&mut self, model: &Model, y: &[f64]) -> Result<usize> {
+        if let Some(m) = model.mass.lumped() {
+            for ((a, &fi), &mi) in self.a.iter_mut().zip(&self.f).zip(m) {
+                *a = fi / mi;
+            }
+            model.zero_fixed(&mut self.a);
+            return Ok(0);
+        }
+        let mut factorizations = 0;
+        if !self.mass_factored || model.mass.depends_on_state() {
+            self.asm.eval_mass(model, y);
+            self.asm.assemble(1.0, 0.0, 0.0);
+            self.solver.factor(&self.asm.system)?;
+            self.mass_factored = true;
+            factorizations = 1;
+        }
+        self.rhs.copy_from_slice(&self.f);
+        model.zero_fixed(&mut self.rhs);
+        self.a.iter_mut().for_each(|x| *x = 0.0);
+        self.solver.solve(&self.asm.system, &self.rhs, &mut self.a)?;
+        Ok(factorizations)
+    }
+}

@@ -1,0 +1,302 @@
+//! `pbm`: the testbed's command line. It only wires models, integrators, solvers and the driver
+//! together; every number it prints comes from the library.
+
+use anyhow::Context;
+use clap::{Args, Parser, Subcommand};
+use pbm_testbed::driver::{self, EnergyRecorder, RunConfig};
+use pbm_testbed::integrators::{self, NewtonSettings};
+use pbm_testbed::{models, output, params, solvers, stability, statics, verify, Model};
+use serde_json::json;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "pbm", version, about = "Verification-focused testbed for time integrators of physically based animation")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Args, Clone)]
+struct ModelArgs {
+    /// Model name (see `pbm list`).
+    #[arg(long)]
+    model: String,
+    /// Model parameter override, `key=value` (repeatable).
+    #[arg(long = "param", value_name = "KEY=VALUE")]
+    params: Vec<String>,
+}
+
+impl ModelArgs {
+    fn build(&self) -> anyhow::Result<Model> {
+        let overrides = params::parse_assignments(&self.params)?;
+        Ok(models::build(&self.model, &overrides)?)
+    }
+}
+
+#[derive(Args, Clone)]
+struct NewtonArgs {
+    /// Newton absolute tolerance on ‖r‖₂.
+    #[arg(long, default_value_t = NewtonSettings::default().abs_tol)]
+    newton_abs_tol: f64,
+    /// Newton tolerance relative to the step's first right-hand side.
+    #[arg(long, default_value_t = NewtonSettings::default().rel_tol)]
+    newton_rel_tol: f64,
+    /// Most Newton iterations per step.
+    #[arg(long, default_value_t = NewtonSettings::default().max_iterations)]
+    newton_max_iterations: usize,
+    /// Turn the Newton line search off.
+    #[arg(long)]
+    no_line_search: bool,
+}
+
+impl NewtonArgs {
+    fn settings(&self) -> anyhow::Result<NewtonSettings> {
+        for (what, v) in [("--newton-abs-tol", self.newton_abs_tol), ("--newton-rel-tol", self.newton_rel_tol)] {
+            if !(v >= 0.0 && v.is_finite()) {
+                anyhow::bail!("{what} must be a finite number ≥ 0 (got {v})");
+            }
+        }
+        if self.newton_max_iterations == 0 {
+            anyhow::bail!("--newton-max-iterations must be at least 1");
+        }
+        Ok(NewtonSettings {
+            abs_tol: self.newton_abs_tol,
+            rel_tol: self.newton_rel_tol,
+            max_iterations: self.newton_max_iterations,
+            line_search: !self.no_line_search,
+            ..NewtonSettings::default()
+        })
+    }
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// List models (with parameters and defaults), integrators and solvers.
+    List {
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Run a simulation and write DIR/energy.csv and DIR/summary.json.
+    Simulate {
+        #[command(flatten)]
+        model: ModelArgs,
+        /// Integrator name (see `pbm list`).
+        #[arg(long)]
+        integrator: String,
+        /// Time step (s).
+        #[arg(long)]
+        h: f64,
+        /// Number of steps.
+        #[arg(long)]
+        steps: usize,
+        /// Linear solver (see `pbm list`).
+        #[arg(long, default_value = "auto")]
+        solver: String,
+        /// Output directory (created if missing).
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        newton: NewtonArgs,
+    },
+    /// Find the largest stable step by bisection and compare with linear stability analysis.
+    Stability {
+        #[command(flatten)]
+        model: ModelArgs,
+        #[arg(long)]
+        integrator: String,
+        /// Horizon of each trial run (s).
+        #[arg(long, default_value_t = stability::StabilityOptions::default().t_end)]
+        t_end: f64,
+        /// Unstable once the energy above rest exceeds G times its initial value.
+        #[arg(long, default_value_t = stability::StabilityOptions::default().growth)]
+        growth: f64,
+        /// Smallest step searched (s).
+        #[arg(long, default_value_t = stability::StabilityOptions::default().h_min)]
+        h_min: f64,
+        /// Largest step searched (s).
+        #[arg(long, default_value_t = stability::StabilityOptions::default().h_max)]
+        h_max: f64,
+        #[arg(long, default_value = "auto")]
+        solver: String,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        newton: NewtonArgs,
+    },
+    /// Check every force's ∂F/∂y and ∂F/∂ẏ against central finite differences.
+    CheckJacobian {
+        #[command(flatten)]
+        model: ModelArgs,
+        /// Random states to check (the initial state is always checked too).
+        #[arg(long, default_value_t = 8)]
+        samples: usize,
+        /// Seed of the random states.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Solve for static equilibrium F(y, 0) = 0 from the initial state.
+    Static {
+        #[command(flatten)]
+        model: ModelArgs,
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let msg = format!("{e:#}").replace('\n', " ");
+            eprintln!("error: {msg}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::List { json } => list(json),
+        Command::Simulate { model, integrator, h, steps, solver, out, newton } => {
+            simulate(&model, &integrator, h, steps, &solver, &out, &newton)
+        }
+        Command::Stability { model, integrator, t_end, growth, h_min, h_max, solver, json, newton } => {
+            let m = model.build()?;
+            solvers::validate_name(&solver)?;
+            let newton = newton.settings()?;
+            let integ = integrators::by_name(&integrator, newton)?;
+            let opts = stability::StabilityOptions { t_end, growth, h_min, h_max, solver, newton, ..Default::default() };
+            if h_min >= h_max {
+                anyhow::bail!("--h-min ({h_min}) must be below --h-max ({h_max})");
+            }
+            let report = stability::search(&m, integ.as_ref(), &opts)?;
+            if json {
+                println!("{}", serde_json::to_string(&report)?);
+            } else {
+                println!(
+                    "{} on {}: measured h_max = {:.6e} s{}; predicted {}",
+                    report.integrator,
+                    report.model,
+                    report.h_max,
+                    if report.bounded { "" } else { " (stable over the whole range)" },
+                    report.predicted_h_max.map_or(report.predicted_status.clone(), |p| format!("{p:.6e} s"))
+                );
+            }
+            Ok(())
+        }
+        Command::CheckJacobian { model, samples, seed, json } => {
+            let m = model.build()?;
+            let report = verify::check_model_samples(&m, samples, seed, &verify::JacobianCheckOptions::default())?;
+            if json {
+                println!("{}", serde_json::to_string(&report)?);
+            } else {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            }
+            if !report.pass {
+                anyhow::bail!("Jacobian check failed for model '{}': see the report above", m.name);
+            }
+            Ok(())
+        }
+        Command::Static { model, json } => {
+            let m = model.build()?;
+            let eq = statics::solve(&m, &statics::StaticSettings::default())?;
+            let value = json!({
+                "model": m.name, "params": params_json(&m), "x": eq.x, "residual": eq.residual,
+                "iterations": eq.iterations, "potential_energy": eq.potential_energy,
+            });
+            if json {
+                println!("{}", serde_json::to_string(&value)?);
+            } else {
+                println!("{}", serde_json::to_string_pretty(&value)?);
+            }
+            Ok(())
+        }
+    }
+}
+
+fn params_json(m: &Model) -> serde_json::Value {
+    serde_json::Value::Object(m.params.iter().map(|(k, v)| (k.clone(), json!(v))).collect())
+}
+
+fn list(as_json: bool) -> anyhow::Result<()> {
+    let model_list: Vec<_> = models::CATALOGUE
+        .iter()
+        .map(|m| {
+            json!({
+                "name": m.name, "summary": m.summary,
+                "params": m.params.iter().map(|p| json!({"name": p.name, "default": p.default, "help": p.help})).collect::<Vec<_>>(),
+            })
+        })
+        .collect();
+    let integ: Vec<_> = integrators::descriptions().iter().map(|(n, d)| json!({"name": n, "summary": d})).collect();
+    let solv: Vec<_> = solvers::descriptions().iter().map(|(n, d)| json!({"name": n, "summary": d})).collect();
+    if as_json {
+        println!("{}", serde_json::to_string_pretty(&json!({"models": model_list, "integrators": integ, "solvers": solv}))?);
+        return Ok(());
+    }
+    println!("models:");
+    for m in models::CATALOGUE {
+        println!("  {:<12} {}", m.name, m.summary);
+        for p in m.params {
+            println!("      {:<10} = {:<10} {}", p.name, p.default, p.help);
+        }
+    }
+    println!("integrators:");
+    for (n, d) in integrators::descriptions() {
+        println!("  {n:<26} {d}");
+    }
+    println!("solvers:");
+    for (n, d) in solvers::descriptions() {
+        println!("  {n:<16} {d}");
+    }
+    Ok(())
+}
+
+fn simulate(
+    model: &ModelArgs,
+    integrator: &str,
+    h: f64,
+    steps: usize,
+    solver: &str,
+    out: &PathBuf,
+    newton: &NewtonArgs,
+) -> anyhow::Result<()> {
+    let m = model.build()?;
+    let newton = newton.settings()?;
+    let integ = integrators::by_name(integrator, newton)?;
+    integrators::check_step(h)?;
+    solvers::validate_name(solver)?;
+    let cfg = RunConfig { h, steps, solver: solver.to_string(), newton, progress: true };
+    let mut energy = EnergyRecorder::with_capacity(steps);
+    let outcome = driver::run(&m, integ.as_ref(), &cfg, &mut [&mut energy])?;
+    output::ensure_dir(out)?;
+    let csv = output::csv_string(&["t", "kinetic", "potential", "total"], energy.rows.iter().map(|r| r.to_vec()));
+    output::write_atomic(&out.join("energy.csv"), csv.as_bytes()).context("writing energy.csv")?;
+    let e0 = energy.rows.first().map_or(f64::NAN, |r| r[3]);
+    let e1 = energy.rows.last().map_or(f64::NAN, |r| r[3]);
+    let summary = json!({
+        "model": m.name,
+        "params": params_json(&m),
+        "ndof": m.ndof(),
+        "integrator": integ.name(),
+        "solver": outcome.solver,
+        "h": h,
+        "steps": steps,
+        "t_end": outcome.state.t,
+        "x_end": outcome.state.y,
+        "v_end": outcome.state.v,
+        "energy0": e0,
+        "energy_end": e1,
+        "newton_iterations": outcome.stats.newton_iterations,
+        "counters": outcome.stats,
+        "wall_s": outcome.wall_s,
+    });
+    output::write_json(&out.join("summary.json"), &summary).context("writing summary.json")?;
+    Ok(())
+}

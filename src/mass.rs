@@ -1,0 +1,53 @@
+//! Mass matrices `M(y)`: lumped (diagonal, constant) for particle models; the trait leaves room
+//! for configuration-dependent mass matrices of reduced-coordinate models (Super-Helices).
+
+/// The mass matrix of a model. Integrators evaluate it at the start of each step.
+pub trait Mass: Send + Sync {
+    /// Append the `(row, col)` positions of the stored entries, in the order `fill` writes them.
+    fn pattern(&self, out: &mut Vec<(usize, usize)>);
+    /// Overwrite `values` (as long as the pattern) with `M(y)`.
+    fn fill(&self, y: &[f64], values: &mut [f64]);
+    /// `out = M(y)·x`.
+    fn apply(&self, y: &[f64], x: &[f64], out: &mut [f64]);
+    /// `½·ẏᵀ·M(y)·ẏ`.
+    fn kinetic_energy(&self, y: &[f64], v: &[f64]) -> f64;
+    /// The diagonal, when `M` is diagonal and does not depend on `y` (enables `M⁻¹` by division).
+    fn lumped(&self) -> Option<&[f64]>;
+    /// Whether `M` changes with the configuration `y`.
+    fn depends_on_state(&self) -> bool {
+        false
+    }
+}
+
+/// Diagonal mass matrix: one mass per degree of freedom.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LumpedMass {
+    pub diagonal: Vec<f64>,
+}
+
+impl LumpedMass {
+    /// Particles of the given masses, each with three degrees of freedom.
+    pub fn particles3(masses: &[f64]) -> LumpedMass {
+        LumpedMass { diagonal: masses.iter().flat_map(|&m| [m, m, m]).collect() }
+    }
+}
+
+impl Mass for LumpedMass {
+    fn pattern(&self, out: &mut Vec<(usize, usize)>) {
+        out.extend((0..self.diagonal.len()).map(|i| (i, i)));
+    }
+    fn fill(&self, _y: &[f64], values: &mut [f64]) {
+        values.copy_from_slice(&self.diagonal);
+    }
+    fn apply(&self, _y: &[f64], x: &[f64], out: &mut [f64]) {
+        for ((o, &m), &xi) in out.iter_mut().zip(&self.diagonal).zip(x) {
+            *o = m * xi;
+        }
+    }
+    fn kinetic_energy(&self, _y: &[f64], v: &[f64]) -> f64 {
+        0.5 * self.diagonal.iter().zip(v).map(|(&m, &vi)| m * vi * vi).sum::<f64>()
+    }
+    fn lumped(&self) -> Option<&[f64]> {
+        Some(&self.diagonal)
+    }
+}

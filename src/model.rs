@@ -1,0 +1,102 @@
+//! A model `M(y)·ÿ = F(y, ẏ, t)`: a mass matrix, a sum of forces, fixed degrees of freedom and an
+//! initial state. Models know physics only; integrators and solvers never look inside them.
+
+use crate::error::{PbmError, Result};
+use crate::forces::Force;
+use crate::mass::Mass;
+
+/// A mechanical system ready to be integrated.
+pub struct Model {
+    /// The registry name it was built from (`chain`, `oscillator`, ...).
+    pub name: String,
+    /// The resolved parameters (defaults filled in), for summaries.
+    pub params: Vec<(String, String)>,
+    /// Initial configuration `y(0)`.
+    pub y0: Vec<f64>,
+    /// Initial velocity `ẏ(0)`.
+    pub v0: Vec<f64>,
+    /// The mass matrix.
+    pub mass: Box<dyn Mass>,
+    /// The force terms; `F` is their sum.
+    pub forces: Vec<Box<dyn Force>>,
+    /// `fixed[i]`: degree of freedom `i` keeps its initial value and velocity (a pin).
+    pub fixed: Vec<bool>,
+    /// Degrees of freedom per node for output and rendering (3 for particles, 1 for scalars).
+    pub dofs_per_node: usize,
+}
+
+impl Model {
+    /// Assemble a model and check that its parts agree in size.
+    pub fn new(
+        name: &str,
+        params: Vec<(String, String)>,
+        y0: Vec<f64>,
+        v0: Vec<f64>,
+        mass: Box<dyn Mass>,
+        forces: Vec<Box<dyn Force>>,
+        fixed: Vec<bool>,
+        dofs_per_node: usize,
+    ) -> Result<Model> {
+        let n = y0.len();
+        for (what, got) in [("initial velocity", v0.len()), ("fixed-dof mask", fixed.len())] {
+            if got != n {
+                return Err(PbmError::DimensionMismatch { what, expected: n, got });
+            }
+        }
+        let mut p = Vec::new();
+        mass.pattern(&mut p);
+        if p.iter().any(|&(r, c)| r >= n || c >= n) {
+            return Err(PbmError::DimensionMismatch { what: "mass matrix pattern", expected: n, got: p.len() });
+        }
+        Ok(Model { name: name.to_string(), params, y0, v0, mass, forces, fixed, dofs_per_node })
+    }
+
+    /// Number of degrees of freedom (length of `y`).
+    pub fn ndof(&self) -> usize {
+        self.y0.len()
+    }
+
+    /// `f = F(y, ẏ, t)`, the sum of all forces.
+    pub fn force(&self, y: &[f64], v: &[f64], t: f64, f: &mut [f64]) {
+        f.iter_mut().for_each(|x| *x = 0.0);
+        for force in &self.forces {
+            force.add_force(y, v, t, f);
+        }
+    }
+
+    /// Sum of the potentials of the forces that have one.
+    pub fn potential_energy(&self, y: &[f64]) -> f64 {
+        self.forces.iter().filter_map(|f| f.potential(y)).sum()
+    }
+
+    /// `½·ẏᵀ·M(y)·ẏ`.
+    pub fn kinetic_energy(&self, y: &[f64], v: &[f64]) -> f64 {
+        self.mass.kinetic_energy(y, v)
+    }
+
+    /// Kinetic plus potential energy.
+    pub fn total_energy(&self, y: &[f64], v: &[f64]) -> f64 {
+        self.kinetic_energy(y, v) + self.potential_energy(y)
+    }
+
+    /// Whether every force declares symmetric Jacobians (and the mass is symmetric, as always).
+    pub fn symmetric(&self) -> bool {
+        self.forces.iter().all(|f| f.symmetric())
+    }
+
+    /// Whether any degree of freedom is pinned.
+    pub fn has_fixed(&self) -> bool {
+        self.fixed.iter().any(|&b| b)
+    }
+
+    /// Zero the entries of `x` that belong to fixed degrees of freedom.
+    pub fn zero_fixed(&self, x: &mut [f64]) {
+        if self.has_fixed() {
+            for (xi, &fx) in x.iter_mut().zip(&self.fixed) {
+                if fx {
+                    *xi = 0.0;
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,44 @@
+//! The model registry: every model by name, with its parameters, defaults and a builder.
+//!
+//! To add a model: write `models/<name>.rs` with a `SPECS` table and a `build(&Params)`, add it
+//! to `CATALOGUE` below, and it is listed by `pbm list`, runnable by every integrator, and checked
+//! by the Jacobian property tests (`tests/jacobians.rs` loops over the catalogue).
+
+pub mod chain;
+pub mod cube;
+pub mod oscillator;
+
+use crate::error::{PbmError, Result};
+use crate::model::Model;
+use crate::params::{ParamSpec, Params};
+
+/// A model's entry in the registry.
+pub struct ModelInfo {
+    pub name: &'static str,
+    pub summary: &'static str,
+    pub params: &'static [ParamSpec],
+    pub build: fn(&Params) -> Result<Model>,
+}
+
+/// Every model the testbed knows.
+pub const CATALOGUE: &[ModelInfo] = &[
+    ModelInfo { name: "oscillator", summary: oscillator::SUMMARY, params: &oscillator::SPECS, build: oscillator::build },
+    ModelInfo { name: "chain", summary: chain::SUMMARY, params: &chain::SPECS, build: chain::build },
+    ModelInfo { name: "cube", summary: cube::SUMMARY, params: &cube::SPECS, build: cube::build },
+];
+
+/// The registry entry called `name`.
+pub fn info(name: &str) -> Result<&'static ModelInfo> {
+    CATALOGUE.iter().find(|m| m.name == name).ok_or_else(|| PbmError::UnknownName {
+        kind: "model",
+        name: name.to_string(),
+        known: CATALOGUE.iter().map(|m| m.name).collect::<Vec<_>>().join(", "),
+    })
+}
+
+/// Build model `name` with parameter overrides `key=value`.
+pub fn build(name: &str, overrides: &[(String, String)]) -> Result<Model> {
+    let info = info(name)?;
+    let params = Params::resolve(name, info.params, overrides)?;
+    (info.build)(&params)
+}

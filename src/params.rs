@@ -1,0 +1,178 @@
+//! Named model parameters with defaults: parsing `key=value`, rejecting unknown keys and
+//! non-finite or out-of-range values with a message that says what to change.
+
+use crate::error::{PbmError, Result};
+
+/// The kind of value a parameter takes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ParamKind {
+    /// A finite real number, optionally bounded below (`min`, inclusive unless `strict`).
+    Real { min: Option<f64>, strict: bool },
+    /// A whole number at least `min`.
+    Count { min: usize },
+    /// One of a fixed set of words.
+    Choice(&'static [&'static str]),
+}
+
+/// The declaration of one parameter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParamSpec {
+    pub name: &'static str,
+    pub default: &'static str,
+    pub kind: ParamKind,
+    pub help: &'static str,
+}
+
+impl ParamSpec {
+    /// A real parameter with no bound.
+    pub const fn real(name: &'static str, default: &'static str, help: &'static str) -> ParamSpec {
+        ParamSpec { name, default, kind: ParamKind::Real { min: None, strict: false }, help }
+    }
+    /// A real parameter that must be `> 0`.
+    pub const fn positive(name: &'static str, default: &'static str, help: &'static str) -> ParamSpec {
+        ParamSpec { name, default, kind: ParamKind::Real { min: Some(0.0), strict: true }, help }
+    }
+    /// A real parameter that must be `≥ 0`.
+    pub const fn nonneg(name: &'static str, default: &'static str, help: &'static str) -> ParamSpec {
+        ParamSpec { name, default, kind: ParamKind::Real { min: Some(0.0), strict: false }, help }
+    }
+    /// A whole-number parameter `≥ min`.
+    pub const fn count(name: &'static str, default: &'static str, min: usize, help: &'static str) -> ParamSpec {
+        ParamSpec { name, default, kind: ParamKind::Count { min }, help }
+    }
+    /// A parameter that takes one of `options`.
+    pub const fn choice(
+        name: &'static str,
+        default: &'static str,
+        options: &'static [&'static str],
+        help: &'static str,
+    ) -> ParamSpec {
+        ParamSpec { name, default, kind: ParamKind::Choice(options), help }
+    }
+}
+
+/// Resolved parameter values of one model (defaults overridden by the user's `key=value`s).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Params {
+    model: String,
+    values: Vec<(&'static str, String)>,
+}
+
+/// Split `key=value` strings (as given to `--param`).
+pub fn parse_assignments(given: &[String]) -> Result<Vec<(String, String)>> {
+    given
+        .iter()
+        .map(|g| match g.split_once('=') {
+            Some((k, v)) if !k.trim().is_empty() && !v.trim().is_empty() => {
+                Ok((k.trim().to_string(), v.trim().to_string()))
+            }
+            _ => Err(PbmError::MalformedParameter { given: g.clone() }),
+        })
+        .collect()
+}
+
+impl Params {
+    /// Validate `overrides` against `specs` and fill in defaults.
+    pub fn resolve(model: &str, specs: &[ParamSpec], overrides: &[(String, String)]) -> Result<Params> {
+        let mut values: Vec<(&'static str, String)> = specs.iter().map(|s| (s.name, s.default.to_string())).collect();
+        for (k, v) in overrides {
+            let Some(i) = specs.iter().position(|s| s.name == k) else {
+                return Err(PbmError::UnknownParameter {
+                    model: model.to_string(),
+                    key: k.clone(),
+                    known: specs.iter().map(|s| s.name).collect::<Vec<_>>().join(", "),
+                });
+            };
+            values[i].1 = v.clone();
+        }
+        for (spec, (_, v)) in specs.iter().zip(&values) {
+            let bad = |reason: String| PbmError::InvalidParameter {
+                model: model.to_string(),
+                key: spec.name.to_string(),
+                value: v.clone(),
+                reason,
+            };
+            match spec.kind {
+                ParamKind::Real { min, strict } => {
+                    let x: f64 = v.parse().map_err(|_| bad("expected a number".into()))?;
+                    if !x.is_finite() {
+                        return Err(bad("must be finite".into()));
+                    }
+                    if let Some(m) = min {
+                        if (strict && x <= m) || (!strict && x < m) {
+                            let op = if strict { ">" } else { "≥" };
+                            return Err(bad(format!("must be {op} {m}")));
+                        }
+                    }
+                }
+                ParamKind::Count { min } => {
+                    let x: usize = v.parse().map_err(|_| bad("expected a whole number".into()))?;
+                    if x < min {
+                        return Err(bad(format!("must be at least {min}")));
+                    }
+                }
+                ParamKind::Choice(options) => {
+                    if !options.contains(&v.as_str()) {
+                        return Err(bad(format!("must be one of {}", options.join("|"))));
+                    }
+                }
+            }
+        }
+        Ok(Params { model: model.to_string(), values })
+    }
+
+    fn raw(&self, name: &str) -> &str {
+        self.values
+            .iter()
+            .find(|(k, _)| *k == name)
+            .map(|(_, v)| v.as_str())
+            .unwrap_or_else(|| panic!("model '{}' reads undeclared parameter '{name}'", self.model))
+    }
+
+    /// A real parameter (validated by `resolve`).
+    pub fn real(&self, name: &str) -> f64 {
+        self.raw(name).parse().expect("validated by resolve")
+    }
+
+    /// A whole-number parameter (validated by `resolve`).
+    pub fn count(&self, name: &str) -> usize {
+        self.raw(name).parse().expect("validated by resolve")
+    }
+
+    /// A choice parameter (validated by `resolve`).
+    pub fn choice(&self, name: &str) -> &str {
+        self.raw(name)
+    }
+
+    /// All values, for summaries.
+    pub fn pairs(&self) -> Vec<(String, String)> {
+        self.values.iter().map(|(k, v)| (k.to_string(), v.clone())).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SPECS: [ParamSpec; 2] = [ParamSpec::positive("k", "100", "stiffness"), ParamSpec::count("n", "10", 1, "count")];
+
+    #[test]
+    fn defaults_fill_in_and_overrides_apply() {
+        let p = Params::resolve("m", &SPECS, &[("k".into(), "5".into())]).unwrap();
+        assert_eq!(p.real("k"), 5.0);
+        assert_eq!(p.count("n"), 10);
+    }
+
+    #[test]
+    fn unknown_nonfinite_and_out_of_range_values_are_errors() {
+        assert!(matches!(
+            Params::resolve("m", &SPECS, &[("q".into(), "1".into())]),
+            Err(PbmError::UnknownParameter { .. })
+        ));
+        for bad in ["inf", "NaN", "-1", "0", "abc"] {
+            assert!(Params::resolve("m", &SPECS, &[("k".into(), bad.into())]).is_err(), "{bad}");
+        }
+        assert!(Params::resolve("m", &SPECS, &[("n".into(), "0".into())]).is_err());
+        assert!(parse_assignments(&["k100".into()]).is_err());
+    }
+}

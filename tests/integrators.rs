@@ -1,0 +1,226 @@
+//! Integrators against closed forms and against each other. Every test names the property it
+//! specifies and could fail if an integrator were wrong.
+
+use pbm_testbed::driver::{self, EnergyRecorder, RunConfig};
+use pbm_testbed::integrators::{self, Integrator, NewtonSettings, State, Workspace};
+use pbm_testbed::models::{self, oscillator};
+use pbm_testbed::stability;
+use pbm_testbed::Model;
+
+fn model(name: &str, params: &[(&str, &str)]) -> Model {
+    let p: Vec<(String, String)> = params.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+    models::build(name, &p).unwrap()
+}
+
+fn integrator(name: &str) -> Box<dyn Integrator> {
+    integrators::by_name(name, NewtonSettings::default()).unwrap()
+}
+
+fn energies(m: &Model, name: &str, h: f64, steps: usize) -> Vec<f64> {
+    let mut rec = EnergyRecorder::with_capacity(steps);
+    driver::run(m, integrator(name).as_ref(), &RunConfig::new(h, steps), &mut [&mut rec]).unwrap();
+    rec.rows.iter().map(|r| r[3]).collect()
+}
+
+#[test]
+fn explicit_euler_energy_grows_by_one_plus_h2_omega2_per_step() {
+    let m = model("oscillator", &[]);
+    let (h, omega2) = (0.01, 100.0);
+    let e = energies(&m, "explicit-euler", h, 50);
+    for w in e.windows(2) {
+        // exact in exact arithmetic; 1e-13 allows a few ulps of round-off per step
+        assert!((w[1] / w[0] - (1.0 + h * h * omega2)).abs() < 1e-13, "{} vs {}", w[1] / w[0], 1.0 + h * h * omega2);
+    }
+}
+
+#[test]
+fn backward_euler_and_semi_implicit_energy_shrink_by_one_plus_h2_omega2_per_step() {
+    let m = model("oscillator", &[]);
+    let (h, omega2) = (0.05, 100.0);
+    for name in ["backward-euler", "semi-implicit", "semi-implicit-first-order"] {
+        let e = energies(&m, name, h, 50);
+        for w in e.windows(2) {
+            assert!((w[0] / w[1] - (1.0 + h * h * omega2)).abs() < 1e-12, "{name}: {}", w[0] / w[1]);
+        }
+    }
+}
+
+#[test]
+fn implicit_midpoint_conserves_the_energy_of_the_undamped_oscillator() {
+    let m = model("oscillator", &[]);
+    let e = energies(&m, "implicit-midpoint", 0.1, 200);
+    // a quadratic invariant is conserved exactly; the Newton tolerance (1e-9 relative) bounds the drift
+    assert!(e.iter().all(|&x| (x / e[0] - 1.0).abs() < 1e-8), "max {:?}", e.iter().cloned().fold(0.0, f64::max));
+}
+
+/// Run `steps` steps from the model's initial state and return the final state.
+fn final_state(m: &Model, name: &str, h: f64, steps: usize) -> State {
+    driver::run(m, integrator(name).as_ref(), &RunConfig::new(h, steps), &mut []).unwrap().state
+}
+
+fn max_diff(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+}
+
+#[test]
+fn semi_implicit_equals_backward_euler_on_linear_models() {
+    // the oscillator (damped) and the linearisations of every model are linear: one Newton step is exact
+    let mut linear: Vec<Model> = vec![model("oscillator", &[("c", "3")])];
+    for info in models::CATALOGUE {
+        let m = models::build(info.name, &[]).unwrap();
+        if m.ndof() <= 600 {
+            let mut lin = stability::linearize(&m).unwrap();
+            lin.y0 = m.y0.iter().map(|_| 0.01).collect();
+            linear.push(lin);
+        }
+    }
+    for m in &linear {
+        let a = final_state(m, "semi-implicit", 0.02, 20);
+        let b = final_state(m, "backward-euler", 0.02, 20);
+        let scale = a.y.iter().chain(&a.v).fold(1e-300f64, |s, x| s.max(x.abs()));
+        assert!(max_diff(&a.y, &b.y) <= 1e-9 * scale && max_diff(&a.v, &b.v) <= 1e-9 * scale, "{}", m.name);
+    }
+}
+
+#[test]
+fn first_order_form_gives_the_same_step_as_the_velocity_form_on_every_model() {
+    for info in models::CATALOGUE {
+        let m = models::build(info.name, &[]).unwrap();
+        for h in [1e-3, 1e-2] {
+            let a = final_state(&m, "semi-implicit", h, 5);
+            let b = final_state(&m, "semi-implicit-first-order", h, 5);
+            let scale = a.y.iter().chain(&a.v).fold(1.0f64, |s, x| s.max(x.abs()));
+            // both solve the same linear system; only factorisation round-off differs
+            let d = max_diff(&a.y, &b.y).max(max_diff(&a.v, &b.v));
+            assert!(d <= 1e-10 * scale, "{} h={h}: {d:e}", info.name);
+        }
+    }
+}
+
+/// Least-squares slope of `log err` against `log h`.
+fn fitted_slope(hs: &[f64], errs: &[f64]) -> f64 {
+    let xs: Vec<f64> = hs.iter().map(|h| h.ln()).collect();
+    let ys: Vec<f64> = errs.iter().map(|e| e.ln()).collect();
+    let n = xs.len() as f64;
+    let (mx, my) = (xs.iter().sum::<f64>() / n, ys.iter().sum::<f64>() / n);
+    let sxy: f64 = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum();
+    let sxx: f64 = xs.iter().map(|x| (x - mx) * (x - mx)).sum();
+    sxy / sxx
+}
+
+#[test]
+fn fitted_convergence_orders_are_one_for_the_euler_family_and_two_for_midpoint_and_bdf2() {
+    let (mm, k, c, x0, v0) = (1.0, 100.0, 1.0, 1.0, 0.0);
+    let m = model("oscillator", &[("c", "1")]);
+    let t_end = 1.0;
+    let (xe, ve) = oscillator::exact(mm, k, c, x0, v0, t_end);
+    for (name, order) in [
+        ("explicit-euler", 1.0),
+        ("symplectic-euler", 1.0),
+        ("backward-euler", 1.0),
+        ("semi-implicit", 1.0),
+        ("implicit-midpoint", 2.0),
+        ("bdf2", 2.0),
+    ] {
+        let hs: Vec<f64> = (0..5).map(|i| 1e-3 / 2f64.powi(i)).collect();
+        let errs: Vec<f64> = hs
+            .iter()
+            .map(|&h| {
+                let s = final_state(&m, name, h, (t_end / h).round() as usize);
+                ((s.y[0] - xe).powi(2) + ((s.v[0] - ve) / 10.0).powi(2)).sqrt()
+            })
+            .collect();
+        let p = fitted_slope(&hs, &errs);
+        // in the asymptotic range the slope is the order up to O(h) corrections: ±0.1
+        assert!((p - order).abs() < 0.1, "{name}: fitted order {p:.3}, errors {errs:?}");
+    }
+}
+
+#[test]
+fn newton_residual_falls_quadratically_on_the_nonlinear_chain() {
+    // a large step on a stiff chain, so that Newton needs several iterations
+    let m = model("chain", &[("k", "1000")]);
+    // tight tolerance so that each step shows its whole convergence history
+    let be = integrators::by_name("backward-euler", NewtonSettings { rel_tol: 1e-13, ..NewtonSettings::default() }).unwrap();
+    let mut ws = Workspace::new(&m, "auto").unwrap();
+    let mut s = State::initial(&m);
+    let mut checked = 0;
+    for _ in 0..20 {
+        be.step(&m, &mut s, 0.05, &mut ws).unwrap();
+        // Quadratic convergence: r_{k+1} ≤ C·r_k² once r_k is small. C = 100 (N·s)⁻¹ bounds the
+        // measured constants (0.04 … 36); a linearly converging Newton (a wrong Jacobian) gives
+        // r_{k+1}/r_k² = ρ/r_k ≥ 1e3·ρ for r_k ≤ 1e-3 and fails. Residuals at the round-off floor
+        // (Newton stagnates near 2e-15 N·s here) carry no information and are skipped.
+        for w in ws.residual_history.windows(2) {
+            if w[0] <= 1e-3 && w[1] > 1e-13 {
+                assert!(w[1] <= 100.0 * w[0] * w[0], "residuals {:?}", ws.residual_history);
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 0, "no multi-iteration Newton solve was observed");
+}
+
+#[test]
+fn a_failed_newton_solve_is_a_typed_error_naming_time_iterations_and_residual() {
+    let m = model("chain", &[("k", "100000")]);
+    let settings = NewtonSettings { max_iterations: 2, ..NewtonSettings::default() };
+    let be = integrators::by_name("backward-euler", settings).unwrap();
+    let err = driver::run(&m, be.as_ref(), &RunConfig::new(0.05, 10), &mut []).unwrap_err();
+    match err {
+        pbm_testbed::PbmError::NewtonDidNotConverge { t, iterations, residual, .. } => {
+            assert!(t > 0.0 && iterations == 2 && residual > 0.0);
+        }
+        e => panic!("unexpected error {e}"),
+    }
+}
+
+fn measured_and_predicted(m: &Model, name: &str, growth: f64) -> (f64, Option<f64>) {
+    let opts = stability::StabilityOptions { growth, ..Default::default() };
+    let r = stability::search(m, integrator(name).as_ref(), &opts).unwrap();
+    (r.h_max, r.predicted_h_max)
+}
+
+#[test]
+fn measured_stability_limits_match_closed_forms_on_the_damped_oscillator() {
+    let (k, mm, c): (f64, f64, f64) = (100.0, 1.0, 4.0);
+    let m = model("oscillator", &[("c", "4")]);
+    let omega = (k / mm).sqrt();
+    let zeta = c / (2.0 * (k * mm).sqrt());
+    // explicit Euler: |1 + hλ| ≤ 1 ⇔ h ≤ 2ζ/ω = c/k; symplectic Euler (Jury test): hω ≤ 2(√(1+ζ²) − ζ)
+    // Symplectic Euler's stable orbits are ellipses on which the energy swings by a factor
+    // (1 + hω/2)/(1 − hω/2) (undamped): near hω = 2 that exceeds any modest growth limit, so its
+    // energy criterion needs a large G (1e4 ⇒ hω within 0.02 % of 2) to measure the spectral limit.
+    for (name, closed, growth) in [
+        ("explicit-euler", c / k, 2.0),
+        ("symplectic-euler", 2.0 / omega * ((1.0 + zeta * zeta).sqrt() - zeta), 1e4),
+    ] {
+        let (measured, predicted) = measured_and_predicted(&m, name, growth);
+        let predicted = predicted.unwrap();
+        // the spectral radius is computed to round-off and bisected to 1e-6
+        assert!((predicted / closed - 1.0).abs() < 1e-5, "{name}: predicted {predicted} vs closed {closed}");
+        // a finite horizon (T = 20 s, growth 2) lets slightly unstable steps pass: within 3 %
+        assert!((measured / closed - 1.0).abs() < 0.03, "{name}: measured {measured} vs closed {closed}");
+    }
+    for name in ["backward-euler", "semi-implicit", "bdf2", "implicit-midpoint"] {
+        let (measured, predicted) = measured_and_predicted(&m, name, 2.0);
+        assert_eq!(predicted, None, "{name} is A-stable");
+        assert_eq!(measured, 1.0, "{name} is stable over the whole search range");
+    }
+}
+
+#[test]
+fn bad_step_sizes_are_errors_not_panics() {
+    let m = model("oscillator", &[]);
+    for h in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        assert!(driver::run(&m, integrator("backward-euler").as_ref(), &RunConfig::new(h, 3), &mut []).is_err());
+    }
+}
+
+#[test]
+fn the_same_inputs_give_the_same_numbers() {
+    let m = model("chain", &[("c", "0.5")]);
+    let a = final_state(&m, "backward-euler", 0.01, 50);
+    let b = final_state(&m, "backward-euler", 0.01, 50);
+    assert_eq!(a, b);
+}
