@@ -21,3 +21,4 @@ pub mod stability;
 pub mod output;
 pub mod plot;
 pub mod verify;
+pub mod experiments;

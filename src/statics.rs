@@ -58,7 +58,7 @@ pub fn solve_from(model: &Model, y0: &[f64], settings: &StaticSettings) -> Resul
     };
     let mut asm = Assembly::new(model);
     asm.eval_mass(model, y0);
-    let mut solver = solvers::by_name("sparse-lu", n, false)?;
+    let mut solver = solvers::by_name("sparse-lu", false)?;
     solver.analyze(&asm.system)?;
     let mut y = y0.to_vec();
     let (mut f, mut dy, mut yt, mut ft) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);

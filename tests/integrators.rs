@@ -67,8 +67,8 @@ fn semi_implicit_equals_backward_euler_on_linear_models() {
     // the oscillator (damped) and the linearisations of every model are linear: one Newton step is exact
     let mut linear: Vec<Model> = vec![model("oscillator", &[("c", "3")])];
     for info in models::CATALOGUE {
-        let m = models::build(info.name, &[]).unwrap();
-        if m.ndof() <= 600 {
+        let m = models::build_small(info).unwrap();
+        {
             let mut lin = stability::linearize(&m).unwrap();
             lin.y0 = m.y0.iter().map(|_| 0.01).collect();
             linear.push(lin);
@@ -85,7 +85,7 @@ fn semi_implicit_equals_backward_euler_on_linear_models() {
 #[test]
 fn first_order_form_gives_the_same_step_as_the_velocity_form_on_every_model() {
     for info in models::CATALOGUE {
-        let m = models::build(info.name, &[]).unwrap();
+        let m = models::build_small(info).unwrap();
         for h in [1e-3, 1e-2] {
             let a = final_state(&m, "semi-implicit", h, 5);
             let b = final_state(&m, "semi-implicit-first-order", h, 5);

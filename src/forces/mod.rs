@@ -9,10 +9,16 @@
 //! `tests/jacobians.rs` (it checks both Jacobians against central finite differences and, where
 //! `potential` is given, `F = −∇U` and the symmetry of `∂F/∂y`).
 
+pub mod cloth_bend;
+pub mod cloth_shear;
+pub mod cloth_stretch;
+pub mod cloth_triangle;
 pub mod contact;
+pub mod drag;
 pub mod gravity;
 pub mod linear;
 pub mod linearized;
+pub mod sphere_contact;
 pub mod spring;
 
 /// One force term of a model. Works on the global vectors `y`, `ẏ` (its own dof indices inside).

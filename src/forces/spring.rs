@@ -50,6 +50,11 @@ impl Springs {
     pub fn springs(&self) -> &[Spring] {
         &self.springs
     }
+
+    /// Whether any spring is damped (otherwise `∂F/∂ẏ = 0` and no entries are declared for it).
+    fn damped(&self) -> bool {
+        self.springs.iter().any(|s| s.damping != 0.0)
+    }
 }
 
 fn position(end: End, y: &[f64]) -> Vector3<f64> {
@@ -87,6 +92,21 @@ fn signed_ends(s: &Spring) -> impl Iterator<Item = (usize, f64)> {
     a.into_iter().chain(b)
 }
 
+/// Force on end `a` alone (the cheap path for force evaluations).
+fn spring_force(s: &Spring, y: &[f64], v: &[f64]) -> Option<Vector3<f64>> {
+    let d = position(s.a, y) - position(s.b, y);
+    let l = d.norm();
+    if l <= f64::MIN_POSITIVE {
+        return None;
+    }
+    let n = d / l;
+    let mut f = -s.k * (l - s.rest) * n;
+    if s.damping != 0.0 {
+        f -= s.damping * (velocity(s.a, v) - velocity(s.b, v)).dot(&n) * n;
+    }
+    Some(f)
+}
+
 /// Force on end `a` and the blocks `∂F_a/∂x_a`, `∂F_a/∂ẋ_a`.
 fn spring_terms(s: &Spring, y: &[f64], v: &[f64]) -> Option<(Vector3<f64>, Matrix3<f64>, Matrix3<f64>)> {
     let d = position(s.a, y) - position(s.b, y);
@@ -100,8 +120,12 @@ fn spring_terms(s: &Spring, y: &[f64], v: &[f64]) -> Option<(Vector3<f64>, Matri
     let f = -s.k * (l - s.rest) * n - s.damping * un * n;
     let nn = n * n.transpose();
     let p = Matrix3::identity() - nn;
-    let kx = -s.k * (nn + (1.0 - s.rest / l) * p) - (s.damping / l) * (n * (u.transpose() * p) + un * p);
-    let kv = -s.damping * nn;
+    let mut kx = -s.k * (nn + (1.0 - s.rest / l) * p);
+    let mut kv = Matrix3::zeros();
+    if s.damping != 0.0 {
+        kx -= (s.damping / l) * (n * (u.transpose() * p) + un * p);
+        kv = -s.damping * nn;
+    }
     Some((f, kx, kv))
 }
 
@@ -111,13 +135,16 @@ impl Force for Springs {
     }
 
     fn jacobian_pattern(&self, dfdy: &mut Vec<(usize, usize)>, dfdv: &mut Vec<(usize, usize)>) {
+        let damped = self.damped();
         for s in &self.springs {
             for (p, _) in signed_ends(s) {
                 for (q, _) in signed_ends(s) {
                     for c in 0..3 {
                         for r in 0..3 {
                             dfdy.push((p + r, q + c));
-                            dfdv.push((p + r, q + c));
+                            if damped {
+                                dfdv.push((p + r, q + c));
+                            }
                         }
                     }
                 }
@@ -127,7 +154,7 @@ impl Force for Springs {
 
     fn add_force(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64]) {
         for s in &self.springs {
-            if let Some((fa, _, _)) = spring_terms(s, y, v) {
+            if let Some(fa) = spring_force(s, y, v) {
                 add3(f, s.a, fa);
                 add3(f, s.b, -fa);
             }
@@ -135,6 +162,7 @@ impl Force for Springs {
     }
 
     fn jacobians(&self, y: &[f64], v: &[f64], _t: f64, dfdy: &mut [f64], dfdv: &mut [f64]) {
+        let damped = self.damped();
         let mut k = 0;
         for s in &self.springs {
             let (_, kx, kv) = spring_terms(s, y, v).unwrap_or((Vector3::zeros(), Matrix3::zeros(), Matrix3::zeros()));
@@ -144,7 +172,9 @@ impl Force for Springs {
                     for c in 0..3 {
                         for r in 0..3 {
                             dfdy[k] = sign * kx[(r, c)];
-                            dfdv[k] = sign * kv[(r, c)];
+                            if damped {
+                                dfdv[k] = sign * kv[(r, c)];
+                            }
                             k += 1;
                         }
                     }

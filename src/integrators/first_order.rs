@@ -6,19 +6,22 @@
 use super::{Integrator, State, StepStats, Workspace};
 use crate::error::{PbmError, Result};
 use crate::model::Model;
-use crate::solvers::{sparse_lu::SparseLu, LinearSolver};
+use crate::solvers::{dense_lu::DenseLu, sparse_lu::SparseLu, LinearSolver};
 use crate::sparse::CscMatrix;
 
 /// The `2n×2n` system and its solver, built once per run by `prepare`.
 pub struct FirstOrderSystem {
     matrix: CscMatrix,
-    solver: SparseLu,
+    /// Dense LU up to 400 unknowns, sparse LU above (whose pivot-dependent fill may make it
+    /// allocate on a later step: this form is for verification, not speed).
+    solver: Box<dyn LinearSolver>,
     /// Slot of `(i, n+i)` for each `i`.
     top_right: Vec<usize>,
     map_y: Vec<usize>,
     map_v: Vec<usize>,
-    /// Slots in the velocity rows of fixed dofs: (slot, is diagonal).
-    fixed_rows: Vec<(usize, bool)>,
+    /// Slots in the rows and columns of fixed dofs (both their `y` and `ẏ` unknowns):
+    /// (slot, is diagonal). Pins are eliminated as in the velocity form.
+    fixed_slots: Vec<(usize, bool)>,
     rhs: Vec<f64>,
     dx: Vec<f64>,
 }
@@ -56,16 +59,18 @@ impl Integrator for SemiImplicitFirstOrder {
         let top_right = (0..n).map(|i| matrix.index_of(i, n + i).expect("in pattern")).collect();
         let map_y = matrix.scatter_map(&ey);
         let map_v = matrix.scatter_map(&ev);
-        let mut fixed_rows = Vec::new();
+        let pinned = |i: usize| model.fixed[i % n];
+        let mut fixed_slots = Vec::new();
         for j in 0..2 * n {
             for k in matrix.col_ptr[j]..matrix.col_ptr[j + 1] {
                 let i = matrix.row_idx[k];
-                if i >= n && model.fixed[i - n] {
-                    fixed_rows.push((k, i == j));
+                if pinned(i) || pinned(j) {
+                    fixed_slots.push((k, i == j));
                 }
             }
         }
-        let mut solver = SparseLu::default();
+        let mut solver: Box<dyn LinearSolver> =
+            if 2 * n <= 400 { Box::new(DenseLu::default()) } else { Box::new(SparseLu::default()) };
         solver.analyze(&matrix)?;
         ws.first_order = Some(FirstOrderSystem {
             matrix,
@@ -73,7 +78,7 @@ impl Integrator for SemiImplicitFirstOrder {
             top_right,
             map_y,
             map_v,
-            fixed_rows,
+            fixed_slots,
             rhs: vec![0.0; 2 * n],
             dx: vec![0.0; 2 * n],
         });
@@ -103,10 +108,11 @@ impl Integrator for SemiImplicitFirstOrder {
         for ((&slot, &(r, _)), &val) in fo.map_v.iter().zip(&ws.asm.dfdv.pattern).zip(&ws.asm.dfdv.values) {
             a.values[slot] -= h * val / m[r];
         }
-        for &(slot, diag) in &fo.fixed_rows {
+        for &(slot, diag) in &fo.fixed_slots {
             a.values[slot] = if diag { 1.0 } else { 0.0 };
         }
         for i in 0..n {
+            // a pinned dof moves with its fixed velocity: Δy = h·ẏ, Δẏ = 0
             fo.rhs[i] = h * s.v[i];
             fo.rhs[n + i] = if model.fixed[i] { 0.0 } else { h * ws.f[i] / m[i] };
         }

@@ -86,7 +86,7 @@ impl Workspace {
     pub fn new(model: &Model, solver: &str) -> Result<Workspace> {
         let n = model.ndof();
         let asm = Assembly::new(model);
-        let mut solver = solvers::by_name(solver, n, model.symmetric())?;
+        let mut solver = solvers::by_name(solver, model.symmetric())?;
         solver.analyze(&asm.system)?;
         let z = || vec![0.0; n];
         Ok(Workspace {

@@ -5,6 +5,7 @@
 //! by the Jacobian property tests (`tests/jacobians.rs` loops over the catalogue).
 
 pub mod chain;
+pub mod cloth;
 pub mod cube;
 pub mod oscillator;
 
@@ -18,13 +19,16 @@ pub struct ModelInfo {
     pub summary: &'static str,
     pub params: &'static [ParamSpec],
     pub build: fn(&Params) -> Result<Model>,
+    /// Overrides that make a small instance, for tests that loop over the catalogue.
+    pub small: &'static [(&'static str, &'static str)],
 }
 
 /// Every model the testbed knows.
 pub const CATALOGUE: &[ModelInfo] = &[
-    ModelInfo { name: "oscillator", summary: oscillator::SUMMARY, params: &oscillator::SPECS, build: oscillator::build },
-    ModelInfo { name: "chain", summary: chain::SUMMARY, params: &chain::SPECS, build: chain::build },
-    ModelInfo { name: "cube", summary: cube::SUMMARY, params: &cube::SPECS, build: cube::build },
+    ModelInfo { name: "oscillator", summary: oscillator::SUMMARY, params: &oscillator::SPECS, build: oscillator::build, small: &[] },
+    ModelInfo { name: "chain", summary: chain::SUMMARY, params: &chain::SPECS, build: chain::build, small: &[("n", "4")] },
+    ModelInfo { name: "cube", summary: cube::SUMMARY, params: &cube::SPECS, build: cube::build, small: &[("n", "3")] },
+    ModelInfo { name: "cloth", summary: cloth::SUMMARY, params: &cloth::SPECS, build: cloth::build, small: &[("n", "4")] },
 ];
 
 /// The registry entry called `name`.
@@ -34,6 +38,12 @@ pub fn info(name: &str) -> Result<&'static ModelInfo> {
         name: name.to_string(),
         known: CATALOGUE.iter().map(|m| m.name).collect::<Vec<_>>().join(", "),
     })
+}
+
+/// Build the small test instance of a catalogue model.
+pub fn build_small(info: &ModelInfo) -> Result<Model> {
+    let p: Vec<(String, String)> = info.small.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+    build(info.name, &p)
 }
 
 /// Build model `name` with parameter overrides `key=value`.

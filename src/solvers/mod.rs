@@ -4,6 +4,7 @@
 //! buffers), then values many times (`factor`), then right-hand sides (`solve`). Nothing is
 //! allocated after `analyze`.
 
+pub mod banded_cholesky;
 pub mod cg;
 pub mod dense_lu;
 pub mod sparse_cholesky;
@@ -33,13 +34,14 @@ pub trait LinearSolver: Send {
 }
 
 /// The linear solvers by name; `auto` picks one from the system's size and symmetry.
-pub const NAMES: [&str; 5] = ["auto", "dense-lu", "sparse-cholesky", "sparse-lu", "cg"];
+pub const NAMES: [&str; 6] = ["auto", "dense-lu", "banded-cholesky", "sparse-cholesky", "sparse-lu", "cg"];
 
 /// One line per solver for `pbm list`.
 pub fn descriptions() -> Vec<(&'static str, &'static str)> {
     vec![
-        ("auto", "dense-lu up to 64 unknowns, else sparse-cholesky for symmetric systems (falling back to sparse-lu if not positive definite), else sparse-lu"),
+        ("auto", "symmetric: banded-cholesky when the band is narrow (n·b² < 50·nnz), else sparse-cholesky, either falling back to sparse-lu if not positive definite; otherwise sparse-lu; dense-lu up to 8 unknowns"),
         ("dense-lu", "dense LU with partial pivoting (faer); for small systems"),
+        ("banded-cholesky", "Cholesky LLᵀ of the band in the natural ordering, O(n·b²); chains and other narrow-band SPD systems"),
         ("sparse-cholesky", "faer sparse Cholesky LLᵀ, symbolic analysis reused across steps; symmetric positive definite systems"),
         ("sparse-lu", "faer sparse LU with partial pivoting, symbolic analysis reused across steps"),
         ("cg", "Jacobi-preconditioned conjugate gradients, warm-started; symmetric positive definite systems"),
@@ -55,65 +57,95 @@ pub fn validate_name(name: &str) -> Result<()> {
     }
 }
 
-/// Build the solver called `name` for a system of `n` unknowns whose matrix is symmetric or not.
-pub fn by_name(name: &str, n: usize, symmetric: bool) -> Result<Box<dyn LinearSolver>> {
+/// Build the solver called `name` for a system whose matrix is symmetric or not.
+pub fn by_name(name: &str, symmetric: bool) -> Result<Box<dyn LinearSolver>> {
     validate_name(name)?;
     Ok(match name {
         "dense-lu" => Box::new(dense_lu::DenseLu::default()),
+        "banded-cholesky" => Box::new(banded_cholesky::BandedCholesky::default()),
         "sparse-cholesky" => Box::new(sparse_cholesky::SparseCholesky::default()),
         "sparse-lu" => Box::new(sparse_lu::SparseLu::default()),
         "cg" => Box::new(cg::JacobiCg::default()),
-        _ => auto(n, symmetric),
+        _ => Box::new(Auto { symmetric, ..Auto::default() }),
     })
 }
 
-/// The automatic choice: dense LU for tiny systems; sparse Cholesky (with an LU fallback) for
-/// symmetric ones; sparse LU otherwise.
-pub fn auto(n: usize, symmetric: bool) -> Box<dyn LinearSolver> {
-    if n <= 64 {
-        Box::new(dense_lu::DenseLu::default())
-    } else if symmetric {
-        Box::new(CholeskyOrLu::default())
-    } else {
-        Box::new(sparse_lu::SparseLu::default())
+/// The automatic choice, made in `analyze` from the pattern: dense LU for tiny systems; for
+/// symmetric ones banded Cholesky when the band is narrow (`n·b² < 50·nnz`: a chain), else
+/// sparse Cholesky, either with a fallback to sparse LU; sparse LU otherwise.
+#[derive(Default)]
+pub struct Auto {
+    symmetric: bool,
+    inner: Option<Box<dyn LinearSolver>>,
+}
+
+impl LinearSolver for Auto {
+    fn name(&self) -> &'static str {
+        self.inner.as_ref().map_or("auto", |s| s.name())
+    }
+    fn analyze(&mut self, a: &CscMatrix) -> Result<()> {
+        let b = banded_cholesky::bandwidth(a);
+        let mut inner: Box<dyn LinearSolver> = if a.n <= 8 {
+            Box::new(dense_lu::DenseLu::default())
+        } else if self.symmetric && a.n * b * b < 50 * a.nnz() {
+            Box::new(CholeskyOrLu::new(Box::new(banded_cholesky::BandedCholesky::default())))
+        } else if self.symmetric {
+            Box::new(CholeskyOrLu::new(Box::new(sparse_cholesky::SparseCholesky::default())))
+        } else {
+            Box::new(sparse_lu::SparseLu::default())
+        };
+        inner.analyze(a)?;
+        self.inner = Some(inner);
+        Ok(())
+    }
+    fn factor(&mut self, a: &CscMatrix) -> Result<()> {
+        self.inner.as_mut().expect("analyze before factor").factor(a)
+    }
+    fn solve(&mut self, a: &CscMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo> {
+        self.inner.as_mut().expect("analyze before solve").solve(a, b, x)
     }
 }
 
 /// Sparse Cholesky that switches to sparse LU for the rest of the run the first time a
 /// factorisation finds the matrix not positive definite (stiff springs under compression).
-#[derive(Default)]
+/// Both are analysed up front so the switch allocates nothing mid-run.
 pub struct CholeskyOrLu {
-    chol: sparse_cholesky::SparseCholesky,
-    lu: Option<sparse_lu::SparseLu>,
+    chol: Box<dyn LinearSolver>,
+    lu: sparse_lu::SparseLu,
+    use_lu: bool,
+}
+
+impl CholeskyOrLu {
+    /// Wrap a Cholesky-type solver with an LU fallback.
+    pub fn new(chol: Box<dyn LinearSolver>) -> CholeskyOrLu {
+        CholeskyOrLu { chol, lu: sparse_lu::SparseLu::default(), use_lu: false }
+    }
 }
 
 impl LinearSolver for CholeskyOrLu {
     fn name(&self) -> &'static str {
-        if self.lu.is_some() {
+        if self.use_lu {
             "sparse-lu"
         } else {
-            "sparse-cholesky"
+            self.chol.name()
         }
     }
     fn analyze(&mut self, a: &CscMatrix) -> Result<()> {
-        self.chol.analyze(a)
+        self.chol.analyze(a)?;
+        self.lu.analyze(a)
     }
     fn factor(&mut self, a: &CscMatrix) -> Result<()> {
-        if let Some(lu) = &mut self.lu {
-            return lu.factor(a);
+        if !self.use_lu && self.chol.factor(a).is_ok() {
+            return Ok(());
         }
-        if self.chol.factor(a).is_err() {
-            let mut lu = sparse_lu::SparseLu::default();
-            lu.analyze(a)?;
-            lu.factor(a)?;
-            self.lu = Some(lu);
-        }
-        Ok(())
+        self.use_lu = true;
+        self.lu.factor(a)
     }
     fn solve(&mut self, a: &CscMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo> {
-        match &mut self.lu {
-            Some(lu) => lu.solve(a, b, x),
-            None => self.chol.solve(a, b, x),
+        if self.use_lu {
+            self.lu.solve(a, b, x)
+        } else {
+            self.chol.solve(a, b, x)
         }
     }
 }

@@ -1,0 +1,407 @@
+//! Energy-drift experiment: total energy over long runs of the undamped models for every
+//! integrator at several steps `h`.
+//!
+//! Energy is measured above the rest state, `ε(t) = (E(t) − E_rest)/(E(0) − E_rest)` with
+//! `E_rest` the static equilibrium's energy ([`crate::stability::rest_energy`]); the drift rate
+//! of a run to `T` is the mean exponential rate `r = ln ε(T) / T` (1/s): `r > 0` energy grows,
+//! `r < 0` it decays. Also reported: the largest deviation `δ = max_t |ε(t) − 1|`.
+//!
+//! Output: `reports/energy-drift/{energy_<model>.csv, drift.csv, summary.json, *.png, *.svg}`.
+
+use std::path::Path;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::stability::{check_integrators, csv_text, fit_loglog, num, params_cell, progress_bar, sci, with_param, LogLogFit};
+use super::{FigureEntry, Report};
+use crate::driver::{self, EnergyRecorder, RunConfig};
+use crate::error::{PbmError, Result};
+use crate::integrators::{self, NewtonSettings};
+use crate::models;
+use crate::output;
+use crate::plot::{Figure, LegendPosition, Series};
+
+/// What the energy-drift experiment runs.
+#[derive(Debug, Clone, Serialize)]
+pub struct Options {
+    /// Models with overrides; damping (`c`) and friction (`mu`) are switched off where the model has them.
+    pub models: Vec<(String, Vec<(String, String)>)>,
+    pub integrators: Vec<String>,
+    /// Steps `h` (s).
+    pub h_values: Vec<f64>,
+    /// Run length (s) for models with at most `large_dofs` dofs.
+    pub t_end: f64,
+    /// Run length (s) for larger models.
+    pub t_end_large: f64,
+    pub large_dofs: usize,
+    /// At most this many rows of `ε(t)` per run in the CSV.
+    pub max_rows: usize,
+    /// Index into `h_values` of the step shown in the energy-over-time figures.
+    pub show_h: usize,
+    pub progress: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            models: super::default_models(),
+            integrators: integrators::NAMES.iter().map(|s| s.to_string()).collect(),
+            h_values: vec![1e-3, 2e-3, 4e-3, 8e-3],
+            t_end: 20.0,
+            t_end_large: 2.0,
+            large_dofs: 100,
+            max_rows: 1000,
+            show_h: 1,
+            progress: true,
+        }
+    }
+}
+
+impl Options {
+    /// A few-second version for the tests: the undamped oscillator, four integrators.
+    pub fn tiny() -> Options {
+        Options {
+            models: vec![("oscillator".into(), vec![])],
+            integrators: ["explicit-euler", "symplectic-euler", "backward-euler", "implicit-midpoint"]
+                .iter()
+                .map(|s| s.to_string())
+                .collect(),
+            h_values: vec![1e-3, 2e-3, 4e-3],
+            t_end: 5.0,
+            max_rows: 200,
+            progress: false,
+            ..Options::default()
+        }
+    }
+}
+
+/// One run: model × integrator × h.
+#[derive(Debug, Clone, Serialize)]
+pub struct DriftRow {
+    pub model: String,
+    pub params: String,
+    pub integrator: String,
+    pub h: f64,
+    pub t_end: f64,
+    /// `completed`, `blow-up` (non-finite state) or `failed: <error>`.
+    pub outcome: String,
+    /// Time reached (s): `t_end`, or where the run blew up or failed.
+    pub t_reached: f64,
+    pub e_rest: f64,
+    pub e0: f64,
+    /// `ε(T)` at the end of a completed run.
+    pub eps_final: Option<f64>,
+    /// `ln ε(T) / T` (1/s), completed runs only.
+    pub drift_rate: Option<f64>,
+    /// `max_t |ε(t) − 1|` over the recorded run.
+    pub max_rel_dev: f64,
+    pub wall_s: f64,
+}
+
+/// Fitted slopes per model and integrator.
+#[derive(Debug, Clone, Serialize)]
+pub struct SlopeRow {
+    pub model: String,
+    pub integrator: String,
+    /// log-log fit of `|drift_rate|` against `h` over the completed runs.
+    pub drift_rate_fit: Option<LogLogFit>,
+    /// log-log fit of `max_rel_dev` against `h` over the completed runs.
+    pub max_dev_fit: Option<LogLogFit>,
+    /// Sign of the drift rate at every completed `h`: +1, −1, or 0 if mixed.
+    pub sign: i32,
+    pub blow_ups: usize,
+}
+
+#[derive(Serialize)]
+struct Summary<'a> {
+    experiment: &'static str,
+    definitions: Definitions,
+    options: &'a Options,
+    notes: &'a [String],
+    runs: &'a [DriftRow],
+    slopes: &'a [SlopeRow],
+    wall_s: f64,
+}
+
+#[derive(Serialize)]
+struct Definitions {
+    relative_energy: &'static str,
+    drift_rate: &'static str,
+    max_rel_dev: &'static str,
+    fits: &'static str,
+}
+
+/// Overrides that make a model conservative: `c = 0` and `mu = 0` where it has them.
+fn undamped(name: &str, overrides: &[(String, String)]) -> Result<Vec<(String, String)>> {
+    let info = models::info(name)?;
+    let mut p = overrides.to_vec();
+    for key in ["c", "mu"] {
+        if info.params.iter().any(|s| s.name == key) {
+            p = with_param(&p, key, "0".into());
+        }
+    }
+    Ok(p)
+}
+
+struct RunResult {
+    row: DriftRow,
+    /// Subsampled `(t, ε)`.
+    series: Vec<(f64, f64)>,
+}
+
+fn run_one(model_name: &str, params: &[(String, String)], integrator: &str, h: f64, opts: &Options) -> Result<RunResult> {
+    let model = models::build(model_name, params)?;
+    let integ = integrators::by_name(integrator, NewtonSettings::default())?;
+    let t_end = if model.ndof() > opts.large_dofs { opts.t_end_large } else { opts.t_end };
+    let steps = (t_end / h).round().max(1.0) as usize;
+    let e_rest = crate::stability::rest_energy(&model);
+    let mut rec = EnergyRecorder::with_capacity(steps);
+    let t0 = std::time::Instant::now();
+    let outcome = driver::run(&model, integ.as_ref(), &RunConfig::new(h, steps), &mut [&mut rec]);
+    let wall_s = t0.elapsed().as_secs_f64();
+    let e0 = rec.rows.first().map(|r| r[3]).unwrap_or(f64::NAN);
+    let scale = e0 - e_rest;
+    if !(scale > 0.0) {
+        return Err(PbmError::InvalidSetting { what: "initial energy above rest", requirement: "positive", value: format!("{scale}") });
+    }
+    let eps = |r: &[f64; 4]| (r[3] - e_rest) / scale;
+    let outcome_s = match &outcome {
+        Ok(_) => "completed".to_string(),
+        Err(PbmError::NonFiniteState { .. }) => "blow-up".to_string(),
+        Err(e) => format!("failed: {e}"),
+    };
+    let max_rel_dev = rec.rows.iter().map(|r| (eps(r) - 1.0).abs()).filter(|d| d.is_finite()).fold(0.0, f64::max);
+    let last = rec.rows.last().copied();
+    let (eps_final, drift_rate) = match (&outcome, last) {
+        (Ok(_), Some(r)) => (Some(eps(&r)), Some(eps(&r).ln() / r[0])),
+        _ => (None, None),
+    };
+    let stride = rec.rows.len().div_ceil(opts.max_rows.max(2)).max(1);
+    let mut series: Vec<(f64, f64)> = rec.rows.iter().step_by(stride).map(|r| (r[0], eps(r))).collect();
+    if let Some(r) = last {
+        if series.last().map(|p| p.0) != Some(r[0]) && series.len() < opts.max_rows.max(2) {
+            series.push((r[0], eps(&r)));
+        }
+    }
+    Ok(RunResult {
+        row: DriftRow {
+            model: model_name.to_string(),
+            params: params_cell(params),
+            integrator: integrator.to_string(),
+            h,
+            t_end,
+            outcome: outcome_s,
+            t_reached: last.map(|r| r[0]).unwrap_or(0.0),
+            e_rest,
+            e0,
+            eps_final,
+            drift_rate,
+            max_rel_dev,
+            wall_s,
+        },
+        series,
+    })
+}
+
+/// Run the energy-drift experiment, writing into `reports_dir/energy-drift/`.
+pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
+    let start = std::time::Instant::now();
+    check_integrators(&opts.integrators)?;
+    for &h in &opts.h_values {
+        integrators::check_step(h)?;
+    }
+    let dir = reports_dir.join("energy-drift");
+    output::ensure_dir(&dir)?;
+    let mut notes = Vec::new();
+    let mut cases = Vec::new();
+    for (name, overrides) in &opts.models {
+        match undamped(name, overrides).and_then(|p| models::build(name, &p).map(|_| p)) {
+            Ok(p) => cases.push((name.clone(), p)),
+            Err(e) => notes.push(format!("skipped model {name}: {e}")),
+        }
+    }
+    let jobs: Vec<(usize, String, f64)> = (0..cases.len())
+        .flat_map(|c| opts.integrators.iter().flat_map(move |i| opts.h_values.iter().map(move |&h| (c, i.clone(), h))))
+        .collect();
+    let bar = progress_bar(jobs.len(), "energy-drift: runs", opts.progress);
+    let results: Vec<std::result::Result<RunResult, String>> = jobs
+        .par_iter()
+        .map(|(c, integ, h)| {
+            let r = run_one(&cases[*c].0, &cases[*c].1, integ, *h, opts).map_err(|e| format!("{} / {integ} / h={h}: {e}", cases[*c].0));
+            bar.inc(1);
+            r
+        })
+        .collect();
+    bar.finish_and_clear();
+    let mut runs: Vec<RunResult> = Vec::new();
+    for r in results {
+        match r {
+            Ok(r) => runs.push(r),
+            Err(e) => notes.push(e),
+        }
+    }
+
+    // CSVs
+    let mut data = Vec::new();
+    for (name, _) in &cases {
+        let rows: Vec<Vec<String>> = runs
+            .iter()
+            .filter(|r| &r.row.model == name)
+            .flat_map(|r| {
+                r.series.iter().map(move |(t, e)| vec![r.row.integrator.clone(), format!("{}", r.row.h), format!("{t}"), format!("{e}")])
+            })
+            .collect();
+        let file = format!("energy_{name}.csv");
+        output::write_atomic(&dir.join(&file), csv_text(&["integrator", "h", "t", "energy_rel"], &rows).as_bytes())?;
+        data.push(format!("energy-drift/{file}"));
+    }
+    let header = [
+        "model", "params", "integrator", "h", "t_end", "outcome", "t_reached", "e_rest", "e0", "eps_final", "drift_rate",
+        "max_rel_dev", "wall_s",
+    ];
+    let drift_rows: Vec<Vec<String>> = runs
+        .iter()
+        .map(|r| {
+            let d = &r.row;
+            vec![
+                d.model.clone(),
+                d.params.clone(),
+                d.integrator.clone(),
+                format!("{}", d.h),
+                format!("{}", d.t_end),
+                d.outcome.split(':').next().unwrap_or("").to_string(),
+                format!("{}", d.t_reached),
+                format!("{}", d.e_rest),
+                format!("{}", d.e0),
+                num(d.eps_final),
+                num(d.drift_rate),
+                format!("{}", d.max_rel_dev),
+                format!("{:.4}", d.wall_s),
+            ]
+        })
+        .collect();
+    output::write_atomic(&dir.join("drift.csv"), csv_text(&header, &drift_rows).as_bytes())?;
+    data.push("energy-drift/drift.csv".into());
+
+    // Slopes
+    let mut slopes = Vec::new();
+    for (name, _) in &cases {
+        for integ in &opts.integrators {
+            let mine: Vec<&DriftRow> = runs.iter().map(|r| &r.row).filter(|r| &r.model == name && &r.integrator == integ).collect();
+            if mine.is_empty() {
+                continue;
+            }
+            let done: Vec<&&DriftRow> = mine.iter().filter(|r| r.drift_rate.is_some()).collect();
+            let rate_pts: Vec<(f64, f64)> = done.iter().map(|r| (r.h, r.drift_rate.unwrap().abs())).collect();
+            let dev_pts: Vec<(f64, f64)> = done.iter().map(|r| (r.h, r.max_rel_dev)).collect();
+            let pos = done.iter().all(|r| r.drift_rate.unwrap() > 0.0);
+            let neg = done.iter().all(|r| r.drift_rate.unwrap() < 0.0);
+            slopes.push(SlopeRow {
+                model: name.clone(),
+                integrator: integ.clone(),
+                drift_rate_fit: fit_loglog(&rate_pts),
+                max_dev_fit: fit_loglog(&dev_pts),
+                sign: if done.is_empty() { 0 } else if pos { 1 } else if neg { -1 } else { 0 },
+                blow_ups: mine.iter().filter(|r| r.outcome == "blow-up").count(),
+            });
+        }
+    }
+
+    // Figures
+    let mut figures = Vec::new();
+    let h_show = opts.h_values.get(opts.show_h).or(opts.h_values.first()).copied();
+    for (name, _) in &cases {
+        let mine: Vec<&RunResult> = runs.iter().filter(|r| &r.row.model == name).collect();
+        if let Some(hs) = h_show {
+            let title = format!("Energy over time: {name}, h = {hs} s");
+            let mut fig = Figure::new(title.clone(), "time t [s]", "energy above rest ε(t) = (E − E_rest)/(E₀ − E_rest) [-]");
+            fig.y_log = true;
+            let mut parts = Vec::new();
+            for integ in &opts.integrators {
+                if let Some(r) = mine.iter().find(|r| &r.row.integrator == integ && r.row.h == hs) {
+                    let label = if r.row.outcome == "blow-up" { format!("{integ} (blew up at t = {:.3} s)", r.row.t_reached) } else { integ.clone() };
+                    fig.series.push(Series::line(label, r.series.clone()));
+                    match r.row.eps_final {
+                        Some(e) => parts.push(format!("{integ} {}", sci(e))),
+                        None => parts.push(format!("{integ} {} at t = {:.3} s", r.row.outcome, r.row.t_reached)),
+                    }
+                }
+            }
+            let file = format!("energy_{name}");
+            fig.save(&dir.join(&file))?;
+            let t_end = mine.first().map(|r| r.row.t_end).unwrap_or(opts.t_end);
+            let caption = format!(
+                "Energy above rest of the undamped {name} over {t_end} s at h = {hs} s, relative to its initial value (log scale). Final ε(T): {}.",
+                parts.join(", ")
+            );
+            figures.push(FigureEntry { file: format!("energy-drift/{file}"), title, caption });
+        }
+        // drift rate against h
+        let title = format!("Energy drift rate against step: {name}");
+        let mut fig = Figure::new(title.clone(), "step h [s]", "|drift rate| |ln ε(T)|/T [1/s]");
+        fig.x_log = true;
+        fig.y_log = true;
+        fig.legend = LegendPosition::Auto;
+        let mut parts = Vec::new();
+        for integ in &opts.integrators {
+            let pts: Vec<(f64, f64)> = mine
+                .iter()
+                .filter(|r| &r.row.integrator == integ)
+                .filter_map(|r| Some((r.row.h, r.row.drift_rate?.abs())))
+                .collect();
+            let s = slopes.iter().find(|s| &s.model == name && &s.integrator == integ);
+            let label = match s.and_then(|s| s.drift_rate_fit) {
+                Some(f) => format!("{integ} (slope {:.2})", f.slope),
+                None => integ.clone(),
+            };
+            if let Some(s) = s {
+                let sign = match s.sign {
+                    1 => "growth",
+                    -1 => "decay",
+                    _ => "mixed sign",
+                };
+                let slope = s.drift_rate_fit.map(|f| format!("slope {:.2} ± {:.2}", f.slope, f.slope_stderr)).unwrap_or_else(|| "no fit".into());
+                let blow = if s.blow_ups > 0 { format!(", {} blow-up(s)", s.blow_ups) } else { String::new() };
+                parts.push(format!("{integ} {sign}, {slope}{blow}"));
+            }
+            if !pts.is_empty() {
+                fig.series.push(Series::line_and_points(label, pts));
+            }
+        }
+        let file = format!("drift_{name}");
+        fig.save(&dir.join(&file))?;
+        let im = mine
+            .iter()
+            .filter(|r| r.row.integrator == "implicit-midpoint" && r.row.outcome == "completed")
+            .map(|r| r.row.max_rel_dev)
+            .fold(None, |a: Option<f64>, d| Some(a.map_or(d, |a| a.max(d))));
+        let se = slopes.iter().find(|s| &s.model == name && s.integrator == "symplectic-euler").and_then(|s| s.max_dev_fit);
+        let mut caption = format!("Drift rate r = ln ε(T)/T of the undamped {name} against h, with least-squares log-log slopes: {}.", parts.join("; "));
+        if let Some(f) = se {
+            caption += &format!(" Symplectic Euler's energy error stays bounded, its largest deviation max|ε − 1| scaling with slope {:.2}.", f.slope);
+        }
+        if let Some(d) = im {
+            caption += &format!(" Implicit midpoint's largest deviation is {} over all h.", sci(d));
+        }
+        figures.push(FigureEntry { file: format!("energy-drift/{file}"), title, caption });
+    }
+
+    let summary = Summary {
+        experiment: "energy-drift",
+        definitions: Definitions {
+            relative_energy: "ε(t) = (E(t) − E_rest)/(E(0) − E_rest), E = kinetic + potential, E_rest = energy of the static equilibrium (stability::rest_energy)",
+            drift_rate: "r = ln ε(T) / T in 1/s over a completed run of length T (positive: growth, negative: decay); blow-ups (non-finite state) have none",
+            max_rel_dev: "max over the run of |ε(t) − 1|",
+            fits: "least-squares line of log10 |r| (or log10 max_rel_dev) against log10 h over the completed runs; slope_stderr is the slope's standard error",
+        },
+        options: opts,
+        notes: &notes,
+        runs: &runs.iter().map(|r| r.row.clone()).collect::<Vec<_>>(),
+        slopes: &slopes,
+        wall_s: start.elapsed().as_secs_f64(),
+    };
+    output::write_json(&dir.join("summary.json"), &summary)?;
+    data.push("energy-drift/summary.json".into());
+    Ok(Report { experiment: "energy-drift".into(), figures, data })
+}

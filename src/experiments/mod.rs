@@ -1,0 +1,44 @@
+//! Experiments: measurements of how each integrator behaves on each model, written as data
+//! (CSV, `summary.json`) and figures (PNG + SVG) into `reports/<experiment>/`.
+//!
+//! Each experiment is a module with an `Options` struct (sweep ranges, models; `Default` is the
+//! size the committed reports use, `tiny()` the size the tests use) and a `run(&Options, &Path)`
+//! that returns a [`Report`]. The binaries under `experiments/` parse options and call `run`;
+//! `reports` runs them all and writes `reports/README.md` from the returned captions.
+
+use serde::Serialize;
+
+/// A figure written by an experiment, with a caption whose numbers come from the measured data.
+#[derive(Debug, Clone, Serialize)]
+pub struct FigureEntry {
+    /// Path relative to `reports/` without extension (both `.png` and `.svg` exist).
+    pub file: String,
+    pub title: String,
+    /// Two or three sentences, numbers generated from the data.
+    pub caption: String,
+}
+
+/// What an experiment returns: its figures and data files, for the reports index.
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    pub experiment: String,
+    pub figures: Vec<FigureEntry>,
+    /// Data files relative to `reports/`.
+    pub data: Vec<String>,
+}
+
+/// Models every experiment runs over (small sizes so sweeps stay fast); cloth and hair join
+/// here when they land.
+pub fn default_models() -> Vec<(String, Vec<(String, String)>)> {
+    vec![
+        ("oscillator".into(), vec![]),
+        ("chain".into(), vec![]),
+        ("cube".into(), vec![]),
+    ]
+}
+pub mod newton;
+pub mod scaling;
+pub mod blowup;
+pub mod stability;
+pub mod energy_drift;
+pub mod convergence;

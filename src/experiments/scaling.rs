@@ -1,0 +1,331 @@
+//! Cost of one semi-implicit step against the number of degrees of freedom, per linear solver,
+//! on chains (banded systems) and cubes (3-D lattices). Writes `timings.csv`, `summary.json`
+//! and log-log figures with fitted exponents into `<reports>/scaling/`. Timings are medians of
+//! repeats after a warm-up, and depend on the machine.
+
+use std::path::Path;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use super::newton::{build_model, fitted_exponent, progress_bar, write_csv};
+use super::{FigureEntry, Report};
+use crate::error::Result;
+use crate::integrators::{Integrator, State, Workspace};
+use crate::integrators::semi_implicit::SemiImplicit;
+use crate::model::Model;
+use crate::output;
+use crate::plot::{Figure, Series};
+
+/// What to time.
+#[derive(Debug, Clone, Serialize)]
+pub struct Options {
+    /// Chain sizes (free particles; 3n dofs).
+    pub chain_ns: Vec<usize>,
+    /// Cube sizes (particles per edge; 3n³ dofs). Skipped with a note if the cube does not build.
+    pub cube_ns: Vec<usize>,
+    pub solvers: Vec<String>,
+    /// dense-lu is timed only up to this many dofs.
+    pub dense_max_dofs: usize,
+    /// Step size (s).
+    pub h: f64,
+    /// Untimed steps before the repeats.
+    pub warmup_steps: usize,
+    /// Most steps timed per repeat (fewer for slow cases, at least `min_steps_per_repeat`).
+    pub steps_per_repeat: usize,
+    pub min_steps_per_repeat: usize,
+    /// Wall time a repeat aims for (s); decides the steps per repeat between the two bounds.
+    pub target_repeat_s: f64,
+    pub repeats: usize,
+    /// A solver is not timed on larger sizes of a family once a step took longer than this (s).
+    pub max_step_s: f64,
+    pub progress: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            chain_ns: vec![100, 250, 630, 1600, 4000, 10000],
+            cube_ns: (3..=10).collect(),
+            solvers: vec!["dense-lu".into(), "sparse-cholesky".into(), "sparse-lu".into(), "cg".into()],
+            dense_max_dofs: 1000,
+            h: 1e-2,
+            warmup_steps: 3,
+            steps_per_repeat: 30,
+            min_steps_per_repeat: 1,
+            target_repeat_s: 0.05,
+            repeats: 5,
+            max_step_s: 0.25,
+            progress: true,
+        }
+    }
+}
+
+impl Options {
+    /// A few-second version for the tests.
+    pub fn tiny() -> Options {
+        Options {
+            chain_ns: vec![500, 1500, 5000],
+            cube_ns: vec![3, 4],
+            solvers: vec!["sparse-cholesky".into(), "cg".into()],
+            steps_per_repeat: 20,
+            target_repeat_s: 0.03,
+            repeats: 5,
+            progress: false,
+            ..Options::default()
+        }
+    }
+}
+
+/// One timed case.
+#[derive(Debug, Clone, Serialize)]
+pub struct Timing {
+    pub family: String,
+    pub n: usize,
+    pub dofs: usize,
+    pub solver: String,
+    /// Median over repeats of the mean time per step (s); NaN if the case failed.
+    pub median_step_s: f64,
+    pub min_step_s: f64,
+    pub max_step_s: f64,
+    pub steps_per_repeat: usize,
+    pub failure: Option<String>,
+}
+
+/// The model of a family at size `n`. The cube starts high above the ground so that no contact
+/// (and no unsymmetric friction Jacobian) appears while it is timed.
+fn family_model(family: &str, n: usize) -> Result<Model> {
+    match family {
+        "cube" => build_model("cube", &[("n", n.to_string()), ("height", "1000".into())]),
+        _ => build_model(family, &[("n", n.to_string())]),
+    }
+}
+
+fn time_case(opts: &Options, model: &Model, solver: &str) -> Result<(Vec<f64>, usize)> {
+    let si = SemiImplicit;
+    let mut ws = Workspace::new(model, solver)?;
+    si.prepare(model, &mut ws)?;
+    let mut s = State::initial(model);
+    for _ in 0..opts.warmup_steps.max(1) {
+        si.step(model, &mut s, opts.h, &mut ws)?;
+    }
+    let t = Instant::now();
+    si.step(model, &mut s, opts.h, &mut ws)?;
+    let one = t.elapsed().as_secs_f64().max(1e-9);
+    let steps = ((opts.target_repeat_s / one).ceil() as usize).clamp(opts.min_steps_per_repeat.max(1), opts.steps_per_repeat.max(1));
+    let mut per_step = Vec::with_capacity(opts.repeats);
+    for _ in 0..opts.repeats.max(1) {
+        let t = Instant::now();
+        for _ in 0..steps {
+            si.step(model, &mut s, opts.h, &mut ws)?;
+        }
+        per_step.push(t.elapsed().as_secs_f64() / steps as f64);
+    }
+    Ok((per_step, steps))
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        f64::NAN
+    } else if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+#[derive(Serialize)]
+struct Exponent {
+    family: String,
+    solver: String,
+    /// Least-squares slope of log(time per step) against log(dofs).
+    exponent: Option<f64>,
+    dofs_range: (usize, usize),
+}
+
+#[derive(Serialize)]
+struct Summary<'a> {
+    experiment: &'static str,
+    timings_machine_dependent: bool,
+    note: &'static str,
+    threads: usize,
+    options: &'a Options,
+    skipped: &'a [String],
+    exponents: &'a [Exponent],
+    timings: &'a [Timing],
+}
+
+/// The fitted exponent of `solver` on `family` from the timings.
+fn exponent_of(timings: &[Timing], family: &str, solver: &str) -> Option<f64> {
+    let pts: Vec<(f64, f64)> =
+        timings.iter().filter(|t| t.family == family && t.solver == solver).map(|t| (t.dofs as f64, t.median_step_s)).collect();
+    fitted_exponent(&pts)
+}
+
+/// Run the experiment, writing into `reports_dir/scaling/`.
+pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
+    let dir = reports_dir.join("scaling");
+    output::ensure_dir(&dir)?;
+    let mut skipped = Vec::new();
+    let mut families = vec![("chain", opts.chain_ns.clone())];
+    if !opts.cube_ns.is_empty() {
+        match family_model("cube", opts.cube_ns[0]) {
+            Ok(_) => families.push(("cube", opts.cube_ns.clone())),
+            Err(e) => skipped.push(format!("cube: {e}")),
+        }
+    }
+    let mut cases = Vec::new();
+    for (family, ns) in &families {
+        for &n in ns {
+            let dofs = if *family == "cube" { 3 * n * n * n } else { 3 * n };
+            for solver in &opts.solvers {
+                if solver == "dense-lu" && dofs > opts.dense_max_dofs {
+                    continue;
+                }
+                cases.push((*family, n, dofs, solver.clone()));
+            }
+        }
+    }
+    let bar = progress_bar(opts.progress, cases.len(), "scaling: timing");
+    let mut timings = Vec::new();
+    // Sequential on purpose: concurrent cases would disturb each other's timings.
+    for (family, n, dofs, solver) in cases {
+        bar.set_message(format!("scaling: {family} n = {n}, {solver}"));
+        let too_slow = timings
+            .iter()
+            .any(|t: &Timing| t.family == family && t.solver == solver && t.median_step_s > opts.max_step_s);
+        if too_slow {
+            skipped.push(format!("{family} n = {n} with {solver}: not timed, a smaller size already took over {} s a step", opts.max_step_s));
+            bar.inc(1);
+            continue;
+        }
+        let result = family_model(family, n).and_then(|m| time_case(opts, &m, &solver));
+        let row = match result {
+            Ok((per_step, steps)) => Timing {
+                family: family.into(),
+                n,
+                dofs,
+                solver: solver.clone(),
+                min_step_s: per_step.iter().copied().fold(f64::INFINITY, f64::min),
+                max_step_s: per_step.iter().copied().fold(0.0, f64::max),
+                median_step_s: median(per_step),
+                steps_per_repeat: steps,
+                failure: None,
+            },
+            Err(e) => {
+                skipped.push(format!("{family} n = {n} with {solver}: {e}"));
+                Timing {
+                    family: family.into(),
+                    n,
+                    dofs,
+                    solver: solver.clone(),
+                    median_step_s: f64::NAN,
+                    min_step_s: f64::NAN,
+                    max_step_s: f64::NAN,
+                    steps_per_repeat: 0,
+                    failure: Some(e.to_string()),
+                }
+            }
+        };
+        timings.push(row);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+
+    write_csv(
+        &dir.join("timings.csv"),
+        &["family", "n", "dofs", "solver", "median_step_s", "min_step_s", "max_step_s", "steps_per_repeat", "failed"],
+        &timings
+            .iter()
+            .map(|t| {
+                vec![
+                    t.family.clone(),
+                    t.n.to_string(),
+                    t.dofs.to_string(),
+                    t.solver.clone(),
+                    format!("{}", t.median_step_s),
+                    format!("{}", t.min_step_s),
+                    format!("{}", t.max_step_s),
+                    t.steps_per_repeat.to_string(),
+                    u8::from(t.failure.is_some()).to_string(),
+                ]
+            })
+            .collect::<Vec<_>>(),
+    )?;
+
+    let mut exponents = Vec::new();
+    let mut figures = Vec::new();
+    for (family, _) in &families {
+        let mut fig = Figure::new(
+            format!("Time per semi-implicit step, {family} (h = {} s)", opts.h),
+            "degrees of freedom [-]",
+            "time per step [s] (median of repeats)",
+        );
+        fig.x_log = true;
+        fig.y_log = true;
+        let mut parts = Vec::new();
+        for solver in &opts.solvers {
+            let sel: Vec<&Timing> = timings.iter().filter(|t| t.family == *family && &t.solver == solver).collect();
+            if sel.is_empty() {
+                continue;
+            }
+            let e = exponent_of(&timings, family, solver);
+            let d0 = sel.iter().map(|t| t.dofs).min().unwrap_or(0);
+            let d1 = sel.iter().map(|t| t.dofs).max().unwrap_or(0);
+            let label = match e {
+                Some(e) => format!("{solver} (exponent {e:.2})"),
+                None => format!("{solver} (no fit)"),
+            };
+            fig.series.push(Series::line_and_points(label, sel.iter().map(|t| (t.dofs as f64, t.median_step_s)).collect()));
+            let last = sel.iter().filter(|t| t.failure.is_none()).max_by_key(|t| t.dofs);
+            if let (Some(e), Some(l)) = (e, last) {
+                parts.push(format!("{solver} {e:.2} ({:.2} ms at {} dofs)", 1e3 * l.median_step_s, l.dofs));
+            }
+            exponents.push(Exponent { family: family.to_string(), solver: solver.clone(), exponent: e, dofs_range: (d0, d1) });
+        }
+        // Reference slope 1 through the first sparse-cholesky point (or the first point).
+        let anchor = timings
+            .iter()
+            .filter(|t| t.family == *family && t.failure.is_none())
+            .find(|t| t.solver == "sparse-cholesky")
+            .or_else(|| timings.iter().find(|t| t.family == *family && t.failure.is_none()));
+        if let Some(a) = anchor {
+            let dmax = timings.iter().filter(|t| t.family == *family).map(|t| t.dofs).max().unwrap_or(a.dofs) as f64;
+            let d0 = a.dofs as f64;
+            fig.series.push(Series::dashed("slope 1 (linear cost)", vec![(d0, 0.5 * a.median_step_s), (dmax, 0.5 * a.median_step_s * dmax / d0)]));
+        }
+        fig.save(&dir.join(format!("scaling_{family}")))?;
+        let structure = if *family == "chain" {
+            "A chain's system is banded (tridiagonal in blocks), so direct sparse solvers should cost O(dofs); dense LU grows like dofs³ for the factorisation."
+        } else {
+            "A cube's 3-D lattice gives fill-in in direct factorisations, so their exponents exceed 1."
+        };
+        figures.push(FigureEntry {
+            file: format!("scaling/scaling_{family}"),
+            title: fig.title.clone(),
+            caption: format!("Fitted exponents of time per step against dofs on the {family}: {}. {structure} Timings are machine-dependent.", parts.join("; ")),
+        });
+    }
+
+    let summary = Summary {
+        experiment: "scaling",
+        timings_machine_dependent: true,
+        note: "wall-clock timings on the machine that ran this; compare exponents, not absolute times",
+        threads: rayon::current_num_threads(),
+        options: opts,
+        skipped: &skipped,
+        exponents: &exponents,
+        timings: &timings,
+    };
+    output::write_json(&dir.join("summary.json"), &summary)?;
+    for s in &skipped {
+        eprintln!("scaling: skipped {s}");
+    }
+    Ok(Report {
+        experiment: "scaling".into(),
+        figures,
+        data: vec!["scaling/timings.csv".into(), "scaling/summary.json".into()],
+    })
+}

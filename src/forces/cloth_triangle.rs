@@ -1,0 +1,143 @@
+//! Shared pieces of the Baraff–Witkin cloth forces: the rest-state data of one triangle and the
+//! block layout of per-element Jacobians.
+//!
+//! For a triangle with nodes `x₀, x₁, x₂` and rest coordinates `(uₘ, vₘ)`, Baraff & Witkin 1998 §4.1:
+//!
+//! ```text
+//! [w_u w_v] = [Δx₁ Δx₂]·[Δu₁ Δu₂; Δv₁ Δv₂]⁻¹   ⇒   w_u = Σₘ αₘ·xₘ ,  w_v = Σₘ βₘ·xₘ
+//! ```
+//! with constant coefficients `αₘ = ∂λₘ/∂u`, `βₘ = ∂λₘ/∂v` (gradients of the linear hat functions).
+
+use nalgebra::{SMatrix, Vector3};
+
+/// How the damping force's `∂d/∂x` is formed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DampingJacobian {
+    /// The exact derivative (not symmetric when the damping is on).
+    Exact,
+    /// Baraff & Witkin 1998 §5: keep only `−k_d·(∂²C/∂x²)·Ċ`, drop `−k_d·(∂C/∂x)·(∂Ċ/∂x)ᵀ`
+    /// (symmetric, but not the derivative of the force: excluded from exact checks).
+    BaraffWitkin,
+}
+
+/// One triangle of the rest mesh.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClothTriangle {
+    /// `x` dof index of each node (`y[i..i + 3]` is its position).
+    pub nodes: [usize; 3],
+    /// `w_u = Σ αₘ·xₘ`.
+    pub alpha: [f64; 3],
+    /// `w_v = Σ βₘ·xₘ`.
+    pub beta: [f64; 3],
+    /// Rest area (m²).
+    pub area: f64,
+}
+
+impl ClothTriangle {
+    /// The triangle of nodes (dof indices) `nodes` with rest coordinates `uv`; `None` if degenerate.
+    pub fn new(nodes: [usize; 3], uv: [[f64; 2]; 3]) -> Option<ClothTriangle> {
+        let (du1, dv1) = (uv[1][0] - uv[0][0], uv[1][1] - uv[0][1]);
+        let (du2, dv2) = (uv[2][0] - uv[0][0], uv[2][1] - uv[0][1]);
+        let det = du1 * dv2 - du2 * dv1;
+        if det.abs() <= f64::MIN_POSITIVE {
+            return None;
+        }
+        // [Δu₁ Δu₂; Δv₁ Δv₂]⁻¹ = [Δv₂ −Δu₂; −Δv₁ Δu₁]/det
+        let (a1, a2) = (dv2 / det, -dv1 / det);
+        let (b1, b2) = (-du2 / det, du1 / det);
+        Some(ClothTriangle { nodes, alpha: [-a1 - a2, a1, a2], beta: [-b1 - b2, b1, b2], area: 0.5 * det.abs() })
+    }
+
+    /// `(w_u, w_v)` of the positions (or velocities) `y`.
+    pub fn w(&self, y: &[f64]) -> (Vector3<f64>, Vector3<f64>) {
+        let mut wu = Vector3::zeros();
+        let mut wv = Vector3::zeros();
+        for m in 0..3 {
+            let x = node(y, self.nodes[m]);
+            wu += self.alpha[m] * x;
+            wv += self.beta[m] * x;
+        }
+        (wu, wv)
+    }
+}
+
+/// The 3-vector of node `i` (its `x` dof index).
+pub fn node(y: &[f64], i: usize) -> Vector3<f64> {
+    Vector3::new(y[i], y[i + 1], y[i + 2])
+}
+
+/// Declare the dense `3k×3k` block pattern of an element with nodes `nodes` (dof indices) in
+/// both Jacobians: node pairs `(p, q)` in order, each block column-major.
+pub fn push_element_pattern(nodes: &[usize], dfdy: &mut Vec<(usize, usize)>, dfdv: &mut Vec<(usize, usize)>) {
+    for &p in nodes {
+        for &q in nodes {
+            for c in 0..3 {
+                for r in 0..3 {
+                    dfdy.push((p + r, q + c));
+                    dfdv.push((p + r, q + c));
+                }
+            }
+        }
+    }
+}
+
+/// Write an element matrix (`D = 3k`) into `out` in the order of [`push_element_pattern`];
+/// returns the number of values written.
+pub fn write_element<const D: usize>(m: &SMatrix<f64, D, D>, out: &mut [f64]) -> usize {
+    let k = D / 3;
+    let mut i = 0;
+    for a in 0..k {
+        for b in 0..k {
+            for c in 0..3 {
+                for r in 0..3 {
+                    out[i] = m[(3 * a + r, 3 * b + c)];
+                    i += 1;
+                }
+            }
+        }
+    }
+    i
+}
+
+/// Add `f` (element force, `D = 3k`) into the global vector at the element's nodes.
+pub fn scatter_force<const D: usize>(nodes: &[usize], f: &nalgebra::SVector<f64, D>, out: &mut [f64]) {
+    for (a, &p) in nodes.iter().enumerate() {
+        for r in 0..3 {
+            out[p + r] += f[3 * a + r];
+        }
+    }
+}
+
+/// `scale·M` added into the `(a, b)` 3×3 block of an element matrix.
+pub fn add_block<const D: usize>(k: &mut SMatrix<f64, D, D>, a: usize, b: usize, scale: f64, m: &nalgebra::Matrix3<f64>) {
+    for c in 0..3 {
+        for r in 0..3 {
+            k[(3 * a + r, 3 * b + c)] += scale * m[(r, c)];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn coefficients_reproduce_an_affine_map() {
+        // x = A·(u, v) + t for a 3×2 matrix A: w_u, w_v are A's columns.
+        let uv = [[0.1, 0.2], [0.5, 0.25], [0.2, 0.7]];
+        let t = ClothTriangle::new([0, 3, 6], uv).unwrap();
+        let a = [[1.1, -0.3], [0.2, 0.9], [0.4, 0.5]];
+        let mut y = vec![0.0; 9];
+        for m in 0..3 {
+            for r in 0..3 {
+                y[3 * m + r] = a[r][0] * uv[m][0] + a[r][1] * uv[m][1] + 0.3 * r as f64;
+            }
+        }
+        let (wu, wv) = t.w(&y);
+        for r in 0..3 {
+            assert!((wu[r] - a[r][0]).abs() < 1e-12 && (wv[r] - a[r][1]).abs() < 1e-12);
+        }
+        let area = 0.5 * ((0.4 * 0.5) - (0.1 * 0.05));
+        assert!((t.area - area).abs() < 1e-14);
+    }
+}

@@ -1,0 +1,267 @@
+//! Sparse Cholesky `LLᵀ` (faer) for symmetric positive definite systems, with the AMD ordering
+//! and symbolic factorisation computed once in `analyze`.
+
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
+};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par, Side};
+
+use super::{LinearSolver, SolveInfo};
+use crate::error::{PbmError, Result};
+use crate::sparse::CscMatrix;
+
+const NAME: &str = "sparse-cholesky";
+
+/// Sparse `A = P·L·Lᵀ·Pᵀ` (faer, AMD ordering); `factor` refills the lower triangle and runs
+/// the numeric factorisation into buffers allocated by `analyze`.
+#[derive(Default)]
+pub struct SparseCholesky {
+    ws: Option<Workspace>,
+    factored: bool,
+}
+
+/// Everything `analyze` builds.
+struct Workspace {
+    n: usize,
+    /// Stored entries of the analysed full matrix (a pattern check for `factor`).
+    nnz: usize,
+    /// The lower triangle (rows ≥ column) of `A` in CSC form, as faer is given it.
+    lower_col_ptr: Vec<usize>,
+    lower_row_idx: Vec<usize>,
+    lower_values: Vec<f64>,
+    /// Position in `CscMatrix::values` of each lower-triangle entry.
+    lower_src: Vec<usize>,
+    symbolic: SymbolicCholesky<usize>,
+    /// Values of `L`, laid out by `symbolic`.
+    l_values: Vec<f64>,
+    mem: MemBuffer,
+}
+
+impl Workspace {
+    /// Numeric `LLᵀ` of the values now in `lower_values`.
+    fn factor_lower(&mut self) -> Result<()> {
+        let lower = SymbolicSparseColMatRef::new_checked(
+            self.n,
+            self.n,
+            &self.lower_col_ptr,
+            None,
+            &self.lower_row_idx,
+        );
+        self.symbolic
+            .factorize_numeric_llt(
+                &mut self.l_values,
+                SparseColMatRef::new(lower, &self.lower_values),
+                Side::Lower,
+                LltRegularization::default(),
+                Par::Seq,
+                MemStack::new(&mut self.mem),
+                Default::default(),
+            )
+            .map(|_| ())
+            .map_err(|_| PbmError::LinearSolveFailed {
+                solver: NAME,
+                reason: "matrix is not positive definite".into(),
+            })
+    }
+
+    /// `x ← A⁻¹·x` with the current factor.
+    fn solve_in_place(&mut self, x: &mut [f64]) {
+        LltRef::new(&self.symbolic, &self.l_values).solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(x, self.n, 1),
+            Par::Seq,
+            MemStack::new(&mut self.mem),
+        );
+    }
+}
+
+impl LinearSolver for SparseCholesky {
+    fn name(&self) -> &'static str {
+        NAME
+    }
+
+    fn analyze(&mut self, a: &CscMatrix) -> Result<()> {
+        self.ws = None;
+        self.factored = false;
+        let n = a.n;
+        let mut lower_col_ptr = Vec::with_capacity(n + 1);
+        let mut lower_row_idx = Vec::new();
+        let mut lower_src = Vec::new();
+        lower_col_ptr.push(0);
+        for j in 0..n {
+            for k in a.col_ptr[j]..a.col_ptr[j + 1] {
+                if a.row_idx[k] >= j {
+                    lower_row_idx.push(a.row_idx[k]);
+                    lower_src.push(k);
+                }
+            }
+            lower_col_ptr.push(lower_row_idx.len());
+        }
+        let lower = SymbolicSparseColMatRef::new_checked(n, n, &lower_col_ptr, None, &lower_row_idx);
+        let symbolic = factorize_symbolic_cholesky(
+            lower,
+            Side::Lower,
+            SymmetricOrdering::Amd,
+            CholeskySymbolicParams::default(),
+        )
+        .map_err(|e| PbmError::LinearSolveFailed {
+            solver: NAME,
+            reason: format!("symbolic factorisation failed: {e:?}"),
+        })?;
+        let req = StackReq::any_of(&[
+            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+            symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
+        ]);
+        let mem = MemBuffer::try_new(req).map_err(|_| PbmError::LinearSolveFailed {
+            solver: NAME,
+            reason: "out of memory for the workspace".into(),
+        })?;
+        let mut ws = Workspace {
+            n,
+            nnz: a.nnz(),
+            l_values: vec![0.0; symbolic.len_val()],
+            lower_values: vec![0.0; lower_row_idx.len()],
+            lower_col_ptr,
+            lower_row_idx,
+            lower_src,
+            symbolic,
+            mem,
+        };
+        // Warm-up on the identity: faer's dense kernels (supernodal blocks) allocate a per-thread
+        // packing buffer on their first large product; doing it here keeps `factor` and `solve`
+        // allocation-free.
+        ws.lower_values.fill(0.0);
+        for j in 0..n {
+            ws.lower_values[ws.lower_col_ptr[j]] = 1.0; // rows sorted: the diagonal comes first
+        }
+        ws.factor_lower()?;
+        let mut x = vec![1.0; n];
+        ws.solve_in_place(&mut x);
+        self.ws = Some(ws);
+        Ok(())
+    }
+
+    fn factor(&mut self, a: &CscMatrix) -> Result<()> {
+        self.factored = false;
+        let ws = self.ws.as_mut().ok_or_else(not_analyzed)?;
+        check_dim("matrix size", ws.n, a.n)?;
+        check_dim("matrix entries (the analysed pattern)", ws.nnz, a.nnz())?;
+        for (v, &k) in ws.lower_values.iter_mut().zip(&ws.lower_src) {
+            *v = a.values[k];
+        }
+        ws.factor_lower()?;
+        self.factored = true;
+        Ok(())
+    }
+
+    fn solve(&mut self, _a: &CscMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo> {
+        let ws = self.ws.as_mut().ok_or_else(not_analyzed)?;
+        check_dim("right-hand side", ws.n, b.len())?;
+        check_dim("solution vector", ws.n, x.len())?;
+        if !self.factored {
+            return Err(PbmError::LinearSolveFailed {
+                solver: NAME,
+                reason: "solve called without a successful factor".into(),
+            });
+        }
+        x.copy_from_slice(b);
+        ws.solve_in_place(x);
+        if !x.iter().all(|v| v.is_finite()) {
+            return Err(PbmError::LinearSolveFailed {
+                solver: NAME,
+                reason: "solution is not finite".into(),
+            });
+        }
+        Ok(SolveInfo { iterations: 0 })
+    }
+}
+
+fn check_dim(what: &'static str, expected: usize, got: usize) -> Result<()> {
+    if expected == got {
+        Ok(())
+    } else {
+        Err(PbmError::DimensionMismatch { what, expected, got })
+    }
+}
+
+fn not_analyzed() -> PbmError {
+    PbmError::LinearSolveFailed { solver: NAME, reason: "factor or solve called before analyze".into() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::dense_lu::testing::*;
+    use super::*;
+
+    // Residual bound: Cholesky is backward stable, so ‖A·x − b‖/‖b‖ ≤ c·κ(A)·ε with
+    // ε = 2.2e-16 and κ(A) ≈ 130 for these grid matrices (see `fill_grid`): ~3e-14 ≪ 1e-10.
+    const TOL: f64 = 1e-10;
+
+    #[test]
+    fn solves_spd_grid_systems() {
+        for g in [8, 12, 17] {
+            let mut a = grid_pattern(g);
+            fill_grid(&mut a, g, 0.1, 0.0, g as u64);
+            let b = rhs(a.n, 7);
+            let mut s = SparseCholesky::default();
+            s.analyze(&a).unwrap();
+            s.factor(&a).unwrap();
+            let mut x = vec![0.0; a.n];
+            assert_eq!(s.solve(&a, &b, &mut x).unwrap().iterations, 0);
+            assert!(rel_residual(&a, &x, &b) < TOL, "g = {g}");
+        }
+    }
+
+    #[test]
+    fn refactor_with_new_values() {
+        let g = 15;
+        let mut a = grid_pattern(g);
+        let mut s = SparseCholesky::default();
+        s.analyze(&a).unwrap();
+        let b = rhs(a.n, 3);
+        let mut x = vec![0.0; a.n];
+        for (seed, shift) in [(1, 0.1), (2, 5.0)] {
+            fill_grid(&mut a, g, shift, 0.0, seed);
+            s.factor(&a).unwrap();
+            s.solve(&a, &b, &mut x).unwrap();
+            assert!(rel_residual(&a, &x, &b) < TOL);
+        }
+    }
+
+    #[test]
+    fn indefinite_matrix_is_an_error_and_recovery_works() {
+        let g = 10;
+        let mut a = grid_pattern(g);
+        fill_grid(&mut a, g, 0.1, 0.0, 4);
+        triple_off_diagonal(&mut a); // indefinite, positive diagonal
+        let mut s = SparseCholesky::default();
+        s.analyze(&a).unwrap();
+        match s.factor(&a) {
+            Err(PbmError::LinearSolveFailed { solver, reason }) => {
+                assert_eq!(solver, "sparse-cholesky");
+                assert_eq!(reason, "matrix is not positive definite");
+            }
+            other => panic!("expected a positive-definiteness failure, got {other:?}"),
+        }
+        let mut x = vec![0.0; a.n];
+        assert!(s.solve(&a, &rhs(a.n, 1), &mut x).is_err());
+        fill_grid(&mut a, g, 0.1, 0.0, 4);
+        s.factor(&a).unwrap();
+        let b = rhs(a.n, 1);
+        s.solve(&a, &b, &mut x).unwrap();
+        assert!(rel_residual(&a, &x, &b) < TOL);
+    }
+
+    #[test]
+    fn changed_pattern_is_rejected() {
+        let mut a = grid_pattern(5);
+        fill_grid(&mut a, 5, 0.1, 0.0, 1);
+        let mut s = SparseCholesky::default();
+        s.analyze(&a).unwrap();
+        let other = grid_pattern(6);
+        assert!(matches!(s.factor(&other), Err(PbmError::DimensionMismatch { .. })));
+    }
+}

@@ -1,0 +1,62 @@
+//! A step allocates nothing once a run has started: a counting global allocator around steps of
+//! every integrator and solver on the chain and on every catalogue model.
+
+use pbm_testbed::integrators::{self, NewtonSettings, State, Workspace};
+use pbm_testbed::models;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        System.alloc(layout)
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        System.dealloc(ptr, layout)
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        System.realloc(ptr, layout, new_size)
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn steps_allocate_nothing_after_the_first() {
+    // one test function: the counter is global, so no other test may run concurrently
+    let mut failures = Vec::new();
+    for info in models::CATALOGUE {
+        let m = models::build_small(info).unwrap();
+        for &name in &integrators::NAMES {
+            for solver in ["auto", "dense-lu", "sparse-cholesky", "sparse-lu", "cg"] {
+                if m.ndof() > 300 && solver == "dense-lu" {
+                    continue;
+                }
+                let integ = integrators::by_name(name, NewtonSettings::default()).unwrap();
+                let mut ws = Workspace::new(&m, solver).unwrap();
+                integ.prepare(&m, &mut ws).unwrap();
+                let mut s = State::initial(&m);
+                let h = if integ.implicit() { 1e-3 } else { 1e-4 };
+                // the first steps may build lazily (e.g. a Cholesky → LU fallback); then none
+                let mut ok = true;
+                for _ in 0..3 {
+                    ok &= integ.step(&m, &mut s, h, &mut ws).is_ok();
+                }
+                let before = ALLOCATIONS.load(Ordering::Relaxed);
+                for _ in 0..10 {
+                    ok &= integ.step(&m, &mut s, h, &mut ws).is_ok();
+                }
+                let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
+                if ok && allocated > 0 {
+                    failures.push(format!("{}/{name}/{solver}: {allocated} allocations in 10 steps", info.name));
+                }
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}

@@ -1,0 +1,123 @@
+//! The `pbm` command line as a contract: the commands, flags, files and JSON fields that later
+//! work and outside checks script.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn pbm(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pbm")).args(args).output().expect("pbm runs")
+}
+
+fn json(out: &Output) -> serde_json::Value {
+    assert!(out.status.success(), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("stdout is one JSON object")
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("pbm-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// A bad invocation fails with one clear line on stderr and no panic.
+fn assert_clear_error(args: &[&str], mention: &str) {
+    let out = pbm(args);
+    assert!(!out.status.success(), "{args:?} should fail");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: not one line: {err}");
+    assert!(err.contains(mention), "{args:?}: '{err}' does not mention '{mention}'");
+}
+
+#[test]
+fn list_names_every_model_with_parameters_integrator_and_solver() {
+    let out = pbm(&["list"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    for word in ["oscillator", "chain", "cube", "k_contact", "explicit-euler", "symplectic-euler", "backward-euler", "semi-implicit", "implicit-midpoint", "bdf2", "sparse-cholesky", "cg"] {
+        assert!(text.contains(word), "pbm list lacks {word}");
+    }
+    let v = json(&pbm(&["list", "--json"]));
+    let chain = v["models"].as_array().unwrap().iter().find(|m| m["name"] == "chain").unwrap();
+    let defaults: Vec<(String, String)> = chain["params"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| (p["name"].as_str().unwrap().to_string(), p["default"].as_str().unwrap().to_string()))
+        .collect();
+    for (k, d) in [("n", "10"), ("m", "0.1"), ("k", "100"), ("L", "0.1"), ("c", "0"), ("g", "9.81")] {
+        assert!(defaults.contains(&(k.to_string(), d.to_string())), "chain default {k}={d}");
+    }
+}
+
+#[test]
+fn simulate_writes_energy_csv_and_summary_json() {
+    let dir = temp_dir("simulate").join("nested");
+    let out = pbm(&[
+        "simulate", "--model", "chain", "--param", "n=5", "--param", "c=0.1", "--integrator", "backward-euler", "--h", "0.01",
+        "--steps", "20", "--out", dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let csv = std::fs::read_to_string(dir.join("energy.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines[0], "t,kinetic,potential,total");
+    assert_eq!(lines.len(), 1 + 21, "one row per step including t = 0");
+    assert!(lines[1].starts_with("0,"));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    for key in ["model", "integrator", "solver", "h", "steps", "t_end", "x_end", "v_end", "energy0", "energy_end", "newton_iterations", "wall_s"] {
+        assert!(!s[key].is_null(), "summary.json lacks {key}");
+    }
+    assert_eq!(s["x_end"].as_array().unwrap().len(), 15);
+    assert!((s["t_end"].as_f64().unwrap() - 0.2).abs() < 1e-12);
+    assert!(s["newton_iterations"].as_u64().unwrap() >= 20);
+}
+
+#[test]
+fn stability_prints_measured_and_predicted_limits() {
+    let v = json(&pbm(&["stability", "--model", "oscillator", "--param", "c=4", "--integrator", "explicit-euler", "--json"]));
+    let (h, p) = (v["h_max"].as_f64().unwrap(), v["predicted_h_max"].as_f64().unwrap());
+    assert!((p - 0.04).abs() < 1e-6, "predicted {p}: closed form c/k = 0.04");
+    assert!((h / p - 1.0).abs() < 0.03, "measured {h}");
+    let v = json(&pbm(&["stability", "--model", "oscillator", "--integrator", "backward-euler", "--t-end", "5", "--growth", "3", "--json"]));
+    assert!(v["predicted_h_max"].is_null());
+}
+
+#[test]
+fn check_jacobian_passes_on_the_chain_and_reports_per_force() {
+    let v = json(&pbm(&["check-jacobian", "--model", "chain", "--param", "c=0.2", "--samples", "4", "--json"]));
+    assert_eq!(v["pass"], true);
+    assert!(v["forces"].as_array().unwrap().len() >= 2);
+}
+
+#[test]
+fn static_finds_the_hanging_chain() {
+    let v = json(&pbm(&["static", "--model", "chain", "--param", "n=4", "--json"]));
+    let x: Vec<f64> = v["x"].as_array().unwrap().iter().map(|a| a.as_f64().unwrap()).collect();
+    let expect = pbm_testbed::models::chain::hanging_positions(4, 0.1, 100.0, 0.1, 9.81);
+    for (a, b) in x.iter().zip(&expect) {
+        assert!((a - b).abs() < 1e-8, "{x:?} vs {expect:?}");
+    }
+    assert!(v["residual"].as_f64().unwrap() < 1e-8);
+}
+
+#[test]
+fn bad_input_exits_nonzero_with_one_clear_line() {
+    let d = temp_dir("bad");
+    let o = d.to_str().unwrap();
+    assert_clear_error(&["simulate", "--model", "nope", "--integrator", "bdf2", "--h", "0.01", "--steps", "1", "--out", o], "unknown model 'nope'");
+    assert_clear_error(&["simulate", "--model", "chain", "--integrator", "rk77", "--h", "0.01", "--steps", "1", "--out", o], "unknown integrator");
+    assert_clear_error(&["simulate", "--model", "chain", "--param", "q=1", "--integrator", "bdf2", "--h", "0.01", "--steps", "1", "--out", o], "no parameter 'q'");
+    assert_clear_error(&["simulate", "--model", "chain", "--param", "k=inf", "--integrator", "bdf2", "--h", "0.01", "--steps", "1", "--out", o], "finite");
+    assert_clear_error(&["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "0", "--steps", "1", "--out", o], "h must be positive");
+    assert_clear_error(&["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "NaN", "--steps", "1", "--out", o], "h must be positive");
+    assert_clear_error(&["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "0.01", "--steps", "1", "--solver", "magic", "--out", o], "unknown solver");
+    // a Newton failure: no files are written
+    assert_clear_error(
+        &["simulate", "--model", "chain", "--param", "k=100000", "--integrator", "backward-euler", "--h", "0.05", "--steps", "5", "--newton-max-iterations", "2", "--out", o],
+        "Newton did not converge",
+    );
+    assert!(!d.join("energy.csv").exists() && !d.join("summary.json").exists());
+    // explicit Euler far beyond its limit: a non-finite state is reported, not written
+    assert_clear_error(&["simulate", "--model", "chain", "--param", "k=10000", "--integrator", "explicit-euler", "--h", "0.05", "--steps", "2000", "--out", o], "non-finite");
+    assert!(!d.join("energy.csv").exists());
+}

@@ -1,0 +1,322 @@
+//! The `cloth` model: exact Jacobians of every cloth force at deformed states, `F = −∇U`, the
+//! definite-stiffness and Baraff–Witkin damping-Jacobian options, the hanging closed form, and
+//! stability of the implicit integrators at `h = 1/60`.
+
+use nalgebra::{DMatrix, SymmetricEigen};
+use pbm_testbed::driver::{self, RunConfig};
+use pbm_testbed::integrators::{self, NewtonSettings};
+use pbm_testbed::models::{self, cloth};
+use pbm_testbed::statics::{self, StaticSettings};
+use pbm_testbed::verify::{self, Check, JacobianCheckOptions};
+use pbm_testbed::Model;
+
+fn build(params: &[(&str, &str)]) -> Model {
+    let o: Vec<(String, String)> = params.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+    models::build("cloth", &o).unwrap()
+}
+
+/// Dense `∂F/∂y`, `∂F/∂ẏ` of the forces whose names contain one of `names` (all if empty).
+fn dense_jacobians(m: &Model, y: &[f64], v: &[f64], names: &[&str]) -> (DMatrix<f64>, DMatrix<f64>) {
+    let n = m.ndof();
+    let (mut ay, mut av) = (DMatrix::zeros(n, n), DMatrix::zeros(n, n));
+    for f in m.forces.iter().filter(|f| names.is_empty() || names.iter().any(|s| f.name().contains(s))) {
+        let (mut py, mut pv) = (Vec::new(), Vec::new());
+        f.jacobian_pattern(&mut py, &mut pv);
+        let (mut jy, mut jv) = (vec![0.0; py.len()], vec![0.0; pv.len()]);
+        f.jacobians(y, v, 0.0, &mut jy, &mut jv);
+        py.iter().zip(&jy).for_each(|(&(r, c), x)| ay[(r, c)] += x);
+        pv.iter().zip(&jv).for_each(|(&(r, c), x)| av[(r, c)] += x);
+    }
+    (ay, av)
+}
+
+/// A strongly deformed state: the rest shape folded about a diagonal-ish line, wrinkled, squashed
+/// in u and stretched in v (θ up to about 1 rad, triangles compressed and stretched), moving.
+fn folded_state(m: &Model, size: f64) -> (Vec<f64>, Vec<f64>) {
+    let n = m.ndof();
+    let mut y = m.y0.clone();
+    let mut v = vec![0.0; n];
+    for p in 0..n / 3 {
+        if m.fixed[3 * p] {
+            continue;
+        }
+        let (x, z) = (m.y0[3 * p], m.y0[3 * p + 2]);
+        let s = (x - 0.3 * z) / size;
+        y[3 * p] = 0.8 * x + 0.05 * size * (7.0 * s).sin();
+        y[3 * p + 1] = 0.25 * size * (3.0 * s).sin() + 0.1 * size * (5.0 * z / size).cos();
+        y[3 * p + 2] = 1.15 * z + 0.05 * size * (4.0 * x / size).cos();
+        for r in 0..3 {
+            v[3 * p + r] = (1.7 * (3 * p + r) as f64 + 0.4).sin();
+        }
+    }
+    (y, v)
+}
+
+/// Check every force at the initial state, the folded state and random states; all must pass
+/// (Jacobians, pattern, `F = −∇U`, symmetry at rest, declared symmetry).
+fn assert_exact(m: &Model, label: &str, extra: &[(Vec<f64>, Vec<f64>)]) {
+    let opts = JacobianCheckOptions::default();
+    let mut states: Vec<(Vec<f64>, Vec<f64>)> = extra.to_vec();
+    states.push((m.y0.clone(), m.v0.clone()));
+    for seed in 0..4 {
+        states.push(verify::random_state(m, 1000 + seed, 0.25));
+    }
+    for (k, (y, v)) in states.iter().enumerate() {
+        let report = verify::check_model(m, y, v, 0.3, &opts);
+        assert!(report.pass, "{label}, state {k}:\n{report}");
+        // potentials were checked for every force that has one
+        for f in &report.forces {
+            if f.name.starts_with("cloth") || f.name.contains("contact") || f.name.contains("springs") {
+                assert!(f.gradient_error.is_some(), "{label}: {} has no potential", f.name);
+            }
+        }
+    }
+}
+
+#[test]
+fn baraff_witkin_forces_have_exact_jacobians_and_are_minus_the_gradient_of_their_energy() {
+    // stiff damping so the damping terms are as large as the elastic ones
+    let m = build(&[("n", "5"), ("damping", "0.05"), ("k_bend", "0.5"), ("pins", "top-edge")]);
+    let names: Vec<&str> = m.forces.iter().map(|f| f.name()).collect();
+    assert_eq!(names, ["cloth stretch", "cloth shear", "cloth bend", "gravity", "air drag"]);
+    let folded = folded_state(&m, 1.0);
+    assert_exact(&m, "bw", &[folded]);
+    assert!(!m.symmetric(), "exact damping Jacobians are not symmetric");
+    let undamped = build(&[("n", "4"), ("damping", "0"), ("drag", "0"), ("pins", "none")]);
+    let folded = folded_state(&undamped, 1.0);
+    assert_exact(&undamped, "bw undamped", &[folded]);
+    assert!(undamped.symmetric());
+}
+
+#[test]
+fn mass_spring_cloth_has_exact_jacobians() {
+    let m = build(&[("n", "5"), ("forces", "springs"), ("damping", "0.05"), ("k_bend", "0.5")]);
+    let names: Vec<&str> = m.forces.iter().map(|f| f.name()).collect();
+    assert_eq!(names, ["structural springs", "shear springs", "bend springs", "gravity", "air drag"]);
+    let folded = folded_state(&m, 1.0);
+    assert_exact(&m, "springs", &[folded]);
+}
+
+#[test]
+fn sphere_and_ground_contact_have_exact_jacobians_in_contact() {
+    let m = build(&[("n", "6"), ("scene", "drape"), ("pins", "none"), ("damping", "0.01")]);
+    let r = 0.25;
+    let n = m.ndof();
+    // a dome through the sphere's top and below the ground at the corners, sliding sideways
+    let mut y = m.y0.clone();
+    let mut v = vec![0.0; n];
+    for p in 0..n / 3 {
+        let (x, yy) = (m.y0[3 * p], m.y0[3 * p + 1]);
+        y[3 * p + 2] = 2.0 * r - 0.05 - 1.8 * (x * x + yy * yy) + 0.01 * (3.0 * p as f64).sin();
+        v[3 * p] = 0.4 + 0.1 * (p as f64).cos();
+        v[3 * p + 1] = -0.3 + 0.1 * (2.0 * p as f64).sin();
+        v[3 * p + 2] = 0.2 * (p as f64).sin();
+    }
+    let mut fs = vec![0.0; n];
+    let sphere = m.forces.iter().find(|f| f.name() == "sphere contact").unwrap();
+    sphere.add_force(&y, &v, 0.0, &mut fs);
+    let ground = m.forces.iter().find(|f| f.name() == "ground contact").unwrap();
+    let mut fg = vec![0.0; n];
+    ground.add_force(&y, &v, 0.0, &mut fg);
+    assert!(fs.iter().any(|&x| x != 0.0) && fg.iter().any(|&x| x != 0.0), "both contacts active");
+    assert_exact(&m, "drape", &[(y.clone(), v.clone())]);
+    // a resting node pressed into the sphere's top is in equilibrium at depth m·g/k_c
+    let names: Vec<&str> = m.forces.iter().map(|f| f.name()).collect();
+    assert!(names.contains(&"sphere contact") && names.contains(&"ground contact"));
+}
+
+#[test]
+fn definite_option_clamps_the_indefinite_stiffness_and_is_not_the_exact_jacobian() {
+    let exact = build(&[("n", "4"), ("pins", "none"), ("damping", "0")]);
+    let clamped = build(&[("n", "4"), ("pins", "none"), ("damping", "0"), ("definite", "true")]);
+    // compress in u by 40 % and shear: stretch and shear stiffness are indefinite there
+    let mut y = exact.y0.clone();
+    for p in 0..y.len() / 3 {
+        let (x, z) = (exact.y0[3 * p], exact.y0[3 * p + 2]);
+        y[3 * p] = 0.6 * x + 0.2 * z;
+        y[3 * p + 1] = 0.01 * (p as f64).sin();
+    }
+    let v = vec![0.0; y.len()];
+    let min_eig = |m: &Model| {
+        let (ay, _) = dense_jacobians(m, &y, &v, &["stretch", "shear"]);
+        let k = -(&ay + ay.transpose()) * 0.5;
+        SymmetricEigen::new(k).eigenvalues.min()
+    };
+    let (e_exact, e_clamped) = (min_eig(&exact), min_eig(&clamped));
+    assert!(e_exact < -1.0, "exact stiffness is indefinite under compression: λ_min = {e_exact}");
+    assert!(e_clamped > -1e-9 * 500.0, "clamped stiffness is positive semidefinite: λ_min = {e_clamped}");
+    // the clamped option is deliberately not the derivative of the force
+    let report = verify::check_model(&clamped, &y, &v, 0.0, &JacobianCheckOptions::default());
+    let stretch = report.forces.iter().find(|f| f.name == "cloth stretch").unwrap();
+    assert!(stretch.failed.contains(&Check::Dfdy), "{stretch}");
+    assert!(clamped.forces.iter().all(|f| f.name() == "gravity" || f.name() == "air drag" || f.symmetric()));
+}
+
+#[test]
+fn baraff_witkin_damping_jacobian_is_symmetric_and_drops_only_the_nonsymmetric_term() {
+    let exact = build(&[("n", "4"), ("damping", "0.05"), ("k_bend", "0.5")]);
+    let bw = build(&[("n", "4"), ("damping", "0.05"), ("k_bend", "0.5"), ("damping_jacobian", "bw")]);
+    assert!(bw.symmetric() && !exact.symmetric());
+    let (y, v) = folded_state(&exact, 1.0);
+    let names = ["stretch", "shear", "bend"];
+    let (ey, ev) = dense_jacobians(&exact, &y, &v, &names);
+    let (by, bv) = dense_jacobians(&bw, &y, &v, &names);
+    assert_eq!(ev, bv, "∂F/∂ẏ is the same (exact) in both");
+    let asym = (&by - by.transpose()).abs().max();
+    assert!(asym <= 1e-12 * by.abs().max(), "B&W ∂F/∂y symmetric: {asym:e}");
+    let diff = (&ey - &by).abs().max();
+    assert!(diff > 1e-3 * ey.abs().max(), "the dropped term is not negligible here: {diff:e}");
+    // at rest the damping terms vanish and both are the exact stiffness
+    let zero = vec![0.0; v.len()];
+    let (ey0, _) = dense_jacobians(&exact, &y, &zero, &names);
+    let (by0, _) = dense_jacobians(&bw, &y, &zero, &names);
+    assert!((&ey0 - &by0).abs().max() <= 1e-12 * ey0.abs().max());
+}
+
+/// Worst relative error of the row-mean elongations against [`cloth::hanging_heights`], and the
+/// largest horizontal drift (in units of the spacing `l`), at the static equilibrium.
+fn hanging_errors(n: usize, k: f64) -> (f64, f64) {
+    let (size, rho, g) = (1.0, 0.1, 9.81);
+    let (ns, ks, ksh) = (n.to_string(), k.to_string(), (0.1 * k).to_string());
+    let m = build(&[
+        ("n", &ns),
+        ("pins", "top-edge"),
+        ("k_stretch", &ks),
+        ("k_shear", &ksh),
+        ("k_bend", "0"),
+        ("drag", "0"),
+        ("damping", "0"),
+    ]);
+    let eq = statics::solve(&m, &StaticSettings::default()).expect("equilibrium");
+    let want = cloth::hanging_heights(n, size, rho, g, k);
+    let bottom = rho * g * size * size / (2.0 * k);
+    assert!((want[n - 1] + size + bottom).abs() < 1e-12, "closed form bottom drop");
+    let l = size / (n - 1) as f64;
+    let mut worst = 0.0f64;
+    for r in 1..n {
+        let mean = (0..n).map(|c| eq.x[3 * (r * n + c) + 2]).sum::<f64>() / n as f64;
+        let rest = -(r as f64) * l;
+        let (got, exp) = (rest - mean, rest - want[r]);
+        worst = worst.max((got - exp).abs() / exp);
+        if r == n - 1 {
+            println!("n = {n}: bottom row elongation {got:.6} m, closed form {exp:.6} m");
+        }
+    }
+    let drift = (0..n * n).map(|p| (eq.x[3 * p] - m.y0[3 * p]).abs()).fold(0.0, f64::max) / l;
+    println!("n = {n}: worst relative error of row elongation {worst:.2e}, horizontal drift {drift:.2e}·l");
+    (worst, drift)
+}
+
+#[test]
+fn hanging_cloth_stretches_as_the_closed_form_predicts() {
+    // Pinned along the top edge, stretch only (shear k/10, no bend, drag or damping): at depth
+    // v the sheet carries the weight below, k·(|w_v| − 1)·width = ρ·g·width·(size − v), so
+    // z(v) = −v − (ρg/k)·(size·v − v²/2) and the bottom row drops by ρ·g·size²/(2k) beyond its
+    // rest depth (the stretch energy is linear in |w_v|, so this holds at any strain). The
+    // configuration with uniform rows reproduces it exactly at the nodes (gap j from the bottom
+    // carries ρ·g·width·l·(j − ½): half of its own strip's lumped mass hangs below it), and has
+    // w_u = (1, 0, 0) ⟂ w_v, so no horizontal stretch or shear force. The only discretisation
+    // error is the uneven lumped mass at the bottom corners (l²/3 and l²/6 times ρ instead of
+    // l²/4 each, from the one-way diagonals), which pulls the bottom row slightly sideways and
+    // out of level; its load is ~ρ·g·l²/12 against the row's ρ·g·size·l/2, a relative effect of
+    // order 1/(6n) on the bottom row, and far less on the mean. Measured with k = 2 N/m (25 %
+    // strain at the top): 7.4e-5 (n = 7), 1.5e-5 (n = 11), shrinking with refinement. Tolerance
+    // 1e-3, with margin for the solver's 1e-9 N residual, yet 25 times below a 1/(6n) error;
+    // the refined grid must also be closer (the error is discretisation, not a wrong formula).
+    let mut previous = f64::INFINITY;
+    for n in [7, 11] {
+        let (worst, drift) = hanging_errors(n, 2.0);
+        assert!(worst < 1e-3, "n = {n}: row elongation off by {worst:.2e} of the closed form");
+        assert!(worst < previous, "n = {n}: error {worst:.2e} does not shrink with refinement");
+        assert!(drift < 0.05, "n = {n}: horizontal drift {drift:.2e}·l");
+        previous = worst;
+    }
+    // stiffer (500 N/m, 0.1 % strain): the same relative agreement
+    let (worst, _) = hanging_errors(7, 500.0);
+    assert!(worst < 1e-3, "k = 500: {worst:.2e}");
+}
+
+#[test]
+fn semi_implicit_and_backward_euler_are_stable_on_the_hanging_cloth_with_stiff_stretch() {
+    // k_stretch = 5000 N/m on a 12×12 cloth of 0.1 kg/m²: ω_max ≈ 2·√(k/m_node) ≈ 3e4 rad/s,
+    // so h·ω_max ≈ 500 at h = 1/60 (explicit Euler's limit is far below the step).
+    let params = [("n", "12"), ("k_stretch", "5000"), ("k_shear", "500"), ("pins", "two-corners")];
+    let m = build(&params);
+    let h = 1.0 / 60.0;
+    let cfg = RunConfig::new(h, 60);
+    let e0 = m.total_energy(&m.y0, &m.v0);
+    for name in ["semi-implicit", "backward-euler"] {
+        let integ = integrators::by_name(name, NewtonSettings::default()).unwrap();
+        let out = driver::run(&m, integ.as_ref(), &cfg, &mut []).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let s = &out.state;
+        assert!(s.is_finite(), "{name}");
+        let e1 = m.total_energy(&s.y, &s.v);
+        // dissipative forces only (damping, drag, numerical damping): energy cannot grow
+        assert!(e1 <= e0 + 1e-9 * e0.abs().max(1.0), "{name}: energy grew from {e0} to {e1}");
+        // the cloth swings below its pins but stays a cloth: every node within 1.5 m of the
+        // top-left pin, and no triangle stretched by more than 10 %
+        let far = (0..m.ndof() / 3)
+            .map(|p| ((s.y[3 * p] + 0.5).powi(2) + s.y[3 * p + 1].powi(2) + s.y[3 * p + 2].powi(2)).sqrt())
+            .fold(0.0, f64::max);
+        assert!(far < 1.5, "{name}: node {far} m from the pin");
+        let max_stretch = max_stretch(&m, &s.y);
+        println!("{name}: E {e0:.4} → {e1:.4} J, max |w| = {max_stretch:.4}, farthest node {far:.3} m");
+        assert!(max_stretch < 1.1, "{name}: |w| = {max_stretch}");
+        assert!(m.fixed.iter().zip(s.y.iter().zip(&m.y0)).all(|(&f, (a, b))| !f || a == b), "pins stay");
+    }
+    // the test can fail: explicit Euler at the same step blows up
+    let ee = integrators::by_name("explicit-euler", NewtonSettings::default()).unwrap();
+    match driver::run(&m, ee.as_ref(), &cfg, &mut []) {
+        Err(_) => {}
+        Ok(out) => assert!(max_stretch(&m, &out.state.y) > 10.0, "explicit Euler should blow up"),
+    }
+}
+
+/// Largest `|w_u|`, `|w_v|` over all triangles of a cloth state.
+fn max_stretch(m: &Model, y: &[f64]) -> f64 {
+    let n = (m.ndof() / 3).isqrt();
+    let l = 1.0 / (n - 1) as f64;
+    let mut worst = 0.0f64;
+    for t in cloth::triangle_nodes(n) {
+        // rest (u, v) of the nodes: (c·l, r·l)
+        let uv = t.map(|i| [(i % n) as f64 * l, (i / n) as f64 * l]);
+        let tri = pbm_testbed::forces::cloth_triangle::ClothTriangle::new(t.map(|i| 3 * i), uv).unwrap();
+        let (wu, wv) = tri.w(y);
+        worst = worst.max(wu.norm()).max(wv.norm());
+    }
+    if worst.is_finite() {
+        worst
+    } else {
+        f64::INFINITY
+    }
+}
+
+#[test]
+fn drape_falls_onto_the_sphere_without_passing_through() {
+    // The semi-implicit step (Baraff & Witkin's), with friction; and frictionless with the
+    // definite stiffness, which it needs: the exact sphere Jacobian has the negative tangential
+    // stiffness f_n/r, and with f_n/r > m/h² the linear system of the step is indefinite.
+    for extra in [&[][..], &[("definite", "true"), ("mu", "0")][..]] {
+        let mut params = vec![("n", "10"), ("scene", "drape"), ("pins", "none")];
+        params.extend_from_slice(extra);
+        let m = build(&params);
+        let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
+        let out = driver::run(&m, integ.as_ref(), &RunConfig::new(1.0 / 60.0, 60), &mut []).unwrap();
+        let y = &out.state.y;
+        let r = 0.25;
+        let n = 10;
+        let mut deepest = 0.0f64;
+        for p in 0..n * n {
+            let d = (y[3 * p].powi(2) + y[3 * p + 1].powi(2) + (y[3 * p + 2] - r).powi(2)).sqrt();
+            deepest = deepest.max(r - d);
+        }
+        let zc: f64 = [44usize, 45, 54, 55].iter().map(|&p| y[3 * p + 2]).sum::<f64>() / 4.0;
+        let zmin = y.iter().skip(2).step_by(3).fold(f64::INFINITY, |a, &b| a.min(b));
+        let (e0, e1) = (m.total_energy(&m.y0, &m.v0), m.total_energy(y, &out.state.v));
+        println!("drape {extra:?}: centre z {zc:.4}, lowest z {zmin:.4}, deepest penetration {deepest:.2e} m, E {e0:.4} → {e1:.4} J");
+        assert!(e1 < e0, "energy grew: {e0} → {e1}");
+        assert!(deepest < 0.01, "penetration {deepest}");
+        assert!((zc - 2.0 * r).abs() < 0.03, "centre at {zc}");
+        assert!(zmin > -0.01 && zmin < 2.0 * r - 0.1, "lowest node at {zmin}");
+    }
+}

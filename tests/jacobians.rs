@@ -1,0 +1,227 @@
+//! Property tests: every force of every catalogue model has Jacobians that match central finite
+//! differences of its own force, at random states, for the default parameters and a few
+//! variations (damping on, contact active, small sizes). Conservative forces are the negative
+//! gradient of their potential with a symmetric stiffness at rest, and forces that let the
+//! solvers assume symmetric Jacobians have them.
+//!
+//! A new model is covered by adding it to `models::CATALOGUE`; list parameter variations that
+//! switch its physics on in `variations` below (parameters it does not declare are ignored).
+
+use std::sync::OnceLock;
+
+use pbm_testbed::models::{self, ModelInfo, CATALOGUE};
+use pbm_testbed::params::ParamKind;
+use pbm_testbed::verify::{self, Check, ForceReport, JacobianCheckOptions, JacobianReport};
+use pbm_testbed::Model;
+use proptest::prelude::*;
+
+/// Random states per model-and-parameter set and property.
+const CASES: u32 = 16;
+
+/// A parameter set whose model has more degrees of freedom than this is rebuilt with its count
+/// parameters capped at `SHRUNK_COUNT` (dense differences cost `O(n²)`; the physics per element
+/// is the same at any size).
+const MAX_TEST_DOFS: usize = 400;
+const SHRUNK_COUNT: usize = 4;
+
+/// Parameter sets each model is checked with: its defaults, the hand-picked sets below, and a
+/// generic set (counts capped at 3, every parameter that defaults to 0 switched on to 0.3).
+/// Only exact-Jacobian configurations belong here (not e.g. cloth's `definite=true` or
+/// `damping_jacobian=bw`, which approximate the Jacobian on purpose).
+fn variations(info: &ModelInfo) -> Vec<Vec<(String, String)>> {
+    let specific: &[&[(&str, &str)]] = match info.name {
+        "oscillator" => &[&[("c", "0.7")], &[("k", "1e4"), ("c", "3"), ("x0", "-0.2"), ("v0", "2")]],
+        "chain" => &[&[("n", "4"), ("c", "0.3")], &[("n", "3"), ("k", "1e4"), ("L", "0.5"), ("c", "2"), ("g", "0")]],
+        "cube" => &[
+            // resting on a corner: random states push it into the ground (contact and friction)
+            &[("n", "2"), ("height", "0")],
+            // undamped and frictionless: every force declares symmetric Jacobians
+            &[("n", "3"), ("height", "0"), ("c", "0"), ("mu", "0")],
+            // a whole face on the ground, stiff contact, strong friction
+            &[("n", "2"), ("height", "0"), ("tilt", "0"), ("k_contact", "1e6"), ("mu", "1")],
+        ],
+        "cloth" => &[
+            &[("n", "4"), ("forces", "springs")],
+            // drapes onto the sphere: the middle node starts 0.05·size = 0.1·l above its top, so
+            // random states often push it in (contact and friction, then frictionless)
+            &[("n", "3"), ("scene", "drape")],
+            &[("n", "3"), ("scene", "drape"), ("pins", "top-edge"), ("mu", "0")],
+            // undamped, no drag, no pins: the continuum forces declare symmetric Jacobians
+            &[("n", "3"), ("pins", "none"), ("damping", "0"), ("drag", "0")],
+        ],
+        _ => &[],
+    };
+    let declared = |k: &str| info.params.iter().any(|p| p.name == k);
+    let mut out: Vec<Vec<(String, String)>> = vec![vec![]];
+    for set in specific {
+        out.push(set.iter().filter(|(k, _)| declared(k)).map(|(k, v)| (k.to_string(), v.to_string())).collect());
+    }
+    let mut generic = Vec::new();
+    for p in info.params {
+        match p.kind {
+            ParamKind::Count { min } if p.default.parse::<usize>().is_ok_and(|d| d > 3) => {
+                generic.push((p.name.to_string(), min.max(3).to_string()));
+            }
+            ParamKind::Real { min: Some(m), strict: false } if m == 0.0 && p.default.parse::<f64>() == Ok(0.0) => {
+                generic.push((p.name.to_string(), "0.3".to_string()));
+            }
+            _ => {}
+        }
+    }
+    out.push(generic);
+    let mut unique: Vec<Vec<(String, String)>> = Vec::new();
+    for set in out {
+        if !unique.contains(&set) {
+            unique.push(set);
+        }
+    }
+    unique
+}
+
+/// One model built with one parameter set (or the reason it does not build).
+struct Case {
+    label: String,
+    model: Result<Model, String>,
+}
+
+/// Every catalogue model with every variation, built once.
+fn cases() -> &'static [Case] {
+    static CASES: OnceLock<Vec<Case>> = OnceLock::new();
+    CASES.get_or_init(|| {
+        CATALOGUE
+            .iter()
+            .flat_map(|info| {
+                variations(info).into_iter().map(move |mut set| {
+                    let mut model = models::build(info.name, &set);
+                    if model.as_ref().is_ok_and(|m| m.ndof() > MAX_TEST_DOFS) {
+                        for p in info.params {
+                            if matches!(p.kind, ParamKind::Count { .. }) && !set.iter().any(|(k, _)| k == p.name) {
+                                set.push((p.name.to_string(), SHRUNK_COUNT.to_string()));
+                            }
+                        }
+                        model = models::build(info.name, &set);
+                    }
+                    let shown: Vec<String> = set.iter().map(|(k, v)| format!("{k}={v}")).collect();
+                    let label = if shown.is_empty() {
+                        format!("{} (defaults)", info.name)
+                    } else {
+                        format!("{} {}", info.name, shown.join(" "))
+                    };
+                    Case { label, model: model.map_err(|e| e.to_string()) }
+                })
+            })
+            .collect()
+    })
+}
+
+/// Check every case at the random state `(seed, scale)` and time `t`; collect the complaints of
+/// `judge` about each report, and every model that does not build.
+fn complaints(seed: u64, scale: f64, t: f64, judge: impl Fn(&JacobianReport) -> Vec<String>) -> Vec<String> {
+    let opts = JacobianCheckOptions::default();
+    let mut out = Vec::new();
+    for case in cases() {
+        match &case.model {
+            Err(e) => out.push(format!("{}: does not build: {e}", case.label)),
+            Ok(model) => {
+                let (y, v) = verify::random_state(model, seed, scale);
+                let report = verify::check_model(model, &y, &v, t, &opts);
+                for c in judge(&report) {
+                    out.push(format!("{} (seed {seed}, scale {scale}, t {t}): {c}", case.label));
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The reports (forces and total) that failed one of `checks`, shown in full.
+fn failing(report: &JacobianReport, checks: &[Check], include_total: bool) -> Vec<String> {
+    let total = include_total.then_some(&report.total);
+    report
+        .forces
+        .iter()
+        .chain(total)
+        .filter(|r: &&ForceReport| r.failed.iter().any(|c| checks.contains(c)))
+        .map(|r| r.to_string())
+        .collect()
+}
+
+#[test]
+fn every_catalogue_model_builds_with_its_defaults_and_every_variation() {
+    let broken: Vec<String> =
+        cases().iter().filter_map(|c| c.model.as_ref().err().map(|e| format!("{}: {e}", c.label))).collect();
+    assert!(broken.is_empty(), "models that do not build:\n{}", broken.join("\n"));
+    for info in CATALOGUE {
+        assert!(cases().iter().any(|c| c.label.starts_with(info.name)), "{} is not covered", info.name);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: CASES, ..ProptestConfig::default() })]
+
+    #[test]
+    fn every_force_of_every_model_matches_central_differences(
+        seed in any::<u64>(), scale in 0.0f64..0.25, t in 0.0f64..10.0
+    ) {
+        let bad = complaints(seed, scale, t, |r| failing(
+            r,
+            &[Check::Dfdy, Check::Dfdv, Check::OutsidePattern, Check::NotFinite, Check::Contract, Check::Invalid, Check::Skipped],
+            false,
+        ));
+        prop_assert!(bad.is_empty(), "\n{}", bad.join("\n"));
+    }
+
+    #[test]
+    fn every_declared_pattern_holds_every_nonzero_jacobian_entry(
+        seed in any::<u64>(), scale in 0.0f64..0.25, t in 0.0f64..10.0
+    ) {
+        let bad = complaints(seed, scale, t, |r| failing(r, &[Check::OutsidePattern], true));
+        prop_assert!(bad.is_empty(), "\n{}", bad.join("\n"));
+    }
+
+    #[test]
+    fn every_force_with_a_potential_is_minus_its_gradient_with_a_symmetric_stiffness_at_rest(
+        seed in any::<u64>(), scale in 0.0f64..0.25
+    ) {
+        let bad = complaints(seed, scale, 0.0, |r| failing(r, &[Check::Gradient, Check::Symmetry], true));
+        prop_assert!(bad.is_empty(), "\n{}", bad.join("\n"));
+    }
+
+    #[test]
+    fn forces_that_declare_symmetric_jacobians_have_symmetric_jacobians(
+        seed in any::<u64>(), scale in 0.0f64..0.25
+    ) {
+        let bad = complaints(seed, scale, 0.0, |r| failing(r, &[Check::DeclaredSymmetry], true));
+        prop_assert!(bad.is_empty(), "\n{}", bad.join("\n"));
+    }
+
+    #[test]
+    fn the_total_force_of_every_model_matches_central_differences(
+        seed in any::<u64>(), scale in 0.0f64..0.25, t in 0.0f64..10.0
+    ) {
+        let bad = complaints(seed, scale, t, |r| if r.total.pass { vec![] } else { vec![r.total.to_string()] });
+        prop_assert!(bad.is_empty(), "\n{}", bad.join("\n"));
+    }
+}
+
+#[test]
+fn the_sampled_check_behind_the_cli_passes_for_every_model_and_serializes_to_json() {
+    let opts = JacobianCheckOptions::default();
+    let mut bad = Vec::new();
+    for case in cases() {
+        let Ok(model) = &case.model else {
+            bad.push(format!("{}: does not build", case.label));
+            continue;
+        };
+        let report = verify::check_model_samples(model, 4, 2024, &opts).expect("small models are checked");
+        assert_eq!(report.states_checked, 5);
+        assert_eq!(report.forces.len(), model.forces.len());
+        let json = serde_json::to_value(&report).expect("reports serialize");
+        assert_eq!(json["pass"], serde_json::Value::Bool(report.pass));
+        assert_eq!(json["model"], serde_json::Value::String(model.name.clone()));
+        if !report.pass {
+            bad.push(format!("{}:\n{report}", case.label));
+        }
+    }
+    assert!(bad.is_empty(), "\n{}", bad.join("\n"));
+}
