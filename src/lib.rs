@@ -4,6 +4,7 @@
 
 pub mod error;
 pub mod forces;
+pub mod frenet;
 pub mod mass;
 pub mod model;
 pub mod models;

@@ -206,10 +206,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Static { model, json } => {
             let m = model.build()?;
             let eq = statics::solve(&m, &statics::StaticSettings::default())?;
-            let value = json!({
+            let mut value = json!({
                 "model": m.name, "params": params_json(&m), "x": eq.x, "residual": eq.residual,
                 "iterations": eq.iterations, "potential_energy": eq.potential_energy,
             });
+            if let Some(tip) = models::strand::tip(&m, &eq.x) {
+                value["tip"] = json!(tip);
+            }
             if json {
                 println!("{}", serde_json::to_string(&value)?);
             } else {
@@ -280,7 +283,7 @@ fn simulate(
     output::write_atomic(&out.join("energy.csv"), csv.as_bytes()).context("writing energy.csv")?;
     let e0 = energy.rows.first().map_or(f64::NAN, |r| r[3]);
     let e1 = energy.rows.last().map_or(f64::NAN, |r| r[3]);
-    let summary = json!({
+    let mut summary = json!({
         "model": m.name,
         "params": params_json(&m),
         "ndof": m.ndof(),
@@ -297,6 +300,9 @@ fn simulate(
         "counters": outcome.stats,
         "wall_s": outcome.wall_s,
     });
+    if let Some(tip) = models::strand::tip(&m, &outcome.state.y) {
+        summary["tip"] = json!(tip);
+    }
     output::write_json(&out.join("summary.json"), &summary).context("writing summary.json")?;
     Ok(())
 }

@@ -253,18 +253,42 @@ pub fn step_matrix(lin: &Model, integrator: &dyn Integrator, h: f64, solver: &st
     Ok(map)
 }
 
-/// Spectral radius of the one-step map of `integrator` at step `h` on the linear model `lin`.
-pub fn spectral_radius(lin: &Model, integrator: &dyn Integrator, h: f64, opts: &StabilityOptions) -> Result<f64> {
-    let map = step_matrix(lin, integrator, h, &opts.solver)?;
+/// Spectral radius of a dense matrix by faer's eigenvalue solver (nalgebra's Schur iteration has
+/// no cap and can stall on the defective maps of models with zero-stiffness directions).
+/// Eigenvalues within [`UNIT_CLUSTER`] of 1 are left out as neutral; `NaN` if the solver fails.
+pub fn radius(map: &nalgebra::DMatrix<f64>) -> f64 {
     if map.iter().any(|x| !x.is_finite()) {
-        return Ok(f64::INFINITY);
+        return f64::INFINITY;
     }
-    Ok(map.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max))
+    let m = faer::Mat::<f64>::from_fn(map.nrows(), map.ncols(), |i, j| map[(i, j)]);
+    match m.eigenvalues() {
+        Ok(ev) => ev
+            .iter()
+            .filter(|z| (z.re - 1.0).hypot(z.im) >= UNIT_CLUSTER)
+            .map(|z| z.re.hypot(z.im))
+            .fold(0.0, f64::max),
+        Err(_) => f64::NAN,
+    }
 }
 
-/// Tolerance on `ρ − 1` that counts as neutral (eigenvalues on the unit circle, e.g. symplectic
-/// methods or rigid modes), set a few hundred ulps above the eigen-solver's round-off.
-pub const NEUTRAL_TOLERANCE: f64 = 1e-10;
+/// Spectral radius of the one-step map of `integrator` at step `h` on the linear model `lin`.
+pub fn spectral_radius(lin: &Model, integrator: &dyn Integrator, h: f64, opts: &StabilityOptions) -> Result<f64> {
+    let r = radius(&step_matrix(lin, integrator, h, &opts.solver)?);
+    if r.is_nan() {
+        return Err(PbmError::InvalidSetting { what: "eigenvalues of the step map", requirement: "computable", value: format!("h = {h}") });
+    }
+    Ok(r)
+}
+
+/// Tolerance on `ρ − 1` counted as neutral (eigenvalues on the unit circle: symplectic methods,
+/// undamped modes), above the eigen-solver's round-off on these maps.
+pub const NEUTRAL_TOLERANCE: f64 = 1e-8;
+
+/// Eigenvalues within this distance of 1 are neutral: zero-stiffness directions (the chain's
+/// transverse ones at its straight initial state, rigid modes of a free body) give defective
+/// eigenvalues 1 that round-off splits into `1 ± √(ε·‖map‖)`; only modes with `|hλ| < 1e-4` are
+/// affected.
+pub const UNIT_CLUSTER: f64 = 1e-4;
 
 /// The predicted limit: the first `h` in the range where the spectral radius exceeds 1.
 /// `Ok(None)` if the map stays stable over the whole range.

@@ -4,7 +4,10 @@
 
 use nalgebra::{DMatrix, SymmetricEigen};
 use pbm_testbed::driver::{self, RunConfig};
-use pbm_testbed::integrators::{self, NewtonSettings};
+use pbm_testbed::forces::gravity::Gravity;
+use pbm_testbed::forces::sphere_contact::SphereContact;
+use pbm_testbed::forces::Force;
+use pbm_testbed::integrators::{self, NewtonSettings, State};
 use pbm_testbed::models::{self, cloth};
 use pbm_testbed::statics::{self, StaticSettings};
 use pbm_testbed::verify::{self, Check, JacobianCheckOptions};
@@ -63,6 +66,9 @@ fn assert_exact(m: &Model, label: &str, extra: &[(Vec<f64>, Vec<f64>)]) {
     }
     for (k, (y, v)) in states.iter().enumerate() {
         let report = verify::check_model(m, y, v, 0.3, &opts);
+        if k == 0 {
+            println!("{label}, deformed state:\n{report}");
+        }
         assert!(report.pass, "{label}, state {k}:\n{report}");
         // potentials were checked for every force that has one
         for f in &report.forces {
@@ -121,8 +127,14 @@ fn sphere_and_ground_contact_have_exact_jacobians_in_contact() {
     assert!(fs.iter().any(|&x| x != 0.0) && fg.iter().any(|&x| x != 0.0), "both contacts active");
     assert_exact(&m, "drape", &[(y.clone(), v.clone())]);
     // a resting node pressed into the sphere's top is in equilibrium at depth m·g/k_c
-    let names: Vec<&str> = m.forces.iter().map(|f| f.name()).collect();
-    assert!(names.contains(&"sphere contact") && names.contains(&"ground contact"));
+    let (mass, g, kc) = (0.01, 9.81, 1e3);
+    let sphere = SphereContact::new(vec![0], [0.1, 0.2, 0.3], r, kc, 0.5);
+    let gravity = Gravity::on_particles(&[0], &[mass], g);
+    let y = [0.1, 0.2, 0.3 + r - mass * g / kc];
+    let mut f = vec![0.0; 3];
+    sphere.add_force(&y, &[0.0; 3], 0.0, &mut f);
+    gravity.add_force(&y, &[0.0; 3], 0.0, &mut f);
+    assert!(f.iter().all(|x| x.abs() < 1e-12), "{f:?}");
 }
 
 #[test]
@@ -193,10 +205,10 @@ fn hanging_errors(n: usize, k: f64) -> (f64, f64) {
     assert!((want[n - 1] + size + bottom).abs() < 1e-12, "closed form bottom drop");
     let l = size / (n - 1) as f64;
     let mut worst = 0.0f64;
-    for r in 1..n {
+    for (r, &zr) in want.iter().enumerate().skip(1) {
         let mean = (0..n).map(|c| eq.x[3 * (r * n + c) + 2]).sum::<f64>() / n as f64;
         let rest = -(r as f64) * l;
-        let (got, exp) = (rest - mean, rest - want[r]);
+        let (got, exp) = (rest - mean, rest - zr);
         worst = worst.max((got - exp).abs() / exp);
         if r == n - 1 {
             println!("n = {n}: bottom row elongation {got:.6} m, closed form {exp:.6} m");
@@ -238,37 +250,73 @@ fn hanging_cloth_stretches_as_the_closed_form_predicts() {
 
 #[test]
 fn semi_implicit_and_backward_euler_are_stable_on_the_hanging_cloth_with_stiff_stretch() {
-    // k_stretch = 5000 N/m on a 12×12 cloth of 0.1 kg/m²: ω_max ≈ 2·√(k/m_node) ≈ 3e4 rad/s,
-    // so h·ω_max ≈ 500 at h = 1/60 (explicit Euler's limit is far below the step).
-    let params = [("n", "12"), ("k_stretch", "5000"), ("k_shear", "500"), ("pins", "two-corners")];
-    let m = build(&params);
+    // k_stretch = 5000 N/m (10× the default) on a 12×12 cloth of 0.1 kg/m²: node mass
+    // ρ·l² ≈ 8e-4 kg, ω_max ≈ 2·√(k/m) ≈ 5e3 rad/s, h·ω_max ≈ 80 at h = 1/60 (explicit
+    // Euler's limit is far below the step).
+    for forces in ["bw", "springs"] {
+        let params = [("n", "12"), ("k_stretch", "5000"), ("k_shear", "500"), ("pins", "two-corners"), ("forces", forces)];
+        stable_on_hang(&build(&params), forces);
+    }
+}
+
+#[test]
+fn semi_implicit_with_the_definite_stiffness_recovers_from_a_crumpled_start() {
+    // Every free node displaced by up to l/4 and moving at up to l per second, stiff stretch:
+    // many triangles compressed, where the exact stretch Hessian is indefinite. With
+    // definite=true the step's matrix M − h·∂F/∂ẏ − h²·∂F/∂x is positive definite and the
+    // semi-implicit step dissipates. (Measured, not asserted: with the exact Jacobian the same
+    // run grows from 220 J to ~5e9 J, and backward Euler's Newton stalls at the first step,
+    // with either option, residual 0.16 or 0.06 after 200 iterations.)
+    let h = 1.0 / 60.0;
+    let cfg = RunConfig::new(h, 60);
+    for definite in ["true", "false"] {
+        let m = build(&[("n", "12"), ("k_stretch", "5000"), ("k_shear", "500"), ("definite", definite)]);
+        let (y, v) = verify::random_state(&m, 7, 0.25);
+        let e0 = m.total_energy(&y, &v);
+        let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
+        let out = driver::run_from(&m, integ.as_ref(), &cfg, State::new(0.0, y.clone(), v.clone()), &mut []);
+        let Ok(out) = out else {
+            println!("definite={definite}: {}", out.err().unwrap());
+            continue;
+        };
+        let e1 = m.total_energy(&out.state.y, &out.state.v);
+        let w = max_stretch(&m, &out.state.y);
+        println!("definite={definite}: E {e0:.4} → {e1:.4} J, max |w| {:.4} → {w:.4}", max_stretch(&m, &y));
+        if definite == "true" {
+            assert!(out.state.is_finite() && e1 < 1e-2 * e0, "energy {e0} → {e1}");
+            assert!(w < 1.1, "|w| = {w}");
+        }
+    }
+}
+
+fn stable_on_hang(m: &Model, forces: &str) {
     let h = 1.0 / 60.0;
     let cfg = RunConfig::new(h, 60);
     let e0 = m.total_energy(&m.y0, &m.v0);
     for name in ["semi-implicit", "backward-euler"] {
         let integ = integrators::by_name(name, NewtonSettings::default()).unwrap();
-        let out = driver::run(&m, integ.as_ref(), &cfg, &mut []).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let out = driver::run(m, integ.as_ref(), &cfg, &mut []).unwrap_or_else(|e| panic!("{forces} {name}: {e}"));
         let s = &out.state;
-        assert!(s.is_finite(), "{name}");
+        assert!(s.is_finite(), "{forces} {name}");
         let e1 = m.total_energy(&s.y, &s.v);
         // dissipative forces only (damping, drag, numerical damping): energy cannot grow
-        assert!(e1 <= e0 + 1e-9 * e0.abs().max(1.0), "{name}: energy grew from {e0} to {e1}");
+        assert!(e1 <= e0 + 1e-9 * e0.abs().max(1.0), "{forces} {name}: energy grew from {e0} to {e1}");
         // the cloth swings below its pins but stays a cloth: every node within 1.5 m of the
         // top-left pin, and no triangle stretched by more than 10 %
         let far = (0..m.ndof() / 3)
             .map(|p| ((s.y[3 * p] + 0.5).powi(2) + s.y[3 * p + 1].powi(2) + s.y[3 * p + 2].powi(2)).sqrt())
             .fold(0.0, f64::max);
-        assert!(far < 1.5, "{name}: node {far} m from the pin");
-        let max_stretch = max_stretch(&m, &s.y);
-        println!("{name}: E {e0:.4} → {e1:.4} J, max |w| = {max_stretch:.4}, farthest node {far:.3} m");
-        assert!(max_stretch < 1.1, "{name}: |w| = {max_stretch}");
+        assert!(far < 1.5, "{forces} {name}: node {far} m from the pin");
+        let max_stretch = max_stretch(m, &s.y);
+        println!("{forces} {name}: E {e0:.4} → {e1:.4} J, max |w| = {max_stretch:.4}, farthest node {far:.3} m");
+        assert!(max_stretch < 1.1, "{forces} {name}: |w| = {max_stretch}");
         assert!(m.fixed.iter().zip(s.y.iter().zip(&m.y0)).all(|(&f, (a, b))| !f || a == b), "pins stay");
     }
     // the test can fail: explicit Euler at the same step blows up
     let ee = integrators::by_name("explicit-euler", NewtonSettings::default()).unwrap();
-    match driver::run(&m, ee.as_ref(), &cfg, &mut []) {
+    match driver::run(m, ee.as_ref(), &cfg, &mut []) {
         Err(_) => {}
-        Ok(out) => assert!(max_stretch(&m, &out.state.y) > 10.0, "explicit Euler should blow up"),
+        Ok(out) => assert!(max_stretch(m, &out.state.y) > 10.0, "{forces}: explicit Euler should blow up"),
     }
 }
 

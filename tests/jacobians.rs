@@ -1,11 +1,17 @@
 //! Property tests: every force of every catalogue model has Jacobians that match central finite
-//! differences of its own force, at random states, for the default parameters and a few
-//! variations (damping on, contact active, small sizes). Conservative forces are the negative
-//! gradient of their potential with a symmetric stiffness at rest, and forces that let the
-//! solvers assume symmetric Jacobians have them.
+//! differences of its own force, at random states, for the model's small instance
+//! (`ModelInfo::small`: default parameters, fewer elements) and a few variations that switch
+//! physics on (damping, contact, natural curvature); the true defaults are checked too where they
+//! fit. Conservative forces are the negative gradient of their potential with a symmetric
+//! stiffness at rest, and forces that let the solvers assume symmetric Jacobians have them.
 //!
 //! A new model is covered by adding it to `models::CATALOGUE`; list parameter variations that
 //! switch its physics on in `variations` below (parameters it does not declare are ignored).
+//! Without a list, every parameter that defaults to 0 is switched on to 0.3.
+//!
+//! Cost: a check is dense (`6n` force evaluations per force and state, `n` dofs), so the main
+//! property runs `CASES` random states and the secondary ones (which reuse the same check but
+//! judge other numbers) `SECONDARY_CASES`.
 
 use std::sync::OnceLock;
 
@@ -15,19 +21,21 @@ use pbm_testbed::verify::{self, Check, ForceReport, JacobianCheckOptions, Jacobi
 use pbm_testbed::Model;
 use proptest::prelude::*;
 
-/// Random states per model-and-parameter set and property.
+/// Random states per model-and-parameter set for the Jacobian property.
 const CASES: u32 = 16;
+/// Random states per model-and-parameter set for the gradient, symmetry and total properties.
+const SECONDARY_CASES: u32 = 8;
 
-/// A parameter set whose model has more degrees of freedom than this is rebuilt with its count
-/// parameters capped at `SHRUNK_COUNT` (dense differences cost `O(n²)`; the physics per element
-/// is the same at any size).
+/// Models with more degrees of freedom than this are rebuilt with every count parameter the set
+/// does not mention capped at `SHRUNK_COUNT` (for models without a `small` instance), and the
+/// default-parameter check skips them (their small instance has the same physics per element).
 const MAX_TEST_DOFS: usize = 400;
 const SHRUNK_COUNT: usize = 4;
 
-/// Parameter sets each model is checked with: its defaults, the hand-picked sets below, and a
-/// generic set (counts capped at 3, every parameter that defaults to 0 switched on to 0.3).
-/// Only exact-Jacobian configurations belong here (not e.g. cloth's `definite=true` or
-/// `damping_jacobian=bw`, which approximate the Jacobian on purpose).
+/// Parameter sets each model is checked with, each applied on top of `ModelInfo::small`: the
+/// small instance itself and the hand-picked sets below (or, for a model without any, every
+/// parameter that defaults to 0 switched on to 0.3). Only exact-Jacobian configurations belong
+/// here (not cloth's `definite=true` or `damping_jacobian=bw`, which approximate on purpose).
 fn variations(info: &ModelInfo) -> Vec<Vec<(String, String)>> {
     let specific: &[&[(&str, &str)]] = match info.name {
         "oscillator" => &[&[("c", "0.7")], &[("k", "1e4"), ("c", "3"), ("x0", "-0.2"), ("v0", "2")]],
@@ -49,26 +57,35 @@ fn variations(info: &ModelInfo) -> Vec<Vec<(String, String)>> {
             // undamped, no drag, no pins: the continuum forces declare symmetric Jacobians
             &[("n", "3"), ("pins", "none"), ("damping", "0"), ("drag", "0")],
         ],
+        // a damped rod with a natural helix (kind=super-helix: add once it builds)
+        "strand" => &[&[("elements", "3"), ("curvature", "30"), ("torsion", "10"), ("damping", "0.3")]],
         _ => &[],
     };
     let declared = |k: &str| info.params.iter().any(|p| p.name == k);
-    let mut out: Vec<Vec<(String, String)>> = vec![vec![]];
-    for set in specific {
-        out.push(set.iter().filter(|(k, _)| declared(k)).map(|(k, v)| (k.to_string(), v.to_string())).collect());
-    }
-    let mut generic = Vec::new();
-    for p in info.params {
-        match p.kind {
-            ParamKind::Count { min } if p.default.parse::<usize>().is_ok_and(|d| d > 3) => {
-                generic.push((p.name.to_string(), min.max(3).to_string()));
+    let on_small = |set: &[(&str, &str)]| {
+        let mut out: Vec<(String, String)> = info.small.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+        for &(k, v) in set.iter().filter(|(k, _)| declared(k)) {
+            match out.iter_mut().find(|(kk, _)| kk == k) {
+                Some(entry) => entry.1 = v.to_string(),
+                None => out.push((k.to_string(), v.to_string())),
             }
-            ParamKind::Real { min: Some(m), strict: false } if m == 0.0 && p.default.parse::<f64>() == Ok(0.0) => {
-                generic.push((p.name.to_string(), "0.3".to_string()));
-            }
-            _ => {}
         }
+        out
+    };
+    let mut out = vec![on_small(&[])];
+    out.extend(specific.iter().map(|set| on_small(set)));
+    if specific.is_empty() {
+        let zero_by_default: Vec<(&str, &str)> = info
+            .params
+            .iter()
+            .filter(|p| {
+                matches!(p.kind, ParamKind::Real { min: Some(m), strict: false } if m == 0.0)
+                    && p.default.parse::<f64>() == Ok(0.0)
+            })
+            .map(|p| (p.name, "0.3"))
+            .collect();
+        out.push(on_small(&zero_by_default));
     }
-    out.push(generic);
     let mut unique: Vec<Vec<(String, String)>> = Vec::new();
     for set in out {
         if !unique.contains(&set) {
@@ -76,6 +93,15 @@ fn variations(info: &ModelInfo) -> Vec<Vec<(String, String)>> {
         }
     }
     unique
+}
+
+fn label(name: &str, set: &[(String, String)]) -> String {
+    let shown: Vec<String> = set.iter().map(|(k, v)| format!("{k}={v}")).collect();
+    if shown.is_empty() {
+        format!("{name} (defaults)")
+    } else {
+        format!("{name} {}", shown.join(" "))
+    }
 }
 
 /// One model built with one parameter set (or the reason it does not build).
@@ -101,13 +127,7 @@ fn cases() -> &'static [Case] {
                         }
                         model = models::build(info.name, &set);
                     }
-                    let shown: Vec<String> = set.iter().map(|(k, v)| format!("{k}={v}")).collect();
-                    let label = if shown.is_empty() {
-                        format!("{} (defaults)", info.name)
-                    } else {
-                        format!("{} {}", info.name, shown.join(" "))
-                    };
-                    Case { label, model: model.map_err(|e| e.to_string()) }
+                    Case { label: label(info.name, &set), model: model.map_err(|e| e.to_string()) }
                 })
             })
             .collect()
@@ -148,17 +168,39 @@ fn failing(report: &JacobianReport, checks: &[Check], include_total: bool) -> Ve
 
 #[test]
 fn every_catalogue_model_builds_with_its_defaults_and_every_variation() {
-    let broken: Vec<String> =
+    let mut broken: Vec<String> =
         cases().iter().filter_map(|c| c.model.as_ref().err().map(|e| format!("{}: {e}", c.label))).collect();
-    assert!(broken.is_empty(), "models that do not build:\n{}", broken.join("\n"));
     for info in CATALOGUE {
+        if let Err(e) = models::build(info.name, &[]) {
+            broken.push(format!("{} (defaults): {e}", info.name));
+        }
         assert!(cases().iter().any(|c| c.label.starts_with(info.name)), "{} is not covered", info.name);
     }
+    assert!(broken.is_empty(), "models that do not build:\n{}", broken.join("\n"));
+}
+
+#[test]
+fn every_model_at_its_default_parameters_matches_central_differences_where_dense_checks_fit() {
+    let opts = JacobianCheckOptions::default();
+    let mut bad = Vec::new();
+    for info in CATALOGUE {
+        let Ok(model) = models::build(info.name, &[]) else { continue }; // reported by the build test
+        if model.ndof() > MAX_TEST_DOFS {
+            continue; // its small instance is checked by the properties
+        }
+        let report = verify::check_model_samples(&model, 1, 7, &opts).expect("small enough to check");
+        if !report.pass {
+            bad.push(format!("{} (defaults):\n{report}", info.name));
+        }
+    }
+    assert!(bad.is_empty(), "\n{}", bad.join("\n"));
 }
 
 proptest! {
     #![proptest_config(ProptestConfig { cases: CASES, ..ProptestConfig::default() })]
 
+    /// Both Jacobians of every force, entry by entry, and the declared pattern holds every
+    /// entry the differences find (an undeclared entry would be dropped by the assembly).
     #[test]
     fn every_force_of_every_model_matches_central_differences(
         seed in any::<u64>(), scale in 0.0f64..0.25, t in 0.0f64..10.0
@@ -171,13 +213,10 @@ proptest! {
         prop_assert!(bad.is_empty(), "\n{}", bad.join("\n"));
     }
 
-    #[test]
-    fn every_declared_pattern_holds_every_nonzero_jacobian_entry(
-        seed in any::<u64>(), scale in 0.0f64..0.25, t in 0.0f64..10.0
-    ) {
-        let bad = complaints(seed, scale, t, |r| failing(r, &[Check::OutsidePattern], true));
-        prop_assert!(bad.is_empty(), "\n{}", bad.join("\n"));
-    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: SECONDARY_CASES, ..ProptestConfig::default() })]
 
     #[test]
     fn every_force_with_a_potential_is_minus_its_gradient_with_a_symmetric_stiffness_at_rest(

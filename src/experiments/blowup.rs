@@ -278,6 +278,8 @@ struct Summary<'a> {
     options: &'a Options,
     h: f64,
     h_chosen_by_search: bool,
+    /// Simulated time of the film (whole frames of whole steps) (s).
+    simulated_s: f64,
     search: &'a [Candidate],
     cube_n: usize,
     films: &'a [Film],
@@ -324,7 +326,9 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         }
     };
     let steps_per_frame = ((opts.duration / (opts.frames.max(1) as f64 * h)).round() as usize).max(1);
-    let steps = steps_per_frame * opts.frames.max(1);
+    // As many frames of `steps_per_frame` steps as fit in the duration.
+    let frames = ((opts.duration / (steps_per_frame as f64 * h)).round() as usize).max(1);
+    let steps = steps_per_frame * frames;
     let films: Vec<Film> =
         opts.integrators.iter().map(|name| film(opts, &model, name, h, steps, steps_per_frame)).collect::<Result<_>>()?;
 
@@ -356,16 +360,23 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         }
         Ok(p)
     };
-    let colours: Vec<Rgb> = (0..films.len()).map(|i| palette(if i == 0 { 1 } else { 0 })).collect();
+    // The same colour per integrator as in the speed figure.
+    let colours: Vec<Rgb> = (0..films.len()).map(palette).collect();
 
     // GIF.
     let gif_path = dir.join("blowup.gif");
     let width = opts.panel_width * films.len() as u32 + 2 * (films.len() as u32).saturating_sub(1);
     let mut gif = GifWriter::new(&gif_path, width, opts.panel_height, opts.frame_delay_ms)?;
-    for frame in 0..=opts.frames {
+    // The first frame after the first blow-up (or the last frame) is also kept as a PNG.
+    let still = films.iter().map(|f| f.frames.len()).filter(|&l| l <= frames).min().unwrap_or(frames);
+    for frame in 0..=frames {
         let panels: Vec<Panel> = films.iter().zip(&colours).map(|(f, &c)| frame_panel(f, frame, c)).collect::<Result<_>>()?;
         let refs: Vec<&Canvas> = panels.iter().map(|p| &p.canvas).collect();
-        gif.add_frame(&Canvas::side_by_side(&refs))?;
+        let canvas = Canvas::side_by_side(&refs);
+        if frame == still {
+            canvas.save_png(&dir.join("gif_frame.png"))?;
+        }
+        gif.add_frame(&canvas)?;
     }
     let gif_frames = gif.frames();
     gif.finish()?;
@@ -377,7 +388,7 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
     let strip_w = (opts.panel_width * 11 / 20).max(120);
     let strip_h = 28 + ((strip_w as f64 - 12.0) / (view_x.1 - view_x.0) * row_h * rows as f64) as u32 + 12;
     let strip_times: Vec<usize> = (0..opts.strip_frames.max(2))
-        .map(|i| ((i * opts.frames) as f64 / (opts.strip_frames.max(2) - 1) as f64).round() as usize)
+        .map(|i| ((i * frames) as f64 / (opts.strip_frames.max(2) - 1) as f64).round() as usize)
         .collect();
     let mut columns = Vec::new();
     for &frame in &strip_times {
@@ -412,7 +423,7 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
                 Some(t) => format!("{} (blew up at t = {t:.3} s)", f.integrator),
                 None => format!("{} (max {:.2} m/s)", f.integrator, f.max_speed),
             },
-            f.speeds.iter().map(|&(t, s)| (t, s.max(1e-6))).collect(),
+            f.speeds.iter().copied().filter(|&(_, s)| s > 0.0).collect(),
         ));
         rows_csv.extend(f.speeds.iter().map(|&(t, s)| vec![f.integrator.clone(), format!("{t}"), format!("{s}")]));
     }
@@ -432,6 +443,7 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         options: opts,
         h,
         h_chosen_by_search: opts.h.is_none(),
+        simulated_s: steps as f64 * h,
         search: &search,
         cube_n: n,
         films: &films,
@@ -457,6 +469,6 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
                 caption: format!("Largest particle speed after every step at h = {h} s: {captions}. Explicit Euler amplifies the stiff spring and contact modes by |1 + hλ| > 1 every step."),
             },
         ],
-        data: vec!["blowup/blowup.gif".into(), "blowup/speed.csv".into(), "blowup/summary.json".into()],
+        data: vec!["blowup/blowup.gif".into(), "blowup/gif_frame.png".into(), "blowup/speed.csv".into(), "blowup/summary.json".into()],
     })
 }

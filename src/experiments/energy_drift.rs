@@ -96,6 +96,9 @@ pub struct DriftRow {
     pub drift_rate: Option<f64>,
     /// `max_t |ε(t) − 1|` over the recorded run.
     pub max_rel_dev: f64,
+    /// The same over the first and the second half of the run (equal sizes: bounded oscillation).
+    pub max_rel_dev_first_half: f64,
+    pub max_rel_dev_second_half: f64,
     pub wall_s: f64,
 }
 
@@ -111,6 +114,9 @@ pub struct SlopeRow {
     /// Sign of the drift rate at every completed `h`: +1, −1, or 0 if mixed.
     pub sign: i32,
     pub blow_ups: usize,
+    /// `blow-up at every h`, `growth`, `decay`, `bounded oscillation` (max|ε − 1| < 0.5 and no larger in the second
+    /// half of every run than 1.5× the first), `no drift` (|r| < 1e-10) or `mixed sign`.
+    pub behaviour: String,
 }
 
 #[derive(Serialize)]
@@ -162,7 +168,7 @@ fn run_one(model_name: &str, params: &[(String, String)], integrator: &str, h: f
     let wall_s = t0.elapsed().as_secs_f64();
     let e0 = rec.rows.first().map(|r| r[3]).unwrap_or(f64::NAN);
     let scale = e0 - e_rest;
-    if !(scale > 0.0) {
+    if scale.is_nan() || scale <= 0.0 {
         return Err(PbmError::InvalidSetting { what: "initial energy above rest", requirement: "positive", value: format!("{scale}") });
     }
     let eps = |r: &[f64; 4]| (r[3] - e_rest) / scale;
@@ -172,9 +178,14 @@ fn run_one(model_name: &str, params: &[(String, String)], integrator: &str, h: f
         Err(e) => format!("failed: {e}"),
     };
     let max_rel_dev = rec.rows.iter().map(|r| (eps(r) - 1.0).abs()).filter(|d| d.is_finite()).fold(0.0, f64::max);
+    let half = |second: bool| {
+        rec.rows.iter().filter(|r| (r[0] > 0.5 * t_end) == second).map(|r| (eps(r) - 1.0).abs()).filter(|d| d.is_finite()).fold(0.0, f64::max)
+    };
+    let (max_rel_dev_first_half, max_rel_dev_second_half) = (half(false), half(true));
     let last = rec.rows.last().copied();
     let (eps_final, drift_rate) = match (&outcome, last) {
-        (Ok(_), Some(r)) => (Some(eps(&r)), Some(eps(&r).ln() / r[0])),
+        // ε(T) ≤ 0: decayed to (or through, by round-off) the rest state; no finite rate
+        (Ok(_), Some(r)) => (Some(eps(&r)), Some(eps(&r).ln() / r[0]).filter(|x| x.is_finite())),
         _ => (None, None),
     };
     let stride = rec.rows.len().div_ceil(opts.max_rows.max(2)).max(1);
@@ -198,6 +209,8 @@ fn run_one(model_name: &str, params: &[(String, String)], integrator: &str, h: f
             eps_final,
             drift_rate,
             max_rel_dev,
+            max_rel_dev_first_half,
+            max_rel_dev_second_half,
             wall_s,
         },
         series,
@@ -258,7 +271,7 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
     }
     let header = [
         "model", "params", "integrator", "h", "t_end", "outcome", "t_reached", "e_rest", "e0", "eps_final", "drift_rate",
-        "max_rel_dev", "wall_s",
+        "max_rel_dev", "max_rel_dev_first_half", "max_rel_dev_second_half", "wall_s",
     ];
     let drift_rows: Vec<Vec<String>> = runs
         .iter()
@@ -276,7 +289,9 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
                 format!("{}", d.e0),
                 num(d.eps_final),
                 num(d.drift_rate),
-                format!("{}", d.max_rel_dev),
+                format!("{:e}", d.max_rel_dev),
+                format!("{:e}", d.max_rel_dev_first_half),
+                format!("{:e}", d.max_rel_dev_second_half),
                 format!("{:.4}", d.wall_s),
             ]
         })
@@ -297,13 +312,33 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
             let dev_pts: Vec<(f64, f64)> = done.iter().map(|r| (r.h, r.max_rel_dev)).collect();
             let pos = done.iter().all(|r| r.drift_rate.unwrap() > 0.0);
             let neg = done.iter().all(|r| r.drift_rate.unwrap() < 0.0);
+            let sign = if done.is_empty() { 0 } else if pos { 1 } else if neg { -1 } else { 0 };
+            let blow_ups = mine.iter().filter(|r| r.outcome == "blow-up").count();
+            let max_rate = rate_pts.iter().map(|p| p.1).fold(0.0, f64::max);
+            let oscillating = done
+                .iter()
+                .all(|r| r.max_rel_dev < 0.5 && r.max_rel_dev_second_half <= 1.5 * r.max_rel_dev_first_half);
+            let behaviour = if done.is_empty() && blow_ups > 0 {
+                "blow-up at every h"
+            } else if !done.is_empty() && max_rate < 1e-10 {
+                "no drift"
+            } else if !done.is_empty() && oscillating && blow_ups == 0 {
+                "bounded oscillation"
+            } else {
+                match sign {
+                    1 => "growth",
+                    -1 => "decay",
+                    _ => "mixed sign",
+                }
+            };
             slopes.push(SlopeRow {
+                behaviour: behaviour.to_string(),
                 model: name.clone(),
                 integrator: integ.clone(),
                 drift_rate_fit: fit_loglog(&rate_pts),
                 max_dev_fit: fit_loglog(&dev_pts),
-                sign: if done.is_empty() { 0 } else if pos { 1 } else if neg { -1 } else { 0 },
-                blow_ups: mine.iter().filter(|r| r.outcome == "blow-up").count(),
+                sign,
+                blow_ups,
             });
         }
     }
@@ -336,6 +371,30 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
                 parts.join(", ")
             );
             figures.push(FigureEntry { file: format!("energy-drift/{file}"), title, caption });
+
+            // the same on a linear axis, for the runs that stay within a factor 2 of E₀
+            let bounded: Vec<&&RunResult> = opts
+                .integrators
+                .iter()
+                .filter_map(|integ| mine.iter().find(|r| &r.row.integrator == integ && r.row.h == hs))
+                .filter(|r| r.row.outcome == "completed" && r.series.iter().all(|p| p.1 > 0.0 && p.1 < 2.0))
+                .collect();
+            if !bounded.is_empty() {
+                let title = format!("Energy over time, bounded runs: {name}, h = {hs} s");
+                let mut fig = Figure::new(title.clone(), "time t [s]", "energy above rest ε(t) [-]");
+                let mut parts = Vec::new();
+                for r in &bounded {
+                    fig.series.push(Series::line(r.row.integrator.clone(), r.series.clone()));
+                    parts.push(format!("{} {}", r.row.integrator, sci(r.row.max_rel_dev)));
+                }
+                let file = format!("energy_bounded_{name}");
+                fig.save(&dir.join(&file))?;
+                let caption = format!(
+                    "The runs of the previous figure whose ε(t) stays in (0, 2), on a linear axis. Largest deviation max|ε − 1|: {}.",
+                    parts.join(", ")
+                );
+                figures.push(FigureEntry { file: format!("energy-drift/{file}"), title, caption });
+            }
         }
         // drift rate against h
         let title = format!("Energy drift rate against step: {name}");
@@ -356,12 +415,13 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
                 None => integ.clone(),
             };
             if let Some(s) = s {
-                let sign = match s.sign {
-                    1 => "growth",
-                    -1 => "decay",
-                    _ => "mixed sign",
+                let max_rate = pts.iter().map(|p| p.1).fold(0.0, f64::max);
+                let slope = match s.drift_rate_fit {
+                    _ if s.behaviour == "no drift" => format!("conserved to round-off, |r| ≤ {}", sci(max_rate)),
+                    Some(f) => format!("slope {:.2} ± {:.2}", f.slope, f.slope_stderr),
+                    None => "no fit".into(),
                 };
-                let slope = s.drift_rate_fit.map(|f| format!("slope {:.2} ± {:.2}", f.slope, f.slope_stderr)).unwrap_or_else(|| "no fit".into());
+                let sign = &s.behaviour;
                 let blow = if s.blow_ups > 0 { format!(", {} blow-up(s)", s.blow_ups) } else { String::new() };
                 parts.push(format!("{integ} {sign}, {slope}{blow}"));
             }
@@ -376,10 +436,11 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
             .filter(|r| r.row.integrator == "implicit-midpoint" && r.row.outcome == "completed")
             .map(|r| r.row.max_rel_dev)
             .fold(None, |a: Option<f64>, d| Some(a.map_or(d, |a| a.max(d))));
-        let se = slopes.iter().find(|s| &s.model == name && s.integrator == "symplectic-euler").and_then(|s| s.max_dev_fit);
+        let se = slopes.iter().find(|s| &s.model == name && s.integrator == "symplectic-euler");
         let mut caption = format!("Drift rate r = ln ε(T)/T of the undamped {name} against h, with least-squares log-log slopes: {}.", parts.join("; "));
-        if let Some(f) = se {
-            caption += &format!(" Symplectic Euler's energy error stays bounded, its largest deviation max|ε − 1| scaling with slope {:.2}.", f.slope);
+        if let Some((s, f)) = se.and_then(|s| Some((s, s.max_dev_fit?))) {
+            let bounded = if s.behaviour == "bounded oscillation" { "stays bounded, and its" } else { "is not bounded here;" };
+            caption += &format!(" Symplectic Euler's energy error {bounded} largest deviation max|ε − 1| scales with slope {:.2}.", f.slope);
         }
         if let Some(d) = im {
             caption += &format!(" Implicit midpoint's largest deviation is {} over all h.", sci(d));

@@ -446,7 +446,7 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         let failed = sel.len() - ok.len();
         let caption = match (best, worst) {
             (Some(b), Some(w)) => format!(
-                "{lead} on the {m} needs {:.2} Newton iterations per step on average at h = {:.3} s, k = {} N/m, rising to {:.2} (max {}) at h = {:.3} s, k = {} N/m: larger h·√(k/m) makes each step more nonlinear. {failed} of {} runs did not converge within 25 iterations.",
+                "{lead} on the {m} needs {:.2} Newton iterations per step on average at h = {:.3} s, k = {} N/m, rising to {:.2} (max {}) at h = {:.3} s, k = {} N/m: the larger the step, the further the state moves within it and the more nonlinear the solve. {failed} of {} runs did not converge within 25 iterations.",
                 b.mean_iterations, b.h, b.k, w.mean_iterations, w.max_iterations, w.h, w.k, sel.len()
             ),
             _ => format!("No {lead} run on the {m} converged."),
@@ -580,6 +580,7 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
                 "{} {:.1e} to {:.1e} for one step (fitted slope {v:.2}) and {:.1e} to {:.1e} after the run (slope {})",
                 s.model, s.min_one_step, s.max_one_step, s.min_run, s.max_run, fmt_opt(s.run_slope)
             ),
+            None if s.max_one_step == 0.0 => format!("{} exactly 0 at every h (one Newton step solves a linear model exactly)", s.model),
             None => format!("{} at most {:.1e} (round-off: one Newton step solves a linear model exactly)", s.model, s.max_one_step),
         })
         .collect();

@@ -68,8 +68,8 @@ impl Options {
             chain_ns: vec![500, 1500, 5000],
             cube_ns: vec![3, 4],
             solvers: vec!["sparse-cholesky".into(), "cg".into()],
-            steps_per_repeat: 20,
-            target_repeat_s: 0.03,
+            steps_per_repeat: 100,
+            target_repeat_s: 0.02,
             repeats: 5,
             progress: false,
             ..Options::default()
@@ -101,27 +101,54 @@ fn family_model(family: &str, n: usize) -> Result<Model> {
     }
 }
 
-fn time_case(opts: &Options, model: &Model, solver: &str) -> Result<(Vec<f64>, usize)> {
-    let si = SemiImplicit;
-    let mut ws = Workspace::new(model, solver)?;
-    si.prepare(model, &mut ws)?;
-    let mut s = State::initial(model);
-    for _ in 0..opts.warmup_steps.max(1) {
-        si.step(model, &mut s, opts.h, &mut ws)?;
-    }
-    let t = Instant::now();
-    si.step(model, &mut s, opts.h, &mut ws)?;
-    let one = t.elapsed().as_secs_f64().max(1e-9);
-    let steps = ((opts.target_repeat_s / one).ceil() as usize).clamp(opts.min_steps_per_repeat.max(1), opts.steps_per_repeat.max(1));
-    let mut per_step = Vec::with_capacity(opts.repeats);
-    for _ in 0..opts.repeats.max(1) {
-        let t = Instant::now();
-        for _ in 0..steps {
-            si.step(model, &mut s, opts.h, &mut ws)?;
+/// A case being timed: its model, workspace and state live through all repeats.
+struct Case {
+    family: &'static str,
+    n: usize,
+    dofs: usize,
+    solver: String,
+    model: Model,
+    ws: Workspace,
+    state: State,
+    /// Time of the probe step after the warm-up (s).
+    probe_s: f64,
+    steps: usize,
+    per_step: Vec<f64>,
+    failure: Option<String>,
+}
+
+impl Case {
+    /// Build, warm up, and time one probe step (which decides the steps per repeat).
+    fn set_up(opts: &Options, family: &'static str, n: usize, dofs: usize, solver: &str) -> Result<Case> {
+        let model = family_model(family, n)?;
+        let mut ws = Workspace::new(&model, solver)?;
+        SemiImplicit.prepare(&model, &mut ws)?;
+        let mut state = State::initial(&model);
+        for _ in 0..opts.warmup_steps.max(1) {
+            SemiImplicit.step(&model, &mut state, opts.h, &mut ws)?;
         }
-        per_step.push(t.elapsed().as_secs_f64() / steps as f64);
+        let t = Instant::now();
+        SemiImplicit.step(&model, &mut state, opts.h, &mut ws)?;
+        let probe_s = t.elapsed().as_secs_f64().max(1e-9);
+        let steps = ((opts.target_repeat_s / probe_s).ceil() as usize)
+            .clamp(opts.min_steps_per_repeat.max(1), opts.steps_per_repeat.max(1));
+        Ok(Case { family, n, dofs, solver: solver.into(), model, ws, state, probe_s, steps, per_step: Vec::new(), failure: None })
     }
-    Ok((per_step, steps))
+
+    /// One timed repeat.
+    fn repeat(&mut self, h: f64) {
+        if self.failure.is_some() {
+            return;
+        }
+        let t = Instant::now();
+        for _ in 0..self.steps {
+            if let Err(e) = SemiImplicit.step(&self.model, &mut self.state, h, &mut self.ws) {
+                self.failure = Some(e.to_string());
+                return;
+            }
+        }
+        self.per_step.push(t.elapsed().as_secs_f64() / self.steps as f64);
+    }
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -140,8 +167,11 @@ fn median(mut v: Vec<f64>) -> f64 {
 struct Exponent {
     family: String,
     solver: String,
-    /// Least-squares slope of log(time per step) against log(dofs).
+    /// Least-squares slope of log(median time per step) against log(dofs).
     exponent: Option<f64>,
+    /// The same from the fastest repeat of each size: load from other processes only adds
+    /// time, so this estimates the cost's growth more robustly on a busy machine.
+    exponent_from_min: Option<f64>,
     dofs_range: (usize, usize),
 }
 
@@ -158,9 +188,12 @@ struct Summary<'a> {
 }
 
 /// The fitted exponent of `solver` on `family` from the timings.
-fn exponent_of(timings: &[Timing], family: &str, solver: &str) -> Option<f64> {
-    let pts: Vec<(f64, f64)> =
-        timings.iter().filter(|t| t.family == family && t.solver == solver).map(|t| (t.dofs as f64, t.median_step_s)).collect();
+fn exponent_of(timings: &[Timing], family: &str, solver: &str, from_min: bool) -> Option<f64> {
+    let pts: Vec<(f64, f64)> = timings
+        .iter()
+        .filter(|t| t.family == family && t.solver == solver)
+        .map(|t| (t.dofs as f64, if from_min { t.min_step_s } else { t.median_step_s }))
+        .collect();
     fitted_exponent(&pts)
 }
 
@@ -188,51 +221,68 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
             }
         }
     }
-    let bar = progress_bar(opts.progress, cases.len(), "scaling: timing");
+    // Sequential on purpose (concurrent cases would disturb each other's timings), and the
+    // repeats interleaved over all cases, so a slow spell of the machine affects every size alike.
+    let bar = progress_bar(opts.progress, cases.len() * (1 + opts.repeats), "scaling: timing");
+    let mut live: Vec<Case> = Vec::new();
     let mut timings = Vec::new();
-    // Sequential on purpose: concurrent cases would disturb each other's timings.
+    let failed_row = |family: &str, n: usize, dofs: usize, solver: &str, failure: String| Timing {
+        family: family.into(),
+        n,
+        dofs,
+        solver: solver.into(),
+        median_step_s: f64::NAN,
+        min_step_s: f64::NAN,
+        max_step_s: f64::NAN,
+        steps_per_repeat: 0,
+        failure: Some(failure),
+    };
     for (family, n, dofs, solver) in cases {
-        bar.set_message(format!("scaling: {family} n = {n}, {solver}"));
-        let too_slow = timings
-            .iter()
-            .any(|t: &Timing| t.family == family && t.solver == solver && t.median_step_s > opts.max_step_s);
+        bar.set_message(format!("scaling: setting up {family} n = {n}, {solver}"));
+        bar.inc(1);
+        let too_slow = live.iter().any(|c| c.family == family && c.solver == solver && c.probe_s > opts.max_step_s);
         if too_slow {
             skipped.push(format!("{family} n = {n} with {solver}: not timed, a smaller size already took over {} s a step", opts.max_step_s));
-            bar.inc(1);
             continue;
         }
-        let result = family_model(family, n).and_then(|m| time_case(opts, &m, &solver));
-        let row = match result {
-            Ok((per_step, steps)) => Timing {
-                family: family.into(),
-                n,
-                dofs,
-                solver: solver.clone(),
-                min_step_s: per_step.iter().copied().fold(f64::INFINITY, f64::min),
-                max_step_s: per_step.iter().copied().fold(0.0, f64::max),
-                median_step_s: median(per_step),
-                steps_per_repeat: steps,
-                failure: None,
-            },
+        match Case::set_up(opts, family, n, dofs, &solver) {
+            Ok(c) => live.push(c),
             Err(e) => {
                 skipped.push(format!("{family} n = {n} with {solver}: {e}"));
-                Timing {
-                    family: family.into(),
-                    n,
-                    dofs,
-                    solver: solver.clone(),
-                    median_step_s: f64::NAN,
-                    min_step_s: f64::NAN,
-                    max_step_s: f64::NAN,
-                    steps_per_repeat: 0,
-                    failure: Some(e.to_string()),
-                }
+                timings.push(failed_row(family, n, dofs, &solver, e.to_string()));
             }
-        };
-        timings.push(row);
-        bar.inc(1);
+        }
+    }
+    for r in 0..opts.repeats.max(1) {
+        bar.set_message(format!("scaling: repeat {}/{}", r + 1, opts.repeats.max(1)));
+        for c in live.iter_mut() {
+            c.repeat(opts.h);
+            bar.inc(1);
+        }
     }
     bar.finish_and_clear();
+    for c in live {
+        timings.push(match c.failure {
+            Some(f) => {
+                skipped.push(format!("{} n = {} with {}: {f}", c.family, c.n, c.solver));
+                failed_row(c.family, c.n, c.dofs, &c.solver, f)
+            }
+            None => Timing {
+                family: c.family.into(),
+                n: c.n,
+                dofs: c.dofs,
+                solver: c.solver.clone(),
+                min_step_s: c.per_step.iter().copied().fold(f64::INFINITY, f64::min),
+                max_step_s: c.per_step.iter().copied().fold(0.0, f64::max),
+                median_step_s: median(c.per_step),
+                steps_per_repeat: c.steps,
+                failure: None,
+            },
+        });
+    }
+    // Back in sweep order.
+    let order = |t: &Timing| (t.family != "chain", t.n, opts.solvers.iter().position(|s| *s == t.solver));
+    timings.sort_by_key(order);
 
     write_csv(
         &dir.join("timings.csv"),
@@ -271,7 +321,7 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
             if sel.is_empty() {
                 continue;
             }
-            let e = exponent_of(&timings, family, solver);
+            let e = exponent_of(&timings, family, solver, false);
             let d0 = sel.iter().map(|t| t.dofs).min().unwrap_or(0);
             let d1 = sel.iter().map(|t| t.dofs).max().unwrap_or(0);
             let label = match e {
@@ -283,7 +333,7 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
             if let (Some(e), Some(l)) = (e, last) {
                 parts.push(format!("{solver} {e:.2} ({:.2} ms at {} dofs)", 1e3 * l.median_step_s, l.dofs));
             }
-            exponents.push(Exponent { family: family.to_string(), solver: solver.clone(), exponent: e, dofs_range: (d0, d1) });
+            exponents.push(Exponent { family: family.to_string(), solver: solver.clone(), exponent: e, exponent_from_min: exponent_of(&timings, family, solver, true), dofs_range: (d0, d1) });
         }
         // Reference slope 1 through the first sparse-cholesky point (or the first point).
         let anchor = timings
@@ -298,7 +348,7 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         }
         fig.save(&dir.join(format!("scaling_{family}")))?;
         let structure = if *family == "chain" {
-            "A chain's system is banded (tridiagonal in blocks), so direct sparse solvers should cost O(dofs); dense LU grows like dofs³ for the factorisation."
+            "A chain's system is banded (block tridiagonal), so sparse solvers should cost O(dofs), while dense LU's factorisation grows like dofs³ (timed up to the dense limit only)."
         } else {
             "A cube's 3-D lattice gives fill-in in direct factorisations, so their exponents exceed 1."
         };

@@ -262,70 +262,6 @@ fn dominant_eigenvalue(model: &Model) -> Result<(f64, f64)> {
     Ok((best.0, best.1.abs()))
 }
 
-/// Spectral radius of a dense matrix, by faer's eigenvalue solver (nalgebra's unbounded Schur
-/// iteration can stall on the defective maps of models with zero-stiffness directions).
-fn radius(map: &nalgebra::DMatrix<f64>) -> f64 {
-    if map.iter().any(|x| !x.is_finite()) {
-        return f64::INFINITY;
-    }
-    let m = faer::Mat::<f64>::from_fn(map.nrows(), map.ncols(), |i, j| map[(i, j)]);
-    match m.eigenvalues() {
-        Ok(ev) => ev.iter().map(|z| (z.re * z.re + z.im * z.im).sqrt()).fold(0.0, f64::max),
-        Err(_) => f64::NAN,
-    }
-}
-
-/// Tolerance on `ρ − 1` counted as neutral. Larger than [`stability::NEUTRAL_TOLERANCE`]: zero-
-/// stiffness directions (the chain's transverse ones at its straight initial state, rigid modes)
-/// give defective eigenvalues 1 that round-off splits into `1 ± √ε·‖map‖`, about 1e-8.
-pub const NEUTRAL_TOLERANCE: f64 = 1e-6;
-
-/// The predicted limit, as [`stability::predicted_limit`] (first `h` in `[h_min, h_max]` where the
-/// spectral radius of the integrator's step map on the linearised model exceeds `1 + 1e-10`,
-/// located by doubling from `h_min` then bisection to 1e-6 relative), with faer eigenvalues.
-fn predicted(model: &Model, integrator: &dyn integrators::Integrator, opts: &Options) -> Result<Option<f64>> {
-    let free = model.fixed.iter().filter(|&&f| !f).count();
-    let dim = 2 * free * (1 + integrator.history());
-    if dim > opts.max_dense {
-        return Err(PbmError::InvalidSetting { what: "dense eigen-analysis", requirement: "at most max_dense first-order unknowns", value: dim.to_string() });
-    }
-    let lin = stability::linearize(model)?;
-    let unstable = |h: f64| -> Result<bool> {
-        let r = radius(&stability::step_matrix(&lin, integrator, h, "auto")?);
-        if r.is_nan() {
-            return Err(PbmError::InvalidSetting { what: "eigenvalues of the step map", requirement: "computable", value: format!("h = {h}") });
-        }
-        Ok(r > 1.0 + NEUTRAL_TOLERANCE)
-    };
-    if unstable(opts.h_min)? {
-        return Ok(Some(0.0));
-    }
-    let (mut lo, mut hi) = (opts.h_min, opts.h_min);
-    loop {
-        hi *= 2.0;
-        if hi > opts.h_max {
-            if unstable(opts.h_max)? {
-                hi = opts.h_max;
-                break;
-            }
-            return Ok(None);
-        }
-        if unstable(hi)? {
-            break;
-        }
-        lo = hi;
-    }
-    while hi / lo - 1.0 > 1e-6 {
-        let mid = 0.5 * (lo + hi);
-        if unstable(mid)? {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    Ok(Some(lo))
-}
-
 /// The 1-dof linear model `ẍ = −k·x − c·ẋ` whose eigenvalues are `z, z̄` (`k = |z|²`, `c = −2·Re z`).
 fn test_model(re: f64, im: f64) -> Result<Model> {
     Model::new(
@@ -426,20 +362,12 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
                     h_min: opts.h_min,
                     h_max: opts.h_max,
                     rel_tol: opts.rel_tol,
-                    // the prediction is computed below (faer eigenvalues), not by search
-                    max_dense: 0,
+                    max_dense: opts.max_dense,
                     ..StabilityOptions::default()
                 };
                 let r = stability::search(&model, integ.as_ref(), &so)?;
-                let (predicted_h_max, predicted_status) = match predicted(&model, integ.as_ref(), opts) {
-                    Ok(Some(h)) => (Some(h), "finite".to_string()),
-                    Ok(None) => (None, "unbounded-in-range".to_string()),
-                    Err(e) => (None, format!("not-computed: {e}")),
-                };
-                let relative_difference = match predicted_h_max {
-                    Some(p) if p > 0.0 && r.bounded => Some(r.h_max / p - 1.0),
-                    _ => None,
-                };
+                let (predicted_h_max, predicted_status, relative_difference) =
+                    (r.predicted_h_max, r.predicted_status.clone(), r.relative_difference);
                 let ev = eigen[*ci];
                 Ok(LimitRow {
                     model: case.model.clone(),
@@ -567,15 +495,50 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
                 );
             }
         }
-        if let (Some(w), Some(med)) = (worst, median) {
-            caption += &format!(
-                "Over {} finite pairs the median |measured/predicted − 1| is {:.1} %; the largest is {:+.1} % ({} on {} with {}).",
-                finite.len(),
+        let mut model_names: Vec<String> = Vec::new();
+        for r in &finite {
+            if !model_names.contains(&r.model) {
+                model_names.push(r.model.clone());
+            }
+        }
+        let mut parts = Vec::new();
+        for m in &model_names {
+            let mut d: Vec<&&LimitRow> = finite.iter().filter(|r| &r.model == m).collect();
+            d.sort_by(|a, b| a.relative_difference.unwrap().abs().partial_cmp(&b.relative_difference.unwrap().abs()).unwrap());
+            let med = d[d.len() / 2].relative_difference.unwrap().abs();
+            let w = d[d.len() - 1];
+            parts.push(format!(
+                "{m}: median |measured/predicted − 1| {:.1} % over {} pairs, largest {:+.1} % ({}, {})",
                 100.0 * med,
+                d.len(),
                 100.0 * w.relative_difference.unwrap(),
                 w.integrator,
-                w.model,
                 w.params
+            ));
+        }
+        let _ = (worst, median);
+        let mut unpredicted = Vec::new();
+        for r in &rows {
+            if r.predicted_status.starts_with("not-computed") && !unpredicted.contains(&r.model) {
+                unpredicted.push(r.model.clone());
+            }
+        }
+        for m in &unpredicted {
+            let measured: Vec<String> = rows
+                .iter()
+                .filter(|r| &r.model == m && r.bounded)
+                .map(|r| format!("{} {}", r.integrator, sci(r.measured_h_max)))
+                .collect();
+            caption += &format!(
+                "{m}: no prediction (step map larger than max_dense = {} unknowns); measured h_max [s]: {}. ",
+                opts.max_dense,
+                if measured.is_empty() { "none finite".to_string() } else { measured.join(", ") }
+            );
+        }
+        if !parts.is_empty() {
+            caption += &format!(
+                "{}. Large differences come from dynamics the linearisation at the initial state misses (the chain's undamped pendulum modes and growing tension, ground contact) and from transient energy growth of non-normal step maps at large h|λ|.",
+                parts.join("; ")
             );
         }
         if !unbounded.is_empty() {
@@ -627,6 +590,24 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         if !stable_names.is_empty() {
             caption += &format!(" Stable over the whole range h ≤ {} s at every k: {}.", opts.h_max, stable_names.join(", "));
         }
+        let nonlinear: Vec<String> = mine
+            .iter()
+            .filter(|r| r.bounded && r.predicted_status == "unbounded-in-range")
+            .fold(Vec::<(String, f64, f64)>::new(), |mut acc, r| {
+                if !acc.iter().any(|a| a.0 == r.integrator) {
+                    acc.push((r.integrator.clone(), r.k.unwrap(), r.measured_h_max));
+                }
+                acc
+            })
+            .into_iter()
+            .map(|(i, k, h)| format!("{i} ({} s at k = {:.3})", sci(h), k))
+            .collect();
+        if !nonlinear.is_empty() {
+            caption += &format!(
+                " Finite measured limits although the linearised map is stable at every h (nonlinear instability or Newton failure): {}.",
+                nonlinear.join(", ")
+            );
+        }
         figures.push(FigureEntry { file: format!("stability/{file}"), title, caption });
     }
 
@@ -646,12 +627,12 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
             .collect();
         // closed-form check over the grid (where both are finite)
         let mut max_dev: Option<f64> = None;
-        for idx in 0..res * res {
+        for (idx, &g) in grid.iter().enumerate() {
             let (i, j) = (idx % res, idx / res);
             let (x, y) = (xr.0 + (i as f64 + 0.5) * dx, yr.0 + (j as f64 + 0.5) * dy);
             if let Some(c) = closed_form(name, x, y) {
-                if c.is_finite() && grid[idx].is_finite() && c < 1e6 {
-                    let d = (c - grid[idx]).abs() / c.max(1.0);
+                if c.is_finite() && g.is_finite() && c < 1e6 {
+                    let d = (c - g).abs() / c.max(1.0);
                     max_dev = Some(max_dev.map_or(d, |m: f64| m.max(d)));
                 }
             }
@@ -743,7 +724,7 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
 
     let summary = Summary {
         experiment: "stability",
-        description: "measured_h_max: largest h (bisection in log h, relative width rel_tol) whose run to t_end keeps the energy above the rest state below 2× its initial value; predicted_h_max: first h where the spectral radius of the integrator's one-step map on the model linearised at y0 exceeds 1 + 1e-10; relative_difference = measured/predicted − 1; bounded = false means stable over the whole range [h_min, h_max].",
+        description: "measured_h_max: largest h (bisection in log h, relative width rel_tol) whose run to t_end keeps the energy above the rest state below 2× its initial value; predicted_h_max: first h where the spectral radius of the integrator's one-step map (stability::step_matrix) on the model linearised at y0 exceeds 1 + 1e-8, eigenvalues by faer, eigenvalues within 1e-4 of 1 counted as neutral (zero-stiffness directions), not computed when the map's dimension exceeds max_dense; relative_difference = measured/predicted − 1; bounded = false means stable over the whole range [h_min, h_max].",
         options: opts,
         skipped_models: &skipped,
         limits: &rows,

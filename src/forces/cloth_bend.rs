@@ -58,6 +58,15 @@ fn set_block<const R: usize, const C: usize>(m: &mut SMatrix<f64, R, C>, a: usiz
 /// `q = (e, a = x₀ − x₁, b = x₃ − x₁)` (`∇²_qθ = Jᵀ∇²_zθJ + Σ ∂θ/∂N·∇²N`, `N` bilinear) and the
 /// linear map to `x`.
 pub fn dihedral_angle(x: &[Vector3<f64>; 4]) -> Option<(f64, V12, M12)> {
+    dihedral(x, true).map(|(theta, g, h)| (theta, g, h.expect("asked for")))
+}
+
+/// `θ` and `∇θ` only (what the force needs), as in [`dihedral_angle`].
+pub fn dihedral_angle_gradient(x: &[Vector3<f64>; 4]) -> Option<(f64, V12)> {
+    dihedral(x, false).map(|(theta, g, _)| (theta, g))
+}
+
+fn dihedral(x: &[Vector3<f64>; 4], hessian: bool) -> Option<(f64, V12, Option<M12>)> {
     let e = x[2] - x[1];
     let a = x[0] - x[1];
     let b = x[3] - x[1];
@@ -68,8 +77,9 @@ pub fn dihedral_angle(x: &[Vector3<f64>; 4]) -> Option<(f64, V12, M12)> {
     let c = n0.dot(&n1);
     let s = t / l;
     let r = s * s + c * c; // = |N₀|²·|N₁|²
-    if !(l > 0.0) || !(r > f64::MIN_POSITIVE) || !(n0.norm_squared() * n1.norm_squared() > 1e-300) {
-        return None;
+    let regular = l > 0.0 && r > f64::MIN_POSITIVE && n0.norm_squared() * n1.norm_squared() > 1e-300;
+    if !regular {
+        return None; // also for NaN input
     }
     let theta = s.atan2(c);
     let eh = e / l;
@@ -77,29 +87,14 @@ pub fn dihedral_angle(x: &[Vector3<f64>; 4]) -> Option<(f64, V12, M12)> {
     let mut dc = V9::zeros();
     dc.fixed_rows_mut::<3>(0).copy_from(&n1);
     dc.fixed_rows_mut::<3>(3).copy_from(&n0);
-    let mut hc = M9::zeros();
-    set_block(&mut hc, 0, 1, &Matrix3::identity());
-    set_block(&mut hc, 1, 0, &Matrix3::identity());
     let mut dt = V9::zeros();
     dt.fixed_rows_mut::<3>(0).copy_from(&n1.cross(&e));
     dt.fixed_rows_mut::<3>(3).copy_from(&e.cross(&n0));
     dt.fixed_rows_mut::<3>(6).copy_from(&n0.cross(&n1));
-    let mut ht = M9::zeros();
-    set_block(&mut ht, 0, 1, &-skew(&e));
-    set_block(&mut ht, 1, 0, &skew(&e));
-    set_block(&mut ht, 0, 2, &skew(&n1));
-    set_block(&mut ht, 2, 0, &-skew(&n1));
-    set_block(&mut ht, 1, 2, &-skew(&n0));
-    set_block(&mut ht, 2, 1, &skew(&n0));
     let mut dl = V9::zeros();
     dl.fixed_rows_mut::<3>(6).copy_from(&eh);
-    let mut hl = M9::zeros();
-    set_block(&mut hl, 2, 2, &((Matrix3::identity() - eh * eh.transpose()) / l));
     let ds = dt / l - (t / (l * l)) * dl;
-    let hs = ht / l - (dt * dl.transpose() + dl * dt.transpose()) / (l * l) + (2.0 * t / (l * l * l)) * dl * dl.transpose()
-        - (t / (l * l)) * hl;
     let gz = (c * ds - s * dc) / r;
-    let hz = (ds * dc.transpose() - dc * ds.transpose() + c * hs - s * hc) / r - gz * (2.0 * s * ds + 2.0 * c * dc).transpose() / r;
     // z as a function of q = (e, a, b)
     let mut j = M9::zeros();
     set_block(&mut j, 0, 0, &-skew(&a)); // ∂(e × a)/∂e
@@ -108,6 +103,34 @@ pub fn dihedral_angle(x: &[Vector3<f64>; 4]) -> Option<(f64, V12, M12)> {
     set_block(&mut j, 1, 2, &-skew(&e)); // ∂(b × e)/∂b
     set_block(&mut j, 2, 0, &Matrix3::identity());
     let gq = j.transpose() * gz;
+    // q = Q·x with e = x₂ − x₁, a = x₀ − x₁, b = x₃ − x₁
+    let mut q = SMatrix::<f64, 9, 12>::zeros();
+    let id = Matrix3::identity();
+    set_block(&mut q, 0, 1, &-id);
+    set_block(&mut q, 0, 2, &id);
+    set_block(&mut q, 1, 0, &id);
+    set_block(&mut q, 1, 1, &-id);
+    set_block(&mut q, 2, 1, &-id);
+    set_block(&mut q, 2, 3, &id);
+    let g = q.transpose() * gq;
+    if !hessian {
+        return Some((theta, g, None));
+    }
+    let mut hc = M9::zeros();
+    set_block(&mut hc, 0, 1, &Matrix3::identity());
+    set_block(&mut hc, 1, 0, &Matrix3::identity());
+    let mut ht = M9::zeros();
+    set_block(&mut ht, 0, 1, &-skew(&e));
+    set_block(&mut ht, 1, 0, &skew(&e));
+    set_block(&mut ht, 0, 2, &skew(&n1));
+    set_block(&mut ht, 2, 0, &-skew(&n1));
+    set_block(&mut ht, 1, 2, &-skew(&n0));
+    set_block(&mut ht, 2, 1, &skew(&n0));
+    let mut hl = M9::zeros();
+    set_block(&mut hl, 2, 2, &((Matrix3::identity() - eh * eh.transpose()) / l));
+    let hs = ht / l - (dt * dl.transpose() + dl * dt.transpose()) / (l * l) + (2.0 * t / (l * l * l)) * dl * dl.transpose()
+        - (t / (l * l)) * hl;
+    let hz = (ds * dc.transpose() - dc * ds.transpose() + c * hs - s * hc) / r - gz * (2.0 * s * ds + 2.0 * c * dc).transpose() / r;
     let mut hq = j.transpose() * hz * j;
     let lam: Vector3<f64> = gz.fixed_rows::<3>(0).into();
     let mu: Vector3<f64> = gz.fixed_rows::<3>(3).into();
@@ -119,19 +142,9 @@ pub fn dihedral_angle(x: &[Vector3<f64>; 4]) -> Option<(f64, V12, M12)> {
     set_block(&mut extra, 0, 2, &sm);
     set_block(&mut extra, 2, 0, &-sm);
     hq += extra;
-    // q = Q·x with e = x₂ − x₁, a = x₀ − x₁, b = x₃ − x₁
-    let mut q = SMatrix::<f64, 9, 12>::zeros();
-    let id = Matrix3::identity();
-    set_block(&mut q, 0, 1, &-id);
-    set_block(&mut q, 0, 2, &id);
-    set_block(&mut q, 1, 0, &id);
-    set_block(&mut q, 1, 1, &-id);
-    set_block(&mut q, 2, 1, &-id);
-    set_block(&mut q, 2, 3, &id);
-    let g = q.transpose() * gq;
     let h = q.transpose() * hq * q;
     let h = 0.5 * (h + h.transpose()); // exact in exact arithmetic; removes round-off asymmetry
-    Some((theta, g, h))
+    Some((theta, g, Some(h)))
 }
 
 impl BwBend {
@@ -140,7 +153,7 @@ impl BwBend {
     }
 
     fn terms(&self, h: &ClothHinge, y: &[f64], v: &[f64], want_jac: bool) -> (V12, M12, M12) {
-        let Some((theta, g, hess)) = dihedral_angle(&Self::positions(h, y)) else {
+        let Some((theta, g, hess)) = dihedral(&Self::positions(h, y), want_jac) else {
             return (V12::zeros(), M12::zeros(), M12::zeros());
         };
         let mut vel = V12::zeros();
@@ -150,9 +163,9 @@ impl BwBend {
         let rate = g.dot(&vel);
         let coef = self.k * theta + self.kd * rate;
         let f = -h.weight * coef * g;
-        if !want_jac {
+        let Some(hess) = hess else {
             return (f, M12::zeros(), M12::zeros());
-        }
+        };
         let ggt = g * g.transpose();
         let mut kx = -h.weight * (self.k * ggt + coef * hess);
         if self.damping_jacobian == DampingJacobian::Exact {
@@ -194,7 +207,7 @@ impl Force for BwBend {
         Some(
             self.hinges
                 .iter()
-                .map(|h| dihedral_angle(&Self::positions(h, y)).map_or(0.0, |(theta, _, _)| 0.5 * self.k * h.weight * theta * theta))
+                .map(|h| dihedral_angle_gradient(&Self::positions(h, y)).map_or(0.0, |(theta, _)| 0.5 * self.k * h.weight * theta * theta))
                 .sum(),
         )
     }

@@ -47,8 +47,8 @@ impl BwShear {
         let sd = wud.dot(&wv) + wu.dot(&wvd);
         let g: [Vector3<f64>; 3] = std::array::from_fn(|m| t.alpha[m] * wv + t.beta[m] * wu);
         let coef = t.area * (self.k * s + self.kd * sd);
-        for m in 0..3 {
-            f.fixed_rows_mut::<3>(3 * m).axpy(-coef, &g[m], 1.0);
+        for (m, gm) in g.iter().enumerate() {
+            f.fixed_rows_mut::<3>(3 * m).axpy(-coef, gm, 1.0);
         }
         if want_jac {
             let curvature = t.area * (if self.definite { 0.0 } else { self.k * s } + self.kd * sd);

@@ -40,9 +40,9 @@ impl BwStretch {
         for c in [&t.alpha, &t.beta] {
             let mut w = nalgebra::Vector3::zeros();
             let mut wd = nalgebra::Vector3::zeros();
-            for m in 0..3 {
-                w += c[m] * node(y, t.nodes[m]);
-                wd += c[m] * node(v, t.nodes[m]);
+            for (&cm, &i) in c.iter().zip(&t.nodes) {
+                w += cm * node(y, i);
+                wd += cm * node(v, i);
             }
             let l = w.norm();
             if l <= f64::MIN_POSITIVE {
@@ -51,8 +51,8 @@ impl BwStretch {
             let n = w / l;
             let rate = n.dot(&wd);
             let fw = -t.area * (self.k * (l - 1.0) + self.kd * rate) * n;
-            for m in 0..3 {
-                f.fixed_rows_mut::<3>(3 * m).axpy(c[m], &fw, 1.0);
+            for (m, &cm) in c.iter().enumerate() {
+                f.fixed_rows_mut::<3>(3 * m).axpy(cm, &fw, 1.0);
             }
             if !want_jac {
                 continue;

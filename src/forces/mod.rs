@@ -19,6 +19,9 @@ pub mod gravity;
 pub mod linear;
 pub mod linearized;
 pub mod sphere_contact;
+pub mod rod_damping;
+pub mod rod_dual;
+pub mod rod_elastic;
 pub mod spring;
 
 /// One force term of a model. Works on the global vectors `y`, `ẏ` (its own dof indices inside).

@@ -48,7 +48,7 @@ use std::collections::BTreeMap;
 pub const SUMMARY: &str = "n×n cloth patch: Baraff–Witkin stretch/shear/bend (or springs), pins, sphere and ground contact";
 
 pub const SPECS: [ParamSpec; 18] = [
-    ParamSpec::count("n", "16", 2, "nodes per side"),
+    ParamSpec::count("n", "32", 2, "nodes per side"),
     ParamSpec::positive("size", "1", "side length of the square at rest (m)"),
     ParamSpec::positive("density", "0.1", "mass per unit area (kg/m²)"),
     ParamSpec::nonneg("g", "9.81", "gravity (m/s²)"),

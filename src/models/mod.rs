@@ -8,6 +8,7 @@ pub mod chain;
 pub mod cloth;
 pub mod cube;
 pub mod oscillator;
+pub mod strand;
 
 use crate::error::{PbmError, Result};
 use crate::model::Model;
@@ -29,6 +30,7 @@ pub const CATALOGUE: &[ModelInfo] = &[
     ModelInfo { name: "chain", summary: chain::SUMMARY, params: &chain::SPECS, build: chain::build, small: &[("n", "4")] },
     ModelInfo { name: "cube", summary: cube::SUMMARY, params: &cube::SPECS, build: cube::build, small: &[("n", "3")] },
     ModelInfo { name: "cloth", summary: cloth::SUMMARY, params: &cloth::SPECS, build: cloth::build, small: &[("n", "4")] },
+    ModelInfo { name: "strand", summary: strand::SUMMARY, params: &strand::SPECS, build: strand::build, small: &[("elements", "4")] },
 ];
 
 /// The registry entry called `name`.

@@ -26,8 +26,8 @@
 //! Non-smooth forces (contact, friction) have kinks where the central difference straddles two
 //! branches. When the central difference fails an entry but the forward and backward differences
 //! disagree with each other (a kink within `ε` of the state), the entry is accepted if the analytic
-//! value matches one of the one-sided derivatives (within `ONE_SIDED_FACTOR` times the entry
-//! tolerance); such entries are counted in `nonsmooth_entries`.
+//! value matches one of the one-sided derivatives (within 1000 times the entry tolerance: their
+//! truncation error is `O(ε)`, not `O(ε²)`); such entries are counted in `nonsmooth_entries`.
 
 use crate::error::{PbmError, Result};
 use crate::forces::Force;
@@ -89,8 +89,9 @@ pub struct JacobianCheckOptions {
     pub gradient_floor: f64,
     /// Tolerance of `max|J − Jᵀ|` relative to the largest `|J|` entry (default `1e-8`).
     pub sym_tol: f64,
-    /// Forces of more degrees of freedom than this are not checked (dense differences are
-    /// `O(n²)`; default 3000).
+    /// Systems of more degrees of freedom than this are not checked (dense differences cost
+    /// `O(n²)`; default 3000): [`check_force`] and [`check_model`] report `Check::Skipped`,
+    /// [`check_model_samples`] returns an error.
     pub max_dofs: usize,
     /// At most this many `outside_pattern` entries are listed (default 20).
     pub max_listed: usize,
@@ -1081,7 +1082,10 @@ pub fn check_model_samples(
         return Err(PbmError::InvalidSetting {
             what: "the model size for a dense finite-difference Jacobian check",
             requirement: "at most JacobianCheckOptions::max_dofs degrees of freedom",
-            value: format!("{n} dofs, max_dofs = {}", opts.max_dofs),
+            value: format!(
+                "{n} dofs, max_dofs = {}; check a smaller instance, e.g. --param n=4: the physics per element is the same",
+                opts.max_dofs
+            ),
         });
     }
     let mut merged: Option<JacobianReport> = None;

@@ -1,0 +1,163 @@
+//! `strand`: one hair strand clamped at the origin with its tangent along `+x`, under gravity
+//! `(0, 0, −g)`. `kind=rod` is a discrete elastic rod (Bergou et al. 2008); `kind=super-helix`
+//! (Bertails et al. 2006) is not available yet.
+//!
+//! **State layout (`kind=rod`, `N = elements`):** `y = [x₀, …, x_N, θ₀, …, θ_{N−1}]`: the `N+1`
+//! nodes as `x, y, z` (dofs `3j..3j+3`), then one twist angle per edge (dof `3(N+1) + j`), the
+//! material frame's angle from the edge's reference director. It starts straight, `x_j = (j·Δl, 0, 0)`,
+//! `Δl = length/N`, at rest. The clamp fixes `x₀`, `x₁` and `θ₀` (fixed dofs kept in the state),
+//! so the root vertex bends about `s = Δl/2`: a cantilever's effective length is `L − Δl/2`.
+//!
+//! Energies: stretch `½·k_s·(|e|/ℓ̄ − 1)²·ℓ̄` per edge, `k_s = E·π·r²` (springs `k_s/ℓ̄`); bending
+//! and twist per interior vertex with `B = E·π·r⁴/4`, `k_t = G·π·r⁴/2`, `G = E/(2(1+ν))`
+//! ([`RodElastic`], reference frames by time-parallel transport from the straight start). The
+//! natural shape is the helix of curvature `κ` and torsion `τ`: `m̄ = τ·ℓ̄ᵢ`, `|ω̄| = κ·ℓ̄ᵢ` with the
+//! material normal `m₁` on the principal normal, `ω̄ᵢʲ = κℓ̄ᵢ·(cos(m̄/2), ±sin(m̄/2))` (`+` for edge
+//! `i−1`, `−` for edge `i`, so the rest shape has zero energy). Lumped masses: `ρ·π·r²` times the
+//! node's Voronoi length, `ρ·J·Δl` per twist angle (`J = π·r⁴/2`). `damping` `c` (1/s) adds
+//! `−c·M·ẏ` (air drag on nodes, internal damping on twists).
+
+use crate::error::{PbmError, Result};
+use crate::forces::gravity::Gravity;
+use crate::forces::rod_damping::RodDamping;
+use crate::forces::rod_elastic::{RodElastic, RodTerm, RodVertex};
+use crate::forces::spring::{End, Spring, Springs};
+use crate::forces::Force;
+use crate::mass::LumpedMass;
+use crate::model::Model;
+use crate::params::{ParamSpec, Params};
+use std::f64::consts::PI;
+
+pub const SUMMARY: &str = "hair strand clamped at the root: discrete elastic rod (kind=rod) with natural helix";
+
+pub const SPECS: [ParamSpec; 11] = [
+    ParamSpec::choice("kind", "rod", &["super-helix", "rod"], "strand model (super-helix: not available yet)"),
+    ParamSpec::count("elements", "10", 2, "elements (edges) along the strand"),
+    ParamSpec::positive("length", "0.1", "strand length L (m)"),
+    ParamSpec::positive("radius", "50e-6", "cross-section radius r (m)"),
+    ParamSpec::positive("E", "3e9", "Young's modulus (Pa)"),
+    ParamSpec::real("nu", "0.48", "Poisson's ratio (−1 < ν < 0.5)"),
+    ParamSpec::positive("rho", "1300", "density (kg/m³)"),
+    ParamSpec::nonneg("g", "9.81", "gravity (m/s²), along −z"),
+    ParamSpec::nonneg("damping", "0", "mass-proportional damping rate c (1/s): F = −c·M·ẏ"),
+    ParamSpec::nonneg("curvature", "0", "natural curvature κ (1/m)"),
+    ParamSpec::real("torsion", "0", "natural torsion τ (1/m)"),
+];
+
+/// Material constants of a strand built from `p`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StrandConstants {
+    pub elements: usize,
+    pub length: f64,
+    /// `Δl = L/N`.
+    pub dl: f64,
+    /// Stretch stiffness `k_s = E·π·r²` (N).
+    pub ks: f64,
+    /// Bending stiffness `B = E·I`, `I = π·r⁴/4` (N·m²).
+    pub bend: f64,
+    /// Twist stiffness `k_t = G·J`, `J = π·r⁴/2` (N·m²).
+    pub twist: f64,
+    /// Weight per unit length `w = ρ·π·r²·g` (N/m).
+    pub weight: f64,
+}
+
+/// Read and check the parameters (shared by the builder and by tests).
+pub fn constants(p: &Params) -> Result<StrandConstants> {
+    let nu = p.real("nu");
+    if !(nu > -1.0 && nu < 0.5) {
+        return Err(PbmError::InvalidParameter {
+            model: "strand".into(),
+            key: "nu".into(),
+            value: p.choice("nu").to_string(),
+            reason: "must satisfy −1 < ν < 0.5".into(),
+        });
+    }
+    let (n, l, r, e, rho, g) = (p.count("elements"), p.real("length"), p.real("radius"), p.real("E"), p.real("rho"), p.real("g"));
+    let area = PI * r * r;
+    let i = PI * r.powi(4) / 4.0;
+    let gmod = e / (2.0 * (1.0 + nu));
+    Ok(StrandConstants {
+        elements: n,
+        length: l,
+        dl: l / n as f64,
+        ks: e * area,
+        bend: e * i,
+        twist: gmod * 2.0 * i,
+        weight: rho * area * g,
+    })
+}
+
+/// Dof index of the first twist angle for `n` elements (`3(n+1)`).
+pub fn twist_offset(n: usize) -> usize {
+    3 * (n + 1)
+}
+
+/// Build the strand.
+pub fn build(p: &Params) -> Result<Model> {
+    if p.choice("kind") == "super-helix" {
+        return Err(PbmError::InvalidParameter {
+            model: "strand".into(),
+            key: "kind".into(),
+            value: "super-helix".into(),
+            reason: "Super-Helices are not available yet; use kind=rod (discrete elastic rod)".into(),
+        });
+    }
+    let c = constants(p)?;
+    let (n, dl) = (c.elements, c.dl);
+    let (r, rho, g) = (p.real("radius"), p.real("rho"), p.real("g"));
+    let (kappa, tau, damping) = (p.real("curvature"), p.real("torsion"), p.real("damping"));
+    let tw = twist_offset(n);
+    let ndof = tw + n;
+    let mut y0 = vec![0.0; ndof];
+    for j in 0..=n {
+        y0[3 * j] = j as f64 * dl;
+    }
+    // Lumped masses: nodes by Voronoi length, twists by ρ·J·Δl.
+    let area = PI * r * r;
+    let node_mass: Vec<f64> =
+        (0..=n).map(|j| rho * area * dl * if j == 0 || j == n { 0.5 } else { 1.0 }).collect();
+    let mut diagonal: Vec<f64> = node_mass.iter().flat_map(|&m| [m, m, m]).collect();
+    diagonal.extend(std::iter::repeat_n(rho * PI * r.powi(4) / 2.0 * dl, n));
+
+    let springs = (1..n)
+        .map(|j| Spring { a: End::Particle(3 * (j + 1)), b: End::Particle(3 * j), k: c.ks / dl, rest: dl, damping: 0.0 })
+        .collect();
+    let twist_bar = tau * dl;
+    let (hs, hc) = (0.5 * twist_bar).sin_cos();
+    let w = kappa * dl;
+    let vertices: Vec<RodVertex> = (1..n)
+        .map(|i| RodVertex {
+            nodes: [3 * (i - 1), 3 * i, 3 * (i + 1)],
+            twists: [tw + i - 1, tw + i],
+            anchor_tangent: [[1.0, 0.0, 0.0]; 2],
+            anchor_director: [[0.0, 1.0, 0.0]; 2],
+            omega_bar: [[w * hc, w * hs], [w * hc, -w * hs]],
+            twist_bar,
+            voronoi: dl,
+        })
+        .collect();
+    let node_dofs: Vec<usize> = (0..=n).map(|j| 3 * j).collect();
+    let mut forces: Vec<Box<dyn Force>> = vec![
+        Box::new(Springs::new("rod stretch", springs)),
+        Box::new(RodElastic::new("rod bending", RodTerm::Bend { stiffness: c.bend }, vertices.clone())),
+        Box::new(RodElastic::new("rod twist", RodTerm::Twist { stiffness: c.twist }, vertices)),
+        Box::new(Gravity::on_particles(&node_dofs, &node_mass, g)),
+    ];
+    if damping > 0.0 {
+        forces.push(Box::new(RodDamping { dofs: diagonal.iter().enumerate().map(|(k, &m)| (k, damping * m)).collect() }));
+    }
+    let mut fixed = vec![false; ndof];
+    fixed[0..6].fill(true);
+    fixed[tw] = true;
+    Model::new("strand", p.pairs(), y0, vec![0.0; ndof], Box::new(LumpedMass { diagonal }), forces, fixed, 3)
+}
+
+/// The free end's position `[x, y, z]` of a strand state `y` (`None` for other models or a state
+/// that does not fit the strand layout).
+pub fn tip(model: &Model, y: &[f64]) -> Option<[f64; 3]> {
+    if model.name != "strand" || y.len() < 7 || (y.len() - 3) % 4 != 0 || y.len() != model.ndof() {
+        return None;
+    }
+    let n = (y.len() - 3) / 4;
+    Some([y[3 * n], y[3 * n + 1], y[3 * n + 2]])
+}

@@ -1,0 +1,344 @@
+//! The `strand` model (`kind=rod`, a discrete elastic rod) and the discrete Frenet frame against
+//! closed forms of rod mechanics and geometry, with the measured errors printed
+//! (`cargo test --release --test strand -- --nocapture`).
+
+use nalgebra::{DMatrix, Vector3};
+use pbm_testbed::forces::gravity::Gravity;
+use pbm_testbed::frenet::frenet_frames;
+use pbm_testbed::models::{self, strand};
+use pbm_testbed::params::Params;
+use pbm_testbed::statics::{self, StaticSettings};
+use pbm_testbed::{Model, PbmError};
+use std::f64::consts::PI;
+
+fn params(set: &[(&str, String)]) -> Vec<(String, String)> {
+    set.iter().map(|(k, v)| (k.to_string(), v.clone())).collect()
+}
+
+fn build(set: &[(&str, String)]) -> Model {
+    models::build("strand", &params(set)).expect("strand builds")
+}
+
+fn constants(set: &[(&str, String)]) -> strand::StrandConstants {
+    let info = models::info("strand").unwrap();
+    strand::constants(&Params::resolve("strand", info.params, &params(set)).unwrap()).unwrap()
+}
+
+fn node(y: &[f64], j: usize) -> Vector3<f64> {
+    Vector3::new(y[3 * j], y[3 * j + 1], y[3 * j + 2])
+}
+
+/// Least-squares slope of `log e` against `log h`: the observed order.
+fn fitted_order(h: &[f64], e: &[f64]) -> f64 {
+    let n = h.len() as f64;
+    let (lx, ly): (Vec<f64>, Vec<f64>) = h.iter().zip(e).map(|(a, b)| (a.ln(), b.ln())).unzip();
+    let (mx, my) = (lx.iter().sum::<f64>() / n, ly.iter().sum::<f64>() / n);
+    let sxy: f64 = lx.iter().zip(&ly).map(|(x, y)| (x - mx) * (y - my)).sum();
+    let sxx: f64 = lx.iter().map(|x| (x - mx).powi(2)).sum();
+    sxy / sxx
+}
+
+fn tight() -> StaticSettings {
+    StaticSettings { abs_tol: 1e-13, rel_tol: 1e-10, max_iterations: 2000 }
+}
+
+/// A static solve to the tightest residual (N) the round-off floor allows: the stiff stretch
+/// (`k_s/Δl` ≈ 1e5 N/m) puts it near `ε·k_s·N` ≈ 1e-13 N; the residual reached is returned.
+fn solve_tightest(m: &Model, y0: &[f64], max_iterations: usize) -> (statics::Equilibrium, f64) {
+    for abs_tol in [1e-15, 1e-14, 1e-13, 1e-12, 1e-11] {
+        let s = StaticSettings { abs_tol, rel_tol: 0.0, max_iterations };
+        if let Ok(eq) = statics::solve_from(m, y0, &s) {
+            return (eq, abs_tol);
+        }
+    }
+    panic!("no equilibrium to 1e-11 N");
+}
+
+#[test]
+fn super_helix_kind_is_refused_with_a_clear_message() {
+    let err = models::build("strand", &params(&[("kind", "super-helix".into())])).err().expect("refused");
+    assert!(matches!(err, PbmError::InvalidParameter { .. }), "{err}");
+    assert!(err.to_string().contains("not available yet"), "{err}");
+    assert!(models::build("strand", &params(&[("nu", "0.5".into())])).is_err());
+}
+
+#[test]
+fn state_layout_clamp_and_tip() {
+    let m = build(&[("elements", "5".into())]);
+    assert_eq!(m.ndof(), 3 * 6 + 5);
+    let fixed: Vec<usize> = (0..m.ndof()).filter(|&i| m.fixed[i]).collect();
+    assert_eq!(fixed, vec![0, 1, 2, 3, 4, 5, strand::twist_offset(5)]);
+    assert_eq!(strand::tip(&m, &m.y0), Some([0.1, 0.0, 0.0]));
+    let chain = models::build("chain", &[]).unwrap();
+    assert_eq!(strand::tip(&chain, &chain.y0), None);
+    // Total mass ρ·π·r²·L on the nodes.
+    let mass: f64 = m.mass.lumped().unwrap()[..18].iter().step_by(3).sum();
+    let expected = 1300.0 * PI * 50e-6f64.powi(2) * 0.1;
+    assert!((mass / expected - 1.0).abs() < 1e-12, "{mass} {expected}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Frenet frame of a sampled helix.
+
+/// The helix of radius `a` and pitch `2πb` by arc length `s`: position, T, N, B; κ and τ.
+fn helix(a: f64, b: f64, s: f64) -> [Vector3<f64>; 4] {
+    let c = (a * a + b * b).sqrt();
+    let phi = s / c;
+    let r = Vector3::new(a * phi.cos(), a * phi.sin(), b * phi);
+    let t = Vector3::new(-a * phi.sin(), a * phi.cos(), b) / c;
+    let n = Vector3::new(-phi.cos(), -phi.sin(), 0.0);
+    [r, t, n, t.cross(&n)]
+}
+
+#[test]
+fn frenet_frame_of_a_sampled_helix_converges_at_second_order() {
+    let (a, b) = (0.02, 0.005);
+    let (kappa, tau) = (a / (a * a + b * b), b / (a * a + b * b));
+    let length = 0.3;
+    let mut hs = Vec::new();
+    let mut errs = Vec::new();
+    for n in [25usize, 50, 100, 200] {
+        let h = length / n as f64;
+        let pts: Vec<[f64; 3]> = (0..=n).map(|i| helix(a, b, i as f64 * h)[0].into()).collect();
+        let frames = frenet_frames(&pts);
+        assert_eq!(frames.len(), n - 1);
+        let (mut ek, mut et, mut er, mut ef) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        for f in &frames {
+            let [_, t, nn, bb] = helix(a, b, f.node as f64 * h);
+            ek = ek.max((f.curvature - kappa).abs() / kappa);
+            et = et.max((f.torsion - tau).abs() / tau);
+            er = er.max((f.radius - 1.0 / kappa).abs() * kappa);
+            ef = ef.max((f.tangent - t).norm()).max((f.normal - nn).norm()).max((f.binormal - bb).norm());
+        }
+        println!("frenet helix n={n:4} h={h:.2e}: rel err κ {ek:.3e}  τ {et:.3e}  1/κ {er:.3e}  frame {ef:.3e}");
+        hs.push(h);
+        errs.push([ek, et, er, ef]);
+    }
+    for (q, name) in ["curvature", "torsion", "radius", "frame"].iter().enumerate() {
+        let e: Vec<f64> = errs.iter().map(|x| x[q]).collect();
+        let p = fitted_order(&hs, &e);
+        println!("frenet {name}: observed order {p:.2}");
+        assert!(p > 1.8, "{name}: order {p:.2}, errors {e:?}");
+        assert!(e[3] < 1e-3, "{name}: error {:.3e} at the finest sampling", e[3]);
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Natural helix.
+
+/// Radius and signed pitch of a discrete helix through the nodes (exact for a screw orbit):
+/// second differences point at the axis, consecutive ones turn by the step angle `δ` about it.
+fn discrete_helix(y: &[f64], n: usize) -> (f64, f64, f64) {
+    let w = |i: usize| node(y, i + 1) - 2.0 * node(y, i) + node(y, i - 1);
+    let (mut radii, mut pitches) = (Vec::new(), Vec::new());
+    for i in 1..n - 1 {
+        let (w0, w1) = (w(i), w(i + 1));
+        let axis = w0.cross(&w1).normalize();
+        let delta = w0.cross(&w1).norm().atan2(w0.dot(&w1));
+        radii.push(w0.norm() / (2.0 * (1.0 - delta.cos())));
+        pitches.push(2.0 * PI * (node(y, i + 1) - node(y, i)).dot(&axis) / delta);
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let spread = radii.iter().fold(0.0f64, |m, r| m.max((r - mean(&radii)).abs())) / mean(&radii);
+    (mean(&radii), mean(&pitches), spread)
+}
+
+#[test]
+fn natural_helix_is_the_rest_shape_and_converges_to_the_closed_form() {
+    let (kappa, tau) = (40.0, 30.0);
+    let radius = kappa / (kappa * kappa + tau * tau);
+    let pitch = 2.0 * PI * tau / (kappa * kappa + tau * tau);
+    let (mut hs, mut er, mut ep) = (Vec::new(), Vec::new(), Vec::new());
+    let mut mirror = None;
+    for n in [10usize, 20, 40] {
+        let set = [("elements", n.to_string()), ("g", "0".into()), ("curvature", kappa.to_string()), ("torsion", tau.to_string())];
+        let m = build(&set);
+        let eq = statics::solve(&m, &tight()).expect("the helix is found");
+        let (r, p, spread) = discrete_helix(&eq.x, n);
+        let e0 = m.potential_energy(&m.y0);
+        let (rel_r, rel_p) = ((r - radius).abs() / radius, (p - pitch).abs() / pitch);
+        println!(
+            "helix N={n:3}: radius {r:.6e} (exact {radius:.6e}, rel err {rel_r:.3e}), pitch {p:.6e} (exact {pitch:.6e}, rel err {rel_p:.3e}), \
+             radius spread {spread:.1e}, U_eq/U_straight {:.1e}, {} Newton iterations",
+            eq.potential_energy / e0,
+            eq.iterations
+        );
+        assert!(eq.potential_energy.abs() < 1e-9 * e0, "the rest shape has zero energy");
+        assert!(spread < 1e-6, "the equilibrium is one discrete helix");
+        if n == 20 {
+            mirror = Some((r, p));
+        }
+        hs.push(1.0 / n as f64);
+        er.push(rel_r);
+        ep.push(rel_p);
+    }
+    let (pr, pp) = (fitted_order(&hs, &er), fitted_order(&hs, &ep));
+    println!("helix: observed order radius {pr:.2}, pitch {pp:.2}");
+    assert!(er[2] < er[1] && er[1] < er[0] && ep[2] < ep[1] && ep[1] < ep[0]);
+    assert!(pr > 1.8 && pp > 1.8, "orders {pr:.2} {pp:.2}");
+    assert!(er[2] < 2e-2 && ep[2] < 2e-2);
+    // Negative torsion: the mirror image, a left-handed helix of the same radius.
+    let set = [("elements", "20".to_string()), ("g", "0".into()), ("curvature", kappa.to_string()), ("torsion", (-tau).to_string())];
+    let m = build(&set);
+    let (r, p, _) = discrete_helix(&statics::solve(&m, &tight()).expect("left-handed helix").x, 20);
+    println!("helix N= 20, τ = −{tau}: radius {r:.6e}, pitch {p:.6e}");
+    let (r20, p20) = mirror.expect("N = 20 was solved");
+    assert!((r - r20).abs() < 1e-8 * r20 && (p + p20).abs() < 1e-8 * p20, "mirror image: {r} {r20}, {p} {p20}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Cantilever under self-weight.
+
+#[test]
+fn cantilever_tip_drop_converges_to_the_beam_formula() {
+    // A short strand (L = 1 cm): w·L³/(8·EI) ≈ 1e-3 rad, well inside small deflection.
+    let (mut hs, mut e_plain, mut e_eff) = (Vec::new(), Vec::new(), Vec::new());
+    for n in [5usize, 10, 20, 40, 80] {
+        let set = [("elements", n.to_string()), ("length", "0.01".into())];
+        let c = constants(&set);
+        let m = build(&set);
+        let (eq, tol) = solve_tightest(&m, &m.y0, 60);
+        let drop = -strand::tip(&m, &eq.x).unwrap()[2];
+        let exact = c.weight * c.length.powi(4) / (8.0 * c.bend);
+        let l_eff = c.length - 0.5 * c.dl;
+        let effective = c.weight * l_eff.powi(4) / (8.0 * c.bend);
+        let (a, b) = ((drop - exact).abs() / exact, (drop - effective).abs() / effective);
+        println!(
+            "cantilever N={n:3}: tip drop {drop:.6e}, wL⁴/8EI {exact:.6e} (rel err {a:.3e}), with L−Δl/2 {effective:.6e} (rel err {b:.3e}); residual ≤ {tol:.0e} N, {} iterations",
+            eq.iterations
+        );
+        hs.push(c.dl / c.length);
+        e_plain.push(a);
+        e_eff.push(b);
+    }
+    let (p1, p2) = (fitted_order(&hs, &e_plain), fitted_order(&hs, &e_eff));
+    println!("cantilever: observed order vs wL⁴/8EI {p1:.2}, vs the effective length L−Δl/2 {p2:.2}");
+    assert!(e_plain.windows(2).all(|w| w[1] < w[0]), "{e_plain:?}");
+    assert!(p1 > 0.9, "order {p1:.2}");
+    assert!(e_plain[4] < 3e-2, "{e_plain:?}");
+    assert!(e_eff.iter().zip(&e_plain).skip(1).all(|(a, b)| a < b), "effective length is the better reference");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Euler buckling.
+
+/// `K = −∂F/∂y` densely, from every force's pattern and values.
+fn stiffness(m: &Model, y: &[f64]) -> DMatrix<f64> {
+    let n = m.ndof();
+    let mut k = DMatrix::zeros(n, n);
+    let v = vec![0.0; n];
+    for f in &m.forces {
+        let (mut py, mut pv) = (Vec::new(), Vec::new());
+        f.jacobian_pattern(&mut py, &mut pv);
+        let (mut jy, mut jv) = (vec![0.0; py.len()], vec![0.0; pv.len()]);
+        f.jacobians(y, &v, 0.0, &mut jy, &mut jv);
+        for (&(r, c), val) in py.iter().zip(jy) {
+            k[(r, c)] -= val;
+        }
+    }
+    k
+}
+
+/// The strand under a compressive tip load `P` along its axis (`−x` on the free end).
+fn column(n: usize, p: f64) -> Model {
+    let mut m = build(&[("elements", n.to_string()), ("g", "0".into())]);
+    m.forces.push(Box::new(Gravity::loads(vec![(3 * n, -p)])));
+    m
+}
+
+/// Whether the straight compressed column is stable: `K` positive definite on the free dofs.
+fn straight_is_stable(n: usize, p: f64, ks: f64) -> bool {
+    let m = column(n, p);
+    let mut y = m.y0.clone();
+    let dl = 0.1 / n as f64;
+    for j in 2..=n {
+        y[3 * j] = dl + (j - 1) as f64 * dl * (1.0 - p / ks); // edges 1.. shortened by P/k_s
+    }
+    let free: Vec<usize> = (0..m.ndof()).filter(|&i| !m.fixed[i]).collect();
+    let k = stiffness(&m, &y);
+    let kf = DMatrix::from_fn(free.len(), free.len(), |r, c| k[(free[r], free[c])]);
+    kf.cholesky().is_some()
+}
+
+#[test]
+fn clamped_column_buckles_at_the_euler_load() {
+    let c = constants(&[]);
+    let euler = PI * PI * c.bend / (4.0 * c.length * c.length);
+    // The discrete critical load: where the straight column loses stability (bisection).
+    let (mut hs, mut errs, mut errs_eff) = (Vec::new(), Vec::new(), Vec::new());
+    for n in [10usize, 20, 40] {
+        let (mut lo, mut hi) = (0.5 * euler, 2.0 * euler);
+        assert!(straight_is_stable(n, lo, c.ks) && !straight_is_stable(n, hi, c.ks));
+        for _ in 0..50 {
+            let mid = 0.5 * (lo + hi);
+            if straight_is_stable(n, mid, c.ks) {
+                lo = mid
+            } else {
+                hi = mid
+            }
+        }
+        let dl = c.length / n as f64;
+        let eff = PI * PI * c.bend / (4.0 * (c.length - 0.5 * dl).powi(2));
+        let (a, b) = ((lo - euler).abs() / euler, (lo - eff).abs() / eff);
+        println!("buckling N={n:3}: discrete P_cr {lo:.6e} N, Euler {euler:.6e} (rel err {a:.3e}), with L−Δl/2 {eff:.6e} (rel err {b:.3e})");
+        hs.push(dl);
+        errs.push(a);
+        errs_eff.push(b);
+    }
+    println!("buckling: observed order vs Euler {:.2}, vs L−Δl/2 {:.2}", fitted_order(&hs, &errs), fitted_order(&hs, &errs_eff));
+    assert!(errs.windows(2).all(|w| w[1] < w[0]) && errs[2] < 3e-2, "{errs:?}");
+    assert!(fitted_order(&hs, &errs) > 0.9 && fitted_order(&hs, &errs_eff) > 1.8 && errs_eff[2] < 1e-3, "{errs_eff:?}");
+
+    // Static solves from a slightly bent start: straight below P_cr, buckled above.
+    let n = 20;
+    for (factor, buckles) in [(0.9, false), (1.2, true)] {
+        let m = column(n, factor * euler);
+        let mut y = m.y0.clone();
+        for j in 2..=n {
+            y[3 * j + 1] = 1e-3 * c.length * ((j as f64 - 1.0) / (n as f64 - 1.0)).powi(2);
+        }
+        let s = StaticSettings { abs_tol: 1e-12, rel_tol: 0.0, max_iterations: 1500 };
+        let eq = statics::solve_from(&m, &y, &s).expect("column equilibrium");
+        let tip = strand::tip(&m, &eq.x).unwrap();
+        let lateral = (tip[1] * tip[1] + tip[2] * tip[2]).sqrt() / c.length;
+        println!(
+            "column P = {factor}·P_euler: tip lateral deflection {lateral:.3e}·L, tip x {:.4}·L, {} iterations",
+            tip[0] / c.length,
+            eq.iterations
+        );
+        if buckles {
+            // The elastica of the effective column (clamp at Δl/2): k·L_eff = K(p), tip angle
+            // α = 2·asin p, lateral tip deflection 2p/k (Timoshenko & Gere §2.7).
+            let l_eff = c.length - 0.5 * c.length / n as f64;
+            let k = (factor * euler / c.bend).sqrt();
+            let (mut lo, mut hi) = (0.0, 1.0 - 1e-12);
+            for _ in 0..100 {
+                let mid = 0.5 * (lo + hi);
+                if elliptic_k(mid) < k * l_eff {
+                    lo = mid
+                } else {
+                    hi = mid
+                }
+            }
+            let elastica = 2.0 * lo / k / c.length;
+            let err = (lateral - elastica).abs() / elastica;
+            println!("column P = {factor}·P_euler: elastica lateral deflection {elastica:.4e}·L (rel err of the rod {err:.2e})");
+            assert!(lateral > 0.1, "buckled above the Euler load");
+            assert!(err < 2e-2, "post-buckling amplitude of the elastica");
+        } else {
+            assert!(lateral < 1e-8, "straight below the Euler load");
+        }
+    }
+}
+
+
+/// The complete elliptic integral of the first kind `K(p) = π/(2·AGM(1, √(1 − p²)))`.
+fn elliptic_k(p: f64) -> f64 {
+    let (mut a, mut b) = (1.0f64, (1.0 - p * p).sqrt());
+    for _ in 0..40 {
+        let (a1, b1) = (0.5 * (a + b), (a * b).sqrt());
+        a = a1;
+        b = b1;
+    }
+    PI / (2.0 * a)
+}
