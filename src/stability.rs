@@ -28,6 +28,9 @@ pub struct StabilityOptions {
     pub newton: NewtonSettings,
     /// Largest first-order dimension (`2n·(1 + history)`) for the dense eigen-solve.
     pub max_dense: usize,
+    /// Cap on the steps of one trial run (the horizon becomes `min(T, max_steps·h)`); `None`
+    /// runs the full horizon. Sweeps over stiff models (hair: explicit limits near 1e-7 s) set it.
+    pub max_steps: Option<usize>,
 }
 
 impl Default for StabilityOptions {
@@ -41,6 +44,7 @@ impl Default for StabilityOptions {
             solver: "auto".into(),
             newton: NewtonSettings::default(),
             max_dense: 1600,
+            max_steps: None,
         }
     }
 }
@@ -62,6 +66,8 @@ pub struct StabilityReport {
     pub relative_difference: Option<f64>,
     pub t_end: f64,
     pub growth: f64,
+    /// The cap on steps per trial, if any (then short steps see a shorter horizon).
+    pub max_steps: Option<usize>,
     pub h_range: [f64; 2],
     /// Energy of the rest (static equilibrium) state that "energy above rest" is measured from.
     pub rest_energy: f64,
@@ -96,7 +102,10 @@ pub fn rest_energy(model: &Model) -> f64 {
 
 /// Whether a run of horizon `t_end` with step `h` stays finite and below the energy limit.
 pub fn is_stable(model: &Model, integrator: &dyn Integrator, h: f64, opts: &StabilityOptions, rest: f64) -> bool {
-    let steps = (opts.t_end / h).ceil().max(1.0) as usize;
+    let mut steps = (opts.t_end / h).ceil().max(1.0) as usize;
+    if let Some(cap) = opts.max_steps {
+        steps = steps.min(cap.max(1));
+    }
     let e0 = model.total_energy(&model.y0, &model.v0) - rest;
     let mut watch = EnergyWatch { rest, limit: opts.growth * e0.max(1e-12 * e0.abs().max(1.0)), exceeded: false };
     let cfg = RunConfig { h, steps, solver: opts.solver.clone(), newton: opts.newton, progress: false };
@@ -162,6 +171,7 @@ pub fn search(model: &Model, integrator: &dyn Integrator, opts: &StabilityOption
         relative_difference,
         t_end: opts.t_end,
         growth: opts.growth,
+        max_steps: opts.max_steps,
         h_range: [opts.h_min, opts.h_max],
         rest_energy: rest,
         trial_runs: runs,

@@ -27,13 +27,16 @@ pub struct Report {
     pub data: Vec<String>,
 }
 
-/// Models every experiment runs over (small sizes so sweeps stay fast); cloth and hair join
-/// here when they land.
+/// Models every experiment runs over, at sizes that keep the sweeps fast. The hair strand is
+/// left out of the default sweeps (its stretch mode puts explicit limits near 1e-7 s, so its
+/// bisections and 20-s horizons alone cost minutes); add it with `--models strand`.
 pub fn default_models() -> Vec<(String, Vec<(String, String)>)> {
+    let p = |pairs: &[(&str, &str)]| pairs.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
     vec![
         ("oscillator".into(), vec![]),
         ("chain".into(), vec![]),
         ("cube".into(), vec![]),
+        ("cloth".into(), p(&[("n", "6"), ("pins", "top-edge")])),
     ]
 }
 pub mod newton;

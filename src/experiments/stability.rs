@@ -48,6 +48,8 @@ pub struct Options {
     pub max_dense: usize,
     /// Cells per axis of the stability-region pictures.
     pub region_resolution: usize,
+    /// Most steps per trial run (stiff models: the horizon shrinks to `max_steps·h`).
+    pub max_steps: usize,
     /// Progress bar on stderr.
     pub progress: bool,
 }
@@ -68,6 +70,7 @@ impl Default for Options {
             rel_tol: 1e-3,
             max_dense: 200,
             region_resolution: 240,
+            max_steps: 200_000,
             progress: true,
         }
     }
@@ -363,6 +366,7 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
                     h_max: opts.h_max,
                     rel_tol: opts.rel_tol,
                     max_dense: opts.max_dense,
+                    max_steps: Some(opts.max_steps),
                     ..StabilityOptions::default()
                 };
                 let r = stability::search(&model, integ.as_ref(), &so)?;
