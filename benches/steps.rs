@@ -30,12 +30,13 @@ fn bench_steps(c: &mut Criterion) {
         ("semi-implicit", "sparse-lu", 0.01),
         ("semi-implicit", "cg", 0.01),
         ("backward-euler", "auto", 0.01),
+        ("backward-euler", "auto", 0.001),
         ("explicit-euler", "auto", 1e-4),
     ] {
         let integ = integrators::by_name(name, NewtonSettings::default()).unwrap();
         let mut ws = Workspace::new(&m, solver).unwrap();
         integ.prepare(&m, &mut ws).unwrap();
-        group.bench_function(format!("{name}/{solver}"), |b| {
+        group.bench_function(format!("{name}/{solver}/h={h}"), |b| {
             b.iter_batched_ref(
                 || start.clone(),
                 |s| {
@@ -46,11 +47,13 @@ fn bench_steps(c: &mut Criterion) {
         });
     }
     group.finish();
-    // how many Newton iterations the backward-Euler step above takes (printed for the notes)
+    // how many Newton iterations (the linearised first one included) the backward-Euler steps take
     let be = integrators::by_name("backward-euler", NewtonSettings::default()).unwrap();
-    let mut ws = Workspace::new(&m, "sparse-cholesky").unwrap();
-    let st = be.step(&m, &mut start.clone(), 0.01, &mut ws).unwrap();
-    eprintln!("backward-euler step on chain-1000 at h = 0.01: {} Newton iterations, {} factorizations", st.newton_iterations, st.factorizations);
+    for h in [0.01, 0.001] {
+        let mut ws = Workspace::new(&m, "auto").unwrap();
+        let st = be.step(&m, &mut start.clone(), h, &mut ws).unwrap();
+        eprintln!("backward-euler on chain-1000 at h = {h}: {} Newton iterations, {} factorizations", st.newton_iterations, st.factorizations);
+    }
 }
 
 criterion_group!(benches, bench_steps);

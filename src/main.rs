@@ -120,6 +120,10 @@ enum Command {
         h_max: f64,
         #[arg(long, default_value = "auto")]
         solver: String,
+        /// Largest first-order dimension 2n·(1 + history) for the dense eigen-analysis behind
+        /// `predicted_h_max` (larger models report it as not computed).
+        #[arg(long, default_value_t = stability::StabilityOptions::default().max_dense)]
+        max_dense: usize,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -166,12 +170,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Simulate { model, integrator, h, steps, solver, out, newton } => {
             simulate(&model, &integrator, h, steps, &solver, &out, &newton)
         }
-        Command::Stability { model, integrator, t_end, growth, h_min, h_max, solver, json, newton } => {
+        Command::Stability { model, integrator, t_end, growth, h_min, h_max, solver, max_dense, json, newton } => {
             let m = model.build()?;
             solvers::validate_name(&solver)?;
             let newton = newton.settings()?;
             let integ = integrators::by_name(&integrator, newton)?;
-            let opts = stability::StabilityOptions { t_end, growth, h_min, h_max, solver, newton, ..Default::default() };
+            let opts = stability::StabilityOptions { t_end, growth, h_min, h_max, solver, newton, max_dense, ..Default::default() };
             if h_min >= h_max {
                 anyhow::bail!("--h-min ({h_min}) must be below --h-max ({h_max})");
             }

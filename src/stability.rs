@@ -26,7 +26,9 @@ pub struct StabilityOptions {
     pub rel_tol: f64,
     pub solver: String,
     pub newton: NewtonSettings,
-    /// Largest first-order dimension (`2n·(1 + history)`) for the dense eigen-solve.
+    /// Largest first-order dimension (`2n·(1 + history)`) for the dense eigen-solve (default 200:
+    /// faer's Schur iteration was seen to take minutes on the 384-unknown map of the free-floating
+    /// cube, whose rigid modes make it defective).
     pub max_dense: usize,
     /// Cap on the steps of one trial run (the horizon becomes `min(T, max_steps·h)`); `None`
     /// runs the full horizon. Sweeps over stiff models (hair: explicit limits near 1e-7 s) set it.
@@ -43,7 +45,7 @@ impl Default for StabilityOptions {
             rel_tol: 1e-3,
             solver: "auto".into(),
             newton: NewtonSettings::default(),
-            max_dense: 1600,
+            max_dense: 200,
             max_steps: None,
         }
     }
