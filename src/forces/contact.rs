@@ -70,14 +70,7 @@ impl Force for GroundContact {
     }
 
     fn jacobian_pattern(&self, dfdy: &mut Vec<(usize, usize)>, dfdv: &mut Vec<(usize, usize)>) {
-        for &i in &self.particles {
-            for c in 0..3 {
-                for r in 0..3 {
-                    dfdy.push((i + r, i + c));
-                    dfdv.push((i + r, i + c));
-                }
-            }
-        }
+        super::particle_block_pattern(&self.particles, dfdy, dfdv);
     }
 
     fn add_force(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64]) {

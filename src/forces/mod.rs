@@ -49,3 +49,16 @@ pub trait Force: Send + Sync {
         true
     }
 }
+
+/// Declare one 3×3 block on the diagonal of both Jacobians for each particle (given by the index
+/// of its `x` dof), column by column: the pattern of forces that act on each particle alone.
+pub fn particle_block_pattern(particles: &[usize], dfdy: &mut Vec<(usize, usize)>, dfdv: &mut Vec<(usize, usize)>) {
+    for &i in particles {
+        for c in 0..3 {
+            for r in 0..3 {
+                dfdy.push((i + r, i + c));
+                dfdv.push((i + r, i + c));
+            }
+        }
+    }
+}
