@@ -401,10 +401,13 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         for (r, f) in films.iter().enumerate() {
             let offset = (rows - 1 - r) as f64 * row_h;
             let (lx, ly) = p.canvas.to_pixel((view_x.0, offset + view_z.1 + 0.05));
-            p.text((lx as i32 + 2, ly as i32 + 2), &f.integrator, 13)?;
-            if frame >= f.frames.len() {
-                p.text((lx as i32 + 2, ly as i32 + 18), &format!("blew up at t = {:.3} s", f.blew_up_at.unwrap_or(f64::NAN)), 12)?;
-            }
+            // one label line above the scene, so the message never covers the frozen cube
+            let label = if frame >= f.frames.len() {
+                format!("{}: blew up at t = {:.3} s", f.integrator, f.blew_up_at.unwrap_or(f64::NAN))
+            } else {
+                f.integrator.clone()
+            };
+            p.text((lx as i32 + 2, ly as i32 + 2), &label, 12)?;
         }
         columns.push(p);
     }
