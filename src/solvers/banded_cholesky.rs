@@ -111,8 +111,15 @@ impl LinearSolver for BandedCholesky {
         // Lᵀ·x = z, by rows of Lᵀ (columns of L)
         for j in (0..n).rev() {
             let rows = b.min(n - 1 - j);
-            let dot: f64 = x[j + 1..=j + rows].iter().zip(&self.band[j * w + 1..=j * w + rows]).map(|(p, q)| p * q).sum();
-            x[j] = (x[j] - dot) * self.inv_diag[j];
+            if rows == 0 {
+                x[j] *= self.inv_diag[j];
+                continue;
+            }
+            let col = &self.band[j * w + 1..=j * w + rows];
+            let (head, tail) = x[j + 1..=j + rows].split_at(1);
+            // the terms of x[j+2..] first: only the x[j+1] term waits on the previous row
+            let far: f64 = tail.iter().zip(&col[1..]).map(|(p, q)| p * q).sum();
+            x[j] = (x[j] - far - col[0] * head[0]) * self.inv_diag[j];
         }
         Ok(SolveInfo { iterations: 0 })
     }
