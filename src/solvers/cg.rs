@@ -66,7 +66,7 @@ impl LinearSolver for JacobiCg {
 
     fn factor(&mut self, a: &CscMatrix) -> Result<()> {
         self.factored = false;
-        check_dim("matrix size", self.inv_diag.len(), a.n)?;
+        super::check_dim("matrix size", self.inv_diag.len(), a.n)?;
         for (i, inv) in self.inv_diag.iter_mut().enumerate() {
             let d = a.values[a.diag_idx[i]];
             if !(d > 0.0 && d.is_finite()) {
@@ -85,9 +85,9 @@ impl LinearSolver for JacobiCg {
 
     fn solve(&mut self, a: &CscMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo> {
         let n = self.inv_diag.len();
-        check_dim("matrix size", n, a.n)?;
-        check_dim("right-hand side", n, b.len())?;
-        check_dim("solution vector", n, x.len())?;
+        super::check_dim("matrix size", n, a.n)?;
+        super::check_dim("right-hand side", n, b.len())?;
+        super::check_dim("solution vector", n, x.len())?;
         if !self.factored {
             return Err(PbmError::LinearSolveFailed {
                 solver: NAME,
@@ -165,13 +165,6 @@ fn restart(inv_diag: &[f64], r: &[f64], z: &mut [f64], p: &mut [f64]) -> f64 {
     dot(r, z)
 }
 
-fn check_dim(what: &'static str, expected: usize, got: usize) -> Result<()> {
-    if expected == got {
-        Ok(())
-    } else {
-        Err(PbmError::DimensionMismatch { what, expected, got })
-    }
-}
 
 #[cfg(test)]
 mod tests {

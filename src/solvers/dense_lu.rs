@@ -31,8 +31,8 @@ impl DenseLu {
     /// Copy the CSC values of `a` into the dense buffer and factor it in place.
     fn factor_values(&mut self, a: &CscMatrix) -> Result<()> {
         self.factored = false;
-        let ws = self.ws.as_mut().ok_or_else(not_analyzed)?;
-        check_dim("matrix size", ws.n, a.n)?;
+        let ws = self.ws.as_mut().ok_or_else(|| super::not_analyzed(NAME))?;
+        super::check_dim("matrix size", ws.n, a.n)?;
         ws.lu.fill(0.0);
         for j in 0..a.n {
             for k in a.col_ptr[j]..a.col_ptr[j + 1] {
@@ -90,9 +90,9 @@ impl LinearSolver for DenseLu {
     }
 
     fn solve(&mut self, _a: &CscMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo> {
-        let ws = self.ws.as_mut().ok_or_else(not_analyzed)?;
-        check_dim("right-hand side", ws.n, b.len())?;
-        check_dim("solution vector", ws.n, x.len())?;
+        let ws = self.ws.as_mut().ok_or_else(|| super::not_analyzed(NAME))?;
+        super::check_dim("right-hand side", ws.n, b.len())?;
+        super::check_dim("solution vector", ws.n, x.len())?;
         if !self.factored {
             return Err(not_factored());
         }
@@ -111,13 +111,6 @@ impl LinearSolver for DenseLu {
     }
 }
 
-fn check_dim(what: &'static str, expected: usize, got: usize) -> Result<()> {
-    if expected == got {
-        Ok(())
-    } else {
-        Err(PbmError::DimensionMismatch { what, expected, got })
-    }
-}
 
 fn check_finite(x: &[f64]) -> Result<()> {
     if x.iter().all(|v| v.is_finite()) {
@@ -127,9 +120,6 @@ fn check_finite(x: &[f64]) -> Result<()> {
     }
 }
 
-fn not_analyzed() -> PbmError {
-    PbmError::LinearSolveFailed { solver: NAME, reason: "factor or solve called before analyze".into() }
-}
 
 fn not_factored() -> PbmError {
     PbmError::LinearSolveFailed { solver: NAME, reason: "solve called without a successful factor".into() }

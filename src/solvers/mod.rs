@@ -149,3 +149,17 @@ impl LinearSolver for CholeskyOrLu {
         }
     }
 }
+
+/// An error unless a vector or matrix has the size the solver was analysed for.
+pub(crate) fn check_dim(what: &'static str, expected: usize, got: usize) -> Result<()> {
+    if expected == got {
+        Ok(())
+    } else {
+        Err(PbmError::DimensionMismatch { what, expected, got })
+    }
+}
+
+/// The error for `factor` or `solve` called before `analyze`.
+pub(crate) fn not_analyzed(solver: &'static str) -> PbmError {
+    PbmError::LinearSolveFailed { solver, reason: "factor or solve called before analyze".into() }
+}

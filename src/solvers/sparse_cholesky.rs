@@ -146,9 +146,9 @@ impl LinearSolver for SparseCholesky {
 
     fn factor(&mut self, a: &CscMatrix) -> Result<()> {
         self.factored = false;
-        let ws = self.ws.as_mut().ok_or_else(not_analyzed)?;
-        check_dim("matrix size", ws.n, a.n)?;
-        check_dim("matrix entries (the analysed pattern)", ws.nnz, a.nnz())?;
+        let ws = self.ws.as_mut().ok_or_else(|| super::not_analyzed(NAME))?;
+        super::check_dim("matrix size", ws.n, a.n)?;
+        super::check_dim("matrix entries (the analysed pattern)", ws.nnz, a.nnz())?;
         for (v, &k) in ws.lower_values.iter_mut().zip(&ws.lower_src) {
             *v = a.values[k];
         }
@@ -158,9 +158,9 @@ impl LinearSolver for SparseCholesky {
     }
 
     fn solve(&mut self, _a: &CscMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo> {
-        let ws = self.ws.as_mut().ok_or_else(not_analyzed)?;
-        check_dim("right-hand side", ws.n, b.len())?;
-        check_dim("solution vector", ws.n, x.len())?;
+        let ws = self.ws.as_mut().ok_or_else(|| super::not_analyzed(NAME))?;
+        super::check_dim("right-hand side", ws.n, b.len())?;
+        super::check_dim("solution vector", ws.n, x.len())?;
         if !self.factored {
             return Err(PbmError::LinearSolveFailed {
                 solver: NAME,
@@ -179,17 +179,7 @@ impl LinearSolver for SparseCholesky {
     }
 }
 
-fn check_dim(what: &'static str, expected: usize, got: usize) -> Result<()> {
-    if expected == got {
-        Ok(())
-    } else {
-        Err(PbmError::DimensionMismatch { what, expected, got })
-    }
-}
 
-fn not_analyzed() -> PbmError {
-    PbmError::LinearSolveFailed { solver: NAME, reason: "factor or solve called before analyze".into() }
-}
 
 #[cfg(test)]
 mod tests {

@@ -114,18 +114,18 @@ impl LinearSolver for SparseLu {
 
     fn factor(&mut self, a: &CscMatrix) -> Result<()> {
         self.factored = false;
-        let ws = self.ws.as_mut().ok_or_else(not_analyzed)?;
-        check_dim("matrix size", ws.n, a.n)?;
-        check_dim("matrix entries (the analysed pattern)", ws.nnz, a.nnz())?;
+        let ws = self.ws.as_mut().ok_or_else(|| super::not_analyzed(NAME))?;
+        super::check_dim("matrix size", ws.n, a.n)?;
+        super::check_dim("matrix entries (the analysed pattern)", ws.nnz, a.nnz())?;
         ws.factor_csc(&a.col_ptr, &a.row_idx, &a.values)?;
         self.factored = true;
         Ok(())
     }
 
     fn solve(&mut self, _a: &CscMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo> {
-        let ws = self.ws.as_mut().ok_or_else(not_analyzed)?;
-        check_dim("right-hand side", ws.n, b.len())?;
-        check_dim("solution vector", ws.n, x.len())?;
+        let ws = self.ws.as_mut().ok_or_else(|| super::not_analyzed(NAME))?;
+        super::check_dim("right-hand side", ws.n, b.len())?;
+        super::check_dim("solution vector", ws.n, x.len())?;
         if !self.factored {
             return Err(PbmError::LinearSolveFailed {
                 solver: NAME,
@@ -253,17 +253,7 @@ fn warm_up(col_perm: &[usize], cols: Vec<Vec<usize>>) -> (Vec<usize>, Vec<usize>
     (col_ptr, row_idx, values)
 }
 
-fn check_dim(what: &'static str, expected: usize, got: usize) -> Result<()> {
-    if expected == got {
-        Ok(())
-    } else {
-        Err(PbmError::DimensionMismatch { what, expected, got })
-    }
-}
 
-fn not_analyzed() -> PbmError {
-    PbmError::LinearSolveFailed { solver: NAME, reason: "factor or solve called before analyze".into() }
-}
 
 #[cfg(test)]
 mod tests {
