@@ -53,11 +53,6 @@ fn main() -> anyhow::Result<()> {
         o.duration = a.duration;
         o.frames = a.frames;
     }
-    let t = std::time::Instant::now();
-    let report = blowup::run(&o, &a.out)?;
-    for f in &report.figures {
-        println!("{}: {}", f.file, f.caption);
-    }
-    eprintln!("blowup: done in {:.1} s", t.elapsed().as_secs_f64());
+    pbm_testbed::experiments::run_from_binary("blowup", || blowup::run(&o, &a.out))?;
     Ok(())
 }

@@ -48,11 +48,6 @@ fn main() -> Result<()> {
     opts.h_count = cli.h_count;
     opts.solvers = cli.solvers;
     opts.repeats = cli.repeats;
-    let t = std::time::Instant::now();
-    let report = pbm_testbed::experiments::convergence::run(&opts, &cli.out)?;
-    for f in &report.figures {
-        println!("{}: {}", f.file, f.caption);
-    }
-    eprintln!("convergence: done in {:.1} s", t.elapsed().as_secs_f64());
+    pbm_testbed::experiments::run_from_binary("convergence", || pbm_testbed::experiments::convergence::run(&opts, &cli.out))?;
     Ok(())
 }

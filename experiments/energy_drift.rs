@@ -44,11 +44,6 @@ fn main() -> Result<()> {
     opts.t_end = cli.t_end;
     opts.t_end_large = cli.t_end_large;
     opts.max_rows = cli.max_rows;
-    let t = std::time::Instant::now();
-    let report = pbm_testbed::experiments::energy_drift::run(&opts, &cli.out)?;
-    for f in &report.figures {
-        println!("{}: {}", f.file, f.caption);
-    }
-    eprintln!("energy-drift: done in {:.1} s", t.elapsed().as_secs_f64());
+    pbm_testbed::experiments::run_from_binary("energy-drift", || pbm_testbed::experiments::energy_drift::run(&opts, &cli.out))?;
     Ok(())
 }

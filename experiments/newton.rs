@@ -60,11 +60,6 @@ fn main() -> anyhow::Result<()> {
     if let Some(v) = a.departure_models {
         o.departure_models = v;
     }
-    let t = std::time::Instant::now();
-    let report = newton::run(&o, &a.out)?;
-    for f in &report.figures {
-        println!("{}: {}", f.file, f.caption);
-    }
-    eprintln!("newton: done in {:.1} s", t.elapsed().as_secs_f64());
+    pbm_testbed::experiments::run_from_binary("newton", || newton::run(&o, &a.out))?;
     Ok(())
 }

@@ -51,11 +51,6 @@ fn main() -> anyhow::Result<()> {
         o.repeats = a.repeats;
         o.steps_per_repeat = a.steps_per_repeat;
     }
-    let t = std::time::Instant::now();
-    let report = scaling::run(&o, &a.out)?;
-    for f in &report.figures {
-        println!("{}: {}", f.file, f.caption);
-    }
-    eprintln!("scaling: done in {:.1} s", t.elapsed().as_secs_f64());
+    pbm_testbed::experiments::run_from_binary("scaling", || scaling::run(&o, &a.out))?;
     Ok(())
 }

@@ -65,11 +65,6 @@ fn main() -> Result<()> {
     opts.h_min = cli.h_min;
     opts.h_max = cli.h_max;
     opts.region_resolution = cli.region_resolution;
-    let t = std::time::Instant::now();
-    let report = pbm_testbed::experiments::stability::run(&opts, &cli.out)?;
-    for f in &report.figures {
-        println!("{}: {}", f.file, f.caption);
-    }
-    eprintln!("stability: done in {:.1} s", t.elapsed().as_secs_f64());
+    pbm_testbed::experiments::run_from_binary("stability", || pbm_testbed::experiments::stability::run(&opts, &cli.out))?;
     Ok(())
 }

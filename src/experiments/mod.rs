@@ -45,3 +45,15 @@ pub mod blowup;
 pub mod stability;
 pub mod energy_drift;
 pub mod convergence;
+
+/// Drive one experiment from its binary: run it, print each figure's file and caption on stdout,
+/// and the wall time on stderr.
+pub fn run_from_binary(name: &str, run: impl FnOnce() -> crate::Result<Report>) -> crate::Result<Report> {
+    let start = std::time::Instant::now();
+    let report = run()?;
+    for f in &report.figures {
+        println!("{}: {}", f.file, f.caption);
+    }
+    eprintln!("{name}: done in {:.1} s", start.elapsed().as_secs_f64());
+    Ok(report)
+}
