@@ -86,14 +86,7 @@ impl LinearSolver for JacobiCg {
     fn solve(&mut self, a: &CscMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo> {
         let n = self.inv_diag.len();
         super::check_dim("matrix size", n, a.n)?;
-        super::check_dim("right-hand side", n, b.len())?;
-        super::check_dim("solution vector", n, x.len())?;
-        if !self.factored {
-            return Err(PbmError::LinearSolveFailed {
-                solver: NAME,
-                reason: "solve called without a successful factor".into(),
-            });
-        }
+        super::check_solve(NAME, n, self.factored, b, x)?;
         if !(self.rel_tol > 0.0 && self.rel_tol.is_finite()) {
             return Err(PbmError::InvalidSetting {
                 what: "cg relative tolerance",

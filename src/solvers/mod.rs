@@ -163,3 +163,15 @@ pub(crate) fn check_dim(what: &'static str, expected: usize, got: usize) -> Resu
 pub(crate) fn not_analyzed(solver: &'static str) -> PbmError {
     PbmError::LinearSolveFailed { solver, reason: "factor or solve called before analyze".into() }
 }
+
+/// The checks before a solve: right-hand side and solution of length `n`, and a successful
+/// factorisation since the last values.
+pub(crate) fn check_solve(solver: &'static str, n: usize, factored: bool, b: &[f64], x: &[f64]) -> Result<()> {
+    check_dim("right-hand side", n, b.len())?;
+    check_dim("solution vector", n, x.len())?;
+    if factored {
+        Ok(())
+    } else {
+        Err(PbmError::LinearSolveFailed { solver, reason: "solve called without a successful factor".into() })
+    }
+}

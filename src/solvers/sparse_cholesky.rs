@@ -159,14 +159,7 @@ impl LinearSolver for SparseCholesky {
 
     fn solve(&mut self, _a: &CscMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo> {
         let ws = self.ws.as_mut().ok_or_else(|| super::not_analyzed(NAME))?;
-        super::check_dim("right-hand side", ws.n, b.len())?;
-        super::check_dim("solution vector", ws.n, x.len())?;
-        if !self.factored {
-            return Err(PbmError::LinearSolveFailed {
-                solver: NAME,
-                reason: "solve called without a successful factor".into(),
-            });
-        }
+        super::check_solve(NAME, ws.n, self.factored, b, x)?;
         x.copy_from_slice(b);
         ws.solve_in_place(x);
         if !x.iter().all(|v| v.is_finite()) {
