@@ -1,27 +1,40 @@
-//! Banded Cholesky `A = L·Lᵀ` in the natural ordering, for symmetric positive definite matrices
-//! of small bandwidth `b` (a chain of particles has `b = 5`): `O(n·b²)` work, no fill outside the
-//! band, contiguous row storage. Golub & Van Loan, *Matrix Computations* (4th ed.), §4.3.5.
+//! Banded Cholesky in its square-root-free form `A = L·D·Lᵀ` (`L` unit lower triangular, `D`
+//! diagonal and positive), natural ordering, for symmetric positive definite matrices of small
+//! half-bandwidth `b` (a chain of particles has `b = 5`): `O(n·b²)` work, no fill outside the
+//! band, contiguous storage. Golub & Van Loan, *Matrix Computations* (4th ed.), §4.1.2 and §4.3.5.
+//!
+//! Speed (the chain's 3,000 dofs): the elimination is one long dependency chain, pivot after
+//! pivot, so its cost is the latency of one pivot times `n`. `LDLᵀ` takes the `sqrt` off that
+//! chain (only `1/d` remains), and for `b < 16` a kernel specialised on the width keeps the
+//! active `(b+1)×(b+1)` window of the matrix in registers while it slides down the band
+//! (`factor_window`), so the next pivot waits on one division and one multiply-add only.
 
-use super::{LinearSolver, SolveInfo};
+use super::{LinearSolver, SolveInfo, NO_SLOT};
 use crate::error::{PbmError, Result};
 use crate::sparse::CscMatrix;
 
-/// Banded Cholesky; `analyze` measures the bandwidth and allocates the band.
+const NAME: &str = "banded-cholesky";
+
+/// Banded `LDLᵀ`; `analyze` measures the bandwidth and allocates the band.
 ///
-/// Right-looking (outer-product) form over column-major band storage: column `j` holds
-/// `L[j ..= j+b, j]` at `band[j·(b+1) ..]`. Eliminating a column is a short `sqrt`, a scaling and
-/// a `b×b` triangle of independent updates, so the work pipelines instead of waiting on the long
-/// dot-product chains of the row-wise form (factorisation 117 → 72 µs on the 3,000-dof chain).
+/// Storage is column-major with `w = b + 1` values per column: column `j` of the matrix holds
+/// `A[j + p, j]` at `values[j·w + p]`, `p = 0..=b`, and column `j` of the factor holds `1/d_j` at
+/// `factor[j·w]` and `L[j + p, j]` at `factor[j·w + p]`, `p ≥ 1`. Slots outside the matrix (rows
+/// past `n`, and `w` columns of padding) are zero and stay zero, so the kernels never test for the
+/// end of the matrix. The assembly can write `values` directly (`direct_slots`).
 #[derive(Debug, Clone, Default)]
 pub struct BandedCholesky {
     n: usize,
     b: usize,
-    /// Column `j` holds `L[j + p, j]` at `band[j·(b+1) + p]`, `p = 0..=b` (zero past row `n`).
-    band: Vec<f64>,
-    /// `1/L_jj` (multiplying is much cheaper than dividing in the inner loops).
-    inv_diag: Vec<f64>,
-    /// `(CSC slot, band index)` of every lower-triangle entry.
-    map: Vec<(usize, usize)>,
+    /// The lower band of `A`.
+    values: Vec<f64>,
+    /// `1/d_j` and the columns of `L`.
+    factor: Vec<f64>,
+    /// Band index of every entry of the analysed CSC pattern (`NO_SLOT` above the diagonal).
+    slots: Vec<usize>,
+    /// Padded work vector of the triangular solves (`n + w` entries).
+    z: Vec<f64>,
+    factored: bool,
 }
 
 /// The half-bandwidth `max |i − j|` over the stored pattern of `a`.
@@ -35,24 +48,180 @@ pub fn bandwidth(a: &CscMatrix) -> usize {
     b
 }
 
+fn not_positive_definite(row: usize, pivot: f64) -> PbmError {
+    PbmError::LinearSolveFailed {
+        solver: NAME,
+        reason: format!("matrix is not positive definite (pivot {pivot:.3e} at row {row})"),
+    }
+}
+
+/// `LDLᵀ` of the band `a` (width `W = b + 1`, layout of [`BandedCholesky`]) into `f`, with the
+/// window `win[p][q] = A[j + p, j + q]` (all updates from columns `< j` applied) held in
+/// registers. Eliminating column `j`: `d = win[0][0]`, `l_p = win[p][0]/d`, then
+/// `win[p][q] −= l_p·win[q][0]`, shift the window by one and load row `j + W` from the band.
+/// `Err((row, pivot))` at the first pivot that is not positive and finite.
+fn factor_window<const W: usize>(a: &[f64], f: &mut [f64], n: usize) -> std::result::Result<(), (usize, f64)> {
+    let mut win = [[0.0f64; W]; W];
+    for (p, row) in win.iter_mut().enumerate() {
+        for (q, x) in row.iter_mut().enumerate().take(p + 1) {
+            *x = a[q * W + (p - q)];
+        }
+    }
+    for (j, col) in f.chunks_exact_mut(W).take(n).enumerate() {
+        let d = win[0][0];
+        if !(d > 0.0 && d.is_finite()) {
+            return Err((j, d));
+        }
+        let inv = 1.0 / d;
+        col[0] = inv;
+        let mut next = [[0.0f64; W]; W];
+        for p in 1..W {
+            let l = win[p][0] * inv;
+            col[p] = l;
+            for q in 1..=p {
+                next[p - 1][q - 1] = win[p][q] - l * win[q][0];
+            }
+        }
+        // the next pivot, A[j+1, j+1] − A[j+1, j]²/d: the square is off the division's path
+        if W > 1 {
+            next[0][0] = win[1][1] - (win[1][0] * win[1][0]) * inv;
+        }
+        // row j + W enters: A[j + W, j + 1 + q] sits in column j + 1 + q at offset W − 1 − q
+        let base = (j + 1) * W + (W - 1);
+        let entering = &a[base..=base + (W - 1) * (W - 1)];
+        for q in 0..W {
+            next[W - 1][q] = entering[q * (W - 1)];
+        }
+        win = next;
+    }
+    Ok(())
+}
+
+/// `z ← A⁻¹·z` with the factor `f` of width `W`: `L·y = z` forwards, then `Lᵀ·x = D⁻¹·y`
+/// backwards, each with the `b` most recent unknowns in registers (`z` has `W` padding zeros).
+fn solve_window<const W: usize>(f: &[f64], z: &mut [f64], n: usize) {
+    // forwards by columns: pending[p] = z[j + p] with the updates from columns < j applied
+    let mut pending = [0.0f64; W];
+    pending[..W].copy_from_slice(&z[..W]);
+    for j in 0..n {
+        let col = &f[j * W..j * W + W];
+        let zj = pending[0];
+        z[j] = zj;
+        let mut next = [0.0f64; W];
+        for p in 1..W {
+            next[p - 1] = pending[p] - col[p] * zj;
+        }
+        next[W - 1] = z[j + W];
+        pending = next;
+    }
+    // backwards by rows of Lᵀ: recent[p] = x[j + 1 + p]
+    let mut recent = [0.0f64; W];
+    for j in (0..n).rev() {
+        let col = &f[j * W..j * W + W];
+        // the far terms first: only the x[j+1] term waits on the previous row
+        let mut far = 0.0;
+        for p in 2..W {
+            far += col[p] * recent[p - 1];
+        }
+        let xj = if W > 1 { z[j] * col[0] - far - col[1] * recent[0] } else { z[j] * col[0] };
+        z[j] = xj;
+        for p in (1..W).rev() {
+            recent[p] = recent[p - 1];
+        }
+        recent[0] = xj;
+    }
+}
+
+/// The same factorisation for any width (right-looking, in place in `f`), for wide bands.
+fn factor_any(a: &[f64], f: &mut [f64], n: usize, w: usize) -> std::result::Result<(), (usize, f64)> {
+    f.copy_from_slice(a);
+    for j in 0..n {
+        let d = f[j * w];
+        if !(d > 0.0 && d.is_finite()) {
+            return Err((j, d));
+        }
+        let inv = 1.0 / d;
+        f[j * w] = inv;
+        let (col, rest) = f[j * w..].split_at_mut(w);
+        // A[j+p, j+q] −= A[j+p, j]·A[j+q, j]/d, in column j+q at offset p−q; then scale column j
+        for q in 1..w {
+            let aq = col[q] * inv;
+            let target = &mut rest[(q - 1) * w..(q - 1) * w + (w - q)];
+            for (t, &ap) in target.iter_mut().zip(&col[q..]) {
+                *t -= ap * aq;
+            }
+        }
+        for l in &mut col[1..] {
+            *l *= inv;
+        }
+    }
+    Ok(())
+}
+
+/// [`solve_window`] for any width.
+fn solve_any(f: &[f64], z: &mut [f64], n: usize, w: usize) {
+    for j in 0..n {
+        let zj = z[j];
+        for (zi, l) in z[j + 1..j + w].iter_mut().zip(&f[j * w + 1..j * w + w]) {
+            *zi -= l * zj;
+        }
+    }
+    for j in (0..n).rev() {
+        let col = &f[j * w..j * w + w];
+        let far: f64 = z[j + 1..j + w].iter().zip(&col[1..]).map(|(p, q)| p * q).sum();
+        z[j] = z[j] * col[0] - far;
+    }
+}
+
+/// Run `$f::<W>(args)` for the band width `W = $w` when it is below 16, else `$any(args, w)`.
+macro_rules! by_width {
+    ($w:expr, $f:ident, $any:ident, $($arg:expr),*) => {
+        match $w {
+            1 => $f::<1>($($arg),*), 2 => $f::<2>($($arg),*), 3 => $f::<3>($($arg),*),
+            4 => $f::<4>($($arg),*), 5 => $f::<5>($($arg),*), 6 => $f::<6>($($arg),*),
+            7 => $f::<7>($($arg),*), 8 => $f::<8>($($arg),*), 9 => $f::<9>($($arg),*),
+            10 => $f::<10>($($arg),*), 11 => $f::<11>($($arg),*), 12 => $f::<12>($($arg),*),
+            13 => $f::<13>($($arg),*), 14 => $f::<14>($($arg),*), 15 => $f::<15>($($arg),*),
+            w => $any($($arg),*, w),
+        }
+    };
+}
+
+impl BandedCholesky {
+    /// Factorise the band now in `values`.
+    fn factor_values(&mut self) -> Result<()> {
+        self.factored = false;
+        if self.z.is_empty() {
+            return Err(super::not_analyzed(NAME));
+        }
+        let (n, w) = (self.n, self.b + 1);
+        by_width!(w, factor_window, factor_any, &self.values, &mut self.factor, n)
+            .map_err(|(row, pivot)| not_positive_definite(row, pivot))?;
+        self.factored = true;
+        Ok(())
+    }
+}
+
 impl LinearSolver for BandedCholesky {
     fn name(&self) -> &'static str {
-        "banded-cholesky"
+        NAME
     }
 
     fn analyze(&mut self, a: &CscMatrix) -> Result<()> {
         self.n = a.n;
         self.b = bandwidth(a);
+        self.factored = false;
         let w = self.b + 1;
-        // one spare column of padding so the trailing updates never index past the end
-        self.band = vec![0.0; (a.n + 1) * w + w];
-        self.inv_diag = vec![0.0; a.n];
-        self.map.clear();
+        // w columns of padding: the window kernels read up to row n + b
+        self.values = vec![0.0; (a.n + w) * w];
+        self.factor = vec![0.0; (a.n + w) * w];
+        self.z = vec![0.0; a.n + w];
+        self.slots = vec![NO_SLOT; a.nnz()];
         for j in 0..a.n {
             for k in a.col_ptr[j]..a.col_ptr[j + 1] {
                 let i = a.row_idx[k];
                 if i >= j {
-                    self.map.push((k, j * w + (i - j)));
+                    self.slots[k] = j * w + (i - j);
                 }
             }
         }
@@ -60,67 +229,35 @@ impl LinearSolver for BandedCholesky {
     }
 
     fn factor(&mut self, a: &CscMatrix) -> Result<()> {
-        let (n, b, w) = (self.n, self.b, self.b + 1);
-        let band = &mut self.band;
-        band.iter_mut().for_each(|x| *x = 0.0);
-        for &(slot, at) in &self.map {
-            band[at] += a.values[slot];
-        }
-        for j in 0..n {
-            let d = band[j * w];
-            if !(d > 0.0 && d.is_finite()) {
-                return Err(PbmError::LinearSolveFailed {
-                    solver: "banded-cholesky",
-                    reason: format!("matrix is not positive definite (pivot {d:.3e} at row {j})"),
-                });
-            }
-            let ljj = d.sqrt();
-            let inv = 1.0 / ljj;
-            band[j * w] = ljj;
-            self.inv_diag[j] = inv;
-            let rows = b.min(n - 1 - j); // entries below the diagonal in column j
-            let (col, rest) = band[j * w..].split_at_mut(w);
-            for l in &mut col[1..=rows] {
-                *l *= inv;
-            }
-            // trailing update: A[j+p, j+q] −= L[j+p, j]·L[j+q, j] for 1 ≤ q ≤ p ≤ rows,
-            // where A[j+p, j+q] sits in column j+q at offset p−q
-            for q in 1..=rows {
-                let lq = col[q];
-                let target = &mut rest[(q - 1) * w..(q - 1) * w + (rows - q + 1)];
-                for (t, &lp) in target.iter_mut().zip(&col[q..=rows]) {
-                    *t -= lp * lq;
-                }
+        super::check_dim("matrix entries (the analysed pattern)", self.slots.len(), a.nnz())?;
+        for (&at, &v) in self.slots.iter().zip(&a.values) {
+            if at != NO_SLOT {
+                self.values[at] = v;
             }
         }
-        Ok(())
+        self.factor_values()
+    }
+
+    fn direct_slots(&self) -> Option<&[usize]> {
+        Some(&self.slots)
+    }
+
+    fn direct_values(&mut self) -> &mut [f64] {
+        &mut self.values
+    }
+
+    fn factor_direct(&mut self) -> Result<bool> {
+        self.factor_values().map(|()| true)
     }
 
     fn solve(&mut self, _a: &CscMatrix, rhs: &[f64], x: &mut [f64]) -> Result<SolveInfo> {
-        let (n, b, w) = (self.n, self.b, self.b + 1);
-        x.copy_from_slice(rhs);
-        // L·z = rhs, by columns
-        for j in 0..n {
-            let xj = x[j] * self.inv_diag[j];
-            x[j] = xj;
-            let rows = b.min(n - 1 - j);
-            for (xi, l) in x[j + 1..=j + rows].iter_mut().zip(&self.band[j * w + 1..=j * w + rows]) {
-                *xi -= l * xj;
-            }
-        }
-        // Lᵀ·x = z, by rows of Lᵀ (columns of L)
-        for j in (0..n).rev() {
-            let rows = b.min(n - 1 - j);
-            if rows == 0 {
-                x[j] *= self.inv_diag[j];
-                continue;
-            }
-            let col = &self.band[j * w + 1..=j * w + rows];
-            let (head, tail) = x[j + 1..=j + rows].split_at(1);
-            // the terms of x[j+2..] first: only the x[j+1] term waits on the previous row
-            let far: f64 = tail.iter().zip(&col[1..]).map(|(p, q)| p * q).sum();
-            x[j] = (x[j] - far - col[0] * head[0]) * self.inv_diag[j];
-        }
+        super::check_solve(NAME, self.n, self.factored, rhs, x)?;
+        let (n, w) = (self.n, self.b + 1);
+        let z = &mut self.z;
+        z[..n].copy_from_slice(rhs);
+        z[n..].iter_mut().for_each(|v| *v = 0.0);
+        by_width!(w, solve_window, solve_any, &self.factor, z, n);
+        x.copy_from_slice(&z[..n]);
         Ok(SolveInfo { iterations: 0 })
     }
 }
@@ -129,12 +266,12 @@ impl LinearSolver for BandedCholesky {
 mod tests {
     use super::*;
 
-    /// Block-tridiagonal SPD matrix like a chain's `M + h²K` (3×3 blocks), plus a wide entry.
-    fn chain_like(nb: usize) -> CscMatrix {
-        let n = 3 * nb;
+    /// Symmetric matrix of half-bandwidth `b` like a chain's `M + h²K`: a dominant diagonal
+    /// `diag`, off-diagonal entries decaying with the distance, one entry per pair of the band.
+    fn banded(n: usize, b: usize, diag: f64) -> CscMatrix {
         let mut entries = Vec::new();
         for i in 0..n {
-            for j in i.saturating_sub(5)..(i + 6).min(n) {
+            for j in i.saturating_sub(b)..(i + b + 1).min(n) {
                 entries.push((i, j));
             }
         }
@@ -142,36 +279,87 @@ mod tests {
         for j in 0..n {
             for k in a.col_ptr[j]..a.col_ptr[j + 1] {
                 let i = a.row_idx[k];
-                a.values[k] = if i == j { 12.0 } else { -1.0 / (1.0 + (i as f64 - j as f64).abs()) };
+                let s = ((i + j) as f64 * 0.7).sin();
+                a.values[k] = if i == j { diag + s } else { -(1.0 + 0.3 * s) / (1.0 + (i as f64 - j as f64).abs()) };
             }
         }
         a
     }
 
-    #[test]
-    fn solves_a_chain_like_system_to_round_off() {
-        let a = chain_like(40);
+    fn solve_and_check(a: &CscMatrix, tol: f64) {
         let mut s = BandedCholesky::default();
-        s.analyze(&a).unwrap();
-        assert_eq!(s.b, 5);
-        s.factor(&a).unwrap();
+        s.analyze(a).unwrap();
+        s.factor(a).unwrap();
         let xe: Vec<f64> = (0..a.n).map(|i| (i as f64 * 0.37).sin()).collect();
         let mut b = vec![0.0; a.n];
         a.mul_vec(&xe, &mut b);
         let mut x = vec![0.0; a.n];
-        s.solve(&a, &b, &mut x).unwrap();
-        // diagonally dominant (κ < 10): error ≲ κ·n·ε
+        s.solve(a, &b, &mut x).unwrap();
         let err = x.iter().zip(&xe).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
-        assert!(err < 1e-12, "{err:e}");
+        assert!(err < tol, "n = {}, b = {}: {err:e}", a.n, s.b);
+    }
+
+    #[test]
+    fn solves_a_chain_like_system_to_round_off() {
+        // diagonally dominant (κ < 10): error ≲ κ·n·ε
+        let a = banded(120, 5, 12.0);
+        solve_and_check(&a, 1e-12);
+    }
+
+    #[test]
+    fn every_width_kernel_and_the_wide_fallback_agree_with_dense_lu() {
+        // widths 1..=15 take the register-window kernels, 16 and 20 the general loop; the
+        // matrices are short (n < 2w for some) so the padding at the end is exercised too.
+        // Diagonal 4b + 4 > the sum of |off-diagonals| (< 2·1.3·Σ 1/(1+d) < 1.3·b + 1.3): κ < 10,
+        // error ≲ κ·n·ε ≈ 1e-13.
+        for b in (0..=15).chain([19]) {
+            for n in [1, b + 1, 2 * b + 3, 40] {
+                let a = banded(n, b, 4.0 * b as f64 + 4.0);
+                let xe: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).cos()).collect();
+                let mut rhs = vec![0.0; n];
+                a.mul_vec(&xe, &mut rhs);
+                let dense = a.to_dense().lu().solve(&nalgebra::DVector::from_column_slice(&rhs)).unwrap();
+                let mut s = BandedCholesky::default();
+                s.analyze(&a).unwrap();
+                s.factor(&a).unwrap();
+                let mut x = vec![0.0; n];
+                s.solve(&a, &rhs, &mut x).unwrap();
+                for i in 0..n {
+                    assert!((x[i] - dense[i]).abs() < 1e-12, "b = {b}, n = {n}, row {i}: {} vs {}", x[i], dense[i]);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn refactoring_new_values_gives_the_new_solution() {
+        let mut a = banded(30, 5, 12.0);
+        let mut s = BandedCholesky::default();
+        s.analyze(&a).unwrap();
+        s.factor(&a).unwrap();
+        for v in &mut a.values {
+            *v *= 2.0;
+        }
+        s.factor(&a).unwrap();
+        let rhs: Vec<f64> = (0..30).map(|i| i as f64).collect();
+        let mut x = vec![0.0; 30];
+        s.solve(&a, &rhs, &mut x).unwrap();
+        let mut back = vec![0.0; 30];
+        a.mul_vec(&x, &mut back);
+        let err = back.iter().zip(&rhs).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
+        assert!(err < 1e-11, "{err:e}");
     }
 
     #[test]
     fn an_indefinite_matrix_is_an_error() {
-        let mut a = chain_like(5);
-        let d = a.diag_idx[7];
-        a.values[d] = -3.0;
-        let mut s = BandedCholesky::default();
-        s.analyze(&a).unwrap();
-        assert!(s.factor(&a).is_err());
+        for b in [5, 20] {
+            let mut a = banded(40, b, 12.0);
+            let d = a.diag_idx[7];
+            a.values[d] = -3.0;
+            let mut s = BandedCholesky::default();
+            s.analyze(&a).unwrap();
+            assert!(matches!(s.factor(&a), Err(PbmError::LinearSolveFailed { .. })), "b = {b}");
+            assert!(s.solve(&a, &[0.0; 40], &mut [0.0; 40]).is_err(), "solve after a failed factor");
+        }
     }
 }

@@ -31,7 +31,29 @@ pub trait LinearSolver: Send {
     /// Solve `a·x = b`. On entry `x` holds a starting guess (used by iterative solvers, ignored
     /// by direct ones); on exit it holds the solution.
     fn solve(&mut self, a: &CscMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo>;
+
+    /// Direct assembly, for solvers that keep the matrix in storage of their own (after
+    /// `analyze`): the index in [`direct_values`](Self::direct_values) of every entry of the
+    /// analysed pattern, in `CscMatrix::values` order, [`NO_SLOT`] for entries the solver does not
+    /// read (the upper triangle of a symmetric one). The assembly then writes there and skips the
+    /// CSC copy. `None` (the default): the solver reads the CSC values in `factor`.
+    fn direct_slots(&self) -> Option<&[usize]> {
+        None
+    }
+    /// The storage `direct_slots` indexes (empty unless `direct_slots` is given).
+    fn direct_values(&mut self) -> &mut [f64] {
+        &mut []
+    }
+    /// Factorise the values the assembly wrote into `direct_values`. `Ok(false)`: this solver
+    /// cannot right now (a fallback that reads the CSC matrix took over): call `factor` with the
+    /// assembled matrix instead.
+    fn factor_direct(&mut self) -> Result<bool> {
+        Ok(false)
+    }
 }
+
+/// The mark in [`LinearSolver::direct_slots`] of an entry the solver does not read.
+pub const NO_SLOT: usize = usize::MAX;
 
 /// The linear solvers by name; `auto` picks one from the system's size and symmetry.
 pub const NAMES: [&str; 6] = ["auto", "dense-lu", "banded-cholesky", "sparse-cholesky", "sparse-lu", "cg"];
@@ -41,7 +63,7 @@ pub fn descriptions() -> Vec<(&'static str, &'static str)> {
     vec![
         ("auto", "symmetric: banded-cholesky when the band is narrow (n·b² < 50·nnz), else sparse-cholesky, either falling back to sparse-lu if not positive definite; otherwise sparse-lu; dense-lu up to 8 unknowns"),
         ("dense-lu", "dense LU with partial pivoting (faer); for small systems"),
-        ("banded-cholesky", "Cholesky LLᵀ of the band in the natural ordering, O(n·b²); chains and other narrow-band SPD systems"),
+        ("banded-cholesky", "square-root-free Cholesky LDLᵀ of the band in the natural ordering, O(n·b²); chains and other narrow-band SPD systems"),
         ("sparse-cholesky", "faer sparse Cholesky LLᵀ, symbolic analysis reused across steps; symmetric positive definite systems"),
         ("sparse-lu", "faer sparse LU with partial pivoting, symbolic analysis reused across steps"),
         ("cg", "Jacobi-preconditioned conjugate gradients, warm-started; symmetric positive definite systems"),
@@ -104,6 +126,15 @@ impl LinearSolver for Auto {
     fn solve(&mut self, a: &CscMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo> {
         self.inner.as_mut().expect("analyze before solve").solve(a, b, x)
     }
+    fn direct_slots(&self) -> Option<&[usize]> {
+        self.inner.as_ref().and_then(|s| s.direct_slots())
+    }
+    fn direct_values(&mut self) -> &mut [f64] {
+        self.inner.as_mut().map_or(&mut [], |s| s.direct_values())
+    }
+    fn factor_direct(&mut self) -> Result<bool> {
+        self.inner.as_mut().expect("analyze before factor").factor_direct()
+    }
 }
 
 /// Sparse Cholesky that switches to sparse LU for the rest of the run the first time a
@@ -146,6 +177,26 @@ impl LinearSolver for CholeskyOrLu {
             self.lu.solve(a, b, x)
         } else {
             self.chol.solve(a, b, x)
+        }
+    }
+    fn direct_slots(&self) -> Option<&[usize]> {
+        self.chol.direct_slots()
+    }
+    fn direct_values(&mut self) -> &mut [f64] {
+        self.chol.direct_values()
+    }
+    /// `Ok(false)` once on LU (the caller then factors the assembled CSC matrix), and the first
+    /// time the Cholesky factorisation fails (switching to LU for the rest of the run).
+    fn factor_direct(&mut self) -> Result<bool> {
+        if self.use_lu {
+            return Ok(false);
+        }
+        match self.chol.factor_direct() {
+            Ok(done) => Ok(done),
+            Err(_) => {
+                self.use_lu = true;
+                Ok(false)
+            }
         }
     }
 }
