@@ -27,6 +27,18 @@ pub struct Assembly {
     /// Value slots of the system matrix in a fixed row or column: (slot, is diagonal).
     fixed_slots: Vec<(usize, bool)>,
     mass_filled: bool,
+    /// The composed maps into a solver's own storage, once [`connect_direct`](Self::connect_direct).
+    direct: Option<Direct>,
+}
+
+/// Scatter maps composed with a solver's `direct_slots`: `(entry, target slot)` pairs for each
+/// source, the first contribution to each slot in `set` (written with `=`, so nothing needs
+/// zeroing first) and the others in `add`. Entries the solver does not read are left out.
+struct Direct {
+    set: [Vec<(u32, u32)>; 3],
+    add: [Vec<(u32, u32)>; 3],
+    /// Target slots in a fixed row or column: (slot, is diagonal).
+    fixed: Vec<(u32, bool)>,
 }
 
 impl Assembly {
@@ -73,6 +85,95 @@ impl Assembly {
             map_m,
             fixed_slots,
             mass_filled: false,
+            direct: None,
+        }
+    }
+
+    /// Compose the scatter maps with a solver's [`direct_slots`](crate::solvers::LinearSolver::direct_slots)
+    /// (one target index per entry of `system`, `NO_SLOT` for entries it does not read), so that
+    /// [`assemble_direct`](Self::assemble_direct) writes `A` straight into the solver's storage.
+    /// Returns false (and stays on the CSC path) if the slots do not fit the pattern or `u32`.
+    pub fn connect_direct(&mut self, slots: &[usize]) -> bool {
+        use crate::solvers::NO_SLOT;
+        self.direct = None;
+        if slots.len() != self.system.nnz() || self.system.nnz() > u32::MAX as usize {
+            return false;
+        }
+        let top = slots.iter().filter(|&&t| t != NO_SLOT).max().map_or(0, |&t| t + 1);
+        if top > u32::MAX as usize || self.dfdy.values.len().max(self.dfdv.values.len()) > u32::MAX as usize {
+            return false;
+        }
+        let mut seen = vec![false; top];
+        let mut d = Direct { set: Default::default(), add: Default::default(), fixed: Vec::new() };
+        for (src, map) in [&self.map_m, &self.map_v, &self.map_y].into_iter().enumerate() {
+            for (k, &slot) in map.iter().enumerate() {
+                let t = slots[slot];
+                if t == NO_SLOT {
+                    continue;
+                }
+                let list = if seen[t] { &mut d.add[src] } else { &mut d.set[src] };
+                seen[t] = true;
+                list.push((k as u32, t as u32));
+            }
+        }
+        for &(slot, diag) in &self.fixed_slots {
+            if slots[slot] != NO_SLOT {
+                d.fixed.push((slots[slot] as u32, diag));
+            }
+        }
+        self.direct = Some(d);
+        true
+    }
+
+    /// Whether [`connect_direct`](Self::connect_direct) succeeded.
+    pub fn has_direct(&self) -> bool {
+        self.direct.is_some()
+    }
+
+    /// [`assemble`](Self::assemble) into the connected solver's storage `target` instead of
+    /// `system` (which is left as it was). Slots of `target` that no entry reaches are not
+    /// touched. Does nothing unless connected.
+    pub fn assemble_direct(&self, alpha: f64, beta: f64, gamma: f64, target: &mut [f64]) {
+        let Some(d) = &self.direct else { return };
+        let sources = [(&self.mass.values, alpha), (&self.dfdv.values, -beta), (&self.dfdy.values, -gamma)];
+        for (src, &(values, scale)) in sources.iter().enumerate() {
+            // a zero scale contributes exact zeros (as `assemble` skips the source)
+            let (values, scale): (&[f64], f64) = if scale == 0.0 { (&[], 0.0) } else { (values, scale) };
+            for &(k, t) in &d.set[src] {
+                target[t as usize] = values.get(k as usize).map_or(0.0, |&x| scale * x);
+            }
+            if !values.is_empty() {
+                for &(k, t) in &d.add[src] {
+                    target[t as usize] += scale * values[k as usize];
+                }
+            }
+        }
+        for &(t, diag) in &d.fixed {
+            target[t as usize] = if diag { 1.0 } else { 0.0 };
+        }
+    }
+
+    /// `f = F(y, ẏ, t)` and every force's `∂F/∂y`, `∂F/∂ẏ` at the same state, one pass per force
+    /// (`Force::add_force_and_jacobians`).
+    pub fn eval_force_and_jacobians(&mut self, model: &Model, y: &[f64], v: &[f64], t: f64, f: &mut [f64]) {
+        f.iter_mut().for_each(|x| *x = 0.0);
+        for (force, (ry, rv)) in model.forces.iter().zip(&self.force_ranges) {
+            force.add_force_and_jacobians(
+                y,
+                v,
+                t,
+                f,
+                &mut self.dfdy.values[ry.clone()],
+                &mut self.dfdv.values[rv.clone()],
+            );
+        }
+    }
+
+    /// Add `s·(∂F/∂y·xy + ∂F/∂ẏ·xv)` into `out` from the last Jacobian evaluation, force by force
+    /// (`Force::add_jacobian_product`).
+    pub fn add_jacobian_product(&self, model: &Model, s: f64, xy: &[f64], xv: &[f64], out: &mut [f64]) {
+        for (force, (ry, rv)) in model.forces.iter().zip(&self.force_ranges) {
+            force.add_jacobian_product(self.dfdy.slice(ry.clone()), self.dfdv.slice(rv.clone()), s, xy, xv, out);
         }
     }
 

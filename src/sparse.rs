@@ -120,9 +120,12 @@ pub struct Triplets {
 impl Triplets {
     /// Add `scale·(this matrix)·x` into `out`.
     pub fn mul_vec_add(&self, scale: f64, x: &[f64], out: &mut [f64]) {
-        for (&(r, c), &v) in self.pattern.iter().zip(&self.values) {
-            out[r] += scale * v * x[c];
-        }
+        self.slice(0..self.values.len()).mul_vec_add(scale, x, out);
+    }
+
+    /// The entries `range` (one force's share of a model's Jacobian), borrowed.
+    pub fn slice(&self, range: std::ops::Range<usize>) -> TripletsRef<'_> {
+        TripletsRef { pattern: &self.pattern[range.clone()], values: &self.values[range] }
     }
 
     /// Dense `n×n` copy, duplicates summed.
@@ -132,6 +135,22 @@ impl Triplets {
             d[(r, c)] += v;
         }
         d
+    }
+}
+
+/// A borrowed run of [`Triplets`]: positions and values of the same length.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TripletsRef<'a> {
+    pub pattern: &'a [(usize, usize)],
+    pub values: &'a [f64],
+}
+
+impl TripletsRef<'_> {
+    /// Add `scale·(this matrix)·x` into `out`.
+    pub fn mul_vec_add(&self, scale: f64, x: &[f64], out: &mut [f64]) {
+        for (&(r, c), &v) in self.pattern.iter().zip(self.values) {
+            out[r] += scale * v * x[c];
+        }
     }
 }
 

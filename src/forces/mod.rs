@@ -24,6 +24,8 @@ pub mod rod_dual;
 pub mod rod_elastic;
 pub mod spring;
 
+use crate::sparse::TripletsRef;
+
 /// One force term of a model. Works on the global vectors `y`, `ẏ` (its own dof indices inside).
 pub trait Force: Send + Sync {
     /// A short name for reports ("spring", "gravity", ...).
@@ -47,6 +49,31 @@ pub trait Force: Send + Sync {
     /// Whether `∂F/∂y` and `∂F/∂ẏ` are symmetric (lets the solvers use Cholesky or CG).
     fn symmetric(&self) -> bool {
         true
+    }
+
+    /// `add_force` and `jacobians` at the same `(y, ẏ, t)` in one call. Forces whose force and
+    /// Jacobians share work (lengths, directions) override it to make one pass.
+    fn add_force_and_jacobians(&self, y: &[f64], v: &[f64], t: f64, f: &mut [f64], dfdy: &mut [f64], dfdv: &mut [f64]) {
+        self.add_force(y, v, t, f);
+        self.jacobians(y, v, t, dfdy, dfdv);
+    }
+
+    /// Add `s·(∂F/∂y·xy + ∂F/∂ẏ·xv)` into `out`, from this force's Jacobian values as
+    /// `jacobians` wrote them (`dfdy`, `dfdv`: its declared patterns and those values). The
+    /// default multiplies the triplets; forces made of repeated blocks override it to read each
+    /// block once.
+    #[allow(clippy::too_many_arguments)]
+    fn add_jacobian_product(
+        &self,
+        dfdy: TripletsRef<'_>,
+        dfdv: TripletsRef<'_>,
+        s: f64,
+        xy: &[f64],
+        xv: &[f64],
+        out: &mut [f64],
+    ) {
+        dfdy.mul_vec_add(s, xy, out);
+        dfdv.mul_vec_add(s, xv, out);
     }
 }
 

@@ -12,6 +12,7 @@
 //! Baraff & Witkin 1998 §5 drop it to keep the system symmetric).
 
 use super::Force;
+use crate::sparse::TripletsRef;
 use nalgebra::{Matrix3, Vector3};
 
 /// One end of a spring: a particle (index of its `x` degree of freedom) or a fixed point.
@@ -38,22 +39,20 @@ pub struct Spring {
 pub struct Springs {
     name: String,
     springs: Vec<Spring>,
+    /// Whether any spring is damped (otherwise `∂F/∂ẏ = 0` and no entries are declared for it).
+    damped: bool,
 }
 
 impl Springs {
     /// A named set of springs ("structural springs", ...).
     pub fn new(name: &str, springs: Vec<Spring>) -> Springs {
-        Springs { name: name.to_string(), springs }
+        let damped = springs.iter().any(|s| s.damping != 0.0);
+        Springs { name: name.to_string(), springs, damped }
     }
 
     /// The springs in the set.
     pub fn springs(&self) -> &[Spring] {
         &self.springs
-    }
-
-    /// Whether any spring is damped (otherwise `∂F/∂ẏ = 0` and no entries are declared for it).
-    fn damped(&self) -> bool {
-        self.springs.iter().any(|s| s.damping != 0.0)
     }
 }
 
@@ -115,18 +114,70 @@ fn spring_terms(s: &Spring, y: &[f64], v: &[f64]) -> Option<(Vector3<f64>, Matri
         return None; // coincident ends: direction undefined, no force
     }
     let n = d / l;
-    let u = velocity(s.a, v) - velocity(s.b, v);
-    let un = u.dot(&n);
-    let f = -s.k * (l - s.rest) * n - s.damping * un * n;
     let nn = n * n.transpose();
-    let p = Matrix3::identity() - nn;
-    let mut kx = -s.k * (nn + (1.0 - s.rest / l) * p);
+    // −k·[d̂d̂ᵀ + (1 − L/ℓ)·(I − d̂d̂ᵀ)] = −k·(1 − L/ℓ)·I − k·(L/ℓ)·d̂d̂ᵀ
+    let mut kx = Matrix3::from_diagonal_element(-s.k * (1.0 - s.rest / l)) - (s.k * s.rest / l) * nn;
+    let mut f = -s.k * (l - s.rest) * n;
     let mut kv = Matrix3::zeros();
     if s.damping != 0.0 {
+        let u = velocity(s.a, v) - velocity(s.b, v);
+        let un = u.dot(&n);
+        let p = Matrix3::identity() - nn;
+        f -= s.damping * un * n;
         kx -= (s.damping / l) * (n * (u.transpose() * p) + un * p);
         kv = -s.damping * nn;
     }
     Some((f, kx, kv))
+}
+
+/// Number of 3×3 blocks a spring declares: 4 between two particles, 1 to a fixed point.
+fn block_count(s: &Spring) -> usize {
+    match (s.a, s.b) {
+        (End::Particle(_), End::Particle(_)) => 4,
+        (End::Particle(_), End::Fixed(_)) | (End::Fixed(_), End::Particle(_)) => 1,
+        (End::Fixed(_), End::Fixed(_)) => 0,
+    }
+}
+
+/// Write a spring's blocks `s_p·s_q·m` (column-major, in the order of `signed_ends`) into the
+/// front of `out`: `[m]` for one particle end, `[m, −m, −m, m]` for two.
+fn write_blocks(m: &Matrix3<f64>, blocks: usize, out: &mut [f64]) {
+    let m = m.as_slice();
+    for (b, chunk) in out[..9 * blocks].chunks_exact_mut(9).enumerate() {
+        if b == 1 || b == 2 {
+            for (o, &x) in chunk.iter_mut().zip(m) {
+                *o = -x;
+            }
+        } else {
+            chunk.copy_from_slice(m);
+        }
+    }
+}
+
+/// `x_a − x_b` of a spring's ends in a global vector (fixed ends count as 0).
+fn difference(s: &Spring, x: &[f64]) -> Vector3<f64> {
+    velocity(s.a, x) - velocity(s.b, x)
+}
+
+impl Springs {
+    /// Write every spring's Jacobian blocks into `dfdy` (and `dfdv` when damped), and add the
+    /// forces into `f` when given.
+    fn terms(&self, y: &[f64], v: &[f64], mut f: Option<&mut [f64]>, dfdy: &mut [f64], dfdv: &mut [f64]) {
+        let mut k = 0;
+        for s in &self.springs {
+            let blocks = block_count(s);
+            let (fa, kx, kv) = spring_terms(s, y, v).unwrap_or((Vector3::zeros(), Matrix3::zeros(), Matrix3::zeros()));
+            if let Some(f) = f.as_deref_mut() {
+                add3(f, s.a, fa);
+                add3(f, s.b, -fa);
+            }
+            write_blocks(&kx, blocks, &mut dfdy[k..]);
+            if self.damped {
+                write_blocks(&kv, blocks, &mut dfdv[k..]);
+            }
+            k += 9 * blocks;
+        }
+    }
 }
 
 impl Force for Springs {
@@ -135,7 +186,7 @@ impl Force for Springs {
     }
 
     fn jacobian_pattern(&self, dfdy: &mut Vec<(usize, usize)>, dfdv: &mut Vec<(usize, usize)>) {
-        let damped = self.damped();
+        let damped = self.damped;
         for s in &self.springs {
             for (p, _) in signed_ends(s) {
                 for (q, _) in signed_ends(s) {
@@ -162,24 +213,37 @@ impl Force for Springs {
     }
 
     fn jacobians(&self, y: &[f64], v: &[f64], _t: f64, dfdy: &mut [f64], dfdv: &mut [f64]) {
-        let damped = self.damped();
+        self.terms(y, v, None, dfdy, dfdv);
+    }
+
+    fn add_force_and_jacobians(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64], dfdy: &mut [f64], dfdv: &mut [f64]) {
+        self.terms(y, v, Some(f), dfdy, dfdv);
+    }
+
+    /// Per spring: `w = ∂F_a/∂x_a·(xy_a − xy_b) + ∂F_a/∂ẋ_a·(xv_a − xv_b)` from its first
+    /// block, then `out_a += s·w`, `out_b −= s·w` (the other blocks are its ± copies).
+    fn add_jacobian_product(
+        &self,
+        dfdy: TripletsRef<'_>,
+        dfdv: TripletsRef<'_>,
+        s: f64,
+        xy: &[f64],
+        xv: &[f64],
+        out: &mut [f64],
+    ) {
         let mut k = 0;
-        for s in &self.springs {
-            let (_, kx, kv) = spring_terms(s, y, v).unwrap_or((Vector3::zeros(), Matrix3::zeros(), Matrix3::zeros()));
-            for (_, sp) in signed_ends(s) {
-                for (_, sq) in signed_ends(s) {
-                    let sign = sp * sq;
-                    for c in 0..3 {
-                        for r in 0..3 {
-                            dfdy[k] = sign * kx[(r, c)];
-                            if damped {
-                                dfdv[k] = sign * kv[(r, c)];
-                            }
-                            k += 1;
-                        }
-                    }
-                }
+        for sp in &self.springs {
+            let blocks = block_count(sp);
+            if blocks == 0 {
+                continue;
             }
+            let mut w = Matrix3::from_column_slice(&dfdy.values[k..k + 9]) * difference(sp, xy);
+            if self.damped {
+                w += Matrix3::from_column_slice(&dfdv.values[k..k + 9]) * difference(sp, xv);
+            }
+            add3(out, sp.a, s * w);
+            add3(out, sp.b, -s * w);
+            k += 9 * blocks;
         }
     }
 
@@ -197,5 +261,76 @@ impl Force for Springs {
 
     fn symmetric(&self) -> bool {
         self.springs.iter().all(|s| s.damping == 0.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sparse::Triplets;
+
+    /// Three particles and two anchors, springs of every kind (particle–particle both ways,
+    /// particle–anchor, anchor–particle), stretched, compressed and moving.
+    fn springs(damping: f64) -> (Springs, Vec<f64>, Vec<f64>) {
+        let anchor = End::Fixed([0.1, -0.2, 0.3]);
+        let s = |a, b, k, rest| Spring { a, b, k, rest, damping };
+        let set = Springs::new(
+            "test springs",
+            vec![
+                s(End::Particle(0), End::Particle(3), 100.0, 0.5),
+                s(End::Particle(6), End::Particle(3), 40.0, 2.0),
+                s(End::Particle(6), anchor, 70.0, 0.7),
+                s(anchor, End::Particle(0), 10.0, 0.2),
+            ],
+        );
+        let y: Vec<f64> = (0..9).map(|i| (i as f64 * 1.3).sin() + 0.1 * i as f64).collect();
+        let v: Vec<f64> = (0..9).map(|i| (i as f64 * 0.7).cos()).collect();
+        (set, y, v)
+    }
+
+    fn triplets(f: &Springs, y: &[f64], v: &[f64]) -> (Triplets, Triplets) {
+        let (mut py, mut pv) = (Vec::new(), Vec::new());
+        f.jacobian_pattern(&mut py, &mut pv);
+        let mut ty = Triplets { values: vec![0.0; py.len()], pattern: py };
+        let mut tv = Triplets { values: vec![0.0; pv.len()], pattern: pv };
+        f.jacobians(y, v, 0.0, &mut ty.values, &mut tv.values);
+        (ty, tv)
+    }
+
+    #[test]
+    fn block_product_equals_the_triplet_product() {
+        for c in [0.0, 3.0] {
+            let (f, y, v) = springs(c);
+            let (ty, tv) = triplets(&f, &y, &v);
+            let xy: Vec<f64> = (0..9).map(|i| 1.0 - 0.3 * i as f64).collect();
+            let xv: Vec<f64> = (0..9).map(|i| (i as f64).sqrt()).collect();
+            let mut fast = vec![0.5; 9];
+            f.add_jacobian_product(ty.slice(0..ty.values.len()), tv.slice(0..tv.values.len()), 0.7, &xy, &xv, &mut fast);
+            let mut slow = vec![0.5; 9];
+            ty.mul_vec_add(0.7, &xy, &mut slow);
+            tv.mul_vec_add(0.7, &xv, &mut slow);
+            // the same sums in another order: round-off of entries of size ~1e2
+            for i in 0..9 {
+                assert!((fast[i] - slow[i]).abs() < 1e-12, "c = {c}, dof {i}: {} vs {}", fast[i], slow[i]);
+            }
+        }
+    }
+
+    #[test]
+    fn one_pass_force_and_jacobians_equal_the_separate_calls() {
+        for c in [0.0, 3.0] {
+            let (f, y, v) = springs(c);
+            let (ty, tv) = triplets(&f, &y, &v);
+            let mut force = vec![0.0; 9];
+            f.add_force(&y, &v, 0.0, &mut force);
+            let mut force1 = vec![0.0; 9];
+            let (mut jy, mut jv) = (vec![f64::NAN; ty.values.len()], vec![f64::NAN; tv.values.len()]);
+            f.add_force_and_jacobians(&y, &v, 0.0, &mut force1, &mut jy, &mut jv);
+            assert_eq!(jy, ty.values);
+            assert_eq!(jv, tv.values);
+            for i in 0..9 {
+                assert!((force[i] - force1[i]).abs() < 1e-13, "c = {c}, dof {i}");
+            }
+        }
     }
 }

@@ -94,28 +94,39 @@ pub fn solve_stage(
     let mut stats = StepStats::default();
     ws.residual_history.clear();
 
-    // Iteration 1: linearise at (y_lin, w_lin).
-    model.force(y_lin, w_lin, st.t_lin, &mut ws.f);
-    ws.asm.eval_jacobians(model, y_lin, w_lin, st.t_lin);
+    // Iteration 1: linearise at (y_lin, w_lin):
+    // rhs = a·F₀ − M·(v − v̂) + a·(∂F/∂y·(ŷ + c_y·v − y_lin) + ∂F/∂ẏ·(ŵ + c_w·v − w_lin))
+    ws.asm.eval_force_and_jacobians(model, y_lin, w_lin, st.t_lin, &mut ws.f);
     ws.asm.eval_mass(model, y_lin);
     stats.force_evals += 1;
     stats.jacobian_evals += 1;
-    for i in 0..n {
-        ws.e[i] = ws.b[i] + st.c_y * ws.vn[i] - y_lin[i];
-        ws.a[i] = ws.c[i] + st.c_w * ws.vn[i] - w_lin[i];
-        ws.r[i] = ws.vn[i] - ws.d[i];
+    for (((((e, a), r), &v), &b), (&c, &d)) in ws
+        .e
+        .iter_mut()
+        .zip(ws.a.iter_mut())
+        .zip(ws.r.iter_mut())
+        .zip(&ws.vn)
+        .zip(&ws.b)
+        .zip(ws.c.iter().zip(&ws.d))
+    {
+        *e = b + st.c_y * v;
+        *a = c + st.c_w * v;
+        *r = v - d;
+    }
+    for ((e, a), (&y, &w)) in ws.e.iter_mut().zip(ws.a.iter_mut()).zip(y_lin.iter().zip(w_lin)) {
+        *e -= y;
+        *a -= w;
     }
     model.mass.apply(y_lin, &ws.r, &mut ws.rhs);
-    for i in 0..n {
-        ws.rhs[i] = st.a * ws.f[i] - ws.rhs[i];
+    for (rhs, &f) in ws.rhs.iter_mut().zip(&ws.f) {
+        *rhs = st.a * f - *rhs;
     }
-    ws.asm.dfdy.mul_vec_add(st.a, &ws.e, &mut ws.rhs);
-    ws.asm.dfdv.mul_vec_add(st.a, &ws.a, &mut ws.rhs);
+    ws.asm.add_jacobian_product(model, st.a, &ws.e, &ws.a, &mut ws.rhs);
     model.zero_fixed(&mut ws.rhs);
     let tol = settings.abs_tol + settings.rel_tol * norm(&ws.rhs);
     linear_solve(ws, st, &mut stats, true)?;
-    for i in 0..n {
-        ws.vn[i] += ws.dx[i];
+    for (v, &dx) in ws.vn.iter_mut().zip(&ws.dx) {
+        *v += dx;
     }
     stats.newton_iterations = 1;
     if one_step {
@@ -190,9 +201,8 @@ pub fn solve_stage(
 
 /// Assemble `M − a·c_w·∂F/∂ẏ − a·c_y·∂F/∂y`, factorise, and solve for `ws.dx` from `ws.rhs`.
 fn linear_solve(ws: &mut Workspace, st: &Stage, stats: &mut StepStats, warm: bool) -> Result<()> {
-    ws.asm.assemble(1.0, st.a * st.c_w, st.a * st.c_y);
     ws.mass_factored = false;
-    ws.solver.factor(&ws.asm.system)?;
+    ws.factor_system(1.0, st.a * st.c_w, st.a * st.c_y)?;
     stats.factorizations += 1;
     if !warm {
         ws.dx.iter_mut().for_each(|x| *x = 0.0);

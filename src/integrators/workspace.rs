@@ -85,9 +85,12 @@ impl Workspace {
     /// Analyse the model's patterns and build the solver called `solver` (see `solvers::NAMES`).
     pub fn new(model: &Model, solver: &str) -> Result<Workspace> {
         let n = model.ndof();
-        let asm = Assembly::new(model);
+        let mut asm = Assembly::new(model);
         let mut solver = solvers::by_name(solver, model.symmetric())?;
         solver.analyze(&asm.system)?;
+        if let Some(slots) = solver.direct_slots() {
+            asm.connect_direct(slots);
+        }
         let z = || vec![0.0; n];
         Ok(Workspace {
             asm,
@@ -109,6 +112,20 @@ impl Workspace {
         })
     }
 
+    /// Assemble `A = α·M − β·∂F/∂ẏ − γ·∂F/∂y` from the last evaluations and factorise it:
+    /// straight into the solver's own storage when it offers one (`asm.system` then keeps old
+    /// values), through `asm.system` otherwise.
+    pub fn factor_system(&mut self, alpha: f64, beta: f64, gamma: f64) -> Result<()> {
+        if self.asm.has_direct() {
+            self.asm.assemble_direct(alpha, beta, gamma, self.solver.direct_values());
+            if self.solver.factor_direct()? {
+                return Ok(());
+            }
+        }
+        self.asm.assemble(alpha, beta, gamma);
+        self.solver.factor(&self.asm.system)
+    }
+
     /// `a = M(y)⁻¹·f` (both workspace buffers), zero on fixed dofs: a division for lumped
     /// masses, a linear solve otherwise. Returns the number of factorisations done.
     pub fn acceleration_from_force(&mut self, model: &Model, y: &[f64]) -> Result<usize> {
@@ -122,8 +139,7 @@ impl Workspace {
         let mut factorizations = 0;
         if !self.mass_factored || model.mass.depends_on_state() {
             self.asm.eval_mass(model, y);
-            self.asm.assemble(1.0, 0.0, 0.0);
-            self.solver.factor(&self.asm.system)?;
+            self.factor_system(1.0, 0.0, 0.0)?;
             self.mass_factored = true;
             factorizations = 1;
         }
