@@ -19,6 +19,7 @@ pub mod integrators;
 pub mod driver;
 pub mod statics;
 pub mod stability;
+pub mod super_helix;
 pub mod output;
 pub mod plot;
 pub mod verify;

@@ -57,8 +57,12 @@ fn variations(info: &ModelInfo) -> Vec<Vec<(String, String)>> {
             // undamped, no drag, no pins: the continuum forces declare symmetric Jacobians
             &[("n", "3"), ("pins", "none"), ("damping", "0"), ("drag", "0")],
         ],
-        // a damped rod with a natural helix (kind=super-helix: add once it builds)
-        "strand" => &[&[("elements", "3"), ("curvature", "30"), ("torsion", "10"), ("damping", "0.3")]],
+        // a damped rod and damped Super-Helices with a natural helix (two strands: block structure)
+        "strand" => &[
+            &[("kind", "rod"), ("elements", "3"), ("curvature", "30"), ("torsion", "10"), ("damping", "0.3")],
+            &[("kind", "super-helix")],
+            &[("kind", "super-helix"), ("elements", "3"), ("strands", "2"), ("curvature", "30"), ("torsion", "10"), ("damping", "0.3"), ("internal_damping", "0.01")],
+        ],
         _ => &[],
     };
     let declared = |k: &str| info.params.iter().any(|p| p.name == k);

@@ -55,11 +55,13 @@ fn solve_tightest(m: &Model, y0: &[f64], max_iterations: usize) -> (statics::Equ
 }
 
 #[test]
-fn super_helix_kind_is_refused_with_a_clear_message() {
-    let err = models::build("strand", &params(&[("kind", "super-helix".into())])).err().expect("refused");
-    assert!(matches!(err, PbmError::InvalidParameter { .. }), "{err}");
-    assert!(err.to_string().contains("not available yet"), "{err}");
-    assert!(models::build("strand", &params(&[("nu", "0.5".into())])).is_err());
+fn super_helix_only_parameters_are_refused_for_the_rod() {
+    for (key, value) in [("strands", "2"), ("internal_damping", "0.1")] {
+        let err = models::build("strand", &params(&[("kind", "rod".into()), (key, value.into())])).err().expect("refused");
+        assert!(matches!(err, PbmError::InvalidParameter { .. }), "{err}");
+        assert!(err.to_string().contains("kind=super-helix"), "{err}");
+    }
+    assert!(models::build("strand", &params(&[("kind", "rod".into()), ("nu", "0.5".into())])).is_err());
 }
 
 #[test]

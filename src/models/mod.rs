@@ -9,6 +9,7 @@ pub mod cloth;
 pub mod cube;
 pub mod oscillator;
 pub mod strand;
+pub mod strand_super_helix;
 
 use crate::error::{PbmError, Result};
 use crate::model::Model;

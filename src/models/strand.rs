@@ -1,6 +1,6 @@
 //! `strand`: one hair strand clamped at the origin with its tangent along `+x`, under gravity
-//! `(0, 0, −g)`. `kind=rod` is a discrete elastic rod (Bergou et al. 2008); `kind=super-helix`
-//! (Bertails et al. 2006) is not available yet.
+//! `(0, 0, −g)`. `kind=super-helix` (the default) is a Super-Helix (Bertails et al. 2006; built by
+//! [`super::strand_super_helix`]); `kind=rod` is a discrete elastic rod (Bergou et al. 2008).
 //!
 //! **State layout (`kind=rod`, `N = elements`):** `y = [x₀, …, x_N, θ₀, …, θ_{N−1}]`: the `N+1`
 //! nodes as `x, y, z` (dofs `3j..3j+3`), then one twist angle per edge (dof `3(N+1) + j`), the
@@ -28,10 +28,10 @@ use crate::model::Model;
 use crate::params::{ParamSpec, Params};
 use std::f64::consts::PI;
 
-pub const SUMMARY: &str = "hair strand clamped at the root: discrete elastic rod (kind=rod) with natural helix";
+pub const SUMMARY: &str = "hair strand clamped at the root: Super-Helix (kind=super-helix) or discrete elastic rod (kind=rod), natural helix";
 
-pub const SPECS: [ParamSpec; 11] = [
-    ParamSpec::choice("kind", "rod", &["super-helix", "rod"], "strand model (super-helix: not available yet)"),
+pub const SPECS: [ParamSpec; 13] = [
+    ParamSpec::choice("kind", "rod", &["super-helix", "rod"], "strand model: Super-Helix (reduced coordinates) or discrete elastic rod"),
     ParamSpec::count("elements", "10", 2, "elements (edges) along the strand"),
     ParamSpec::positive("length", "0.1", "strand length L (m)"),
     ParamSpec::positive("radius", "50e-6", "cross-section radius r (m)"),
@@ -42,6 +42,8 @@ pub const SPECS: [ParamSpec; 11] = [
     ParamSpec::nonneg("damping", "0", "mass-proportional damping rate c (1/s): F = −c·M·ẏ"),
     ParamSpec::nonneg("curvature", "0", "natural curvature κ (1/m)"),
     ParamSpec::real("torsion", "0", "natural torsion τ (1/m)"),
+    ParamSpec::count("strands", "1", 1, "independent identical strands sharing the root (kind=super-helix)"),
+    ParamSpec::nonneg("internal_damping", "0", "Kelvin–Voigt rate η (s): −η·K·q̇ on the curvatures (kind=super-helix)"),
 ];
 
 /// Material constants of a strand built from `p`.
@@ -95,12 +97,17 @@ pub fn twist_offset(n: usize) -> usize {
 /// Build the strand.
 pub fn build(p: &Params) -> Result<Model> {
     if p.choice("kind") == "super-helix" {
-        return Err(PbmError::InvalidParameter {
-            model: "strand".into(),
-            key: "kind".into(),
-            value: "super-helix".into(),
-            reason: "Super-Helices are not available yet; use kind=rod (discrete elastic rod)".into(),
-        });
+        return super::strand_super_helix::build(p);
+    }
+    for key in ["strands", "internal_damping"] {
+        if p.real(key) != if key == "strands" { 1.0 } else { 0.0 } {
+            return Err(PbmError::InvalidParameter {
+                model: "strand".into(),
+                key: key.into(),
+                value: p.choice(key).to_string(),
+                reason: "only kind=super-helix supports it; use kind=super-helix or the default".into(),
+            });
+        }
     }
     let c = constants(p)?;
     let (n, dl) = (c.elements, c.dl);
@@ -155,6 +162,9 @@ pub fn build(p: &Params) -> Result<Model> {
 /// The free end's position `[x, y, z]` of a strand state `y` (`None` for other models or a state
 /// that does not fit the strand layout).
 pub fn tip(model: &Model, y: &[f64]) -> Option<[f64; 3]> {
+    if let Some(geom) = super::strand_super_helix::geometry_of(model) {
+        return (y.len() == model.ndof()).then(|| crate::super_helix::kinematics::tip(&geom, &y[..geom.ndof()]));
+    }
     if model.name != "strand" || y.len() < 7 || (y.len() - 3) % 4 != 0 || y.len() != model.ndof() {
         return None;
     }

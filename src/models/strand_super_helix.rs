@@ -1,0 +1,68 @@
+//! `strand kind=super-helix`: the Super-Helix strand of [`crate::super_helix`] built from the
+//! `strand` parameters.
+//!
+//! **State layout (`N = elements`, `S = strands`):** `y = [q⁽⁰⁾, …, q⁽ˢ⁻¹⁾]`, per strand the `3N`
+//! reduced coordinates `(τ, κ₁, κ₂)` of each element (1/m); no fixed dofs (the root clamp is
+//! built into the kinematics: `r(0) = 0`, tangent `+x`). Strands are identical, independent and
+//! share the root. It starts straight (`q = 0`) at rest. Natural shape `q̄ = (torsion, 0,
+//! curvature)` on every element: a helix whose principal normal is `n₁`.
+//!
+//! Forces: elastic `−K·(q − q̄)` with `K = ℓ·diag(GJ, EI, EI)` (`EI = E·π·r⁴/4`, `GJ = G·π·r⁴/2`,
+//! `G = E/(2(1+ν))`) and Kelvin–Voigt internal damping `−η·K·q̇` (`internal_damping = η`, s);
+//! gravity; air drag `−c·ρS·ẋ` per unit length (`damping = c`, so `Q = −c·M(q)·q̇`, the
+//! contract's `F = −c·M·ẏ`); the velocity-quadratic inertia terms.
+
+use super::strand::constants;
+use crate::error::Result;
+use crate::forces::linear::LinearSpring;
+use crate::forces::Force;
+use crate::model::Model;
+use crate::params::Params;
+use crate::super_helix::field::{FieldKind, SuperHelixField};
+use crate::super_helix::kinematics::Geometry;
+use crate::super_helix::mass::SuperHelixMass;
+use std::f64::consts::PI;
+
+/// The geometry of one strand from the parameters.
+pub fn geometry(p: &Params) -> Geometry {
+    let r = p.real("radius");
+    Geometry { elements: p.count("elements"), ell: p.real("length") / p.count("elements") as f64, line_mass: p.real("rho") * PI * r * r }
+}
+
+/// Build the Super-Helix strand(s).
+pub fn build(p: &Params) -> Result<Model> {
+    let c = constants(p)?;
+    let geom = geometry(p);
+    let strands = p.count("strands");
+    let n = geom.ndof();
+    let (g, damping, eta) = (p.real("g"), p.real("damping"), p.real("internal_damping"));
+    let rest = [p.real("torsion"), 0.0, p.real("curvature")];
+    let stiffness = [c.twist * geom.ell, c.bend * geom.ell, c.bend * geom.ell];
+    let mut forces: Vec<Box<dyn Force>> = Vec::new();
+    for s in 0..strands {
+        let o = s * n;
+        for i in 0..n {
+            let k = stiffness[i % 3];
+            forces.push(Box::new(LinearSpring { dof: o + i, k, c: eta * k, rest: rest[i % 3] }));
+        }
+        forces.push(Box::new(SuperHelixField::new(FieldKind::Gravity { g }, geom, o)));
+        forces.push(Box::new(SuperHelixField::new(FieldKind::Inertia, geom, o)));
+        if damping > 0.0 {
+            forces.push(Box::new(SuperHelixField::new(FieldKind::Drag { c: damping }, geom, o)));
+        }
+    }
+    let ndof = n * strands;
+    let mass = Box::new(SuperHelixMass::new(geom, strands));
+    Model::new("strand", p.pairs(), vec![0.0; ndof], vec![0.0; ndof], mass, forces, vec![false; ndof], 3)
+}
+
+/// The geometry of a built strand model of kind `super-helix` (`None` otherwise).
+pub fn geometry_of(model: &Model) -> Option<Geometry> {
+    let get = |k: &str| model.params.iter().find(|(kk, _)| kk == k).map(|(_, v)| v.as_str());
+    if model.name != "strand" || get("kind") != Some("super-helix") {
+        return None;
+    }
+    let num = |k: &str| get(k).and_then(|v| v.parse::<f64>().ok());
+    let (n, l, r, rho) = (num("elements")?, num("length")?, num("radius")?, num("rho")?);
+    Some(Geometry { elements: n as usize, ell: l / n, line_mass: rho * PI * r * r })
+}

@@ -1,0 +1,221 @@
+//! Point-force fields on a Super-Helix as generalised forces `Q = Σₚ (∂xₚ/∂q)ᵀ·fₚ` (`Jᵀf`):
+//! gravity `fₚ = mₚ·(0, 0, −g)` (potential `Σ mₚ·g·zₚ`), air drag `fₚ = −c·mₚ·ẋₚ` (with the mass
+//! matrix of [`super::mass`], `Q = −c·M(q)·q̇`), a tip load `f = P` at `r(L)` (potential `−P·r(L)`),
+//! and the velocity-quadratic terms of Lagrange's equations.
+//!
+//! **Inertia (Coriolis and centrifugal).** With `T = ½·Σₚ mₚ·|ẋₚ|²`, `ẋₚ = J(q)·q̇`,
+//! `d/dt ∂T/∂q̇ − ∂T/∂q = M(q)·q̈ + Jᵀ·(Σ_bc ∂²x/∂q_b∂q_c·q̇_b·q̇_c)`, so the model's `F` contains
+//! `Q = −Σₚ mₚ·Jₚᵀ·ẍ_q` with `ẍ_q = D²_{q̇}x`, and `M(q)·q̈ = F` is exactly Lagrange's equation
+//! (the energy `T + U` is conserved by the continuous dynamics when undamped).
+//!
+//! **Exact Jacobians.** Every pass runs [`chain`] on nested dual numbers: `Tv = Dual<Dual<f64,1>,1>`
+//! seeded with `q̇` at both levels carries `x, ẋ, ẍ_q`; `K = Dual<Tv, 1>` adds the direction `e_d`,
+//! so one pass per column `d` gives `∂Q/∂q_d` (the `s`-part, including `Σ ∂²x/∂q∂q_d·f`) and,
+//! through the second field, `∂Q/∂q̇_d = Σ Jᵀ·∂f/∂q̇_d` with `∂ẍ_q/∂q̇_d = 2·D_{q̇}J_d`, `∂ẋ/∂q̇_d = J_d`.
+//! Cost `O(N²)` per Jacobian (3N passes of `O(N)`).
+
+use super::dual::Dual;
+use super::kinematics::{chain, for_each_point, tip, At, ChainBuf, Geometry, Local};
+use crate::forces::rod_dual::{Scalar, V3};
+use crate::forces::Force;
+use std::sync::Mutex;
+
+/// `x, ẋ, ẍ_q` along `q̇`.
+pub type Tv = Dual<Dual<f64, 1>, 1>;
+/// `Tv` with one more direction `e_d`.
+pub type Kd = Dual<Tv, 1>;
+
+/// What a field needs from a point coordinate: its rates along `q̇` and, for `Kd`, the rates'
+/// derivatives along `e_d` (as numbers of the same type), and `∂x/∂q_d`, `D_{q̇}∂x/∂q_d` (values).
+pub trait Rates: Scalar {
+    fn velocity(&self) -> Self;
+    fn acceleration(&self) -> Self;
+    fn direction(&self) -> Self;
+    fn direction_rate(&self) -> Self;
+}
+
+impl Rates for Tv {
+    fn velocity(&self) -> Self {
+        Tv::cst(self.d[0].v)
+    }
+    fn acceleration(&self) -> Self {
+        Tv::cst(self.d[0].d[0])
+    }
+    fn direction(&self) -> Self {
+        Tv::cst(0.0)
+    }
+    fn direction_rate(&self) -> Self {
+        Tv::cst(0.0)
+    }
+}
+
+impl Rates for Kd {
+    fn velocity(&self) -> Self {
+        Kd::new(Tv::cst(self.v.d[0].v), [Tv::cst(self.d[0].d[0].v)])
+    }
+    fn acceleration(&self) -> Self {
+        Kd::new(Tv::cst(self.v.d[0].d[0]), [Tv::cst(self.d[0].d[0].d[0])])
+    }
+    fn direction(&self) -> Self {
+        Kd::cst(self.d[0].v.v)
+    }
+    fn direction_rate(&self) -> Self {
+        Kd::cst(self.d[0].d[0].v)
+    }
+}
+
+/// `q` along `q̇` (value `q`, both levels seeded by `v`).
+pub fn seed_tv(q: f64, v: f64) -> Tv {
+    Tv::new(Dual::new(q, [v]), [Dual::new(v, [0.0])])
+}
+
+/// Which field.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FieldKind {
+    /// Gravity `(0, 0, −g)` on the line mass.
+    Gravity { g: f64 },
+    /// The velocity-quadratic (Coriolis, centrifugal) terms of Lagrange's equations.
+    Inertia,
+    /// Air drag `−c·ρS·ẋ` per unit length (`c` in 1/s).
+    Drag { c: f64 },
+    /// A force `P` (N) on the free end.
+    TipLoad { force: [f64; 3] },
+}
+
+struct Scratch {
+    loc_v: Vec<Local<Tv>>,
+    buf_v: ChainBuf<Tv>,
+    loc_k: Vec<Local<Kd>>,
+    seeded_k: Vec<Local<Kd>>,
+    buf_k: ChainBuf<Kd>,
+}
+
+/// One field on one strand whose coordinates start at dof `offset`.
+pub struct SuperHelixField {
+    pub kind: FieldKind,
+    pub geom: Geometry,
+    pub offset: usize,
+    scratch: Mutex<Scratch>,
+}
+
+impl SuperHelixField {
+    pub fn new(kind: FieldKind, geom: Geometry, offset: usize) -> Self {
+        let (lv, lk) = (Local::new([Tv::cst(0.0); 3], &geom), Local::new([Kd::cst(0.0); 3], &geom));
+        let scratch = Scratch {
+            loc_v: vec![lv; geom.elements],
+            buf_v: ChainBuf::new(&geom),
+            loc_k: vec![lk; geom.elements],
+            seeded_k: vec![lk; geom.ndof()],
+            buf_k: ChainBuf::new(&geom),
+        };
+        SuperHelixField { kind, geom, offset, scratch: Mutex::new(scratch) }
+    }
+
+    fn has_dfdv(&self) -> bool {
+        matches!(self.kind, FieldKind::Inertia | FieldKind::Drag { .. })
+    }
+
+    /// The two point forces (the field, and its `q̇_d`-derivative for `∂Q/∂q̇`) at a point.
+    fn at<S: Rates>(kind: FieldKind, at: At, x: &V3<S>) -> [V3<S>; 2] {
+        let zero = V3([S::cst(0.0); 3]);
+        match (kind, at) {
+            (FieldKind::Gravity { g }, At::Quadrature { mass, .. }) => [V3::cst([0.0, 0.0, -g * mass]), zero],
+            (FieldKind::Inertia, At::Quadrature { mass, .. }) => [
+                V3(x.0.map(|c| c.acceleration().scale(-mass))),
+                V3(x.0.map(|c| c.direction_rate().scale(-2.0 * mass))),
+            ],
+            (FieldKind::Drag { c }, At::Quadrature { mass, .. }) => [
+                V3(x.0.map(|v| v.velocity().scale(-c * mass))),
+                V3(x.0.map(|v| v.direction().scale(-c * mass))),
+            ],
+            (FieldKind::TipLoad { force }, At::Tip) => [V3::cst(force), zero],
+            _ => [zero, zero],
+        }
+    }
+}
+
+impl Force for SuperHelixField {
+    fn name(&self) -> &str {
+        match self.kind {
+            FieldKind::Gravity { .. } => "super-helix gravity",
+            FieldKind::Inertia => "super-helix inertia",
+            FieldKind::Drag { .. } => "super-helix drag",
+            FieldKind::TipLoad { .. } => "super-helix tip load",
+        }
+    }
+
+    fn jacobian_pattern(&self, dfdy: &mut Vec<(usize, usize)>, dfdv: &mut Vec<(usize, usize)>) {
+        let n = self.geom.ndof();
+        for c in 0..n {
+            for r in 0..n {
+                dfdy.push((self.offset + r, self.offset + c));
+                if self.has_dfdv() {
+                    dfdv.push((self.offset + r, self.offset + c));
+                }
+            }
+        }
+    }
+
+    fn add_force(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64]) {
+        let (o, n, kind) = (self.offset, self.geom.ndof(), self.kind);
+        let mut guard = self.scratch.lock().unwrap_or_else(|e| e.into_inner());
+        let s = &mut *guard;
+        for j in 0..self.geom.elements {
+            let q = [0, 1, 2].map(|a| seed_tv(y[o + 3 * j + a], v[o + 3 * j + a]));
+            s.loc_v[j] = Local::new(q, &self.geom);
+        }
+        let tipload = matches!(kind, FieldKind::TipLoad { .. });
+        chain(&self.geom, &s.loc_v, None, tipload, &mut s.buf_v, |at, x| Self::at(kind, at, x));
+        for i in 0..n {
+            f[o + i] += s.buf_v.out[i][0].v.v;
+        }
+    }
+
+    fn jacobians(&self, y: &[f64], v: &[f64], _t: f64, dfdy: &mut [f64], dfdv: &mut [f64]) {
+        let (o, n, kind) = (self.offset, self.geom.ndof(), self.kind);
+        let mut guard = self.scratch.lock().unwrap_or_else(|e| e.into_inner());
+        let s = &mut *guard;
+        for j in 0..self.geom.elements {
+            let tv = [0, 1, 2].map(|a| seed_tv(y[o + 3 * j + a], v[o + 3 * j + a]));
+            s.loc_k[j] = Local::new(tv.map(Kd::lift), &self.geom);
+            for a in 0..3 {
+                s.seeded_k[3 * j + a] = Local::new([0, 1, 2].map(|b| if a == b { Kd::var(tv[b], 0) } else { Kd::lift(tv[b]) }), &self.geom);
+            }
+        }
+        let tipload = matches!(kind, FieldKind::TipLoad { .. });
+        let with_v = self.has_dfdv();
+        for d in 0..n {
+            let seeded = Some((d / 3, &s.seeded_k[d]));
+            chain(&self.geom, &s.loc_k, seeded, tipload, &mut s.buf_k, |at, x| Self::at(kind, at, x));
+            for i in 0..n {
+                let out = s.buf_k.out[i];
+                dfdy[d * n + i] = out[0].d[0].v.v;
+                if with_v {
+                    dfdv[d * n + i] = out[1].v.v.v;
+                }
+            }
+        }
+    }
+
+    fn potential(&self, y: &[f64]) -> Option<f64> {
+        let q = &y[self.offset..self.offset + self.geom.ndof()];
+        match self.kind {
+            FieldKind::Gravity { g } => {
+                let mut u = 0.0;
+                for_each_point(&self.geom, q, |_, x, m| u += m * g * x[2]);
+                Some(u)
+            }
+            FieldKind::TipLoad { force } => {
+                let x = tip(&self.geom, q);
+                Some(-(force[0] * x[0] + force[1] * x[1] + force[2] * x[2]))
+            }
+            // Quadratic in q̇: zero at rest, so F(q, 0) = −∇0 (lets statics use the energy merit).
+            FieldKind::Inertia => Some(0.0),
+            FieldKind::Drag { .. } => None,
+        }
+    }
+
+    fn symmetric(&self) -> bool {
+        matches!(self.kind, FieldKind::Gravity { .. } | FieldKind::TipLoad { .. })
+    }
+}

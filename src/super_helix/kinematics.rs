@@ -1,0 +1,349 @@
+//! Super-Helix kinematics (Bertails et al. 2006, §3): the centreline and material frame of a strand
+//! of `N` elements of length `ℓ`, each with constant curvatures and twist `qᵢ = (τ, κ₁, κ₂)`.
+//!
+//! In the frame `Rᵢ = [n₀ n₁ n₂]` at the start of element `i` the Darboux vector is `qᵢ` itself
+//! (`Ω = τ·n₀ + κ₁·n₁ + κ₂·n₂`, constant along the element), so at `u ∈ [0, ℓ]` into it
+//!
+//! ```text
+//! R(u) = Rᵢ·exp(u·[q]×),   exp(u·[q]×) = I + u·f₁(x)·[q]× + u²·f₂(x)·[q]×²,
+//! r(u) = rᵢ + Rᵢ·P(u),     P(u) = ∫₀ᵘ exp(t·[q]×)·e₀ dt = u·e₀ + u²·f₂(x)·q×e₀ + u³·f₃(x)·q×(q×e₀),
+//! x = u²·|q|²,  f₁ = sin θ/θ,  f₂ = (1 − cos θ)/θ²,  f₃ = (θ − sin θ)/θ³  (θ = √x),
+//! ```
+//!
+//! with power series for small `θ` (so `|Ω| → 0`, the straight strand, is exact). Elements are
+//! chained from the clamped root `r₀ = 0`, `R₀ = I` (tangent `n₀ = +x`, `n₁ = +y`, `n₂ = +z`):
+//! `rᵢ₊₁ = rᵢ + Rᵢ·P(ℓ)`, `Rᵢ₊₁ = Rᵢ·exp(ℓ·[qᵢ]×)`.
+//!
+//! **Generalised forces.** A point `x` downstream of element `j` moves rigidly with it, so
+//! `∂x/∂q_{ja} = w_{ja} × x + c_{ja}` with `w_{ja} = Rⱼ·ω_a` (`[ω_a]× = ∂_aE·Eᵀ`, `E = exp(ℓ[qⱼ]×)`),
+//! `c_{ja} = Rⱼ·∂_aP(ℓ) + rⱼ₊₁ × w_{ja}`; on element `j` itself `∂x/∂q_{ja} = Rⱼ·∂_aP(u)`. Hence
+//! `Q_{ja} = Σₚ ∂xₚ/∂q_{ja}·fₚ = own_{ja} + w_{ja}·Σ_{down} xₚ×fₚ + c_{ja}·Σ_{down} fₚ`: one pass
+//! with prefix sums ([`chain`]), `O(N)` for all `3N` components. Run on dual numbers it gives the
+//! exact derivatives of `Q` (the local functions are differentiated by [`Dual`]`<S, 3>`).
+//! Integrals over an element use `QUAD`-point Gauss–Legendre quadrature.
+
+use super::dual::Dual;
+use crate::forces::rod_dual::{Scalar, V3};
+
+/// Gauss–Legendre points per element (exact for polynomials of degree 7 in `u`).
+pub const QUAD: usize = 4;
+const GAUSS_X: [f64; QUAD] = [-0.861_136_311_594_052_6, -0.339_981_043_584_856_3, 0.339_981_043_584_856_3, 0.861_136_311_594_052_6];
+const GAUSS_W: [f64; QUAD] = [0.347_854_845_137_453_9, 0.652_145_154_862_546_1, 0.652_145_154_862_546_1, 0.347_854_845_137_453_9];
+
+/// A 3×3 matrix, row-major.
+pub type M3<S> = [[S; 3]; 3];
+
+/// One strand's discretisation: `elements` of length `ell`, line density `line_mass = ρ·π·r²`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Geometry {
+    pub elements: usize,
+    pub ell: f64,
+    pub line_mass: f64,
+}
+
+impl Geometry {
+    /// Number of reduced coordinates `3N`.
+    pub fn ndof(&self) -> usize {
+        3 * self.elements
+    }
+    /// Arc length into the element and mass weight `ρS·wₖ·ℓ/2` of quadrature point `k`.
+    pub fn quadrature(&self, k: usize) -> (f64, f64) {
+        (0.5 * self.ell * (1.0 + GAUSS_X[k]), 0.5 * self.ell * GAUSS_W[k] * self.line_mass)
+    }
+}
+
+/// `[f₁, f₂, f₃](x)` of the header (entire functions of `x = θ²`): series below `x = 1/4`
+/// (nine terms, truncation below 1e-20), closed forms above (cancellation at most `ε/x` ≈ 1e-15).
+pub fn helix_functions<S: Scalar>(x: S) -> [S; 3] {
+    if x.value() < 0.25 {
+        // fₘ(x) = Σₖ (−x)ᵏ/(2k + m)!, Horner from the highest term.
+        let mut out = [S::cst(0.0); 3];
+        for (m, o) in out.iter_mut().enumerate() {
+            let mut acc = S::cst(0.0);
+            for k in (0..9).rev() {
+                let fact: f64 = (1..=(2 * k + m + 1)).map(|i| i as f64).product();
+                acc = S::cst(1.0 / fact) - x * acc;
+            }
+            *o = acc;
+        }
+        out
+    } else {
+        let th = x.sqrt();
+        let (s, c) = (th.sin(), th.cos());
+        let inv = x.recip();
+        [s * th.recip(), (S::cst(1.0) - c) * inv, (th - s) * inv * th.recip()]
+    }
+}
+
+fn cross_e0<S: Scalar>(q: &[S; 3]) -> V3<S> {
+    // q × e₀ = (0, q₂, −q₁)
+    V3([S::cst(0.0), q[2], -q[1]])
+}
+
+/// `exp(u·[q]×)` (Rodrigues).
+pub fn local_rotation<S: Scalar>(q: &[S; 3], u: f64) -> M3<S> {
+    let x = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).scale(u * u);
+    let [f1, f2, _] = helix_functions(x);
+    let (a, b) = (f1.scale(u), f2.scale(u * u));
+    let k = [[S::cst(0.0), -q[2], q[1]], [q[2], S::cst(0.0), -q[0]], [-q[1], q[0], S::cst(0.0)]];
+    let mut out = [[S::cst(0.0); 3]; 3];
+    for r in 0..3 {
+        for c in 0..3 {
+            let k2 = k[r][0] * k[0][c] + k[r][1] * k[1][c] + k[r][2] * k[2][c];
+            out[r][c] = a * k[r][c] + b * k2 + S::cst(if r == c { 1.0 } else { 0.0 });
+        }
+    }
+    out
+}
+
+/// `P(u) = ∫₀ᵘ exp(t·[q]×)·e₀ dt`.
+pub fn local_position<S: Scalar>(q: &[S; 3], u: f64) -> V3<S> {
+    let x = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).scale(u * u);
+    let [_, f2, f3] = helix_functions(x);
+    let qe = cross_e0(q);
+    let qqe = V3(*q).cross(&qe);
+    V3([S::cst(u), S::cst(0.0), S::cst(0.0)]).add(&qe.mul(f2.scale(u * u))).add(&qqe.mul(f3.scale(u * u * u)))
+}
+
+/// `A·b`.
+pub fn mat_vec<S: Scalar>(a: &M3<S>, b: &V3<S>) -> V3<S> {
+    V3([0, 1, 2].map(|r| a[r][0] * b.0[0] + a[r][1] * b.0[1] + a[r][2] * b.0[2]))
+}
+
+/// `A·B`.
+pub fn mat_mul<S: Scalar>(a: &M3<S>, b: &M3<S>) -> M3<S> {
+    [0, 1, 2].map(|r| [0, 1, 2].map(|c| a[r][0] * b[0][c] + a[r][1] * b[1][c] + a[r][2] * b[2][c]))
+}
+
+/// The identity.
+pub fn identity<S: Scalar>() -> M3<S> {
+    [0, 1, 2].map(|r| [0, 1, 2].map(|c| S::cst(if r == c { 1.0 } else { 0.0 })))
+}
+
+/// What one element contributes to the chain, with first derivatives in its own `qⱼ`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Local<S> {
+    /// `E = exp(ℓ·[q]×)`.
+    pub rot: M3<S>,
+    /// `ω_a` with `[ω_a]× = ∂E/∂q_a·Eᵀ` (local frame).
+    pub omega: [V3<S>; 3],
+    /// `P(ℓ)` and `∂P(ℓ)/∂q_a`.
+    pub p_end: V3<S>,
+    pub dp_end: [V3<S>; 3],
+    /// `P(uₖ)` and `∂P(uₖ)/∂q_a` at the quadrature points.
+    pub p: [V3<S>; QUAD],
+    pub dp: [[V3<S>; 3]; QUAD],
+}
+
+fn split<S: Scalar>(p: V3<Dual<S, 3>>) -> (V3<S>, [V3<S>; 3]) {
+    (V3(p.0.map(|c| c.v)), [0, 1, 2].map(|a| V3(p.0.map(|c| c.d[a]))))
+}
+
+impl<S: Scalar> Local<S> {
+    /// Evaluate element `q` of length `geom.ell`.
+    pub fn new(q: [S; 3], geom: &Geometry) -> Local<S> {
+        let qd: [Dual<S, 3>; 3] = [Dual::var(q[0], 0), Dual::var(q[1], 1), Dual::var(q[2], 2)];
+        let e = local_rotation(&qd, geom.ell);
+        let rot = e.map(|row| row.map(|x| x.v));
+        let omega = [0, 1, 2].map(|a| {
+            // [ω]× = ∂E·Eᵀ: ω = (m₂₁, m₀₂, m₁₀)
+            let m = |r: usize, c: usize| e[r][0].d[a] * rot[c][0] + e[r][1].d[a] * rot[c][1] + e[r][2].d[a] * rot[c][2];
+            V3([m(2, 1), m(0, 2), m(1, 0)])
+        });
+        let (p_end, dp_end) = split(local_position(&qd, geom.ell));
+        let mut p = [V3([S::cst(0.0); 3]); QUAD];
+        let mut dp = [[V3([S::cst(0.0); 3]); 3]; QUAD];
+        for k in 0..QUAD {
+            (p[k], dp[k]) = split(local_position(&qd, geom.quadrature(k).0));
+        }
+        Local { rot, omega, p_end, dp_end, p, dp }
+    }
+}
+
+/// Buffers of one [`chain`] pass (allocated once).
+#[derive(Debug, Clone)]
+pub struct ChainBuf<S> {
+    w: Vec<V3<S>>,
+    c: Vec<V3<S>>,
+    own: Vec<[S; 2]>,
+    /// Σf₁, Σx×f₁, Σf₂, Σx×f₂ over the points of elements `0..=j`.
+    pre: Vec<[V3<S>; 4]>,
+    /// `Q` for the two fields, per reduced coordinate.
+    pub out: Vec<[S; 2]>,
+}
+
+impl<S: Scalar> ChainBuf<S> {
+    pub fn new(geom: &Geometry) -> Self {
+        let z = V3([S::cst(0.0); 3]);
+        let n = geom.ndof();
+        ChainBuf { w: vec![z; n], c: vec![z; n], own: vec![[S::cst(0.0); 2]; n], pre: vec![[z; 4]; geom.elements], out: vec![[S::cst(0.0); 2]; n] }
+    }
+}
+
+/// Where a field is sampled: quadrature point `k` of `element`, or the free end.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum At {
+    Quadrature { element: usize, k: usize, mass: f64 },
+    Tip,
+}
+
+/// Generalised forces `Q_a = Σₚ (∂xₚ/∂q_a)·fₚ` of two point-force fields at once (`buf.out`), over
+/// the quadrature points and, if `tip`, the free end. `locals[j]` is element `j`, except
+/// `seeded = Some((k, l))` replaces element `k` by `l`.
+pub fn chain<S: Scalar>(
+    geom: &Geometry,
+    locals: &[Local<S>],
+    seeded: Option<(usize, &Local<S>)>,
+    tip: bool,
+    buf: &mut ChainBuf<S>,
+    mut field: impl FnMut(At, &V3<S>) -> [V3<S>; 2],
+) {
+    let zero = V3([S::cst(0.0); 3]);
+    let mut rm = identity::<S>();
+    let mut r = zero;
+    let mut acc = [zero; 4];
+    let n = geom.elements;
+    for j in 0..n {
+        let l = match seeded {
+            Some((k, l)) if k == j => l,
+            _ => &locals[j],
+        };
+        let mut own = [[S::cst(0.0); 2]; 3];
+        let mut visit = |x: V3<S>, g: [V3<S>; 3], f: [V3<S>; 2], acc: &mut [V3<S>; 4]| {
+            for b in 0..3 {
+                own[b][0] = own[b][0] + g[b].dot(&f[0]);
+                own[b][1] = own[b][1] + g[b].dot(&f[1]);
+            }
+            acc[0] = acc[0].add(&f[0]);
+            acc[1] = acc[1].add(&x.cross(&f[0]));
+            acc[2] = acc[2].add(&f[1]);
+            acc[3] = acc[3].add(&x.cross(&f[1]));
+        };
+        for k in 0..QUAD {
+            let x = r.add(&mat_vec(&rm, &l.p[k]));
+            let f = field(At::Quadrature { element: j, k, mass: geom.quadrature(k).1 }, &x);
+            let g = [0, 1, 2].map(|b| mat_vec(&rm, &l.dp[k][b]));
+            visit(x, g, f, &mut acc);
+        }
+        let o = r.add(&mat_vec(&rm, &l.p_end));
+        if tip && j + 1 == n {
+            let f = field(At::Tip, &o);
+            let g = [0, 1, 2].map(|b| mat_vec(&rm, &l.dp_end[b]));
+            visit(o, g, f, &mut acc);
+        }
+        for a in 0..3 {
+            let w = mat_vec(&rm, &l.omega[a]);
+            buf.c[3 * j + a] = mat_vec(&rm, &l.dp_end[a]).add(&o.cross(&w));
+            buf.w[3 * j + a] = w;
+            buf.own[3 * j + a] = own[a];
+        }
+        buf.pre[j] = acc;
+        rm = mat_mul(&rm, &l.rot);
+        r = o;
+    }
+    for j in 0..n {
+        let pre = buf.pre[j];
+        let down = [0, 1, 2, 3].map(|i| acc[i].sub(&pre[i]));
+        for d in 3 * j..3 * j + 3 {
+            let (w, c, own) = (buf.w[d], buf.c[d], buf.own[d]);
+            buf.out[d] = [own[0] + w.dot(&down[1]) + c.dot(&down[0]), own[1] + w.dot(&down[3]) + c.dot(&down[2])];
+        }
+    }
+}
+
+/// Visit the quadrature points `(x, mass)` of the strand `q` (plain values, no buffers).
+pub fn for_each_point(geom: &Geometry, q: &[f64], mut visit: impl FnMut(usize, [f64; 3], f64)) -> [f64; 3] {
+    let mut rm = identity::<f64>();
+    let mut r = V3([0.0; 3]);
+    for j in 0..geom.elements {
+        let qj = [q[3 * j], q[3 * j + 1], q[3 * j + 2]];
+        for k in 0..QUAD {
+            let (u, m) = geom.quadrature(k);
+            visit(j, r.add(&mat_vec(&rm, &local_position(&qj, u))).0, m);
+        }
+        r = r.add(&mat_vec(&rm, &local_position(&qj, geom.ell)));
+        rm = mat_mul(&rm, &local_rotation(&qj, geom.ell));
+    }
+    r.0
+}
+
+/// The free end `r(L)` of the strand `q`.
+pub fn tip(geom: &Geometry, q: &[f64]) -> [f64; 3] {
+    for_each_point(geom, q, |_, _, _| {})
+}
+
+/// Centreline points and material frames `(r, [n₀, n₁, n₂])` at `per_element` equal steps
+/// inside every element (and the root), for figures and tests.
+pub fn centreline(geom: &Geometry, q: &[f64], per_element: usize) -> Vec<([f64; 3], M3<f64>)> {
+    let mut out = Vec::with_capacity(geom.elements * per_element + 1);
+    let mut rm = identity::<f64>();
+    let mut r = V3([0.0; 3]);
+    out.push((r.0, rm));
+    for j in 0..geom.elements {
+        let qj = [q[3 * j], q[3 * j + 1], q[3 * j + 2]];
+        for i in 1..=per_element {
+            let u = geom.ell * i as f64 / per_element as f64;
+            let x = r.add(&mat_vec(&rm, &local_position(&qj, u)));
+            out.push((x.0, mat_mul(&rm, &local_rotation(&qj, u))));
+        }
+        r = r.add(&mat_vec(&rm, &local_position(&qj, geom.ell)));
+        rm = mat_mul(&rm, &local_rotation(&qj, geom.ell));
+    }
+    out
+}
+
+/// Buffers of [`mass_matrix`].
+#[derive(Debug, Clone)]
+pub struct MassBuf {
+    w: Vec<V3<f64>>,
+    c: Vec<V3<f64>>,
+    jac: Vec<V3<f64>>,
+}
+
+impl MassBuf {
+    pub fn new(geom: &Geometry) -> Self {
+        let n = geom.ndof();
+        MassBuf { w: vec![V3([0.0; 3]); n], c: vec![V3([0.0; 3]); n], jac: vec![V3([0.0; 3]); n] }
+    }
+}
+
+/// `M(q)_ab = ∫ρS (∂r/∂q_a)·(∂r/∂q_b) ds` by quadrature, into `m` (`3N × 3N`, column-major).
+pub fn mass_matrix(geom: &Geometry, q: &[f64], buf: &mut MassBuf, m: &mut [f64]) {
+    let n = geom.ndof();
+    m.iter_mut().for_each(|x| *x = 0.0);
+    let mut rm = identity::<f64>();
+    let mut r = V3([0.0; 3]);
+    for j in 0..geom.elements {
+        let l = Local::new([q[3 * j], q[3 * j + 1], q[3 * j + 2]], geom);
+        let active = 3 * j + 3;
+        for k in 0..QUAD {
+            let x = r.add(&mat_vec(&rm, &l.p[k]));
+            let mass = geom.quadrature(k).1;
+            for d in 0..3 * j {
+                buf.jac[d] = buf.w[d].cross(&x).add(&buf.c[d]);
+            }
+            for b in 0..3 {
+                buf.jac[3 * j + b] = mat_vec(&rm, &l.dp[k][b]);
+            }
+            for col in 0..active {
+                let jc = buf.jac[col].mul(mass);
+                for row in 0..=col {
+                    m[col * n + row] += buf.jac[row].dot(&jc);
+                }
+            }
+        }
+        let o = r.add(&mat_vec(&rm, &l.p_end));
+        for a in 0..3 {
+            let w = mat_vec(&rm, &l.omega[a]);
+            buf.c[3 * j + a] = mat_vec(&rm, &l.dp_end[a]).add(&o.cross(&w));
+            buf.w[3 * j + a] = w;
+        }
+        rm = mat_mul(&rm, &l.rot);
+        r = o;
+    }
+    for col in 0..n {
+        for row in col + 1..n {
+            m[col * n + row] = m[row * n + col];
+        }
+    }
+}

@@ -1,0 +1,226 @@
+//! The `strand kind=super-helix` model (Bertails et al. 2006) against closed forms: the natural
+//! helix (exact for any number of elements), Lagrange's equations (mass matrix and inertia terms
+//! against finite differences of the kinetic energy), exact Jacobians, the cantilever's tip drop
+//! and Euler buckling, with measured errors printed
+//! (`cargo test --release --test super_helix -- --nocapture`).
+
+use nalgebra::{DMatrix, Vector3};
+use pbm_testbed::forces::Force;
+use pbm_testbed::models::{self, strand, strand_super_helix};
+use pbm_testbed::params::Params;
+use pbm_testbed::statics::{self, StaticSettings};
+use pbm_testbed::super_helix::field::{FieldKind, SuperHelixField};
+use pbm_testbed::super_helix::kinematics::{self as kin, Geometry};
+use pbm_testbed::verify::{check_force, JacobianCheckOptions};
+use pbm_testbed::Model;
+use std::f64::consts::PI;
+
+fn params(set: &[(&str, String)]) -> Vec<(String, String)> {
+    let mut out = vec![("kind".to_string(), "super-helix".to_string())];
+    out.extend(set.iter().map(|(k, v)| (k.to_string(), v.clone())));
+    out
+}
+
+fn build(set: &[(&str, String)]) -> Model {
+    models::build("strand", &params(set)).expect("super-helix strand builds")
+}
+
+fn resolved(set: &[(&str, String)]) -> Params {
+    Params::resolve("strand", models::info("strand").unwrap().params, &params(set)).unwrap()
+}
+
+fn constants(set: &[(&str, String)]) -> strand::StrandConstants {
+    strand::constants(&resolved(set)).unwrap()
+}
+
+/// Least-squares slope of `log e` against `log h`: the observed order.
+fn fitted_order(h: &[f64], e: &[f64]) -> f64 {
+    let n = h.len() as f64;
+    let (lx, ly): (Vec<f64>, Vec<f64>) = h.iter().zip(e).map(|(a, b)| (a.ln(), b.ln())).unzip();
+    let (mx, my) = (lx.iter().sum::<f64>() / n, ly.iter().sum::<f64>() / n);
+    let sxy: f64 = lx.iter().zip(&ly).map(|(x, y)| (x - mx) * (y - my)).sum();
+    let sxx: f64 = lx.iter().map(|x| (x - mx).powi(2)).sum();
+    sxy / sxx
+}
+
+/// The helix of curvature `κ`, torsion `τ` from the clamp (origin, tangent `+x`, principal
+/// normal `+y`) at arc length `s`: a screw motion about the axis `ω = (τ, 0, κ)/|Ω|` through
+/// `c = (0, R, 0)`, by angle `|Ω|·s` and advance `τ·s/|Ω|`.
+fn screw_helix(kappa: f64, tau: f64, s: f64) -> Vector3<f64> {
+    let om = (kappa * kappa + tau * tau).sqrt();
+    let radius = kappa / (om * om);
+    let w = Vector3::new(tau, 0.0, kappa) / om;
+    let c = Vector3::new(0.0, radius, 0.0);
+    let a = -c;
+    let phi = om * s;
+    let rotated = a * phi.cos() + w.cross(&a) * phi.sin() + w * w.dot(&a) * (1.0 - phi.cos());
+    c + rotated + w * (tau * s / om)
+}
+
+#[test]
+fn the_natural_helix_is_exact_for_any_number_of_elements() {
+    let (kappa, tau, length) = (40.0, 30.0, 0.1);
+    let om2 = kappa * kappa + tau * tau;
+    let (radius, pitch) = (kappa / om2, 2.0 * PI * tau / om2);
+    let w = Vector3::new(tau, 0.0, kappa) / om2.sqrt();
+    let c = Vector3::new(0.0, radius, 0.0);
+    for n in [1usize, 2, 3, 7, 10, 40] {
+        let geom = Geometry { elements: n, ell: length / n as f64, line_mass: 1.0 };
+        let q: Vec<f64> = (0..n).flat_map(|_| [tau, 0.0, kappa]).collect();
+        let pts = kin::centreline(&geom, &q, 8);
+        let (mut e_pos, mut e_rad, mut e_axial) = (0.0f64, 0.0f64, 0.0f64);
+        for (i, (x, frame)) in pts.iter().enumerate() {
+            let s = i as f64 * geom.ell / 8.0;
+            let x = Vector3::from(*x);
+            e_pos = e_pos.max((x - screw_helix(kappa, tau, s)).norm() / length);
+            let d = x - c;
+            e_rad = e_rad.max(((d - w * w.dot(&d)).norm() - radius).abs() / radius);
+            // The axial advance per turn is the pitch: advance/s = τ/|Ω| = pitch·|Ω|/(2π).
+            e_axial = e_axial.max((w.dot(&d) - pitch * om2.sqrt() / (2.0 * PI) * s).abs() / length);
+            // The material tangent is the centreline's tangent, at angle atan(τ/κ) to the axis' normal plane.
+            let t = Vector3::new(frame[0][0], frame[1][0], frame[2][0]);
+            assert!((t.dot(&w) - tau / om2.sqrt()).abs() < 1e-13, "tangent at s = {s}");
+        }
+        println!("natural helix N={n:2}: max |r − r_helix|/L {e_pos:.2e}, radius rel err {e_rad:.2e}, axial (pitch) err/L {e_axial:.2e}");
+        // Round-off: a few hundred operations of ε along the chain.
+        assert!(e_pos < 1e-13 && e_rad < 1e-12 && e_axial < 1e-13, "N = {n}");
+    }
+    // The model's static equilibrium without gravity, from the straight start, is that helix.
+    for n in [3usize, 10] {
+        let m = build(&[("elements", n.to_string()), ("g", "0".into()), ("curvature", kappa.to_string()), ("torsion", tau.to_string())]);
+        let eq = statics::solve(&m, &StaticSettings { abs_tol: 1e-14, rel_tol: 1e-12, max_iterations: 50 }).expect("helix");
+        let tip = Vector3::from(strand::tip(&m, &eq.x).unwrap());
+        let err = (tip - screw_helix(kappa, tau, length)).norm() / length;
+        println!("natural helix statics N={n:2}: tip error/L {err:.2e}, {} iterations", eq.iterations);
+        assert!(err < 1e-13);
+    }
+}
+
+#[test]
+fn the_helix_functions_are_continuous_across_the_series_switch_and_straight_at_zero() {
+    // Both branches at x = 1/4 ∓ 1e-15 (series below, closed form above) agree to round-off.
+    let lo = kin::helix_functions(0.25 - 1e-15);
+    let hi = kin::helix_functions(0.25 + 1e-15);
+    for i in 0..3 {
+        assert!((lo[i] - hi[i]).abs() < 4e-16, "f{} jumps: {} {}", i + 1, lo[i], hi[i]);
+    }
+    assert_eq!(kin::helix_functions(0.0), [1.0, 0.5, 1.0 / 6.0]);
+    let geom = Geometry { elements: 4, ell: 0.025, line_mass: 1.0 };
+    assert_eq!(kin::tip(&geom, &[0.0; 12]), [0.1, 0.0, 0.0]);
+}
+
+/// `T(q, q̇) = ½ Σₚ mₚ |ẋₚ|²` with `ẋₚ` by central differences of the quadrature points along `q̇`.
+fn kinetic_fd(geom: &Geometry, q: &[f64], v: &[f64]) -> f64 {
+    let h = 1e-6;
+    let shifted = |s: f64| {
+        let qs: Vec<f64> = q.iter().zip(v).map(|(a, b)| a + s * b).collect();
+        let mut pts = Vec::new();
+        kin::for_each_point(geom, &qs, |_, x, m| pts.push((Vector3::from(x), m)));
+        pts
+    };
+    let (p, m) = (shifted(h), shifted(-h));
+    p.iter().zip(&m).map(|((a, mass), (b, _))| 0.5 * mass * ((a - b) / (2.0 * h)).norm_squared()).sum()
+}
+
+fn random(seed: u64, n: usize, scale: f64) -> Vec<f64> {
+    let mut s = seed;
+    (0..n)
+        .map(|_| {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            scale * (((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0)
+        })
+        .collect()
+}
+
+#[test]
+fn mass_matrix_and_inertia_terms_satisfy_lagranges_equations() {
+    let m = build(&[("elements", "4".into()), ("length", "0.1".into())]);
+    let geom = strand_super_helix::geometry_of(&m).unwrap();
+    let n = m.ndof();
+    let inertia = SuperHelixField::new(FieldKind::Inertia, geom, 0);
+    for seed in 0..3u64 {
+        // curvatures up to 60/m (θ = |Ω|ℓ up to 2.6 rad per element: both branches of f₁..f₃)
+        let q = random(seed, n, 60.0);
+        let v = random(seed + 100, n, 30.0);
+        // ½ q̇ᵀ M q̇ against ½ Σ m |ẋ|² with ẋ by finite differences (error O(h²) ≈ 1e-10 relative).
+        let t = m.kinetic_energy(&q, &v);
+        let t_fd = kinetic_fd(&geom, &q, &v);
+        assert!((t - t_fd).abs() < 1e-8 * t, "T {t} vs {t_fd}");
+        // Lagrange: Q_inertia = ∂T/∂q − (∂(M q̇)/∂q)·q̇, both by central differences of M and T.
+        let h = 1e-6;
+        let mut q_fd = vec![0.0; n];
+        for a in 0..n {
+            let (mut qp, mut qm) = (q.clone(), q.clone());
+            qp[a] += h;
+            qm[a] -= h;
+            q_fd[a] = (m.kinetic_energy(&qp, &v) - m.kinetic_energy(&qm, &v)) / (2.0 * h);
+        }
+        let (qp, qm): (Vec<f64>, Vec<f64>) = q.iter().zip(&v).map(|(a, b)| (a + h * b, a - h * b)).unzip();
+        let (mut mvp, mut mvm) = (vec![0.0; n], vec![0.0; n]);
+        m.mass.apply(&qp, &v, &mut mvp);
+        m.mass.apply(&qm, &v, &mut mvm);
+        for a in 0..n {
+            q_fd[a] -= (mvp[a] - mvm[a]) / (2.0 * h);
+        }
+        let mut qf = vec![0.0; n];
+        inertia.add_force(&q, &v, 0.0, &mut qf);
+        let scale = q_fd.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+        let err = qf.iter().zip(&q_fd).fold(0.0f64, |a, (x, y)| a.max((x - y).abs())) / scale;
+        println!("Lagrange seed {seed}: T rel err {:.1e}, inertia terms vs FD rel err {err:.1e}", (t - t_fd).abs() / t);
+        assert!(err < 1e-6, "inertia terms vs finite differences: {err:.2e}");
+        // M is symmetric positive definite.
+        let mut mv = vec![0.0; n * n];
+        m.mass.fill(&q, &mut mv);
+        let dm = DMatrix::from_column_slice(n, n, &mv);
+        assert!((&dm - dm.transpose()).amax() == 0.0 && dm.clone().cholesky().is_some());
+    }
+}
+
+#[test]
+fn every_super_helix_force_matches_finite_differences_on_strongly_curved_states() {
+    // The catalogue property test samples near the straight start (series branch); here up to
+    // |Ω|ℓ ≈ 3 rad per element (closed-form branch), with velocities, damping and a tip load.
+    let set = [("elements", "3".to_string()), ("length", "0.06".into()), ("damping", "0.7".into()), ("internal_damping", "0.01".into()), ("curvature", "30".into()), ("torsion", "-20".into())];
+    let mut m = build(&set);
+    let geom = strand_super_helix::geometry_of(&m).unwrap();
+    m.forces.push(Box::new(SuperHelixField::new(FieldKind::TipLoad { force: [-1e-5, 2e-5, 3e-5] }, geom, 0)));
+    let n = m.ndof();
+    for seed in 0..4u64 {
+        let q = random(seed, n, 80.0);
+        let v = random(seed + 7, n, 40.0);
+        for f in &m.forces {
+            let r = check_force(f.as_ref(), n, &q, &v, 0.0, &JacobianCheckOptions::default());
+            assert!(r.pass, "{r:#?}");
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Cantilever under self-weight.
+
+fn tight(max_iterations: usize) -> StaticSettings {
+    StaticSettings { abs_tol: 1e-20, rel_tol: 1e-11, max_iterations }
+}
+
+#[test]
+fn cantilever_tip_drop_converges_to_the_beam_formula() {
+    // L = 1 cm: w·L³/(8·EI) ≈ 1e-3 rad, small deflection (the geometric nonlinearity is ~1e-6).
+    let (mut hs, mut errs) = (Vec::new(), Vec::new());
+    for n in [2usize, 4, 8, 16, 32] {
+        let set = [("elements", n.to_string()), ("length", "0.01".into())];
+        let c = constants(&set);
+        let m = build(&set);
+        let eq = statics::solve(&m, &tight(100)).expect("cantilever equilibrium");
+        let drop = -strand::tip(&m, &eq.x).unwrap()[2];
+        let exact = c.weight * c.length.powi(4) / (8.0 * c.bend);
+        let e = (drop - exact).abs() / exact;
+        println!("super-helix cantilever N={n:3}: tip drop {drop:.8e}, wL⁴/8EI {exact:.8e}, rel err {e:.3e}, {} iterations", eq.iterations);
+        hs.push(1.0 / n as f64);
+        errs.push(e);
+    }
+    let p = fitted_order(&hs, &errs);
+    println!("super-helix cantilever: observed order {p:.2}");
+    assert!(errs.windows(2).all(|w| w[1] < w[0]), "{errs:?}");
+    assert!(p > 1.8, "order {p:.2}");
+    assert!(errs[4] < 1e-3, "{errs:?}");
+}
