@@ -224,3 +224,121 @@ fn cantilever_tip_drop_converges_to_the_beam_formula() {
     assert!(p > 1.8, "order {p:.2}");
     assert!(errs[4] < 1e-3, "{errs:?}");
 }
+
+// ---------------------------------------------------------------------------------------------
+// Euler buckling (same structure as the rod's test in tests/strand.rs).
+
+/// The strand without gravity under a compressive tip load `P` along its axis (`−x`).
+fn column(n: usize, p: f64) -> Model {
+    let mut m = build(&[("elements", n.to_string()), ("g", "0".into())]);
+    let geom = strand_super_helix::geometry_of(&m).unwrap();
+    m.forces.push(Box::new(SuperHelixField::new(FieldKind::TipLoad { force: [-p, 0.0, 0.0] }, geom, 0)));
+    m
+}
+
+/// `K = −∂F/∂q` densely, from every force's pattern and values.
+fn stiffness(m: &Model, y: &[f64]) -> DMatrix<f64> {
+    let n = m.ndof();
+    let mut k = DMatrix::zeros(n, n);
+    let v = vec![0.0; n];
+    for f in &m.forces {
+        let (mut py, mut pv) = (Vec::new(), Vec::new());
+        f.jacobian_pattern(&mut py, &mut pv);
+        let (mut jy, mut jv) = (vec![0.0; py.len()], vec![0.0; pv.len()]);
+        f.jacobians(y, &v, 0.0, &mut jy, &mut jv);
+        for (&(r, c), val) in py.iter().zip(jy) {
+            k[(r, c)] -= val;
+        }
+    }
+    k
+}
+
+/// The straight column (`q = 0`, no stretch in reduced coordinates) is stable: `K` positive definite.
+fn straight_is_stable(n: usize, p: f64) -> bool {
+    let m = column(n, p);
+    stiffness(&m, &m.y0).cholesky().is_some()
+}
+
+/// The complete elliptic integral of the first kind `K(p) = π/(2·AGM(1, √(1 − p²)))`.
+fn elliptic_k(p: f64) -> f64 {
+    let (mut a, mut b) = (1.0f64, (1.0 - p * p).sqrt());
+    for _ in 0..40 {
+        (a, b) = (0.5 * (a + b), (a * b).sqrt());
+    }
+    PI / (2.0 * a)
+}
+
+#[test]
+fn clamped_column_buckles_at_the_euler_load() {
+    let c = constants(&[]);
+    let euler = PI * PI * c.bend / (4.0 * c.length * c.length);
+    let (mut hs, mut errs) = (Vec::new(), Vec::new());
+    for n in [5usize, 10, 20, 40] {
+        let (mut lo, mut hi) = (0.5 * euler, 2.0 * euler);
+        assert!(straight_is_stable(n, lo) && !straight_is_stable(n, hi));
+        for _ in 0..50 {
+            let mid = 0.5 * (lo + hi);
+            if straight_is_stable(n, mid) {
+                lo = mid
+            } else {
+                hi = mid
+            }
+        }
+        let e = (lo - euler).abs() / euler;
+        println!("super-helix buckling N={n:3}: discrete P_cr {lo:.8e} N, Euler {euler:.8e}, rel err {e:.3e}");
+        hs.push(1.0 / n as f64);
+        errs.push(e);
+    }
+    let p = fitted_order(&hs, &errs);
+    println!("super-helix buckling: observed order {p:.2}");
+    assert!(errs.windows(2).all(|w| w[1] < w[0]) && p > 1.8 && errs[3] < 1e-3, "{errs:?}");
+
+    // Static solves from a slightly bent start: straight below P_cr, the elastica above it
+    // (k·L = K(p), lateral tip deflection 2p/k; Timoshenko & Gere §2.7; the clamp is exact at s = 0).
+    let n = 20;
+    for (factor, buckles) in [(0.9, false), (1.2, true)] {
+        let m = column(n, factor * euler);
+        let y: Vec<f64> = (0..m.ndof()).map(|i| if i % 3 == 2 { 1.0 } else { 0.0 }).collect();
+        // Generalised forces of the bent start are ~EI·κ·ℓ ≈ 7e-11 N·m²; the energy line search
+        // stalls near √(ε·U·K) ≈ 1e-17, so 1e-15 (curvature error ~1e-15/(EI·ℓ) ≈ 1e-5 /m).
+        // The straight solve is linear and reaches round-off with the tight setting.
+        let s = if buckles { StaticSettings { abs_tol: 1e-15, rel_tol: 0.0, max_iterations: 500 } } else { tight(500) };
+        let eq = statics::solve_from(&m, &y, &s).expect("column equilibrium");
+        let tip = strand::tip(&m, &eq.x).unwrap();
+        let lateral = (tip[1] * tip[1] + tip[2] * tip[2]).sqrt() / c.length;
+        println!("super-helix column P = {factor}·P_euler: tip lateral deflection {lateral:.4e}·L, tip x {:.4}·L, {} iterations", tip[0] / c.length, eq.iterations);
+        if buckles {
+            let k = (factor * euler / c.bend).sqrt();
+            let (mut lo, mut hi) = (0.0, 1.0 - 1e-12);
+            for _ in 0..100 {
+                let mid = 0.5 * (lo + hi);
+                if elliptic_k(mid) < k * c.length {
+                    lo = mid
+                } else {
+                    hi = mid
+                }
+            }
+            let elastica = 2.0 * lo / k / c.length;
+            let err = (lateral - elastica).abs() / elastica;
+            println!("super-helix column: elastica lateral deflection {elastica:.4e}·L (rel err {err:.2e})");
+            // Piecewise-constant curvature at N = 20: the buckling load is off by ~1e-3 (above),
+            // the post-buckled amplitude by the same order.
+            assert!(err < 1e-2, "post-buckling amplitude of the elastica");
+        } else {
+            assert!(lateral < 1e-10, "straight below the Euler load");
+        }
+    }
+}
+
+#[test]
+fn simulate_and_static_report_the_tip_of_a_super_helix() {
+    let m = build(&[("elements", "5".into())]);
+    assert_eq!(m.ndof(), 15);
+    assert!(m.fixed.iter().all(|&f| !f) && m.mass.depends_on_state() && m.mass.lumped().is_none());
+    assert_eq!(strand::tip(&m, &m.y0), Some([0.1, 0.0, 0.0]));
+    // Two strands: the tip is the first strand's; both strands carry the same equilibrium.
+    let m2 = build(&[("elements", "5".into()), ("strands", "2".into()), ("length", "0.01".into())]);
+    let eq = statics::solve(&m2, &tight(100)).unwrap();
+    assert!(eq.x[..15].iter().zip(&eq.x[15..]).all(|(a, b)| a == b));
+    assert!(strand::tip(&m2, &eq.x).unwrap()[2] < 0.0);
+}
