@@ -1,0 +1,69 @@
+//! One implicit step of Super-Helix strands (`strand kind=super-helix`): 100 independent strands ×
+//! 10 elements (semi-implicit and backward Euler), the cost of one strand against the element count
+//! (5, 10, 20, 40), and the split of one strand's step into mass matrix, forces, Jacobians and
+//! factorisation. Run: `cargo bench --bench strands`.
+
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use pbm_testbed::integrators::{self, NewtonSettings, State, Workspace};
+use pbm_testbed::models;
+use pbm_testbed::super_helix::kinematics::{mass_matrix, MassBuf};
+use std::hint::black_box;
+
+fn strand(elements: usize, strands: usize) -> pbm_testbed::Model {
+    let p = [("kind", "super-helix".to_string()), ("elements", elements.to_string()), ("strands", strands.to_string()), ("curvature", "30".into()), ("torsion", "10".into())];
+    models::build("strand", &p.map(|(k, v)| (k.to_string(), v))).unwrap()
+}
+
+/// A state in motion: 20 semi-implicit steps of 1 ms from the straight start (curved, swinging).
+fn moving(m: &pbm_testbed::Model) -> State {
+    let si = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
+    let mut ws = Workspace::new(m, "auto").unwrap();
+    let mut s = State::initial(m);
+    for _ in 0..20 {
+        si.step(m, &mut s, 1e-3, &mut ws).unwrap();
+    }
+    s
+}
+
+fn step_bench(c: &mut Criterion, group: &str, m: &pbm_testbed::Model, methods: &[&str]) {
+    let start = moving(m);
+    let mut g = c.benchmark_group(group);
+    g.sample_size(20);
+    for &name in methods {
+        let integ = integrators::by_name(name, NewtonSettings::default()).unwrap();
+        let mut ws = Workspace::new(m, "auto").unwrap();
+        integ.prepare(m, &mut ws).unwrap();
+        g.bench_function(format!("{name}/h=1e-3"), |b| {
+            b.iter_batched_ref(|| start.clone(), |s| black_box(integ.step(m, s, 1e-3, &mut ws).unwrap()), BatchSize::SmallInput)
+        });
+    }
+    g.finish();
+}
+
+fn bench_strands(c: &mut Criterion) {
+    step_bench(c, "super-helix-100x10", &strand(10, 100), &["semi-implicit", "backward-euler"]);
+    for n in [5, 10, 20, 40] {
+        step_bench(c, &format!("super-helix-1x{n}"), &strand(n, 1), &["semi-implicit"]);
+    }
+    // The split of one semi-implicit step of one strand × 10 elements.
+    let m = strand(10, 1);
+    let s = moving(&m);
+    let n = m.ndof();
+    let mut ws = Workspace::new(&m, "auto").unwrap();
+    let mut g = c.benchmark_group("super-helix-1x10-split");
+    let geom = models::strand_super_helix::geometry_of(&m).unwrap();
+    let mut buf = MassBuf::new(&geom);
+    let mut values = vec![0.0; n * n];
+    g.bench_function("mass-matrix", |b| b.iter(|| mass_matrix(&geom, black_box(&s.y), &mut buf, &mut values)));
+    let mut f = vec![0.0; n];
+    g.bench_function("forces", |b| b.iter(|| m.force(black_box(&s.y), &s.v, 0.0, &mut f)));
+    g.bench_function("jacobians", |b| b.iter(|| ws.asm.eval_jacobians(&m, black_box(&s.y), &s.v, 0.0)));
+    ws.asm.eval_mass(&m, &s.y);
+    ws.asm.eval_jacobians(&m, &s.y, &s.v, 0.0);
+    ws.asm.assemble(1.0, 1e-3, 1e-6);
+    g.bench_function("factorisation", |b| b.iter(|| ws.solver.factor(black_box(&ws.asm.system)).unwrap()));
+    g.finish();
+}
+
+criterion_group!(benches, bench_strands);
+criterion_main!(benches);
