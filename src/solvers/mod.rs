@@ -7,6 +7,7 @@
 pub mod banded_cholesky;
 pub mod cg;
 pub mod dense_lu;
+pub mod ordering;
 pub mod sparse_cholesky;
 pub mod sparse_lu;
 
@@ -39,7 +40,7 @@ pub const NAMES: [&str; 6] = ["auto", "dense-lu", "banded-cholesky", "sparse-cho
 /// One line per solver for `pbm list`.
 pub fn descriptions() -> Vec<(&'static str, &'static str)> {
     vec![
-        ("auto", "symmetric: banded-cholesky when the band is narrow (n·b² < 50·nnz), else sparse-cholesky, either falling back to sparse-lu if not positive definite; otherwise sparse-lu; dense-lu up to 8 unknowns"),
+        ("auto", "symmetric: banded-cholesky when the band is narrow (n·b² < 50·nnz), else sparse-cholesky (nested dissection from 5000 unknowns), either falling back to sparse-lu if not positive definite; otherwise sparse-lu; dense-lu up to 8 unknowns"),
         ("dense-lu", "dense LU with partial pivoting (faer); for small systems"),
         ("banded-cholesky", "Cholesky LLᵀ of the band in the natural ordering, O(n·b²); chains and other narrow-band SPD systems"),
         ("sparse-cholesky", "faer sparse Cholesky LLᵀ, symbolic analysis reused across steps; symmetric positive definite systems"),
@@ -70,6 +71,11 @@ pub fn by_name(name: &str, symmetric: bool) -> Result<Box<dyn LinearSolver>> {
     })
 }
 
+/// From this many unknowns on, `auto`'s sparse Cholesky uses nested dissection instead of AMD:
+/// on the cloth (benches/cloth.rs) it factors 64×64 nodes in 26 ms against AMD's 31 ms and
+/// 128×128 in 218 against 273 ms, while at 16×16 and 32×32 the two are even.
+pub const ND_MIN_UNKNOWNS: usize = 5000;
+
 /// The automatic choice, made in `analyze` from the pattern: dense LU for tiny systems; for
 /// symmetric ones banded Cholesky when the band is narrow (`n·b² < 50·nnz`: a chain), else
 /// sparse Cholesky, either with a fallback to sparse LU; sparse LU otherwise.
@@ -89,6 +95,9 @@ impl LinearSolver for Auto {
             Box::new(dense_lu::DenseLu::default())
         } else if self.symmetric && a.n * b * b < 50 * a.nnz() {
             Box::new(CholeskyOrLu::new(Box::new(banded_cholesky::BandedCholesky::default())))
+        } else if self.symmetric && a.n >= ND_MIN_UNKNOWNS {
+            use sparse_cholesky::{Ordering, SparseCholesky, Variant};
+            Box::new(CholeskyOrLu::new(Box::new(SparseCholesky::with(Ordering::NestedDissection, Variant::Auto))))
         } else if self.symmetric {
             Box::new(CholeskyOrLu::new(Box::new(sparse_cholesky::SparseCholesky::default())))
         } else {

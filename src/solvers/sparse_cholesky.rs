@@ -1,5 +1,6 @@
-//! Sparse Cholesky `LLᵀ` (faer) for symmetric positive definite systems, with the AMD ordering
-//! and symbolic factorisation computed once in `analyze`.
+//! Sparse Cholesky `LLᵀ` (faer) for symmetric positive definite systems, with the fill-reducing
+//! ordering (AMD or nested dissection, [`super::ordering`]) and the symbolic factorisation
+//! computed once in `analyze`.
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
@@ -7,6 +8,8 @@ use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
 };
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::sparse::linalg::SupernodalThreshold;
+use faer::perm::PermRef;
 use faer::{Conj, MatMut, Par, Side};
 
 use super::{LinearSolver, SolveInfo};
@@ -15,12 +18,48 @@ use crate::sparse::CscMatrix;
 
 const NAME: &str = "sparse-cholesky";
 
-/// Sparse `A = P·L·Lᵀ·Pᵀ` (faer, AMD ordering); `factor` refills the lower triangle and runs
-/// the numeric factorisation into buffers allocated by `analyze`.
+/// Sparse `A = P·L·Lᵀ·Pᵀ` (faer); `factor` refills the lower triangle and runs the numeric
+/// factorisation into buffers allocated by `analyze`.
 #[derive(Default)]
 pub struct SparseCholesky {
+    /// The fill-reducing ordering `P`.
+    pub ordering: Ordering,
+    /// Supernodal (dense blocks) or simplicial (column by column) numeric factorisation.
+    pub variant: Variant,
     ws: Option<Workspace>,
     factored: bool,
+}
+
+/// Fill-reducing orderings.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Ordering {
+    /// faer's approximate minimum degree.
+    #[default]
+    Amd,
+    /// Graph nested dissection ([`super::ordering::nested_dissection`]).
+    NestedDissection,
+}
+
+/// faer's two numeric factorisations.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Variant {
+    /// faer decides from the flop count of the symbolic factor.
+    #[default]
+    Auto,
+    Supernodal,
+    Simplicial,
+}
+
+impl SparseCholesky {
+    /// A solver with the given ordering and variant.
+    pub fn with(ordering: Ordering, variant: Variant) -> SparseCholesky {
+        SparseCholesky { ordering, variant, ..SparseCholesky::default() }
+    }
+
+    /// Stored entries of the factor `L` (after `analyze`): the fill the ordering left.
+    pub fn factor_entries(&self) -> Option<usize> {
+        self.ws.as_ref().map(|w| w.symbolic.len_val())
+    }
 }
 
 /// Everything `analyze` builds.
@@ -101,12 +140,30 @@ impl LinearSolver for SparseCholesky {
             lower_col_ptr.push(lower_row_idx.len());
         }
         let lower = SymbolicSparseColMatRef::new_checked(n, n, &lower_col_ptr, None, &lower_row_idx);
-        let symbolic = factorize_symbolic_cholesky(
-            lower,
-            Side::Lower,
-            SymmetricOrdering::Amd,
-            CholeskySymbolicParams::default(),
-        )
+        let (fwd, inv) = match self.ordering {
+            Ordering::Amd => (Vec::new(), Vec::new()),
+            Ordering::NestedDissection => {
+                let fwd = super::ordering::nested_dissection(a);
+                let mut inv = vec![0; n];
+                for (k, &i) in fwd.iter().enumerate() {
+                    inv[i] = k;
+                }
+                (fwd, inv)
+            }
+        };
+        let ordering = match self.ordering {
+            Ordering::Amd => SymmetricOrdering::Amd,
+            Ordering::NestedDissection => SymmetricOrdering::Custom(PermRef::new_checked(&fwd, &inv, n)),
+        };
+        let params = CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: match self.variant {
+                Variant::Auto => SupernodalThreshold::AUTO,
+                Variant::Supernodal => SupernodalThreshold::FORCE_SUPERNODAL,
+                Variant::Simplicial => SupernodalThreshold::FORCE_SIMPLICIAL,
+            },
+            ..CholeskySymbolicParams::default()
+        };
+        let symbolic = factorize_symbolic_cholesky(lower, Side::Lower, ordering, params)
         .map_err(|e| PbmError::LinearSolveFailed {
             solver: NAME,
             reason: format!("symbolic factorisation failed: {e:?}"),
@@ -196,6 +253,34 @@ mod tests {
             assert_eq!(s.solve(&a, &b, &mut x).unwrap().iterations, 0);
             assert!(rel_residual(&a, &x, &b) < TOL, "g = {g}");
         }
+    }
+
+    #[test]
+    fn every_ordering_and_variant_solves_and_nested_dissection_beats_the_band() {
+        let g = 40;
+        let mut a = grid_pattern(g);
+        fill_grid(&mut a, g, 0.1, 0.0, 9);
+        let b = rhs(a.n, 2);
+        let mut entries = Vec::new();
+        for ordering in [Ordering::Amd, Ordering::NestedDissection] {
+            for variant in [Variant::Auto, Variant::Supernodal, Variant::Simplicial] {
+                let mut s = SparseCholesky::with(ordering, variant);
+                s.analyze(&a).unwrap();
+                s.factor(&a).unwrap();
+                let mut x = vec![0.0; a.n];
+                s.solve(&a, &b, &mut x).unwrap();
+                assert!(rel_residual(&a, &x, &b) < TOL, "{ordering:?} {variant:?}");
+                if variant == Variant::Simplicial {
+                    entries.push(s.factor_entries().unwrap());
+                }
+            }
+        }
+        // The natural (band) ordering of a g×g 5-point grid fills the whole band: about g³
+        // entries (64,000 here); nested dissection needs O(g²·log g) (≈ 31/8·g²·log₂g ≈ 33,000
+        // for a perfect one). Require at least a 1.5× saving against the band: a reversed or
+        // random permutation would fill far more than the band.
+        let band = g * g * g;
+        assert!(entries[1] * 3 < band * 2, "nested dissection fill {} vs band {band}", entries[1]);
     }
 
     #[test]
