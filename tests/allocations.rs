@@ -33,7 +33,7 @@ fn steps_allocate_nothing_after_the_first() {
     for info in models::CATALOGUE {
         let m = models::build_small(info).unwrap();
         for &name in &integrators::NAMES {
-            for solver in ["auto", "dense-lu", "sparse-cholesky", "sparse-lu", "cg"] {
+            for solver in ["auto", "dense-lu", "sparse-cholesky", "sparse-lu", "cg", "filtered-pcg"] {
                 if m.ndof() > 300 && solver == "dense-lu" {
                     continue;
                 }
@@ -56,6 +56,26 @@ fn steps_allocate_nothing_after_the_first() {
                     failures.push(format!("{}/{name}/{solver}: {allocated} allocations in 10 steps", info.name));
                 }
             }
+        }
+    }
+    // the filter path: sliding constraints through filtered PCG (symmetric, definite cloth)
+    let params: Vec<(String, String)> = [("n", "6"), ("pins", "top-edge-sliding"), ("definite", "true"), ("damping_jacobian", "bw")]
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
+    let m = models::build("cloth", &params).unwrap();
+    for name in ["semi-implicit", "backward-euler"] {
+        let integ = integrators::by_name(name, NewtonSettings::default()).unwrap();
+        let mut ws = Workspace::new(&m, "filtered-pcg").unwrap();
+        let mut s = State::initial(&m);
+        integ.step(&m, &mut s, 1.0 / 60.0, &mut ws).unwrap();
+        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        for _ in 0..10 {
+            integ.step(&m, &mut s, 1.0 / 60.0, &mut ws).unwrap();
+        }
+        let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
+        if allocated > 0 {
+            failures.push(format!("cloth top-edge-sliding/{name}/filtered-pcg: {allocated} allocations in 10 steps"));
         }
     }
     assert!(failures.is_empty(), "{failures:#?}");

@@ -87,6 +87,7 @@ impl Workspace {
         let n = model.ndof();
         let asm = Assembly::new(model);
         let mut solver = solvers::by_name(solver, model.symmetric())?;
+        solver.set_filter(&model.fixed, &model.sliding)?;
         solver.analyze(&asm.system)?;
         let z = || vec![0.0; n];
         Ok(Workspace {

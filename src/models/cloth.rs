@@ -41,7 +41,7 @@ use crate::forces::sphere_contact::SphereContact;
 use crate::forces::spring::{End, Spring, Springs};
 use crate::forces::Force;
 use crate::mass::LumpedMass;
-use crate::model::Model;
+use crate::model::{Model, SlidingConstraint};
 use crate::params::{ParamSpec, Params};
 use std::collections::BTreeMap;
 
@@ -57,7 +57,7 @@ pub const SPECS: [ParamSpec; 18] = [
     ParamSpec::nonneg("k_bend", "1e-4", "bending stiffness (N·m)"),
     ParamSpec::nonneg("damping", "1e-3", "stiffness-proportional damping time: k_d = damping·k (s)"),
     ParamSpec::choice("forces", "bw", &["bw", "springs"], "Baraff–Witkin continuum forces or mass-spring cloth"),
-    ParamSpec::choice("pins", "two-corners", &["two-corners", "top-edge", "four-corners", "none"], "pinned nodes"),
+    ParamSpec::choice("pins", "two-corners", &["two-corners", "top-edge", "four-corners", "none", "top-edge-sliding"], "pinned nodes (top-edge-sliding: top corners pinned, the other top nodes slide along x; needs --solver filtered-pcg)"),
     ParamSpec::choice("scene", "hang", &["hang", "drape"], "hang: vertical at rest; drape: falls onto a sphere and the ground"),
     ParamSpec::choice("definite", "false", &["false", "true"], "clamp the indefinite stretch/shear/sphere-contact stiffness (inexact Jacobian)"),
     ParamSpec::choice("damping_jacobian", "exact", &["exact", "bw"], "exact ∂d/∂x, or Baraff–Witkin's symmetric approximation"),
@@ -145,6 +145,7 @@ fn pinned(n: usize, pins: &str) -> Vec<usize> {
         "two-corners" => vec![node_index(n, 0, 0), node_index(n, 0, last)],
         "top-edge" => (0..n).map(|c| node_index(n, 0, c)).collect(),
         "four-corners" => vec![node_index(n, 0, 0), node_index(n, 0, last), node_index(n, last, 0), node_index(n, last, last)],
+        "top-edge-sliding" => vec![node_index(n, 0, 0), node_index(n, 0, last)],
         _ => vec![],
     }
 }
@@ -230,7 +231,15 @@ pub fn build(p: &Params) -> Result<Model> {
     for i in pinned(n, p.choice("pins")) {
         fixed[3 * i..3 * i + 3].fill(true);
     }
-    Model::new("cloth", p.pairs(), y0, vec![0.0; 3 * np], Box::new(LumpedMass::particles3(&masses)), forces, fixed, 3)
+    let mut model = Model::new("cloth", p.pairs(), y0, vec![0.0; 3 * np], Box::new(LumpedMass::particles3(&masses)), forces, fixed, 3)?;
+    if p.choice("pins") == "top-edge-sliding" {
+        // a curtain rod: the top row between the pinned corners slides along x (in both
+        // scenes the top edge starts parallel to x), so its velocity has no y or z part
+        model.sliding = (1..n - 1)
+            .map(|c| SlidingConstraint { node: 3 * node_index(n, 0, c), normals: vec![[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] })
+            .collect();
+    }
+    Ok(model)
 }
 
 #[cfg(test)]

@@ -7,6 +7,7 @@
 pub mod banded_cholesky;
 pub mod cg;
 pub mod dense_lu;
+pub mod filtered_pcg;
 pub mod ordering;
 pub mod sparse_cholesky;
 pub mod sparse_lu;
@@ -32,10 +33,24 @@ pub trait LinearSolver: Send {
     /// Solve `a·x = b`. On entry `x` holds a starting guess (used by iterative solvers, ignored
     /// by direct ones); on exit it holds the solution.
     fn solve(&mut self, a: &CscMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo>;
+    /// Hand over the model's constraints before `analyze`: its pinned dofs (already eliminated
+    /// by the assembly for every solver) and its sliding particles, which only a filtering
+    /// solver (`filtered-pcg`) can honour; the others refuse them.
+    fn set_filter(&mut self, _fixed: &[bool], sliding: &[crate::model::SlidingConstraint]) -> Result<()> {
+        if sliding.is_empty() {
+            Ok(())
+        } else {
+            Err(PbmError::InvalidSetting {
+                what: "solver for a model with sliding constraints",
+                requirement: "filtered-pcg (pass --solver filtered-pcg)",
+                value: self.name().to_string(),
+            })
+        }
+    }
 }
 
 /// The linear solvers by name; `auto` picks one from the system's size and symmetry.
-pub const NAMES: [&str; 6] = ["auto", "dense-lu", "banded-cholesky", "sparse-cholesky", "sparse-lu", "cg"];
+pub const NAMES: [&str; 7] = ["auto", "dense-lu", "banded-cholesky", "sparse-cholesky", "sparse-lu", "cg", "filtered-pcg"];
 
 /// One line per solver for `pbm list`.
 pub fn descriptions() -> Vec<(&'static str, &'static str)> {
@@ -46,6 +61,7 @@ pub fn descriptions() -> Vec<(&'static str, &'static str)> {
         ("sparse-cholesky", "faer sparse Cholesky LLᵀ, symbolic analysis reused across steps; symmetric positive definite systems"),
         ("sparse-lu", "faer sparse LU with partial pivoting, symbolic analysis reused across steps"),
         ("cg", "Jacobi-preconditioned conjugate gradients, warm-started; symmetric positive definite systems"),
+        ("filtered-pcg", "Baraff–Witkin filtered PCG (3×3 block-Jacobi), warm-started; pins and sliding constraints through the filter"),
     ]
 }
 
@@ -67,6 +83,7 @@ pub fn by_name(name: &str, symmetric: bool) -> Result<Box<dyn LinearSolver>> {
         "sparse-cholesky" => Box::new(sparse_cholesky::SparseCholesky::default()),
         "sparse-lu" => Box::new(sparse_lu::SparseLu::default()),
         "cg" => Box::new(cg::JacobiCg::default()),
+        "filtered-pcg" => Box::new(filtered_pcg::FilteredPcg::default()),
         _ => Box::new(Auto { symmetric, ..Auto::default() }),
     })
 }
