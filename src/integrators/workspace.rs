@@ -87,6 +87,7 @@ impl Workspace {
         let n = model.ndof();
         let mut asm = Assembly::new(model);
         let mut solver = solvers::by_name(solver, model.symmetric())?;
+        solver.set_filter(&model.fixed, &model.sliding)?;
         solver.analyze(&asm.system)?;
         if let Some(slots) = solver.direct_slots() {
             asm.connect_direct(slots);

@@ -7,6 +7,8 @@
 pub mod banded_cholesky;
 pub mod cg;
 pub mod dense_lu;
+pub mod filtered_pcg;
+pub mod ordering;
 pub mod sparse_cholesky;
 pub mod sparse_lu;
 
@@ -50,23 +52,38 @@ pub trait LinearSolver: Send {
     fn factor_direct(&mut self) -> Result<bool> {
         Ok(false)
     }
+    /// Hand over the model's constraints before `analyze`: its pinned dofs (already eliminated
+    /// by the assembly for every solver) and its sliding particles, which only a filtering
+    /// solver (`filtered-pcg`) can honour; the others refuse them.
+    fn set_filter(&mut self, _fixed: &[bool], sliding: &[crate::model::SlidingConstraint]) -> Result<()> {
+        if sliding.is_empty() {
+            Ok(())
+        } else {
+            Err(PbmError::InvalidSetting {
+                what: "solver for a model with sliding constraints",
+                requirement: "filtered-pcg (pass --solver filtered-pcg)",
+                value: self.name().to_string(),
+            })
+        }
+    }
 }
 
 /// The mark in [`LinearSolver::direct_slots`] of an entry the solver does not read.
 pub const NO_SLOT: usize = usize::MAX;
 
 /// The linear solvers by name; `auto` picks one from the system's size and symmetry.
-pub const NAMES: [&str; 6] = ["auto", "dense-lu", "banded-cholesky", "sparse-cholesky", "sparse-lu", "cg"];
+pub const NAMES: [&str; 7] = ["auto", "dense-lu", "banded-cholesky", "sparse-cholesky", "sparse-lu", "cg", "filtered-pcg"];
 
 /// One line per solver for `pbm list`.
 pub fn descriptions() -> Vec<(&'static str, &'static str)> {
     vec![
-        ("auto", "symmetric: banded-cholesky when the band is narrow (n·b² < 50·nnz), else sparse-cholesky, either falling back to sparse-lu if not positive definite; otherwise sparse-lu; dense-lu up to 8 unknowns"),
+        ("auto", "symmetric: banded-cholesky when the band is narrow (n·b² < 50·nnz), else sparse-cholesky (nested dissection from 5000 unknowns), either falling back to sparse-lu if not positive definite; otherwise sparse-lu; dense-lu up to 8 unknowns"),
         ("dense-lu", "dense LU with partial pivoting (faer); for small systems"),
         ("banded-cholesky", "square-root-free Cholesky LDLᵀ of the band in the natural ordering, O(n·b²); chains and other narrow-band SPD systems"),
         ("sparse-cholesky", "faer sparse Cholesky LLᵀ, symbolic analysis reused across steps; symmetric positive definite systems"),
         ("sparse-lu", "faer sparse LU with partial pivoting, symbolic analysis reused across steps"),
         ("cg", "Jacobi-preconditioned conjugate gradients, warm-started; symmetric positive definite systems"),
+        ("filtered-pcg", "Baraff–Witkin filtered PCG (3×3 block-Jacobi), warm-started; pins and sliding constraints through the filter"),
     ]
 }
 
@@ -88,9 +105,15 @@ pub fn by_name(name: &str, symmetric: bool) -> Result<Box<dyn LinearSolver>> {
         "sparse-cholesky" => Box::new(sparse_cholesky::SparseCholesky::default()),
         "sparse-lu" => Box::new(sparse_lu::SparseLu::default()),
         "cg" => Box::new(cg::JacobiCg::default()),
+        "filtered-pcg" => Box::new(filtered_pcg::FilteredPcg::default()),
         _ => Box::new(Auto { symmetric, ..Auto::default() }),
     })
 }
+
+/// From this many unknowns on, `auto`'s sparse Cholesky uses nested dissection instead of AMD:
+/// on the cloth (benches/cloth.rs) it factors 64×64 nodes in 26 ms against AMD's 31 ms and
+/// 128×128 in 218 against 273 ms, while at 16×16 and 32×32 the two are even.
+pub const ND_MIN_UNKNOWNS: usize = 5000;
 
 /// The automatic choice, made in `analyze` from the pattern: dense LU for tiny systems; for
 /// symmetric ones banded Cholesky when the band is narrow (`n·b² < 50·nnz`: a chain), else
@@ -111,6 +134,9 @@ impl LinearSolver for Auto {
             Box::new(dense_lu::DenseLu::default())
         } else if self.symmetric && a.n * b * b < 50 * a.nnz() {
             Box::new(CholeskyOrLu::new(Box::new(banded_cholesky::BandedCholesky::default())))
+        } else if self.symmetric && a.n >= ND_MIN_UNKNOWNS {
+            use sparse_cholesky::{Ordering, SparseCholesky, Variant};
+            Box::new(CholeskyOrLu::new(Box::new(SparseCholesky::with(Ordering::NestedDissection, Variant::Auto))))
         } else if self.symmetric {
             Box::new(CholeskyOrLu::new(Box::new(sparse_cholesky::SparseCholesky::default())))
         } else {
