@@ -94,6 +94,7 @@ pub fn run_from(
     let mut stats = RunStats::default();
     let start = Instant::now();
     for k in 0..cfg.steps {
+        model.begin_step(state.t, cfg.h, &mut state.y, &mut state.v);
         let s = integrator.step(model, &mut state, cfg.h, &mut ws)?;
         if !state.is_finite() {
             return Err(PbmError::NonFiniteState { t: state.t, step: k + 1 });

@@ -5,6 +5,7 @@
 pub mod error;
 pub mod forces;
 pub mod frenet;
+pub mod hair;
 pub mod mass;
 pub mod model;
 pub mod models;

@@ -23,6 +23,25 @@ pub struct Model {
     pub fixed: Vec<bool>,
     /// Degrees of freedom per node for output and rendering (3 for particles, 1 for scalars).
     pub dofs_per_node: usize,
+    /// Scripted motion of fixed dofs (and per-step refreshes), applied by the driver at the start
+    /// of every step; `None` for models whose pins stay where they start.
+    pub kinematics: Option<Box<dyn Kinematics>>,
+}
+
+/// Prescribed motion of fixed degrees of freedom, `y_fixed = p(t)`, applied by the driver
+/// ([`Model::begin_step`]) before every step.
+///
+/// Every integrator keeps `Δẏ = 0` on fixed dofs and moves them by its own position update, which
+/// for the Euler family, semi-implicit and implicit midpoint is `y₁ = y₀ + h·ẏ₀` on fixed dofs. So
+/// setting `y = p(t)` and `ẏ = (p(t+h) − p(t))/h` at the start of a step lands them exactly on
+/// `p(t+h)`; BDF2 (`y₂ = (4y₁ − y₀)/3 + ⅔h·ẏ`) lands within `O(h²·p̈)`, which does not accumulate
+/// since the next step starts from `p(t+h)` again. Free dofs see the moving pins through
+/// `∂F/∂y·h·ẏ` in the linearised right-hand side (the fixed columns are eliminated, their `Δẏ` is 0).
+pub trait Kinematics: Send + Sync {
+    /// Write `y = p(t)` and `ẏ = (p(t+h) − p(t))/h` into the fixed dofs this script drives, then
+    /// refresh any data the forces read from the start-of-step state (contact candidates).
+    /// Called once per step, outside the step's solve; must not allocate.
+    fn begin_step(&self, t: f64, h: f64, y: &mut [f64], v: &mut [f64]);
 }
 
 impl Model {
@@ -48,7 +67,20 @@ impl Model {
         if p.iter().any(|&(r, c)| r >= n || c >= n) {
             return Err(PbmError::DimensionMismatch { what: "mass matrix pattern", expected: n, got: p.len() });
         }
-        Ok(Model { name: name.to_string(), params, y0, v0, mass, forces, fixed, dofs_per_node })
+        Ok(Model { name: name.to_string(), params, y0, v0, mass, forces, fixed, dofs_per_node, kinematics: None })
+    }
+
+    /// Attach scripted motion of fixed dofs (see [`Kinematics`]).
+    pub fn with_kinematics(mut self, k: Box<dyn Kinematics>) -> Model {
+        self.kinematics = Some(k);
+        self
+    }
+
+    /// Apply the scripted motion (if any) at the start of a step of size `h` from time `t`.
+    pub fn begin_step(&self, t: f64, h: f64, y: &mut [f64], v: &mut [f64]) {
+        if let Some(k) = &self.kinematics {
+            k.begin_step(t, h, y, v);
+        }
     }
 
     /// Number of degrees of freedom (length of `y`).

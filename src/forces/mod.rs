@@ -16,13 +16,16 @@ pub mod cloth_triangle;
 pub mod contact;
 pub mod drag;
 pub mod gravity;
+pub mod head_contact;
 pub mod linear;
 pub mod linearized;
 pub mod sphere_contact;
+pub mod rod_bend_twist;
 pub mod rod_damping;
 pub mod rod_dual;
 pub mod rod_elastic;
 pub mod spring;
+pub mod strand_contact;
 
 /// One force term of a model. Works on the global vectors `y`, `ẏ` (its own dof indices inside).
 pub trait Force: Send + Sync {

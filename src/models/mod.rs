@@ -7,6 +7,7 @@
 pub mod chain;
 pub mod cloth;
 pub mod cube;
+pub mod head;
 pub mod oscillator;
 pub mod strand;
 
@@ -31,6 +32,7 @@ pub const CATALOGUE: &[ModelInfo] = &[
     ModelInfo { name: "cube", summary: cube::SUMMARY, params: &cube::SPECS, build: cube::build, small: &[("n", "3")] },
     ModelInfo { name: "cloth", summary: cloth::SUMMARY, params: &cloth::SPECS, build: cloth::build, small: &[("n", "4")] },
     ModelInfo { name: "strand", summary: strand::SUMMARY, params: &strand::SPECS, build: strand::build, small: &[("elements", "4")] },
+    ModelInfo { name: "head", summary: head::SUMMARY, params: &head::SPECS, build: head::build, small: &[("guides", "4"), ("elements", "4")] },
 ];
 
 /// The registry entry called `name`.

@@ -1,0 +1,136 @@
+//! Penalty contact of hair nodes with the moving head sphere, with regularised Coulomb friction
+//! against the head's surface velocity.
+//!
+//! The head (see [`crate::hair::head::Head`]) has centre `c(t)` and angular velocity `ω(t)` about
+//! the pivot `o`; the contact sphere has radius `R_c` (head radius plus the strand's contact
+//! radius). For each listed node with `r = |x − c|`, `n̂ = (x − c)/r`, penetration `p = R_c − r > 0`,
+//! relative velocity `w = ẋ − ω × (x − o)`, tangential part `u = P·w` (`P = I − n̂n̂ᵀ`),
+//! `s = √(|u|² + ε²)`, `T = (I − uuᵀ/s²)/s`:
+//!
+//! ```text
+//! F = f_n·n̂ − μ·f_n·u/s ,   f_n = k_c·p ,   U = ½·k_c·p²
+//! ∂F/∂x = −k_c·n̂n̂ᵀ + f_n·P/r + μ·k_c·(u/s)·n̂ᵀ + μ·f_n·T·((n̂·w)·P + n̂·uᵀ)/r + μ·f_n·T·P·[ω]×
+//! ∂F/∂ẋ = −μ·f_n·T·P
+//! ```
+//! (the last `∂F/∂x` term because the surface velocity depends on where the node is). With the
+//! head at rest this is exactly [`super::sphere_contact::SphereContact`]; the same penalty and
+//! friction law as the ground contact (Wriggers, Computational Contact Mechanics, 2006).
+
+use super::Force;
+use crate::hair::head::Head;
+use nalgebra::{Matrix3, Vector3};
+
+/// Nodes (indices of their `x` dof) against the moving head sphere.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeadContact {
+    pub particles: Vec<usize>,
+    pub head: Head,
+    /// Contact sphere radius `R_c` (m).
+    pub radius: f64,
+    /// Penalty stiffness `k_c` (N/m).
+    pub stiffness: f64,
+    /// Friction coefficient `μ`.
+    pub friction: f64,
+    /// Friction regularisation speed `ε` (m/s).
+    pub epsilon: f64,
+}
+
+impl HeadContact {
+    #[allow(clippy::type_complexity)]
+    fn terms(&self, i: usize, y: &[f64], v: &[f64], t: f64) -> Option<(Vector3<f64>, Matrix3<f64>, Matrix3<f64>)> {
+        let c = Vector3::from(self.head.centre(t));
+        let x = Vector3::new(y[i], y[i + 1], y[i + 2]);
+        let d = x - c;
+        let r = d.norm();
+        let p = self.radius - r;
+        if p <= 0.0 || r <= f64::MIN_POSITIVE {
+            return None;
+        }
+        let n = d / r;
+        let om = Vector3::from(self.head.omega(t));
+        let w = Vector3::new(v[i], v[i + 1], v[i + 2]) - om.cross(&(x - Vector3::from(self.head.pivot())));
+        let proj = Matrix3::identity() - n * n.transpose();
+        let u = proj * w;
+        let s2 = u.norm_squared() + self.epsilon * self.epsilon;
+        let s = s2.sqrt();
+        let (k, mu) = (self.stiffness, self.friction);
+        let fn_ = k * p;
+        let f = fn_ * n - (mu * fn_ / s) * u;
+        let tt = (Matrix3::identity() - u * u.transpose() / s2) / s;
+        let kx = -k * n * n.transpose()
+            + (fn_ / r) * proj
+            + (mu * k / s) * u * n.transpose()
+            + (mu * fn_ / r) * tt * (n.dot(&w) * proj + n * u.transpose())
+            + mu * fn_ * tt * proj * om.cross_matrix();
+        let kv = -mu * fn_ * tt * proj;
+        Some((f, kx, kv))
+    }
+}
+
+impl Force for HeadContact {
+    fn name(&self) -> &str {
+        "head contact"
+    }
+
+    fn jacobian_pattern(&self, dfdy: &mut Vec<(usize, usize)>, dfdv: &mut Vec<(usize, usize)>) {
+        super::particle_block_pattern(&self.particles, dfdy, dfdv);
+    }
+
+    fn add_force(&self, y: &[f64], v: &[f64], t: f64, f: &mut [f64]) {
+        for &i in &self.particles {
+            if let Some((fi, _, _)) = self.terms(i, y, v, t) {
+                for r in 0..3 {
+                    f[i + r] += fi[r];
+                }
+            }
+        }
+    }
+
+    fn jacobians(&self, y: &[f64], v: &[f64], t: f64, dfdy: &mut [f64], dfdv: &mut [f64]) {
+        let mut k = 0;
+        for &i in &self.particles {
+            let (_, kx, kv) = self.terms(i, y, v, t).unwrap_or((Vector3::zeros(), Matrix3::zeros(), Matrix3::zeros()));
+            for c in 0..3 {
+                for r in 0..3 {
+                    dfdy[k] = kx[(r, c)];
+                    dfdv[k] = kv[(r, c)];
+                    k += 1;
+                }
+            }
+        }
+    }
+
+    /// `None`: the force depends on time through the head pose (a driven obstacle), so it has no
+    /// potential of `y` alone; its work shows up in the energy reports as a change of total energy.
+    fn potential(&self, _y: &[f64]) -> Option<f64> {
+        None
+    }
+
+    fn symmetric(&self) -> bool {
+        self.friction == 0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hair::head::Motion;
+    use crate::verify::{check_force, JacobianCheckOptions};
+
+    #[test]
+    fn jacobians_of_the_moving_head_match_finite_differences() {
+        let head = Head { radius: 0.1, motion: Motion::Shake, t_start: 0.0 };
+        let c = HeadContact { particles: vec![0, 3, 6], head, radius: 0.102, stiffness: 10.0, friction: 0.4, epsilon: 1e-2 };
+        let t = 0.37;
+        let ctr = head.centre(t);
+        // two nodes inside the contact sphere (one sliding fast, one slow), one outside
+        let y = vec![
+            ctr[0] + 0.06, ctr[1] + 0.07, ctr[2] + 0.03,
+            ctr[0] - 0.02, ctr[1] + 0.01, ctr[2] + 0.099,
+            ctr[0] + 0.2, ctr[1], ctr[2],
+        ];
+        let v = vec![0.3, -0.2, 0.1, 0.004, -0.003, 0.001, 0.1, 0.1, 0.1];
+        let rep = check_force(&c, 9, &y, &v, t, &JacobianCheckOptions::default());
+        assert!(rep.pass, "{rep:#?}");
+    }
+}

@@ -1,0 +1,244 @@
+//! Bending and twisting of discrete elastic rods in one force term: the same per-vertex energies
+//! as two [`RodElastic`] terms (`RodTerm::Bend` + `RodTerm::Twist`, Bergou et al. 2008), evaluated
+//! together so the vertex geometry is built once, with first-order duals for the force and
+//! second-order duals ([`Dual2`]) only for the Jacobian.
+//!
+//! `E_i = B/(4ℓ̄ᵢ)·Σⱼ|ωᵢʲ − ω̄ᵢʲ|² + k_t/(2ℓ̄ᵢ)·(mᵢ − m̄ᵢ)²`, `F = −∇E`, `∂F/∂y = −∇²E` (11×11 per vertex).
+//! Gradient-only duals carry `1 + N` numbers instead of `1 + N + N²`, which is what makes the force
+//! evaluation cheap. Checked against the two separate terms to round-off (tests below).
+
+use super::rod_dual::{Dual2, Scalar};
+use super::rod_elastic::{geometry, RodVertex, LOCAL};
+use super::Force;
+use std::ops::{Add, Mul, Neg, Sub};
+
+/// Value and gradient over `N` variables (first-order forward mode).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Dual1<const N: usize> {
+    pub v: f64,
+    pub g: [f64; N],
+}
+
+impl<const N: usize> Dual1<N> {
+    pub fn var(v: f64, k: usize) -> Self {
+        let mut g = [0.0; N];
+        g[k] = 1.0;
+        Dual1 { v, g }
+    }
+    fn chain(self, f: f64, d1: f64) -> Self {
+        let mut g = self.g;
+        g.iter_mut().for_each(|x| *x *= d1);
+        Dual1 { v: f, g }
+    }
+}
+
+impl<const N: usize> Add for Dual1<N> {
+    type Output = Self;
+    fn add(mut self, b: Self) -> Self {
+        self.v += b.v;
+        for k in 0..N {
+            self.g[k] += b.g[k];
+        }
+        self
+    }
+}
+impl<const N: usize> Sub for Dual1<N> {
+    type Output = Self;
+    fn sub(mut self, b: Self) -> Self {
+        self.v -= b.v;
+        for k in 0..N {
+            self.g[k] -= b.g[k];
+        }
+        self
+    }
+}
+impl<const N: usize> Neg for Dual1<N> {
+    type Output = Self;
+    fn neg(self) -> Self {
+        self.chain(-self.v, -1.0)
+    }
+}
+impl<const N: usize> Mul for Dual1<N> {
+    type Output = Self;
+    fn mul(self, b: Self) -> Self {
+        let mut g = [0.0; N];
+        for k in 0..N {
+            g[k] = self.v * b.g[k] + b.v * self.g[k];
+        }
+        Dual1 { v: self.v * b.v, g }
+    }
+}
+impl<const N: usize> Scalar for Dual1<N> {
+    fn cst(x: f64) -> Self {
+        Dual1 { v: x, g: [0.0; N] }
+    }
+    fn value(&self) -> f64 {
+        self.v
+    }
+    fn scale(self, s: f64) -> Self {
+        self.chain(s * self.v, s)
+    }
+    fn recip(self) -> Self {
+        let r = 1.0 / self.v;
+        self.chain(r, -r * r)
+    }
+    fn sqrt(self) -> Self {
+        let s = self.v.sqrt();
+        self.chain(s, 0.5 / s)
+    }
+    fn sin(self) -> Self {
+        let (s, c) = self.v.sin_cos();
+        self.chain(s, c)
+    }
+    fn cos(self) -> Self {
+        let (s, c) = self.v.sin_cos();
+        self.chain(c, -s)
+    }
+    fn atan2(self, x: Self) -> Self {
+        let (yv, xv) = (self.v, x.v);
+        let r2 = xv * xv + yv * yv;
+        let (fy, fx) = (xv / r2, -yv / r2);
+        let mut g = [0.0; N];
+        for k in 0..N {
+            g[k] = fy * self.g[k] + fx * x.g[k];
+        }
+        Dual1 { v: yv.atan2(xv), g }
+    }
+}
+
+/// Bend + twist energy of vertex `v` at local unknowns `q`.
+pub fn bend_twist_energy<T: Scalar>(q: &[T; LOCAL], v: &RodVertex, bend: f64, twist: f64) -> T {
+    let g = geometry(q, v);
+    let mut sum = T::cst(0.0);
+    for j in 0..2 {
+        let w1 = g.kb.dot(&g.m2[j]) - T::cst(v.omega_bar[j][0]);
+        let w2 = -g.kb.dot(&g.m1[j]) - T::cst(v.omega_bar[j][1]);
+        sum = sum + w1 * w1 + w2 * w2;
+    }
+    let d = g.twist - T::cst(v.twist_bar);
+    sum.scale(0.25 * bend / v.voronoi) + (d * d).scale(0.5 * twist / v.voronoi)
+}
+
+fn dof(v: &RodVertex, k: usize) -> usize {
+    if k < 9 {
+        v.nodes[k / 3] + k % 3
+    } else {
+        v.twists[k - 9]
+    }
+}
+
+/// Bending (`B`, N·m²) and twisting (`k_t`, N·m²) of rods over all their interior vertices.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RodBendTwist {
+    pub bend: f64,
+    pub twist: f64,
+    pub vertices: Vec<RodVertex>,
+}
+
+impl Force for RodBendTwist {
+    fn name(&self) -> &str {
+        "rod bending and twist"
+    }
+
+    fn jacobian_pattern(&self, dfdy: &mut Vec<(usize, usize)>, _dfdv: &mut Vec<(usize, usize)>) {
+        for v in &self.vertices {
+            for c in 0..LOCAL {
+                for r in 0..LOCAL {
+                    dfdy.push((dof(v, r), dof(v, c)));
+                }
+            }
+        }
+    }
+
+    fn add_force(&self, y: &[f64], _v: &[f64], _t: f64, f: &mut [f64]) {
+        for v in &self.vertices {
+            let q: [Dual1<LOCAL>; LOCAL] = std::array::from_fn(|k| Dual1::var(y[dof(v, k)], k));
+            let e = bend_twist_energy(&q, v, self.bend, self.twist);
+            for k in 0..LOCAL {
+                f[dof(v, k)] -= e.g[k];
+            }
+        }
+    }
+
+    fn jacobians(&self, y: &[f64], _v: &[f64], _t: f64, dfdy: &mut [f64], _dfdv: &mut [f64]) {
+        let mut slot = 0;
+        for v in &self.vertices {
+            let q: [Dual2<LOCAL>; LOCAL] = std::array::from_fn(|k| Dual2::var(y[dof(v, k)], k));
+            let e = bend_twist_energy(&q, v, self.bend, self.twist);
+            for c in 0..LOCAL {
+                for r in 0..LOCAL {
+                    dfdy[slot] = -e.h[r][c];
+                    slot += 1;
+                }
+            }
+        }
+    }
+
+    fn potential(&self, y: &[f64]) -> Option<f64> {
+        Some(
+            self.vertices
+                .iter()
+                .map(|v| {
+                    let q: [f64; LOCAL] = std::array::from_fn(|k| y[dof(v, k)]);
+                    bend_twist_energy(&q, v, self.bend, self.twist)
+                })
+                .sum(),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::forces::rod_elastic::{RodElastic, RodTerm};
+    use crate::hair::guide::{RodMaterial, RodParts};
+    use crate::models;
+
+    #[test]
+    fn equals_the_separate_bend_and_twist_terms() {
+        // a curly guide through a bent polyline, then perturbed
+        let p = [("elements", "5"), ("curvature", "30"), ("torsion", "12")].map(|(k, v)| (k.to_string(), v.to_string()));
+        let params = crate::params::Params::resolve("strand", &models::strand::SPECS, &p).unwrap();
+        let c = models::strand::constants(&params).unwrap();
+        let mat = RodMaterial { c, radius: 5e-5, rho: 1300.0, g: 9.81, damping: 0.0, kappa: 30.0, tau: 12.0 };
+        let nodes: Vec<[f64; 3]> = (0..=5).map(|j| {
+            let a = 0.3 * j as f64;
+            [c.dl * j as f64 * a.cos(), c.dl * j as f64 * a.sin(), 0.001 * j as f64]
+        }).collect();
+        let mut parts = RodParts::default();
+        parts.append(&nodes, &mat, true);
+        let mut y = parts.y0.clone();
+        for (i, x) in y.iter_mut().enumerate() {
+            *x += 0.004 * ((i as f64 * 1.7).sin() + 0.3 * (i as f64 * 0.3).cos());
+        }
+        let v = vec![0.0; y.len()];
+        let verts = parts.vertices.clone();
+        let both = RodBendTwist { bend: c.bend, twist: c.twist, vertices: verts.clone() };
+        let (b2, t2) = (RodElastic::new("b", RodTerm::Bend { stiffness: c.bend }, verts.clone()), RodElastic::new("t", RodTerm::Twist { stiffness: c.twist }, verts));
+        let n = y.len();
+        let (mut f1, mut f2) = (vec![0.0; n], vec![0.0; n]);
+        both.add_force(&y, &v, 0.0, &mut f1);
+        b2.add_force(&y, &v, 0.0, &mut f2);
+        t2.add_force(&y, &v, 0.0, &mut f2);
+        let scale = f2.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        assert!(scale > 0.0);
+        for i in 0..n {
+            assert!((f1[i] - f2[i]).abs() <= 1e-12 * scale, "{i}: {} {}", f1[i], f2[i]);
+        }
+        let (mut p1, mut p2) = (Vec::new(), Vec::new());
+        both.jacobian_pattern(&mut p1, &mut Vec::new());
+        b2.jacobian_pattern(&mut p2, &mut Vec::new());
+        assert_eq!(p1, p2);
+        let (mut j1, mut jb, mut jt) = (vec![0.0; p1.len()], vec![0.0; p1.len()], vec![0.0; p1.len()]);
+        both.jacobians(&y, &v, 0.0, &mut j1, &mut []);
+        b2.jacobians(&y, &v, 0.0, &mut jb, &mut []);
+        t2.jacobians(&y, &v, 0.0, &mut jt, &mut []);
+        let js = jb.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        for k in 0..j1.len() {
+            assert!((j1[k] - jb[k] - jt[k]).abs() <= 1e-12 * js);
+        }
+        let u = both.potential(&y).unwrap();
+        let u2 = b2.potential(&y).unwrap() + t2.potential(&y).unwrap();
+        assert!((u - u2).abs() <= 1e-12 * u2.abs());
+    }
+}

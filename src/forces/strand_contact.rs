@@ -1,0 +1,328 @@
+//! Hair–hair contact between guide segments: a penalty that pushes overlapping segments apart,
+//! with regularised Coulomb friction, over candidate pairs found by a uniform-grid broad phase.
+//!
+//! **Candidates, refreshed once per step (outside the solve).** At the start of every step
+//! ([`StrandContact::refresh`], called from the model's kinematics hook) the grid of
+//! [`crate::hair::broad_phase`] lists segment pairs of different strands; each pair closer than
+//! `d + margin` (`d` the contact distance, twice the wisp radius) becomes a contact on *both*
+//! segments: for segment `a` the closest-point parameter `u`, the partner's closest point `q`, its
+//! velocity `q̇` and the unit normal `n = (p(u) − q)/|p(u) − q|`, all frozen for the step (at most
+//! `slots` per segment, the closest kept).
+//!
+//! **Force on segment `a` from one contact** (`p = (1−u)·x₀ + u·x₁`, the frozen partner as an
+//! obstacle): gap `g = n·(p − q) − d`; if `g < 0`, `f_n = −k·g`, tangential slip `w = P·(ṗ − q̇)`
+//! (`P = I − nnᵀ`), `s = √(|w|² + ε²)`:
+//!
+//! ```text
+//! F_p = f_n·n − μ·f_n·w/s ,  U = ½·k·g² ,  ∂F_p/∂p = −k·nnᵀ + μ·k·(w/s)·nᵀ ,  ∂F_p/∂ṗ = −μ·f_n·T·P
+//! ```
+//! `T = (I − wwᵀ/s²)/s`, spread to the nodes with weights `(1−u, u)` (`∂F/∂x = wᵢwⱼ·∂F_p/∂p`).
+//! Both segments of a pair get opposite forces at the start of the step, so momentum is exchanged
+//! to first order; within the step each sees the other frozen.
+//!
+//! **How it enters the implicit solve.** The Jacobian pattern is fixed for the run: one 6×6
+//! block (the segment's two nodes) per segment in `∂F/∂y` and `∂F/∂ẏ`, holding the sum over its
+//! current contacts, so changing contact pairs never change the sparsity (no re-analysis, no
+//! allocation). The penalty stiffness and the friction damping of each segment are implicit;
+//! the cross-strand coupling `∂F_a/∂x_b` is lagged by one step (the partner frozen), which is the
+//! price of the fixed pattern. Penalty contact as in Wriggers (2006); guide–guide penalties
+//! between segments as in the hair pipelines surveyed by Ward et al., *A Survey on Hair Modeling*
+//! (IEEE TVCG 2007).
+
+use super::Force;
+use crate::hair::broad_phase::{closest_points, SegmentGrid};
+use std::sync::{Arc, RwLock};
+
+/// One frozen contact of a segment.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ContactSlot {
+    pub u: f64,
+    pub q: [f64; 3],
+    pub qdot: [f64; 3],
+    pub n: [f64; 3],
+    pub dist: f64,
+}
+
+#[derive(Debug)]
+struct Candidates {
+    grid: SegmentGrid,
+    count: Vec<usize>,
+    slots: Vec<ContactSlot>,
+    pairs: usize,
+}
+
+#[derive(Debug)]
+struct Inner {
+    /// `x` dofs of the two nodes of each segment.
+    segments: Vec<[usize; 2]>,
+    /// Strand of each segment (segments of one strand do not touch each other).
+    strand: Vec<usize>,
+    distance: f64,
+    margin: f64,
+    stiffness: f64,
+    friction: f64,
+    epsilon: f64,
+    slots: usize,
+    cand: RwLock<Candidates>,
+}
+
+/// Segment–segment penalty contact with friction between strands (cheap to clone: shared state).
+#[derive(Debug, Clone)]
+pub struct StrandContact {
+    inner: Arc<Inner>,
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+fn lerp(a: [f64; 3], b: [f64; 3], u: f64) -> [f64; 3] {
+    [a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1]), a[2] + u * (b[2] - a[2])]
+}
+fn at(y: &[f64], i: usize) -> [f64; 3] {
+    [y[i], y[i + 1], y[i + 2]]
+}
+
+impl StrandContact {
+    /// Contact between `segments` (node `x` dofs, with the strand each belongs to), contact
+    /// distance `d`, candidates kept up to `d + margin`, cells sized for segments up to `max_len`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        segments: Vec<[usize; 2]>,
+        strand: Vec<usize>,
+        distance: f64,
+        margin: f64,
+        max_len: f64,
+        stiffness: f64,
+        friction: f64,
+        epsilon: f64,
+        slots: usize,
+    ) -> StrandContact {
+        let n = segments.len();
+        let cand = Candidates {
+            grid: SegmentGrid::new(n, max_len + distance + margin),
+            count: vec![0; n],
+            slots: vec![ContactSlot::default(); n * slots],
+            pairs: 0,
+        };
+        StrandContact {
+            inner: Arc::new(Inner { segments, strand, distance, margin, stiffness, friction, epsilon, slots, cand: RwLock::new(cand) }),
+        }
+    }
+
+    /// The contact distance `d` (m).
+    pub fn distance(&self) -> f64 {
+        self.inner.distance
+    }
+
+    /// Candidate pairs found by the last refresh.
+    pub fn pairs(&self) -> usize {
+        self.inner.cand.read().expect("not poisoned").pairs
+    }
+
+    /// Rebuild the candidate contacts from the state `(y, ẏ)` (start of a step). Allocates nothing.
+    pub fn refresh(&self, y: &[f64], v: &[f64]) {
+        let me = &*self.inner;
+        let mut guard = me.cand.write().expect("not poisoned");
+        let Candidates { grid, count, slots, pairs } = &mut *guard;
+        count.iter_mut().for_each(|c| *c = 0);
+        *pairs = 0;
+        let reach = me.distance + me.margin;
+        let k = me.slots;
+        let mut insert = |seg: usize, slot: ContactSlot| {
+            let base = seg * k;
+            if count[seg] < k {
+                slots[base + count[seg]] = slot;
+                count[seg] += 1;
+            } else {
+                let (worst, _) = (0..k).fold((0, f64::NEG_INFINITY), |(bi, bd), i| if slots[base + i].dist > bd { (i, slots[base + i].dist) } else { (bi, bd) });
+                if slot.dist < slots[base + worst].dist {
+                    slots[base + worst] = slot;
+                }
+            }
+        };
+        let segs = &me.segments;
+        grid.for_each_candidate(
+            |i| (at(y, segs[i][0]), at(y, segs[i][1])),
+            |i, j| {
+                if me.strand[i] == me.strand[j] {
+                    return;
+                }
+                let (p0, p1, q0, q1) = (at(y, segs[i][0]), at(y, segs[i][1]), at(y, segs[j][0]), at(y, segs[j][1]));
+                let (s, t, d2) = closest_points(p0, p1, q0, q1);
+                if d2 >= reach * reach || d2 < 1e-24 {
+                    return;
+                }
+                let d = d2.sqrt();
+                let (p, q) = (lerp(p0, p1, s), lerp(q0, q1, t));
+                let nrm = sub(p, q);
+                let n = [nrm[0] / d, nrm[1] / d, nrm[2] / d];
+                let pv = lerp(at(v, segs[i][0]), at(v, segs[i][1]), s);
+                let qv = lerp(at(v, segs[j][0]), at(v, segs[j][1]), t);
+                *pairs += 1;
+                insert(i, ContactSlot { u: s, q, qdot: qv, n, dist: d });
+                insert(j, ContactSlot { u: t, q: p, qdot: pv, n: [-n[0], -n[1], -n[2]], dist: d });
+            },
+        );
+    }
+
+    /// Force on the contact point and `∂F/∂p`, `∂F/∂ṗ` (row-major) for one slot, if in contact.
+    #[allow(clippy::type_complexity)]
+    fn terms(&self, c: &ContactSlot, p: [f64; 3], pv: [f64; 3]) -> Option<([f64; 3], [[f64; 3]; 3], [[f64; 3]; 3])> {
+        let me = &*self.inner;
+        let g = dot(c.n, sub(p, c.q)) - me.distance;
+        if g >= 0.0 {
+            return None;
+        }
+        let (k, mu, n) = (me.stiffness, me.friction, c.n);
+        let fnorm = -k * g;
+        let rel = sub(pv, c.qdot);
+        let rn = dot(rel, n);
+        let w = [rel[0] - rn * n[0], rel[1] - rn * n[1], rel[2] - rn * n[2]];
+        let s2 = dot(w, w) + me.epsilon * me.epsilon;
+        let s = s2.sqrt();
+        let f = std::array::from_fn(|r| fnorm * n[r] - mu * fnorm * w[r] / s);
+        let mut kx = [[0.0; 3]; 3];
+        let mut kv = [[0.0; 3]; 3];
+        for r in 0..3 {
+            for col in 0..3 {
+                kx[r][col] = -k * n[r] * n[col] + mu * k * w[r] / s * n[col];
+                // T·P = P/s − wwᵀ/s³ (since P·w = w)
+                let pr = if r == col { 1.0 } else { 0.0 } - n[r] * n[col];
+                kv[r][col] = -mu * fnorm * (pr / s - w[r] * w[col] / (s2 * s));
+            }
+        }
+        Some((f, kx, kv))
+    }
+}
+
+impl Force for StrandContact {
+    fn name(&self) -> &str {
+        "strand contact"
+    }
+
+    fn jacobian_pattern(&self, dfdy: &mut Vec<(usize, usize)>, dfdv: &mut Vec<(usize, usize)>) {
+        for s in &self.inner.segments {
+            for &cn in s {
+                for c in 0..3 {
+                    for &rn in s {
+                        for r in 0..3 {
+                            dfdy.push((rn + r, cn + c));
+                            dfdv.push((rn + r, cn + c));
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    fn add_force(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64]) {
+        let me = &*self.inner;
+        let cand = me.cand.read().expect("not poisoned");
+        for (i, s) in me.segments.iter().enumerate() {
+            for c in &cand.slots[i * me.slots..i * me.slots + cand.count[i]] {
+                let p = lerp(at(y, s[0]), at(y, s[1]), c.u);
+                let pv = lerp(at(v, s[0]), at(v, s[1]), c.u);
+                if let Some((fp, _, _)) = self.terms(c, p, pv) {
+                    for r in 0..3 {
+                        f[s[0] + r] += (1.0 - c.u) * fp[r];
+                        f[s[1] + r] += c.u * fp[r];
+                    }
+                }
+            }
+        }
+    }
+
+    fn jacobians(&self, y: &[f64], v: &[f64], _t: f64, dfdy: &mut [f64], dfdv: &mut [f64]) {
+        let me = &*self.inner;
+        let cand = me.cand.read().expect("not poisoned");
+        for (i, s) in me.segments.iter().enumerate() {
+            // local 6×6 blocks, [node][row] × [node][col]
+            let mut jy = [[0.0; 6]; 6];
+            let mut jv = [[0.0; 6]; 6];
+            for c in &cand.slots[i * me.slots..i * me.slots + cand.count[i]] {
+                let p = lerp(at(y, s[0]), at(y, s[1]), c.u);
+                let pv = lerp(at(v, s[0]), at(v, s[1]), c.u);
+                if let Some((_, kx, kv)) = self.terms(c, p, pv) {
+                    let wts = [1.0 - c.u, c.u];
+                    for a in 0..2 {
+                        for b in 0..2 {
+                            let ww = wts[a] * wts[b];
+                            for r in 0..3 {
+                                for col in 0..3 {
+                                    jy[3 * a + r][3 * b + col] += ww * kx[r][col];
+                                    jv[3 * a + r][3 * b + col] += ww * kv[r][col];
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            let base = 36 * i;
+            let mut k = 0;
+            for cn in 0..2 {
+                for c in 0..3 {
+                    for rn in 0..2 {
+                        for r in 0..3 {
+                            dfdy[base + k] = jy[3 * rn + r][3 * cn + c];
+                            dfdv[base + k] = jv[3 * rn + r][3 * cn + c];
+                            k += 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// `None`: the force depends on contact data frozen at the start of the step (partner points,
+    /// normals and velocities, so friction is not zero at `ẏ = 0`); it is not a function of `y` alone.
+    fn potential(&self, _y: &[f64]) -> Option<f64> {
+        None
+    }
+
+    fn symmetric(&self) -> bool {
+        self.inner.friction == 0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::verify::{check_force, JacobianCheckOptions};
+
+    /// Two crossing strands of two segments each (nodes 0-1-2 and 3-4-5), 2 mm apart at the crossing.
+    fn crossing() -> (StrandContact, Vec<f64>, Vec<f64>) {
+        let y = vec![
+            -0.01, 0.0, 0.0, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, // strand 0 along x
+            0.002, -0.01, 0.002, 0.002, 0.0, 0.002, 0.002, 0.01, 0.002, // strand 1 along y, above
+        ];
+        let v = vec![0.0, 0.01, 0.0, 0.02, 0.0, -0.01, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.03, 0.0, 0.001, 0.0, 0.0, 0.0];
+        let segs = vec![[0, 3], [3, 6], [9, 12], [12, 15]];
+        let c = StrandContact::new(segs, vec![0, 0, 1, 1], 0.004, 0.002, 0.011, 10.0, 0.3, 1e-2, 4);
+        c.refresh(&y, &v);
+        (c, y, v)
+    }
+
+    #[test]
+    fn overlapping_segments_are_pushed_apart_with_opposite_forces() {
+        let (c, y, v) = crossing();
+        // strand 1's second segment is 2 mm above strand 0's second one, and its first segment
+        // touches too (they share the node above the crossing): 4 pairs within d + margin
+        assert_eq!(c.pairs(), 4);
+        c.refresh(&y, &[0.0; 18]);
+        let mut f = vec![0.0; 18];
+        c.add_force(&y, &[0.0; 18], 0.0, &mut f);
+        let fz0: f64 = (0..3).map(|j| f[3 * j + 2]).sum();
+        let fz1: f64 = (3..6).map(|j| f[3 * j + 2]).sum();
+        // at least the 2-mm pair's full penalty k·(d − 2 mm) pushes strand 1 up, strand 0 down
+        assert!(fz1 >= 10.0 * (0.004 - 0.002) && fz0 < 0.0, "{fz0} {fz1}");
+        let total: Vec<f64> = (0..3).map(|r| (0..6).map(|j| f[3 * j + r]).sum()).collect();
+        assert!(total.iter().all(|x| x.abs() < 1e-15), "{total:?}");
+        let (c, y, v) = (c, y, v);
+        c.refresh(&y, &v);
+        let rep = check_force(&c, 18, &y, &v, 0.0, &JacobianCheckOptions::default());
+        assert!(rep.pass, "{rep:#?}");
+    }
+}

@@ -1,0 +1,184 @@
+//! Guide strands as discrete elastic rods (the `strand` model's `kind=rod` physics, see
+//! [`crate::models::strand`]), appended one after another at dof offsets, with an arbitrary
+//! initial centreline.
+//!
+//! **Layout of one guide** (`N` elements) at offset `o`: nodes `x_j` at dofs `o + 3j`
+//! (`j = 0..=N`), twist angles `θ_j` at `o + 3(N+1) + j`; `4N + 3` dofs. The same energies as the
+//! strand: stretch springs `k_s/ℓ̄` per free edge, bending `B` and twist `k_t` per interior vertex
+//! ([`RodBendTwist`], the strand's two `RodElastic` terms in one), lumped masses `ρπr²` times the Voronoi length and `ρJΔl` per twist, gravity on
+//! the nodes, mass-proportional damping `−c·M·ẏ`. The reference frame of each edge is anchored at
+//! its initial tangent, with directors parallel-transported along the initial centreline (so the
+//! initial reference twist is 0); the natural helix `(κ, τ)` is given in the material frame as for
+//! the strand. A clamped guide fixes `x₀`, `x₁` and `θ₀` (the root edge).
+
+use crate::forces::gravity::Gravity;
+use crate::forces::rod_damping::RodDamping;
+use crate::forces::rod_dual::V3;
+use crate::forces::rod_bend_twist::RodBendTwist;
+use crate::forces::rod_elastic::{transport, RodVertex};
+use crate::forces::spring::{End, Spring, Springs};
+use crate::forces::Force;
+use crate::models::strand::StrandConstants;
+use std::f64::consts::PI;
+
+/// Material and shape of the guides.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RodMaterial {
+    pub c: StrandConstants,
+    pub radius: f64,
+    pub rho: f64,
+    pub g: f64,
+    /// Mass-proportional damping rate (1/s).
+    pub damping: f64,
+    /// Natural curvature `κ` and torsion `τ` (1/m).
+    pub kappa: f64,
+    pub tau: f64,
+}
+
+/// Where one guide's dofs are and its root frame at rest (for driving the clamp).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GuideDofs {
+    pub offset: usize,
+    pub elements: usize,
+    /// Tangent and reference director of the root edge at rest.
+    pub root_tangent: [f64; 3],
+    pub root_director: [f64; 3],
+}
+
+impl GuideDofs {
+    /// Dof of the `x` coordinate of node `j`.
+    pub fn node(&self, j: usize) -> usize {
+        self.offset + 3 * j
+    }
+    /// Dof of the twist angle of edge `j`.
+    pub fn twist(&self, j: usize) -> usize {
+        self.offset + 3 * (self.elements + 1) + j
+    }
+    /// Dofs per guide, `4N + 3`.
+    pub fn len(&self) -> usize {
+        4 * self.elements + 3
+    }
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+}
+
+/// The pieces of a set of rods, gathered before they become forces.
+#[derive(Debug, Clone, Default)]
+pub struct RodParts {
+    pub springs: Vec<Spring>,
+    pub vertices: Vec<RodVertex>,
+    pub node_dofs: Vec<usize>,
+    pub node_mass: Vec<f64>,
+    /// Lumped mass per dof.
+    pub diagonal: Vec<f64>,
+    pub y0: Vec<f64>,
+    pub fixed: Vec<bool>,
+    pub guides: Vec<GuideDofs>,
+}
+
+fn unit(a: [f64; 3]) -> [f64; 3] {
+    let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+    [a[0] / n, a[1] / n, a[2] / n]
+}
+
+/// A unit vector perpendicular to the unit `t`.
+pub fn perpendicular(t: [f64; 3]) -> [f64; 3] {
+    let a = if t[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
+    let d = a[0] * t[0] + a[1] * t[1] + a[2] * t[2];
+    unit([a[0] - d * t[0], a[1] - d * t[1], a[2] - d * t[2]])
+}
+
+impl RodParts {
+    /// Append one rod through `nodes` (`N + 1` points, edges of length `Δl`), clamped at its root or free.
+    pub fn append(&mut self, nodes: &[[f64; 3]], m: &RodMaterial, clamp: bool) -> GuideDofs {
+        let n = nodes.len() - 1;
+        let dl = m.c.dl;
+        let offset = self.y0.len();
+        let tangents: Vec<[f64; 3]> =
+            (0..n).map(|j| unit([nodes[j + 1][0] - nodes[j][0], nodes[j + 1][1] - nodes[j][1], nodes[j + 1][2] - nodes[j][2]])).collect();
+        let mut directors = vec![perpendicular(tangents[0])];
+        for j in 1..n {
+            let u = transport(&V3(directors[j - 1]), &V3(tangents[j - 1]), &V3(tangents[j])).0;
+            directors.push(unit(u));
+        }
+        let g = GuideDofs { offset, elements: n, root_tangent: tangents[0], root_director: directors[0] };
+        for p in nodes {
+            self.y0.extend_from_slice(p);
+        }
+        self.y0.extend(std::iter::repeat_n(0.0, n));
+        let area = PI * m.radius * m.radius;
+        for j in 0..=n {
+            let mass = m.rho * area * dl * if j == 0 || j == n { 0.5 } else { 1.0 };
+            self.node_dofs.push(g.node(j));
+            self.node_mass.push(mass);
+            self.diagonal.extend([mass; 3]);
+        }
+        self.diagonal.extend(std::iter::repeat_n(m.rho * PI * m.radius.powi(4) / 2.0 * dl, n));
+        for j in usize::from(clamp)..n {
+            self.springs.push(Spring { a: End::Particle(g.node(j + 1)), b: End::Particle(g.node(j)), k: m.c.ks / dl, rest: dl, damping: 0.0 });
+        }
+        let twist_bar = m.tau * dl;
+        let (hs, hc) = (0.5 * twist_bar).sin_cos();
+        let w = m.kappa * dl;
+        for i in 1..n {
+            self.vertices.push(RodVertex {
+                nodes: [g.node(i - 1), g.node(i), g.node(i + 1)],
+                twists: [g.twist(i - 1), g.twist(i)],
+                anchor_tangent: [tangents[i - 1], tangents[i]],
+                anchor_director: [directors[i - 1], directors[i]],
+                omega_bar: [[w * hc, w * hs], [w * hc, -w * hs]],
+                twist_bar,
+                voronoi: dl,
+            });
+        }
+        let mut fixed = vec![false; g.len()];
+        if clamp {
+            fixed[0..6].fill(true);
+            fixed[3 * (n + 1)] = true;
+        }
+        self.fixed.extend(fixed);
+        self.guides.push(g);
+        g
+    }
+
+    /// The forces of all appended rods: stretch, bending, twist, gravity and (if `damping > 0`) damping.
+    pub fn forces(&self, m: &RodMaterial) -> Vec<Box<dyn Force>> {
+        let mut forces: Vec<Box<dyn Force>> = vec![
+            Box::new(Springs::new("rod stretch", self.springs.clone())),
+            Box::new(RodBendTwist { bend: m.c.bend, twist: m.c.twist, vertices: self.vertices.clone() }),
+            Box::new(Gravity::on_particles(&self.node_dofs, &self.node_mass, m.g)),
+        ];
+        if m.damping > 0.0 {
+            let dofs = self.diagonal.iter().enumerate().map(|(k, &mk)| (k, m.damping * mk)).collect();
+            forces.push(Box::new(RodDamping { dofs }));
+        }
+        forces
+    }
+}
+
+/// An initial centreline for a guide rooted at `root` (on the head sphere of radius `head_r`
+/// centred at the origin) leaving along the unit `normal`: the root edge along the normal, then
+/// edges of length `dl` turning towards the unit `comb` direction and kept at least `clearance`
+/// outside the head.
+pub fn drape(root: [f64; 3], normal: [f64; 3], comb: [f64; 3], head_r: f64, clearance: f64, n: usize, dl: f64) -> Vec<[f64; 3]> {
+    let mut pts = vec![root, [root[0] + dl * normal[0], root[1] + dl * normal[1], root[2] + dl * normal[2]]];
+    let mut dir = normal;
+    let keep = head_r + clearance;
+    for _ in 2..=n {
+        let last = *pts.last().expect("two points");
+        dir = unit(std::array::from_fn(|k| dir[k] + 0.45 * (comb[k] - dir[k])));
+        let mut cand: [f64; 3] = std::array::from_fn(|k| last[k] + dl * dir[k]);
+        for _ in 0..3 {
+            let r = (cand[0] * cand[0] + cand[1] * cand[1] + cand[2] * cand[2]).sqrt();
+            if r < keep {
+                cand = std::array::from_fn(|k| cand[k] * keep / r);
+            }
+            let d = unit(std::array::from_fn(|k| cand[k] - last[k]));
+            cand = std::array::from_fn(|k| last[k] + dl * d[k]);
+        }
+        dir = unit(std::array::from_fn(|k| cand[k] - last[k]));
+        pts.push(cand);
+    }
+    pts
+}

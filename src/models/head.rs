@@ -1,0 +1,191 @@
+//! `head`: a head of hair. `guides` discrete-elastic-rod strands (see [`crate::hair::guide`])
+//! rooted on a sphere's scalp ([`crate::hair::scalp`]), each clamped at its root along the scalp
+//! normal, with natural curl, under gravity and air drag, touching the head and each other with
+//! penalty contact and friction, while the head turns, nods or shakes.
+//!
+//! - **Roots**: a Fibonacci lattice on the scalp; guide `k` is dofs `k·(4N+3) ..` in the guide
+//!   layout. The initial centrelines leave along the normal and drape down and outwards around the
+//!   head ([`crate::hair::guide::drape`]); the head stays still for `t_start` seconds while they settle.
+//! - **Curl** (`curl`): the natural helix of the strand, `straight` `κ = τ = 0`, `wavy`
+//!   `κ = 20, τ = 10` (helix radius 4 cm, pitch 12.6 cm), `curly` `κ = 50, τ = 20` (radius 1.7 cm,
+//!   pitch 4.3 cm) in 1/m.
+//! - **Motion** (`motion`): the root edges (fixed dofs: `x₀, x₁, θ₀` of every guide) follow the
+//!   head's rigid motion through the model's [`Kinematics`] hook, which the driver applies at the
+//!   start of each step (`y = p(t)`, `ẏ = (p(t+h) − p(t))/h`); `θ₀` is set so the root's material
+//!   frame turns with the head. The same hook refreshes the hair–hair contact candidates.
+//! - **Contact**: nodes against the head sphere of radius `head_radius + wisp_radius`
+//!   ([`HeadContact`], friction `mu_head` against the moving scalp); segments of different guides
+//!   against each other at distance `2·wisp_radius` ([`StrandContact`], friction `mu_hair`, grid
+//!   broad phase). A guide stands for a wisp of hairs, hence the wisp radius for contact.
+//!
+//! `strand=super-helix` is reserved for the Super-Helix strand model and not available yet.
+
+use crate::error::{PbmError, Result};
+use crate::forces::head_contact::HeadContact;
+use crate::forces::rod_dual::V3;
+use crate::forces::rod_elastic::transport;
+use crate::forces::strand_contact::StrandContact;
+use crate::forces::Force;
+use crate::hair::guide::{drape, GuideDofs, RodMaterial, RodParts};
+use crate::hair::head::{Head, Motion};
+use crate::hair::scalp::fibonacci_roots;
+use crate::mass::LumpedMass;
+use crate::model::{Kinematics, Model};
+use crate::params::{ParamSpec, Params};
+
+pub const SUMMARY: &str = "a head of hair: guide rod strands on a moving sphere with hair–head and hair–hair contact and friction";
+
+pub const SPECS: [ParamSpec; 20] = [
+    ParamSpec::count("guides", "100", 1, "guide strands on the scalp"),
+    ParamSpec::choice("strand", "rod", &["rod", "super-helix"], "guide strand model (super-helix: not available yet)"),
+    ParamSpec::choice("curl", "straight", &["straight", "wavy", "curly"], "natural curl of the strands"),
+    ParamSpec::choice("motion", "turn", &["turn", "nod", "shake", "none"], "scripted head motion"),
+    ParamSpec::count("elements", "10", 2, "elements (edges) per guide strand"),
+    ParamSpec::positive("length", "0.2", "strand length (m)"),
+    ParamSpec::positive("radius", "1e-4", "strand cross-section radius for its mechanics (m)"),
+    ParamSpec::positive("E", "3e9", "Young's modulus (Pa)"),
+    ParamSpec::real("nu", "0.48", "Poisson's ratio (−1 < ν < 0.5)"),
+    ParamSpec::positive("rho", "1300", "density (kg/m³)"),
+    ParamSpec::nonneg("g", "9.81", "gravity (m/s²), along −z"),
+    ParamSpec::nonneg("damping", "2", "air drag rate c (1/s): F = −c·M·ẏ"),
+    ParamSpec::positive("head_radius", "0.1", "head sphere radius (m)"),
+    ParamSpec::positive("wisp_radius", "0.003", "contact radius of a guide (the wisp it stands for) (m)"),
+    ParamSpec::nonneg("k_head", "10", "hair–head penalty stiffness (N/m)"),
+    ParamSpec::nonneg("mu_head", "0.3", "hair–head friction coefficient"),
+    ParamSpec::nonneg("k_hair", "5", "hair–hair penalty stiffness (N/m)"),
+    ParamSpec::nonneg("mu_hair", "0.2", "hair–hair friction coefficient"),
+    ParamSpec::positive("epsilon", "1e-3", "friction regularisation speed ε (m/s)"),
+    ParamSpec::nonneg("t_start", "0.5", "time the head starts moving (s)"),
+];
+
+/// Natural curvature and torsion (1/m) of a curl name.
+pub fn curl(name: &str) -> (f64, f64) {
+    match name {
+        "wavy" => (20.0, 10.0),
+        "curly" => (50.0, 20.0),
+        _ => (0.0, 0.0),
+    }
+}
+
+/// The scene's geometry, shared by the model, the renderer and the checks.
+#[derive(Debug, Clone)]
+pub struct HeadScene {
+    pub head: Head,
+    pub guides: Vec<GuideDofs>,
+    /// Unit root direction of each guide (its scalp point is `head_radius` times it, at rest).
+    pub roots: Vec<[f64; 3]>,
+    pub wisp_radius: f64,
+    pub length: f64,
+    pub contact: StrandContact,
+}
+
+/// Drives the root edges with the head and refreshes the contact candidates.
+struct HeadScript {
+    head: Head,
+    /// Per guide: dofs, rest positions of the root nodes.
+    roots: Vec<(GuideDofs, [f64; 3], [f64; 3])>,
+    contact: StrandContact,
+}
+
+impl HeadScript {
+    /// Positions of `x₀`, `x₁` and the twist `θ₀` of guide `k` at time `t`.
+    fn root_pose(&self, k: usize, t: f64) -> ([f64; 3], [f64; 3], f64) {
+        let (g, x0, x1) = &self.roots[k];
+        let rot = self.head.rotation(t);
+        let (p0, p1) = (self.head.transform(&rot, *x0), self.head.transform(&rot, *x1));
+        let tan = crate::hair::head::mat_vec(&rot, g.root_tangent);
+        let m1 = crate::hair::head::mat_vec(&rot, g.root_director);
+        let u = transport(&V3(g.root_director), &V3(g.root_tangent), &V3(tan));
+        let theta = u.cross(&V3(m1)).dot(&V3(tan)).atan2(u.dot(&V3(m1)));
+        (p0, p1, theta)
+    }
+}
+
+impl Kinematics for HeadScript {
+    fn begin_step(&self, t: f64, h: f64, y: &mut [f64], v: &mut [f64]) {
+        for k in 0..self.roots.len() {
+            let g = self.roots[k].0;
+            let (a0, a1, ta) = self.root_pose(k, t);
+            let (b0, b1, tb) = self.root_pose(k, t + h);
+            for r in 0..3 {
+                y[g.node(0) + r] = a0[r];
+                v[g.node(0) + r] = (b0[r] - a0[r]) / h;
+                y[g.node(1) + r] = a1[r];
+                v[g.node(1) + r] = (b1[r] - a1[r]) / h;
+            }
+            y[g.twist(0)] = ta;
+            v[g.twist(0)] = (tb - ta) / h;
+        }
+        self.contact.refresh(y, v);
+    }
+}
+
+fn invalid(key: &str, value: &str, reason: &str) -> PbmError {
+    PbmError::InvalidParameter { model: "head".into(), key: key.into(), value: value.into(), reason: reason.into() }
+}
+
+/// Build the model and its scene description.
+pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
+    if p.choice("strand") == "super-helix" {
+        return Err(invalid("strand", "super-helix", "Super-Helix guides are not available yet; use strand=rod"));
+    }
+    let c = crate::models::strand::constants(p).map_err(|e| match e {
+        PbmError::InvalidParameter { key, value, reason, .. } => invalid(&key, &value, &reason),
+        other => other,
+    })?;
+    let (kappa, tau) = curl(p.choice("curl"));
+    let m = RodMaterial { c, radius: p.real("radius"), rho: p.real("rho"), g: p.real("g"), damping: p.real("damping"), kappa, tau };
+    let head = Head { radius: p.real("head_radius"), motion: Motion::parse(p.choice("motion"))?, t_start: p.real("t_start") };
+    let wisp = p.real("wisp_radius");
+    if wisp >= c.dl {
+        return Err(invalid("wisp_radius", p.choice("wisp_radius"), "must be smaller than a segment (length/elements)"));
+    }
+    let roots = fibonacci_roots(p.count("guides"));
+    let mut parts = RodParts::default();
+    let mut script_roots = Vec::new();
+    for u in &roots {
+        let root = [head.radius * u[0], head.radius * u[1], head.radius * u[2]];
+        let horiz = (u[0] * u[0] + u[1] * u[1]).sqrt();
+        let out = if horiz > 0.2 { [u[0] / horiz, u[1] / horiz, 0.0] } else { [-1.0, 0.0, 0.0] };
+        let comb = {
+            let d = [0.6 * out[0], 0.6 * out[1], -1.0];
+            let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            [d[0] / n, d[1] / n, d[2] / n]
+        };
+        let nodes = drape(root, *u, comb, head.radius, 2.0 * wisp, c.elements, c.dl);
+        let g = parts.append(&nodes, &m, true);
+        script_roots.push((g, nodes[0], nodes[1]));
+    }
+    let mut forces: Vec<Box<dyn Force>> = parts.forces(&m);
+    let free_nodes: Vec<usize> = parts.guides.iter().flat_map(|g| (2..=g.elements).map(move |j| g.node(j))).collect();
+    forces.push(Box::new(HeadContact {
+        particles: free_nodes,
+        head,
+        radius: head.radius + wisp,
+        stiffness: p.real("k_head"),
+        friction: p.real("mu_head"),
+        epsilon: p.real("epsilon"),
+    }));
+    let mut segments = Vec::new();
+    let mut strand = Vec::new();
+    for (k, g) in parts.guides.iter().enumerate() {
+        for j in 0..g.elements {
+            segments.push([g.node(j), g.node(j + 1)]);
+            strand.push(k);
+        }
+    }
+    let contact = StrandContact::new(segments, strand, 2.0 * wisp, wisp, 1.5 * c.dl, p.real("k_hair"), p.real("mu_hair"), p.real("epsilon"), 8);
+    contact.refresh(&parts.y0, &vec![0.0; parts.y0.len()]);
+    forces.push(Box::new(contact.clone()));
+    let n = parts.y0.len();
+    let script = HeadScript { head, roots: script_roots, contact: contact.clone() };
+    let model = Model::new("head", p.pairs(), parts.y0.clone(), vec![0.0; n], Box::new(LumpedMass { diagonal: parts.diagonal.clone() }), forces, parts.fixed.clone(), 3)?
+        .with_kinematics(Box::new(script));
+    let scene = HeadScene { head, guides: parts.guides, roots, wisp_radius: wisp, length: c.length, contact };
+    Ok((model, scene))
+}
+
+/// Build the model (catalogue entry).
+pub fn build(p: &Params) -> Result<Model> {
+    build_scene(p).map(|(m, _)| m)
+}
