@@ -342,3 +342,23 @@ fn simulate_and_static_report_the_tip_of_a_super_helix() {
     assert!(eq.x[..15].iter().zip(&eq.x[15..]).all(|(a, b)| a == b));
     assert!(strand::tip(&m2, &eq.x).unwrap()[2] < 0.0);
 }
+
+#[test]
+fn the_strand_experiment_writes_its_figures_and_tables() {
+    use pbm_testbed::experiments::strand::{run, Options};
+    let dir = std::env::temp_dir().join(format!("pbm-strand-experiment-{}", std::process::id()));
+    let report = run(&Options::tiny(), &dir).expect("experiment runs");
+    for f in &report.figures {
+        assert!(dir.join(format!("{}.png", f.file)).exists(), "{}", f.file);
+    }
+    let helix = std::fs::read_to_string(dir.join("strand/natural_helix.csv")).unwrap();
+    for line in helix.lines().skip(1) {
+        let err: f64 = line.split(',').nth(1).unwrap().parse().unwrap();
+        assert!(err < 1e-13, "natural helix radius error {err}");
+    }
+    let cant = std::fs::read_to_string(dir.join("strand/cantilever.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = cant.lines().skip(1).map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
+    // Halving Δl divides the Super-Helix's error by 4 (second order) and the rod's by ~2.
+    assert!((rows[0][2] / rows[1][2] - 4.0).abs() < 0.1 && rows[1][1] > rows[1][2], "{rows:?}");
+    std::fs::remove_dir_all(&dir).ok();
+}
