@@ -30,16 +30,28 @@ static GLOBAL: Counting = Counting;
 fn steps_allocate_nothing_after_the_first() {
     // one test function: the counter is global, so no other test may run concurrently
     let mut failures = Vec::new();
-    for info in models::CATALOGUE {
-        let m = models::build_small(info).unwrap();
+    // Every catalogue model's small instance, plus the Super-Helix strand (not the default kind),
+    // started curved so that its mass matrix is regular (a straight strand's twist moves nothing).
+    let mut cases: Vec<(String, pbm_testbed::Model)> =
+        models::CATALOGUE.iter().map(|info| (info.name.to_string(), models::build_small(info).unwrap())).collect();
+    let sh = [("kind", "super-helix"), ("elements", "3"), ("strands", "2"), ("damping", "0.3"), ("curvature", "30")];
+    let mut m = models::build("strand", &sh.map(|(k, v)| (k.to_string(), v.to_string()))).unwrap();
+    m.y0.iter_mut().enumerate().for_each(|(i, q)| *q = [10.0, 20.0, 30.0][i % 3]);
+    cases.push(("strand kind=super-helix".into(), m));
+    for (label, m) in &cases {
+        let m = &*m;
         for &name in &integrators::NAMES {
             for solver in ["auto", "dense-lu", "sparse-cholesky", "sparse-lu", "cg"] {
                 if m.ndof() > 300 && solver == "dense-lu" {
                     continue;
                 }
                 let integ = integrators::by_name(name, NewtonSettings::default()).unwrap();
-                let mut ws = Workspace::new(&m, solver).unwrap();
-                integ.prepare(&m, &mut ws).unwrap();
+                let mut ws = Workspace::new(m, solver).unwrap();
+                if integ.prepare(m, &mut ws).is_err() {
+                    // a typed refusal (the first-order form needs a diagonal mass): nothing runs
+                    assert!(m.mass.lumped().is_none(), "{label}/{name}: only non-diagonal masses are refused");
+                    continue;
+                }
                 let mut s = State::initial(&m);
                 let h = if integ.implicit() { 1e-3 } else { 1e-4 };
                 // the first steps may build lazily (e.g. a Cholesky → LU fallback); then none
@@ -53,7 +65,7 @@ fn steps_allocate_nothing_after_the_first() {
                 }
                 let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
                 if ok && allocated > 0 {
-                    failures.push(format!("{}/{name}/{solver}: {allocated} allocations in 10 steps", info.name));
+                    failures.push(format!("{label}/{name}/{solver}: {allocated} allocations in 10 steps"));
                 }
             }
         }
