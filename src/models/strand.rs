@@ -1,5 +1,5 @@
 //! `strand`: one hair strand clamped at the origin with its tangent along `+x`, under gravity
-//! `(0, 0, −g)`. `kind=super-helix` (the default) is a Super-Helix (Bertails et al. 2006; built by
+//! `(0, 0, −g)`. `kind=super-helix` is a Super-Helix (Bertails et al. 2006, built by
 //! [`super::strand_super_helix`]); `kind=rod` is a discrete elastic rod (Bergou et al. 2008).
 //!
 //! **State layout (`kind=rod`, `N = elements`):** `y = [x₀, …, x_N, θ₀, …, θ_{N−1}]`: the `N+1`
