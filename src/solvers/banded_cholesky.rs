@@ -34,6 +34,14 @@ pub struct BandedCholesky {
     slots: Vec<usize>,
     /// Padded work vector of the triangular solves (`n + w` entries).
     z: Vec<f64>,
+    /// Two chains (see [`Split`]) or one.
+    split: Option<Split>,
+    /// The bottom chain's columns of `L` (reversed matrix, layout of `factor`).
+    factor_rev: Vec<f64>,
+    /// The separator's `L_S` and `1/d`, row-major `b×b`.
+    sep: Vec<f64>,
+    /// The bottom chain's work vector (`nb + w` entries).
+    zr: Vec<f64>,
     factored: bool,
 }
 
@@ -55,80 +63,250 @@ fn not_positive_definite(row: usize, pivot: f64) -> PbmError {
     }
 }
 
-/// `LDLᵀ` of the band `a` (width `W = b + 1`, layout of [`BandedCholesky`]) into `f`, with the
-/// window `win[p][q] = A[j + p, j + q]` (all updates from columns `< j` applied) held in
-/// registers. Eliminating column `j`: `d = win[0][0]`, `l_p = win[p][0]/d`, then
-/// `win[p][q] −= l_p·win[q][0]`, shift the window by one and load row `j + W` from the band.
-/// `Err((row, pivot))` at the first pivot that is not positive and finite.
-fn factor_window<const W: usize>(a: &[f64], f: &mut [f64], n: usize) -> std::result::Result<(), (usize, f64)> {
+/// One elimination step of the window `win[p][q] = A[j + p, j + q]` (all updates from columns
+/// `< j` applied): `d = win[0][0]`, `l_p = win[p][0]/d` into `col` (with `1/d` at `col[0]`), then
+/// the shifted window `win[p][q] − l_p·win[q][0]` with `entering` as its last row. `Err(d)` if the
+/// pivot is not positive and finite.
+#[inline(always)]
+fn eliminate<const W: usize>(win: &mut [[f64; W]; W], col: &mut [f64], entering: [f64; W]) -> std::result::Result<(), f64> {
+    let d = win[0][0];
+    if !(d > 0.0 && d.is_finite()) {
+        return Err(d);
+    }
+    let inv = 1.0 / d;
+    let col = &mut col[..W];
+    col[0] = inv;
+    let mut next = [[0.0f64; W]; W];
+    for p in 1..W {
+        let l = win[p][0] * inv;
+        col[p] = l;
+        for q in 1..=p {
+            next[p - 1][q - 1] = win[p][q] - l * win[q][0];
+        }
+    }
+    // the next pivot, A[j+1, j+1] − A[j+1, j]²/d: the square is off the division's path
+    if W > 1 {
+        next[0][0] = win[1][1] - (win[1][0] * win[1][0]) * inv;
+    }
+    next[W - 1] = entering;
+    *win = next;
+    Ok(())
+}
+
+/// Walking down the band: the window at column 0, and row `j + W` (entering after column `j`):
+/// `A[j + W, j + 1 + q]` sits in column `j + 1 + q` at offset `W − 1 − q`.
+#[inline(always)]
+fn down_start<const W: usize>(a: &[f64]) -> [[f64; W]; W] {
     let mut win = [[0.0f64; W]; W];
     for (p, row) in win.iter_mut().enumerate() {
         for (q, x) in row.iter_mut().enumerate().take(p + 1) {
             *x = a[q * W + (p - q)];
         }
     }
+    win
+}
+
+#[inline(always)]
+fn down_row<const W: usize>(a: &[f64], j: usize) -> [f64; W] {
+    let base = (j + 1) * W + (W - 1);
+    let e = &a[base..=base + (W - 1) * (W - 1)];
+    std::array::from_fn(|q| e[q * (W - 1)])
+}
+
+/// Walking up the band = down the reversed matrix `R[i, k] = A[n−1−i, n−1−k]`: its window at
+/// column 0, and its row `j + W`, which is column `n − 1 − j − W` of `A`'s lower band backwards.
+#[inline(always)]
+fn up_start<const W: usize>(a: &[f64], n: usize) -> [[f64; W]; W] {
+    let mut win = [[0.0f64; W]; W];
+    for (p, row) in win.iter_mut().enumerate() {
+        for (q, x) in row.iter_mut().enumerate().take(p + 1) {
+            *x = a[(n - 1 - p) * W + (p - q)];
+        }
+    }
+    win
+}
+
+#[inline(always)]
+fn up_row<const W: usize>(a: &[f64], n: usize, j: usize) -> [f64; W] {
+    let r = n - 1 - j - W;
+    let e = &a[r * W..r * W + W];
+    std::array::from_fn(|q| e[W - 1 - q])
+}
+
+/// `LDLᵀ` of the band `a` (width `W = b + 1`, layout of [`BandedCholesky`]) into `f`, one
+/// window sliding down all `n` columns. `Err((row, pivot))` at the first bad pivot.
+fn factor_window<const W: usize>(a: &[f64], f: &mut [f64], n: usize) -> std::result::Result<(), (usize, f64)> {
+    let mut win = down_start::<W>(a);
     for (j, col) in f.chunks_exact_mut(W).take(n).enumerate() {
-        let d = win[0][0];
-        if !(d > 0.0 && d.is_finite()) {
-            return Err((j, d));
-        }
-        let inv = 1.0 / d;
-        col[0] = inv;
-        let mut next = [[0.0f64; W]; W];
-        for p in 1..W {
-            let l = win[p][0] * inv;
-            col[p] = l;
-            for q in 1..=p {
-                next[p - 1][q - 1] = win[p][q] - l * win[q][0];
-            }
-        }
-        // the next pivot, A[j+1, j+1] − A[j+1, j]²/d: the square is off the division's path
-        if W > 1 {
-            next[0][0] = win[1][1] - (win[1][0] * win[1][0]) * inv;
-        }
-        // row j + W enters: A[j + W, j + 1 + q] sits in column j + 1 + q at offset W − 1 − q
-        let base = (j + 1) * W + (W - 1);
-        let entering = &a[base..=base + (W - 1) * (W - 1)];
-        for q in 0..W {
-            next[W - 1][q] = entering[q * (W - 1)];
-        }
-        win = next;
+        eliminate(&mut win, col, down_row::<W>(a, j)).map_err(|d| (j, d))?;
     }
     Ok(())
 }
 
-/// `z ← A⁻¹·z` with the factor `f` of width `W`: `L·y = z` forwards, then `Lᵀ·x = D⁻¹·y`
-/// backwards, each with the `b` most recent unknowns in registers (`z` has `W` padding zeros).
-fn solve_window<const W: usize>(f: &[f64], z: &mut [f64], n: usize) {
-    // forwards by columns: pending[p] = z[j + p] with the updates from columns < j applied
-    let mut pending = [0.0f64; W];
-    pending[..W].copy_from_slice(&z[..W]);
-    for j in 0..n {
-        let col = &f[j * W..j * W + W];
-        let zj = pending[0];
-        z[j] = zj;
-        let mut next = [0.0f64; W];
-        for p in 1..W {
-            next[p - 1] = pending[p] - col[p] * zj;
-        }
-        next[W - 1] = z[j + W];
-        pending = next;
+/// The split of a two-chain factorisation: `m` top columns `0..m` eliminated downwards, `nb`
+/// bottom columns `n−nb..n` eliminated upwards (at the same time: two independent dependency
+/// chains), and the `b` separator columns `m..m+b` between them factorised last as a dense
+/// block. A symmetric permutation of `A` (one level of nested dissection), so the factor is as
+/// stable as the plain one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Split {
+    m: usize,
+    nb: usize,
+}
+
+/// Two-chain `LDLᵀ`: top columns into `f` (layout as [`factor_window`]), bottom columns of the
+/// reversed matrix into `fr`, the separator's dense `L_S` (below the diagonal) and `1/d` (on it)
+/// row-major `b×b` into `sep`.
+fn factor_split<const W: usize>(
+    a: &[f64],
+    f: &mut [f64],
+    fr: &mut [f64],
+    sep: &mut [f64],
+    n: usize,
+    Split { m, nb }: Split,
+) -> std::result::Result<(), (usize, f64)> {
+    let b = W - 1;
+    let mut top = down_start::<W>(a);
+    let mut bot = up_start::<W>(a, n);
+    let lead = m - nb; // 0 or 1: the top chain's extra column goes first
+    for j in 0..lead {
+        eliminate(&mut top, &mut f[j * W..], down_row::<W>(a, j)).map_err(|d| (j, d))?;
     }
-    // backwards by rows of Lᵀ: recent[p] = x[j + 1 + p]
+    for k in 0..nb {
+        let j = k + lead;
+        eliminate(&mut top, &mut f[j * W..], down_row::<W>(a, j)).map_err(|d| (j, d))?;
+        eliminate(&mut bot, &mut fr[k * W..], up_row::<W>(a, n, k)).map_err(|d| (n - 1 - k, d))?;
+    }
+    // S = A_SS − (top Schur complement) − (bottom Schur complement); both windows start from A_SS.
+    // Separator row i is row m + i of A, top window row i, bottom window row b − 1 − i.
+    let sep = &mut sep[..b * b];
+    for i in 0..b {
+        for k in 0..=i {
+            let a_ss = a[(m + k) * W + (i - k)];
+            sep[i * b + k] = top[i][k] - (a_ss - bot[b - 1 - k][b - 1 - i]);
+        }
+    }
+    // dense LDLᵀ of S in place (right-looking), lower triangle
+    for k in 0..b {
+        let d = sep[k * b + k];
+        if !(d > 0.0 && d.is_finite()) {
+            return Err((m + k, d));
+        }
+        let inv = 1.0 / d;
+        sep[k * b + k] = inv;
+        for i in k + 1..b {
+            let lik = sep[i * b + k] * inv;
+            for c in k + 1..=i {
+                sep[i * b + c] -= lik * sep[c * b + k];
+            }
+        }
+        for i in k + 1..b {
+            sep[i * b + k] *= inv;
+        }
+    }
+    Ok(())
+}
+
+/// One forward step `L·y = z` by columns: `pending[p] = z[j + p]` with the updates from columns
+/// `< j` applied; returns `y_j` and shifts in `entering = z[j + W]`.
+#[inline(always)]
+fn forward_step<const W: usize>(pending: &mut [f64; W], col: &[f64], entering: f64) -> f64 {
+    let col = &col[..W];
+    let yj = pending[0];
+    let mut next = [0.0f64; W];
+    for p in 1..W {
+        next[p - 1] = pending[p] - col[p] * yj;
+    }
+    next[W - 1] = entering;
+    *pending = next;
+    yj
+}
+
+/// One backward step `Lᵀ·x = D⁻¹·y` by rows of `Lᵀ`: `recent[p] = x[j + 1 + p]`; returns `x_j`
+/// and shifts it in.
+#[inline(always)]
+fn backward_step<const W: usize>(recent: &mut [f64; W], col: &[f64], yj: f64) -> f64 {
+    let col = &col[..W];
+    // the far terms first: only the x[j+1] term waits on the previous row
+    let mut far = 0.0;
+    for p in 2..W {
+        far += col[p] * recent[p - 1];
+    }
+    let xj = if W > 1 { yj * col[0] - far - col[1] * recent[0] } else { yj * col[0] };
+    for p in (1..W).rev() {
+        recent[p] = recent[p - 1];
+    }
+    recent[0] = xj;
+    xj
+}
+
+/// `z ← A⁻¹·z` with the single-chain factor `f` of width `W` (`z` has `W` padding zeros).
+fn solve_window<const W: usize>(f: &[f64], z: &mut [f64], n: usize) {
+    let mut pending: [f64; W] = std::array::from_fn(|p| z[p]);
+    for j in 0..n {
+        z[j] = forward_step(&mut pending, &f[j * W..], z[j + W]);
+    }
     let mut recent = [0.0f64; W];
     for j in (0..n).rev() {
-        let col = &f[j * W..j * W + W];
-        // the far terms first: only the x[j+1] term waits on the previous row
-        let mut far = 0.0;
-        for p in 2..W {
-            far += col[p] * recent[p - 1];
+        z[j] = backward_step(&mut recent, &f[j * W..], z[j]);
+    }
+}
+
+/// `x = A⁻¹·rhs` with the two-chain factor: `z` holds `rhs` (padded), `zr` is scratch for the
+/// bottom chain (reversed, `nb + W` entries); both chains walk in lockstep, the separator between.
+#[allow(clippy::too_many_arguments)]
+fn solve_split<const W: usize>(
+    f: &[f64],
+    fr: &[f64],
+    sep: &[f64],
+    z: &mut [f64],
+    zr: &mut [f64],
+    x: &mut [f64],
+    n: usize,
+    Split { m, nb }: Split,
+) {
+    let b = W - 1;
+    let lead = m - nb;
+    for (k, r) in zr[..nb].iter_mut().enumerate() {
+        *r = z[n - 1 - k];
+    }
+    zr[nb..].iter_mut().for_each(|r| *r = 0.0); // the separator rows get only the bottom's updates
+    let mut top: [f64; W] = std::array::from_fn(|p| z[p]);
+    let mut bot: [f64; W] = std::array::from_fn(|p| zr[p]);
+    for j in 0..lead {
+        z[j] = forward_step(&mut top, &f[j * W..], z[j + W]);
+    }
+    for k in 0..nb {
+        let j = k + lead;
+        z[j] = forward_step(&mut top, &f[j * W..], z[j + W]);
+        zr[k] = forward_step(&mut bot, &fr[k * W..], zr[k + W]);
+    }
+    // separator: L_S·D_S·L_Sᵀ·x_S = (rhs_S and both chains' updates)
+    let mut xs = [0.0f64; W];
+    for i in 0..b {
+        let mut y = top[i] + bot[b - 1 - i];
+        for k in 0..i {
+            y -= sep[i * b + k] * xs[k];
         }
-        let xj = if W > 1 { z[j] * col[0] - far - col[1] * recent[0] } else { z[j] * col[0] };
-        z[j] = xj;
-        for p in (1..W).rev() {
-            recent[p] = recent[p - 1];
+        xs[i] = y;
+    }
+    for i in (0..b).rev() {
+        let mut v = xs[i] * sep[i * b + i];
+        for k in i + 1..b {
+            v -= sep[k * b + i] * xs[k];
         }
-        recent[0] = xj;
+        xs[i] = v;
+    }
+    x[m..m + b].copy_from_slice(&xs[..b]);
+    let mut top: [f64; W] = std::array::from_fn(|p| if p < b { xs[p] } else { 0.0 });
+    let mut bot: [f64; W] = std::array::from_fn(|p| if p < b { xs[b - 1 - p] } else { 0.0 });
+    for k in (0..nb).rev() {
+        let j = k + lead;
+        x[j] = backward_step(&mut top, &f[j * W..], z[j]);
+        x[n - 1 - k] = backward_step(&mut bot, &fr[k * W..], zr[k]);
+    }
+    for j in (0..lead).rev() {
+        x[j] = backward_step(&mut top, &f[j * W..], z[j]);
     }
 }
 
@@ -173,19 +351,22 @@ fn solve_any(f: &[f64], z: &mut [f64], n: usize, w: usize) {
     }
 }
 
-/// Run `$f::<W>(args)` for the band width `W = $w` when it is below 16, else `$any(args, w)`.
+/// `$f::<W>(args)` for the band width `W = $w` when it is below 16, else `$other`.
 macro_rules! by_width {
-    ($w:expr, $f:ident, $any:ident, $($arg:expr),*) => {
+    ($w:expr, $f:ident ($($arg:expr),*), $other:expr) => {
         match $w {
             1 => $f::<1>($($arg),*), 2 => $f::<2>($($arg),*), 3 => $f::<3>($($arg),*),
             4 => $f::<4>($($arg),*), 5 => $f::<5>($($arg),*), 6 => $f::<6>($($arg),*),
             7 => $f::<7>($($arg),*), 8 => $f::<8>($($arg),*), 9 => $f::<9>($($arg),*),
             10 => $f::<10>($($arg),*), 11 => $f::<11>($($arg),*), 12 => $f::<12>($($arg),*),
             13 => $f::<13>($($arg),*), 14 => $f::<14>($($arg),*), 15 => $f::<15>($($arg),*),
-            w => $any($($arg),*, w),
+            _ => $other,
         }
     };
 }
+
+/// Widths with a register-window kernel.
+const MAX_WINDOW: usize = 15;
 
 impl BandedCholesky {
     /// Factorise the band now in `values`.
@@ -195,8 +376,15 @@ impl BandedCholesky {
             return Err(super::not_analyzed(NAME));
         }
         let (n, w) = (self.n, self.b + 1);
-        by_width!(w, factor_window, factor_any, &self.values, &mut self.factor, n)
-            .map_err(|(row, pivot)| not_positive_definite(row, pivot))?;
+        let (a, f) = (&self.values, &mut self.factor);
+        match self.split {
+            Some(split) => {
+                let (fr, sep) = (&mut self.factor_rev, &mut self.sep);
+                by_width!(w, factor_split(a, f, fr, sep, n, split), unreachable!("split only for narrow bands"))
+            }
+            None => by_width!(w, factor_window(a, f, n), factor_any(a, f, n, w)),
+        }
+        .map_err(|(row, pivot)| not_positive_definite(row, pivot))?;
         self.factored = true;
         Ok(())
     }
@@ -216,6 +404,15 @@ impl LinearSolver for BandedCholesky {
         self.values = vec![0.0; (a.n + w) * w];
         self.factor = vec![0.0; (a.n + w) * w];
         self.z = vec![0.0; a.n + w];
+        // two chains when each gets at least a few windows' worth of columns
+        self.split = (w <= MAX_WINDOW && a.n >= 4 * w).then(|| {
+            let nb = (a.n - self.b) / 2;
+            Split { m: a.n - self.b - nb, nb }
+        });
+        let nb = self.split.map_or(0, |s| s.nb);
+        self.factor_rev = vec![0.0; (nb + w) * w];
+        self.zr = vec![0.0; nb + w];
+        self.sep = vec![0.0; self.b * self.b];
         self.slots = vec![NO_SLOT; a.nnz()];
         for j in 0..a.n {
             for k in a.col_ptr[j]..a.col_ptr[j + 1] {
@@ -253,11 +450,19 @@ impl LinearSolver for BandedCholesky {
     fn solve(&mut self, _a: &CscMatrix, rhs: &[f64], x: &mut [f64]) -> Result<SolveInfo> {
         super::check_solve(NAME, self.n, self.factored, rhs, x)?;
         let (n, w) = (self.n, self.b + 1);
-        let z = &mut self.z;
+        let (f, z) = (&self.factor, &mut self.z);
         z[..n].copy_from_slice(rhs);
         z[n..].iter_mut().for_each(|v| *v = 0.0);
-        by_width!(w, solve_window, solve_any, &self.factor, z, n);
-        x.copy_from_slice(&z[..n]);
+        match self.split {
+            Some(split) => {
+                let (fr, sep, zr) = (&self.factor_rev, &self.sep, &mut self.zr);
+                by_width!(w, solve_split(f, fr, sep, z, zr, x, n, split), unreachable!("split only for narrow bands"));
+            }
+            None => {
+                by_width!(w, solve_window(f, z, n), solve_any(f, z, n, w));
+                x.copy_from_slice(&z[..n]);
+            }
+        }
         Ok(SolveInfo { iterations: 0 })
     }
 }
@@ -308,12 +513,13 @@ mod tests {
 
     #[test]
     fn every_width_kernel_and_the_wide_fallback_agree_with_dense_lu() {
-        // widths 1..=15 take the register-window kernels, 16 and 20 the general loop; the
-        // matrices are short (n < 2w for some) so the padding at the end is exercised too.
+        // widths 1..=15 take the register-window kernels, 20 the general loop; n < 4w is one
+        // chain (short ones exercise the padding at the end), n ≥ 4w two chains and a
+        // separator, with an even and an odd number of columns around the separator.
         // Diagonal 4b + 4 > the sum of |off-diagonals| (< 2·1.3·Σ 1/(1+d) < 1.3·b + 1.3): κ < 10,
         // error ≲ κ·n·ε ≈ 1e-13.
         for b in (0..=15).chain([19]) {
-            for n in [1, b + 1, 2 * b + 3, 40] {
+            for n in [1, b + 1, 2 * b + 3, 4 * b + 4, 4 * b + 5, 61] {
                 let a = banded(n, b, 4.0 * b as f64 + 4.0);
                 let xe: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).cos()).collect();
                 let mut rhs = vec![0.0; n];
@@ -321,6 +527,7 @@ mod tests {
                 let dense = a.to_dense().lu().solve(&nalgebra::DVector::from_column_slice(&rhs)).unwrap();
                 let mut s = BandedCholesky::default();
                 s.analyze(&a).unwrap();
+                assert_eq!(s.split.is_some(), b < MAX_WINDOW && n >= 4 * (b + 1), "b = {b}, n = {n}");
                 s.factor(&a).unwrap();
                 let mut x = vec![0.0; n];
                 s.solve(&a, &rhs, &mut x).unwrap();
@@ -352,13 +559,14 @@ mod tests {
 
     #[test]
     fn an_indefinite_matrix_is_an_error() {
-        for b in [5, 20] {
+        // n = 40, b = 5: top chain rows 0..18, separator 18..23, bottom chain 23..40; b = 20: one chain
+        for (b, row) in [(5, 7), (5, 20), (5, 35), (20, 7), (20, 35)] {
             let mut a = banded(40, b, 12.0);
-            let d = a.diag_idx[7];
+            let d = a.diag_idx[row];
             a.values[d] = -3.0;
             let mut s = BandedCholesky::default();
             s.analyze(&a).unwrap();
-            assert!(matches!(s.factor(&a), Err(PbmError::LinearSolveFailed { .. })), "b = {b}");
+            assert!(matches!(s.factor(&a), Err(PbmError::LinearSolveFailed { .. })), "b = {b}, row {row}");
             assert!(s.solve(&a, &[0.0; 40], &mut [0.0; 40]).is_err(), "solve after a failed factor");
         }
     }
