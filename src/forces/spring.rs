@@ -113,10 +113,13 @@ fn spring_terms(s: &Spring, y: &[f64], v: &[f64]) -> Option<(Vector3<f64>, Matri
     if l <= f64::MIN_POSITIVE {
         return None; // coincident ends: direction undefined, no force
     }
-    let n = d / l;
+    // one division per spring (the loop's latency is sqrt → division → blocks)
+    let inv_l = 1.0 / l;
+    let n = d * inv_l;
     let nn = n * n.transpose();
     // −k·[d̂d̂ᵀ + (1 − L/ℓ)·(I − d̂d̂ᵀ)] = −k·(1 − L/ℓ)·I − k·(L/ℓ)·d̂d̂ᵀ
-    let mut kx = Matrix3::from_diagonal_element(-s.k * (1.0 - s.rest / l)) - (s.k * s.rest / l) * nn;
+    let ratio = s.rest * inv_l;
+    let mut kx = Matrix3::from_diagonal_element(-s.k * (1.0 - ratio)) - (s.k * ratio) * nn;
     let mut f = -s.k * (l - s.rest) * n;
     let mut kv = Matrix3::zeros();
     if s.damping != 0.0 {
@@ -124,7 +127,7 @@ fn spring_terms(s: &Spring, y: &[f64], v: &[f64]) -> Option<(Vector3<f64>, Matri
         let un = u.dot(&n);
         let p = Matrix3::identity() - nn;
         f -= s.damping * un * n;
-        kx -= (s.damping / l) * (n * (u.transpose() * p) + un * p);
+        kx -= (s.damping * inv_l) * (n * (u.transpose() * p) + un * p);
         kv = -s.damping * nn;
     }
     Some((f, kx, kv))

@@ -36,12 +36,12 @@ pub struct BandedCholesky {
     z: Vec<f64>,
     /// Two chains (see [`Split`]) or one.
     split: Option<Split>,
-    /// The bottom chain's columns of `L` (reversed matrix, layout of `factor`).
-    factor_rev: Vec<f64>,
-    /// The separator's `L_S` and `1/d`, row-major `b×b`.
+    /// The two chains' columns of `1/d` and `L`, side by side (`(m + w)·w` pairs).
+    factor_pairs: Vec<Pair>,
+    /// The separator's `L_S` and `1/d`, row-major `s×s`.
     sep: Vec<f64>,
-    /// The bottom chain's work vector (`nb + w` entries).
-    zr: Vec<f64>,
+    /// The two chains' work vector (`m + w` pairs).
+    zp: Vec<Pair>,
     factored: bool,
 }
 
@@ -63,20 +63,91 @@ fn not_positive_definite(row: usize, pivot: f64) -> PbmError {
     }
 }
 
+/// A number the kernels run on: `f64` for one chain, [`Pair`] for two chains in the two lanes
+/// of one SIMD register.
+trait Lane: Copy + std::ops::Mul<Output = Self> + std::ops::Sub<Output = Self> + std::ops::Add<Output = Self> {
+    const ZERO: Self;
+    fn recip(self) -> Self;
+    /// The first lane whose value is not a valid pivot (positive and finite), with that value.
+    fn bad_pivot(self) -> Option<(usize, f64)>;
+}
+
+impl Lane for f64 {
+    const ZERO: f64 = 0.0;
+    #[inline(always)]
+    fn recip(self) -> f64 {
+        1.0 / self
+    }
+    #[inline(always)]
+    fn bad_pivot(self) -> Option<(usize, f64)> {
+        (!(self > 0.0 && self.is_finite())).then_some((0, self))
+    }
+}
+
+/// Two chains' numbers side by side: lane 0 the top chain, lane 1 the bottom chain. Plain
+/// element-wise arithmetic, which the compiler maps to packed SSE2 instructions.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[repr(C, align(16))]
+struct Pair([f64; 2]);
+
+impl std::ops::Mul for Pair {
+    type Output = Pair;
+    #[inline(always)]
+    fn mul(self, o: Pair) -> Pair {
+        Pair([self.0[0] * o.0[0], self.0[1] * o.0[1]])
+    }
+}
+impl std::ops::Sub for Pair {
+    type Output = Pair;
+    #[inline(always)]
+    fn sub(self, o: Pair) -> Pair {
+        Pair([self.0[0] - o.0[0], self.0[1] - o.0[1]])
+    }
+}
+impl std::ops::Add for Pair {
+    type Output = Pair;
+    #[inline(always)]
+    fn add(self, o: Pair) -> Pair {
+        Pair([self.0[0] + o.0[0], self.0[1] + o.0[1]])
+    }
+}
+impl Lane for Pair {
+    const ZERO: Pair = Pair([0.0; 2]);
+    #[inline(always)]
+    fn recip(self) -> Pair {
+        Pair([1.0 / self.0[0], 1.0 / self.0[1]])
+    }
+    #[inline(always)]
+    fn bad_pivot(self) -> Option<(usize, f64)> {
+        let ok = |d: f64| d > 0.0 && d.is_finite();
+        if ok(self.0[0]) & ok(self.0[1]) {
+            None
+        } else if !ok(self.0[0]) {
+            Some((0, self.0[0]))
+        } else {
+            Some((1, self.0[1]))
+        }
+    }
+}
+
 /// One elimination step of the window `win[p][q] = A[j + p, j + q]` (all updates from columns
 /// `< j` applied): `d = win[0][0]`, `l_p = win[p][0]/d` into `col` (with `1/d` at `col[0]`), then
-/// the shifted window `win[p][q] − l_p·win[q][0]` with `entering` as its last row. `Err(d)` if the
-/// pivot is not positive and finite.
+/// the shifted window `win[p][q] − l_p·win[q][0]` with `entering` as its last row.
+/// `Err((lane, d))` if a pivot is not positive and finite.
 #[inline(always)]
-fn eliminate<const W: usize>(win: &mut [[f64; W]; W], col: &mut [f64], entering: [f64; W]) -> std::result::Result<(), f64> {
+fn eliminate<T: Lane, const W: usize>(
+    win: &mut [[T; W]; W],
+    col: &mut [T],
+    entering: [T; W],
+) -> std::result::Result<(), (usize, f64)> {
     let d = win[0][0];
-    if !(d > 0.0 && d.is_finite()) {
-        return Err(d);
+    if let Some(bad) = d.bad_pivot() {
+        return Err(bad);
     }
-    let inv = 1.0 / d;
+    let inv = d.recip();
     let col = &mut col[..W];
     col[0] = inv;
-    let mut next = [[0.0f64; W]; W];
+    let mut next = [[T::ZERO; W]; W];
     for p in 1..W {
         let l = win[p][0] * inv;
         col[p] = l;
@@ -138,70 +209,59 @@ fn up_row<const W: usize>(a: &[f64], n: usize, j: usize) -> [f64; W] {
 fn factor_window<const W: usize>(a: &[f64], f: &mut [f64], n: usize) -> std::result::Result<(), (usize, f64)> {
     let mut win = down_start::<W>(a);
     for (j, col) in f.chunks_exact_mut(W).take(n).enumerate() {
-        eliminate(&mut win, col, down_row::<W>(a, j)).map_err(|d| (j, d))?;
+        eliminate(&mut win, col, down_row::<W>(a, j)).map_err(|(_, d)| (j, d))?;
     }
     Ok(())
 }
 
-/// The split of a two-chain factorisation: `m` top columns `0..m` eliminated downwards, `nb`
-/// bottom columns `n−nb..n` eliminated upwards (at the same time: two independent dependency
-/// chains), and the `b` separator columns `m..m+b` between them factorised last as a dense
-/// block. A symmetric permutation of `A` (one level of nested dissection), so the factor is as
-/// stable as the plain one.
+/// The split of a two-chain factorisation: `m` top columns `0..m` eliminated downwards and as
+/// many bottom columns `n−m..n` eliminated upwards, at the same time in the two lanes of a SIMD
+/// register (two independent dependency chains for the price of one), and the `s = n − 2m`
+/// separator columns between them (`s = b` or `b + 1`, enough to decouple the two) factorised
+/// last as a dense block. A symmetric permutation of `A` (one level of nested dissection), so the
+/// factor is as stable as the plain one.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Split {
     m: usize,
-    nb: usize,
+    s: usize,
 }
 
-/// Two-chain `LDLᵀ`: top columns into `f` (layout as [`factor_window`]), bottom columns of the
-/// reversed matrix into `fr`, the separator's dense `L_S` (below the diagonal) and `1/d` (on it)
-/// row-major `b×b` into `sep`.
-fn factor_split<const W: usize>(
-    a: &[f64],
-    f: &mut [f64],
-    fr: &mut [f64],
-    sep: &mut [f64],
-    n: usize,
-    Split { m, nb }: Split,
-) -> std::result::Result<(), (usize, f64)> {
-    let b = W - 1;
-    let mut top = down_start::<W>(a);
-    let mut bot = up_start::<W>(a, n);
-    let lead = m - nb; // 0 or 1: the top chain's extra column goes first
-    for j in 0..lead {
-        eliminate(&mut top, &mut f[j * W..], down_row::<W>(a, j)).map_err(|d| (j, d))?;
+/// Two-chain `LDLᵀ`: column `k` of both chains into `fp[k·W ..]` (lane 0: column `k` of `A`,
+/// lane 1: column `k` of the reversed matrix), the separator's dense `L_S` (below the diagonal)
+/// and `1/d` (on it) row-major `s×s` into `sep`.
+fn factor_split<const W: usize>(a: &[f64], fp: &mut [Pair], sep: &mut [f64], n: usize, Split { m, s }: Split) -> std::result::Result<(), (usize, f64)> {
+    let (top, bot) = (down_start::<W>(a), up_start::<W>(a, n));
+    let mut win: [[Pair; W]; W] = std::array::from_fn(|p| std::array::from_fn(|q| Pair([top[p][q], bot[p][q]])));
+    for (k, col) in fp.chunks_exact_mut(W).take(m).enumerate() {
+        let (t, b) = (down_row::<W>(a, k), up_row::<W>(a, n, k));
+        eliminate(&mut win, col, std::array::from_fn(|q| Pair([t[q], b[q]])))
+            .map_err(|(lane, d)| (if lane == 0 { k } else { n - 1 - k }, d))?;
     }
-    for k in 0..nb {
-        let j = k + lead;
-        eliminate(&mut top, &mut f[j * W..], down_row::<W>(a, j)).map_err(|d| (j, d))?;
-        eliminate(&mut bot, &mut fr[k * W..], up_row::<W>(a, n, k)).map_err(|d| (n - 1 - k, d))?;
-    }
-    // S = A_SS − (top Schur complement) − (bottom Schur complement); both windows start from A_SS.
-    // Separator row i is row m + i of A, top window row i, bottom window row b − 1 − i.
-    let sep = &mut sep[..b * b];
-    for i in 0..b {
+    // S = A_SS − (top Schur complement) − (bottom Schur complement); both windows started from
+    // A_SS. Separator row i is row m + i of A, top window row i, bottom window row s − 1 − i.
+    let sep = &mut sep[..s * s];
+    for i in 0..s {
         for k in 0..=i {
             let a_ss = a[(m + k) * W + (i - k)];
-            sep[i * b + k] = top[i][k] - (a_ss - bot[b - 1 - k][b - 1 - i]);
+            sep[i * s + k] = win[i][k].0[0] - (a_ss - win[s - 1 - k][s - 1 - i].0[1]);
         }
     }
     // dense LDLᵀ of S in place (right-looking), lower triangle
-    for k in 0..b {
-        let d = sep[k * b + k];
-        if !(d > 0.0 && d.is_finite()) {
+    for k in 0..s {
+        let d = sep[k * s + k];
+        if let Some((_, d)) = d.bad_pivot() {
             return Err((m + k, d));
         }
         let inv = 1.0 / d;
-        sep[k * b + k] = inv;
-        for i in k + 1..b {
-            let lik = sep[i * b + k] * inv;
+        sep[k * s + k] = inv;
+        for i in k + 1..s {
+            let lik = sep[i * s + k] * inv;
             for c in k + 1..=i {
-                sep[i * b + c] -= lik * sep[c * b + k];
+                sep[i * s + c] -= lik * sep[c * s + k];
             }
         }
-        for i in k + 1..b {
-            sep[i * b + k] *= inv;
+        for i in k + 1..s {
+            sep[i * s + k] *= inv;
         }
     }
     Ok(())
@@ -210,10 +270,10 @@ fn factor_split<const W: usize>(
 /// One forward step `L·y = z` by columns: `pending[p] = z[j + p]` with the updates from columns
 /// `< j` applied; returns `y_j` and shifts in `entering = z[j + W]`.
 #[inline(always)]
-fn forward_step<const W: usize>(pending: &mut [f64; W], col: &[f64], entering: f64) -> f64 {
+fn forward_step<T: Lane, const W: usize>(pending: &mut [T; W], col: &[T], entering: T) -> T {
     let col = &col[..W];
     let yj = pending[0];
-    let mut next = [0.0f64; W];
+    let mut next = [T::ZERO; W];
     for p in 1..W {
         next[p - 1] = pending[p] - col[p] * yj;
     }
@@ -225,12 +285,12 @@ fn forward_step<const W: usize>(pending: &mut [f64; W], col: &[f64], entering: f
 /// One backward step `Lᵀ·x = D⁻¹·y` by rows of `Lᵀ`: `recent[p] = x[j + 1 + p]`; returns `x_j`
 /// and shifts it in.
 #[inline(always)]
-fn backward_step<const W: usize>(recent: &mut [f64; W], col: &[f64], yj: f64) -> f64 {
+fn backward_step<T: Lane, const W: usize>(recent: &mut [T; W], col: &[T], yj: T) -> T {
     let col = &col[..W];
     // the far terms first: only the x[j+1] term waits on the previous row
-    let mut far = 0.0;
+    let mut far = T::ZERO;
     for p in 2..W {
-        far += col[p] * recent[p - 1];
+        far = far + col[p] * recent[p - 1];
     }
     let xj = if W > 1 { yj * col[0] - far - col[1] * recent[0] } else { yj * col[0] };
     for p in (1..W).rev() {
@@ -252,61 +312,45 @@ fn solve_window<const W: usize>(f: &[f64], z: &mut [f64], n: usize) {
     }
 }
 
-/// `x = A⁻¹·rhs` with the two-chain factor: `z` holds `rhs` (padded), `zr` is scratch for the
-/// bottom chain (reversed, `nb + W` entries); both chains walk in lockstep, the separator between.
-#[allow(clippy::too_many_arguments)]
-fn solve_split<const W: usize>(
-    f: &[f64],
-    fr: &[f64],
-    sep: &[f64],
-    z: &mut [f64],
-    zr: &mut [f64],
-    x: &mut [f64],
-    n: usize,
-    Split { m, nb }: Split,
-) {
-    let b = W - 1;
-    let lead = m - nb;
-    for (k, r) in zr[..nb].iter_mut().enumerate() {
-        *r = z[n - 1 - k];
+/// `x = A⁻¹·rhs` with the two-chain factor; `zp` (`m + W` pairs) is scratch: lane 0 the top
+/// chain's unknowns, lane 1 the bottom chain's (reversed).
+fn solve_split<const W: usize>(fp: &[Pair], sep: &[f64], zp: &mut [Pair], rhs: &[f64], x: &mut [f64], Split { m, s }: Split) {
+    let n = rhs.len();
+    for (k, z) in zp[..m].iter_mut().enumerate() {
+        *z = Pair([rhs[k], rhs[n - 1 - k]]);
     }
-    zr[nb..].iter_mut().for_each(|r| *r = 0.0); // the separator rows get only the bottom's updates
-    let mut top: [f64; W] = std::array::from_fn(|p| z[p]);
-    let mut bot: [f64; W] = std::array::from_fn(|p| zr[p]);
-    for j in 0..lead {
-        z[j] = forward_step(&mut top, &f[j * W..], z[j + W]);
+    // rows past the chains: the separator's right-hand side in the top lane only (each chain
+    // adds its own updates), zero beyond it
+    for (k, z) in zp[m..].iter_mut().enumerate() {
+        *z = Pair([if k < s { rhs[m + k] } else { 0.0 }, 0.0]);
     }
-    for k in 0..nb {
-        let j = k + lead;
-        z[j] = forward_step(&mut top, &f[j * W..], z[j + W]);
-        zr[k] = forward_step(&mut bot, &fr[k * W..], zr[k + W]);
+    let mut pending: [Pair; W] = std::array::from_fn(|p| zp[p]);
+    for k in 0..m {
+        zp[k] = forward_step(&mut pending, &fp[k * W..], zp[k + W]);
     }
-    // separator: L_S·D_S·L_Sᵀ·x_S = (rhs_S and both chains' updates)
+    // separator: L_S·D_S·L_Sᵀ·x_S = rhs_S minus both chains' updates
     let mut xs = [0.0f64; W];
-    for i in 0..b {
-        let mut y = top[i] + bot[b - 1 - i];
+    for i in 0..s {
+        let mut y = pending[i].0[0] + pending[s - 1 - i].0[1];
         for k in 0..i {
-            y -= sep[i * b + k] * xs[k];
+            y -= sep[i * s + k] * xs[k];
         }
         xs[i] = y;
     }
-    for i in (0..b).rev() {
-        let mut v = xs[i] * sep[i * b + i];
-        for k in i + 1..b {
-            v -= sep[k * b + i] * xs[k];
+    for i in (0..s).rev() {
+        let mut v = xs[i] * sep[i * s + i];
+        for k in i + 1..s {
+            v -= sep[k * s + i] * xs[k];
         }
         xs[i] = v;
     }
-    x[m..m + b].copy_from_slice(&xs[..b]);
-    let mut top: [f64; W] = std::array::from_fn(|p| if p < b { xs[p] } else { 0.0 });
-    let mut bot: [f64; W] = std::array::from_fn(|p| if p < b { xs[b - 1 - p] } else { 0.0 });
-    for k in (0..nb).rev() {
-        let j = k + lead;
-        x[j] = backward_step(&mut top, &f[j * W..], z[j]);
-        x[n - 1 - k] = backward_step(&mut bot, &fr[k * W..], zr[k]);
-    }
-    for j in (0..lead).rev() {
-        x[j] = backward_step(&mut top, &f[j * W..], z[j]);
+    x[m..m + s].copy_from_slice(&xs[..s]);
+    let mut recent: [Pair; W] =
+        std::array::from_fn(|p| if p < s { Pair([xs[p], xs[s - 1 - p]]) } else { Pair::ZERO });
+    for k in (0..m).rev() {
+        let Pair([top, bot]) = backward_step(&mut recent, &fp[k * W..], zp[k]);
+        x[k] = top;
+        x[n - 1 - k] = bot;
     }
 }
 
@@ -379,8 +423,8 @@ impl BandedCholesky {
         let (a, f) = (&self.values, &mut self.factor);
         match self.split {
             Some(split) => {
-                let (fr, sep) = (&mut self.factor_rev, &mut self.sep);
-                by_width!(w, factor_split(a, f, fr, sep, n, split), unreachable!("split only for narrow bands"))
+                let (fp, sep) = (&mut self.factor_pairs, &mut self.sep);
+                by_width!(w, factor_split(a, fp, sep, n, split), unreachable!("split only for narrow bands"))
             }
             None => by_width!(w, factor_window(a, f, n), factor_any(a, f, n, w)),
         }
@@ -406,13 +450,13 @@ impl LinearSolver for BandedCholesky {
         self.z = vec![0.0; a.n + w];
         // two chains when each gets at least a few windows' worth of columns
         self.split = (w <= MAX_WINDOW && a.n >= 4 * w).then(|| {
-            let nb = (a.n - self.b) / 2;
-            Split { m: a.n - self.b - nb, nb }
+            let m = (a.n - self.b) / 2;
+            Split { m, s: a.n - 2 * m }
         });
-        let nb = self.split.map_or(0, |s| s.nb);
-        self.factor_rev = vec![0.0; (nb + w) * w];
-        self.zr = vec![0.0; nb + w];
-        self.sep = vec![0.0; self.b * self.b];
+        let m = self.split.map_or(0, |s| s.m);
+        self.factor_pairs = vec![Pair::ZERO; (m + w) * w];
+        self.zp = vec![Pair::ZERO; m + w];
+        self.sep = vec![0.0; w * w];
         self.slots = vec![NO_SLOT; a.nnz()];
         for j in 0..a.n {
             for k in a.col_ptr[j]..a.col_ptr[j + 1] {
@@ -451,14 +495,14 @@ impl LinearSolver for BandedCholesky {
         super::check_solve(NAME, self.n, self.factored, rhs, x)?;
         let (n, w) = (self.n, self.b + 1);
         let (f, z) = (&self.factor, &mut self.z);
-        z[..n].copy_from_slice(rhs);
-        z[n..].iter_mut().for_each(|v| *v = 0.0);
         match self.split {
             Some(split) => {
-                let (fr, sep, zr) = (&self.factor_rev, &self.sep, &mut self.zr);
-                by_width!(w, solve_split(f, fr, sep, z, zr, x, n, split), unreachable!("split only for narrow bands"));
+                let (fp, sep, zp) = (&self.factor_pairs, &self.sep, &mut self.zp);
+                by_width!(w, solve_split(fp, sep, zp, rhs, x, split), unreachable!("split only for narrow bands"));
             }
             None => {
+                z[..n].copy_from_slice(rhs);
+                z[n..].iter_mut().for_each(|v| *v = 0.0);
                 by_width!(w, solve_window(f, z, n), solve_any(f, z, n, w));
                 x.copy_from_slice(&z[..n]);
             }
@@ -559,7 +603,7 @@ mod tests {
 
     #[test]
     fn an_indefinite_matrix_is_an_error() {
-        // n = 40, b = 5: top chain rows 0..18, separator 18..23, bottom chain 23..40; b = 20: one chain
+        // n = 40, b = 5: top chain rows 0..17, separator 17..23, bottom chain 23..40; b = 20: one chain
         for (b, row) in [(5, 7), (5, 20), (5, 35), (20, 7), (20, 35)] {
             let mut a = banded(40, b, 12.0);
             let d = a.diag_idx[row];
