@@ -27,6 +27,7 @@ pub struct Assembly {
     /// Value slots of the system matrix in a fixed row or column: (slot, is diagonal).
     fixed_slots: Vec<(usize, bool)>,
     mass_filled: bool,
+    has_fixed: bool,
     /// The composed maps into a solver's own storage, once [`connect_direct`](Self::connect_direct).
     direct: Option<Direct>,
 }
@@ -85,6 +86,7 @@ impl Assembly {
             map_m,
             fixed_slots,
             mass_filled: false,
+            has_fixed: model.has_fixed(),
             direct: None,
         }
     }
@@ -123,6 +125,11 @@ impl Assembly {
         }
         self.direct = Some(d);
         true
+    }
+
+    /// Whether the model has fixed degrees of freedom (found once in `new`).
+    pub fn has_fixed(&self) -> bool {
+        self.has_fixed
     }
 
     /// Whether [`connect_direct`](Self::connect_direct) succeeded.

@@ -61,22 +61,41 @@ fn residual(
     (ya, wa, f, mv): (&mut [f64], &mut [f64], &mut [f64], &mut [f64]),
     r: &mut [f64],
 ) -> f64 {
-    for i in 0..v.len() {
-        ya[i] = y_hat[i] + st.c_y * v[i];
-        wa[i] = w_hat[i] + st.c_w * v[i];
-        mv[i] = v[i] - v_hat[i];
+    for ((((ya, wa), mv), &v), ((&y, &w), &vh)) in
+        ya.iter_mut().zip(wa.iter_mut()).zip(mv.iter_mut()).zip(v).zip(y_hat.iter().zip(w_hat).zip(v_hat))
+    {
+        *ya = y + st.c_y * v;
+        *wa = w + st.c_w * v;
+        *mv = v - vh;
     }
     model.force(ya, wa, st.t, f);
     model.mass.apply(y_mass, mv, r);
-    for i in 0..v.len() {
-        r[i] -= st.a * f[i];
+    for (r, &f) in r.iter_mut().zip(f.iter()) {
+        *r -= st.a * f;
     }
     model.zero_fixed(r);
     norm(r)
 }
 
+/// `‖x‖₂`, summed in eight interleaved partial sums: one running sum is a chain of dependent
+/// additions (3,000 of them on the chain model, ~4 µs), eight run side by side.
 fn norm(x: &[f64]) -> f64 {
-    x.iter().map(|v| v * v).sum::<f64>().sqrt()
+    let mut acc = [0.0f64; 8];
+    let chunks = x.chunks_exact(8);
+    let tail: f64 = chunks.remainder().iter().map(|v| v * v).sum();
+    for c in chunks {
+        for (a, v) in acc.iter_mut().zip(c) {
+            *a += v * v;
+        }
+    }
+    (acc.iter().sum::<f64>() + tail).sqrt()
+}
+
+/// `model.zero_fixed(x)`, without looking at the mask when the assembly found no pins.
+fn zero_fixed(model: &Model, asm: &crate::assembly::Assembly, x: &mut [f64]) {
+    if asm.has_fixed() {
+        model.zero_fixed(x);
+    }
 }
 
 /// Solve the stage; `one_step` stops after the linearised first iteration (semi-implicit).
@@ -90,7 +109,6 @@ pub fn solve_stage(
     settings: &NewtonSettings,
     one_step: bool,
 ) -> Result<StepStats> {
-    let n = model.ndof();
     let mut stats = StepStats::default();
     ws.residual_history.clear();
 
@@ -122,7 +140,7 @@ pub fn solve_stage(
         *rhs = st.a * f - *rhs;
     }
     ws.asm.add_jacobian_product(model, st.a, &ws.e, &ws.a, &mut ws.rhs);
-    model.zero_fixed(&mut ws.rhs);
+    zero_fixed(model, &ws.asm, &mut ws.rhs);
     let tol = settings.abs_tol + settings.rel_tol * norm(&ws.rhs);
     linear_solve(ws, st, &mut stats, true)?;
     for (v, &dx) in ws.vn.iter_mut().zip(&ws.dx) {
@@ -160,22 +178,22 @@ pub fn solve_stage(
                 tolerance: tol,
             });
         }
-        for i in 0..n {
-            ws.e[i] = ws.b[i] + st.c_y * ws.vn[i];
-            ws.a[i] = ws.c[i] + st.c_w * ws.vn[i];
+        for ((e, a), (&v, (&b, &c))) in ws.e.iter_mut().zip(ws.a.iter_mut()).zip(ws.vn.iter().zip(ws.b.iter().zip(&ws.c))) {
+            *e = b + st.c_y * v;
+            *a = c + st.c_w * v;
         }
         ws.asm.eval_jacobians(model, &ws.e, &ws.a, st.t);
         stats.jacobian_evals += 1;
-        for i in 0..n {
-            ws.rhs[i] = -ws.r[i];
+        for (rhs, &r) in ws.rhs.iter_mut().zip(&ws.r) {
+            *rhs = -r;
         }
         linear_solve(ws, st, &mut stats, false)?;
         stats.newton_iterations += 1;
         let mut alpha = 1.0;
         let mut backtracks = 0;
         loop {
-            for i in 0..n {
-                ws.vt[i] = ws.vn[i] + alpha * ws.dx[i];
+            for (vt, (&v, &dx)) in ws.vt.iter_mut().zip(ws.vn.iter().zip(&ws.dx)) {
+                *vt = v + alpha * dx;
             }
             let trial = residual(
                 model,
