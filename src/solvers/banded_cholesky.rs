@@ -34,6 +34,14 @@ pub struct BandedCholesky {
     slots: Vec<usize>,
     /// Padded work vector of the triangular solves (`n + w` entries).
     z: Vec<f64>,
+    /// Two chains (see [`Split`]) or one.
+    split: Option<Split>,
+    /// The two chains' columns of `1/d` and `L`, side by side (`(m + w)·w` pairs).
+    factor_pairs: Vec<Pair>,
+    /// The separator's `L_S` and `1/d`, row-major `s×s`.
+    sep: Vec<f64>,
+    /// The two chains' work vector (`m + w` pairs).
+    zp: Vec<Pair>,
     factored: bool,
 }
 
@@ -55,80 +63,294 @@ fn not_positive_definite(row: usize, pivot: f64) -> PbmError {
     }
 }
 
-/// `LDLᵀ` of the band `a` (width `W = b + 1`, layout of [`BandedCholesky`]) into `f`, with the
-/// window `win[p][q] = A[j + p, j + q]` (all updates from columns `< j` applied) held in
-/// registers. Eliminating column `j`: `d = win[0][0]`, `l_p = win[p][0]/d`, then
-/// `win[p][q] −= l_p·win[q][0]`, shift the window by one and load row `j + W` from the band.
-/// `Err((row, pivot))` at the first pivot that is not positive and finite.
-fn factor_window<const W: usize>(a: &[f64], f: &mut [f64], n: usize) -> std::result::Result<(), (usize, f64)> {
+/// A number the kernels run on: `f64` for one chain, [`Pair`] for two chains in the two lanes
+/// of one SIMD register.
+trait Lane: Copy + std::ops::Mul<Output = Self> + std::ops::Sub<Output = Self> + std::ops::Add<Output = Self> {
+    const ZERO: Self;
+    fn recip(self) -> Self;
+    /// The first lane whose value is not a valid pivot (positive and finite), with that value.
+    fn bad_pivot(self) -> Option<(usize, f64)>;
+}
+
+impl Lane for f64 {
+    const ZERO: f64 = 0.0;
+    #[inline(always)]
+    fn recip(self) -> f64 {
+        1.0 / self
+    }
+    #[inline(always)]
+    fn bad_pivot(self) -> Option<(usize, f64)> {
+        (!(self > 0.0 && self.is_finite())).then_some((0, self))
+    }
+}
+
+/// Two chains' numbers side by side: lane 0 the top chain, lane 1 the bottom chain. Plain
+/// element-wise arithmetic, which the compiler maps to packed SSE2 instructions.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[repr(C, align(16))]
+struct Pair([f64; 2]);
+
+impl std::ops::Mul for Pair {
+    type Output = Pair;
+    #[inline(always)]
+    fn mul(self, o: Pair) -> Pair {
+        Pair([self.0[0] * o.0[0], self.0[1] * o.0[1]])
+    }
+}
+impl std::ops::Sub for Pair {
+    type Output = Pair;
+    #[inline(always)]
+    fn sub(self, o: Pair) -> Pair {
+        Pair([self.0[0] - o.0[0], self.0[1] - o.0[1]])
+    }
+}
+impl std::ops::Add for Pair {
+    type Output = Pair;
+    #[inline(always)]
+    fn add(self, o: Pair) -> Pair {
+        Pair([self.0[0] + o.0[0], self.0[1] + o.0[1]])
+    }
+}
+impl Lane for Pair {
+    const ZERO: Pair = Pair([0.0; 2]);
+    #[inline(always)]
+    fn recip(self) -> Pair {
+        Pair([1.0 / self.0[0], 1.0 / self.0[1]])
+    }
+    #[inline(always)]
+    fn bad_pivot(self) -> Option<(usize, f64)> {
+        let ok = |d: f64| d > 0.0 && d.is_finite();
+        if ok(self.0[0]) & ok(self.0[1]) {
+            None
+        } else if !ok(self.0[0]) {
+            Some((0, self.0[0]))
+        } else {
+            Some((1, self.0[1]))
+        }
+    }
+}
+
+/// One elimination step of the window `win[p][q] = A[j + p, j + q]` (all updates from columns
+/// `< j` applied): `d = win[0][0]`, `l_p = win[p][0]/d` into `col` (with `1/d` at `col[0]`), then
+/// the shifted window `win[p][q] − l_p·win[q][0]` with `entering` as its last row.
+/// `Err((lane, d))` if a pivot is not positive and finite.
+#[inline(always)]
+fn eliminate<T: Lane, const W: usize>(
+    win: &mut [[T; W]; W],
+    col: &mut [T],
+    entering: [T; W],
+) -> std::result::Result<(), (usize, f64)> {
+    let d = win[0][0];
+    if let Some(bad) = d.bad_pivot() {
+        return Err(bad);
+    }
+    let inv = d.recip();
+    let col = &mut col[..W];
+    col[0] = inv;
+    let mut next = [[T::ZERO; W]; W];
+    for p in 1..W {
+        let l = win[p][0] * inv;
+        col[p] = l;
+        for q in 1..=p {
+            next[p - 1][q - 1] = win[p][q] - l * win[q][0];
+        }
+    }
+    // the next pivot, A[j+1, j+1] − A[j+1, j]²/d: the square is off the division's path
+    if W > 1 {
+        next[0][0] = win[1][1] - (win[1][0] * win[1][0]) * inv;
+    }
+    next[W - 1] = entering;
+    *win = next;
+    Ok(())
+}
+
+/// Walking down the band: the window at column 0, and row `j + W` (entering after column `j`):
+/// `A[j + W, j + 1 + q]` sits in column `j + 1 + q` at offset `W − 1 − q`.
+#[inline(always)]
+fn down_start<const W: usize>(a: &[f64]) -> [[f64; W]; W] {
     let mut win = [[0.0f64; W]; W];
     for (p, row) in win.iter_mut().enumerate() {
         for (q, x) in row.iter_mut().enumerate().take(p + 1) {
             *x = a[q * W + (p - q)];
         }
     }
+    win
+}
+
+#[inline(always)]
+fn down_row<const W: usize>(a: &[f64], j: usize) -> [f64; W] {
+    let base = (j + 1) * W + (W - 1);
+    let e = &a[base..=base + (W - 1) * (W - 1)];
+    std::array::from_fn(|q| e[q * (W - 1)])
+}
+
+/// Walking up the band = down the reversed matrix `R[i, k] = A[n−1−i, n−1−k]`: its window at
+/// column 0, and its row `j + W`, which is column `n − 1 − j − W` of `A`'s lower band backwards.
+#[inline(always)]
+fn up_start<const W: usize>(a: &[f64], n: usize) -> [[f64; W]; W] {
+    let mut win = [[0.0f64; W]; W];
+    for (p, row) in win.iter_mut().enumerate() {
+        for (q, x) in row.iter_mut().enumerate().take(p + 1) {
+            *x = a[(n - 1 - p) * W + (p - q)];
+        }
+    }
+    win
+}
+
+#[inline(always)]
+fn up_row<const W: usize>(a: &[f64], n: usize, j: usize) -> [f64; W] {
+    let r = n - 1 - j - W;
+    let e = &a[r * W..r * W + W];
+    std::array::from_fn(|q| e[W - 1 - q])
+}
+
+/// `LDLᵀ` of the band `a` (width `W = b + 1`, layout of [`BandedCholesky`]) into `f`, one
+/// window sliding down all `n` columns. `Err((row, pivot))` at the first bad pivot.
+fn factor_window<const W: usize>(a: &[f64], f: &mut [f64], n: usize) -> std::result::Result<(), (usize, f64)> {
+    let mut win = down_start::<W>(a);
     for (j, col) in f.chunks_exact_mut(W).take(n).enumerate() {
-        let d = win[0][0];
-        if !(d > 0.0 && d.is_finite()) {
-            return Err((j, d));
-        }
-        let inv = 1.0 / d;
-        col[0] = inv;
-        let mut next = [[0.0f64; W]; W];
-        for p in 1..W {
-            let l = win[p][0] * inv;
-            col[p] = l;
-            for q in 1..=p {
-                next[p - 1][q - 1] = win[p][q] - l * win[q][0];
-            }
-        }
-        // the next pivot, A[j+1, j+1] − A[j+1, j]²/d: the square is off the division's path
-        if W > 1 {
-            next[0][0] = win[1][1] - (win[1][0] * win[1][0]) * inv;
-        }
-        // row j + W enters: A[j + W, j + 1 + q] sits in column j + 1 + q at offset W − 1 − q
-        let base = (j + 1) * W + (W - 1);
-        let entering = &a[base..=base + (W - 1) * (W - 1)];
-        for q in 0..W {
-            next[W - 1][q] = entering[q * (W - 1)];
-        }
-        win = next;
+        eliminate(&mut win, col, down_row::<W>(a, j)).map_err(|(_, d)| (j, d))?;
     }
     Ok(())
 }
 
-/// `z ← A⁻¹·z` with the factor `f` of width `W`: `L·y = z` forwards, then `Lᵀ·x = D⁻¹·y`
-/// backwards, each with the `b` most recent unknowns in registers (`z` has `W` padding zeros).
-fn solve_window<const W: usize>(f: &[f64], z: &mut [f64], n: usize) {
-    // forwards by columns: pending[p] = z[j + p] with the updates from columns < j applied
-    let mut pending = [0.0f64; W];
-    pending[..W].copy_from_slice(&z[..W]);
-    for j in 0..n {
-        let col = &f[j * W..j * W + W];
-        let zj = pending[0];
-        z[j] = zj;
-        let mut next = [0.0f64; W];
-        for p in 1..W {
-            next[p - 1] = pending[p] - col[p] * zj;
-        }
-        next[W - 1] = z[j + W];
-        pending = next;
+/// The split of a two-chain factorisation: `m` top columns `0..m` eliminated downwards and as
+/// many bottom columns `n−m..n` eliminated upwards, at the same time in the two lanes of a SIMD
+/// register (two independent dependency chains for the price of one), and the `s = n − 2m`
+/// separator columns between them (`s = b` or `b + 1`, enough to decouple the two) factorised
+/// last as a dense block. A symmetric permutation of `A` (one level of nested dissection), so the
+/// factor is as stable as the plain one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Split {
+    m: usize,
+    s: usize,
+}
+
+/// Two-chain `LDLᵀ`: column `k` of both chains into `fp[k·W ..]` (lane 0: column `k` of `A`,
+/// lane 1: column `k` of the reversed matrix), the separator's dense `L_S` (below the diagonal)
+/// and `1/d` (on it) row-major `s×s` into `sep`.
+fn factor_split<const W: usize>(a: &[f64], fp: &mut [Pair], sep: &mut [f64], n: usize, Split { m, s }: Split) -> std::result::Result<(), (usize, f64)> {
+    let (top, bot) = (down_start::<W>(a), up_start::<W>(a, n));
+    let mut win: [[Pair; W]; W] = std::array::from_fn(|p| std::array::from_fn(|q| Pair([top[p][q], bot[p][q]])));
+    for (k, col) in fp.chunks_exact_mut(W).take(m).enumerate() {
+        let (t, b) = (down_row::<W>(a, k), up_row::<W>(a, n, k));
+        eliminate(&mut win, col, std::array::from_fn(|q| Pair([t[q], b[q]])))
+            .map_err(|(lane, d)| (if lane == 0 { k } else { n - 1 - k }, d))?;
     }
-    // backwards by rows of Lᵀ: recent[p] = x[j + 1 + p]
+    // S = A_SS − (top Schur complement) − (bottom Schur complement); both windows started from
+    // A_SS. Separator row i is row m + i of A, top window row i, bottom window row s − 1 − i.
+    let sep = &mut sep[..s * s];
+    for i in 0..s {
+        for k in 0..=i {
+            let a_ss = a[(m + k) * W + (i - k)];
+            sep[i * s + k] = win[i][k].0[0] - (a_ss - win[s - 1 - k][s - 1 - i].0[1]);
+        }
+    }
+    // dense LDLᵀ of S in place (right-looking), lower triangle
+    for k in 0..s {
+        let d = sep[k * s + k];
+        if let Some((_, d)) = d.bad_pivot() {
+            return Err((m + k, d));
+        }
+        let inv = 1.0 / d;
+        sep[k * s + k] = inv;
+        for i in k + 1..s {
+            let lik = sep[i * s + k] * inv;
+            for c in k + 1..=i {
+                sep[i * s + c] -= lik * sep[c * s + k];
+            }
+        }
+        for i in k + 1..s {
+            sep[i * s + k] *= inv;
+        }
+    }
+    Ok(())
+}
+
+/// One forward step `L·y = z` by columns: `pending[p] = z[j + p]` with the updates from columns
+/// `< j` applied; returns `y_j` and shifts in `entering = z[j + W]`.
+#[inline(always)]
+fn forward_step<T: Lane, const W: usize>(pending: &mut [T; W], col: &[T], entering: T) -> T {
+    let col = &col[..W];
+    let yj = pending[0];
+    let mut next = [T::ZERO; W];
+    for p in 1..W {
+        next[p - 1] = pending[p] - col[p] * yj;
+    }
+    next[W - 1] = entering;
+    *pending = next;
+    yj
+}
+
+/// One backward step `Lᵀ·x = D⁻¹·y` by rows of `Lᵀ`: `recent[p] = x[j + 1 + p]`; returns `x_j`
+/// and shifts it in.
+#[inline(always)]
+fn backward_step<T: Lane, const W: usize>(recent: &mut [T; W], col: &[T], yj: T) -> T {
+    let col = &col[..W];
+    // the far terms first: only the x[j+1] term waits on the previous row
+    let mut far = T::ZERO;
+    for p in 2..W {
+        far = far + col[p] * recent[p - 1];
+    }
+    let xj = if W > 1 { yj * col[0] - far - col[1] * recent[0] } else { yj * col[0] };
+    for p in (1..W).rev() {
+        recent[p] = recent[p - 1];
+    }
+    recent[0] = xj;
+    xj
+}
+
+/// `z ← A⁻¹·z` with the single-chain factor `f` of width `W` (`z` has `W` padding zeros).
+fn solve_window<const W: usize>(f: &[f64], z: &mut [f64], n: usize) {
+    let mut pending: [f64; W] = std::array::from_fn(|p| z[p]);
+    for j in 0..n {
+        z[j] = forward_step(&mut pending, &f[j * W..], z[j + W]);
+    }
     let mut recent = [0.0f64; W];
     for j in (0..n).rev() {
-        let col = &f[j * W..j * W + W];
-        // the far terms first: only the x[j+1] term waits on the previous row
-        let mut far = 0.0;
-        for p in 2..W {
-            far += col[p] * recent[p - 1];
+        z[j] = backward_step(&mut recent, &f[j * W..], z[j]);
+    }
+}
+
+/// `x = A⁻¹·rhs` with the two-chain factor; `zp` (`m + W` pairs) is scratch: lane 0 the top
+/// chain's unknowns, lane 1 the bottom chain's (reversed).
+fn solve_split<const W: usize>(fp: &[Pair], sep: &[f64], zp: &mut [Pair], rhs: &[f64], x: &mut [f64], Split { m, s }: Split) {
+    let n = rhs.len();
+    for (k, z) in zp[..m].iter_mut().enumerate() {
+        *z = Pair([rhs[k], rhs[n - 1 - k]]);
+    }
+    // rows past the chains: the separator's right-hand side in the top lane only (each chain
+    // adds its own updates), zero beyond it
+    for (k, z) in zp[m..].iter_mut().enumerate() {
+        *z = Pair([if k < s { rhs[m + k] } else { 0.0 }, 0.0]);
+    }
+    let mut pending: [Pair; W] = std::array::from_fn(|p| zp[p]);
+    for k in 0..m {
+        zp[k] = forward_step(&mut pending, &fp[k * W..], zp[k + W]);
+    }
+    // separator: L_S·D_S·L_Sᵀ·x_S = rhs_S minus both chains' updates
+    let mut xs = [0.0f64; W];
+    for i in 0..s {
+        let mut y = pending[i].0[0] + pending[s - 1 - i].0[1];
+        for k in 0..i {
+            y -= sep[i * s + k] * xs[k];
         }
-        let xj = if W > 1 { z[j] * col[0] - far - col[1] * recent[0] } else { z[j] * col[0] };
-        z[j] = xj;
-        for p in (1..W).rev() {
-            recent[p] = recent[p - 1];
+        xs[i] = y;
+    }
+    for i in (0..s).rev() {
+        let mut v = xs[i] * sep[i * s + i];
+        for k in i + 1..s {
+            v -= sep[k * s + i] * xs[k];
         }
-        recent[0] = xj;
+        xs[i] = v;
+    }
+    x[m..m + s].copy_from_slice(&xs[..s]);
+    let mut recent: [Pair; W] =
+        std::array::from_fn(|p| if p < s { Pair([xs[p], xs[s - 1 - p]]) } else { Pair::ZERO });
+    for k in (0..m).rev() {
+        let Pair([top, bot]) = backward_step(&mut recent, &fp[k * W..], zp[k]);
+        x[k] = top;
+        x[n - 1 - k] = bot;
     }
 }
 
@@ -173,19 +395,22 @@ fn solve_any(f: &[f64], z: &mut [f64], n: usize, w: usize) {
     }
 }
 
-/// Run `$f::<W>(args)` for the band width `W = $w` when it is below 16, else `$any(args, w)`.
+/// `$f::<W>(args)` for the band width `W = $w` when it is below 16, else `$other`.
 macro_rules! by_width {
-    ($w:expr, $f:ident, $any:ident, $($arg:expr),*) => {
+    ($w:expr, $f:ident ($($arg:expr),*), $other:expr) => {
         match $w {
             1 => $f::<1>($($arg),*), 2 => $f::<2>($($arg),*), 3 => $f::<3>($($arg),*),
             4 => $f::<4>($($arg),*), 5 => $f::<5>($($arg),*), 6 => $f::<6>($($arg),*),
             7 => $f::<7>($($arg),*), 8 => $f::<8>($($arg),*), 9 => $f::<9>($($arg),*),
             10 => $f::<10>($($arg),*), 11 => $f::<11>($($arg),*), 12 => $f::<12>($($arg),*),
             13 => $f::<13>($($arg),*), 14 => $f::<14>($($arg),*), 15 => $f::<15>($($arg),*),
-            w => $any($($arg),*, w),
+            _ => $other,
         }
     };
 }
+
+/// Widths with a register-window kernel.
+const MAX_WINDOW: usize = 15;
 
 impl BandedCholesky {
     /// Factorise the band now in `values`.
@@ -195,8 +420,15 @@ impl BandedCholesky {
             return Err(super::not_analyzed(NAME));
         }
         let (n, w) = (self.n, self.b + 1);
-        by_width!(w, factor_window, factor_any, &self.values, &mut self.factor, n)
-            .map_err(|(row, pivot)| not_positive_definite(row, pivot))?;
+        let (a, f) = (&self.values, &mut self.factor);
+        match self.split {
+            Some(split) => {
+                let (fp, sep) = (&mut self.factor_pairs, &mut self.sep);
+                by_width!(w, factor_split(a, fp, sep, n, split), unreachable!("split only for narrow bands"))
+            }
+            None => by_width!(w, factor_window(a, f, n), factor_any(a, f, n, w)),
+        }
+        .map_err(|(row, pivot)| not_positive_definite(row, pivot))?;
         self.factored = true;
         Ok(())
     }
@@ -216,6 +448,15 @@ impl LinearSolver for BandedCholesky {
         self.values = vec![0.0; (a.n + w) * w];
         self.factor = vec![0.0; (a.n + w) * w];
         self.z = vec![0.0; a.n + w];
+        // two chains when each gets at least a few windows' worth of columns
+        self.split = (w <= MAX_WINDOW && a.n >= 4 * w).then(|| {
+            let m = (a.n - self.b) / 2;
+            Split { m, s: a.n - 2 * m }
+        });
+        let m = self.split.map_or(0, |s| s.m);
+        self.factor_pairs = vec![Pair::ZERO; (m + w) * w];
+        self.zp = vec![Pair::ZERO; m + w];
+        self.sep = vec![0.0; w * w];
         self.slots = vec![NO_SLOT; a.nnz()];
         for j in 0..a.n {
             for k in a.col_ptr[j]..a.col_ptr[j + 1] {
@@ -253,11 +494,19 @@ impl LinearSolver for BandedCholesky {
     fn solve(&mut self, _a: &CscMatrix, rhs: &[f64], x: &mut [f64]) -> Result<SolveInfo> {
         super::check_solve(NAME, self.n, self.factored, rhs, x)?;
         let (n, w) = (self.n, self.b + 1);
-        let z = &mut self.z;
-        z[..n].copy_from_slice(rhs);
-        z[n..].iter_mut().for_each(|v| *v = 0.0);
-        by_width!(w, solve_window, solve_any, &self.factor, z, n);
-        x.copy_from_slice(&z[..n]);
+        let (f, z) = (&self.factor, &mut self.z);
+        match self.split {
+            Some(split) => {
+                let (fp, sep, zp) = (&self.factor_pairs, &self.sep, &mut self.zp);
+                by_width!(w, solve_split(fp, sep, zp, rhs, x, split), unreachable!("split only for narrow bands"));
+            }
+            None => {
+                z[..n].copy_from_slice(rhs);
+                z[n..].iter_mut().for_each(|v| *v = 0.0);
+                by_width!(w, solve_window(f, z, n), solve_any(f, z, n, w));
+                x.copy_from_slice(&z[..n]);
+            }
+        }
         Ok(SolveInfo { iterations: 0 })
     }
 }
@@ -308,12 +557,13 @@ mod tests {
 
     #[test]
     fn every_width_kernel_and_the_wide_fallback_agree_with_dense_lu() {
-        // widths 1..=15 take the register-window kernels, 16 and 20 the general loop; the
-        // matrices are short (n < 2w for some) so the padding at the end is exercised too.
+        // widths 1..=15 take the register-window kernels, 20 the general loop; n < 4w is one
+        // chain (short ones exercise the padding at the end), n ≥ 4w two chains and a
+        // separator, with an even and an odd number of columns around the separator.
         // Diagonal 4b + 4 > the sum of |off-diagonals| (< 2·1.3·Σ 1/(1+d) < 1.3·b + 1.3): κ < 10,
         // error ≲ κ·n·ε ≈ 1e-13.
         for b in (0..=15).chain([19]) {
-            for n in [1, b + 1, 2 * b + 3, 40] {
+            for n in [1, b + 1, 2 * b + 3, 4 * b + 4, 4 * b + 5, 61] {
                 let a = banded(n, b, 4.0 * b as f64 + 4.0);
                 let xe: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).cos()).collect();
                 let mut rhs = vec![0.0; n];
@@ -321,6 +571,7 @@ mod tests {
                 let dense = a.to_dense().lu().solve(&nalgebra::DVector::from_column_slice(&rhs)).unwrap();
                 let mut s = BandedCholesky::default();
                 s.analyze(&a).unwrap();
+                assert_eq!(s.split.is_some(), b < MAX_WINDOW && n >= 4 * (b + 1), "b = {b}, n = {n}");
                 s.factor(&a).unwrap();
                 let mut x = vec![0.0; n];
                 s.solve(&a, &rhs, &mut x).unwrap();
@@ -352,13 +603,14 @@ mod tests {
 
     #[test]
     fn an_indefinite_matrix_is_an_error() {
-        for b in [5, 20] {
+        // n = 40, b = 5: top chain rows 0..17, separator 17..23, bottom chain 23..40; b = 20: one chain
+        for (b, row) in [(5, 7), (5, 20), (5, 35), (20, 7), (20, 35)] {
             let mut a = banded(40, b, 12.0);
-            let d = a.diag_idx[7];
+            let d = a.diag_idx[row];
             a.values[d] = -3.0;
             let mut s = BandedCholesky::default();
             s.analyze(&a).unwrap();
-            assert!(matches!(s.factor(&a), Err(PbmError::LinearSolveFailed { .. })), "b = {b}");
+            assert!(matches!(s.factor(&a), Err(PbmError::LinearSolveFailed { .. })), "b = {b}, row {row}");
             assert!(s.solve(&a, &[0.0; 40], &mut [0.0; 40]).is_err(), "solve after a failed factor");
         }
     }
