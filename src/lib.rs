@@ -23,3 +23,5 @@ pub mod output;
 pub mod plot;
 pub mod verify;
 pub mod experiments;
+pub mod obj;
+pub mod render;

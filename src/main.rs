@@ -97,6 +97,9 @@ enum Command {
         /// Output directory (created if missing).
         #[arg(long)]
         out: PathBuf,
+        /// Also write every K-th frame (the start included) as DIR/frames/frame_00000.obj, ...
+        #[arg(long)]
+        obj_every: Option<usize>,
         #[command(flatten)]
         newton: NewtonArgs,
     },
@@ -167,8 +170,8 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::List { json } => list(json),
-        Command::Simulate { model, integrator, h, steps, solver, out, newton } => {
-            simulate(&model, &integrator, h, steps, &solver, &out, &newton)
+        Command::Simulate { model, integrator, h, steps, solver, out, obj_every, newton } => {
+            simulate(&model, &integrator, h, steps, &solver, &out, obj_every, &newton)
         }
         Command::Stability { model, integrator, t_end, growth, h_min, h_max, solver, max_dense, json, newton } => {
             let m = model.build()?;
@@ -265,6 +268,7 @@ fn list(as_json: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
+#[allow(clippy::too_many_arguments)]
 fn simulate(
     model: &ModelArgs,
     integrator: &str,
@@ -272,17 +276,29 @@ fn simulate(
     steps: usize,
     solver: &str,
     out: &PathBuf,
+    obj_every: Option<usize>,
     newton: &NewtonArgs,
 ) -> anyhow::Result<()> {
     let m = model.build()?;
+    if obj_every == Some(0) {
+        anyhow::bail!("--obj-every must be at least 1 (write every K-th frame)");
+    }
+    let mut frames = pbm_testbed::obj::ObjFrames::new(&m, obj_every.unwrap_or(1));
     let newton = newton.settings()?;
     let integ = integrators::by_name(integrator, newton)?;
     integrators::check_step(h)?;
     solvers::validate_name(solver)?;
     let cfg = RunConfig { h, steps, solver: solver.to_string(), newton, progress: true };
     let mut energy = EnergyRecorder::with_capacity(steps);
-    let outcome = driver::run(&m, integ.as_ref(), &cfg, &mut [&mut energy])?;
+    let outcome = if obj_every.is_some() {
+        driver::run(&m, integ.as_ref(), &cfg, &mut [&mut energy, &mut frames])?
+    } else {
+        driver::run(&m, integ.as_ref(), &cfg, &mut [&mut energy])?
+    };
     output::ensure_dir(out)?;
+    if obj_every.is_some() {
+        frames.write(out).context("writing OBJ frames")?;
+    }
     let csv = output::csv_string(&["t", "kinetic", "potential", "total"], energy.rows.iter().map(|r| r.to_vec()));
     output::write_atomic(&out.join("energy.csv"), csv.as_bytes()).context("writing energy.csv")?;
     let e0 = energy.rows.first().map_or(f64::NAN, |r| r[3]);

@@ -897,6 +897,11 @@ impl Canvas {
         &self.pixels
     }
 
+    /// The RGB bytes, row by row from the top, for software renderers (`crate::render`).
+    pub fn pixels_mut(&mut self) -> &mut [u8] {
+        &mut self.pixels
+    }
+
     /// Pixel position of a world point.
     pub fn to_pixel(&self, (x, y): (f64, f64)) -> (f64, f64) {
         (self.origin.0 + self.scale.0 * x, self.origin.1 + self.scale.1 * y)

@@ -121,3 +121,20 @@ fn bad_input_exits_nonzero_with_one_clear_line() {
     assert_clear_error(&["simulate", "--model", "chain", "--param", "k=10000", "--integrator", "explicit-euler", "--h", "0.05", "--steps", "2000", "--out", o], "non-finite");
     assert!(!d.join("energy.csv").exists());
 }
+
+#[test]
+fn simulate_writes_obj_frames_of_the_cloth() {
+    let dir = temp_dir("obj");
+    let d = dir.to_str().unwrap();
+    let out = pbm(&["simulate", "--model", "cloth", "--param", "n=5", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "6", "--obj-every", "3", "--out", d]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // frames at steps 0, 3, 6
+    for k in 0..3 {
+        let text = std::fs::read_to_string(dir.join(format!("frames/frame_{k:05}.obj"))).unwrap();
+        assert_eq!(text.lines().filter(|l| l.starts_with("v ")).count(), 25);
+        assert_eq!(text.lines().filter(|l| l.starts_with("f ")).count(), 32);
+    }
+    assert!(!dir.join("frames/frame_00003.obj").exists());
+    assert_clear_error(&["simulate", "--model", "cloth", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "1", "--obj-every", "0", "--out", d], "--obj-every");
+    let _ = std::fs::remove_dir_all(&dir);
+}

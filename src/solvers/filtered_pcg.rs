@@ -78,6 +78,11 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 impl FilteredPcg {
+    /// Filtered PCG with the given preconditioner and default settings.
+    pub fn with(preconditioner: Preconditioner) -> FilteredPcg {
+        FilteredPcg { preconditioner, ..FilteredPcg::default() }
+    }
+
     /// `x ← S·x`.
     fn filter(fixed: &[bool], sliding: &[SlidingConstraint], x: &mut [f64]) {
         for c in sliding {
