@@ -64,7 +64,10 @@ pub const SPECS: [ParamSpec; 18] = [
     ParamSpec::nonneg("drag", "0.05", "air drag per unit area (N·s/m³)"),
     ParamSpec::positive("k_contact", "1e6", "contact penalty per unit area (N/m³): k_contact·l² per node"),
     ParamSpec::nonneg("mu", "0.3", "friction coefficient (sphere and ground)"),
-    ParamSpec::positive("friction_eps", "1e-3", "friction regularisation speed ε (m/s)"),
+    // 1e-2, not 1e-3: with ε = 1e-3 m/s the semi-implicit drape never settles at h = 1/60 (kinetic
+    // energy stalls near 3e-5 J: the friction's slope μ·f_n/ε changes by orders of magnitude within
+    // one step, and the linearised step overshoots it); see tests/cloth_contact.rs
+    ParamSpec::positive("friction_eps", "1e-2", "friction regularisation speed ε (m/s)"),
     ParamSpec::positive("radius", "0.25", "sphere radius in the drape scene (m)"),
 ];
 
