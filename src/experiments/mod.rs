@@ -45,6 +45,7 @@ pub mod blowup;
 pub mod stability;
 pub mod energy_drift;
 pub mod convergence;
+pub mod head;
 
 /// Drive one experiment from its binary: run it, print each figure's file and caption on stdout,
 /// and the wall time on stderr.

@@ -33,6 +33,11 @@ pub struct HeadContact {
     pub friction: f64,
     /// Friction regularisation speed `ε` (m/s).
     pub epsilon: f64,
+    /// Drop `f_n·P/r` from `∂F/∂x`: that negative tangential stiffness makes the implicit system
+    /// `M − h²·∂F/∂x` indefinite once `f_n/r` exceeds `m/h²` plus the strand's bending stiffness,
+    /// which for light hair nodes at `h = 1/60` happens at sub-millimetre depths (as
+    /// [`super::sphere_contact::SphereContact::definite`]). The Jacobian is then not exact.
+    pub definite: bool,
 }
 
 impl HeadContact {
@@ -58,7 +63,7 @@ impl HeadContact {
         let f = fn_ * n - (mu * fn_ / s) * u;
         let tt = (Matrix3::identity() - u * u.transpose() / s2) / s;
         let kx = -k * n * n.transpose()
-            + (fn_ / r) * proj
+            + if self.definite { Matrix3::zeros() } else { (fn_ / r) * proj }
             + (mu * k / s) * u * n.transpose()
             + (mu * fn_ / r) * tt * (n.dot(&w) * proj + n * u.transpose())
             + mu * fn_ * tt * proj * om.cross_matrix();
@@ -120,7 +125,7 @@ mod tests {
     #[test]
     fn jacobians_of_the_moving_head_match_finite_differences() {
         let head = Head { radius: 0.1, motion: Motion::Shake, t_start: 0.0 };
-        let c = HeadContact { particles: vec![0, 3, 6], head, radius: 0.102, stiffness: 10.0, friction: 0.4, epsilon: 1e-2 };
+        let c = HeadContact { particles: vec![0, 3, 6], head, radius: 0.102, stiffness: 10.0, friction: 0.4, epsilon: 1e-2, definite: false };
         let t = 0.37;
         let ctr = head.centre(t);
         // two nodes inside the contact sphere (one sliding fast, one slow), one outside

@@ -35,7 +35,7 @@ use crate::params::{ParamSpec, Params};
 
 pub const SUMMARY: &str = "a head of hair: guide rod strands on a moving sphere with hair–head and hair–hair contact and friction";
 
-pub const SPECS: [ParamSpec; 20] = [
+pub const SPECS: [ParamSpec; 21] = [
     ParamSpec::count("guides", "100", 1, "guide strands on the scalp"),
     ParamSpec::choice("strand", "rod", &["rod", "super-helix"], "guide strand model (super-helix: not available yet)"),
     ParamSpec::choice("curl", "straight", &["straight", "wavy", "curly"], "natural curl of the strands"),
@@ -56,6 +56,7 @@ pub const SPECS: [ParamSpec; 20] = [
     ParamSpec::nonneg("mu_hair", "0.2", "hair–hair friction coefficient"),
     ParamSpec::positive("epsilon", "1e-3", "friction regularisation speed ε (m/s)"),
     ParamSpec::nonneg("t_start", "0.5", "time the head starts moving (s)"),
+    ParamSpec::choice("head_jacobian", "definite", &["definite", "exact"], "hair–head contact Jacobian: drop the indefinite f_n·P/r term, or exact"),
 ];
 
 /// Natural curvature and torsion (1/m) of a curl name.
@@ -165,6 +166,7 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
         stiffness: p.real("k_head"),
         friction: p.real("mu_head"),
         epsilon: p.real("epsilon"),
+        definite: p.choice("head_jacobian") == "definite",
     }));
     let mut segments = Vec::new();
     let mut strand = Vec::new();
