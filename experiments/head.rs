@@ -46,8 +46,8 @@ struct Args {
     /// Image size (pixels, square; the GIF is half).
     #[arg(long, default_value_t = 1024)]
     size: usize,
-    /// Curls to compare (the first two side by side).
-    #[arg(long, value_delimiter = ',', default_value = "straight,curly")]
+    /// Curls to compare (the first two side by side). wavy and curly are unstable from the draped start (see README).
+    #[arg(long, value_delimiter = ',', default_value = "straight")]
     curls: Vec<String>,
     /// Seed of the render hairs.
     #[arg(long, default_value_t = 2024)]

@@ -64,7 +64,7 @@ impl Default for Options {
             size: 1024,
             spread: 0.006,
             seed: 2024,
-            curls: vec!["straight".into(), "curly".into()],
+            curls: vec!["straight".into()],
             params: Vec::new(),
         }
     }

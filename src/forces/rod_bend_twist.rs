@@ -8,7 +8,9 @@
 //! evaluation cheap. Checked against the two separate terms to round-off (tests below).
 
 use super::rod_dual::{Dual2, Scalar};
-use super::rod_elastic::{geometry, RodVertex, LOCAL};
+use super::rod_dual::V3;
+use super::rod_elastic::{geometry, transport, RodVertex, LOCAL};
+use std::sync::{Arc, RwLock};
 use super::Force;
 use std::ops::{Add, Mul, Neg, Sub};
 
@@ -128,11 +130,50 @@ fn dof(v: &RodVertex, k: usize) -> usize {
 }
 
 /// Bending (`B`, N·m²) and twisting (`k_t`, N·m²) of rods over all their interior vertices.
-#[derive(Debug, Clone, PartialEq)]
+///
+/// **Moving anchors (time-parallel transport, Bergou et al. 2008 §5).** [`RodBendTwist::update_anchors`]
+/// (called once per step, outside the solve) moves every edge's anchor to its current tangent,
+/// carrying the reference director along by parallel transport. At that state the reference
+/// frames, and so the energy and the twist angles' meaning, are unchanged; within a step the
+/// transport is from the start-of-step tangent, so it never meets the singular half-turn that a
+/// fixed anchor hits when a curly strand's edges swing round. Clones share the anchors.
+#[derive(Debug, Clone)]
 pub struct RodBendTwist {
     pub bend: f64,
     pub twist: f64,
-    pub vertices: Vec<RodVertex>,
+    vertices: Arc<RwLock<Vec<RodVertex>>>,
+}
+
+fn unit3(a: [f64; 3]) -> [f64; 3] {
+    let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+    [a[0] / n, a[1] / n, a[2] / n]
+}
+
+impl RodBendTwist {
+    pub fn new(bend: f64, twist: f64, vertices: Vec<RodVertex>) -> RodBendTwist {
+        RodBendTwist { bend, twist, vertices: Arc::new(RwLock::new(vertices)) }
+    }
+
+    /// Anchor tangent and reference director of edge `slot` (0: `i−1`, 1: `i`) of vertex `vertex`.
+    pub fn edge_anchor(&self, vertex: usize, slot: usize) -> ([f64; 3], [f64; 3]) {
+        let v = self.vertices.read().expect("not poisoned");
+        (v[vertex].anchor_tangent[slot], v[vertex].anchor_director[slot])
+    }
+
+    /// Move every anchor to the current tangents of `y` (parallel transport of the directors).
+    pub fn update_anchors(&self, y: &[f64]) {
+        let mut verts = self.vertices.write().expect("not poisoned");
+        for v in verts.iter_mut() {
+            for j in 0..2 {
+                let (a, b) = (v.nodes[j], v.nodes[j + 1]);
+                let t = unit3([y[b] - y[a], y[b + 1] - y[a + 1], y[b + 2] - y[a + 2]]);
+                let u = transport(&V3(v.anchor_director[j]), &V3(v.anchor_tangent[j]), &V3(t)).0;
+                let d = u[0] * t[0] + u[1] * t[1] + u[2] * t[2];
+                v.anchor_director[j] = unit3([u[0] - d * t[0], u[1] - d * t[1], u[2] - d * t[2]]);
+                v.anchor_tangent[j] = t;
+            }
+        }
+    }
 }
 
 impl Force for RodBendTwist {
@@ -141,7 +182,7 @@ impl Force for RodBendTwist {
     }
 
     fn jacobian_pattern(&self, dfdy: &mut Vec<(usize, usize)>, _dfdv: &mut Vec<(usize, usize)>) {
-        for v in &self.vertices {
+        for v in self.vertices.read().expect("not poisoned").iter() {
             for c in 0..LOCAL {
                 for r in 0..LOCAL {
                     dfdy.push((dof(v, r), dof(v, c)));
@@ -151,7 +192,7 @@ impl Force for RodBendTwist {
     }
 
     fn add_force(&self, y: &[f64], _v: &[f64], _t: f64, f: &mut [f64]) {
-        for v in &self.vertices {
+        for v in self.vertices.read().expect("not poisoned").iter() {
             let q: [Dual1<LOCAL>; LOCAL] = std::array::from_fn(|k| Dual1::var(y[dof(v, k)], k));
             let e = bend_twist_energy(&q, v, self.bend, self.twist);
             for k in 0..LOCAL {
@@ -162,7 +203,7 @@ impl Force for RodBendTwist {
 
     fn jacobians(&self, y: &[f64], _v: &[f64], _t: f64, dfdy: &mut [f64], _dfdv: &mut [f64]) {
         let mut slot = 0;
-        for v in &self.vertices {
+        for v in self.vertices.read().expect("not poisoned").iter() {
             let q: [Dual2<LOCAL>; LOCAL] = std::array::from_fn(|k| Dual2::var(y[dof(v, k)], k));
             let e = bend_twist_energy(&q, v, self.bend, self.twist);
             for c in 0..LOCAL {
@@ -177,6 +218,8 @@ impl Force for RodBendTwist {
     fn potential(&self, y: &[f64]) -> Option<f64> {
         Some(
             self.vertices
+                .read()
+                .expect("not poisoned")
                 .iter()
                 .map(|v| {
                     let q: [f64; LOCAL] = std::array::from_fn(|k| y[dof(v, k)]);
@@ -213,7 +256,7 @@ mod tests {
         }
         let v = vec![0.0; y.len()];
         let verts = parts.vertices.clone();
-        let both = RodBendTwist { bend: c.bend, twist: c.twist, vertices: verts.clone() };
+        let both = RodBendTwist::new(c.bend, c.twist, verts.clone());
         let (b2, t2) = (RodElastic::new("b", RodTerm::Bend { stiffness: c.bend }, verts.clone()), RodElastic::new("t", RodTerm::Twist { stiffness: c.twist }, verts));
         let n = y.len();
         let (mut f1, mut f2) = (vec![0.0; n], vec![0.0; n]);
@@ -240,5 +283,13 @@ mod tests {
         let u = both.potential(&y).unwrap();
         let u2 = b2.potential(&y).unwrap() + t2.potential(&y).unwrap();
         assert!((u - u2).abs() <= 1e-12 * u2.abs());
+        // moving the anchors to the current tangents leaves energy and force unchanged
+        both.update_anchors(&y);
+        let mut f3 = vec![0.0; n];
+        both.add_force(&y, &v, 0.0, &mut f3);
+        assert!((both.potential(&y).unwrap() - u).abs() <= 1e-9 * u.abs());
+        for i in 0..n {
+            assert!((f3[i] - f1[i]).abs() <= 1e-8 * scale, "{i}: {} {}", f3[i], f1[i]);
+        }
     }
 }

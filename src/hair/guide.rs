@@ -143,17 +143,19 @@ impl RodParts {
     }
 
     /// The forces of all appended rods: stretch, bending, twist, gravity and (if `damping > 0`) damping.
-    pub fn forces(&self, m: &RodMaterial) -> Vec<Box<dyn Force>> {
+    /// The bend–twist term is returned too (its anchors are moved once per step).
+    pub fn forces(&self, m: &RodMaterial) -> (Vec<Box<dyn Force>>, RodBendTwist) {
+        let bt = RodBendTwist::new(m.c.bend, m.c.twist, self.vertices.clone());
         let mut forces: Vec<Box<dyn Force>> = vec![
             Box::new(Springs::new("rod stretch", self.springs.clone())),
-            Box::new(RodBendTwist { bend: m.c.bend, twist: m.c.twist, vertices: self.vertices.clone() }),
+            Box::new(bt.clone()),
             Box::new(Gravity::on_particles(&self.node_dofs, &self.node_mass, m.g)),
         ];
         if m.damping > 0.0 {
             let dofs = self.diagonal.iter().enumerate().map(|(k, &mk)| (k, m.damping * mk)).collect();
             forces.push(Box::new(RodDamping { dofs }));
         }
-        forces
+        (forces, bt)
     }
 }
 

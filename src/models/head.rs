@@ -23,9 +23,9 @@
 use crate::error::{PbmError, Result};
 use crate::forces::head_contact::HeadContact;
 use crate::forces::rod_dual::V3;
+use crate::forces::rod_bend_twist::RodBendTwist;
 use crate::forces::rod_elastic::transport;
 use crate::forces::strand_contact::StrandContact;
-use crate::forces::Force;
 use crate::hair::guide::{drape, GuideDofs, RodMaterial, RodParts};
 use crate::hair::head::{Head, Motion};
 use crate::hair::scalp::fibonacci_roots;
@@ -86,17 +86,22 @@ struct HeadScript {
     /// Per guide: dofs, rest positions of the root nodes.
     roots: Vec<(GuideDofs, [f64; 3], [f64; 3])>,
     contact: StrandContact,
+    rods: RodBendTwist,
+    /// Index of each guide's first interior vertex (whose edge 0 is the root edge).
+    first_vertex: Vec<usize>,
 }
 
 impl HeadScript {
     /// Positions of `x₀`, `x₁` and the twist `θ₀` of guide `k` at time `t`.
+    /// (`θ₀` against the root edge's current anchor, see [`RodBendTwist::update_anchors`]).
     fn root_pose(&self, k: usize, t: f64) -> ([f64; 3], [f64; 3], f64) {
         let (g, x0, x1) = &self.roots[k];
         let rot = self.head.rotation(t);
         let (p0, p1) = (self.head.transform(&rot, *x0), self.head.transform(&rot, *x1));
         let tan = crate::hair::head::mat_vec(&rot, g.root_tangent);
         let m1 = crate::hair::head::mat_vec(&rot, g.root_director);
-        let u = transport(&V3(g.root_director), &V3(g.root_tangent), &V3(tan));
+        let (at, ad) = self.rods.edge_anchor(self.first_vertex[k], 0);
+        let u = transport(&V3(ad), &V3(at), &V3(tan));
         let theta = u.cross(&V3(m1)).dot(&V3(tan)).atan2(u.dot(&V3(m1)));
         (p0, p1, theta)
     }
@@ -104,6 +109,7 @@ impl HeadScript {
 
 impl Kinematics for HeadScript {
     fn begin_step(&self, t: f64, h: f64, y: &mut [f64], v: &mut [f64]) {
+        self.rods.update_anchors(y);
         for k in 0..self.roots.len() {
             let g = self.roots[k].0;
             let (a0, a1, ta) = self.root_pose(k, t);
@@ -157,7 +163,8 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
         let g = parts.append(&nodes, &m, true);
         script_roots.push((g, nodes[0], nodes[1]));
     }
-    let mut forces: Vec<Box<dyn Force>> = parts.forces(&m);
+    let (mut forces, rods) = parts.forces(&m);
+    let first_vertex: Vec<usize> = (0..parts.guides.len()).map(|k| k * (c.elements - 1)).collect();
     let free_nodes: Vec<usize> = parts.guides.iter().flat_map(|g| (2..=g.elements).map(move |j| g.node(j))).collect();
     forces.push(Box::new(HeadContact {
         particles: free_nodes,
@@ -180,7 +187,7 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
     contact.refresh(&parts.y0, &vec![0.0; parts.y0.len()]);
     forces.push(Box::new(contact.clone()));
     let n = parts.y0.len();
-    let script = HeadScript { head, roots: script_roots, contact: contact.clone() };
+    let script = HeadScript { head, roots: script_roots, contact: contact.clone(), rods, first_vertex };
     let model = Model::new("head", p.pairs(), parts.y0.clone(), vec![0.0; n], Box::new(LumpedMass { diagonal: parts.diagonal.clone() }), forces, parts.fixed.clone(), 3)?
         .with_kinematics(Box::new(script));
     let scene = HeadScene { head, guides: parts.guides, roots, wisp_radius: wisp, length: c.length, contact };

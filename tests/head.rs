@@ -1,0 +1,136 @@
+//! The head of hair: penetrations during the scripted motion, a friction test that can fail, and
+//! determinism of the whole pipeline (simulation, interpolation, render).
+
+use pbm_testbed::driver::{self, Observer, RunConfig};
+use pbm_testbed::forces::head_contact::HeadContact;
+use pbm_testbed::hair::guide::{RodMaterial, RodParts};
+use pbm_testbed::hair::head::{Head, Motion};
+use pbm_testbed::hair::interpolation::HairSet;
+use pbm_testbed::hair::penetration::{self, PenetrationMax};
+use pbm_testbed::hair::render::{render, Camera};
+use pbm_testbed::integrators::{self, NewtonSettings, State, StepStats};
+use pbm_testbed::mass::LumpedMass;
+use pbm_testbed::models::head::{build_scene, HeadScene, SPECS};
+use pbm_testbed::params::Params;
+use pbm_testbed::{Model, Result};
+
+fn scene(extra: &[(&str, &str)]) -> (Model, HeadScene) {
+    let mut o: Vec<(String, String)> =
+        [("guides", "30"), ("elements", "6"), ("t_start", "0.1")].iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+    o.extend(extra.iter().map(|(k, v)| (k.to_string(), v.to_string())));
+    build_scene(&Params::resolve("head", &SPECS, &o).unwrap()).unwrap()
+}
+
+struct Pen<'a> {
+    scene: &'a HeadScene,
+    grid: pbm_testbed::hair::broad_phase::SegmentGrid,
+    after_start: PenetrationMax,
+}
+
+impl Observer for Pen<'_> {
+    fn observe(&mut self, _m: &Model, s: &State, _st: &StepStats) -> Result<()> {
+        if s.t >= self.scene.head.t_start {
+            let p = penetration::measure(self.scene, &s.y, s.t, &mut self.grid);
+            self.after_start.add(&p, s.t);
+        }
+        Ok(())
+    }
+}
+
+#[test]
+fn guides_stay_out_of_the_head_and_apart_during_the_motion() {
+    for (integrator, motion) in [("semi-implicit", "turn"), ("semi-implicit", "shake"), ("semi-implicit", "nod")] {
+        let (m, sc) = scene(&[("motion", motion)]);
+        let integ = integrators::by_name(integrator, NewtonSettings { rel_tol: 1e-6, abs_tol: 1e-9, ..NewtonSettings::default() }).unwrap();
+        let mut pen = Pen { scene: &sc, grid: penetration::grid_for(&sc), after_start: PenetrationMax::default() };
+        let out = driver::run(&m, integ.as_ref(), &RunConfig::new(1.0 / 60.0, 45), &mut [&mut pen]);
+        let out = match out {
+            Ok(o) => o,
+            Err(e) => panic!("{integrator}/{motion}: {e}"),
+        };
+        let p = pen.after_start;
+        eprintln!("{integrator}/{motion}: head {:.3e} m, head contact sphere {:.3e} m, hair {:.3e} m (t = {:.2})", p.head, p.head_contact, p.hair, p.hair_t);
+        assert!(out.state.is_finite());
+        // Tolerances: nodes are kept off the head by the contact sphere R + wisp (3 mm); the head
+        // itself may be touched by at most 1 mm (a third of the wisp radius). Guides may overlap
+        // their wisps but their centrelines must stay apart: overlap below d = 2·wisp (6 mm).
+        assert!(p.head <= 1e-3, "{integrator}/{motion}: {:.3e} m into the head", p.head);
+        assert!(p.hair < 2.0 * sc.wisp_radius, "{integrator}/{motion}: guides pass through each other ({:.3e} m)", p.hair);
+    }
+}
+
+/// A free 3-element rod lying downhill on a plane tilted by `alpha` (a sphere of radius 100 m),
+/// friction `mu`; returns how far it slid in `t_end`.
+fn slide(alpha_deg: f64, mu: f64, t_end: f64) -> f64 {
+    let p = Params::resolve("strand", &pbm_testbed::models::strand::SPECS, &[("elements".into(), "3".into()), ("length".into(), "0.03".into())]).unwrap();
+    let c = pbm_testbed::models::strand::constants(&p).unwrap();
+    let mat = RodMaterial { c, radius: 1e-4, rho: 1300.0, g: 9.81, damping: 0.0, kappa: 0.0, tau: 0.0 };
+    let big = 100.0;
+    let head = Head { radius: big, motion: Motion::None, t_start: 0.0 };
+    let a = alpha_deg.to_radians();
+    let (n, down) = ([a.sin(), 0.0, a.cos()], [a.cos(), 0.0, -a.sin()]);
+    let centre = head.centre(0.0);
+    let k = 50.0;
+    let nodes: Vec<[f64; 3]> = (0..=3)
+        .map(|j| {
+            let s = (j as f64 - 1.5) * c.dl;
+            std::array::from_fn(|d| centre[d] + big * n[d] + s * down[d])
+        })
+        .collect();
+    let mut parts = RodParts::default();
+    parts.append(&nodes, &mat, false);
+    let (mut forces, _) = parts.forces(&mat);
+    forces.push(Box::new(HeadContact {
+        particles: parts.node_dofs.clone(),
+        head,
+        radius: big,
+        stiffness: k,
+        friction: mu,
+        epsilon: 1e-4,
+        definite: true,
+    }));
+    let n_dof = parts.y0.len();
+    let m = Model::new("rod-on-slope", vec![], parts.y0.clone(), vec![0.0; n_dof], Box::new(LumpedMass { diagonal: parts.diagonal.clone() }), forces, vec![false; n_dof], 3).unwrap();
+    let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
+    let h = 1e-3;
+    let out = driver::run(&m, integ.as_ref(), &RunConfig::new(h, (t_end / h).round() as usize), &mut []).unwrap();
+    let mid = |y: &[f64]| -> [f64; 3] { std::array::from_fn(|d| 0.5 * (y[3 + d] + y[6 + d])) };
+    let (m0, m1) = (mid(&parts.y0), mid(&out.state.y));
+    (0..3).map(|d| (m1[d] - m0[d]) * down[d]).sum()
+}
+
+#[test]
+fn a_rod_on_a_slope_holds_below_the_friction_angle_and_slides_above() {
+    // μ = 0.4: friction angle atan(0.4) = 21.8°.
+    let (mu, t) = (0.4, 0.5);
+    let hold = slide(15.0, mu, t);
+    let go = slide(30.0, mu, t);
+    // Sliding at 30°: a = g(sin α − μ cos α) = 1.508 m/s², s = ½at² = 0.188 m in 0.5 s; the
+    // regularised law lags behind Coulomb by at most the creep speed, so ask for 80 %.
+    let coulomb = 0.5 * 9.81 * (30f64.to_radians().sin() - mu * 30f64.to_radians().cos()) * t * t;
+    // Holding at 15°: the regularised law creeps at u = ε·r/√(1 − r²), r = tan α/μ = 0.67,
+    // u = 0.9e-4 m/s, i.e. ≤ 0.05 mm in 0.5 s; allow 1 mm (also the settling into the penalty).
+    eprintln!("slid {hold:.3e} m at 15°, {go:.3e} m at 30° (Coulomb {coulomb:.3e} m)");
+    assert!(hold.abs() < 1e-3, "held rod slid {hold} m");
+    assert!(go > 0.8 * coulomb && go < 1.05 * coulomb, "sliding rod moved {go} m, Coulomb {coulomb} m");
+}
+
+#[test]
+fn the_pipeline_is_deterministic() {
+    let run = || {
+        let (m, sc) = scene(&[("motion", "shake")]);
+        let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
+        let out = driver::run(&m, integ.as_ref(), &RunConfig::new(1.0 / 60.0, 12), &mut []).unwrap();
+        let mut hairs = HairSet::new(&sc, 3000, 16, 0.006, 7);
+        let mut buf = vec![[0.0f32; 3]; 3000 * 16];
+        hairs.sample_guides(&sc, &out.state.y);
+        hairs.interpolate(&sc.head, out.state.t, &mut buf);
+        let img = render(&buf, 16, &hairs.tone, &sc.head, out.state.t, &Camera::head_view(160, 160, sc.head.radius, sc.length));
+        (out.state.y, buf, img.hash(), img.rgb.iter().filter(|&&b| b < 120).count())
+    };
+    let (a, b) = (run(), run());
+    assert_eq!(a.0, b.0);
+    assert_eq!(a.1, b.1);
+    assert_eq!(a.2, b.2);
+    assert!(a.3 > 500, "the render shows hair (dark pixels: {})", a.3);
+}
