@@ -134,7 +134,8 @@ fn dof(v: &RodVertex, k: usize) -> usize {
 /// **Moving anchors (time-parallel transport, Bergou et al. 2008 §5).** [`RodBendTwist::update_anchors`]
 /// (called once per step, outside the solve) moves every edge's anchor to its current tangent,
 /// carrying the reference director along by parallel transport. At that state the reference
-/// frames, and so the energy and the twist angles' meaning, are unchanged; within a step the
+/// frames, and so the energy, are unchanged (its gradient at fixed twist angles is not: the frames
+/// vary differently with the nodes); within a step the
 /// transport is from the start-of-step tangent, so it never meets the singular half-turn that a
 /// fixed anchor hits when a curly strand's edges swing round. Clones share the anchors.
 #[derive(Debug, Clone)]
@@ -283,13 +284,12 @@ mod tests {
         let u = both.potential(&y).unwrap();
         let u2 = b2.potential(&y).unwrap() + t2.potential(&y).unwrap();
         assert!((u - u2).abs() <= 1e-12 * u2.abs());
-        // moving the anchors to the current tangents leaves energy and force unchanged
+        // moving the anchors to the current tangents leaves the energy unchanged (the reference
+        // frames at this state are the same; how they vary with x, hence ∂E/∂x at fixed θ, is not),
+        // and the Jacobians stay exact
         both.update_anchors(&y);
-        let mut f3 = vec![0.0; n];
-        both.add_force(&y, &v, 0.0, &mut f3);
         assert!((both.potential(&y).unwrap() - u).abs() <= 1e-9 * u.abs());
-        for i in 0..n {
-            assert!((f3[i] - f1[i]).abs() <= 1e-8 * scale, "{i}: {} {}", f3[i], f1[i]);
-        }
+        let rep = crate::verify::check_force(&both, n, &y, &v, 0.0, &crate::verify::JacobianCheckOptions::default());
+        assert!(rep.pass, "{rep:#?}");
     }
 }
