@@ -222,3 +222,73 @@ impl Assembly {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::integrators::Workspace;
+    use crate::solvers::{banded_cholesky::BandedCholesky, LinearSolver, NO_SLOT};
+
+    /// The Jacobians of `model` at a perturbed initial state (stretched, moving springs).
+    fn evaluated(model: &Model) -> Assembly {
+        let mut asm = Assembly::new(model);
+        let y: Vec<f64> = model.y0.iter().enumerate().map(|(i, &x)| x + 0.01 * (i as f64 * 1.7).sin()).collect();
+        let v: Vec<f64> = (0..model.ndof()).map(|i| (i as f64 * 0.3).cos()).collect();
+        asm.eval_jacobians(model, &y, &v, 0.0);
+        asm.eval_mass(model, &y);
+        asm
+    }
+
+    #[test]
+    fn direct_band_assembly_equals_the_csc_assembly_on_every_model() {
+        // pinned dofs (cloth, strand), damped and undamped springs, bending and contact terms
+        for info in crate::models::CATALOGUE {
+            let model = crate::models::build_small(info).unwrap();
+            let mut asm = evaluated(&model);
+            let mut band = BandedCholesky::default();
+            band.analyze(&asm.system).unwrap();
+            let slots = band.direct_slots().unwrap().to_vec();
+            assert!(asm.connect_direct(&slots), "{}", info.name);
+            // stale values everywhere: the direct path must overwrite every slot it owns
+            let target = band.direct_values();
+            target.iter_mut().for_each(|x| *x = f64::NAN);
+            for (alpha, beta, gamma) in [(1.0, 0.01, 1e-4), (1.0, 0.0, 2.5e-3), (1.0, 0.0, 0.0)] {
+                asm.assemble(alpha, beta, gamma);
+                asm.assemble_direct(alpha, beta, gamma, target);
+                let scale = asm.system.values.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                for (k, &t) in slots.iter().enumerate() {
+                    if t != NO_SLOT {
+                        // the same sums in the same order: equal up to round-off of the largest entry
+                        let (csc, direct) = (asm.system.values[k], target[t]);
+                        assert!((csc - direct).abs() <= 1e-14 * scale, "{}: slot {k}: {csc} vs {direct}", info.name);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn an_indefinite_system_falls_back_from_the_band_to_lu_and_still_solves() {
+        // A = M + 10⁴·∂F/∂y on the chain: ∂F/∂y is negative semidefinite, so γ < 0 makes A
+        // indefinite; the automatic solver's banded Cholesky fails and sparse LU takes over
+        let model = crate::models::build("chain", &[("n".into(), "30".into())]).unwrap();
+        let mut ws = Workspace::new(&model, "auto").unwrap();
+        assert_eq!(ws.solver.name(), "banded-cholesky");
+        let asm = evaluated(&model);
+        ws.asm.dfdy.values.copy_from_slice(&asm.dfdy.values);
+        ws.asm.eval_mass(&model, &model.y0);
+        ws.factor_system(1.0, 0.0, -1e4).unwrap();
+        assert_eq!(ws.solver.name(), "sparse-lu");
+        let rhs: Vec<f64> = (0..model.ndof()).map(|i| (i as f64).sin()).collect();
+        let mut x = vec![0.0; model.ndof()];
+        ws.solver.solve(&ws.asm.system, &rhs, &mut x).unwrap();
+        let mut back = vec![0.0; model.ndof()];
+        ws.asm.system.mul_vec(&x, &mut back);
+        // LU with partial pivoting, entries ~1e4·k/L: relative residual ~κ·ε, far below 1e-8
+        let err = back.iter().zip(&rhs).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
+        assert!(err < 1e-8, "{err:e}");
+        // and back to a positive definite matrix: LU stays (the switch is for the whole run)
+        ws.factor_system(1.0, 0.0, 1e-4).unwrap();
+        assert_eq!(ws.solver.name(), "sparse-lu");
+    }
+}
