@@ -1,6 +1,10 @@
 //! One integrator step on the chain (n = 1000 particles, 3,000 dofs): semi-implicit against
 //! full-Newton backward Euler, assembly and linear solve included, and explicit Euler for scale.
 //! Run: `cargo bench --bench steps`.
+//!
+//! Each timed step starts from a fresh clone of the same state, made untimed just before it
+//! (`BatchSize::PerIteration`): with batches of clones (`SmallInput`) a batch of 120 KB states
+//! evicted the workspace from the caches between timed steps, which a running simulation never does.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use pbm_testbed::integrators::{self, NewtonSettings, State, Workspace};
@@ -42,7 +46,7 @@ fn bench_steps(c: &mut Criterion) {
                 |s| {
                     black_box(integ.step(&m, s, h, &mut ws).unwrap());
                 },
-                BatchSize::SmallInput,
+                BatchSize::PerIteration,
             )
         });
     }

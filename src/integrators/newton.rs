@@ -178,10 +178,8 @@ pub fn solve_stage(
                 tolerance: tol,
             });
         }
-        for ((e, a), (&v, (&b, &c))) in ws.e.iter_mut().zip(ws.a.iter_mut()).zip(ws.vn.iter().zip(ws.b.iter().zip(&ws.c))) {
-            *e = b + st.c_y * v;
-            *a = c + st.c_w * v;
-        }
+        // `residual` left ws.e = ŷ + c_y·v and ws.a = ŵ + c_w·v at the current v (the accepted
+        // trial was swapped into ws.vn): the state to linearise at
         ws.asm.eval_jacobians(model, &ws.e, &ws.a, st.t);
         stats.jacobian_evals += 1;
         for (rhs, &r) in ws.rhs.iter_mut().zip(&ws.r) {
