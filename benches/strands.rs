@@ -9,16 +9,27 @@ use pbm_testbed::models;
 use pbm_testbed::super_helix::kinematics::{mass_matrix, MassBuf};
 use std::hint::black_box;
 
+/// The natural helix of the bench strands (1/m).
+const CURVATURE: f64 = 30.0;
+const TORSION: f64 = 10.0;
+
 fn strand(elements: usize, strands: usize) -> pbm_testbed::Model {
-    let p = [("kind", "super-helix".to_string()), ("elements", elements.to_string()), ("strands", strands.to_string()), ("curvature", "30".into()), ("torsion", "10".into())];
+    let p = [("kind", "super-helix".to_string()), ("elements", elements.to_string()), ("strands", strands.to_string()), ("curvature", CURVATURE.to_string()), ("torsion", TORSION.to_string())];
     models::build("strand", &p.map(|(k, v)| (k.to_string(), v))).unwrap()
 }
 
-/// A state in motion: 20 semi-implicit steps of 1 ms from the straight start (curved, swinging).
+/// A state in motion: the natural helix (the rest shape without gravity) released under gravity,
+/// after 20 semi-implicit steps of 1 ms. (Released from the straight start instead, the twist
+/// springs act on coordinates with almost no inertia — a straight strand's centreline does not
+/// move when it twists — and the linearised steps run away to |q| ~ 1e9: backward Euler's Newton
+/// then cannot converge from that state.)
 fn moving(m: &pbm_testbed::Model) -> State {
     let si = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
     let mut ws = Workspace::new(m, "auto").unwrap();
     let mut s = State::initial(m);
+    for (i, y) in s.y.iter_mut().enumerate() {
+        *y = [TORSION, 0.0, CURVATURE][i % 3];
+    }
     for _ in 0..20 {
         si.step(m, &mut s, 1e-3, &mut ws).unwrap();
     }

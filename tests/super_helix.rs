@@ -362,3 +362,44 @@ fn the_strand_experiment_writes_its_figures_and_tables() {
     assert!((rows[0][2] / rows[1][2] - 4.0).abs() < 0.1 && rows[1][1] > rows[1][2], "{rows:?}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn analytic_jacobians_and_mass_matrix_equal_the_nested_dual_reference() {
+    // Two exact methods of the same derivatives: they may differ by round-off only. Entries are
+    // compared relative to the largest entry of the matrix (sums of ~10² products of that size:
+    // a few hundred ε ≈ 1e-13); curvatures up to 80/m (both helix-function branches), velocities,
+    // and a tip load on the last point.
+    let geom = Geometry { elements: 5, ell: 0.02, line_mass: 1.3e-5 };
+    let n = geom.ndof();
+    let kinds = [FieldKind::Gravity { g: 9.81 }, FieldKind::Inertia, FieldKind::Drag { c: 0.7 }, FieldKind::TipLoad { force: [-1e-5, 2e-5, 3e-5] }];
+    let mut worst = 0.0f64;
+    for seed in 0..3u64 {
+        let q = random(seed, n, 80.0);
+        let v = random(seed + 11, n, 40.0);
+        for kind in kinds {
+            let f = SuperHelixField::new(kind, geom, 0);
+            let (mut ay, mut av, mut dy, mut dv) = (vec![0.0; n * n], vec![0.0; n * n], vec![0.0; n * n], vec![0.0; n * n]);
+            f.jacobians(&q, &v, 0.0, &mut ay, &mut av);
+            f.jacobians_by_duals(&q, &v, &mut dy, &mut dv);
+            for (a, b) in [(&ay, &dy), (&av, &dv)] {
+                let scale = b.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                let err = a.iter().zip(b.iter()).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+                if scale > 0.0 {
+                    worst = worst.max(err / scale);
+                    assert!(err <= 1e-12 * scale, "{kind:?} seed {seed}: {err:.2e} of {scale:.2e}");
+                } else {
+                    assert_eq!(err, 0.0);
+                }
+            }
+        }
+        let (mut m1, mut m2) = (vec![0.0; n * n], vec![0.0; n * n]);
+        kin::mass_matrix(&geom, &q, &mut kin::MassBuf::new(&geom), &mut m1);
+        let mut fr = pbm_testbed::super_helix::analytic::Frames::new(&geom);
+        fr.update(&q, &v);
+        fr.mass_matrix(&mut m2);
+        let scale = m1.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let err = m1.iter().zip(&m2).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        assert!(err <= 1e-12 * scale, "mass matrix seed {seed}: {err:.2e} of {scale:.2e}");
+    }
+    println!("analytic vs nested-dual Jacobians: worst relative difference {worst:.1e}");
+}

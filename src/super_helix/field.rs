@@ -14,6 +14,7 @@
 //! through the second field, `∂Q/∂q̇_d = Σ Jᵀ·∂f/∂q̇_d` with `∂ẍ_q/∂q̇_d = 2·D_{q̇}J_d`, `∂ẋ/∂q̇_d = J_d`.
 //! Cost `O(N²)` per Jacobian (3N passes of `O(N)`).
 
+use super::analytic::{Frames, Terms};
 use super::dual::Dual;
 use super::kinematics::{chain, for_each_point, tip, At, ChainBuf, Geometry, Local};
 use crate::forces::rod_dual::{Scalar, V3};
@@ -85,9 +86,7 @@ pub enum FieldKind {
 struct Scratch {
     loc_v: Vec<Local<Tv>>,
     buf_v: ChainBuf<Tv>,
-    loc_k: Vec<Local<Kd>>,
-    seeded_k: Vec<Local<Kd>>,
-    buf_k: ChainBuf<Kd>,
+    frames: Frames,
 }
 
 /// One field on one strand whose coordinates start at dof `offset`.
@@ -100,14 +99,8 @@ pub struct SuperHelixField {
 
 impl SuperHelixField {
     pub fn new(kind: FieldKind, geom: Geometry, offset: usize) -> Self {
-        let (lv, lk) = (Local::new([Tv::cst(0.0); 3], &geom), Local::new([Kd::cst(0.0); 3], &geom));
-        let scratch = Scratch {
-            loc_v: vec![lv; geom.elements],
-            buf_v: ChainBuf::new(&geom),
-            loc_k: vec![lk; geom.elements],
-            seeded_k: vec![lk; geom.ndof()],
-            buf_k: ChainBuf::new(&geom),
-        };
+        let lv = Local::new([Tv::cst(0.0); 3], &geom);
+        let scratch = Scratch { loc_v: vec![lv; geom.elements], buf_v: ChainBuf::new(&geom), frames: Frames::new(&geom) };
         SuperHelixField { kind, geom, offset, scratch: Mutex::new(scratch) }
     }
 
@@ -130,6 +123,35 @@ impl SuperHelixField {
             ],
             (FieldKind::TipLoad { force }, At::Tip) => [V3::cst(force), zero],
             _ => [zero, zero],
+        }
+    }
+
+    /// The Jacobians by one nested-dual [`chain`] pass per column (`O(N²)` with a large constant):
+    /// the reference the analytic [`Frames::jacobians`] is tested against (same layout as
+    /// [`Force::jacobians`]; `dfdv` may be empty for fields without a velocity dependence).
+    pub fn jacobians_by_duals(&self, y: &[f64], v: &[f64], dfdy: &mut [f64], dfdv: &mut [f64]) {
+        let (o, n, kind) = (self.offset, self.geom.ndof(), self.kind);
+        let lk = Local::new([Kd::cst(0.0); 3], &self.geom);
+        let (mut loc_k, mut seeded_k, mut buf_k) = (vec![lk; self.geom.elements], vec![lk; n], ChainBuf::<Kd>::new(&self.geom));
+        for j in 0..self.geom.elements {
+            let tv = [0, 1, 2].map(|a| seed_tv(y[o + 3 * j + a], v[o + 3 * j + a]));
+            loc_k[j] = Local::new(tv.map(Kd::lift), &self.geom);
+            for a in 0..3 {
+                seeded_k[3 * j + a] = Local::new([0, 1, 2].map(|b| if a == b { Kd::var(tv[b], 0) } else { Kd::lift(tv[b]) }), &self.geom);
+            }
+        }
+        let tipload = matches!(kind, FieldKind::TipLoad { .. });
+        let with_v = self.has_dfdv();
+        for d in 0..n {
+            let seeded = Some((d / 3, &seeded_k[d]));
+            chain(&self.geom, &loc_k, seeded, tipload, &mut buf_k, |at, x| Self::at(kind, at, x));
+            for i in 0..n {
+                let out = buf_k.out[i];
+                dfdy[d * n + i] = out[0].d[0].v.v;
+                if with_v {
+                    dfdv[d * n + i] = out[1].v.v.v;
+                }
+            }
         }
     }
 }
@@ -172,29 +194,38 @@ impl Force for SuperHelixField {
     }
 
     fn jacobians(&self, y: &[f64], v: &[f64], _t: f64, dfdy: &mut [f64], dfdv: &mut [f64]) {
-        let (o, n, kind) = (self.offset, self.geom.ndof(), self.kind);
+        let (o, n) = (self.offset, self.geom.ndof());
         let mut guard = self.scratch.lock().unwrap_or_else(|e| e.into_inner());
-        let s = &mut *guard;
-        for j in 0..self.geom.elements {
-            let tv = [0, 1, 2].map(|a| seed_tv(y[o + 3 * j + a], v[o + 3 * j + a]));
-            s.loc_k[j] = Local::new(tv.map(Kd::lift), &self.geom);
-            for a in 0..3 {
-                s.seeded_k[3 * j + a] = Local::new([0, 1, 2].map(|b| if a == b { Kd::var(tv[b], 0) } else { Kd::lift(tv[b]) }), &self.geom);
-            }
-        }
-        let tipload = matches!(kind, FieldKind::TipLoad { .. });
-        let with_v = self.has_dfdv();
-        for d in 0..n {
-            let seeded = Some((d / 3, &s.seeded_k[d]));
-            chain(&self.geom, &s.loc_k, seeded, tipload, &mut s.buf_k, |at, x| Self::at(kind, at, x));
-            for i in 0..n {
-                let out = s.buf_k.out[i];
-                dfdy[d * n + i] = out[0].d[0].v.v;
-                if with_v {
-                    dfdv[d * n + i] = out[1].v.v.v;
+        let fr = &mut guard.frames;
+        fr.update(&y[o..o + n], &v[o..o + n]);
+        let terms = match self.kind {
+            FieldKind::Gravity { g } => {
+                for (f, p) in fr.f.iter_mut().zip(&fr.points) {
+                    *f = [0.0, 0.0, -g * p.mass];
                 }
+                Terms { hess: true, dy: [0.0; 3], dv: [0.0; 3] }
             }
-        }
+            FieldKind::TipLoad { force } => {
+                let last = fr.f.len() - 1;
+                for (i, f) in fr.f.iter_mut().enumerate() {
+                    *f = if i == last { force } else { [0.0; 3] };
+                }
+                Terms { hess: true, dy: [0.0; 3], dv: [0.0; 3] }
+            }
+            FieldKind::Inertia => {
+                for (f, p) in fr.f.iter_mut().zip(&fr.points) {
+                    *f = p.x[2].map(|c| -p.mass * c);
+                }
+                Terms { hess: true, dy: [0.0, 0.0, -1.0], dv: [0.0, -2.0, 0.0] }
+            }
+            FieldKind::Drag { c } => {
+                for (f, p) in fr.f.iter_mut().zip(&fr.points) {
+                    *f = p.x[1].map(|x| -c * p.mass * x);
+                }
+                Terms { hess: true, dy: [0.0, -c, 0.0], dv: [-c, 0.0, 0.0] }
+            }
+        };
+        fr.jacobians(terms, dfdy, dfdv);
     }
 
     fn potential(&self, y: &[f64]) -> Option<f64> {

@@ -15,6 +15,7 @@
 //! through the velocity-quadratic force, with exact Jacobians. The first-order form refuses the
 //! model (it needs a diagonal mass).
 
+pub mod analytic;
 pub mod dual;
 pub mod field;
 pub mod kinematics;

@@ -1,0 +1,302 @@
+//! Exact Jacobians of the Super-Helix point-force fields by the chain's rigid structure, in
+//! `O(N²)` plain arithmetic after one `O(N)` pass (instead of one nested-dual pass per column).
+//!
+//! **Geometry.** A point `x` of element `e` depends on `q_d` of element `i` as
+//! `J_d(x) = w_d × x + c_d` if `i < e` (everything downstream of `i` moves rigidly), `g_d(x) =
+//! Rᵢ·∂_dP(u)` if `i = e`, `0` if `i > e` ([`super::kinematics`]). Differentiating once more: for
+//! `i < e_a` the perturbation `q_d` rotates the vector `J_a(x)` rigidly, so
+//! `∂²x/∂q_d∂q_a = w_d × J_a(x)`; for `a, d` in the same element `j`, with `y = x − r_{j+1}`,
+//! `∂²x/∂q_a∂q_d = Rⱼ·∂_a∂_dP(ℓ) + (Rⱼ·∂_dω_a) × y + w_a × (w_d × y)` downstream and
+//! `Rⱼ·∂_a∂_dP(u)` on the element.
+//!
+//! **Fields.** For `Q_a = Σₚ J_a(xₚ)·fₚ` with point forces `fₚ(x, ẋ, ẍ_q)`:
+//! `∂Q_a/∂q_d = H_ad + Σₚ J_a·∂fₚ/∂q_d`, `H_ad = Σₚ fₚ·∂²xₚ/∂q_a∂q_d`, and
+//! `∂Q_a/∂q̇_d = Σₚ J_a·∂fₚ/∂q̇_d`. With `J⁽ᵏ⁾ = D^k_{q̇} J` (the `k`-th rate along `q̇`) the products
+//! `Pᵏ_ad = Σₚ mₚ·J_a(xₚ)·J_d⁽ᵏ⁾(xₚ)` give every term: gravity and tip load `∂Q/∂q = H`; inertia
+//! `fₚ = −mₚ·ẍ_q`: `∂Q/∂q = H − P²`, `∂Q/∂q̇ = −2P¹`; drag `fₚ = −c·mₚ·ẋ`: `∂Q/∂q = H − c·P¹`,
+//! `∂Q/∂q̇ = −c·P⁰`; the mass matrix is `P⁰`. Each `H_ad`, `Pᵏ_ad` is a few dot products of
+//! per-row sums (`T_a = Σ J_a × f`, `G_a = Σ m·J_a`, `L_a⁽ˡ⁾ = Σ m·x⁽ˡ⁾ × J_a`) or per-column sums
+//! (`Σ m·J_d⁽ᵏ⁾`, `Σ m·x × J_d⁽ᵏ⁾`) with the twist `(w, c)` of the other index.
+//! The rates along `q̇` come from one pass on [`Tv`] numbers; the local second derivatives
+//! `∂_a∂_dP`, `∂_dω_a` from [`Local`]`<Dual<f64, 3>>`.
+
+use super::dual::Dual;
+use super::field::{seed_tv, Tv};
+use super::kinematics::{identity, mat_mul, mat_vec, Geometry, Local, M3, QUAD};
+use crate::forces::rod_dual::V3;
+
+type V = [f64; 3];
+/// A vector and its first two rates along `q̇`.
+type Jet = [V; 3];
+
+fn cross(a: &V, b: &V) -> V {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+fn dot(a: &V, b: &V) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+fn axpy(y: &mut V, s: f64, x: &V) {
+    for i in 0..3 {
+        y[i] += s * x[i];
+    }
+}
+fn add(a: &V, b: &V) -> V {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+fn jet(v: &V3<Tv>) -> Jet {
+    [v.0.map(|c| c.v.v), v.0.map(|c| c.d[0].v), v.0.map(|c| c.d[0].d[0])]
+}
+fn rot(r: &[[f64; 3]; 3], x: &V) -> V {
+    [0, 1, 2].map(|i| r[i][0] * x[0] + r[i][1] * x[1] + r[i][2] * x[2])
+}
+/// The rates `D^k(u × x + c)` of a rigid field from the jets of `u`, `x`, `c`.
+fn rigid_jet(u: &Jet, x: &Jet, c: &Jet) -> Jet {
+    let mut out = [add(&cross(&u[0], &x[0]), &c[0]), add(&add(&cross(&u[1], &x[0]), &cross(&u[0], &x[1])), &c[1]), c[2]];
+    axpy(&mut out[2], 1.0, &cross(&u[2], &x[0]));
+    axpy(&mut out[2], 2.0, &cross(&u[1], &x[1]));
+    axpy(&mut out[2], 1.0, &cross(&u[0], &x[2]));
+    out
+}
+
+/// A sample point: quadrature points of every element, then the free end (mass 0).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Point {
+    pub element: usize,
+    pub mass: f64,
+    pub x: Jet,
+    /// `g_b = Rⱼ·∂_bP(u)` for the element's own coordinates, with rates.
+    pub g: [Jet; 3],
+    /// `Rⱼ·∂_a∂_bP(u)` (values).
+    pub ddp: [[V; 3]; 3],
+}
+
+/// Per element: `r_{j+1}`, `Rⱼ·∂_bω_a`, `Rⱼ·∂_a∂_bP(ℓ)` (values).
+#[derive(Debug, Clone, Copy, Default)]
+struct Element {
+    r_end: V,
+    dw: [[V; 3]; 3],
+    ddp_end: [[V; 3]; 3],
+}
+
+/// Per reduced coordinate: its twist `(w, c)` with rates, and the row/column sums.
+#[derive(Debug, Clone, Copy, Default)]
+struct Dof {
+    w: Jet,
+    c: Jet,
+    /// `T_a = Σ_{p ≥ e_a} J_a × fₚ`, `G_a = Σ m·J_a`, `L⁽ˡ⁾_a = Σ m·x⁽ˡ⁾ × J_a`.
+    t: V,
+    g: V,
+    l: Jet,
+    /// Column sums over the points of later elements (`gt`) and all (`all`): `Σ m·J⁽ᵏ⁾`, `Σ m·x × J⁽ᵏ⁾`.
+    w_gt: Jet,
+    u_gt: Jet,
+    w_all: Jet,
+    u_all: Jet,
+}
+
+/// Suffix sums over the points of elements after `j` for the same-element Hessian block.
+#[derive(Debug, Clone, Copy, Default)]
+struct After {
+    f: V,
+    s: V,
+    y: [[f64; 3]; 3],
+}
+
+/// Which products a field needs: `∂Q/∂q = H·hess + Σₖ dy[k]·Pᵏ`, `∂Q/∂q̇ = Σₖ dv[k]·Pᵏ`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Terms {
+    pub hess: bool,
+    pub dy: [f64; 3],
+    pub dv: [f64; 3],
+}
+
+/// Buffers and the frames of one strand at one `(q, q̇)` (allocated once).
+#[derive(Debug, Clone)]
+pub struct Frames {
+    geom: Geometry,
+    pub points: Vec<Point>,
+    elements: Vec<Element>,
+    dofs: Vec<Dof>,
+    after: Vec<After>,
+    /// The point forces `fₚ` (values).
+    pub f: Vec<V>,
+}
+
+impl Frames {
+    pub fn new(geom: &Geometry) -> Frames {
+        let n = geom.elements;
+        Frames {
+            geom: *geom,
+            points: vec![Point::default(); n * QUAD + 1],
+            elements: vec![Element::default(); n],
+            dofs: vec![Dof::default(); 3 * n],
+            after: vec![After::default(); n],
+            f: vec![[0.0; 3]; n * QUAD + 1],
+        }
+    }
+
+    /// The one `O(N)` pass: positions, twists and own columns with their rates along `q̇`, and the
+    /// local second derivatives.
+    pub fn update(&mut self, q: &[f64], v: &[f64]) {
+        let geom = self.geom;
+        let mut rm: M3<Tv> = identity();
+        let mut r = V3([Tv::cst0(); 3]);
+        for j in 0..geom.elements {
+            let qj = [0, 1, 2].map(|a| q[3 * j + a]);
+            let l = Local::new([0, 1, 2].map(|a| seed_tv(qj[a], v[3 * j + a])), &geom);
+            let l2 = Local::new([0, 1, 2].map(|a| Dual::<f64, 3>::var(qj[a], a)), &geom);
+            let rv: [[f64; 3]; 3] = rm.map(|row| row.map(|x| x.v.v));
+            let second = |p: &[V3<Dual<f64, 3>>; 3]| -> [[V; 3]; 3] {
+                [0, 1, 2].map(|a| [0, 1, 2].map(|b| rot(&rv, &p[a].0.map(|c| c.d[b]))))
+            };
+            for k in 0..QUAD {
+                let x = r.add(&mat_vec(&rm, &l.p[k]));
+                self.points[j * QUAD + k] = Point {
+                    element: j,
+                    mass: geom.quadrature(k).1,
+                    x: jet(&x),
+                    g: [0, 1, 2].map(|b| jet(&mat_vec(&rm, &l.dp[k][b]))),
+                    ddp: second(&l2.dp[k]),
+                };
+            }
+            let o = r.add(&mat_vec(&rm, &l.p_end));
+            let ddp_end = second(&l2.dp_end);
+            if j + 1 == geom.elements {
+                self.points[geom.elements * QUAD] =
+                    Point { element: j, mass: 0.0, x: jet(&o), g: [0, 1, 2].map(|b| jet(&mat_vec(&rm, &l.dp_end[b]))), ddp: ddp_end };
+            }
+            for a in 0..3 {
+                let w = mat_vec(&rm, &l.omega[a]);
+                let c = mat_vec(&rm, &l.dp_end[a]).add(&o.cross(&w));
+                self.dofs[3 * j + a].w = jet(&w);
+                self.dofs[3 * j + a].c = jet(&c);
+            }
+            let dw = [0, 1, 2].map(|a| [0, 1, 2].map(|b| rot(&rv, &l2.omega[a].0.map(|c| c.d[b]))));
+            self.elements[j] = Element { r_end: o.0.map(|c| c.v.v), dw, ddp_end };
+            rm = mat_mul(&rm, &l.rot);
+            r = o;
+        }
+    }
+
+    /// Overwrite `dfdy`, `dfdv` (column-major `3N × 3N`) with the field's Jacobians; `self.f` holds
+    /// the point forces at the state of the last [`Frames::update`].
+    pub fn jacobians(&mut self, terms: Terms, dfdy: &mut [f64], dfdv: &mut [f64]) {
+        let (ne, n) = (self.geom.elements, self.geom.ndof());
+        self.sums();
+        let with_v = terms.dv.iter().any(|&c| c != 0.0);
+        for d in 0..n {
+            let (i, b) = (d / 3, d % 3);
+            let col = self.dofs[d];
+            for a in 0..n {
+                let (j, aa) = (a / 3, a % 3);
+                let row = &self.dofs[a];
+                let (h, p) = if i < j {
+                    // d upstream: rigid rotation of J_a by w_d; J_d⁽ᵏ⁾ rigid at every point of J_a.
+                    let (w, c) = (&col.w, &col.c);
+                    let p0 = dot(&w[0], &row.l[0]) + dot(&c[0], &row.g);
+                    let p1 = dot(&w[1], &row.l[0]) + dot(&w[0], &row.l[1]) + dot(&c[1], &row.g);
+                    let p2 = dot(&w[2], &row.l[0]) + 2.0 * dot(&w[1], &row.l[1]) + dot(&w[0], &row.l[2]) + dot(&c[2], &row.g);
+                    (dot(&w[0], &row.t), [p0, p1, p2])
+                } else if i > j {
+                    let (w, c) = (&row.w[0], &row.c[0]);
+                    let p = [0, 1, 2].map(|k| dot(w, &col.u_all[k]) + dot(c, &col.w_all[k]));
+                    (dot(w, &col.t), p)
+                } else {
+                    let (w, c) = (&row.w[0], &row.c[0]);
+                    let mut p = [0, 1, 2].map(|k| dot(w, &col.u_gt[k]) + dot(c, &col.w_gt[k]));
+                    let (el, af) = (&self.elements[j], &self.after[j]);
+                    let mut h = 0.0;
+                    if terms.hess {
+                        let wd = &col.w[0];
+                        let yw = rot(&af.y, wd);
+                        let tr = af.y[0][0] + af.y[1][1] + af.y[2][2];
+                        let z = [yw[0] - tr * wd[0], yw[1] - tr * wd[1], yw[2] - tr * wd[2]];
+                        h = dot(&af.f, &el.ddp_end[aa][b]) + dot(&el.dw[aa][b], &af.s) + dot(w, &z);
+                    }
+                    for (pt, f) in self.points.iter().zip(&self.f).skip(j * QUAD).take(QUAD + usize::from(j + 1 == ne)) {
+                        if terms.hess {
+                            h += dot(f, &pt.ddp[aa][b]);
+                        }
+                        for (k, pk) in p.iter_mut().enumerate() {
+                            *pk += pt.mass * dot(&pt.g[aa][0], &pt.g[b][k]);
+                        }
+                    }
+                    (h, p)
+                };
+                let hy = if terms.hess { h } else { 0.0 };
+                dfdy[d * n + a] = hy + terms.dy[0] * p[0] + terms.dy[1] * p[1] + terms.dy[2] * p[2];
+                if with_v {
+                    dfdv[d * n + a] = terms.dv[0] * p[0] + terms.dv[1] * p[1] + terms.dv[2] * p[2];
+                }
+            }
+        }
+    }
+
+    /// `M(q)` (column-major `3N × 3N`) from the last [`Frames::update`]: the product `P⁰`.
+    pub fn mass_matrix(&mut self, m: &mut [f64]) {
+        self.f.iter_mut().for_each(|f| *f = [0.0; 3]);
+        let terms = Terms { hess: false, dy: [1.0, 0.0, 0.0], dv: [0.0; 3] };
+        self.jacobians(terms, m, &mut []);
+    }
+
+    /// The row and column sums of the module docs, by direct loops over the points (`O(N²)`).
+    fn sums(&mut self) {
+        let ne = self.geom.elements;
+        for (d, dof) in self.dofs.iter_mut().enumerate() {
+            let (i, b) = (d / 3, d % 3);
+            let (mut t, mut g, mut l) = ([0.0; 3], [0.0; 3], [[0.0; 3]; 3]);
+            let (mut w_gt, mut u_gt, mut w_own, mut u_own) = ([[0.0; 3]; 3], [[0.0; 3]; 3], [[0.0; 3]; 3], [[0.0; 3]; 3]);
+            for (pt, f) in self.points.iter().zip(&self.f).skip(i * QUAD) {
+                let own = pt.element == i;
+                let jd = if own { pt.g[b] } else { rigid_jet(&dof.w, &pt.x, &dof.c) };
+                t = add(&t, &cross(&jd[0], f));
+                if pt.mass == 0.0 {
+                    continue;
+                }
+                let m = pt.mass;
+                axpy(&mut g, m, &jd[0]);
+                for k in 0..3 {
+                    axpy(&mut l[k], m, &cross(&pt.x[k], &jd[0]));
+                    let (ws, us) = if own { (&mut w_own, &mut u_own) } else { (&mut w_gt, &mut u_gt) };
+                    axpy(&mut ws[k], m, &jd[k]);
+                    axpy(&mut us[k], m, &cross(&pt.x[0], &jd[k]));
+                }
+            }
+            dof.t = t;
+            dof.g = g;
+            dof.l = l;
+            dof.w_gt = w_gt;
+            dof.u_gt = u_gt;
+            dof.w_all = [0, 1, 2].map(|k| add(&w_gt[k], &w_own[k]));
+            dof.u_all = [0, 1, 2].map(|k| add(&u_gt[k], &u_own[k]));
+        }
+        // Suffix sums of f, y × f, y fᵀ over the points after element j (y = x − r_{j+1}).
+        let (mut fs, mut xf, mut xx) = ([0.0; 3], [0.0; 3], [[0.0; 3]; 3]);
+        for j in (0..ne).rev() {
+            let r = self.elements[j].r_end;
+            let s = [xf[0] - cross(&r, &fs)[0], xf[1] - cross(&r, &fs)[1], xf[2] - cross(&r, &fs)[2]];
+            let y = [0, 1, 2].map(|p| [0, 1, 2].map(|q| xx[p][q] - r[p] * fs[q]));
+            self.after[j] = After { f: fs, s, y };
+            let end = if j + 1 == ne { self.points.len() } else { (j + 1) * QUAD };
+            for (pt, f) in self.points[j * QUAD..end].iter().zip(&self.f[j * QUAD..end]) {
+                let x = pt.x[0];
+                fs = add(&fs, f);
+                xf = add(&xf, &cross(&x, f));
+                for p in 0..3 {
+                    for q in 0..3 {
+                        xx[p][q] += x[p] * f[q];
+                    }
+                }
+            }
+        }
+    }
+}
+
+trait Zero {
+    fn cst0() -> Self;
+}
+impl Zero for Tv {
+    fn cst0() -> Tv {
+        <Tv as crate::forces::rod_dual::Scalar>::cst(0.0)
+    }
+}
