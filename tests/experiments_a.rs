@@ -134,3 +134,43 @@ fn fitted_orders_are_one_for_the_euler_family_and_two_for_midpoint_and_bdf2() {
     }
     let _ = std::fs::remove_dir_all(&root);
 }
+
+#[test]
+fn the_undamped_swinging_super_helix_loses_energy_under_backward_euler_and_keeps_it_under_midpoint() {
+    // A 3-element Super-Helix released straight and horizontal swings under gravity; one swing
+    // (0.25 s of the ≈ 0.5 s period) at two steps.
+    let root = temp_dir("energy-strand");
+    let opts = energy_drift::Options {
+        models: vec![energy_drift::swinging_strand(3)],
+        integrators: ["backward-euler", "implicit-midpoint", "bdf2"].iter().map(|s| s.to_string()).collect(),
+        h_values: vec![1e-3, 2e-3],
+        t_end_large: 0.25,
+        show_h: 0,
+        ..energy_drift::Options::tiny()
+    };
+    let report = energy_drift::run(&opts, &root).unwrap();
+    check_files(&root, &report, "energy-drift/energy_strand.csv", "integrator,h,t,energy_rel");
+    let s = summary(&root.join("energy-drift"));
+    for r in s["runs"].as_array().unwrap() {
+        println!("{} h={} rate {} max dev {}", str_of(r, "integrator"), r["h"], r["drift_rate"], r["max_rel_dev"]);
+        assert_eq!(str_of(r, "outcome"), "completed", "{r}");
+        assert_eq!(r["t_end"].as_f64().unwrap(), 0.25, "a configuration-dependent mass runs t_end_large");
+    }
+    let runs = s["runs"].as_array().unwrap();
+    let get = |integ: &str, h: f64, key: &str| {
+        runs.iter().find(|r| str_of(r, "integrator") == integ && r["h"].as_f64() == Some(h)).unwrap()[key].as_f64().unwrap()
+    };
+    // Backward Euler's numerical dissipation is first order: the rate doubles with h (measured 1.93×).
+    let (be1, be2) = (get("backward-euler", 1e-3, "drift_rate"), get("backward-euler", 2e-3, "drift_rate"));
+    assert!(be1 < 0.0 && (1.7..2.3).contains(&(be2 / be1)), "{be1} {be2}");
+    // Midpoint (and BDF2) keep the energy to 0.1–0.2 % over the swing (measured ≤ 2.4e-3), far
+    // below backward Euler's 8–14 %. Not to round-off as on the oscillator: the implicit stage
+    // freezes M at the step's start state, an O(h) change of the method for a state-dependent mass.
+    for integ in ["implicit-midpoint", "bdf2"] {
+        for h in opts.h_values.iter().copied() {
+            let dev = get(integ, h, "max_rel_dev");
+            assert!(dev < 5e-3 && dev < 0.05 * get("backward-euler", h, "max_rel_dev"), "{integ} h={h}: {dev}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}

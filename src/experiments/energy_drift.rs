@@ -32,7 +32,8 @@ pub struct Options {
     pub h_values: Vec<f64>,
     /// Run length (s) for models with at most `large_dofs` dofs.
     pub t_end: f64,
-    /// Run length (s) for larger models.
+    /// Run length (s) for larger models and for models with a configuration-dependent dense mass
+    /// (the Super-Helix strand: a few swings).
     pub t_end_large: f64,
     pub large_dofs: usize,
     /// At most this many rows of `ε(t)` per run in the CSV.
@@ -45,7 +46,7 @@ pub struct Options {
 impl Default for Options {
     fn default() -> Self {
         Options {
-            models: super::default_models(),
+            models: super::default_models().into_iter().chain([swinging_strand(5)]).collect(),
             integrators: integrators::NAMES.iter().map(|s| s.to_string()).collect(),
             h_values: vec![1e-3, 2e-3, 4e-3, 8e-3],
             t_end: 20.0,
@@ -74,6 +75,12 @@ impl Options {
             ..Options::default()
         }
     }
+}
+
+/// The undamped swinging strand: a Super-Helix of `elements` clamped horizontally at the root and
+/// released straight under gravity (it swings down and back, period ≈ 0.5 s for the default hair).
+pub fn swinging_strand(elements: usize) -> (String, Vec<(String, String)>) {
+    ("strand".into(), vec![("kind".into(), "super-helix".into()), ("elements".into(), elements.to_string())])
 }
 
 /// One run: model × integrator × h.
@@ -159,7 +166,7 @@ struct RunResult {
 fn run_one(model_name: &str, params: &[(String, String)], integrator: &str, h: f64, opts: &Options) -> Result<RunResult> {
     let model = models::build(model_name, params)?;
     let integ = integrators::by_name(integrator, NewtonSettings::default())?;
-    let t_end = if model.ndof() > opts.large_dofs { opts.t_end_large } else { opts.t_end };
+    let t_end = if model.ndof() > opts.large_dofs || model.mass.depends_on_state() { opts.t_end_large } else { opts.t_end };
     let steps = (t_end / h).round().max(1.0) as usize;
     let e_rest = crate::stability::rest_energy(&model);
     let mut rec = EnergyRecorder::with_capacity(steps);
