@@ -79,6 +79,8 @@ impl Options {
 
 /// The undamped swinging strand: a Super-Helix of `elements` clamped horizontally at the root and
 /// released straight under gravity (it swings down and back, period ≈ 0.5 s for the default hair).
+/// Explicit and symplectic Euler fail on it with a typed singular-matrix error: at the straight
+/// start the twists move no mass (`M(0)` is singular), so `M·a = F` has no solution.
 pub fn swinging_strand(elements: usize) -> (String, Vec<(String, String)>) {
     ("strand".into(), vec![("kind".into(), "super-helix".into()), ("elements".into(), elements.to_string())])
 }

@@ -8,11 +8,14 @@
 //! `Q = −Σₚ mₚ·Jₚᵀ·ẍ_q` with `ẍ_q = D²_{q̇}x`, and `M(q)·q̈ = F` is exactly Lagrange's equation
 //! (the energy `T + U` is conserved by the continuous dynamics when undamped).
 //!
-//! **Exact Jacobians.** Every pass runs [`chain`] on nested dual numbers: `Tv = Dual<Dual<f64,1>,1>`
+//! **Exact Jacobians.** [`Force::jacobians`] uses the chain's rigid structure
+//! ([`super::analytic`]: one pass on `Tv` numbers, then `O(N²)` dot products). The earlier
+//! method is kept as the reference it is tested against, [`SuperHelixField::jacobians_by_duals`]:
+//! [`chain`] on nested dual numbers, `Tv = Dual<Dual<f64,1>,1>`
 //! seeded with `q̇` at both levels carries `x, ẋ, ẍ_q`; `K = Dual<Tv, 1>` adds the direction `e_d`,
 //! so one pass per column `d` gives `∂Q/∂q_d` (the `s`-part, including `Σ ∂²x/∂q∂q_d·f`) and,
-//! through the second field, `∂Q/∂q̇_d = Σ Jᵀ·∂f/∂q̇_d` with `∂ẍ_q/∂q̇_d = 2·D_{q̇}J_d`, `∂ẋ/∂q̇_d = J_d`.
-//! Cost `O(N²)` per Jacobian (3N passes of `O(N)`).
+//! through the second field, `∂Q/∂q̇_d = Σ Jᵀ·∂f/∂q̇_d` with `∂ẍ_q/∂q̇_d = 2·D_{q̇}J_d`, `∂ẋ/∂q̇_d = J_d`
+//! (3N passes of `O(N)` on 8-component numbers).
 
 use super::analytic::{Frames, Terms};
 use super::dual::Dual;
