@@ -42,6 +42,7 @@ pub fn default_models() -> Vec<(String, Vec<(String, String)>)> {
 pub mod newton;
 pub mod scaling;
 pub mod cloth_perf;
+pub mod cloth_render;
 pub mod blowup;
 pub mod stability;
 pub mod energy_drift;
