@@ -51,7 +51,8 @@ impl Default for Options {
 impl Options {
     /// A few-second version for the tests.
     pub fn tiny() -> Options {
-        Options { n: 6, drape_s: 0.5, drape_every: 10, blowup_s: 0.1, blowup_frames: 5, width: 160, height: 140, ..Options::default() }
+        // 6×6 nodes: 4.6× heavier nodes than at 24×24, so explicit Euler's limit is larger
+        Options { n: 6, drape_s: 0.5, drape_every: 10, blowup_h: vec![2e-3, 5e-3, 1e-2], blowup_s: 0.3, blowup_frames: 5, width: 160, height: 140 }
     }
 }
 
