@@ -23,13 +23,15 @@ struct Cli {
 
 type Runner = fn(&std::path::Path) -> pbm_testbed::Result<Report>;
 
-const EXPERIMENTS: [(&str, Runner); 6] = [
+const EXPERIMENTS: [(&str, Runner); 7] = [
     ("stability", |d| experiments::stability::run(&Default::default(), d)),
     ("energy-drift", |d| experiments::energy_drift::run(&Default::default(), d)),
     ("convergence", |d| experiments::convergence::run(&Default::default(), d)),
     ("newton", |d| experiments::newton::run(&Default::default(), d)),
     ("blowup", |d| experiments::blowup::run(&Default::default(), d)),
     ("scaling", |d| experiments::scaling::run(&Default::default(), d)),
+    // cloth-perf (reports/cloth-perf/, about 8 minutes) is run on its own: `--bin cloth-perf`
+    ("cloth", |d| experiments::cloth_render::run(&Default::default(), d)),
 ];
 
 fn main() -> anyhow::Result<()> {

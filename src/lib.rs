@@ -24,4 +24,5 @@ pub mod plot;
 pub mod verify;
 pub mod experiments;
 pub mod obj;
+pub mod adaptive;
 pub mod render;

@@ -100,6 +100,11 @@ enum Command {
         /// Also write every K-th frame (the start included) as DIR/frames/frame_00000.obj, ...
         #[arg(long)]
         obj_every: Option<usize>,
+        /// Reject a step that fails (Newton, linear solver, non-finite) or changes a cloth
+        /// edge's length by more than 10 % and retry it as two half steps (up to 8 halvings);
+        /// summary.json then has an "adaptive" object with the counts.
+        #[arg(long)]
+        adaptive: bool,
         #[command(flatten)]
         newton: NewtonArgs,
     },
@@ -170,8 +175,8 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::List { json } => list(json),
-        Command::Simulate { model, integrator, h, steps, solver, out, obj_every, newton } => {
-            simulate(&model, &integrator, h, steps, &solver, &out, obj_every, &newton)
+        Command::Simulate { model, integrator, h, steps, solver, out, obj_every, adaptive, newton } => {
+            simulate(&model, &integrator, h, steps, &solver, &out, obj_every, adaptive, &newton)
         }
         Command::Stability { model, integrator, t_end, growth, h_min, h_max, solver, max_dense, json, newton } => {
             let m = model.build()?;
@@ -277,6 +282,7 @@ fn simulate(
     solver: &str,
     out: &PathBuf,
     obj_every: Option<usize>,
+    adaptive: bool,
     newton: &NewtonArgs,
 ) -> anyhow::Result<()> {
     let m = model.build()?;
@@ -290,11 +296,17 @@ fn simulate(
     solvers::validate_name(solver)?;
     let cfg = RunConfig { h, steps, solver: solver.to_string(), newton, progress: true };
     let mut energy = EnergyRecorder::with_capacity(steps);
-    let outcome = if obj_every.is_some() {
-        driver::run(&m, integ.as_ref(), &cfg, &mut [&mut energy, &mut frames])?
+    let mut observers: Vec<&mut dyn driver::Observer> = vec![&mut energy];
+    if obj_every.is_some() {
+        observers.push(&mut frames);
+    }
+    let (outcome, adaptive_stats) = if adaptive {
+        let (o, a) = pbm_testbed::adaptive::run(&m, integ.as_ref(), &cfg, Default::default(), &mut observers)?;
+        (o, Some(a))
     } else {
-        driver::run(&m, integ.as_ref(), &cfg, &mut [&mut energy])?
+        (driver::run(&m, integ.as_ref(), &cfg, &mut observers)?, None)
     };
+    drop(observers);
     output::ensure_dir(out)?;
     if obj_every.is_some() {
         frames.write(out).context("writing OBJ frames")?;
@@ -320,6 +332,9 @@ fn simulate(
         "counters": outcome.stats,
         "wall_s": outcome.wall_s,
     });
+    if let Some(a) = adaptive_stats {
+        summary["adaptive"] = json!(a);
+    }
     if let Some(tip) = models::strand::tip(&m, &outcome.state.y) {
         summary["tip"] = json!(tip);
     }

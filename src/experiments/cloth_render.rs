@@ -210,5 +210,5 @@ pub fn run(opts: &Options, reports: &Path) -> Result<Report> {
         &dir.join("summary.json"),
         &Summary { experiment: "cloth-render", drape_final_kinetic_j: kinetic, drape_max_sphere_penetration_m: pen, blowup_h: chosen.map(|c| c.0), blowup_explicit_at_s: blow_at },
     )?;
-    Ok(Report { experiment: "cloth-render".into(), figures, data: vec!["cloth/summary.json".into()] })
+    Ok(Report { experiment: "cloth".into(), figures, data: vec!["cloth/summary.json".into()] })
 }
