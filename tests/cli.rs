@@ -138,3 +138,23 @@ fn simulate_writes_obj_frames_of_the_cloth() {
     assert_clear_error(&["simulate", "--model", "cloth", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "1", "--obj-every", "0", "--out", d], "--obj-every");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn simulate_adaptive_reports_its_rejections() {
+    // backward Euler's Newton stalls on the drape at h = 1/60 once the cloth reaches the sphere
+    // (t ≈ 0.13 s); --adaptive halves those steps and the run completes
+    let dir = temp_dir("adaptive");
+    let d = dir.to_str().unwrap();
+    let base = ["simulate", "--model", "cloth", "--param", "n=12", "--param", "scene=drape", "--param", "mu=0", "--integrator", "backward-euler", "--h", "0.016666666666666666", "--steps", "12", "--out", d];
+    let out = pbm(&base);
+    assert!(!out.status.success(), "the plain run was expected to fail");
+    let mut args = base.to_vec();
+    args.push("--adaptive");
+    let out = pbm(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert!(s["adaptive"]["rejected_steps"].as_u64().unwrap() > 0, "{}", s["adaptive"]);
+    assert!(s["adaptive"]["min_h"].as_f64().unwrap() < 0.0166);
+    assert!((s["t_end"].as_f64().unwrap() - 0.2).abs() < 1e-12);
+    let _ = std::fs::remove_dir_all(&dir);
+}
