@@ -108,3 +108,13 @@ fn direct_solvers_refuse_sliding_constraints() {
         }
     }
 }
+
+#[test]
+fn the_first_order_system_refuses_sliding_constraints() {
+    // it solves its own 2n×2n system with LU, which cannot filter sliding particles
+    let m = build(&[SPD[0], SPD[1], SPD[2], ("pins", "top-edge-sliding")]);
+    let integ = integrators::by_name("semi-implicit-first-order", NewtonSettings::default()).unwrap();
+    let mut ws = Workspace::new(&m, "filtered-pcg").unwrap();
+    let err = integ.prepare(&m, &mut ws).err();
+    assert!(matches!(err, Some(PbmError::InvalidSetting { .. })), "{err:?}");
+}

@@ -69,6 +69,13 @@ impl Integrator for SemiImplicitFirstOrder {
                 }
             }
         }
+        if !model.sliding.is_empty() {
+            return Err(crate::error::PbmError::InvalidSetting {
+                what: "integrator for a model with sliding constraints",
+                requirement: "a velocity-form integrator (its own 2n×2n solve cannot filter them)",
+                value: "semi-implicit-first-order".into(),
+            });
+        }
         let mut solver: Box<dyn LinearSolver> =
             if 2 * n <= 400 { Box::new(DenseLu::default()) } else { Box::new(SparseLu::default()) };
         solver.analyze(&matrix)?;

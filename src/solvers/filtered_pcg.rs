@@ -124,6 +124,15 @@ impl LinearSolver for FilteredPcg {
     fn analyze(&mut self, a: &CscMatrix) -> Result<()> {
         let n = a.n;
         if self.fixed.len() != n {
+            if !self.sliding.is_empty() {
+                // e.g. the first-order integrator's 2n×2n system: the filter would miss the
+                // velocity half, so the constraints would silently not hold
+                return Err(PbmError::InvalidSetting {
+                    what: "filtered-pcg with sliding constraints",
+                    requirement: "a system of the model's size (use a velocity-form integrator, not semi-implicit-first-order)",
+                    value: format!("{n} unknowns for a model of {}", self.fixed.len()),
+                });
+            }
             self.fixed = vec![false; n];
         }
         if self.sliding.iter().any(|c| c.node + 3 > n) {
