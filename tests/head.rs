@@ -3,6 +3,7 @@
 
 use pbm_testbed::driver::{self, Observer, RunConfig};
 use pbm_testbed::forces::head_contact::HeadContact;
+use pbm_testbed::forces::rod_bend_twist::RodHessian;
 use pbm_testbed::hair::guide::{RodMaterial, RodParts};
 use pbm_testbed::hair::head::{Head, Motion};
 use pbm_testbed::hair::interpolation::HairSet;
@@ -79,7 +80,7 @@ fn slide(alpha_deg: f64, mu: f64, t_end: f64) -> f64 {
         .collect();
     let mut parts = RodParts::default();
     parts.append(&nodes, &mat, false);
-    let (mut forces, _) = parts.forces(&mat);
+    let (mut forces, _) = parts.forces(&mat, RodHessian::Exact);
     forces.push(Box::new(HeadContact {
         particles: parts.node_dofs.clone(),
         head,
@@ -133,4 +134,88 @@ fn the_pipeline_is_deterministic() {
     assert_eq!(a.1, b.1);
     assert_eq!(a.2, b.2);
     assert!(a.3 > 500, "the render shows hair (dark pixels: {})", a.3);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Curly guides: several strands in one model, and the bend–twist Jacobian.
+
+/// Largest node speed (m/s) over all guides.
+fn max_node_speed(sc: &HeadScene, v: &[f64]) -> f64 {
+    sc.guides.iter().flat_map(|g| (0..3 * (g.elements + 1)).map(move |i| v[g.offset + i].abs())).fold(0.0, f64::max)
+}
+
+/// Curly guides at rest from the draped start, contact off, head still: nothing drives them but
+/// gravity and their natural curl, so node speeds must stay of the order of `√(2·U₀/m)` (< 2 m/s
+/// here). With the exact bend–twist Hessian the linearised step of the draped start (a saddle of
+/// the energy) explodes; with the projected one it does not.
+#[test]
+fn curly_guides_from_the_draped_start_explode_with_the_exact_rod_hessian_and_not_projected() {
+    let run = |hessian: &str| -> f64 {
+        let (m, sc) = scene(&[("curl", "curly"), ("elements", "10"), ("guides", "12"), ("length", "0.2"), ("k_head", "0"), ("k_hair", "0"), ("motion", "none"), ("rod_hessian", hessian)]);
+        let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
+        let mut vmax = 0.0f64;
+        struct Speed<'a>(&'a HeadScene, &'a mut f64);
+        impl Observer for Speed<'_> {
+            fn observe(&mut self, _m: &Model, s: &State, _st: &StepStats) -> Result<()> {
+                *self.1 = self.1.max(max_node_speed(self.0, &s.v));
+                Ok(())
+            }
+        }
+        let out = driver::run(&m, integ.as_ref(), &RunConfig::new(1.0 / 60.0, 60), &mut [&mut Speed(&sc, &mut vmax)]);
+        if out.is_err() { f64::INFINITY } else { vmax }
+    };
+    let (exact, projected) = (run("exact"), run("projected"));
+    eprintln!("curly, 12 guides, 1 s at h = 1/60: max node speed exact {exact:.3e} m/s, projected {projected:.3e} m/s");
+    assert!(exact > 10.0, "the exact Hessian no longer explodes ({exact} m/s): the projection may be unnecessary");
+    assert!(projected < 2.0, "projected: {projected} m/s");
+}
+
+/// Three copies of one curly guide, translated 1 m apart in one model, evolve exactly like the
+/// guide alone (the model is block diagonal: no shared dofs, no shared rest data); and the
+/// Jacobian of the several-guide bend–twist force matches finite differences.
+#[test]
+fn identical_curly_guides_in_one_model_evolve_like_a_single_guide() {
+    let p = Params::resolve("strand", &pbm_testbed::models::strand::SPECS, &[("elements".into(), "8".into()), ("length".into(), "0.16".into())]).unwrap();
+    let c = pbm_testbed::models::strand::constants(&p).unwrap();
+    let mat = RodMaterial { c, radius: 1e-4, rho: 1300.0, g: 9.81, damping: 2.0, kappa: 50.0, tau: 20.0 };
+    let shape: Vec<[f64; 3]> = (0..=8).map(|j| {
+        let a = 0.25 * j as f64;
+        [c.dl * j as f64 * a.cos(), 0.3 * c.dl * j as f64 * a.sin(), -0.8 * c.dl * j as f64]
+    }).collect();
+    let build = |offsets: &[usize]| {
+        let mut parts = RodParts::default();
+        for &k in offsets {
+            let nodes: Vec<[f64; 3]> = shape.iter().map(|x| [x[0] + k as f64, x[1], x[2]]).collect();
+            parts.append(&nodes, &mat, true);
+        }
+        let (forces, bt) = parts.forces(&mat, RodHessian::Projected);
+        let n = parts.y0.len();
+        let m = Model::new("guides", vec![], parts.y0.clone(), vec![0.0; n], Box::new(LumpedMass { diagonal: parts.diagonal.clone() }), forces, parts.fixed.clone(), 3).unwrap();
+        (m, parts, bt)
+    };
+    let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
+    let cfg = RunConfig::new(1.0 / 240.0, 40);
+    let (three, p3, bt3) = build(&[0, 1, 2]);
+    let b = driver::run(&three, integ.as_ref(), &cfg, &mut []).unwrap().state;
+    let mut worst = 0.0f64;
+    for (k, g) in p3.guides.iter().enumerate() {
+        // the same guide alone at the same place (same coordinates, so the same rounding)
+        let (one, p1, _) = build(&[k]);
+        let a = driver::run(&one, integ.as_ref(), &cfg, &mut []).unwrap().state;
+        let scale = a.y.iter().fold(0.0f64, |s, x| s.max(x.abs()));
+        for i in 0..p1.guides[0].len() {
+            worst = worst.max((b.y[g.offset + i] - a.y[i]).abs() / scale);
+            // Round-off only: the bigger system is factorised with other pivots and the step
+            // matrix is badly conditioned (twist inertia ρJΔl ≈ 4e-15 against bending ≈ 1e-5,
+            // cond ≈ 1e10), so ulp-level differences grow to ~6e-10 in 40 steps (measured,
+            // printed below). A per-guide indexing error (offsets, rest data) would be O(1).
+            assert!((b.y[g.offset + i] - a.y[i]).abs() <= 1e-8 * scale, "guide {k} dof {i}: {} vs {}", b.y[g.offset + i], a.y[i]);
+        }
+    }
+    eprintln!("three curly guides vs each alone: max relative difference {worst:.1e}");
+    // the moved state is well away from the natural shape; the exact Jacobian matches FD there
+    let exact = bt3.clone().with_hessian(RodHessian::Exact);
+    let rep = pbm_testbed::verify::check_force(&exact, b.y.len(), &b.y, &b.v, 0.0, &pbm_testbed::verify::JacobianCheckOptions::default());
+    assert!(rep.pass, "{rep:#?}");
+    assert_eq!(p3.vertices.len(), 3 * 7);
 }

@@ -6,6 +6,16 @@
 //! `E_i = B/(4ℓ̄ᵢ)·Σⱼ|ωᵢʲ − ω̄ᵢʲ|² + k_t/(2ℓ̄ᵢ)·(mᵢ − m̄ᵢ)²`, `F = −∇E`, `∂F/∂y = −∇²E` (11×11 per vertex).
 //! Gradient-only duals carry `1 + N` numbers instead of `1 + N + N²`, which is what makes the force
 //! evaluation cheap. Checked against the two separate terms to round-off (tests below).
+//!
+//! **Projected Hessian ([`RodHessian::Projected`]).** Away from the natural shape the vertex
+//! Hessian is indefinite: a straight or draped edge pair with natural curvature `ω̄ ≠ 0` is a
+//! saddle (the mixed `∂²E/∂θ∂x = −B/(2ℓ̄)·ω̄·∂(Jω)/∂x` couples the light twist to the nodes while
+//! `∂²E/∂θ² = k_t/ℓ̄` is small). With `M − h²·∂F/∂y` then indefinite, a linearised implicit step
+//! amplifies the unstable directions: curly guides (κℓ̄ = 1) exploded from the draped start at
+//! every step size tried. The projected variant clamps each vertex's 11×11 Hessian to its
+//! positive semi-definite part (`H = QΛQᵀ → Q·max(Λ, 0)·Qᵀ`, Teran et al. 2005's per-element
+//! definiteness fix) so every step matrix is SPD; the force and the energy are unchanged, only
+//! the Jacobian is no longer exact where the energy is not convex.
 
 use super::rod_dual::{Dual2, Scalar};
 use super::rod_dual::V3;
@@ -142,7 +152,32 @@ fn dof(v: &RodVertex, k: usize) -> usize {
 pub struct RodBendTwist {
     pub bend: f64,
     pub twist: f64,
+    /// Which Hessian [`Force::jacobians`] returns.
+    pub hessian: RodHessian,
     vertices: Arc<RwLock<Vec<RodVertex>>>,
+}
+
+/// The Jacobian of the bend–twist force: exact `−∇²E`, or minus the per-vertex PSD projection of `∇²E`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RodHessian {
+    Exact,
+    Projected,
+}
+
+/// Replace the symmetric `h` by its positive semi-definite part (negative eigenvalues set to 0).
+pub fn project_psd(h: &mut [[f64; LOCAL]; LOCAL]) {
+    let m = nalgebra::SMatrix::<f64, LOCAL, LOCAL>::from_fn(|r, c| 0.5 * (h[r][c] + h[c][r]));
+    let mut eig = nalgebra::SymmetricEigen::new(m);
+    if eig.eigenvalues.iter().all(|&l| l >= 0.0) {
+        return;
+    }
+    eig.eigenvalues.iter_mut().for_each(|l| *l = l.max(0.0));
+    let p = eig.recompose();
+    for (r, row) in h.iter_mut().enumerate() {
+        for (c, x) in row.iter_mut().enumerate() {
+            *x = p[(r, c)];
+        }
+    }
 }
 
 fn unit3(a: [f64; 3]) -> [f64; 3] {
@@ -152,7 +187,13 @@ fn unit3(a: [f64; 3]) -> [f64; 3] {
 
 impl RodBendTwist {
     pub fn new(bend: f64, twist: f64, vertices: Vec<RodVertex>) -> RodBendTwist {
-        RodBendTwist { bend, twist, vertices: Arc::new(RwLock::new(vertices)) }
+        RodBendTwist { bend, twist, hessian: RodHessian::Exact, vertices: Arc::new(RwLock::new(vertices)) }
+    }
+
+    /// The same force with Jacobian `hessian`.
+    pub fn with_hessian(mut self, hessian: RodHessian) -> RodBendTwist {
+        self.hessian = hessian;
+        self
     }
 
     /// Anchor tangent and reference director of edge `slot` (0: `i−1`, 1: `i`) of vertex `vertex`.
@@ -206,7 +247,10 @@ impl Force for RodBendTwist {
         let mut slot = 0;
         for v in self.vertices.read().expect("not poisoned").iter() {
             let q: [Dual2<LOCAL>; LOCAL] = std::array::from_fn(|k| Dual2::var(y[dof(v, k)], k));
-            let e = bend_twist_energy(&q, v, self.bend, self.twist);
+            let mut e = bend_twist_energy(&q, v, self.bend, self.twist);
+            if self.hessian == RodHessian::Projected {
+                project_psd(&mut e.h);
+            }
             for c in 0..LOCAL {
                 for r in 0..LOCAL {
                     dfdy[slot] = -e.h[r][c];
@@ -291,5 +335,37 @@ mod tests {
         assert!((both.potential(&y).unwrap() - u).abs() <= 1e-9 * u.abs());
         let rep = crate::verify::check_force(&both, n, &y, &v, 0.0, &crate::verify::JacobianCheckOptions::default());
         assert!(rep.pass, "{rep:#?}");
+    }
+
+    #[test]
+    fn projected_hessian_is_positive_semidefinite_and_keeps_a_convex_vertex_exact() {
+        // a curly vertex bent the wrong way: its exact Hessian is indefinite
+        let v = RodVertex {
+            nodes: [0, 3, 6],
+            twists: [9, 10],
+            anchor_tangent: [[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]],
+            anchor_director: [[0.0, 1.0, 0.0], [0.0, 1.0, 0.0]],
+            omega_bar: [[1.0, 0.2], [1.0, -0.2]],
+            twist_bar: 0.4,
+            voronoi: 0.02,
+        };
+        let q = [0.0, 0.0, 0.0, 0.02, 0.0, 0.0, 0.04, 0.001, 0.0, 0.0, 0.1];
+        let qd: [Dual2<LOCAL>; LOCAL] = std::array::from_fn(|k| Dual2::var(q[k], k));
+        let h = bend_twist_energy(&qd, &v, 2.4e-7, 1.6e-7).h;
+        let eig = |h: &[[f64; LOCAL]; LOCAL]| nalgebra::SymmetricEigen::new(nalgebra::SMatrix::<f64, LOCAL, LOCAL>::from_fn(|r, c| h[r][c])).eigenvalues;
+        let scale = eig(&h).iter().fold(0.0f64, |a, l| a.max(l.abs()));
+        assert!(eig(&h).min() < -1e-3 * scale, "the test vertex must be a saddle: {:?}", eig(&h));
+        let mut p = h;
+        project_psd(&mut p);
+        // eigenvalues of the projection: ≥ 0 up to the round-off of one recomposition
+        assert!(eig(&p).min() > -1e-12 * scale, "{:?}", eig(&p));
+        // the positive part is kept: H − P is negative semi-definite
+        let d: [[f64; LOCAL]; LOCAL] = std::array::from_fn(|r| std::array::from_fn(|c| h[r][c] - p[r][c]));
+        assert!(eig(&d).max() < 1e-12 * scale);
+        // a convex vertex (its own Hessian plus a large multiple of the identity) is left bit for bit
+        let mut convex: [[f64; LOCAL]; LOCAL] = std::array::from_fn(|r| std::array::from_fn(|c| p[r][c] + if r == c { scale } else { 0.0 }));
+        let before = convex;
+        project_psd(&mut convex);
+        assert_eq!(before, convex);
     }
 }

@@ -14,7 +14,7 @@
 use crate::forces::gravity::Gravity;
 use crate::forces::rod_damping::RodDamping;
 use crate::forces::rod_dual::V3;
-use crate::forces::rod_bend_twist::RodBendTwist;
+use crate::forces::rod_bend_twist::{RodBendTwist, RodHessian};
 use crate::forces::rod_elastic::{transport, RodVertex};
 use crate::forces::spring::{End, Spring, Springs};
 use crate::forces::Force;
@@ -143,9 +143,9 @@ impl RodParts {
     }
 
     /// The forces of all appended rods: stretch, bending, twist, gravity and (if `damping > 0`) damping.
-    /// The bend–twist term is returned too (its anchors are moved once per step).
-    pub fn forces(&self, m: &RodMaterial) -> (Vec<Box<dyn Force>>, RodBendTwist) {
-        let bt = RodBendTwist::new(m.c.bend, m.c.twist, self.vertices.clone());
+    /// The bend–twist term (with Jacobian `hessian`) is returned too (its anchors are moved once per step).
+    pub fn forces(&self, m: &RodMaterial, hessian: RodHessian) -> (Vec<Box<dyn Force>>, RodBendTwist) {
+        let bt = RodBendTwist::new(m.c.bend, m.c.twist, self.vertices.clone()).with_hessian(hessian);
         let mut forces: Vec<Box<dyn Force>> = vec![
             Box::new(Springs::new("rod stretch", self.springs.clone())),
             Box::new(bt.clone()),

@@ -18,12 +18,17 @@
 //!   against each other at distance `2·wisp_radius` ([`StrandContact`], friction `mu_hair`, grid
 //!   broad phase). A guide stands for a wisp of hairs, hence the wisp radius for contact.
 //!
+//! - **Bend–twist Jacobian** (`rod_hessian`): `projected` (default) clamps each rod vertex's
+//!   Hessian to its PSD part so every implicit step matrix is SPD; with `exact` the draped curly
+//!   start (a saddle of the bend–twist energy) makes the linearised steps explode
+//!   ([`crate::forces::rod_bend_twist`]).
+//!
 //! `strand=super-helix` is reserved for the Super-Helix strand model and not available yet.
 
 use crate::error::{PbmError, Result};
 use crate::forces::head_contact::HeadContact;
 use crate::forces::rod_dual::V3;
-use crate::forces::rod_bend_twist::RodBendTwist;
+use crate::forces::rod_bend_twist::{RodBendTwist, RodHessian};
 use crate::forces::rod_elastic::transport;
 use crate::forces::strand_contact::StrandContact;
 use crate::hair::guide::{drape, GuideDofs, RodMaterial, RodParts};
@@ -35,7 +40,7 @@ use crate::params::{ParamSpec, Params};
 
 pub const SUMMARY: &str = "a head of hair: guide rod strands on a moving sphere with hair–head and hair–hair contact and friction";
 
-pub const SPECS: [ParamSpec; 21] = [
+pub const SPECS: [ParamSpec; 22] = [
     ParamSpec::count("guides", "100", 1, "guide strands on the scalp"),
     ParamSpec::choice("strand", "rod", &["rod", "super-helix"], "guide strand model (super-helix: not available yet)"),
     ParamSpec::choice("curl", "straight", &["straight", "wavy", "curly"], "natural curl of the strands"),
@@ -57,6 +62,7 @@ pub const SPECS: [ParamSpec; 21] = [
     ParamSpec::positive("epsilon", "1e-3", "friction regularisation speed ε (m/s)"),
     ParamSpec::nonneg("t_start", "0.5", "time the head starts moving (s)"),
     ParamSpec::choice("head_jacobian", "definite", &["definite", "exact"], "hair–head contact Jacobian: drop the indefinite f_n·P/r term, or exact"),
+    ParamSpec::choice("rod_hessian", "projected", &["projected", "exact"], "bend–twist Jacobian: per-vertex PSD projection of the Hessian (stable for curly hair), or exact"),
 ];
 
 /// Natural curvature and torsion (1/m) of a curl name.
@@ -163,7 +169,8 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
         let g = parts.append(&nodes, &m, true);
         script_roots.push((g, nodes[0], nodes[1]));
     }
-    let (mut forces, rods) = parts.forces(&m);
+    let hessian = if p.choice("rod_hessian") == "exact" { RodHessian::Exact } else { RodHessian::Projected };
+    let (mut forces, rods) = parts.forces(&m, hessian);
     let first_vertex: Vec<usize> = (0..parts.guides.len()).map(|k| k * (c.elements - 1)).collect();
     let free_nodes: Vec<usize> = parts.guides.iter().flat_map(|g| (2..=g.elements).map(move |j| g.node(j))).collect();
     forces.push(Box::new(HeadContact {
