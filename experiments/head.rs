@@ -14,44 +14,44 @@ struct Args {
     #[arg(long, default_value = "reports/head")]
     out: PathBuf,
     /// Guide strands.
-    #[arg(long, default_value_t = 100)]
-    guides: usize,
+    #[arg(long)]
+    guides: Option<usize>,
     /// Elements per guide.
-    #[arg(long, default_value_t = 10)]
-    elements: usize,
+    #[arg(long)]
+    elements: Option<usize>,
     /// Interpolated render hairs.
-    #[arg(long, default_value_t = 100_000)]
-    render_hairs: usize,
+    #[arg(long)]
+    render_hairs: Option<usize>,
     /// Points per render hair.
-    #[arg(long, default_value_t = 32)]
-    points: usize,
+    #[arg(long)]
+    points: Option<usize>,
     /// Head motion: turn, nod, shake, none.
-    #[arg(long, default_value = "turn")]
-    motion: String,
+    #[arg(long)]
+    motion: Option<String>,
     /// Integrator.
-    #[arg(long, default_value = "semi-implicit")]
-    integrator: String,
+    #[arg(long)]
+    integrator: Option<String>,
     /// Step size (s).
-    #[arg(long, default_value_t = 1.0 / 60.0)]
-    h: f64,
+    #[arg(long)]
+    h: Option<f64>,
     /// Simulated time (s).
-    #[arg(long, default_value_t = 2.5)]
-    duration: f64,
+    #[arg(long)]
+    duration: Option<f64>,
     /// GIF frames.
-    #[arg(long, default_value_t = 50)]
-    frames: usize,
+    #[arg(long)]
+    frames: Option<usize>,
     /// Full-size PNG frames per curl.
-    #[arg(long, default_value_t = 4)]
-    png_frames: usize,
+    #[arg(long)]
+    png_frames: Option<usize>,
     /// Image size (pixels, square; the GIF is half).
-    #[arg(long, default_value_t = 1024)]
-    size: usize,
-    /// Curls to compare (the first two side by side). wavy and curly are unstable from the draped start (see README).
-    #[arg(long, value_delimiter = ',', default_value = "straight")]
+    #[arg(long)]
+    size: Option<usize>,
+    /// Curls to compare (the first two side by side; default straight,curly).
+    #[arg(long, value_delimiter = ',')]
     curls: Vec<String>,
     /// Seed of the render hairs.
-    #[arg(long, default_value_t = 2024)]
-    seed: u64,
+    #[arg(long)]
+    seed: Option<u64>,
     /// Extra head-model parameter key=value (repeatable).
     #[arg(long = "param")]
     params: Vec<String>,
@@ -62,32 +62,25 @@ struct Args {
 
 fn main() -> anyhow::Result<()> {
     let a = Args::parse();
-    let mut o = if a.tiny {
-        Options::tiny()
-    } else {
-        Options {
-            guides: a.guides,
-            elements: a.elements,
-            render_hairs: a.render_hairs,
-            points: a.points,
-            h: a.h,
-            duration: a.duration,
-            frames: a.frames,
-            png_frames: a.png_frames,
-            size: a.size,
-            seed: a.seed,
-            ..Options::default()
-        }
-    };
-    o.motion = a.motion;
-    o.integrator = a.integrator;
-    o.curls = a.curls;
+    let mut o = if a.tiny { Options::tiny() } else { Options::default() };
+    o.guides = a.guides.unwrap_or(o.guides);
+    o.elements = a.elements.unwrap_or(o.elements);
+    o.render_hairs = a.render_hairs.unwrap_or(o.render_hairs);
+    o.points = a.points.unwrap_or(o.points);
+    o.h = a.h.unwrap_or(o.h);
+    o.duration = a.duration.unwrap_or(o.duration);
+    o.frames = a.frames.unwrap_or(o.frames);
+    o.png_frames = a.png_frames.unwrap_or(o.png_frames);
+    o.size = a.size.unwrap_or(o.size);
+    o.seed = a.seed.unwrap_or(o.seed);
+    o.motion = a.motion.unwrap_or(o.motion);
+    o.integrator = a.integrator.unwrap_or(o.integrator);
+    if !a.curls.is_empty() {
+        o.curls = a.curls;
+    }
     for p in &a.params {
         let (k, v) = p.split_once('=').ok_or_else(|| anyhow::anyhow!("--param {p}: write it as key=value"))?;
         o.params.push((k.to_string(), v.to_string()));
-    }
-    if o.curls.is_empty() {
-        anyhow::bail!("--curls: give at least one of straight, wavy, curly");
     }
     pbm_testbed::experiments::run_from_binary("head", || head::run(&o, &a.out))?;
     Ok(())

@@ -49,22 +49,25 @@ pub struct Options {
 }
 
 impl Default for Options {
+    /// The report size (about a minute on one loaded core): 64 guides at h = 1/240 — curly guides
+    /// need the shorter step (at h = 1/60 and 1/120 they explode once the head turns, even with
+    /// the projected rod Hessian; at 1/240 they do not) — straight and curly side by side.
     fn default() -> Self {
         Options {
-            guides: 100,
+            guides: 64,
             elements: 10,
-            render_hairs: 100_000,
+            render_hairs: 50_000,
             points: 32,
             motion: "turn".into(),
             integrator: "semi-implicit".into(),
-            h: 1.0 / 60.0,
-            duration: 2.5,
-            frames: 50,
-            png_frames: 4,
-            size: 1024,
+            h: 1.0 / 240.0,
+            duration: 1.5,
+            frames: 16,
+            png_frames: 2,
+            size: 768,
             spread: 0.006,
             seed: 2024,
-            curls: vec!["straight".into()],
+            curls: vec!["straight".into(), "curly".into()],
             params: Vec::new(),
         }
     }

@@ -3,8 +3,8 @@
 //!
 //! **Roots.** A Fibonacci sphere of `M` points, `zᵢ = 1 − (2i + 1)/M`, `φᵢ = i·π(3 − √5)`
 //! (González, *Measurement of areas on a sphere using Fibonacci and latitude–longitude lattices*,
-//! 2010), restricted to the scalp: polar angle ≤ 100° from `+z`, minus the face (`x > 0.35·R` and
-//! `z < 0.45·R`); `M` is the smallest count giving exactly the requested number of roots (or,
+//! 2010), restricted to the scalp cap: `z ≥ 0.3 + 0.5·max(x, 0)` (top, back and sides down to
+//! 73° from `+z`, the hairline rising towards the face at `+x`); `M` is the smallest count giving exactly the requested number of roots (or,
 //! if a jump skips it, the first that many of the next count).
 //!
 //! **Triangulation.** The Delaunay triangulation of the roots on the sphere is the Delaunay
@@ -14,7 +14,7 @@
 
 /// Unit direction of each scalp root (its point on the unit sphere), deterministic.
 pub fn fibonacci_roots(count: usize) -> Vec<[f64; 3]> {
-    let on_scalp = |u: [f64; 3]| u[2] >= (100f64).to_radians().cos() && !(u[0] > 0.35 && u[2] < 0.45);
+    let on_scalp = |u: [f64; 3]| u[2] >= 0.3 + 0.5 * u[0].max(0.0);
     let lattice = |m: usize| -> Vec<[f64; 3]> {
         let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
         (0..m)
