@@ -98,15 +98,56 @@ fn the_natural_helix_is_exact_for_any_number_of_elements() {
 
 #[test]
 fn the_helix_functions_are_continuous_across_the_series_switch_and_straight_at_zero() {
-    // Both branches at x = 1/4 ∓ 1e-15 (series below, closed form above) agree to round-off.
-    let lo = kin::helix_functions(0.25 - 1e-15);
-    let hi = kin::helix_functions(0.25 + 1e-15);
+    // Both branches of the series reference at x = 1/4 ∓ 1e-15 (series below, closed form
+    // above) agree to round-off.
+    let lo = kin::helix_functions_by_series(0.25 - 1e-15);
+    let hi = kin::helix_functions_by_series(0.25 + 1e-15);
     for i in 0..3 {
         assert!((lo[i] - hi[i]).abs() < 4e-16, "f{} jumps: {} {}", i + 1, lo[i], hi[i]);
     }
     assert_eq!(kin::helix_functions(0.0), [1.0, 0.5, 1.0 / 6.0]);
+    assert_eq!(kin::helix_functions_by_series(0.0), [1.0, 0.5, 1.0 / 6.0]);
     let geom = Geometry { elements: 4, ell: 0.025, line_mass: 1.0 };
     assert_eq!(kin::tip(&geom, &[0.0; 12]), [0.1, 0.0, 0.0]);
+}
+
+#[test]
+fn closed_form_helix_derivatives_equal_the_series_differentiated_through_nested_duals() {
+    // fₘ′ = −fₘ₊₂ applied level by level must reproduce the reference (series below x = 1/4,
+    // closed forms above, differentiated by the dual arithmetic) in the value, the first
+    // partials and the second directional derivative, across both switches (1/4 and 16).
+    use pbm_testbed::super_helix::dual::Dual;
+    type T = Dual<Dual<f64, 1>, 3>;
+    let mut worst = 0.0f64;
+    for &x0 in &[0.0, 1e-6, 0.1, 0.2499, 0.2501, 1.0, 5.0, 9.8696, 15.99, 16.01, 40.0, 400.0] {
+        let (a, b) = (0.7, -1.3);
+        let x = T::new(Dual::new(x0, [a]), [Dual::new(a, [0.0]), Dual::new(b, [0.4]), Dual::new(0.0, [2.0])]);
+        let fast = kin::helix_functions(x);
+        let slow = kin::helix_functions_by_series(x);
+        for m in 0..3 {
+            let parts = |f: &T| [f.v.v, f.v.d[0], f.d[0].v, f.d[0].d[0], f.d[1].v, f.d[1].d[0], f.d[2].d[0]];
+            let (pf, ps) = (parts(&fast[m]), parts(&slow[m]));
+            for (u, w) in pf.iter().zip(&ps) {
+                // The closed forms of the reference lose ε/x per derivative order just above
+                // x = 1/4 (cancellation in 1 − cos θ, θ − sin θ): a few 1e-15 relative to 1/m!.
+                let err = (u - w).abs();
+                worst = worst.max(err);
+                assert!(err < 2e-14, "f{} at x = {x0}: {u} vs {w}", m + 1);
+            }
+        }
+    }
+    // Continuity across the recurrence switch at x = 16 (series and downward recurrence below,
+    // closed forms and upward recurrence from 16 on): the neighbouring doubles agree to a few ε
+    // (f₁ = 1 − 16·f₃ cancels a factor 6; the slope over one ulp is 3e-17).
+    let (lo, hi) = (kin::helix_functions(16f64.next_down()), kin::helix_functions(16.0));
+    for i in 0..3 {
+        assert!((lo[i] - hi[i]).abs() < 1e-15, "f{} jumps at 16: {} {}", i + 1, lo[i], hi[i]);
+    }
+    let mut seven = [0.0; 7];
+    kin::helix_values(0.0, &mut seven);
+    let fact = [1.0, 2.0, 6.0, 24.0, 120.0, 720.0, 5040.0];
+    assert!(seven.iter().zip(fact).all(|(f, m)| *f == 1.0 / m), "{seven:?}");
+    println!("closed-form helix derivatives vs series through duals: worst {worst:.1e}");
 }
 
 /// `T(q, q̇) = ½ Σₚ mₚ |ẋₚ|²` with `ẋₚ` by central differences of the quadrature points along `q̇`.

@@ -52,11 +52,19 @@ impl Geometry {
     }
 }
 
-/// `[f₁, f₂, f₃](x)` of the header (entire functions of `x = θ²`): series below `x = 1/4`
-/// (nine terms, truncation below 1e-20), closed forms above (cancellation at most `ε/x` ≈ 1e-15).
-pub fn helix_functions<S: Scalar>(x: S) -> [S; 3] {
+/// `[f₁, f₂, f₃](x)` of the header (entire functions of `x = θ²`), for any [`Helix`] number:
+/// plain values from [`helix_values`], derivatives by the closed form `fₘ′ = (m·fₘ₊₂ − fₘ₊₁)/2`.
+pub fn helix_functions<S: Helix>(x: S) -> [S; 3] {
+    let mut out = [S::cst(0.0); 3];
+    x.helix_into(&mut out);
+    out
+}
+
+/// The reference: the power series `fₘ(x) = Σₖ (−x)ᵏ/(2k + m)!` (nine terms below `x = 1/4`,
+/// truncation below 1e-20) or the closed forms above, run through the arithmetic of `S` (on dual
+/// numbers this differentiates the series term by term). Tests check [`helix_functions`] against it.
+pub fn helix_functions_by_series<S: Scalar>(x: S) -> [S; 3] {
     if x.value() < 0.25 {
-        // fₘ(x) = Σₖ (−x)ᵏ/(2k + m)!, Horner from the highest term.
         let mut out = [S::cst(0.0); 3];
         for (m, o) in out.iter_mut().enumerate() {
             let mut acc = S::cst(0.0);
@@ -75,13 +83,101 @@ pub fn helix_functions<S: Scalar>(x: S) -> [S; 3] {
     }
 }
 
+/// Most helix functions a [`Helix`] number asks of its innermost `f64` (`3 + 2·depth`).
+const HELIX_MAX: usize = 16;
+/// Horner terms of the series (`16ᵏ·m!/(2k + m)! < 1e-19` at `k = 18`, `m ≥ 2`).
+const SERIES_TERMS: usize = 18;
+/// Below this `x` the top two functions come from the series and the rest by the downward
+/// recurrence `fₘ = 1/m! − x·fₘ₊₂` (stable while `x < (m+1)(m+2)`-ish; absolute errors grow by at most `x` per step);
+/// above it `f₀ = cos θ`, `f₁ = sin θ/θ` and the upward recurrence `fₘ₊₂ = (1/m! − fₘ)/x`
+/// (relative errors grow by `(m+1)(m+2)/x` per step: below 40ε up to `f₉` at `x = 16`).
+const SERIES_BELOW: f64 = 16.0;
+
+/// `1/m!` for `m < 64` (the product of integers is exact up to 22!, one rounding for the reciprocal).
+const INV_FACTORIAL: [f64; 64] = {
+    let mut out = [0.0; 64];
+    let (mut fact, mut m) = (1.0f64, 0);
+    while m < 64 {
+        if m > 0 {
+            fact *= m as f64;
+        }
+        out[m] = 1.0 / fact;
+        m += 1;
+    }
+    out
+};
+
+fn inv_factorial(m: usize) -> f64 {
+    INV_FACTORIAL[m]
+}
+
+/// `out[i] = f_{i+1}(x)` in plain `f64` (`out.len() ≤ 16`).
+pub fn helix_values(x: f64, out: &mut [f64]) {
+    let n = out.len();
+    if n == 0 {
+        return;
+    }
+    if x < SERIES_BELOW {
+        let top = if n >= 2 { n - 1 } else { n };
+        for m in top..=n {
+            // Horner from the highest term.
+            let mut acc = 0.0;
+            for k in (0..SERIES_TERMS).rev() {
+                acc = inv_factorial(2 * k + m) - x * acc;
+            }
+            out[m - 1] = acc;
+        }
+        for m in (1..top).rev() {
+            out[m - 1] = inv_factorial(m) - x * out[m + 1];
+        }
+    } else {
+        let th = x.sqrt();
+        let (f0, f1) = (th.cos(), th.sin() / th);
+        out[0] = f1;
+        if n >= 2 {
+            out[1] = (1.0 - f0) / x;
+        }
+        for m in 3..=n {
+            out[m - 1] = (inv_factorial(m - 2) - out[m - 3]) / x;
+        }
+    }
+}
+
+/// Numbers whose helix functions are known in closed form: `f64` by [`helix_values`], a dual
+/// number `a + Σₖ aₖεₖ` by `fₘ(a) + fₘ′(a)·Σₖ aₖεₖ` with `fₘ′ = (m·fₘ₊₂ − fₘ₊₁)/2`
+/// (`gₘ(θ) = θᵐfₘ(θ²)` has `gₘ′ = gₘ₋₁`, so `2x·fₘ′ = fₘ₋₁ − m·fₘ`; eliminate `fₘ₋₁` by
+/// `fₘ₋₁ = 1/(m−1)! − x·fₘ₊₁` and `fₘ = 1/m! − x·fₘ₊₂`).
+pub trait Helix: Scalar {
+    /// `out[i] = f_{i+1}(self)`.
+    fn helix_into(self, out: &mut [Self]);
+}
+
+impl Helix for f64 {
+    fn helix_into(self, out: &mut [f64]) {
+        helix_values(self, out);
+    }
+}
+
+impl<S: Helix, const K: usize> Helix for Dual<S, K> {
+    fn helix_into(self, out: &mut [Self]) {
+        let n = out.len();
+        let mut inner = [S::cst(0.0); HELIX_MAX];
+        self.v.helix_into(&mut inner[..n + 2]);
+        for (m, o) in out.iter_mut().enumerate() {
+            // o = f_{m+1}: f′ = ((m+1)·f_{m+3} − f_{m+2})/2.
+            let d1 = (inner[m + 2].scale((m + 1) as f64) - inner[m + 1]).scale(0.5);
+            *o = Dual::new(inner[m], self.d.map(|dk| d1 * dk));
+        }
+    }
+}
+
 fn cross_e0<S: Scalar>(q: &[S; 3]) -> V3<S> {
     // q × e₀ = (0, q₂, −q₁)
     V3([S::cst(0.0), q[2], -q[1]])
 }
 
 /// `exp(u·[q]×)` (Rodrigues).
-pub fn local_rotation<S: Scalar>(q: &[S; 3], u: f64) -> M3<S> {
+pub fn local_rotation<S: Helix>(q: &[S; 3], u: f64) -> M3<S> {
     let x = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).scale(u * u);
     let [f1, f2, _] = helix_functions(x);
     let (a, b) = (f1.scale(u), f2.scale(u * u));
@@ -97,7 +193,7 @@ pub fn local_rotation<S: Scalar>(q: &[S; 3], u: f64) -> M3<S> {
 }
 
 /// `P(u) = ∫₀ᵘ exp(t·[q]×)·e₀ dt`.
-pub fn local_position<S: Scalar>(q: &[S; 3], u: f64) -> V3<S> {
+pub fn local_position<S: Helix>(q: &[S; 3], u: f64) -> V3<S> {
     let x = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).scale(u * u);
     let [_, f2, f3] = helix_functions(x);
     let qe = cross_e0(q);
@@ -139,7 +235,7 @@ fn split<S: Scalar>(p: V3<Dual<S, 3>>) -> (V3<S>, [V3<S>; 3]) {
     (V3(p.0.map(|c| c.v)), [0, 1, 2].map(|a| V3(p.0.map(|c| c.d[a]))))
 }
 
-impl<S: Scalar> Local<S> {
+impl<S: Helix> Local<S> {
     /// Evaluate element `q` of length `geom.ell`.
     pub fn new(q: [S; 3], geom: &Geometry) -> Local<S> {
         let qd: [Dual<S, 3>; 3] = [Dual::var(q[0], 0), Dual::var(q[1], 1), Dual::var(q[2], 2)];
