@@ -1,11 +1,14 @@
 //! One implicit step of Super-Helix strands (`strand kind=super-helix`): 100 independent strands ×
 //! 10 elements (semi-implicit and backward Euler), the cost of one strand against the element count
 //! (5, 10, 20, 40), and the split of one strand's step into mass matrix, forces, Jacobians and
-//! factorisation. Run: `cargo bench --bench strands`.
+//! factorisation. Run: `cargo bench --bench strands`. The fields of a strand share one
+//! [`Frames`] pass per state `(q, q̇)`, so "forces" and "jacobians" repeat at one state measure
+//! the sums and products after that pass; "frames-update" is the pass itself (once per state).
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use pbm_testbed::integrators::{self, NewtonSettings, State, Workspace};
 use pbm_testbed::models;
+use pbm_testbed::super_helix::analytic::Frames;
 use pbm_testbed::super_helix::kinematics::{mass_matrix, MassBuf};
 use std::hint::black_box;
 
@@ -66,6 +69,8 @@ fn bench_strands(c: &mut Criterion) {
     let mut buf = MassBuf::new(&geom);
     let mut values = vec![0.0; n * n];
     g.bench_function("mass-matrix", |b| b.iter(|| mass_matrix(&geom, black_box(&s.y), &mut buf, &mut values)));
+    let mut frames = Frames::new(&geom);
+    g.bench_function("frames-update", |b| b.iter(|| frames.update(black_box(&s.y), &s.v)));
     let mut f = vec![0.0; n];
     g.bench_function("forces", |b| b.iter(|| m.force(black_box(&s.y), &s.v, 0.0, &mut f)));
     g.bench_function("jacobians", |b| b.iter(|| ws.asm.eval_jacobians(&m, black_box(&s.y), &s.v, 0.0)));

@@ -413,7 +413,7 @@ fn analytic_jacobians_and_mass_matrix_equal_the_nested_dual_reference() {
     let geom = Geometry { elements: 5, ell: 0.02, line_mass: 1.3e-5 };
     let n = geom.ndof();
     let kinds = [FieldKind::Gravity { g: 9.81 }, FieldKind::Inertia, FieldKind::Drag { c: 0.7 }, FieldKind::TipLoad { force: [-1e-5, 2e-5, 3e-5] }];
-    let mut worst = 0.0f64;
+    let (mut worst, mut worst_force) = (0.0f64, 0.0f64);
     for seed in 0..3u64 {
         let q = random(seed, n, 80.0);
         let v = random(seed + 11, n, 40.0);
@@ -422,6 +422,15 @@ fn analytic_jacobians_and_mass_matrix_equal_the_nested_dual_reference() {
             let (mut ay, mut av, mut dy, mut dv) = (vec![0.0; n * n], vec![0.0; n * n], vec![0.0; n * n], vec![0.0; n * n]);
             f.jacobians(&q, &v, 0.0, &mut ay, &mut av);
             f.jacobians_by_duals(&q, &v, &mut dy, &mut dv);
+            // The plain force (through the frames) against one Tv chain pass: same sums in
+            // another order, so round-off of the largest term.
+            let (mut fa, mut fd) = (vec![0.0; n], vec![0.0; n]);
+            f.add_force(&q, &v, 0.0, &mut fa);
+            f.force_by_duals(&q, &v, &mut fd);
+            let fscale = fd.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            let ferr = fa.iter().zip(&fd).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+            assert!(ferr <= 1e-12 * fscale, "{kind:?} force seed {seed}: {ferr:.2e} of {fscale:.2e}");
+            worst_force = worst_force.max(ferr / fscale);
             for (a, b) in [(&ay, &dy), (&av, &dv)] {
                 let scale = b.iter().fold(0.0f64, |m, x| m.max(x.abs()));
                 let err = a.iter().zip(b.iter()).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
@@ -442,5 +451,5 @@ fn analytic_jacobians_and_mass_matrix_equal_the_nested_dual_reference() {
         let err = m1.iter().zip(&m2).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
         assert!(err <= 1e-12 * scale, "mass matrix seed {seed}: {err:.2e} of {scale:.2e}");
     }
-    println!("analytic vs nested-dual Jacobians: worst relative difference {worst:.1e}");
+    println!("analytic vs nested-dual Jacobians: worst relative difference {worst:.1e}; forces {worst_force:.1e}");
 }

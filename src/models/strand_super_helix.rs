@@ -45,10 +45,12 @@ pub fn build(p: &Params) -> Result<Model> {
             let k = stiffness[i % 3];
             forces.push(Box::new(LinearSpring { dof: o + i, k, c: eta * k, rest: rest[i % 3] }));
         }
-        forces.push(Box::new(SuperHelixField::new(FieldKind::Gravity { g }, geom, o)));
-        forces.push(Box::new(SuperHelixField::new(FieldKind::Inertia, geom, o)));
+        // The strand's fields share one set of frames: one O(N) pass per state for all of them.
+        let frames = SuperHelixField::frames_for(&geom);
+        forces.push(Box::new(SuperHelixField::sharing(FieldKind::Gravity { g }, geom, o, frames.clone())));
+        forces.push(Box::new(SuperHelixField::sharing(FieldKind::Inertia, geom, o, frames.clone())));
         if damping > 0.0 {
-            forces.push(Box::new(SuperHelixField::new(FieldKind::Drag { c: damping }, geom, o)));
+            forces.push(Box::new(SuperHelixField::sharing(FieldKind::Drag { c: damping }, geom, o, frames)));
         }
     }
     let ndof = n * strands;

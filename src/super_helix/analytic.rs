@@ -120,6 +120,10 @@ pub struct Frames {
     after: Vec<After>,
     /// The point forces `fₚ` (values).
     pub f: Vec<V>,
+    /// The `(q, q̇)` of the last [`Frames::update`] (bits), so fields sharing these frames
+    /// at the same state skip the pass.
+    key: Vec<u64>,
+    valid: bool,
 }
 
 impl Frames {
@@ -132,12 +136,52 @@ impl Frames {
             dofs: vec![Dof::default(); 3 * n],
             after: vec![After::default(); n],
             f: vec![[0.0; 3]; n * QUAD + 1],
+            key: vec![0; 6 * n],
+            valid: false,
+        }
+    }
+
+    /// [`Frames::update`] unless the frames already hold this `(q, q̇)` (same bits).
+    pub fn ensure(&mut self, q: &[f64], v: &[f64]) {
+        let n = self.geom.ndof();
+        let same = self.valid && q.iter().chain(v).zip(&self.key).all(|(a, k)| a.to_bits() == *k);
+        if !same {
+            self.update(q, v);
+            for (k, a) in self.key.iter_mut().zip(q.iter().chain(v)) {
+                *k = a.to_bits();
+            }
+            self.valid = q.len() == n && v.len() == n;
+        }
+    }
+
+    /// Add the generalised forces `Q_a = Σₚ J_a(xₚ)·fₚ` of `self.f` to `out` (`3N`), in `O(N)`:
+    /// own points `Σ g_a·f`, later points `w_a·Σ x×f + c_a·Σ f` (suffix sums).
+    pub fn add_generalized(&self, out: &mut [f64]) {
+        let ne = self.geom.elements;
+        let (mut fs, mut xf) = ([0.0; 3], [0.0; 3]);
+        for j in (0..ne).rev() {
+            let end = if j + 1 == ne { self.points.len() } else { (j + 1) * QUAD };
+            let mut own = [0.0; 3];
+            for (pt, f) in self.points[j * QUAD..end].iter().zip(&self.f[j * QUAD..end]) {
+                for (b, o) in own.iter_mut().enumerate() {
+                    *o += dot(&pt.g[b][0], f);
+                }
+            }
+            for (b, o) in own.iter().enumerate() {
+                let dof = &self.dofs[3 * j + b];
+                out[3 * j + b] += o + dot(&dof.w[0], &xf) + dot(&dof.c[0], &fs);
+            }
+            for (pt, f) in self.points[j * QUAD..end].iter().zip(&self.f[j * QUAD..end]) {
+                fs = add(&fs, f);
+                xf = add(&xf, &cross(&pt.x[0], f));
+            }
         }
     }
 
     /// The one `O(N)` pass: positions, twists and own columns with their rates along `q̇`, and the
     /// local second derivatives.
     pub fn update(&mut self, q: &[f64], v: &[f64]) {
+        self.valid = false;
         let geom = self.geom;
         let mut rm: M3<Tv> = identity();
         let mut r = V3([Tv::cst0(); 3]);

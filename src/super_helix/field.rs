@@ -22,7 +22,7 @@ use super::dual::Dual;
 use super::kinematics::{chain, for_each_point, tip, At, ChainBuf, Geometry, Local};
 use crate::forces::rod_dual::{Scalar, V3};
 use crate::forces::Force;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 /// `x, ẋ, ẍ_q` along `q̇`.
 pub type Tv = Dual<Dual<f64, 1>, 1>;
@@ -86,25 +86,76 @@ pub enum FieldKind {
     TipLoad { force: [f64; 3] },
 }
 
-struct Scratch {
-    loc_v: Vec<Local<Tv>>,
-    buf_v: ChainBuf<Tv>,
-    frames: Frames,
-}
-
-/// One field on one strand whose coordinates start at dof `offset`.
+/// One field on one strand whose coordinates start at dof `offset`. The fields of one strand
+/// may share their [`Frames`] ([`SuperHelixField::sharing`]): the `O(N)` pass then runs once per
+/// state `(q, q̇)` for all of them, forces and Jacobians alike.
 pub struct SuperHelixField {
     pub kind: FieldKind,
     pub geom: Geometry,
     pub offset: usize,
-    scratch: Mutex<Scratch>,
+    frames: Arc<Mutex<Frames>>,
 }
 
 impl SuperHelixField {
     pub fn new(kind: FieldKind, geom: Geometry, offset: usize) -> Self {
-        let lv = Local::new([Tv::cst(0.0); 3], &geom);
-        let scratch = Scratch { loc_v: vec![lv; geom.elements], buf_v: ChainBuf::new(&geom), frames: Frames::new(&geom) };
-        SuperHelixField { kind, geom, offset, scratch: Mutex::new(scratch) }
+        Self::sharing(kind, geom, offset, Self::frames_for(&geom))
+    }
+
+    /// Frames to share between the fields of one strand.
+    pub fn frames_for(geom: &Geometry) -> Arc<Mutex<Frames>> {
+        Arc::new(Mutex::new(Frames::new(geom)))
+    }
+
+    /// A field using the shared `frames` (built for the same `geom`).
+    pub fn sharing(kind: FieldKind, geom: Geometry, offset: usize, frames: Arc<Mutex<Frames>>) -> Self {
+        SuperHelixField { kind, geom, offset, frames }
+    }
+
+    /// Write this field's point forces into `fr.f` (at the state of `fr`) and say which
+    /// products its Jacobians need.
+    fn fill(kind: FieldKind, fr: &mut Frames) -> Terms {
+        match kind {
+            FieldKind::Gravity { g } => {
+                for (f, p) in fr.f.iter_mut().zip(&fr.points) {
+                    *f = [0.0, 0.0, -g * p.mass];
+                }
+                Terms { hess: true, dy: [0.0; 3], dv: [0.0; 3] }
+            }
+            FieldKind::TipLoad { force } => {
+                let last = fr.f.len() - 1;
+                for (i, f) in fr.f.iter_mut().enumerate() {
+                    *f = if i == last { force } else { [0.0; 3] };
+                }
+                Terms { hess: true, dy: [0.0; 3], dv: [0.0; 3] }
+            }
+            FieldKind::Inertia => {
+                for (f, p) in fr.f.iter_mut().zip(&fr.points) {
+                    *f = p.x[2].map(|c| -p.mass * c);
+                }
+                Terms { hess: true, dy: [0.0, 0.0, -1.0], dv: [0.0, -2.0, 0.0] }
+            }
+            FieldKind::Drag { c } => {
+                for (f, p) in fr.f.iter_mut().zip(&fr.points) {
+                    *f = p.x[1].map(|x| -c * p.mass * x);
+                }
+                Terms { hess: true, dy: [0.0, -c, 0.0], dv: [-c, 0.0, 0.0] }
+            }
+        }
+    }
+
+    /// The generalised force by one [`chain`] pass on [`Tv`] numbers: the reference the
+    /// plain [`Force::add_force`] (through [`Frames`]) is tested against; adds into `f` (`3N`).
+    pub fn force_by_duals(&self, y: &[f64], v: &[f64], f: &mut [f64]) {
+        let (o, n, kind) = (self.offset, self.geom.ndof(), self.kind);
+        let loc: Vec<Local<Tv>> = (0..self.geom.elements)
+            .map(|j| Local::new([0, 1, 2].map(|a| seed_tv(y[o + 3 * j + a], v[o + 3 * j + a])), &self.geom))
+            .collect();
+        let mut buf = ChainBuf::new(&self.geom);
+        let tipload = matches!(kind, FieldKind::TipLoad { .. });
+        chain(&self.geom, &loc, None, tipload, &mut buf, |at, x| Self::at(kind, at, x));
+        for i in 0..n {
+            f[i] += buf.out[i][0].v.v;
+        }
     }
 
     fn has_dfdv(&self) -> bool {
@@ -182,52 +233,18 @@ impl Force for SuperHelixField {
     }
 
     fn add_force(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64]) {
-        let (o, n, kind) = (self.offset, self.geom.ndof(), self.kind);
-        let mut guard = self.scratch.lock().unwrap_or_else(|e| e.into_inner());
-        let s = &mut *guard;
-        for j in 0..self.geom.elements {
-            let q = [0, 1, 2].map(|a| seed_tv(y[o + 3 * j + a], v[o + 3 * j + a]));
-            s.loc_v[j] = Local::new(q, &self.geom);
-        }
-        let tipload = matches!(kind, FieldKind::TipLoad { .. });
-        chain(&self.geom, &s.loc_v, None, tipload, &mut s.buf_v, |at, x| Self::at(kind, at, x));
-        for i in 0..n {
-            f[o + i] += s.buf_v.out[i][0].v.v;
-        }
+        let (o, n) = (self.offset, self.geom.ndof());
+        let mut fr = self.frames.lock().unwrap_or_else(|e| e.into_inner());
+        fr.ensure(&y[o..o + n], &v[o..o + n]);
+        Self::fill(self.kind, &mut fr);
+        fr.add_generalized(&mut f[o..o + n]);
     }
 
     fn jacobians(&self, y: &[f64], v: &[f64], _t: f64, dfdy: &mut [f64], dfdv: &mut [f64]) {
         let (o, n) = (self.offset, self.geom.ndof());
-        let mut guard = self.scratch.lock().unwrap_or_else(|e| e.into_inner());
-        let fr = &mut guard.frames;
-        fr.update(&y[o..o + n], &v[o..o + n]);
-        let terms = match self.kind {
-            FieldKind::Gravity { g } => {
-                for (f, p) in fr.f.iter_mut().zip(&fr.points) {
-                    *f = [0.0, 0.0, -g * p.mass];
-                }
-                Terms { hess: true, dy: [0.0; 3], dv: [0.0; 3] }
-            }
-            FieldKind::TipLoad { force } => {
-                let last = fr.f.len() - 1;
-                for (i, f) in fr.f.iter_mut().enumerate() {
-                    *f = if i == last { force } else { [0.0; 3] };
-                }
-                Terms { hess: true, dy: [0.0; 3], dv: [0.0; 3] }
-            }
-            FieldKind::Inertia => {
-                for (f, p) in fr.f.iter_mut().zip(&fr.points) {
-                    *f = p.x[2].map(|c| -p.mass * c);
-                }
-                Terms { hess: true, dy: [0.0, 0.0, -1.0], dv: [0.0, -2.0, 0.0] }
-            }
-            FieldKind::Drag { c } => {
-                for (f, p) in fr.f.iter_mut().zip(&fr.points) {
-                    *f = p.x[1].map(|x| -c * p.mass * x);
-                }
-                Terms { hess: true, dy: [0.0, -c, 0.0], dv: [-c, 0.0, 0.0] }
-            }
-        };
+        let mut fr = self.frames.lock().unwrap_or_else(|e| e.into_inner());
+        fr.ensure(&y[o..o + n], &v[o..o + n]);
+        let terms = Self::fill(self.kind, &mut fr);
         fr.jacobians(terms, dfdy, dfdv);
     }
 
