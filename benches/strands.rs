@@ -71,6 +71,8 @@ fn bench_strands(c: &mut Criterion) {
     g.bench_function("mass-matrix", |b| b.iter(|| mass_matrix(&geom, black_box(&s.y), &mut buf, &mut values)));
     let mut frames = Frames::new(&geom);
     g.bench_function("frames-update", |b| b.iter(|| frames.update(black_box(&s.y), &s.v)));
+    // The mass matrix as the products P⁰ of the frames (after an update at this state).
+    g.bench_function("mass-matrix-from-frames", |b| b.iter(|| frames.mass_matrix(black_box(&mut values))));
     let mut f = vec![0.0; n];
     g.bench_function("forces", |b| b.iter(|| m.force(black_box(&s.y), &s.v, 0.0, &mut f)));
     g.bench_function("jacobians", |b| b.iter(|| ws.asm.eval_jacobians(&m, black_box(&s.y), &s.v, 0.0)));

@@ -8,6 +8,10 @@
 //! `Q = −Σₚ mₚ·Jₚᵀ·ẍ_q` with `ẍ_q = D²_{q̇}x`, and `M(q)·q̈ = F` is exactly Lagrange's equation
 //! (the energy `T + U` is conserved by the continuous dynamics when undamped).
 //!
+//! **Forces.** [`Force::add_force`] sums `Jᵀf` over the points of the strand's [`Frames`] (plain
+//! numbers, `O(N)` suffix sums); the frames are shared by the strand's fields and updated once
+//! per state. [`SuperHelixField::force_by_duals`] (one [`chain`] pass on [`Tv`]) is the reference.
+//!
 //! **Exact Jacobians.** [`Force::jacobians`] uses the chain's rigid structure
 //! ([`super::analytic`]: one pass on `Tv` numbers, then `O(N²)` dot products). The earlier
 //! method is kept as the reference it is tested against, [`SuperHelixField::jacobians_by_duals`]:
