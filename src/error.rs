@@ -36,6 +36,9 @@ pub enum PbmError {
     #[error("linear solver '{solver}' failed: {reason}; try another --solver (e.g. sparse-lu)")]
     LinearSolveFailed { solver: &'static str, reason: String },
 
+    #[error("the mass matrix M(y) of '{model}' is singular at this state ({reason}), so an explicit integrator cannot form M⁻¹F; use an implicit integrator (e.g. --integrator semi-implicit) or start where M(y) is regular (a curved super-helix strand)")]
+    SingularMass { model: String, reason: String },
+
     #[error("conjugate gradients did not converge: {iterations} iterations, relative residual {residual:.3e}; the system may be indefinite: try --solver sparse-lu")]
     CgDidNotConverge { iterations: usize, residual: f64 },
 

@@ -2,7 +2,7 @@
 //! Everything is allocated by [`Workspace::new`]; a step allocates nothing.
 
 use crate::assembly::Assembly;
-use crate::error::Result;
+use crate::error::{PbmError, Result};
 use crate::model::Model;
 use crate::solvers::{self, LinearSolver};
 
@@ -140,7 +140,10 @@ impl Workspace {
         let mut factorizations = 0;
         if !self.mass_factored || model.mass.depends_on_state() {
             self.asm.eval_mass(model, y);
-            self.factor_system(1.0, 0.0, 0.0)?;
+            self.factor_system(1.0, 0.0, 0.0).map_err(|e| match e {
+                PbmError::LinearSolveFailed { reason, .. } => PbmError::SingularMass { model: model.name.clone(), reason },
+                other => other,
+            })?;
             self.mass_factored = true;
             factorizations = 1;
         }
