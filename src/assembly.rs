@@ -40,6 +40,164 @@ struct Direct {
     add: [Vec<(u32, u32)>; 3],
     /// Target slots in a fixed row or column: (slot, is diagonal).
     fixed: Vec<(u32, bool)>,
+    /// Target slot of every entry of `dfdy` and of `dfdv` ([`NO_ENTRY`] where the solver does
+    /// not read it), for [`assemble_fused`](Assembly::assemble_fused).
+    entry_y: Vec<u32>,
+    entry_v: Vec<u32>,
+    /// Each force's entries in groups of nine (its 3×3 blocks), described by slot structure.
+    blocks_y: Vec<Vec<BlockSlots>>,
+    blocks_v: Vec<Vec<BlockSlots>>,
+}
+
+/// Where nine consecutive entries `k + 3c + r` (a 3×3 block, column-major) land in a solver's
+/// storage: found once per run, so adding a block needs no per-entry slot lookups.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum BlockSlots {
+    /// None is read (the upper triangle of a symmetric solver).
+    Skip,
+    /// All nine are read, entry `(r, c)` at `base + c·stride + r`.
+    Full { base: u32, stride: u32 },
+    /// The lower triangle `r ≥ c` is read (a diagonal block), entry `(r, c)` at `base + c·stride + r`.
+    Lower { base: u32, stride: u32 },
+    /// Anything else: the per-entry slots.
+    Entries,
+}
+
+impl BlockSlots {
+    /// The structure of the slots `s` of nine entries.
+    fn of(s: &[u32]) -> BlockSlots {
+        let read = |e: usize| s[e] != NO_ENTRY;
+        if s.iter().all(|&t| t == NO_ENTRY) {
+            return BlockSlots::Skip;
+        }
+        let affine = |base: u32, stride: i64, lower: bool| {
+            (0..9).all(|e| {
+                let (r, c) = (e % 3, e / 3);
+                if lower && r < c {
+                    !read(e)
+                } else {
+                    read(e) && s[e] as i64 == base as i64 + c as i64 * stride + r as i64
+                }
+            })
+        };
+        let base = s[0];
+        if s.iter().all(|&t| t != NO_ENTRY) {
+            let stride = s[3] as i64 - base as i64;
+            if stride >= 0 && affine(base, stride, false) {
+                return BlockSlots::Full { base, stride: stride as u32 };
+            }
+        } else if read(0) && read(4) {
+            let stride = s[4] as i64 - base as i64 - 1;
+            if stride >= 0 && affine(base, stride, true) {
+                return BlockSlots::Lower { base, stride: stride as u32 };
+            }
+        }
+        BlockSlots::Entries
+    }
+}
+
+/// The mark in a [`SystemPart`]'s slot maps of an entry the solver does not read.
+pub const NO_ENTRY: u32 = u32::MAX;
+
+/// The right-hand-side product `out += s·(∂F/∂y·xy + ∂F/∂ẏ·xv)` of an implicit stage.
+pub struct Product<'a> {
+    pub s: f64,
+    pub xy: &'a [f64],
+    pub xv: &'a [f64],
+    pub out: &'a mut [f64],
+}
+
+impl Product<'_> {
+    /// The same product, borrowed for one force.
+    pub fn reborrow(&mut self) -> Product<'_> {
+        Product { s: self.s, xy: self.xy, xv: self.xv, out: &mut *self.out }
+    }
+}
+
+/// One force's view of the system `A = α·M − β·∂F/∂ẏ − γ·∂F/∂y` while it is assembled straight
+/// into a solver's storage (see `Force::add_force_and_system`): entries are numbered as in the
+/// force's declared patterns and land, scaled by `−γ` or `−β`, in the slots the assembly
+/// composed once per run.
+pub struct SystemPart<'a> {
+    target: &'a mut [f64],
+    slots_y: &'a [u32],
+    slots_v: &'a [u32],
+    blocks_y: &'a [BlockSlots],
+    blocks_v: &'a [BlockSlots],
+    scale_y: f64,
+    scale_v: f64,
+    /// The right-hand-side product to add in the same pass, when the stage asks for one.
+    pub product: Option<Product<'a>>,
+}
+
+impl SystemPart<'_> {
+    /// Add `sign·m` (a 3×3 block, column-major) as the `∂F/∂y` entries `k..k + 9` of this force.
+    #[inline(always)]
+    pub fn add_block_y(&mut self, k: usize, m: &[f64; 9], sign: f64) {
+        add_block(self.target, self.blocks_y, self.slots_y, k, sign * self.scale_y, m);
+    }
+
+    /// Add `sign·m` (a 3×3 block, column-major) as the `∂F/∂ẏ` entries `k..k + 9` of this force.
+    #[inline(always)]
+    pub fn add_block_v(&mut self, k: usize, m: &[f64; 9], sign: f64) {
+        add_block(self.target, self.blocks_v, self.slots_v, k, sign * self.scale_v, m);
+    }
+
+    /// Add `sign·values` as the `∂F/∂y` entries `k, k + 1, ...` of this force.
+    #[inline]
+    pub fn add_y(&mut self, k: usize, values: &[f64], sign: f64) {
+        add_entries(self.target, &self.slots_y[k..k + values.len()], sign * self.scale_y, values);
+    }
+
+    /// Add `sign·values` as the `∂F/∂ẏ` entries `k, k + 1, ...` of this force.
+    #[inline]
+    pub fn add_v(&mut self, k: usize, values: &[f64], sign: f64) {
+        add_entries(self.target, &self.slots_v[k..k + values.len()], sign * self.scale_v, values);
+    }
+}
+
+/// `add_entries` for the nine entries `k..k + 9`, through the block's slot structure when `k` starts
+/// one of the force's groups of nine.
+#[inline(always)]
+fn add_block(target: &mut [f64], blocks: &[BlockSlots], slots: &[u32], k: usize, scale: f64, m: &[f64; 9]) {
+    if scale == 0.0 {
+        return;
+    }
+    let kind = if k % 9 == 0 { blocks.get(k / 9).copied().unwrap_or(BlockSlots::Entries) } else { BlockSlots::Entries };
+    match kind {
+        BlockSlots::Skip => {}
+        BlockSlots::Full { base, stride } => {
+            for (c, col) in m.chunks_exact(3).enumerate() {
+                let at = base as usize + c * stride as usize;
+                for (t, &x) in target[at..at + 3].iter_mut().zip(col) {
+                    *t += scale * x;
+                }
+            }
+        }
+        BlockSlots::Lower { base, stride } => {
+            for (c, col) in m.chunks_exact(3).enumerate() {
+                let at = base as usize + c * stride as usize;
+                for (t, &x) in target[at + c..at + 3].iter_mut().zip(&col[c..]) {
+                    *t += scale * x;
+                }
+            }
+        }
+        BlockSlots::Entries => add_entries(target, &slots[k..k + 9], scale, m),
+    }
+}
+
+/// `target[slot] += scale·value` for the read slots; nothing for a zero scale (as `assemble`
+/// skips a source whose scale is zero, so a non-finite Jacobian there leaves no trace).
+#[inline]
+fn add_entries(target: &mut [f64], slots: &[u32], scale: f64, values: &[f64]) {
+    if scale == 0.0 {
+        return;
+    }
+    for (&t, &x) in slots.iter().zip(values) {
+        if t != NO_ENTRY {
+            target[t as usize] += scale * x;
+        }
+    }
 }
 
 impl Assembly {
@@ -106,7 +264,17 @@ impl Assembly {
             return false;
         }
         let mut seen = vec![false; top];
-        let mut d = Direct { set: Default::default(), add: Default::default(), fixed: Vec::new() };
+        let entries = |map: &[usize]| -> Vec<u32> {
+            map.iter().map(|&slot| if slots[slot] == NO_SLOT { NO_ENTRY } else { slots[slot] as u32 }).collect()
+        };
+        let (entry_y, entry_v) = (entries(&self.map_y), entries(&self.map_v));
+        let blocks = |entry: &[u32], ranges: &mut dyn Iterator<Item = Range<usize>>| -> Vec<Vec<BlockSlots>> {
+            ranges.map(|r| entry[r].chunks_exact(9).map(BlockSlots::of).collect()).collect()
+        };
+        let blocks_y = blocks(&entry_y, &mut self.force_ranges.iter().map(|(ry, _)| ry.clone()));
+        let blocks_v = blocks(&entry_v, &mut self.force_ranges.iter().map(|(_, rv)| rv.clone()));
+        let mut d =
+            Direct { set: Default::default(), add: Default::default(), fixed: Vec::new(), entry_y, entry_v, blocks_y, blocks_v };
         for (src, map) in [&self.map_m, &self.map_v, &self.map_y].into_iter().enumerate() {
             for (k, &slot) in map.iter().enumerate() {
                 let t = slots[slot];
@@ -154,6 +322,63 @@ impl Assembly {
                     target[t as usize] += scale * values[k as usize];
                 }
             }
+        }
+        for &(t, diag) in &d.fixed {
+            target[t as usize] = if diag { 1.0 } else { 0.0 };
+        }
+    }
+
+    /// [`assemble_direct`](Self::assemble_direct) with the forces evaluated on the way, one pass
+    /// per force: `target = α·M − β·∂F/∂ẏ − γ·∂F/∂y` at `(y, ẏ, t)`, `f = F(y, ẏ, t)` when given,
+    /// and `product.out += s·(∂F/∂y·xy + ∂F/∂ẏ·xv)` when given. Forces with a fast path
+    /// (`Force::add_force_and_system`) skip the triplet buffers, whose values are then stale until
+    /// the next [`eval_jacobians`](Self::eval_jacobians); the others go through them. `target` is
+    /// zeroed first (the solver keeps zeros in the slots no entry reaches). The mass must have
+    /// been evaluated. Does nothing unless connected.
+    #[allow(clippy::too_many_arguments)]
+    pub fn assemble_fused(
+        &mut self,
+        model: &Model,
+        (y, v, t): (&[f64], &[f64], f64),
+        mut f: Option<&mut [f64]>,
+        (alpha, beta, gamma): (f64, f64, f64),
+        mut product: Option<Product<'_>>,
+        target: &mut [f64],
+    ) {
+        let Some(d) = &self.direct else { return };
+        target.iter_mut().for_each(|x| *x = 0.0);
+        if let Some(f) = f.as_deref_mut() {
+            f.iter_mut().for_each(|x| *x = 0.0);
+        }
+        if alpha != 0.0 {
+            for &(k, t) in d.set[0].iter().chain(&d.add[0]) {
+                target[t as usize] += alpha * self.mass.values[k as usize];
+            }
+        }
+        for (i, (force, (ry, rv))) in model.forces.iter().zip(&self.force_ranges).enumerate() {
+            let mut part = SystemPart {
+                target: &mut *target,
+                slots_y: &d.entry_y[ry.clone()],
+                slots_v: &d.entry_v[rv.clone()],
+                blocks_y: &d.blocks_y[i],
+                blocks_v: &d.blocks_v[i],
+                scale_y: -gamma,
+                scale_v: -beta,
+                product: product.as_mut().map(|p| p.reborrow()),
+            };
+            if force.add_force_and_system(y, v, t, f.as_deref_mut(), &mut part) {
+                continue;
+            }
+            let (dy, dv) = (&mut self.dfdy.values[ry.clone()], &mut self.dfdv.values[rv.clone()]);
+            match f.as_deref_mut() {
+                Some(f) => force.add_force_and_jacobians(y, v, t, f, dy, dv),
+                None => force.jacobians(y, v, t, dy, dv),
+            }
+            if let Some(p) = part.product.as_mut() {
+                force.add_jacobian_product(self.dfdy.slice(ry.clone()), self.dfdv.slice(rv.clone()), p.s, p.xy, p.xv, p.out);
+            }
+            part.add_y(0, &self.dfdy.values[ry.clone()], 1.0);
+            part.add_v(0, &self.dfdv.values[rv.clone()], 1.0);
         }
         for &(t, diag) in &d.fixed {
             target[t as usize] = if diag { 1.0 } else { 0.0 };
@@ -229,11 +454,17 @@ mod tests {
     use crate::integrators::Workspace;
     use crate::solvers::{banded_cholesky::BandedCholesky, LinearSolver, NO_SLOT};
 
-    /// The Jacobians of `model` at a perturbed initial state (stretched, moving springs).
-    fn evaluated(model: &Model) -> Assembly {
-        let mut asm = Assembly::new(model);
+    /// A perturbed initial state of `model` (stretched, moving springs).
+    fn perturbed(model: &Model) -> (Vec<f64>, Vec<f64>) {
         let y: Vec<f64> = model.y0.iter().enumerate().map(|(i, &x)| x + 0.01 * (i as f64 * 1.7).sin()).collect();
         let v: Vec<f64> = (0..model.ndof()).map(|i| (i as f64 * 0.3).cos()).collect();
+        (y, v)
+    }
+
+    /// The Jacobians of `model` at the perturbed state.
+    fn evaluated(model: &Model) -> Assembly {
+        let mut asm = Assembly::new(model);
+        let (y, v) = perturbed(model);
         asm.eval_jacobians(model, &y, &v, 0.0);
         asm.eval_mass(model, &y);
         asm
@@ -262,6 +493,52 @@ mod tests {
                         let (csc, direct) = (asm.system.values[k], target[t]);
                         assert!((csc - direct).abs() <= 1e-14 * scale, "{}: slot {k}: {csc} vs {direct}", info.name);
                     }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn fused_assembly_equals_evaluating_then_assembling_on_every_model() {
+        // forces with the one-pass fast path (springs, damped or not) and without it (the rest)
+        let max = |x: &[f64]| x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for info in crate::models::CATALOGUE {
+            let model = crate::models::build_small(info).unwrap();
+            let mut asm = evaluated(&model);
+            let (y, v) = perturbed(&model);
+            let n = model.ndof();
+            let mut band = BandedCholesky::default();
+            band.analyze(&asm.system).unwrap();
+            let slots = band.direct_slots().unwrap().to_vec();
+            assert!(asm.connect_direct(&slots), "{}", info.name);
+            let xy: Vec<f64> = (0..n).map(|i| 1.0 - 0.01 * i as f64).collect();
+            let xv: Vec<f64> = (0..n).map(|i| (i as f64 * 0.9).sin()).collect();
+            let mut f_ref = vec![0.0; n];
+            model.force(&y, &v, 0.0, &mut f_ref);
+            let mut p_ref = vec![0.25; n];
+            asm.add_jacobian_product(&model, 0.7, &xy, &xv, &mut p_ref);
+            for (alpha, beta, gamma) in [(1.0, 0.01, 1e-4), (1.0, 0.0, 2.5e-3), (1.0, 0.0, 0.0)] {
+                asm.assemble(alpha, beta, gamma);
+                // stale values everywhere: the fused pass must overwrite the band and the force
+                let target = band.direct_values();
+                target.iter_mut().for_each(|x| *x = f64::NAN);
+                let mut f = vec![f64::NAN; n];
+                let mut p = vec![0.25; n];
+                let product = Product { s: 0.7, xy: &xy, xv: &xv, out: &mut p };
+                asm.assemble_fused(&model, (&y, &v, 0.0), Some(&mut f), (alpha, beta, gamma), Some(product), target);
+                // the same terms summed in another order (force by force, blocks instead of
+                // entries): equal up to a few round-offs of the largest term
+                let scale = max(&asm.system.values);
+                for (k, &t) in slots.iter().enumerate() {
+                    if t != NO_SLOT {
+                        let (csc, fused) = (asm.system.values[k], target[t]);
+                        assert!((csc - fused).abs() <= 1e-14 * scale, "{}: slot {k}: {csc} vs {fused}", info.name);
+                    }
+                }
+                let (fs, ps) = (max(&f_ref), max(&p_ref));
+                for i in 0..n {
+                    assert!((f[i] - f_ref[i]).abs() <= 1e-14 * fs, "{}: force dof {i}: {} vs {}", info.name, f[i], f_ref[i]);
+                    assert!((p[i] - p_ref[i]).abs() <= 1e-14 * ps, "{}: product dof {i}: {} vs {}", info.name, p[i], p_ref[i]);
                 }
             }
         }

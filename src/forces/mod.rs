@@ -24,6 +24,7 @@ pub mod rod_dual;
 pub mod rod_elastic;
 pub mod spring;
 
+use crate::assembly::SystemPart;
 use crate::sparse::TripletsRef;
 
 /// One force term of a model. Works on the global vectors `y`, `ẏ` (its own dof indices inside).
@@ -74,6 +75,17 @@ pub trait Force: Send + Sync {
     ) {
         dfdy.mul_vec_add(s, xy, out);
         dfdv.mul_vec_add(s, xv, out);
+    }
+
+    /// Optional fast path of the implicit step: in one pass, add `F` into `f` (when given), add
+    /// this force's part of `A = α·M − β·∂F/∂ẏ − γ·∂F/∂y` straight into the solver's storage
+    /// (`part.add_y`, `part.add_v`: entry `k` of the declared patterns, as `jacobians` would
+    /// write it) and the right-hand-side product `s·(∂F/∂y·xy + ∂F/∂ẏ·xv)` into `part.product`
+    /// (when given). Returns `false` (the default: nothing written) for forces without one; the
+    /// assembly then goes through `add_force_and_jacobians`, `add_jacobian_product` and its scatter
+    /// maps, which must give the same sums (tested on every catalogue model).
+    fn add_force_and_system(&self, _y: &[f64], _v: &[f64], _t: f64, _f: Option<&mut [f64]>, _part: &mut SystemPart<'_>) -> bool {
+        false
     }
 }
 

@@ -12,6 +12,7 @@
 //! Baraff & Witkin 1998 §5 drop it to keep the system symmetric).
 
 use super::Force;
+use crate::assembly::SystemPart;
 use crate::sparse::TripletsRef;
 use nalgebra::{Matrix3, Vector3};
 
@@ -107,6 +108,7 @@ fn spring_force(s: &Spring, y: &[f64], v: &[f64]) -> Option<Vector3<f64>> {
 }
 
 /// Force on end `a` and the blocks `∂F_a/∂x_a`, `∂F_a/∂ẋ_a`.
+#[inline(always)]
 fn spring_terms(s: &Spring, y: &[f64], v: &[f64]) -> Option<(Vector3<f64>, Matrix3<f64>, Matrix3<f64>)> {
     let d = position(s.a, y) - position(s.b, y);
     let l = d.norm();
@@ -183,6 +185,21 @@ impl Springs {
     }
 }
 
+/// Add a spring's blocks `s_p·s_q·m` (in the order of `write_blocks`) as entries `k..` of `∂F/∂y`
+/// (`dfdy`) or `∂F/∂ẏ` of the system.
+#[inline(always)]
+fn add_blocks(part: &mut SystemPart<'_>, dfdy: bool, k: usize, m: &Matrix3<f64>, blocks: usize) {
+    let m: &[f64; 9] = m.as_slice().try_into().expect("3×3");
+    for b in 0..blocks {
+        let sign = if b == 1 || b == 2 { -1.0 } else { 1.0 };
+        if dfdy {
+            part.add_block_y(k + 9 * b, m, sign);
+        } else {
+            part.add_block_v(k + 9 * b, m, sign);
+        }
+    }
+}
+
 impl Force for Springs {
     fn name(&self) -> &str {
         &self.name
@@ -248,6 +265,37 @@ impl Force for Springs {
             add3(out, sp.b, -s * w);
             k += 9 * blocks;
         }
+    }
+
+    /// One pass per spring: its force, its blocks straight into the system, and its share of
+    /// the right-hand-side product from its first block (as `add_jacobian_product`).
+    fn add_force_and_system(&self, y: &[f64], v: &[f64], _t: f64, mut f: Option<&mut [f64]>, part: &mut SystemPart<'_>) -> bool {
+        let mut k = 0;
+        for s in &self.springs {
+            let blocks = block_count(s);
+            if blocks == 0 {
+                continue;
+            }
+            let (fa, kx, kv) = spring_terms(s, y, v).unwrap_or((Vector3::zeros(), Matrix3::zeros(), Matrix3::zeros()));
+            if let Some(f) = f.as_deref_mut() {
+                add3(f, s.a, fa);
+                add3(f, s.b, -fa);
+            }
+            if let Some(p) = part.product.as_mut() {
+                let mut w = kx * difference(s, p.xy);
+                if self.damped {
+                    w += kv * difference(s, p.xv);
+                }
+                add3(p.out, s.a, p.s * w);
+                add3(p.out, s.b, -p.s * w);
+            }
+            add_blocks(part, true, k, &kx, blocks);
+            if self.damped {
+                add_blocks(part, false, k, &kv, blocks);
+            }
+            k += 9 * blocks;
+        }
+        true
     }
 
     fn potential(&self, y: &[f64]) -> Option<f64> {

@@ -13,6 +13,7 @@
 
 use super::stats::StepStats;
 use super::workspace::Workspace;
+use crate::assembly::Product;
 use crate::error::{PbmError, Result};
 use crate::model::Model;
 
@@ -114,35 +115,46 @@ pub fn solve_stage(
 
     // Iteration 1: linearise at (y_lin, w_lin):
     // rhs = a·F₀ − M·(v − v̂) + a·(∂F/∂y·(ŷ + c_y·v − y_lin) + ∂F/∂ẏ·(ŵ + c_w·v − w_lin))
-    ws.asm.eval_force_and_jacobians(model, y_lin, w_lin, st.t_lin, &mut ws.f);
+    let fused = ws.asm.has_direct() && ws.solver.direct_active();
     ws.asm.eval_mass(model, y_lin);
     stats.force_evals += 1;
     stats.jacobian_evals += 1;
-    for (((((e, a), r), &v), &b), (&c, &d)) in ws
+    for (((((e, a), r), &v), &b), ((&c, &d), (&y, &w))) in ws
         .e
         .iter_mut()
         .zip(ws.a.iter_mut())
         .zip(ws.r.iter_mut())
         .zip(&ws.vn)
         .zip(&ws.b)
-        .zip(ws.c.iter().zip(&ws.d))
+        .zip(ws.c.iter().zip(&ws.d).zip(y_lin.iter().zip(w_lin)))
     {
-        *e = b + st.c_y * v;
-        *a = c + st.c_w * v;
-        *r = v - d;
+        *e = (b + st.c_y * v) - y;
+        *a = (c + st.c_w * v) - w;
+        *r = d - v;
     }
-    for ((e, a), (&y, &w)) in ws.e.iter_mut().zip(ws.a.iter_mut()).zip(y_lin.iter().zip(w_lin)) {
-        *e -= y;
-        *a -= w;
-    }
+    // rhs = M·(v̂ − v), then the product, then a·F₀
     model.mass.apply(y_lin, &ws.r, &mut ws.rhs);
-    for (rhs, &f) in ws.rhs.iter_mut().zip(&ws.f) {
-        *rhs = st.a * f - *rhs;
+    let product = Product { s: st.a, xy: &ws.e, xv: &ws.a, out: &mut ws.rhs };
+    if fused {
+        let coeffs = (1.0, st.a * st.c_w, st.a * st.c_y);
+        let target = ws.solver.direct_values();
+        ws.asm.assemble_fused(model, (y_lin, w_lin, st.t_lin), Some(&mut ws.f), coeffs, Some(product), target);
+    } else {
+        ws.asm.eval_force_and_jacobians(model, y_lin, w_lin, st.t_lin, &mut ws.f);
+        ws.asm.add_jacobian_product(model, product.s, product.xy, product.xv, product.out);
     }
-    ws.asm.add_jacobian_product(model, st.a, &ws.e, &ws.a, &mut ws.rhs);
+    for (rhs, &f) in ws.rhs.iter_mut().zip(&ws.f) {
+        *rhs += st.a * f;
+    }
     zero_fixed(model, &ws.asm, &mut ws.rhs);
     let tol = settings.abs_tol + settings.rel_tol * norm(&ws.rhs);
-    linear_solve(ws, st, &mut stats, true)?;
+    if fused {
+        factor_assembled(model, ws, st, (y_lin, w_lin, st.t_lin))?;
+        stats.factorizations += 1;
+        solve_factored(ws, &mut stats, true)?;
+    } else {
+        linear_solve(ws, st, &mut stats, true)?;
+    }
     for (v, &dx) in ws.vn.iter_mut().zip(&ws.dx) {
         *v += dx;
     }
@@ -180,12 +192,25 @@ pub fn solve_stage(
         }
         // `residual` left ws.e = ŷ + c_y·v and ws.a = ŵ + c_w·v at the current v (the accepted
         // trial was swapped into ws.vn): the state to linearise at
-        ws.asm.eval_jacobians(model, &ws.e, &ws.a, st.t);
         stats.jacobian_evals += 1;
         for (rhs, &r) in ws.rhs.iter_mut().zip(&ws.r) {
             *rhs = -r;
         }
-        linear_solve(ws, st, &mut stats, false)?;
+        if ws.asm.has_direct() && ws.solver.direct_active() {
+            let coeffs = (1.0, st.a * st.c_w, st.a * st.c_y);
+            let target = ws.solver.direct_values();
+            ws.asm.assemble_fused(model, (&ws.e, &ws.a, st.t), None, coeffs, None, target);
+            // the fallback re-evaluates at this state: keep it out of ws for the call
+            let (e, a) = (std::mem::take(&mut ws.e), std::mem::take(&mut ws.a));
+            let res = factor_assembled(model, ws, st, (&e, &a, st.t));
+            (ws.e, ws.a) = (e, a);
+            res?;
+            stats.factorizations += 1;
+            solve_factored(ws, &mut stats, false)?;
+        } else {
+            ws.asm.eval_jacobians(model, &ws.e, &ws.a, st.t);
+            linear_solve(ws, st, &mut stats, false)?;
+        }
         stats.newton_iterations += 1;
         let mut alpha = 1.0;
         let mut backtracks = 0;
@@ -215,11 +240,29 @@ pub fn solve_stage(
     }
 }
 
+/// Factorise the system `assemble_fused` wrote into the solver's storage. If the solver cannot
+/// (its fallback took over, once per run), evaluate the Jacobians at the same state `(y, ẏ, t)`
+/// into the triplet buffers (the fused pass skipped them), assemble the CSC matrix and factor that.
+fn factor_assembled(model: &Model, ws: &mut Workspace, st: &Stage, (y, v, t): (&[f64], &[f64], f64)) -> Result<()> {
+    ws.mass_factored = false;
+    if ws.solver.factor_direct()? {
+        return Ok(());
+    }
+    ws.asm.eval_jacobians(model, y, v, t);
+    ws.asm.assemble(1.0, st.a * st.c_w, st.a * st.c_y);
+    ws.solver.factor(&ws.asm.system)
+}
+
 /// Assemble `M − a·c_w·∂F/∂ẏ − a·c_y·∂F/∂y`, factorise, and solve for `ws.dx` from `ws.rhs`.
 fn linear_solve(ws: &mut Workspace, st: &Stage, stats: &mut StepStats, warm: bool) -> Result<()> {
     ws.mass_factored = false;
     ws.factor_system(1.0, st.a * st.c_w, st.a * st.c_y)?;
     stats.factorizations += 1;
+    solve_factored(ws, stats, warm)
+}
+
+/// Solve for `ws.dx` from `ws.rhs` with the factorised system.
+fn solve_factored(ws: &mut Workspace, stats: &mut StepStats, warm: bool) -> Result<()> {
     if !warm {
         ws.dx.iter_mut().for_each(|x| *x = 0.0);
     }

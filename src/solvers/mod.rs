@@ -40,9 +40,15 @@ pub trait LinearSolver: Send {
     fn direct_slots(&self) -> Option<&[usize]> {
         None
     }
-    /// The storage `direct_slots` indexes (empty unless `direct_slots` is given).
+    /// The storage `direct_slots` indexes (empty unless `direct_slots` is given). Slots that no
+    /// entry reaches hold zero and must stay valid as zero (the assembly may zero the whole storage).
     fn direct_values(&mut self) -> &mut [f64] {
         &mut []
+    }
+    /// Whether `factor_direct` would factorise now (false once a fallback that reads the CSC
+    /// matrix took over), so the assembly can skip the direct path.
+    fn direct_active(&self) -> bool {
+        self.direct_slots().is_some()
     }
     /// Factorise the values the assembly wrote into `direct_values`. `Ok(false)`: this solver
     /// cannot right now (a fallback that reads the CSC matrix took over): call `factor` with the
@@ -132,6 +138,9 @@ impl LinearSolver for Auto {
     fn direct_values(&mut self) -> &mut [f64] {
         self.inner.as_mut().map_or(&mut [], |s| s.direct_values())
     }
+    fn direct_active(&self) -> bool {
+        self.inner.as_ref().is_some_and(|s| s.direct_active())
+    }
     fn factor_direct(&mut self) -> Result<bool> {
         self.inner.as_mut().expect("analyze before factor").factor_direct()
     }
@@ -184,6 +193,9 @@ impl LinearSolver for CholeskyOrLu {
     }
     fn direct_values(&mut self) -> &mut [f64] {
         self.chol.direct_values()
+    }
+    fn direct_active(&self) -> bool {
+        !self.use_lu && self.chol.direct_active()
     }
     /// `Ok(false)` once on LU (the caller then factors the assembled CSC matrix), and the first
     /// time the Cholesky factorisation fails (switching to LU for the rest of the run).
