@@ -500,10 +500,13 @@ mod tests {
 
     #[test]
     fn fused_assembly_equals_evaluating_then_assembling_on_every_model() {
-        // forces with the one-pass fast path (springs, damped or not) and without it (the rest)
+        // forces with the one-pass fast path (springs: the undamped kernel on the default chain,
+        // the damped one on a damped chain) and without it (the rest)
         let max = |x: &[f64]| x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        for info in crate::models::CATALOGUE {
-            let model = crate::models::build_small(info).unwrap();
+        let mut models: Vec<Model> = crate::models::CATALOGUE.iter().map(|i| crate::models::build_small(i).unwrap()).collect();
+        models.push(crate::models::build("chain", &[("n".into(), "7".into()), ("c".into(), "0.3".into())]).unwrap());
+        for model in &models {
+            let info = model;
             let mut asm = evaluated(&model);
             let (y, v) = perturbed(&model);
             let n = model.ndof();

@@ -200,6 +200,55 @@ fn add_blocks(part: &mut SystemPart<'_>, dfdy: bool, k: usize, m: &Matrix3<f64>,
     }
 }
 
+impl Springs {
+    /// `add_force_and_system` without damping: `∂F_a/∂x_a = −k·(1 − L/ℓ)·I − k·(L/ℓ)·d̂d̂ᵀ` is
+    /// symmetric, written out from `d̂` entry by entry (no temporaries), `∂F/∂ẏ = 0`.
+    fn undamped_system(&self, y: &[f64], mut f: Option<&mut [f64]>, part: &mut SystemPart<'_>) {
+        let mut k = 0;
+        for s in &self.springs {
+            let blocks = block_count(s);
+            if blocks == 0 {
+                continue;
+            }
+            let d = position(s.a, y) - position(s.b, y);
+            let l = d.norm();
+            if l > f64::MIN_POSITIVE {
+                let inv_l = 1.0 / l;
+                let n = [d.x * inv_l, d.y * inv_l, d.z * inv_l];
+                let ratio = s.rest * inv_l;
+                let (diag, off) = (-s.k * (1.0 - ratio), s.k * ratio);
+                let (n01, n02, n12) = (off * (n[0] * n[1]), off * (n[0] * n[2]), off * (n[1] * n[2]));
+                #[rustfmt::skip]
+                let m = [
+                    diag - off * (n[0] * n[0]), -n01, -n02,
+                    -n01, diag - off * (n[1] * n[1]), -n12,
+                    -n02, -n12, diag - off * (n[2] * n[2]),
+                ];
+                let fk = -s.k * (l - s.rest);
+                let fa = Vector3::new(fk * n[0], fk * n[1], fk * n[2]);
+                if let Some(f) = f.as_deref_mut() {
+                    add3(f, s.a, fa);
+                    add3(f, s.b, -fa);
+                }
+                if let Some(p) = part.product.as_mut() {
+                    let x = difference(s, p.xy);
+                    let w = Vector3::new(
+                        m[0] * x.x + m[3] * x.y + m[6] * x.z,
+                        m[1] * x.x + m[4] * x.y + m[7] * x.z,
+                        m[2] * x.x + m[5] * x.y + m[8] * x.z,
+                    );
+                    add3(p.out, s.a, p.s * w);
+                    add3(p.out, s.b, -p.s * w);
+                }
+                for b in 0..blocks {
+                    part.add_block_y(k + 9 * b, &m, if b == 1 || b == 2 { -1.0 } else { 1.0 });
+                }
+            }
+            k += 9 * blocks;
+        }
+    }
+}
+
 impl Force for Springs {
     fn name(&self) -> &str {
         &self.name
@@ -270,6 +319,10 @@ impl Force for Springs {
     /// One pass per spring: its force, its blocks straight into the system, and its share of
     /// the right-hand-side product from its first block (as `add_jacobian_product`).
     fn add_force_and_system(&self, y: &[f64], v: &[f64], _t: f64, mut f: Option<&mut [f64]>, part: &mut SystemPart<'_>) -> bool {
+        if !self.damped {
+            self.undamped_system(y, f, part);
+            return true;
+        }
         let mut k = 0;
         for s in &self.springs {
             let blocks = block_count(s);
