@@ -163,7 +163,7 @@ fn add_block(target: &mut [f64], blocks: &[BlockSlots], slots: &[u32], k: usize,
     if scale == 0.0 {
         return;
     }
-    let kind = if k % 9 == 0 { blocks.get(k / 9).copied().unwrap_or(BlockSlots::Entries) } else { BlockSlots::Entries };
+    let kind = if k.is_multiple_of(9) { blocks.get(k / 9).copied().unwrap_or(BlockSlots::Entries) } else { BlockSlots::Entries };
     match kind {
         BlockSlots::Skip => {}
         BlockSlots::Full { base, stride } => {
