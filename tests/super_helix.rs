@@ -453,3 +453,23 @@ fn analytic_jacobians_and_mass_matrix_equal_the_nested_dual_reference() {
     }
     println!("analytic vs nested-dual Jacobians: worst relative difference {worst:.1e}; forces {worst_force:.1e}");
 }
+
+#[test]
+fn explicit_euler_on_a_straight_super_helix_is_a_typed_singular_mass_error() {
+    // Straight, the twist of an element moves no centreline mass: M(q) (the contract's
+    // ∫ρS ∂r·∂r ds) has a null space, and explicit Euler cannot form M⁻¹F. It must say so and
+    // what to change, not panic; an implicit step (M − h²∂F/∂q is regular) runs from there.
+    use pbm_testbed::integrators::{self, NewtonSettings, State, Workspace};
+    use pbm_testbed::PbmError;
+    let m = build(&[("elements", "4".into())]);
+    let ee = integrators::by_name("explicit-euler", NewtonSettings::default()).unwrap();
+    let mut ws = Workspace::new(&m, "auto").unwrap();
+    ee.prepare(&m, &mut ws).unwrap();
+    let err = ee.step(&m, &mut State::initial(&m), 1e-4, &mut ws).unwrap_err();
+    assert!(matches!(err, PbmError::SingularMass { .. }), "{err}");
+    assert!(err.to_string().contains("implicit integrator"), "{err}");
+    let si = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
+    let mut ws = Workspace::new(&m, "auto").unwrap();
+    si.prepare(&m, &mut ws).unwrap();
+    assert!(si.step(&m, &mut State::initial(&m), 1e-4, &mut ws).is_ok());
+}

@@ -137,20 +137,22 @@ impl Workspace {
             model.zero_fixed(&mut self.a);
             return Ok(0);
         }
+        // A failed factorisation or solve of M alone means M(y) is singular here.
+        let singular = |e: PbmError| match e {
+            PbmError::LinearSolveFailed { reason, .. } => PbmError::SingularMass { model: model.name.clone(), reason },
+            other => other,
+        };
         let mut factorizations = 0;
         if !self.mass_factored || model.mass.depends_on_state() {
             self.asm.eval_mass(model, y);
-            self.factor_system(1.0, 0.0, 0.0).map_err(|e| match e {
-                PbmError::LinearSolveFailed { reason, .. } => PbmError::SingularMass { model: model.name.clone(), reason },
-                other => other,
-            })?;
+            self.factor_system(1.0, 0.0, 0.0).map_err(singular)?;
             self.mass_factored = true;
             factorizations = 1;
         }
         self.rhs.copy_from_slice(&self.f);
         model.zero_fixed(&mut self.rhs);
         self.a.iter_mut().for_each(|x| *x = 0.0);
-        self.solver.solve(&self.asm.system, &self.rhs, &mut self.a)?;
+        self.solver.solve(&self.asm.system, &self.rhs, &mut self.a).map_err(singular)?;
         Ok(factorizations)
     }
 }
