@@ -27,6 +27,19 @@ pub struct Assembly {
     /// Value slots of the system matrix in a fixed row or column: (slot, is diagonal).
     fixed_slots: Vec<(usize, bool)>,
     mass_filled: bool,
+    has_fixed: bool,
+    /// The composed maps into a solver's own storage, once [`connect_direct`](Self::connect_direct).
+    direct: Option<Direct>,
+}
+
+/// Scatter maps composed with a solver's `direct_slots`: `(entry, target slot)` pairs for each
+/// source, the first contribution to each slot in `set` (written with `=`, so nothing needs
+/// zeroing first) and the others in `add`. Entries the solver does not read are left out.
+struct Direct {
+    set: [Vec<(u32, u32)>; 3],
+    add: [Vec<(u32, u32)>; 3],
+    /// Target slots in a fixed row or column: (slot, is diagonal).
+    fixed: Vec<(u32, bool)>,
 }
 
 impl Assembly {
@@ -73,6 +86,101 @@ impl Assembly {
             map_m,
             fixed_slots,
             mass_filled: false,
+            has_fixed: model.has_fixed(),
+            direct: None,
+        }
+    }
+
+    /// Compose the scatter maps with a solver's [`direct_slots`](crate::solvers::LinearSolver::direct_slots)
+    /// (one target index per entry of `system`, `NO_SLOT` for entries it does not read), so that
+    /// [`assemble_direct`](Self::assemble_direct) writes `A` straight into the solver's storage.
+    /// Returns false (and stays on the CSC path) if the slots do not fit the pattern or `u32`.
+    pub fn connect_direct(&mut self, slots: &[usize]) -> bool {
+        use crate::solvers::NO_SLOT;
+        self.direct = None;
+        if slots.len() != self.system.nnz() || self.system.nnz() > u32::MAX as usize {
+            return false;
+        }
+        let top = slots.iter().filter(|&&t| t != NO_SLOT).max().map_or(0, |&t| t + 1);
+        if top > u32::MAX as usize || self.dfdy.values.len().max(self.dfdv.values.len()) > u32::MAX as usize {
+            return false;
+        }
+        let mut seen = vec![false; top];
+        let mut d = Direct { set: Default::default(), add: Default::default(), fixed: Vec::new() };
+        for (src, map) in [&self.map_m, &self.map_v, &self.map_y].into_iter().enumerate() {
+            for (k, &slot) in map.iter().enumerate() {
+                let t = slots[slot];
+                if t == NO_SLOT {
+                    continue;
+                }
+                let list = if seen[t] { &mut d.add[src] } else { &mut d.set[src] };
+                seen[t] = true;
+                list.push((k as u32, t as u32));
+            }
+        }
+        for &(slot, diag) in &self.fixed_slots {
+            if slots[slot] != NO_SLOT {
+                d.fixed.push((slots[slot] as u32, diag));
+            }
+        }
+        self.direct = Some(d);
+        true
+    }
+
+    /// Whether the model has fixed degrees of freedom (found once in `new`).
+    pub fn has_fixed(&self) -> bool {
+        self.has_fixed
+    }
+
+    /// Whether [`connect_direct`](Self::connect_direct) succeeded.
+    pub fn has_direct(&self) -> bool {
+        self.direct.is_some()
+    }
+
+    /// [`assemble`](Self::assemble) into the connected solver's storage `target` instead of
+    /// `system` (which is left as it was). Slots of `target` that no entry reaches are not
+    /// touched. Does nothing unless connected.
+    pub fn assemble_direct(&self, alpha: f64, beta: f64, gamma: f64, target: &mut [f64]) {
+        let Some(d) = &self.direct else { return };
+        let sources = [(&self.mass.values, alpha), (&self.dfdv.values, -beta), (&self.dfdy.values, -gamma)];
+        for (src, &(values, scale)) in sources.iter().enumerate() {
+            // a zero scale contributes exact zeros (as `assemble` skips the source)
+            let (values, scale): (&[f64], f64) = if scale == 0.0 { (&[], 0.0) } else { (values, scale) };
+            for &(k, t) in &d.set[src] {
+                target[t as usize] = values.get(k as usize).map_or(0.0, |&x| scale * x);
+            }
+            if !values.is_empty() {
+                for &(k, t) in &d.add[src] {
+                    target[t as usize] += scale * values[k as usize];
+                }
+            }
+        }
+        for &(t, diag) in &d.fixed {
+            target[t as usize] = if diag { 1.0 } else { 0.0 };
+        }
+    }
+
+    /// `f = F(y, ẏ, t)` and every force's `∂F/∂y`, `∂F/∂ẏ` at the same state, one pass per force
+    /// (`Force::add_force_and_jacobians`).
+    pub fn eval_force_and_jacobians(&mut self, model: &Model, y: &[f64], v: &[f64], t: f64, f: &mut [f64]) {
+        f.iter_mut().for_each(|x| *x = 0.0);
+        for (force, (ry, rv)) in model.forces.iter().zip(&self.force_ranges) {
+            force.add_force_and_jacobians(
+                y,
+                v,
+                t,
+                f,
+                &mut self.dfdy.values[ry.clone()],
+                &mut self.dfdv.values[rv.clone()],
+            );
+        }
+    }
+
+    /// Add `s·(∂F/∂y·xy + ∂F/∂ẏ·xv)` into `out` from the last Jacobian evaluation, force by force
+    /// (`Force::add_jacobian_product`).
+    pub fn add_jacobian_product(&self, model: &Model, s: f64, xy: &[f64], xv: &[f64], out: &mut [f64]) {
+        for (force, (ry, rv)) in model.forces.iter().zip(&self.force_ranges) {
+            force.add_jacobian_product(self.dfdy.slice(ry.clone()), self.dfdv.slice(rv.clone()), s, xy, xv, out);
         }
     }
 
@@ -112,5 +220,75 @@ impl Assembly {
         for &(slot, diag) in &self.fixed_slots {
             vals[slot] = if diag { 1.0 } else { 0.0 };
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::integrators::Workspace;
+    use crate::solvers::{banded_cholesky::BandedCholesky, LinearSolver, NO_SLOT};
+
+    /// The Jacobians of `model` at a perturbed initial state (stretched, moving springs).
+    fn evaluated(model: &Model) -> Assembly {
+        let mut asm = Assembly::new(model);
+        let y: Vec<f64> = model.y0.iter().enumerate().map(|(i, &x)| x + 0.01 * (i as f64 * 1.7).sin()).collect();
+        let v: Vec<f64> = (0..model.ndof()).map(|i| (i as f64 * 0.3).cos()).collect();
+        asm.eval_jacobians(model, &y, &v, 0.0);
+        asm.eval_mass(model, &y);
+        asm
+    }
+
+    #[test]
+    fn direct_band_assembly_equals_the_csc_assembly_on_every_model() {
+        // pinned dofs (cloth, strand), damped and undamped springs, bending and contact terms
+        for info in crate::models::CATALOGUE {
+            let model = crate::models::build_small(info).unwrap();
+            let mut asm = evaluated(&model);
+            let mut band = BandedCholesky::default();
+            band.analyze(&asm.system).unwrap();
+            let slots = band.direct_slots().unwrap().to_vec();
+            assert!(asm.connect_direct(&slots), "{}", info.name);
+            // stale values everywhere: the direct path must overwrite every slot it owns
+            let target = band.direct_values();
+            target.iter_mut().for_each(|x| *x = f64::NAN);
+            for (alpha, beta, gamma) in [(1.0, 0.01, 1e-4), (1.0, 0.0, 2.5e-3), (1.0, 0.0, 0.0)] {
+                asm.assemble(alpha, beta, gamma);
+                asm.assemble_direct(alpha, beta, gamma, target);
+                let scale = asm.system.values.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                for (k, &t) in slots.iter().enumerate() {
+                    if t != NO_SLOT {
+                        // the same sums in the same order: equal up to round-off of the largest entry
+                        let (csc, direct) = (asm.system.values[k], target[t]);
+                        assert!((csc - direct).abs() <= 1e-14 * scale, "{}: slot {k}: {csc} vs {direct}", info.name);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn an_indefinite_system_falls_back_from_the_band_to_lu_and_still_solves() {
+        // A = M + 10⁴·∂F/∂y on the chain: ∂F/∂y is negative semidefinite, so γ < 0 makes A
+        // indefinite; the automatic solver's banded Cholesky fails and sparse LU takes over
+        let model = crate::models::build("chain", &[("n".into(), "30".into())]).unwrap();
+        let mut ws = Workspace::new(&model, "auto").unwrap();
+        assert_eq!(ws.solver.name(), "banded-cholesky");
+        let asm = evaluated(&model);
+        ws.asm.dfdy.values.copy_from_slice(&asm.dfdy.values);
+        ws.asm.eval_mass(&model, &model.y0);
+        ws.factor_system(1.0, 0.0, -1e4).unwrap();
+        assert_eq!(ws.solver.name(), "sparse-lu");
+        let rhs: Vec<f64> = (0..model.ndof()).map(|i| (i as f64).sin()).collect();
+        let mut x = vec![0.0; model.ndof()];
+        ws.solver.solve(&ws.asm.system, &rhs, &mut x).unwrap();
+        let mut back = vec![0.0; model.ndof()];
+        ws.asm.system.mul_vec(&x, &mut back);
+        // LU with partial pivoting, entries ~1e4·k/L: relative residual ~κ·ε, far below 1e-8
+        let err = back.iter().zip(&rhs).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
+        assert!(err < 1e-8, "{err:e}");
+        // and back to a positive definite matrix: LU stays (the switch is for the whole run)
+        ws.factor_system(1.0, 0.0, 1e-4).unwrap();
+        assert_eq!(ws.solver.name(), "sparse-lu");
     }
 }

@@ -61,22 +61,41 @@ fn residual(
     (ya, wa, f, mv): (&mut [f64], &mut [f64], &mut [f64], &mut [f64]),
     r: &mut [f64],
 ) -> f64 {
-    for i in 0..v.len() {
-        ya[i] = y_hat[i] + st.c_y * v[i];
-        wa[i] = w_hat[i] + st.c_w * v[i];
-        mv[i] = v[i] - v_hat[i];
+    for ((((ya, wa), mv), &v), ((&y, &w), &vh)) in
+        ya.iter_mut().zip(wa.iter_mut()).zip(mv.iter_mut()).zip(v).zip(y_hat.iter().zip(w_hat).zip(v_hat))
+    {
+        *ya = y + st.c_y * v;
+        *wa = w + st.c_w * v;
+        *mv = v - vh;
     }
     model.force(ya, wa, st.t, f);
     model.mass.apply(y_mass, mv, r);
-    for i in 0..v.len() {
-        r[i] -= st.a * f[i];
+    for (r, &f) in r.iter_mut().zip(f.iter()) {
+        *r -= st.a * f;
     }
     model.zero_fixed(r);
     norm(r)
 }
 
+/// `‖x‖₂`, summed in eight interleaved partial sums: one running sum is a chain of dependent
+/// additions (3,000 of them on the chain model, ~4 µs), eight run side by side.
 fn norm(x: &[f64]) -> f64 {
-    x.iter().map(|v| v * v).sum::<f64>().sqrt()
+    let mut acc = [0.0f64; 8];
+    let chunks = x.chunks_exact(8);
+    let tail: f64 = chunks.remainder().iter().map(|v| v * v).sum();
+    for c in chunks {
+        for (a, v) in acc.iter_mut().zip(c) {
+            *a += v * v;
+        }
+    }
+    (acc.iter().sum::<f64>() + tail).sqrt()
+}
+
+/// `model.zero_fixed(x)`, without looking at the mask when the assembly found no pins.
+fn zero_fixed(model: &Model, asm: &crate::assembly::Assembly, x: &mut [f64]) {
+    if asm.has_fixed() {
+        model.zero_fixed(x);
+    }
 }
 
 /// Solve the stage; `one_step` stops after the linearised first iteration (semi-implicit).
@@ -90,32 +109,42 @@ pub fn solve_stage(
     settings: &NewtonSettings,
     one_step: bool,
 ) -> Result<StepStats> {
-    let n = model.ndof();
     let mut stats = StepStats::default();
     ws.residual_history.clear();
 
-    // Iteration 1: linearise at (y_lin, w_lin).
-    model.force(y_lin, w_lin, st.t_lin, &mut ws.f);
-    ws.asm.eval_jacobians(model, y_lin, w_lin, st.t_lin);
+    // Iteration 1: linearise at (y_lin, w_lin):
+    // rhs = a·F₀ − M·(v − v̂) + a·(∂F/∂y·(ŷ + c_y·v − y_lin) + ∂F/∂ẏ·(ŵ + c_w·v − w_lin))
+    ws.asm.eval_force_and_jacobians(model, y_lin, w_lin, st.t_lin, &mut ws.f);
     ws.asm.eval_mass(model, y_lin);
     stats.force_evals += 1;
     stats.jacobian_evals += 1;
-    for i in 0..n {
-        ws.e[i] = ws.b[i] + st.c_y * ws.vn[i] - y_lin[i];
-        ws.a[i] = ws.c[i] + st.c_w * ws.vn[i] - w_lin[i];
-        ws.r[i] = ws.vn[i] - ws.d[i];
+    for (((((e, a), r), &v), &b), (&c, &d)) in ws
+        .e
+        .iter_mut()
+        .zip(ws.a.iter_mut())
+        .zip(ws.r.iter_mut())
+        .zip(&ws.vn)
+        .zip(&ws.b)
+        .zip(ws.c.iter().zip(&ws.d))
+    {
+        *e = b + st.c_y * v;
+        *a = c + st.c_w * v;
+        *r = v - d;
+    }
+    for ((e, a), (&y, &w)) in ws.e.iter_mut().zip(ws.a.iter_mut()).zip(y_lin.iter().zip(w_lin)) {
+        *e -= y;
+        *a -= w;
     }
     model.mass.apply(y_lin, &ws.r, &mut ws.rhs);
-    for i in 0..n {
-        ws.rhs[i] = st.a * ws.f[i] - ws.rhs[i];
+    for (rhs, &f) in ws.rhs.iter_mut().zip(&ws.f) {
+        *rhs = st.a * f - *rhs;
     }
-    ws.asm.dfdy.mul_vec_add(st.a, &ws.e, &mut ws.rhs);
-    ws.asm.dfdv.mul_vec_add(st.a, &ws.a, &mut ws.rhs);
-    model.zero_fixed(&mut ws.rhs);
+    ws.asm.add_jacobian_product(model, st.a, &ws.e, &ws.a, &mut ws.rhs);
+    zero_fixed(model, &ws.asm, &mut ws.rhs);
     let tol = settings.abs_tol + settings.rel_tol * norm(&ws.rhs);
     linear_solve(ws, st, &mut stats, true)?;
-    for i in 0..n {
-        ws.vn[i] += ws.dx[i];
+    for (v, &dx) in ws.vn.iter_mut().zip(&ws.dx) {
+        *v += dx;
     }
     stats.newton_iterations = 1;
     if one_step {
@@ -149,22 +178,20 @@ pub fn solve_stage(
                 tolerance: tol,
             });
         }
-        for i in 0..n {
-            ws.e[i] = ws.b[i] + st.c_y * ws.vn[i];
-            ws.a[i] = ws.c[i] + st.c_w * ws.vn[i];
-        }
+        // `residual` left ws.e = ŷ + c_y·v and ws.a = ŵ + c_w·v at the current v (the accepted
+        // trial was swapped into ws.vn): the state to linearise at
         ws.asm.eval_jacobians(model, &ws.e, &ws.a, st.t);
         stats.jacobian_evals += 1;
-        for i in 0..n {
-            ws.rhs[i] = -ws.r[i];
+        for (rhs, &r) in ws.rhs.iter_mut().zip(&ws.r) {
+            *rhs = -r;
         }
         linear_solve(ws, st, &mut stats, false)?;
         stats.newton_iterations += 1;
         let mut alpha = 1.0;
         let mut backtracks = 0;
         loop {
-            for i in 0..n {
-                ws.vt[i] = ws.vn[i] + alpha * ws.dx[i];
+            for (vt, (&v, &dx)) in ws.vt.iter_mut().zip(ws.vn.iter().zip(&ws.dx)) {
+                *vt = v + alpha * dx;
             }
             let trial = residual(
                 model,
@@ -190,9 +217,8 @@ pub fn solve_stage(
 
 /// Assemble `M − a·c_w·∂F/∂ẏ − a·c_y·∂F/∂y`, factorise, and solve for `ws.dx` from `ws.rhs`.
 fn linear_solve(ws: &mut Workspace, st: &Stage, stats: &mut StepStats, warm: bool) -> Result<()> {
-    ws.asm.assemble(1.0, st.a * st.c_w, st.a * st.c_y);
     ws.mass_factored = false;
-    ws.solver.factor(&ws.asm.system)?;
+    ws.factor_system(1.0, st.a * st.c_w, st.a * st.c_y)?;
     stats.factorizations += 1;
     if !warm {
         ws.dx.iter_mut().for_each(|x| *x = 0.0);
