@@ -14,7 +14,7 @@
 //! bilinear `N₀`, `N₁` (see [`dihedral_angle`]). [`DampingJacobian::BaraffWitkin`] drops the
 //! non-symmetric last term of `∂F/∂x`. The rest angle is 0 (a flat rest shape).
 
-use super::cloth_triangle::{node, push_element_pattern, scatter_force, write_element, DampingJacobian};
+use super::cloth_triangle::{node, push_element_pattern, write_blocks, DampingJacobian};
 use super::Force;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
@@ -36,10 +36,10 @@ pub struct BwBend {
     pub damping_jacobian: DampingJacobian,
 }
 
-type M9 = SMatrix<f64, 9, 9>;
-type V9 = SVector<f64, 9>;
 type M12 = SMatrix<f64, 12, 12>;
 type V12 = SVector<f64, 12>;
+/// A 9×9 matrix as 3×3 blocks.
+type Blocks3 = [[Matrix3<f64>; 3]; 3];
 
 fn skew(a: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -a.z, a.y, a.z, 0.0, -a.x, -a.y, a.x, 0.0)
@@ -56,17 +56,56 @@ fn set_block<const R: usize, const C: usize>(m: &mut SMatrix<f64, R, C>, a: usiz
 /// `∇_zθ = (C∇S − S∇C)/R`,
 /// `∇²_zθ = (∇S∇Cᵀ − ∇C∇Sᵀ + C∇²S − S∇²C)/R − ∇_zθ·(2S∇S + 2C∇C)ᵀ/R`, then the chain rule to
 /// `q = (e, a = x₀ − x₁, b = x₃ − x₁)` (`∇²_qθ = Jᵀ∇²_zθJ + Σ ∂θ/∂N·∇²N`, `N` bilinear) and the
-/// linear map to `x`.
+/// linear map to `x` (`x₀ ↦ a`, `x₂ ↦ e`, `x₃ ↦ b`, `x₁ ↦ −(e + a + b)`). The products with
+/// the block-sparse `J` (skew and identity blocks) and the ±1 map are formed block by block.
 pub fn dihedral_angle(x: &[Vector3<f64>; 4]) -> Option<(f64, V12, M12)> {
-    dihedral(x, true).map(|(theta, g, h)| (theta, g, h.expect("asked for")))
+    let mut h = HingeHessian::default();
+    dihedral(x, Some(&mut h)).map(|(theta, g)| {
+        let mut m = M12::zeros();
+        for i in 0..4 {
+            for j in 0..4 {
+                set_block(&mut m, i, j, &h.block(i, j));
+            }
+        }
+        (theta, stack(&g), m)
+    })
 }
 
 /// `θ` and `∇θ` only (what the force needs), as in [`dihedral_angle`].
 pub fn dihedral_angle_gradient(x: &[Vector3<f64>; 4]) -> Option<(f64, V12)> {
-    dihedral(x, false).map(|(theta, g, _)| (theta, g))
+    dihedral(x, None).map(|(theta, g)| (theta, stack(&g)))
 }
 
-fn dihedral(x: &[Vector3<f64>; 4], hessian: bool) -> Option<(f64, V12, Option<M12>)> {
+/// `∇²θ` in `q = (e, a, b)` (`q`), its block column for `x₁ ↦ −(e + a + b)` (`col`) and the
+/// `(x₁, x₁)` block (`corner`): the 12×12 Hessian in `x` without forming it.
+#[derive(Default)]
+struct HingeHessian {
+    q: Blocks3,
+    col: [Matrix3<f64>; 3],
+    corner: Matrix3<f64>,
+}
+
+impl HingeHessian {
+    /// The `(xᵢ, xⱼ)` block of `∇²θ`.
+    #[inline(always)]
+    fn block(&self, i: usize, j: usize) -> Matrix3<f64> {
+        const Q: [usize; 4] = [1, 3, 0, 2]; // x₀ → a, x₁ → −Σ, x₂ → e, x₃ → b
+        match (Q[i], Q[j]) {
+            (3, 3) => self.corner,
+            (3, q) => self.col[q].transpose(),
+            (p, 3) => self.col[p],
+            (p, q) => self.q[p][q],
+        }
+    }
+}
+
+fn stack(g: &[Vector3<f64>; 4]) -> V12 {
+    V12::from_fn(|i, _| g[i / 3][i % 3])
+}
+
+
+#[inline(always)]
+fn dihedral(x: &[Vector3<f64>; 4], hessian: Option<&mut HingeHessian>) -> Option<(f64, [Vector3<f64>; 4])> {
     let e = x[2] - x[1];
     let a = x[0] - x[1];
     let b = x[3] - x[1];
@@ -83,68 +122,97 @@ fn dihedral(x: &[Vector3<f64>; 4], hessian: bool) -> Option<(f64, V12, Option<M1
     }
     let theta = s.atan2(c);
     let eh = e / l;
-    // derivatives in z = (N₀, N₁, e)
-    let mut dc = V9::zeros();
-    dc.fixed_rows_mut::<3>(0).copy_from(&n1);
-    dc.fixed_rows_mut::<3>(3).copy_from(&n0);
-    let mut dt = V9::zeros();
-    dt.fixed_rows_mut::<3>(0).copy_from(&n1.cross(&e));
-    dt.fixed_rows_mut::<3>(3).copy_from(&e.cross(&n0));
-    dt.fixed_rows_mut::<3>(6).copy_from(&n0.cross(&n1));
-    let mut dl = V9::zeros();
-    dl.fixed_rows_mut::<3>(6).copy_from(&eh);
-    let ds = dt / l - (t / (l * l)) * dl;
-    let gz = (c * ds - s * dc) / r;
-    // z as a function of q = (e, a, b)
-    let mut j = M9::zeros();
-    set_block(&mut j, 0, 0, &-skew(&a)); // ∂(e × a)/∂e
-    set_block(&mut j, 0, 1, &skew(&e)); // ∂(e × a)/∂a
-    set_block(&mut j, 1, 0, &skew(&b)); // ∂(b × e)/∂e
-    set_block(&mut j, 1, 2, &-skew(&e)); // ∂(b × e)/∂b
-    set_block(&mut j, 2, 0, &Matrix3::identity());
-    let gq = j.transpose() * gz;
-    // q = Q·x with e = x₂ − x₁, a = x₀ − x₁, b = x₃ − x₁
-    let mut q = SMatrix::<f64, 9, 12>::zeros();
-    let id = Matrix3::identity();
-    set_block(&mut q, 0, 1, &-id);
-    set_block(&mut q, 0, 2, &id);
-    set_block(&mut q, 1, 0, &id);
-    set_block(&mut q, 1, 1, &-id);
-    set_block(&mut q, 2, 1, &-id);
-    set_block(&mut q, 2, 3, &id);
-    let g = q.transpose() * gq;
-    if !hessian {
-        return Some((theta, g, None));
+    // derivatives in z = (N₀, N₁, e), as three 3-blocks each: ∇C, ∇T (T = (N₀ × N₁)·e), ∇|e|
+    let z3 = Vector3::zeros();
+    let dc = [n1, n0, z3];
+    let dt = [n1.cross(&e), e.cross(&n0), n0.cross(&n1)];
+    let dl = [z3, z3, eh];
+    let ds: [Vector3<f64>; 3] = std::array::from_fn(|i| dt[i] / l - (t / (l * l)) * dl[i]);
+    let gz: [Vector3<f64>; 3] = std::array::from_fn(|i| (c * ds[i] - s * dc[i]) / r);
+    let [lam, mu, ge] = gz;
+    // ∇_qθ = Jᵀ∇_zθ with ∂N₀/∂e = −[a]×, ∂N₀/∂a = [e]×, ∂N₁/∂e = [b]×, ∂N₁/∂b = −[e]×
+    let gq_e = a.cross(&lam) - b.cross(&mu) + ge;
+    let gq_a = -e.cross(&lam);
+    let gq_b = e.cross(&mu);
+    let g = [gq_a, -(gq_e + gq_a + gq_b), gq_e, gq_b];
+    let Some(out) = hessian else {
+        return Some((theta, g));
+    };
+    // ∇²T: (N₀,N₁) −[e]×, (N₁,N₀) [e]×, (N₀,e) [N₁]×, (e,N₀) −[N₁]×, (N₁,e) −[N₀]×, (e,N₁) [N₀]×
+    // ∇²C: (N₀,N₁) = (N₁,N₀) = I;  ∇²|e|: (e,e) = (I − êêᵀ)/|e|
+    let (sk_e, sk_n0, sk_n1) = (skew(&e), skew(&n0), skew(&n1));
+    let ht = |i: usize, j: usize| match (i, j) {
+        (0, 1) => -sk_e,
+        (1, 0) => sk_e,
+        (0, 2) => sk_n1,
+        (2, 0) => -sk_n1,
+        (1, 2) => -sk_n0,
+        (2, 1) => sk_n0,
+        _ => Matrix3::zeros(),
+    };
+    let hl = (Matrix3::identity() - eh * eh.transpose()) / l;
+    // ∇²S = ∇²T/|e| − (∇T∇|e|ᵀ + ∇|e|∇Tᵀ)/|e|² + 2T/|e|³·∇|e|∇|e|ᵀ − T/|e|²·∇²|e|
+    // ∇²_zθ = (∇S∇Cᵀ − ∇C∇Sᵀ + C∇²S − S∇²C)/R − ∇_zθ·(2S∇S + 2C∇C)ᵀ/R
+    let (il2, cr, sr) = (1.0 / (l * l), c / r, s / r);
+    let pc: [Vector3<f64>; 3] = std::array::from_fn(|j| dc[j] / r);
+    let ps: [Vector3<f64>; 3] = std::array::from_fn(|j| ds[j] / r);
+    let pg: [Vector3<f64>; 3] = std::array::from_fn(|j| (2.0 * s * ds[j] + 2.0 * c * dc[j]) / r);
+    let hz = |i: usize, j: usize| {
+        let mut m = ds[i] * pc[j].transpose() - dc[i] * ps[j].transpose() - gz[i] * pg[j].transpose();
+        let mut hs = ht(i, j) / l;
+        if j == 2 {
+            hs -= dt[i] * (il2 * eh).transpose();
+        }
+        if i == 2 {
+            hs -= eh * (il2 * dt[j]).transpose();
+        }
+        if i == 2 && j == 2 {
+            hs += (2.0 * t * il2 / l) * eh * eh.transpose() - (t * il2) * hl;
+        }
+        m += cr * hs;
+        if (i, j) == (0, 1) || (i, j) == (1, 0) {
+            m[(0, 0)] -= sr;
+            m[(1, 1)] -= sr;
+            m[(2, 2)] -= sr;
+        }
+        m
+    };
+    // W = ∇²_zθ·J (rows z, columns q = e, a, b), then hq = Jᵀ·W, block by block
+    let (sa, sb, se) = (skew(&a), skew(&b), skew(&e));
+    let w: Blocks3 = std::array::from_fn(|i| {
+        let (z0, z1, z2) = (hz(i, 0), hz(i, 1), hz(i, 2));
+        [z1 * sb - z0 * sa + z2, z0 * se, -(z1 * se)]
+    });
+    let mut hq: Blocks3 = std::array::from_fn(|j| [sa * w[0][j] - sb * w[1][j] + w[2][j], -(se * w[0][j]), se * w[1][j]]);
+    // transpose: hq was built column block by column block
+    for i in 0..3 {
+        for j in 0..i {
+            let tmp = hq[i][j];
+            hq[i][j] = hq[j][i];
+            hq[j][i] = tmp;
+        }
     }
-    let mut hc = M9::zeros();
-    set_block(&mut hc, 0, 1, &Matrix3::identity());
-    set_block(&mut hc, 1, 0, &Matrix3::identity());
-    let mut ht = M9::zeros();
-    set_block(&mut ht, 0, 1, &-skew(&e));
-    set_block(&mut ht, 1, 0, &skew(&e));
-    set_block(&mut ht, 0, 2, &skew(&n1));
-    set_block(&mut ht, 2, 0, &-skew(&n1));
-    set_block(&mut ht, 1, 2, &-skew(&n0));
-    set_block(&mut ht, 2, 1, &skew(&n0));
-    let mut hl = M9::zeros();
-    set_block(&mut hl, 2, 2, &((Matrix3::identity() - eh * eh.transpose()) / l));
-    let hs = ht / l - (dt * dl.transpose() + dl * dt.transpose()) / (l * l) + (2.0 * t / (l * l * l)) * dl * dl.transpose()
-        - (t / (l * l)) * hl;
-    let hz = (ds * dc.transpose() - dc * ds.transpose() + c * hs - s * hc) / r - gz * (2.0 * s * ds + 2.0 * c * dc).transpose() / r;
-    let mut hq = j.transpose() * hz * j;
-    let lam: Vector3<f64> = gz.fixed_rows::<3>(0).into();
-    let mu: Vector3<f64> = gz.fixed_rows::<3>(3).into();
     // λ·(e × a) = e·(a × λ): ∂²/∂e∂a = −[λ]×;  μ·(b × e) = e·(μ × b): ∂²/∂e∂b = [μ]×
     let (sl, sm) = (skew(&lam), skew(&mu));
-    let mut extra = M9::zeros();
-    set_block(&mut extra, 0, 1, &-sl);
-    set_block(&mut extra, 1, 0, &sl);
-    set_block(&mut extra, 0, 2, &sm);
-    set_block(&mut extra, 2, 0, &-sm);
-    hq += extra;
-    let h = q.transpose() * hq * q;
-    let h = 0.5 * (h + h.transpose()); // exact in exact arithmetic; removes round-off asymmetry
-    Some((theta, g, Some(h)))
+    hq[0][1] -= sl;
+    hq[1][0] += sl;
+    hq[0][2] += sm;
+    hq[2][0] -= sm;
+    // exact symmetry (equal in exact arithmetic; removes round-off asymmetry)
+    for i in 0..3 {
+        hq[i][i] = 0.5 * (hq[i][i] + hq[i][i].transpose());
+        for j in 0..i {
+            let m = 0.5 * (hq[i][j] + hq[j][i].transpose());
+            hq[i][j] = m;
+            hq[j][i] = m.transpose();
+        }
+    }
+    // to x: index 3 stands for x₁ ↦ −(e + a + b); these sums transpose exactly
+    out.col = std::array::from_fn(|p| -(hq[p][0] + hq[p][1] + hq[p][2]));
+    let corner = -(out.col[0] + out.col[1] + out.col[2]);
+    out.corner = 0.5 * (corner + corner.transpose());
+    out.q = hq;
+    Some((theta, g))
 }
 
 impl BwBend {
@@ -152,27 +220,49 @@ impl BwBend {
         std::array::from_fn(|m| node(y, h.nodes[m]))
     }
 
-    fn terms(&self, h: &ClothHinge, y: &[f64], v: &[f64], want_jac: bool) -> (V12, M12, M12) {
-        let Some((theta, g, hess)) = dihedral(&Self::positions(h, y), want_jac) else {
-            return (V12::zeros(), M12::zeros(), M12::zeros());
-        };
-        let mut vel = V12::zeros();
-        for m in 0..4 {
-            vel.fixed_rows_mut::<3>(3 * m).copy_from(&node(v, h.nodes[m]));
+    /// Force (if `f` is given) and Jacobians (if `jac` is given) of every hinge, one pass.
+    fn eval(&self, y: &[f64], v: &[f64], mut f: Option<&mut [f64]>, mut jac: Option<(&mut [f64], &mut [f64])>) {
+        let want_jac = jac.is_some();
+        let exact = self.damping_jacobian == DampingJacobian::Exact;
+        let mut k = 0;
+        let mut hess = HingeHessian::default();
+        for h in &self.hinges {
+            let Some((theta, g)) = dihedral(&Self::positions(h, y), if want_jac { Some(&mut hess) } else { None }) else {
+                if let Some((dfdy, dfdv)) = jac.as_mut() {
+                    write_blocks::<4>(&mut dfdy[k..], |_, _| Matrix3::zeros());
+                    k += write_blocks::<4>(&mut dfdv[k..], |_, _| Matrix3::zeros());
+                }
+                continue;
+            };
+            let vel = Self::positions(h, v);
+            let rate: f64 = g.iter().zip(&vel).map(|(gm, vm)| gm.dot(vm)).sum();
+            let coef = self.k * theta + self.kd * rate;
+            if let Some(f) = f.as_deref_mut() {
+                for (gm, &p) in g.iter().zip(&h.nodes) {
+                    let o = &mut f[p..p + 3];
+                    let s = -h.weight * coef;
+                    o[0] += s * gm.x;
+                    o[1] += s * gm.y;
+                    o[2] += s * gm.z;
+                }
+            }
+            let Some((dfdy, dfdv)) = jac.as_mut() else { continue };
+            let wk = -h.weight * self.k;
+            let wc = -h.weight * coef;
+            let wd = -h.weight * self.kd;
+            // (∇²θ·ẋ) per node, for the exact damping term −w·k_d·∇θ·(∇²θ·ẋ)ᵀ
+            let hv: [Vector3<f64>; 4] = if exact {
+                std::array::from_fn(|j| (0..4).map(|m| hess.block(j, m) * vel[m]).sum())
+            } else {
+                [Vector3::zeros(); 4]
+            };
+            write_blocks::<4>(&mut dfdy[k..], |i, j| {
+                let mut m = g[i] * (wk * g[j] + wd * hv[j]).transpose();
+                m += wc * hess.block(i, j);
+                m
+            });
+            k += write_blocks::<4>(&mut dfdv[k..], |i, j| g[i] * (wd * g[j]).transpose());
         }
-        let rate = g.dot(&vel);
-        let coef = self.k * theta + self.kd * rate;
-        let f = -h.weight * coef * g;
-        let Some(hess) = hess else {
-            return (f, M12::zeros(), M12::zeros());
-        };
-        let ggt = g * g.transpose();
-        let mut kx = -h.weight * (self.k * ggt + coef * hess);
-        if self.damping_jacobian == DampingJacobian::Exact {
-            kx -= (h.weight * self.kd) * g * (hess * vel).transpose();
-        }
-        let kv = -h.weight * self.kd * ggt;
-        (f, kx, kv)
     }
 }
 
@@ -188,19 +278,15 @@ impl Force for BwBend {
     }
 
     fn add_force(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64]) {
-        for h in &self.hinges {
-            let (fe, _, _) = self.terms(h, y, v, false);
-            scatter_force(&h.nodes, &fe, f);
-        }
+        self.eval(y, v, Some(f), None);
     }
 
     fn jacobians(&self, y: &[f64], v: &[f64], _t: f64, dfdy: &mut [f64], dfdv: &mut [f64]) {
-        let mut k = 0;
-        for h in &self.hinges {
-            let (_, kx, kv) = self.terms(h, y, v, true);
-            write_element(&kx, &mut dfdy[k..]);
-            k += write_element(&kv, &mut dfdv[k..]);
-        }
+        self.eval(y, v, None, Some((dfdy, dfdv)));
+    }
+
+    fn add_force_and_jacobians(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64], dfdy: &mut [f64], dfdv: &mut [f64]) {
+        self.eval(y, v, Some(f), Some((dfdy, dfdv)));
     }
 
     fn potential(&self, y: &[f64]) -> Option<f64> {

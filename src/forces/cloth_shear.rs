@@ -13,9 +13,9 @@
 //! `k·gₘgₙᵀ`, not the exact Jacobian); [`DampingJacobian::BaraffWitkin`] drops the
 //! non-symmetric last term.
 
-use super::cloth_triangle::{add_block, node, push_element_pattern, scatter_force, write_element, ClothTriangle, DampingJacobian};
+use super::cloth_triangle::{node, push_element_pattern, write_blocks, ClothTriangle, DampingJacobian};
 use super::Force;
-use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use nalgebra::Vector3;
 
 /// Shear (`w_u·w_v = 0` at rest) of a set of triangles.
 #[derive(Debug, Clone, PartialEq)]
@@ -30,42 +30,52 @@ pub struct BwShear {
     pub damping_jacobian: DampingJacobian,
 }
 
-type M9 = SMatrix<f64, 9, 9>;
-type V9 = SVector<f64, 9>;
-
 impl BwShear {
-    fn terms(&self, t: &ClothTriangle, y: &[f64], v: &[f64], want_jac: bool) -> (V9, M9, M9) {
-        let (mut f, mut kx, mut kv) = (V9::zeros(), M9::zeros(), M9::zeros());
-        let (wu, wv) = t.w(y);
-        let (mut wud, mut wvd) = (Vector3::zeros(), Vector3::zeros());
-        for m in 0..3 {
-            let x = node(v, t.nodes[m]);
-            wud += t.alpha[m] * x;
-            wvd += t.beta[m] * x;
-        }
-        let s = wu.dot(&wv);
-        let sd = wud.dot(&wv) + wu.dot(&wvd);
-        let g: [Vector3<f64>; 3] = std::array::from_fn(|m| t.alpha[m] * wv + t.beta[m] * wu);
-        let coef = t.area * (self.k * s + self.kd * sd);
-        for (m, gm) in g.iter().enumerate() {
-            f.fixed_rows_mut::<3>(3 * m).axpy(-coef, gm, 1.0);
-        }
-        if want_jac {
-            let curvature = t.area * (if self.definite { 0.0 } else { self.k * s } + self.kd * sd);
-            for a in 0..3 {
-                for b in 0..3 {
-                    let ggt = g[a] * g[b].transpose();
-                    let sab = t.alpha[a] * t.beta[b] + t.beta[a] * t.alpha[b];
-                    let mut mx = -t.area * self.k * ggt - curvature * sab * Matrix3::identity();
-                    if self.damping_jacobian == DampingJacobian::Exact {
-                        mx -= t.area * self.kd * g[a] * (t.alpha[b] * wvd + t.beta[b] * wud).transpose();
-                    }
-                    add_block(&mut kx, a, b, 1.0, &mx);
-                    add_block(&mut kv, a, b, -t.area * self.kd, &ggt);
+    /// Force (if `f` is given) and Jacobians (if `jac` is given) of every triangle, one pass.
+    fn eval(&self, y: &[f64], v: &[f64], mut f: Option<&mut [f64]>, mut jac: Option<(&mut [f64], &mut [f64])>) {
+        let mut k = 0;
+        for t in &self.triangles {
+            let (mut wu, mut wv, mut wud, mut wvd) = (Vector3::zeros(), Vector3::zeros(), Vector3::zeros(), Vector3::zeros());
+            for m in 0..3 {
+                let (x, xd) = (node(y, t.nodes[m]), node(v, t.nodes[m]));
+                wu += t.alpha[m] * x;
+                wv += t.beta[m] * x;
+                wud += t.alpha[m] * xd;
+                wvd += t.beta[m] * xd;
+            }
+            let s = wu.dot(&wv);
+            let sd = wud.dot(&wv) + wu.dot(&wvd);
+            let g: [Vector3<f64>; 3] = std::array::from_fn(|m| t.alpha[m] * wv + t.beta[m] * wu);
+            if let Some(f) = f.as_deref_mut() {
+                let coef = t.area * (self.k * s + self.kd * sd);
+                for (gm, &p) in g.iter().zip(&t.nodes) {
+                    let o = &mut f[p..p + 3];
+                    o[0] -= coef * gm.x;
+                    o[1] -= coef * gm.y;
+                    o[2] -= coef * gm.z;
                 }
             }
+            let Some((dfdy, dfdv)) = jac.as_mut() else { continue };
+            let curvature = t.area * (if self.definite { 0.0 } else { self.k * s } + self.kd * sd);
+            let (ak, akd) = (t.area * self.k, t.area * self.kd);
+            let exact = self.damping_jacobian == DampingJacobian::Exact;
+            // ∂ṡ/∂xₙ = αₙ·ẇ_v + βₙ·ẇ_u (the exact damping term's right factor)
+            let h: [Vector3<f64>; 3] = std::array::from_fn(|n| t.alpha[n] * wvd + t.beta[n] * wud);
+            let (al, be) = (&t.alpha, &t.beta);
+            write_blocks::<3>(&mut dfdy[k..], |a, b| {
+                let sab = al[a] * be[b] + be[a] * al[b];
+                let mut mx = g[a] * (-ak * g[b]).transpose();
+                if exact {
+                    mx -= g[a] * (akd * h[b]).transpose();
+                }
+                let d = curvature * sab;
+                mx[(0, 0)] -= d;
+                mx[(1, 1)] -= d;
+                mx[(2, 2)] -= d;
+                mx
+            });
+            k += write_blocks::<3>(&mut dfdv[k..], |a, b| g[a] * (-akd * g[b]).transpose());
         }
-        (f, kx, kv)
     }
 }
 
@@ -81,19 +91,15 @@ impl Force for BwShear {
     }
 
     fn add_force(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64]) {
-        for t in &self.triangles {
-            let (fe, _, _) = self.terms(t, y, v, false);
-            scatter_force(&t.nodes, &fe, f);
-        }
+        self.eval(y, v, Some(f), None);
     }
 
     fn jacobians(&self, y: &[f64], v: &[f64], _t: f64, dfdy: &mut [f64], dfdv: &mut [f64]) {
-        let mut k = 0;
-        for t in &self.triangles {
-            let (_, kx, kv) = self.terms(t, y, v, true);
-            write_element(&kx, &mut dfdy[k..]);
-            k += write_element(&kv, &mut dfdv[k..]);
-        }
+        self.eval(y, v, None, Some((dfdy, dfdv)));
+    }
+
+    fn add_force_and_jacobians(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64], dfdy: &mut [f64], dfdv: &mut [f64]) {
+        self.eval(y, v, Some(f), Some((dfdy, dfdv)));
     }
 
     fn potential(&self, y: &[f64]) -> Option<f64> {

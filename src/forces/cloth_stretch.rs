@@ -13,9 +13,9 @@
 //! `max(0, 1 − 1/ℓ)` (the only indefinite part, negative under compression; not the exact
 //! Jacobian then); [`DampingJacobian::BaraffWitkin`] drops the non-symmetric `ŵ·ẇᵀP/ℓ` term.
 
-use super::cloth_triangle::{add_block, node, push_element_pattern, scatter_force, write_element, ClothTriangle, DampingJacobian};
+use super::cloth_triangle::{node, push_element_pattern, scatter_scaled, write_blocks, ClothTriangle, DampingJacobian};
 use super::Force;
-use nalgebra::{Matrix3, SMatrix, SVector};
+use nalgebra::{Matrix3, Vector3};
 
 /// Stretch (`|w_u| = |w_v| = 1` at rest) of a set of triangles.
 #[derive(Debug, Clone, PartialEq)]
@@ -30,52 +30,65 @@ pub struct BwStretch {
     pub damping_jacobian: DampingJacobian,
 }
 
-type M9 = SMatrix<f64, 9, 9>;
-type V9 = SVector<f64, 9>;
+/// One condition (`w_u` or `w_v`) of one triangle: `fw` (the force is `cₘ·fw` on node `m`) and,
+/// if asked for, the 3×3 matrices `mx`, `mv` (the `(m, n)` blocks of the Jacobians are
+/// `cₘcₙ·mx`, `cₘcₙ·mv`). Zero when `|w| = 0` (direction undefined: no force).
+struct Condition {
+    fw: Vector3<f64>,
+    mx: Matrix3<f64>,
+    mv: Matrix3<f64>,
+}
 
 impl BwStretch {
-    /// Element force and Jacobians of triangle `t`.
-    fn terms(&self, t: &ClothTriangle, y: &[f64], v: &[f64], want_jac: bool) -> (V9, M9, M9) {
-        let (mut f, mut kx, mut kv) = (V9::zeros(), M9::zeros(), M9::zeros());
-        for c in [&t.alpha, &t.beta] {
-            let mut w = nalgebra::Vector3::zeros();
-            let mut wd = nalgebra::Vector3::zeros();
-            for (&cm, &i) in c.iter().zip(&t.nodes) {
-                w += cm * node(y, i);
-                wd += cm * node(v, i);
+    #[inline(always)]
+    fn condition(&self, t: &ClothTriangle, c: &[f64; 3], y: &[f64], v: &[f64], want_jac: bool) -> Condition {
+        let mut w = Vector3::zeros();
+        let mut wd = Vector3::zeros();
+        for (&cm, &i) in c.iter().zip(&t.nodes) {
+            w += cm * node(y, i);
+            wd += cm * node(v, i);
+        }
+        let l = w.norm();
+        if l <= f64::MIN_POSITIVE {
+            return Condition { fw: Vector3::zeros(), mx: Matrix3::zeros(), mv: Matrix3::zeros() };
+        }
+        let n = w / l;
+        let rate = n.dot(&wd);
+        let fw = -t.area * (self.k * (l - 1.0) + self.kd * rate) * n;
+        if !want_jac {
+            return Condition { fw, mx: Matrix3::zeros(), mv: Matrix3::zeros() };
+        }
+        let nn = n * n.transpose();
+        let p = Matrix3::identity() - nn;
+        let mut gamma = 1.0 - 1.0 / l;
+        if self.definite {
+            gamma = gamma.max(0.0);
+        }
+        let mut mx = -t.area * (self.k * (nn + gamma * p) + (self.kd * rate / l) * p);
+        if self.damping_jacobian == DampingJacobian::Exact {
+            mx -= (t.area * self.kd / l) * n * (wd.transpose() * p);
+        }
+        let mv = -t.area * self.kd * nn;
+        Condition { fw, mx, mv }
+    }
+
+    /// Force (if `f` is given) and Jacobians (if `jac` is given) of every triangle, one pass.
+    fn eval(&self, y: &[f64], v: &[f64], mut f: Option<&mut [f64]>, mut jac: Option<(&mut [f64], &mut [f64])>) {
+        let want_jac = jac.is_some();
+        let mut k = 0;
+        for t in &self.triangles {
+            let cu = self.condition(t, &t.alpha, y, v, want_jac);
+            let cv = self.condition(t, &t.beta, y, v, want_jac);
+            if let Some(f) = f.as_deref_mut() {
+                scatter_scaled(&t.nodes, &t.alpha, &cu.fw, f);
+                scatter_scaled(&t.nodes, &t.beta, &cv.fw, f);
             }
-            let l = w.norm();
-            if l <= f64::MIN_POSITIVE {
-                continue; // direction undefined: no force
-            }
-            let n = w / l;
-            let rate = n.dot(&wd);
-            let fw = -t.area * (self.k * (l - 1.0) + self.kd * rate) * n;
-            for (m, &cm) in c.iter().enumerate() {
-                f.fixed_rows_mut::<3>(3 * m).axpy(cm, &fw, 1.0);
-            }
-            if !want_jac {
-                continue;
-            }
-            let nn = n * n.transpose();
-            let p = Matrix3::identity() - nn;
-            let mut gamma = 1.0 - 1.0 / l;
-            if self.definite {
-                gamma = gamma.max(0.0);
-            }
-            let mut mx = -t.area * (self.k * (nn + gamma * p) + (self.kd * rate / l) * p);
-            if self.damping_jacobian == DampingJacobian::Exact {
-                mx -= (t.area * self.kd / l) * n * (wd.transpose() * p);
-            }
-            let mv = -t.area * self.kd * nn;
-            for a in 0..3 {
-                for b in 0..3 {
-                    add_block(&mut kx, a, b, c[a] * c[b], &mx);
-                    add_block(&mut kv, a, b, c[a] * c[b], &mv);
-                }
+            if let Some((dfdy, dfdv)) = jac.as_mut() {
+                let (al, be) = (&t.alpha, &t.beta);
+                write_blocks::<3>(&mut dfdy[k..], |a, b| (al[a] * al[b]) * cu.mx + (be[a] * be[b]) * cv.mx);
+                k += write_blocks::<3>(&mut dfdv[k..], |a, b| (al[a] * al[b]) * cu.mv + (be[a] * be[b]) * cv.mv);
             }
         }
-        (f, kx, kv)
     }
 }
 
@@ -91,19 +104,15 @@ impl Force for BwStretch {
     }
 
     fn add_force(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64]) {
-        for t in &self.triangles {
-            let (fe, _, _) = self.terms(t, y, v, false);
-            scatter_force(&t.nodes, &fe, f);
-        }
+        self.eval(y, v, Some(f), None);
     }
 
     fn jacobians(&self, y: &[f64], v: &[f64], _t: f64, dfdy: &mut [f64], dfdv: &mut [f64]) {
-        let mut k = 0;
-        for t in &self.triangles {
-            let (_, kx, kv) = self.terms(t, y, v, true);
-            write_element(&kx, &mut dfdy[k..]);
-            k += write_element(&kv, &mut dfdv[k..]);
-        }
+        self.eval(y, v, None, Some((dfdy, dfdv)));
+    }
+
+    fn add_force_and_jacobians(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64], dfdy: &mut [f64], dfdv: &mut [f64]) {
+        self.eval(y, v, Some(f), Some((dfdy, dfdv)));
     }
 
     fn potential(&self, y: &[f64]) -> Option<f64> {

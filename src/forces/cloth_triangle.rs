@@ -8,7 +8,7 @@
 //! ```
 //! with constant coefficients `αₘ = ∂λₘ/∂u`, `βₘ = ∂λₘ/∂v` (gradients of the linear hat functions).
 
-use nalgebra::{SMatrix, Vector3};
+use nalgebra::{Matrix3, Vector3};
 
 /// How the damping force's `∂d/∂x` is formed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -62,8 +62,10 @@ impl ClothTriangle {
 }
 
 /// The 3-vector of node `i` (its `x` dof index).
+#[inline(always)]
 pub fn node(y: &[f64], i: usize) -> Vector3<f64> {
-    Vector3::new(y[i], y[i + 1], y[i + 2])
+    let p = &y[i..i + 3];
+    Vector3::new(p[0], p[1], p[2])
 }
 
 /// Declare the dense `3k×3k` block pattern of an element with nodes `nodes` (dof indices) in
@@ -81,39 +83,26 @@ pub fn push_element_pattern(nodes: &[usize], dfdy: &mut Vec<(usize, usize)>, dfd
     }
 }
 
-/// Write an element matrix (`D = 3k`) into `out` in the order of [`push_element_pattern`];
-/// returns the number of values written.
-pub fn write_element<const D: usize>(m: &SMatrix<f64, D, D>, out: &mut [f64]) -> usize {
-    let k = D / 3;
-    let mut i = 0;
-    for a in 0..k {
-        for b in 0..k {
-            for c in 0..3 {
-                for r in 0..3 {
-                    out[i] = m[(3 * a + r, 3 * b + c)];
-                    i += 1;
-                }
-            }
-        }
+/// Write the `K×K` blocks `block(a, b)` (3×3, node `a` row, node `b` column) of an element
+/// into `out` in the order of [`push_element_pattern`]; returns the number of values written.
+#[inline(always)]
+pub fn write_blocks<const K: usize>(out: &mut [f64], mut block: impl FnMut(usize, usize) -> Matrix3<f64>) -> usize {
+    let out = &mut out[..9 * K * K];
+    for (i, dst) in out.chunks_exact_mut(9).enumerate() {
+        // nalgebra stores column-major: the pattern's order within a block
+        dst.copy_from_slice(block(i / K, i % K).as_slice());
     }
-    i
+    9 * K * K
 }
 
-/// Add `f` (element force, `D = 3k`) into the global vector at the element's nodes.
-pub fn scatter_force<const D: usize>(nodes: &[usize], f: &nalgebra::SVector<f64, D>, out: &mut [f64]) {
-    for (a, &p) in nodes.iter().enumerate() {
-        for r in 0..3 {
-            out[p + r] += f[3 * a + r];
-        }
-    }
-}
-
-/// `scale·M` added into the `(a, b)` 3×3 block of an element matrix.
-pub fn add_block<const D: usize>(k: &mut SMatrix<f64, D, D>, a: usize, b: usize, scale: f64, m: &nalgebra::Matrix3<f64>) {
-    for c in 0..3 {
-        for r in 0..3 {
-            k[(3 * a + r, 3 * b + c)] += scale * m[(r, c)];
-        }
+/// Add `c[m]·f` into the global vector at node `m` of an element (dof indices `nodes`).
+#[inline(always)]
+pub fn scatter_scaled(nodes: &[usize], c: &[f64], f: &Vector3<f64>, out: &mut [f64]) {
+    for (&p, &cm) in nodes.iter().zip(c) {
+        let o = &mut out[p..p + 3];
+        o[0] += cm * f.x;
+        o[1] += cm * f.y;
+        o[2] += cm * f.z;
     }
 }
 
