@@ -22,8 +22,7 @@ fn bench_steps(c: &mut Criterion) {
         for &choice in choices {
             let mut ws = Workspace::new(&m, "auto").unwrap();
             if choice != "auto" {
-                ws.solver = solver_of(choice);
-                ws.solver.analyze(&ws.asm.system).unwrap();
+                ws.replace_solver(&m, solver_of(choice)).unwrap();
             }
             // consecutive steps (PCG warm-starts from the previous Δv as in a run)
             let mut s = start.clone();

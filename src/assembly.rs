@@ -127,6 +127,11 @@ impl Assembly {
         true
     }
 
+    /// Back to the CSC path (for a solver without storage of its own).
+    pub fn disconnect_direct(&mut self) {
+        self.direct = None;
+    }
+
     /// Whether the model has fixed degrees of freedom (found once in `new`).
     pub fn has_fixed(&self) -> bool {
         self.has_fixed
@@ -240,15 +245,20 @@ mod tests {
     }
 
     #[test]
-    fn direct_band_assembly_equals_the_csc_assembly_on_every_model() {
+    fn direct_band_and_sparse_cholesky_assembly_equal_the_csc_assembly_on_every_model() {
         // pinned dofs (cloth, strand), damped and undamped springs, bending and contact terms
-        for info in crate::models::CATALOGUE {
+        let cases = crate::models::CATALOGUE.iter().flat_map(|i| [(i, "banded-cholesky"), (i, "sparse-cholesky")]);
+        for (info, solver) in cases {
             let model = crate::models::build_small(info).unwrap();
             let mut asm = evaluated(&model);
-            let mut band = BandedCholesky::default();
+            let mut band: Box<dyn LinearSolver> = if solver == "banded-cholesky" {
+                Box::new(BandedCholesky::default())
+            } else {
+                Box::new(crate::solvers::sparse_cholesky::SparseCholesky::default())
+            };
             band.analyze(&asm.system).unwrap();
             let slots = band.direct_slots().unwrap().to_vec();
-            assert!(asm.connect_direct(&slots), "{}", info.name);
+            assert!(asm.connect_direct(&slots), "{} {solver}", info.name);
             // stale values everywhere: the direct path must overwrite every slot it owns
             let target = band.direct_values();
             target.iter_mut().for_each(|x| *x = f64::NAN);
@@ -260,7 +270,7 @@ mod tests {
                     if t != NO_SLOT {
                         // the same sums in the same order: equal up to round-off of the largest entry
                         let (csc, direct) = (asm.system.values[k], target[t]);
-                        assert!((csc - direct).abs() <= 1e-14 * scale, "{}: slot {k}: {csc} vs {direct}", info.name);
+                        assert!((csc - direct).abs() <= 1e-14 * scale, "{} {solver}: slot {k}: {csc} vs {direct}", info.name);
                     }
                 }
             }

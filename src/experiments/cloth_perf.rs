@@ -116,8 +116,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 fn time_case(m: &Model, start: &State, choice: &str, opts: &Options) -> Result<Timing> {
     let mut ws = Workspace::new(m, "sparse-lu")?;
-    ws.solver = solver_of(choice);
-    ws.solver.analyze(&ws.asm.system)?;
+    ws.replace_solver(m, solver_of(choice))?;
     let factor_entries = match choice {
         c if c.starts_with("pcg") => None,
         c => {
@@ -146,11 +145,20 @@ fn time_case(m: &Model, start: &State, choice: &str, opts: &Options) -> Result<T
         let t = Instant::now();
         ws.asm.eval_jacobians(m, &s.y, &s.v, s.t);
         jac.push(t.elapsed().as_secs_f64());
+        // as the step does it: straight into the solver's storage when it has one
+        let direct = ws.asm.has_direct();
         let t = Instant::now();
-        ws.asm.assemble(1.0, h, h * h);
+        if direct {
+            ws.asm.assemble_direct(1.0, h, h * h, ws.solver.direct_values());
+        } else {
+            ws.asm.assemble(1.0, h, h * h);
+        }
         asm.push(t.elapsed().as_secs_f64());
         let t = Instant::now();
-        ws.solver.factor(&ws.asm.system)?;
+        if !(direct && ws.solver.factor_direct()?) {
+            ws.asm.assemble(1.0, h, h * h);
+            ws.solver.factor(&ws.asm.system)?;
+        }
         fac.push(t.elapsed().as_secs_f64());
         m.force(&s.y, &s.v, s.t, &mut ws.f);
         for i in 0..ws.rhs.len() {

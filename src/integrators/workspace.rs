@@ -113,6 +113,21 @@ impl Workspace {
         })
     }
 
+    /// Use `solver` from now on: hand it the constraints, analyse the pattern and connect (or
+    /// disconnect) the direct assembly to its storage.
+    pub fn replace_solver(&mut self, model: &Model, mut solver: Box<dyn LinearSolver>) -> Result<()> {
+        solver.set_filter(&model.fixed, &model.sliding)?;
+        solver.analyze(&self.asm.system)?;
+        match solver.direct_slots() {
+            Some(slots) => {
+                self.asm.connect_direct(slots);
+            }
+            None => self.asm.disconnect_direct(),
+        }
+        self.solver = solver;
+        Ok(())
+    }
+
     /// Assemble `A = α·M − β·∂F/∂ẏ − γ·∂F/∂y` from the last evaluations and factorise it:
     /// straight into the solver's own storage when it offers one (`asm.system` then keeps old
     /// values), through `asm.system` otherwise.

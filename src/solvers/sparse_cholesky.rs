@@ -73,6 +73,9 @@ struct Workspace {
     lower_values: Vec<f64>,
     /// Position in `CscMatrix::values` of each lower-triangle entry.
     lower_src: Vec<usize>,
+    /// For each entry of the analysed full matrix, its index in `lower_values` (`NO_SLOT` above
+    /// the diagonal): the direct-assembly map.
+    slots: Vec<usize>,
     symbolic: SymbolicCholesky<usize>,
     /// Values of `L`, laid out by `symbolic`.
     l_values: Vec<f64>,
@@ -176,7 +179,12 @@ impl LinearSolver for SparseCholesky {
             solver: NAME,
             reason: "out of memory for the workspace".into(),
         })?;
+        let mut slots = vec![super::NO_SLOT; a.nnz()];
+        for (i, &k) in lower_src.iter().enumerate() {
+            slots[k] = i;
+        }
         let mut ws = Workspace {
+            slots,
             n,
             nnz: a.nnz(),
             l_values: vec![0.0; symbolic.len_val()],
@@ -212,6 +220,23 @@ impl LinearSolver for SparseCholesky {
         ws.factor_lower()?;
         self.factored = true;
         Ok(())
+    }
+
+    /// The lower triangle is assembled straight into faer's value array (in its column order).
+    fn direct_slots(&self) -> Option<&[usize]> {
+        self.ws.as_ref().map(|w| w.slots.as_slice())
+    }
+
+    fn direct_values(&mut self) -> &mut [f64] {
+        self.ws.as_mut().map_or(&mut [], |w| w.lower_values.as_mut_slice())
+    }
+
+    fn factor_direct(&mut self) -> Result<bool> {
+        self.factored = false;
+        let ws = self.ws.as_mut().ok_or_else(|| super::not_analyzed(NAME))?;
+        ws.factor_lower()?;
+        self.factored = true;
+        Ok(true)
     }
 
     fn solve(&mut self, _a: &CscMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo> {
