@@ -368,3 +368,43 @@ fn drape_falls_onto_the_sphere_without_passing_through() {
         assert!(zmin > -0.01 && zmin < 2.0 * r - 0.1, "lowest node at {zmin}");
     }
 }
+
+#[test]
+fn cloth_forces_block_product_and_one_pass_equal_the_triplet_product_and_separate_calls() {
+    // exact damping (non-symmetric blocks) and a perturbed, moving state so every term is on
+    let m = pbm_testbed::models::build("cloth", &[("n".into(), "5".into())]).unwrap();
+    let n = m.ndof();
+    let y: Vec<f64> = m.y0.iter().enumerate().map(|(i, &x)| x + 0.02 * (i as f64 * 1.3).sin()).collect();
+    let v: Vec<f64> = (0..n).map(|i| (i as f64 * 0.4).cos()).collect();
+    let xy: Vec<f64> = (0..n).map(|i| 1.0 - 0.01 * i as f64).collect();
+    let xv: Vec<f64> = (0..n).map(|i| (i as f64 * 0.9).sin()).collect();
+    let mut checked = 0;
+    for f in m.forces.iter().filter(|f| f.name().starts_with("cloth")) {
+        checked += 1;
+        let (mut py, mut pv) = (Vec::new(), Vec::new());
+        f.jacobian_pattern(&mut py, &mut pv);
+        let mut ty = pbm_testbed::sparse::Triplets { values: vec![0.0; py.len()], pattern: py };
+        let mut tv = pbm_testbed::sparse::Triplets { values: vec![0.0; pv.len()], pattern: pv };
+        f.jacobians(&y, &v, 0.0, &mut ty.values, &mut tv.values);
+        let mut fast = vec![0.5; n];
+        f.add_jacobian_product(ty.slice(0..ty.values.len()), tv.slice(0..tv.values.len()), 0.7, &xy, &xv, &mut fast);
+        let mut slow = vec![0.5; n];
+        ty.mul_vec_add(0.7, &xy, &mut slow);
+        tv.mul_vec_add(0.7, &xv, &mut slow);
+        let scale = ty.values.iter().chain(&tv.values).fold(0.0f64, |a, x| a.max(x.abs()));
+        for i in 0..n {
+            // the same sums in another order: round-off of a few dozen terms of size `scale`
+            assert!((fast[i] - slow[i]).abs() <= 1e-13 * scale.max(1.0), "{} dof {i}: {} vs {}", f.name(), fast[i], slow[i]);
+        }
+        let mut force = vec![0.0; n];
+        f.add_force(&y, &v, 0.0, &mut force);
+        let (mut jy, mut jv) = (vec![f64::NAN; ty.values.len()], vec![f64::NAN; tv.values.len()]);
+        let mut force1 = vec![0.0; n];
+        f.add_force_and_jacobians(&y, &v, 0.0, &mut force1, &mut jy, &mut jv);
+        // one pass runs the same arithmetic: bit-identical
+        assert_eq!(force, force1, "{}", f.name());
+        assert_eq!(jy, ty.values, "{}", f.name());
+        assert_eq!(jv, tv.values, "{}", f.name());
+    }
+    assert_eq!(checked, 3, "stretch, shear and bend");
+}

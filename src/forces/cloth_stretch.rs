@@ -115,6 +115,18 @@ impl Force for BwStretch {
         self.eval(y, v, Some(f), Some((dfdy, dfdv)));
     }
 
+    fn add_jacobian_product(
+        &self,
+        dfdy: crate::sparse::TripletsRef<'_>,
+        dfdv: crate::sparse::TripletsRef<'_>,
+        s: f64,
+        xy: &[f64],
+        xv: &[f64],
+        out: &mut [f64],
+    ) {
+        super::cloth_triangle::add_element_products::<3>(self.triangles.iter().map(|t| &t.nodes), dfdy.values, dfdv.values, s, xy, xv, out);
+    }
+
     fn potential(&self, y: &[f64]) -> Option<f64> {
         Some(
             self.triangles

@@ -95,6 +95,35 @@ pub fn write_blocks<const K: usize>(out: &mut [f64], mut block: impl FnMut(usize
     9 * K * K
 }
 
+/// Add `s·(Ky·xy + Kv·xv)` into `out` for elements of `K` nodes whose Jacobian values
+/// (`ky`, `kv`) were written by [`write_blocks`] in element order (`nodes` of each element):
+/// the product read block by block instead of entry by entry through the triplet pattern.
+pub fn add_element_products<'a, const K: usize>(
+    elements: impl Iterator<Item = &'a [usize; K]>,
+    ky: &[f64],
+    kv: &[f64],
+    s: f64,
+    xy: &[f64],
+    xv: &[f64],
+    out: &mut [f64],
+) {
+    let d = 9 * K * K;
+    for ((nodes, ky), kv) in elements.zip(ky.chunks_exact(d)).zip(kv.chunks_exact(d)) {
+        let (py, pv): ([Vector3<f64>; K], [Vector3<f64>; K]) = (std::array::from_fn(|b| node(xy, nodes[b])), std::array::from_fn(|b| node(xv, nodes[b])));
+        for (a, &p) in nodes.iter().enumerate() {
+            let mut w = Vector3::zeros();
+            for b in 0..K {
+                let i = 9 * (a * K + b);
+                w += Matrix3::from_column_slice(&ky[i..i + 9]) * py[b] + Matrix3::from_column_slice(&kv[i..i + 9]) * pv[b];
+            }
+            let o = &mut out[p..p + 3];
+            o[0] += s * w.x;
+            o[1] += s * w.y;
+            o[2] += s * w.z;
+        }
+    }
+}
+
 /// Add `c[m]·f` into the global vector at node `m` of an element (dof indices `nodes`).
 #[inline(always)]
 pub fn scatter_scaled(nodes: &[usize], c: &[f64], f: &Vector3<f64>, out: &mut [f64]) {
