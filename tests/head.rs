@@ -38,26 +38,54 @@ impl Observer for Pen<'_> {
     }
 }
 
+/// The penetration test's scene: 80 guides of 6 elements with 5-mm wisps (contact distance
+/// d = 1 cm, root spacing ≈ 2.3 cm), dense enough that guides meet while they settle and move.
+fn crowded(motion: &str, k_hair: &str) -> (Model, HeadScene) {
+    scene(&[("guides", "80"), ("wisp_radius", "0.005"), ("motion", motion), ("k_hair", k_hair)])
+}
+
+/// Runs the scripted motion (45 steps of 1/60 s) and returns the penetration maxima after `t_start`.
+fn penetrations(m: &Model, sc: &HeadScene, what: &str) -> PenetrationMax {
+    let integ = integrators::by_name("semi-implicit", NewtonSettings { rel_tol: 1e-6, abs_tol: 1e-9, ..NewtonSettings::default() }).unwrap();
+    let mut pen = Pen { scene: sc, grid: penetration::grid_for(sc), after_start: PenetrationMax::default() };
+    let out = match driver::run(m, integ.as_ref(), &RunConfig::new(1.0 / 60.0, 45), &mut [&mut pen]) {
+        Ok(o) => o,
+        Err(e) => panic!("{what}: {e}"),
+    };
+    assert!(out.state.is_finite(), "{what}");
+    let p = pen.after_start;
+    eprintln!(
+        "{what}: head {:.3e} m, head contact sphere {:.3e} m, hair {:.3e} m (t = {:.2}); active hair pairs ≤ {}, in {}/{} states",
+        p.head, p.head_contact, p.hair, p.hair_t, p.hair_pairs, p.states_in_contact, p.states
+    );
+    p
+}
+
+// Tolerances: nodes are kept off the head by the contact sphere R + wisp; the head itself may be
+// touched by at most 1 mm (a fifth of the wisp radius). Wisps may overlap, but by at most one wisp
+// radius (centrelines at least r_w apart, half the contact distance d = 2·r_w): the penalty stops
+// an approach at depth v_rel·√(m/k) and a pair entering within one step (frozen candidates) goes
+// v_rel·h deeper; measured 0.9–1.2 mm of the 5-mm bound, while without hair–hair contact the same
+// guides overlap by 9 mm (see the next test).
 #[test]
-fn guides_stay_out_of_the_head_and_apart_during_the_motion() {
-    for (integrator, motion) in [("semi-implicit", "turn"), ("semi-implicit", "shake"), ("semi-implicit", "nod")] {
-        let (m, sc) = scene(&[("motion", motion)]);
-        let integ = integrators::by_name(integrator, NewtonSettings { rel_tol: 1e-6, abs_tol: 1e-9, ..NewtonSettings::default() }).unwrap();
-        let mut pen = Pen { scene: &sc, grid: penetration::grid_for(&sc), after_start: PenetrationMax::default() };
-        let out = driver::run(&m, integ.as_ref(), &RunConfig::new(1.0 / 60.0, 45), &mut [&mut pen]);
-        let out = match out {
-            Ok(o) => o,
-            Err(e) => panic!("{integrator}/{motion}: {e}"),
-        };
-        let p = pen.after_start;
-        eprintln!("{integrator}/{motion}: head {:.3e} m, head contact sphere {:.3e} m, hair {:.3e} m (t = {:.2})", p.head, p.head_contact, p.hair, p.hair_t);
-        assert!(out.state.is_finite());
-        // Tolerances: nodes are kept off the head by the contact sphere R + wisp (3 mm); the head
-        // itself may be touched by at most 1 mm (a third of the wisp radius). Guides may overlap
-        // their wisps but their centrelines must stay apart: overlap below d = 2·wisp (6 mm).
-        assert!(p.head <= 1e-3, "{integrator}/{motion}: {:.3e} m into the head", p.head);
-        assert!(p.hair < 2.0 * sc.wisp_radius, "{integrator}/{motion}: guides pass through each other ({:.3e} m)", p.hair);
+fn guides_stay_out_of_the_head_and_apart_while_in_contact_during_the_motion() {
+    for motion in ["turn", "shake", "nod"] {
+        let (m, sc) = crowded(motion, "5");
+        let what = format!("semi-implicit/{motion}");
+        let p = penetrations(&m, &sc, &what);
+        assert!(p.states_in_contact > 0 && p.hair_pairs > 0, "{what}: no active hair–hair contact, the hair check would be vacuous");
+        assert!(p.head <= 1e-3, "{what}: {:.3e} m into the head", p.head);
+        assert!(p.hair <= sc.wisp_radius, "{what}: guides overlap by {:.3e} m > wisp radius {:.1e} m", p.hair, sc.wisp_radius);
     }
+}
+
+/// The same scene without hair–hair contact (`k_hair = 0`): the guides overlap beyond the bound
+/// of the test above, so that bound is what the contact force achieves.
+#[test]
+fn without_hair_contact_the_crowded_guides_overlap_beyond_the_penetration_bound() {
+    let (m, sc) = crowded("turn", "0");
+    let p = penetrations(&m, &sc, "k_hair = 0/turn");
+    assert!(p.hair > 1.5 * sc.wisp_radius, "overlap {:.3e} m without contact", p.hair);
 }
 
 /// A free 3-element rod lying downhill on a plane tilted by `alpha` (a sphere of radius 100 m),

@@ -245,6 +245,8 @@ pub fn run(o: &Options, out: &Path) -> Result<Report> {
                     "hair": r.max.hair,
                     "hair_t": r.max.hair_t,
                 },
+                "active_hair_pairs_max": r.max.hair_pairs,
+                "states_in_hair_contact": r.max.states_in_contact,
                 "wisp_radius": r.scene.wisp_radius,
                 "contact_distance": r.scene.contact.distance(),
                 "step_ms_with_measurement": r.step_ms,

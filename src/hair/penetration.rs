@@ -13,6 +13,10 @@ pub struct Penetration {
     pub head_contact: f64,
     /// Largest `max(0, d − dist)` over segment pairs of different guides, `d = 2·wisp_radius`.
     pub hair: f64,
+    /// Segment pairs of different guides closer than `d` (active hair–hair contacts).
+    pub hair_pairs: usize,
+    /// Smallest distance between segments of different guides (m; infinite if none is near).
+    pub hair_min_dist: f64,
 }
 
 fn at(y: &[f64], i: usize) -> [f64; 3] {
@@ -34,7 +38,7 @@ fn point_segment(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> f64 {
 pub fn measure(scene: &HeadScene, y: &[f64], t: f64, grid: &mut SegmentGrid) -> Penetration {
     let c = scene.head.centre(t);
     let r = scene.head.radius;
-    let mut out = Penetration::default();
+    let mut out = Penetration { hair_min_dist: f64::INFINITY, ..Penetration::default() };
     let mut segs: Vec<([f64; 3], [f64; 3], usize)> = Vec::new();
     for (k, g) in scene.guides.iter().enumerate() {
         for j in 0..g.elements {
@@ -52,8 +56,12 @@ pub fn measure(scene: &HeadScene, y: &[f64], t: f64, grid: &mut SegmentGrid) -> 
         |i| (segs[i].0, segs[i].1),
         |i, j| {
             if segs[i].2 != segs[j].2 {
-                let d2 = closest_points(segs[i].0, segs[i].1, segs[j].0, segs[j].1).2;
-                out.hair = out.hair.max(dc - d2.sqrt());
+                let dist = closest_points(segs[i].0, segs[i].1, segs[j].0, segs[j].1).2.sqrt();
+                out.hair = out.hair.max(dc - dist);
+                out.hair_min_dist = out.hair_min_dist.min(dist);
+                if dist < dc {
+                    out.hair_pairs += 1;
+                }
             }
         },
     );
@@ -78,12 +86,20 @@ pub struct PenetrationMax {
     pub hair: f64,
     /// Time of the deepest hair–hair overlap (s).
     pub hair_t: f64,
+    /// Most active hair–hair contact pairs in one state.
+    pub hair_pairs: usize,
+    /// States measured, and how many of them had at least one active hair–hair contact.
+    pub states: usize,
+    pub states_in_contact: usize,
 }
 
 impl PenetrationMax {
     pub fn add(&mut self, p: &Penetration, t: f64) {
         self.head = self.head.max(p.head);
         self.head_contact = self.head_contact.max(p.head_contact);
+        self.hair_pairs = self.hair_pairs.max(p.hair_pairs);
+        self.states += 1;
+        self.states_in_contact += usize::from(p.hair_pairs > 0);
         if p.hair > self.hair {
             self.hair = p.hair;
             self.hair_t = t;
