@@ -23,7 +23,7 @@ struct Cli {
 
 type Runner = fn(&std::path::Path) -> pbm_testbed::Result<Report>;
 
-const EXPERIMENTS: [(&str, Runner); 8] = [
+const EXPERIMENTS: [(&str, Runner); 9] = [
     ("stability", |d| experiments::stability::run(&Default::default(), d)),
     ("energy-drift", |d| experiments::energy_drift::run(&Default::default(), d)),
     ("convergence", |d| experiments::convergence::run(&Default::default(), d)),
@@ -33,6 +33,8 @@ const EXPERIMENTS: [(&str, Runner); 8] = [
     ("strand", |d| experiments::strand::run(&Default::default(), d)),
     // cloth-perf (reports/cloth-perf/, about 8 minutes) is run on its own: `--bin cloth-perf`
     ("cloth", |d| experiments::cloth_render::run(&Default::default(), d)),
+    // the head experiment writes into the folder it is given (17 s on a quiet machine)
+    ("head", |d| experiments::head::run(&Default::default(), &d.join("head"))),
 ];
 
 fn main() -> anyhow::Result<()> {
