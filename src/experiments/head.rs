@@ -274,10 +274,21 @@ pub fn run(o: &Options, out: &Path) -> Result<Report> {
         "files": files,
     });
     output::write_json(&out.join("summary.json"), &summary)?;
-    let r0 = &runs[0];
+    let penetrations: Vec<String> = runs
+        .iter()
+        .map(|r| {
+            format!(
+                "{}: max penetration into the head {:.2e} m, hair–hair overlap {:.2e} m of the {:.1e} m contact distance",
+                r.curl,
+                r.max.head,
+                r.max.hair,
+                r.scene.contact.distance()
+            )
+        })
+        .collect();
     let caption = format!(
-        "{} guides ({} elements, {}), {} render hairs × {} points, {} with h = {:.4} s; max penetration into the head {:.2e} m, hair–hair overlap {:.2e} m of the {:.1e} m contact distance ({}).",
-        o.guides, o.elements, o.motion, o.render_hairs, o.points, o.integrator, o.h, r0.max.head, r0.max.hair, r0.scene.contact.distance(), r0.curl
+        "{} guides ({} elements, {}), {} render hairs × {} points, {} with h = {:.4} s; {}.",
+        o.guides, o.elements, o.motion, o.render_hairs, o.points, o.integrator, o.h, penetrations.join("; ")
     );
     Ok(Report {
         experiment: "head".into(),
