@@ -33,7 +33,7 @@ pub enum PbmError {
     #[error("static equilibrium not found after {iterations} Newton iterations (residual {residual:.3e}); the model may have no equilibrium (a free body under gravity) or need pins")]
     NoEquilibrium { iterations: usize, residual: f64 },
 
-    #[error("linear solver '{solver}' failed: {reason}; try another --solver (e.g. sparse-lu)")]
+    #[error("linear solver '{solver}' failed: {reason}; try a smaller --h, or another --solver (sparse-lu takes indefinite systems, dense-lu small ones)")]
     LinearSolveFailed { solver: &'static str, reason: String },
 
     #[error("the mass matrix M(y) of '{model}' is singular at this state ({reason}), so an explicit integrator cannot form M⁻¹F; use an implicit integrator (e.g. --integrator semi-implicit) or start where M(y) is regular (a curved super-helix strand)")]
