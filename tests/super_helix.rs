@@ -277,21 +277,11 @@ fn column(n: usize, p: f64) -> Model {
     m
 }
 
-/// `K = −∂F/∂q` densely, from every force's pattern and values.
+/// `K = −∂F/∂q` densely: the model's own Jacobian assembly, summed into a dense matrix.
 fn stiffness(m: &Model, y: &[f64]) -> DMatrix<f64> {
-    let n = m.ndof();
-    let mut k = DMatrix::zeros(n, n);
-    let v = vec![0.0; n];
-    for f in &m.forces {
-        let (mut py, mut pv) = (Vec::new(), Vec::new());
-        f.jacobian_pattern(&mut py, &mut pv);
-        let (mut jy, mut jv) = (vec![0.0; py.len()], vec![0.0; pv.len()]);
-        f.jacobians(y, &v, 0.0, &mut jy, &mut jv);
-        for (&(r, c), val) in py.iter().zip(jy) {
-            k[(r, c)] -= val;
-        }
-    }
-    k
+    let mut asm = pbm_testbed::assembly::Assembly::new(m);
+    asm.eval_jacobians(m, y, &vec![0.0; m.ndof()], 0.0);
+    -asm.dfdy.to_dense(m.ndof())
 }
 
 /// The straight column (`q = 0`, no stretch in reduced coordinates) is stable: `K` positive definite.
