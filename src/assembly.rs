@@ -27,7 +27,6 @@ pub struct Assembly {
     /// Value slots of the system matrix in a fixed row or column: (slot, is diagonal).
     fixed_slots: Vec<(usize, bool)>,
     mass_filled: bool,
-    has_fixed: bool,
     /// The composed maps into a solver's own storage, once [`connect_direct`](Self::connect_direct).
     direct: Option<Direct>,
 }
@@ -244,7 +243,6 @@ impl Assembly {
             map_m,
             fixed_slots,
             mass_filled: false,
-            has_fixed: model.has_fixed(),
             direct: None,
         }
     }
@@ -298,11 +296,6 @@ impl Assembly {
     /// Back to the CSC path (for a solver without storage of its own).
     pub fn disconnect_direct(&mut self) {
         self.direct = None;
-    }
-
-    /// Whether the model has fixed degrees of freedom (found once in `new`).
-    pub fn has_fixed(&self) -> bool {
-        self.has_fixed
     }
 
     /// Whether [`connect_direct`](Self::connect_direct) succeeded.

@@ -92,13 +92,6 @@ fn norm(x: &[f64]) -> f64 {
     (acc.iter().sum::<f64>() + tail).sqrt()
 }
 
-/// `model.zero_fixed(x)`, without looking at the mask when the assembly found no pins.
-fn zero_fixed(model: &Model, asm: &crate::assembly::Assembly, x: &mut [f64]) {
-    if asm.has_fixed() {
-        model.zero_fixed(x);
-    }
-}
-
 /// Solve the stage; `one_step` stops after the linearised first iteration (semi-implicit).
 /// On success `ws.vn` holds the new velocity.
 pub fn solve_stage(
@@ -146,7 +139,7 @@ pub fn solve_stage(
     for (rhs, &f) in ws.rhs.iter_mut().zip(&ws.f) {
         *rhs += st.a * f;
     }
-    zero_fixed(model, &ws.asm, &mut ws.rhs);
+    model.zero_fixed(&mut ws.rhs);
     let tol = settings.abs_tol + settings.rel_tol * norm(&ws.rhs);
     if fused {
         factor_assembled(model, ws, st, (y_lin, w_lin, st.t_lin))?;
