@@ -7,6 +7,7 @@
 //! evicted the workspace from the caches between timed steps, which a running simulation never does.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use pbm_testbed::assembly::Product;
 use pbm_testbed::integrators::{self, NewtonSettings, State, Workspace};
 use pbm_testbed::models;
 use std::hint::black_box;
@@ -29,6 +30,7 @@ fn bench_steps(c: &mut Criterion) {
     let mut group = c.benchmark_group("chain-1000");
     for (name, solver, h) in [
         ("semi-implicit", "auto", 0.01),
+        ("semi-implicit", "block-tridiagonal", 0.01),
         ("semi-implicit", "banded-cholesky", 0.01),
         ("semi-implicit", "sparse-cholesky", 0.01),
         ("semi-implicit", "sparse-lu", 0.01),
@@ -60,5 +62,37 @@ fn bench_steps(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench_steps);
+/// The phases of one semi-implicit step on chain-1000 (`auto` = block-tridiagonal LDLᵀ with the
+/// fused assembly), at the same moving state: force + system + right-hand-side product in one pass,
+/// the factorisation, and the two triangular solves.
+fn bench_phases(c: &mut Criterion) {
+    let m = chain(1000);
+    let mut s = State::initial(&m);
+    let si = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
+    let mut ws = Workspace::new(&m, "auto").unwrap();
+    for _ in 0..20 {
+        si.step(&m, &mut s, 0.01, &mut ws).unwrap();
+    }
+    let h = 0.01;
+    let n = m.ndof();
+    let (xy, xv) = (vec![0.5 * h; n], vec![0.0; n]);
+    let mut out = vec![0.0; n];
+    let mut f = vec![0.0; n];
+    ws.asm.eval_mass(&m, &s.y);
+    let mut group = c.benchmark_group("chain-1000-phases");
+    group.bench_function("fused-force-system-product", |b| {
+        b.iter(|| {
+            let product = Product { s: h, xy: &xy, xv: &xv, out: &mut out };
+            let target = ws.solver.direct_values();
+            ws.asm.assemble_fused(&m, (black_box(&s.y), &s.v, s.t), Some(&mut f), (1.0, 0.0, h * h), Some(product), target);
+        })
+    });
+    group.bench_function("factorisation", |b| b.iter(|| black_box(ws.solver.factor_direct().unwrap())));
+    let rhs: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
+    let mut x = vec![0.0; n];
+    group.bench_function("solve", |b| b.iter(|| ws.solver.solve(&ws.asm.system, black_box(&rhs), &mut x).unwrap()));
+    group.finish();
+}
+
+criterion_group!(benches, bench_steps, bench_phases);
 criterion_main!(benches);

@@ -471,14 +471,20 @@ mod tests {
     #[test]
     fn direct_band_and_sparse_cholesky_assembly_equal_the_csc_assembly_on_every_model() {
         // pinned dofs (cloth, strand), damped and undamped springs, bending and contact terms
-        let cases = crate::models::CATALOGUE.iter().flat_map(|i| [(i, "banded-cholesky"), (i, "sparse-cholesky")]);
+        let cases =
+            crate::models::CATALOGUE.iter().flat_map(|i| [(i, "block-tridiagonal"), (i, "banded-cholesky"), (i, "sparse-cholesky")]);
+        let mut block_tridiagonal_models = 0;
         for (info, solver) in cases {
             let model = crate::models::build_small(info).unwrap();
             let mut asm = evaluated(&model);
-            let mut band: Box<dyn LinearSolver> = if solver == "banded-cholesky" {
-                Box::new(BandedCholesky::default())
-            } else {
-                Box::new(crate::solvers::sparse_cholesky::SparseCholesky::default())
+            let mut band: Box<dyn LinearSolver> = match solver {
+                "block-tridiagonal" if !crate::solvers::block_tridiagonal::fits(&asm.system) => continue,
+                "block-tridiagonal" => {
+                    block_tridiagonal_models += 1;
+                    Box::new(crate::solvers::block_tridiagonal::BlockTridiagonal::default())
+                }
+                "banded-cholesky" => Box::new(BandedCholesky::default()),
+                _ => Box::new(crate::solvers::sparse_cholesky::SparseCholesky::default()),
             };
             band.analyze(&asm.system).unwrap();
             let slots = band.direct_slots().unwrap().to_vec();
@@ -499,6 +505,8 @@ mod tests {
                 }
             }
         }
+        // the chain (and the oscillator-free particle models that are chains) reach it
+        assert!(block_tridiagonal_models >= 1);
     }
 
     #[test]
@@ -508,6 +516,8 @@ mod tests {
         let max = |x: &[f64]| x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let mut models: Vec<Model> = crate::models::CATALOGUE.iter().map(|i| crate::models::build_small(i).unwrap()).collect();
         models.push(crate::models::build("chain", &[("n".into(), "7".into()), ("c".into(), "0.3".into())]).unwrap());
+        // more springs than one batch of the undamped kernel (64)
+        models.push(crate::models::build("chain", &[("n".into(), "150".into())]).unwrap());
         for model in &models {
             let info = model;
             let mut asm = evaluated(&model);
@@ -553,10 +563,10 @@ mod tests {
     #[test]
     fn an_indefinite_system_falls_back_from_the_band_to_lu_and_still_solves() {
         // A = M + 10⁴·∂F/∂y on the chain: ∂F/∂y is negative semidefinite, so γ < 0 makes A
-        // indefinite; the automatic solver's banded Cholesky fails and sparse LU takes over
+        // indefinite; the automatic solver's block-tridiagonal LDLᵀ fails and sparse LU takes over
         let model = crate::models::build("chain", &[("n".into(), "30".into())]).unwrap();
         let mut ws = Workspace::new(&model, "auto").unwrap();
-        assert_eq!(ws.solver.name(), "banded-cholesky");
+        assert_eq!(ws.solver.name(), "block-tridiagonal");
         let asm = evaluated(&model);
         ws.asm.dfdy.values.copy_from_slice(&asm.dfdy.values);
         ws.asm.eval_mass(&model, &model.y0);

@@ -200,51 +200,68 @@ fn add_blocks(part: &mut SystemPart<'_>, dfdy: bool, k: usize, m: &Matrix3<f64>,
     }
 }
 
+/// Springs per batch of [`Springs::undamped_system`]: the geometry of a batch (its square roots
+/// and divisions) is computed in one tight loop over stack arrays, which the compiler runs two
+/// springs per SIMD instruction and the processor overlaps; the scatter loop follows.
+const BATCH: usize = 64;
+
 impl Springs {
     /// `add_force_and_system` without damping: `∂F_a/∂x_a = −k·(1 − L/ℓ)·I − k·(L/ℓ)·d̂d̂ᵀ` is
     /// symmetric, written out from `d̂` entry by entry (no temporaries), `∂F/∂ẏ = 0`.
     fn undamped_system(&self, y: &[f64], mut f: Option<&mut [f64]>, part: &mut SystemPart<'_>) {
         let mut k = 0;
-        for s in &self.springs {
-            let blocks = block_count(s);
-            if blocks == 0 {
-                continue;
+        for batch in self.springs.chunks(BATCH) {
+            // pass 1: d = x_a − x_b and 1/|d| for the whole batch
+            let mut d = [[0.0f64; 3]; BATCH];
+            let mut inv_l = [0.0f64; BATCH];
+            for (s, d) in batch.iter().zip(d.iter_mut()) {
+                let x = position(s.a, y) - position(s.b, y);
+                *d = [x.x, x.y, x.z];
             }
-            let d = position(s.a, y) - position(s.b, y);
-            let l = d.norm();
-            if l > f64::MIN_POSITIVE {
-                let inv_l = 1.0 / l;
-                let n = [d.x * inv_l, d.y * inv_l, d.z * inv_l];
-                let ratio = s.rest * inv_l;
-                let (diag, off) = (-s.k * (1.0 - ratio), s.k * ratio);
-                let (n01, n02, n12) = (off * (n[0] * n[1]), off * (n[0] * n[2]), off * (n[1] * n[2]));
-                #[rustfmt::skip]
-                let m = [
-                    diag - off * (n[0] * n[0]), -n01, -n02,
-                    -n01, diag - off * (n[1] * n[1]), -n12,
-                    -n02, -n12, diag - off * (n[2] * n[2]),
-                ];
-                let fk = -s.k * (l - s.rest);
-                let fa = Vector3::new(fk * n[0], fk * n[1], fk * n[2]);
-                if let Some(f) = f.as_deref_mut() {
-                    add3(f, s.a, fa);
-                    add3(f, s.b, -fa);
-                }
-                if let Some(p) = part.product.as_mut() {
-                    let x = difference(s, p.xy);
-                    let w = Vector3::new(
-                        m[0] * x.x + m[3] * x.y + m[6] * x.z,
-                        m[1] * x.x + m[4] * x.y + m[7] * x.z,
-                        m[2] * x.x + m[5] * x.y + m[8] * x.z,
-                    );
-                    add3(p.out, s.a, p.s * w);
-                    add3(p.out, s.b, -p.s * w);
-                }
-                for b in 0..blocks {
-                    part.add_block_y(k + 9 * b, &m, if b == 1 || b == 2 { -1.0 } else { 1.0 });
-                }
+            for (d, inv) in d.iter().zip(inv_l.iter_mut()) {
+                let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                // coincident ends (direction undefined): no force, no blocks, as `spring_terms`
+                *inv = if l > f64::MIN_POSITIVE { 1.0 / l } else { 0.0 };
             }
-            k += 9 * blocks;
+            // pass 2: each spring's force, product and blocks
+            for ((s, d), &inv_l) in batch.iter().zip(&d).zip(&inv_l) {
+                let blocks = block_count(s);
+                if blocks == 0 {
+                    continue;
+                }
+                if inv_l > 0.0 {
+                    let n = [d[0] * inv_l, d[1] * inv_l, d[2] * inv_l];
+                    let ratio = s.rest * inv_l;
+                    let (diag, off) = (-s.k * (1.0 - ratio), s.k * ratio);
+                    let (n01, n02, n12) = (off * (n[0] * n[1]), off * (n[0] * n[2]), off * (n[1] * n[2]));
+                    #[rustfmt::skip]
+                    let m = [
+                        diag - off * (n[0] * n[0]), -n01, -n02,
+                        -n01, diag - off * (n[1] * n[1]), -n12,
+                        -n02, -n12, diag - off * (n[2] * n[2]),
+                    ];
+                    // −k·(ℓ − L)·d̂ = −k·(1 − L/ℓ)·d = diag·d
+                    let fa = Vector3::new(diag * d[0], diag * d[1], diag * d[2]);
+                    if let Some(f) = f.as_deref_mut() {
+                        add3(f, s.a, fa);
+                        add3(f, s.b, -fa);
+                    }
+                    if let Some(p) = part.product.as_mut() {
+                        let x = difference(s, p.xy);
+                        let w = Vector3::new(
+                            m[0] * x.x + m[3] * x.y + m[6] * x.z,
+                            m[1] * x.x + m[4] * x.y + m[7] * x.z,
+                            m[2] * x.x + m[5] * x.y + m[8] * x.z,
+                        );
+                        add3(p.out, s.a, p.s * w);
+                        add3(p.out, s.b, -p.s * w);
+                    }
+                    for b in 0..blocks {
+                        part.add_block_y(k + 9 * b, &m, if b == 1 || b == 2 { -1.0 } else { 1.0 });
+                    }
+                }
+                k += 9 * blocks;
+            }
         }
     }
 }

@@ -5,9 +5,11 @@
 //! allocated after `analyze`.
 
 pub mod banded_cholesky;
+pub mod block_tridiagonal;
 pub mod cg;
 pub mod dense_lu;
 pub mod filtered_pcg;
+pub(crate) mod lanes;
 pub mod ordering;
 pub mod sparse_cholesky;
 pub mod sparse_lu;
@@ -78,13 +80,14 @@ pub trait LinearSolver: Send {
 pub const NO_SLOT: usize = usize::MAX;
 
 /// The linear solvers by name; `auto` picks one from the system's size and symmetry.
-pub const NAMES: [&str; 7] = ["auto", "dense-lu", "banded-cholesky", "sparse-cholesky", "sparse-lu", "cg", "filtered-pcg"];
+pub const NAMES: [&str; 8] = ["auto", "dense-lu", "block-tridiagonal", "banded-cholesky", "sparse-cholesky", "sparse-lu", "cg", "filtered-pcg"];
 
 /// One line per solver for `pbm list`.
 pub fn descriptions() -> Vec<(&'static str, &'static str)> {
     vec![
-        ("auto", "symmetric: banded-cholesky when the band is narrow (n·b² < 50·nnz), else sparse-cholesky (nested dissection from 5000 unknowns), either falling back to sparse-lu if not positive definite; otherwise sparse-lu; dense-lu up to 8 unknowns"),
+        ("auto", "symmetric: block-tridiagonal when the pattern is (a chain), else banded-cholesky when the band is narrow (n·b² < 50·nnz), else sparse-cholesky (nested dissection from 5000 unknowns), either falling back to sparse-lu if not positive definite; otherwise sparse-lu; dense-lu up to 8 unknowns"),
         ("dense-lu", "dense LU with partial pivoting (faer); for small systems"),
+        ("block-tridiagonal", "block Thomas algorithm LDLᵀ for SPD systems of 3×3 blocks each coupled to its two neighbours (chains), O(n), two chains in SIMD lanes"),
         ("banded-cholesky", "square-root-free Cholesky LDLᵀ of the band in the natural ordering, O(n·b²); chains and other narrow-band SPD systems"),
         ("sparse-cholesky", "faer sparse Cholesky LLᵀ, symbolic analysis reused across steps; symmetric positive definite systems"),
         ("sparse-lu", "faer sparse LU with partial pivoting, symbolic analysis reused across steps"),
@@ -107,6 +110,7 @@ pub fn by_name(name: &str, symmetric: bool) -> Result<Box<dyn LinearSolver>> {
     validate_name(name)?;
     Ok(match name {
         "dense-lu" => Box::new(dense_lu::DenseLu::default()),
+        "block-tridiagonal" => Box::new(block_tridiagonal::BlockTridiagonal::default()),
         "banded-cholesky" => Box::new(banded_cholesky::BandedCholesky::default()),
         "sparse-cholesky" => Box::new(sparse_cholesky::SparseCholesky::default()),
         "sparse-lu" => Box::new(sparse_lu::SparseLu::default()),
@@ -122,7 +126,7 @@ pub fn by_name(name: &str, symmetric: bool) -> Result<Box<dyn LinearSolver>> {
 pub const ND_MIN_UNKNOWNS: usize = 5000;
 
 /// The automatic choice, made in `analyze` from the pattern: dense LU for tiny systems; for
-/// symmetric ones banded Cholesky when the band is narrow (`n·b² < 50·nnz`: a chain), else
+/// symmetric ones the block-tridiagonal solver when the pattern is (a chain), else banded Cholesky when the band is narrow (`n·b² < 50·nnz`: a chain), else
 /// sparse Cholesky, either with a fallback to sparse LU; sparse LU otherwise.
 #[derive(Default)]
 pub struct Auto {
@@ -138,6 +142,8 @@ impl LinearSolver for Auto {
         let b = banded_cholesky::bandwidth(a);
         let mut inner: Box<dyn LinearSolver> = if a.n <= 8 {
             Box::new(dense_lu::DenseLu::default())
+        } else if self.symmetric && block_tridiagonal::fits(a) {
+            Box::new(CholeskyOrLu::new(Box::new(block_tridiagonal::BlockTridiagonal::default())))
         } else if self.symmetric && a.n * b * b < 50 * a.nnz() {
             Box::new(CholeskyOrLu::new(Box::new(banded_cholesky::BandedCholesky::default())))
         } else if self.symmetric && a.n >= ND_MIN_UNKNOWNS {
