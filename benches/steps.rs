@@ -2,15 +2,17 @@
 //! full-Newton backward Euler, assembly and linear solve included, and explicit Euler for scale.
 //! Run: `cargo bench --bench steps`.
 //!
-//! Each timed step starts from a fresh clone of the same state, made untimed just before it
-//! (`BatchSize::PerIteration`): with batches of clones (`SmallInput`) a batch of 120 KB states
-//! evicted the workspace from the caches between timed steps, which a running simulation never does.
+//! Each timed step starts from the same state, copied (untimed) into the same buffers just before
+//! it, as a running simulation reuses its state: with batches of fresh clones a batch of 120 KB
+//! states evicted the workspace from the caches between timed steps, and a fresh clone per step
+//! put the state in newly allocated memory each time, which a running simulation never does.
 
-use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use criterion::{criterion_group, criterion_main, Criterion};
 use pbm_testbed::assembly::Product;
 use pbm_testbed::integrators::{self, NewtonSettings, State, Workspace};
 use pbm_testbed::models;
 use std::hint::black_box;
+use std::time::{Duration, Instant};
 
 fn chain(n: usize) -> pbm_testbed::Model {
     models::build("chain", &[("n".to_string(), n.to_string())]).unwrap()
@@ -42,14 +44,18 @@ fn bench_steps(c: &mut Criterion) {
         let integ = integrators::by_name(name, NewtonSettings::default()).unwrap();
         let mut ws = Workspace::new(&m, solver).unwrap();
         integ.prepare(&m, &mut ws).unwrap();
+        let mut s = start.clone();
         group.bench_function(format!("{name}/{solver}/h={h}"), |b| {
-            b.iter_batched_ref(
-                || start.clone(),
-                |s| {
-                    black_box(integ.step(&m, s, h, &mut ws).unwrap());
-                },
-                BatchSize::PerIteration,
-            )
+            b.iter_custom(|iters| {
+                let mut total = Duration::ZERO;
+                for _ in 0..iters {
+                    s.clone_from(&start);
+                    let t0 = Instant::now();
+                    black_box(integ.step(&m, &mut s, h, &mut ws).unwrap());
+                    total += t0.elapsed();
+                }
+                total
+            })
         });
     }
     group.finish();

@@ -130,16 +130,17 @@ pub struct SystemPart<'a> {
 }
 
 impl SystemPart<'_> {
-    /// Add `sign·m` (a 3×3 block, column-major) as the `∂F/∂y` entries `k..k + 9` of this force.
+    /// Add `sign·m` (a 3×3 block, column-major) as block `b` of this force's `∂F/∂y` pattern
+    /// (its entries `9b..9b + 9`).
     #[inline(always)]
-    pub fn add_block_y(&mut self, k: usize, m: &[f64; 9], sign: f64) {
-        add_block(self.target, self.blocks_y, self.slots_y, k, sign * self.scale_y, m);
+    pub fn add_block_y(&mut self, b: usize, m: &[f64; 9], sign: f64) {
+        add_block(self.target, self.blocks_y, self.slots_y, b, sign * self.scale_y, m);
     }
 
-    /// Add `sign·m` (a 3×3 block, column-major) as the `∂F/∂ẏ` entries `k..k + 9` of this force.
+    /// Add `sign·m` (a 3×3 block, column-major) as block `b` of this force's `∂F/∂ẏ` pattern.
     #[inline(always)]
-    pub fn add_block_v(&mut self, k: usize, m: &[f64; 9], sign: f64) {
-        add_block(self.target, self.blocks_v, self.slots_v, k, sign * self.scale_v, m);
+    pub fn add_block_v(&mut self, b: usize, m: &[f64; 9], sign: f64) {
+        add_block(self.target, self.blocks_v, self.slots_v, b, sign * self.scale_v, m);
     }
 
     /// Add `sign·values` as the `∂F/∂y` entries `k, k + 1, ...` of this force.
@@ -155,15 +156,14 @@ impl SystemPart<'_> {
     }
 }
 
-/// `add_entries` for the nine entries `k..k + 9`, through the block's slot structure when `k` starts
-/// one of the force's groups of nine.
+/// `add_entries` for block `b` (entries `9b..9b + 9`), through the block's slot structure.
 #[inline(always)]
-fn add_block(target: &mut [f64], blocks: &[BlockSlots], slots: &[u32], k: usize, scale: f64, m: &[f64; 9]) {
+fn add_block(target: &mut [f64], blocks: &[BlockSlots], slots: &[u32], b: usize, scale: f64, m: &[f64; 9]) {
     if scale == 0.0 {
         return;
     }
-    let kind = if k.is_multiple_of(9) { blocks.get(k / 9).copied().unwrap_or(BlockSlots::Entries) } else { BlockSlots::Entries };
-    match kind {
+    let k = 9 * b;
+    match blocks.get(b).copied().unwrap_or(BlockSlots::Entries) {
         BlockSlots::Skip => {}
         BlockSlots::Full { base, stride } => {
             for (c, col) in m.chunks_exact(3).enumerate() {

@@ -193,9 +193,9 @@ fn add_blocks(part: &mut SystemPart<'_>, dfdy: bool, k: usize, m: &Matrix3<f64>,
     for b in 0..blocks {
         let sign = if b == 1 || b == 2 { -1.0 } else { 1.0 };
         if dfdy {
-            part.add_block_y(k + 9 * b, m, sign);
+            part.add_block_y(k / 9 + b, m, sign);
         } else {
-            part.add_block_v(k + 9 * b, m, sign);
+            part.add_block_v(k / 9 + b, m, sign);
         }
     }
 }
@@ -209,7 +209,8 @@ impl Springs {
     /// `add_force_and_system` without damping: `∂F_a/∂x_a = −k·(1 − L/ℓ)·I − k·(L/ℓ)·d̂d̂ᵀ` is
     /// symmetric, written out from `d̂` entry by entry (no temporaries), `∂F/∂ẏ = 0`.
     fn undamped_system(&self, y: &[f64], mut f: Option<&mut [f64]>, part: &mut SystemPart<'_>) {
-        let mut k = 0;
+        // the spring's first 3×3 block in the declared pattern
+        let mut first = 0;
         for batch in self.springs.chunks(BATCH) {
             // pass 1: d = x_a − x_b and 1/|d| for the whole batch
             let mut d = [[0.0f64; 3]; BATCH];
@@ -257,10 +258,10 @@ impl Springs {
                         add3(p.out, s.b, -p.s * w);
                     }
                     for b in 0..blocks {
-                        part.add_block_y(k + 9 * b, &m, if b == 1 || b == 2 { -1.0 } else { 1.0 });
+                        part.add_block_y(first + b, &m, if b == 1 || b == 2 { -1.0 } else { 1.0 });
                     }
                 }
-                k += 9 * blocks;
+                first += blocks;
             }
         }
     }

@@ -38,7 +38,7 @@ impl Integrator for Bdf2 {
             ws.c[i] = 0.0;
         }
         ws.vn.copy_from_slice(&s.v);
-        let st = Stage { c_y: 2.0 * h / 3.0, c_w: 1.0, a: 2.0 * h / 3.0, t: s.t + h, t_lin: s.t };
+        let st = Stage { c_y: 2.0 * h / 3.0, c_w: 1.0, a: 2.0 * h / 3.0, t: s.t + h, t_lin: s.t, at_start: false };
         let stats = solve_stage(model, ws, &st, &s.y, &s.v, &self.newton, false)?;
         s.push_history();
         for i in 0..s.y.len() {

@@ -49,6 +49,11 @@ pub struct Stage {
     pub t: f64,
     /// Time of the linearisation point.
     pub t_lin: f64,
+    /// The backward-Euler stage started at its linearisation point: `ŷ = y_lin`, `ŵ = 0`,
+    /// `c_w = 1` and the guess `v = v̂ = ẏ_lin`, so the first right-hand side is just
+    /// `a·(F₀ + c_y·∂F/∂y·ẏ_lin)` (Baraff & Witkin's). The semi-implicit step then needs none of
+    /// `ŷ, ŵ, v̂` in `ws.b, ws.c, ws.d`.
+    pub at_start: bool,
 }
 
 /// `r = M(v − v̂) − a·F(ŷ + c_y·v, ŵ + c_w·v, t)` (zero on fixed dofs); returns `‖r‖₂`.
@@ -112,21 +117,30 @@ pub fn solve_stage(
     ws.asm.eval_mass(model, y_lin);
     stats.force_evals += 1;
     stats.jacobian_evals += 1;
-    for (((((e, a), r), &v), &b), ((&c, &d), (&y, &w))) in ws
-        .e
-        .iter_mut()
-        .zip(ws.a.iter_mut())
-        .zip(ws.r.iter_mut())
-        .zip(&ws.vn)
-        .zip(&ws.b)
-        .zip(ws.c.iter().zip(&ws.d).zip(y_lin.iter().zip(w_lin)))
-    {
-        *e = (b + st.c_y * v) - y;
-        *a = (c + st.c_w * v) - w;
-        *r = d - v;
+    if st.at_start {
+        // ŷ + c_y·v − y_lin = c_y·ẏ_lin, ŵ + c_w·v − ẏ_lin = 0, v̂ − v = 0
+        for (e, &w) in ws.e.iter_mut().zip(w_lin) {
+            *e = st.c_y * w;
+        }
+        ws.a.fill(0.0);
+        ws.rhs.fill(0.0);
+    } else {
+        for (((((e, a), r), &v), &b), ((&c, &d), (&y, &w))) in ws
+            .e
+            .iter_mut()
+            .zip(ws.a.iter_mut())
+            .zip(ws.r.iter_mut())
+            .zip(&ws.vn)
+            .zip(&ws.b)
+            .zip(ws.c.iter().zip(&ws.d).zip(y_lin.iter().zip(w_lin)))
+        {
+            *e = (b + st.c_y * v) - y;
+            *a = (c + st.c_w * v) - w;
+            *r = d - v;
+        }
+        // rhs = M·(v̂ − v), then the product, then a·F₀
+        model.mass.apply(y_lin, &ws.r, &mut ws.rhs);
     }
-    // rhs = M·(v̂ − v), then the product, then a·F₀
-    model.mass.apply(y_lin, &ws.r, &mut ws.rhs);
     let product = Product { s: st.a, xy: &ws.e, xv: &ws.a, out: &mut ws.rhs };
     if fused {
         let coeffs = (1.0, st.a * st.c_w, st.a * st.c_y);
@@ -140,7 +154,8 @@ pub fn solve_stage(
         *rhs += st.a * f;
     }
     model.zero_fixed(&mut ws.rhs);
-    let tol = settings.abs_tol + settings.rel_tol * norm(&ws.rhs);
+    // the tolerance is relative to the first right-hand side (not needed by the one-step method)
+    let tol = if one_step { 0.0 } else { settings.abs_tol + settings.rel_tol * norm(&ws.rhs) };
     if fused {
         factor_assembled(model, ws, st, (y_lin, w_lin, st.t_lin))?;
         stats.factorizations += 1;
@@ -148,8 +163,14 @@ pub fn solve_stage(
     } else {
         linear_solve(ws, st, &mut stats, true)?;
     }
-    for (v, &dx) in ws.vn.iter_mut().zip(&ws.dx) {
-        *v += dx;
+    if st.at_start {
+        for (v, (&w, &dx)) in ws.vn.iter_mut().zip(w_lin.iter().zip(&ws.dx)) {
+            *v = w + dx;
+        }
+    } else {
+        for (v, &dx) in ws.vn.iter_mut().zip(&ws.dx) {
+            *v += dx;
+        }
     }
     stats.newton_iterations = 1;
     if one_step {

@@ -1,7 +1,7 @@
 //! Semi-implicit Euler: one Newton step of backward Euler (Baraff & Witkin 1998, eq. 6–7):
 //! `(M − h·∂F/∂ẏ − h²·∂F/∂y)·Δv = h·(F₀ + h·∂F/∂y·v₀)`, `v₁ = v₀ + Δv`, `y₁ = y₀ + h·v₁`.
 
-use super::backward_euler::{finish, load_stage};
+use super::backward_euler::{finish, start_stage};
 use super::newton::{solve_stage, NewtonSettings};
 use super::{Integrator, State, StepStats, Workspace};
 use crate::error::Result;
@@ -22,7 +22,8 @@ impl Integrator for SemiImplicit {
         true
     }
     fn step(&self, model: &Model, s: &mut State, h: f64, ws: &mut Workspace) -> Result<StepStats> {
-        let st = load_stage(s, h, ws);
+        // one Newton iteration from v₀ reads only (y₀, v₀): no stage vectors to load
+        let st = start_stage(s, h);
         let stats = solve_stage(model, ws, &st, &s.y, &s.v, &NewtonSettings::default(), true)?;
         finish(s, h, ws);
         Ok(stats)

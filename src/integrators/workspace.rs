@@ -7,7 +7,7 @@ use crate::model::Model;
 use crate::solvers::{self, LinearSolver};
 
 /// The state `(t, y, ẏ)`, with the previous step kept for multistep methods (BDF2).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, PartialEq)]
 pub struct State {
     pub t: f64,
     pub y: Vec<f64>,
@@ -18,6 +18,21 @@ pub struct State {
     pub v_prev: Vec<f64>,
     /// Steps taken since the start (a multistep method starts itself while this is 0).
     pub steps: usize,
+}
+
+impl Clone for State {
+    fn clone(&self) -> State {
+        State { t: self.t, y: self.y.clone(), v: self.v.clone(), y_prev: self.y_prev.clone(), v_prev: self.v_prev.clone(), steps: self.steps }
+    }
+    /// Copy into the existing buffers (no allocation when the sizes match: a retried step, a reset).
+    fn clone_from(&mut self, o: &State) {
+        self.t = o.t;
+        self.y.clone_from(&o.y);
+        self.v.clone_from(&o.v);
+        self.y_prev.clone_from(&o.y_prev);
+        self.v_prev.clone_from(&o.v_prev);
+        self.steps = o.steps;
+    }
 }
 
 impl State {
