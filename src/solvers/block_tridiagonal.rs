@@ -74,10 +74,10 @@ fn diag_pair(v: &[f64], top: usize, bot: usize) -> Sym<Pair> {
 
 /// One step of the recursion on both lanes: from the pivot block `p`, the coupling `c` of the
 /// next block to this one (column-major) and the next diagonal block `a_next`, store `P⁻¹` and
-/// `L = C·P⁻¹` in `out` and return the next pivot block `a_next − C·P⁻¹·Cᵀ`.
-/// `Err((lane, minor, value))` if `p` is not positive definite.
+/// `L = C·P⁻¹` in `out` and return the next pivot block `a_next − C·P⁻¹·Cᵀ` and the leading
+/// minors of `p` (`p₀₀`, the 2×2 minor, `det p`: all positive iff `p` is positive definite).
 #[inline(always)]
-fn eliminate(p: &Sym<Pair>, c: &[Pair; 9], a_next: &Sym<Pair>, out: &mut [Pair]) -> std::result::Result<Sym<Pair>, (usize, usize, f64)> {
+fn eliminate(p: &Sym<Pair>, c: &[Pair; 9], a_next: &Sym<Pair>, out: &mut [Pair]) -> (Sym<Pair>, [Pair; 3]) {
     let [a, b, cc, d, e, f] = *p;
     // adjugate (symmetric) and determinant
     let adj: Sym<Pair> = [d * f - e * e, cc * e - b * f, b * e - cc * d, a * f - cc * cc, b * cc - a * e, a * d - b * b];
@@ -91,12 +91,6 @@ fn eliminate(p: &Sym<Pair>, c: &[Pair; 9], a_next: &Sym<Pair>, out: &mut [Pair])
         let (r, s) = [(0, 0), (1, 0), (2, 0), (1, 1), (2, 1), (2, 2)][e];
         g[r] * c[s] + g[r + 3] * c[s + 3] + g[r + 6] * c[s + 6]
     });
-    // Sylvester: the leading minors a, ad − b², det all positive
-    for (minor, x) in [a, adj[5], det].into_iter().enumerate() {
-        if let Some((lane, v)) = x.bad_pivot() {
-            return Err((lane, minor, v));
-        }
-    }
     let inv = det.recip();
     let out = &mut out[..STEP];
     for (o, &x) in out[..6].iter_mut().zip(&adj) {
@@ -105,7 +99,18 @@ fn eliminate(p: &Sym<Pair>, c: &[Pair; 9], a_next: &Sym<Pair>, out: &mut [Pair])
     for (o, &x) in out[6..].iter_mut().zip(&g) {
         *o = x * inv;
     }
-    Ok(std::array::from_fn(|e| a_next[e] - t[e] * inv))
+    (std::array::from_fn(|e| a_next[e] - t[e] * inv), [a, adj[5], det])
+}
+
+/// Whether all leading minors are positive and finite (Sylvester's criterion), without branches.
+#[inline(always)]
+fn positive(minors: &[Pair; 3]) -> bool {
+    minors.iter().fold(true, |ok, m| ok & (m.0[0] > 0.0) & (m.0[1] > 0.0) & (m.0[0] < f64::INFINITY) & (m.0[1] < f64::INFINITY))
+}
+
+/// The first bad leading minor of `minors` as `(lane, minor, value)`.
+fn first_bad(minors: &[Pair; 3]) -> Option<(usize, usize, f64)> {
+    minors.iter().enumerate().find_map(|(i, m)| m.bad_pivot().map(|(lane, v)| (lane, i, v)))
 }
 
 /// Dense `LDLᵀ` in place of the symmetric `k×k` row-major `s` (lower triangle): `L` below the
@@ -162,19 +167,40 @@ impl BlockTridiagonal {
         })
     }
 
+    /// The error for the first pivot block (in either chain's order) that is not positive definite.
+    fn locate_failure(&mut self) -> PbmError {
+        let n = self.blocks;
+        let mut p = diag_pair(&self.values, 0, n - 1);
+        for k in 0..self.m {
+            let c = self.coupling(k);
+            let a_next = diag_pair(&self.values, k + 1, n - 2 - k);
+            let (next, minors) = eliminate(&p, &c, &a_next, &mut self.factor[k * STEP..]);
+            if let Some((lane, minor, v)) = first_bad(&minors) {
+                return self.not_positive_definite(if lane == 0 { k } else { n - 1 - k }, minor, v);
+            }
+            p = next;
+        }
+        PbmError::LinearSolveFailed { solver: NAME, reason: "matrix is not positive definite".into() }
+    }
+
     fn factor_values(&mut self) -> Result<()> {
         self.factored = false;
         if self.blocks == 0 {
             return Err(super::not_analyzed(NAME));
         }
         let (n, m) = (self.blocks, self.m);
+        // the pivots are checked after the loop (branch-free on the way), then located if one failed
         let mut p = diag_pair(&self.values, 0, n - 1);
+        let mut ok = true;
         for k in 0..m {
             let c = self.coupling(k);
             let a_next = diag_pair(&self.values, k + 1, n - 2 - k);
-            p = eliminate(&p, &c, &a_next, &mut self.factor[k * STEP..]).map_err(|(lane, minor, v)| {
-                self.not_positive_definite(if lane == 0 { k } else { n - 1 - k }, minor, v)
-            })?;
+            let (next, minors) = eliminate(&p, &c, &a_next, &mut self.factor[k * STEP..]);
+            ok &= positive(&minors);
+            p = next;
+        }
+        if !ok {
+            return Err(self.locate_failure());
         }
         // separator: s = 1, both chains ended on block m: S = P_top + P_bot − A_mm;
         // s = 2: [[P_top, B_{m+1}ᵀ], [B_{m+1}, P_bot]]
