@@ -299,7 +299,8 @@ impl LinearSolver for BlockTridiagonal {
             let next = load(k + 1);
             let l = &f[6..];
             let z = pending;
-            pending = std::array::from_fn(|r| next[r] - (l[r] * z[0] + l[r + 3] * z[1] + l[r + 6] * z[2]));
+            // grouped so that only two dependent operations follow the products of z
+            pending = std::array::from_fn(|r| (next[r] - l[r] * z[0]) - (l[r + 3] * z[1] + l[r + 6] * z[2]));
             self.z[3 * k..3 * k + 3].copy_from_slice(&z);
         }
         // separator
@@ -337,7 +338,7 @@ impl LinearSolver for BlockTridiagonal {
             let pz = sym_mul(&f[..6], &z);
             let l = &f[6..];
             let xk: [Pair; 3] = std::array::from_fn(|c| {
-                pz[c] - (l[3 * c] * after[0] + l[3 * c + 1] * after[1] + l[3 * c + 2] * after[2])
+                (pz[c] - l[3 * c] * after[0]) - (l[3 * c + 1] * after[1] + l[3 * c + 2] * after[2])
             });
             for r in 0..3 {
                 x[3 * k + r] = xk[r].0[0];
