@@ -224,3 +224,38 @@ fn the_same_inputs_give_the_same_numbers() {
     let b = final_state(&m, "backward-euler", 0.01, 50);
     assert_eq!(a, b);
 }
+
+#[test]
+fn an_indefinite_chain_system_falls_back_to_lu_inside_the_fused_step_and_matches_sparse_lu() {
+    // Springs compressed to half their rest length are unstable sideways (∂F/∂y has the positive
+    // eigenvalue k(L/ℓ − 1) = k across each spring), so at h = 0.1 the system M − h²·∂F/∂y is
+    // indefinite (from h ≈ √(m/2k) = 0.022 on): auto's block-tridiagonal LDLᵀ fails inside the fused assembly path, sparse LU
+    // takes over for the run, and the step must equal a sparse-LU step from the same state.
+    let m = model("chain", &[("n", "20")]);
+    let mut y = m.y0.clone();
+    for (i, p) in y.chunks_exact_mut(3).enumerate() {
+        p[0] *= 0.5;
+        p[2] = 0.001 * ((i as f64) * 1.3).sin();
+    }
+    let start = State::new(0.0, y, vec![0.0; m.ndof()]);
+    // (backward Euler's Newton still converges at h = 0.03; at 0.1 the buckling chain has no
+    // nearby solution and it reports NewtonDidNotConverge)
+    for (name, h) in [("semi-implicit", 0.1), ("backward-euler", 0.03)] {
+        let integ = integrator(name);
+        let mut reference = start.clone();
+        let mut ws_lu = Workspace::new(&m, "sparse-lu").unwrap();
+        integ.step(&m, &mut reference, h, &mut ws_lu).unwrap();
+        let mut s = start.clone();
+        let mut ws = Workspace::new(&m, "auto").unwrap();
+        assert_eq!(ws.solver.name(), "block-tridiagonal");
+        integ.step(&m, &mut s, h, &mut ws).unwrap();
+        assert_eq!(ws.solver.name(), "sparse-lu", "{name}: the fallback took over");
+        // the same LU factorisation of the same matrix: equal to round-off of the velocities
+        let scale = reference.v.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        assert!(max_diff(&s.v, &reference.v) <= 1e-12 * scale, "{name}: {:e}", max_diff(&s.v, &reference.v));
+        // and a second step stays on LU without re-trying the Cholesky path
+        integ.step(&m, &mut s, h, &mut ws).unwrap();
+        integ.step(&m, &mut reference, h, &mut ws_lu).unwrap();
+        assert!(max_diff(&s.v, &reference.v) <= 1e-10 * scale, "{name}, step 2: {:e}", max_diff(&s.v, &reference.v));
+    }
+}
