@@ -14,7 +14,7 @@
 //! bilinear `N₀`, `N₁` (see [`dihedral_angle`]). [`DampingJacobian::BaraffWitkin`] drops the
 //! non-symmetric last term of `∂F/∂x`. The rest angle is 0 (a flat rest shape).
 
-use super::cloth_triangle::{node, push_element_pattern, write_blocks, DampingJacobian};
+use super::cloth_triangle::{node, push_element_pattern, BlockSink, DampingJacobian};
 use super::Force;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
@@ -220,18 +220,15 @@ impl BwBend {
         std::array::from_fn(|m| node(y, h.nodes[m]))
     }
 
-    /// Force (if `f` is given) and Jacobians (if `jac` is given) of every hinge, one pass.
-    fn eval(&self, y: &[f64], v: &[f64], mut f: Option<&mut [f64]>, mut jac: Option<(&mut [f64], &mut [f64])>) {
-        let want_jac = jac.is_some();
+    /// Force (if `f` is given) and Jacobian blocks (into `sink`) of every hinge, one pass.
+    fn eval(&self, y: &[f64], v: &[f64], mut f: Option<&mut [f64]>, mut sink: BlockSink<'_, '_>) {
+        let want_jac = sink.wants_blocks();
         let exact = self.damping_jacobian == DampingJacobian::Exact;
-        let mut k = 0;
         let mut hess = HingeHessian::default();
-        for h in &self.hinges {
+        for (e, h) in self.hinges.iter().enumerate() {
             let Some((theta, g)) = dihedral(&Self::positions(h, y), if want_jac { Some(&mut hess) } else { None }) else {
-                if let Some((dfdy, dfdv)) = jac.as_mut() {
-                    write_blocks::<4>(&mut dfdy[k..], |_, _| Matrix3::zeros());
-                    k += write_blocks::<4>(&mut dfdv[k..], |_, _| Matrix3::zeros());
-                }
+                // a degenerate hinge (a triangle of zero area): no force, zero blocks
+                sink.element::<4>(e, &h.nodes, |_, _| (Matrix3::zeros(), Matrix3::zeros()));
                 continue;
             };
             let vel = Self::positions(h, v);
@@ -246,7 +243,9 @@ impl BwBend {
                     o[2] += s * gm.z;
                 }
             }
-            let Some((dfdy, dfdv)) = jac.as_mut() else { continue };
+            if !want_jac {
+                continue;
+            }
             let wk = -h.weight * self.k;
             let wc = -h.weight * coef;
             let wd = -h.weight * self.kd;
@@ -256,12 +255,11 @@ impl BwBend {
             } else {
                 [Vector3::zeros(); 4]
             };
-            write_blocks::<4>(&mut dfdy[k..], |i, j| {
+            sink.element::<4>(e, &h.nodes, |i, j| {
                 let mut m = g[i] * (wk * g[j] + wd * hv[j]).transpose();
                 m += wc * hess.block(i, j);
-                m
+                (m, g[i] * (wd * g[j]).transpose())
             });
-            k += write_blocks::<4>(&mut dfdv[k..], |i, j| g[i] * (wd * g[j]).transpose());
         }
     }
 }
@@ -278,15 +276,20 @@ impl Force for BwBend {
     }
 
     fn add_force(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64]) {
-        self.eval(y, v, Some(f), None);
+        self.eval(y, v, Some(f), BlockSink::None);
     }
 
     fn jacobians(&self, y: &[f64], v: &[f64], _t: f64, dfdy: &mut [f64], dfdv: &mut [f64]) {
-        self.eval(y, v, None, Some((dfdy, dfdv)));
+        self.eval(y, v, None, BlockSink::Triplets(dfdy, dfdv));
     }
 
     fn add_force_and_jacobians(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64], dfdy: &mut [f64], dfdv: &mut [f64]) {
-        self.eval(y, v, Some(f), Some((dfdy, dfdv)));
+        self.eval(y, v, Some(f), BlockSink::Triplets(dfdy, dfdv));
+    }
+
+    fn add_force_and_system(&self, y: &[f64], v: &[f64], _t: f64, f: Option<&mut [f64]>, part: &mut crate::assembly::SystemPart<'_>) -> bool {
+        self.eval(y, v, f, BlockSink::System(part));
+        true
     }
 
     fn add_jacobian_product(

@@ -13,7 +13,7 @@
 //! `k·gₘgₙᵀ`, not the exact Jacobian); [`DampingJacobian::BaraffWitkin`] drops the
 //! non-symmetric last term.
 
-use super::cloth_triangle::{node, push_element_pattern, write_blocks, ClothTriangle, DampingJacobian};
+use super::cloth_triangle::{node, push_element_pattern, BlockSink, ClothTriangle, DampingJacobian};
 use super::Force;
 use nalgebra::Vector3;
 
@@ -31,10 +31,9 @@ pub struct BwShear {
 }
 
 impl BwShear {
-    /// Force (if `f` is given) and Jacobians (if `jac` is given) of every triangle, one pass.
-    fn eval(&self, y: &[f64], v: &[f64], mut f: Option<&mut [f64]>, mut jac: Option<(&mut [f64], &mut [f64])>) {
-        let mut k = 0;
-        for t in &self.triangles {
+    /// Force (if `f` is given) and Jacobian blocks (into `sink`) of every triangle, one pass.
+    fn eval(&self, y: &[f64], v: &[f64], mut f: Option<&mut [f64]>, mut sink: BlockSink<'_, '_>) {
+        for (e, t) in self.triangles.iter().enumerate() {
             let (mut wu, mut wv, mut wud, mut wvd) = (Vector3::zeros(), Vector3::zeros(), Vector3::zeros(), Vector3::zeros());
             for m in 0..3 {
                 let (x, xd) = (node(y, t.nodes[m]), node(v, t.nodes[m]));
@@ -55,14 +54,16 @@ impl BwShear {
                     o[2] -= coef * gm.z;
                 }
             }
-            let Some((dfdy, dfdv)) = jac.as_mut() else { continue };
+            if !sink.wants_blocks() {
+                continue;
+            }
             let curvature = t.area * (if self.definite { 0.0 } else { self.k * s } + self.kd * sd);
             let (ak, akd) = (t.area * self.k, t.area * self.kd);
             let exact = self.damping_jacobian == DampingJacobian::Exact;
             // ∂ṡ/∂xₙ = αₙ·ẇ_v + βₙ·ẇ_u (the exact damping term's right factor)
             let h: [Vector3<f64>; 3] = std::array::from_fn(|n| t.alpha[n] * wvd + t.beta[n] * wud);
             let (al, be) = (&t.alpha, &t.beta);
-            write_blocks::<3>(&mut dfdy[k..], |a, b| {
+            sink.element::<3>(e, &t.nodes, |a, b| {
                 let sab = al[a] * be[b] + be[a] * al[b];
                 let mut mx = g[a] * (-ak * g[b]).transpose();
                 if exact {
@@ -72,9 +73,8 @@ impl BwShear {
                 mx[(0, 0)] -= d;
                 mx[(1, 1)] -= d;
                 mx[(2, 2)] -= d;
-                mx
+                (mx, g[a] * (-akd * g[b]).transpose())
             });
-            k += write_blocks::<3>(&mut dfdv[k..], |a, b| g[a] * (-akd * g[b]).transpose());
         }
     }
 }
@@ -91,15 +91,20 @@ impl Force for BwShear {
     }
 
     fn add_force(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64]) {
-        self.eval(y, v, Some(f), None);
+        self.eval(y, v, Some(f), BlockSink::None);
     }
 
     fn jacobians(&self, y: &[f64], v: &[f64], _t: f64, dfdy: &mut [f64], dfdv: &mut [f64]) {
-        self.eval(y, v, None, Some((dfdy, dfdv)));
+        self.eval(y, v, None, BlockSink::Triplets(dfdy, dfdv));
     }
 
     fn add_force_and_jacobians(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64], dfdy: &mut [f64], dfdv: &mut [f64]) {
-        self.eval(y, v, Some(f), Some((dfdy, dfdv)));
+        self.eval(y, v, Some(f), BlockSink::Triplets(dfdy, dfdv));
+    }
+
+    fn add_force_and_system(&self, y: &[f64], v: &[f64], _t: f64, f: Option<&mut [f64]>, part: &mut crate::assembly::SystemPart<'_>) -> bool {
+        self.eval(y, v, f, BlockSink::System(part));
+        true
     }
 
     fn add_jacobian_product(

@@ -13,7 +13,7 @@
 //! `max(0, 1 − 1/ℓ)` (the only indefinite part, negative under compression; not the exact
 //! Jacobian then); [`DampingJacobian::BaraffWitkin`] drops the non-symmetric `ŵ·ẇᵀP/ℓ` term.
 
-use super::cloth_triangle::{node, push_element_pattern, scatter_scaled, write_blocks, ClothTriangle, DampingJacobian};
+use super::cloth_triangle::{node, push_element_pattern, scatter_scaled, BlockSink, ClothTriangle, DampingJacobian};
 use super::Force;
 use nalgebra::{Matrix3, Vector3};
 
@@ -72,22 +72,21 @@ impl BwStretch {
         Condition { fw, mx, mv }
     }
 
-    /// Force (if `f` is given) and Jacobians (if `jac` is given) of every triangle, one pass.
-    fn eval(&self, y: &[f64], v: &[f64], mut f: Option<&mut [f64]>, mut jac: Option<(&mut [f64], &mut [f64])>) {
-        let want_jac = jac.is_some();
-        let mut k = 0;
-        for t in &self.triangles {
+    /// Force (if `f` is given) and Jacobian blocks (into `sink`) of every triangle, one pass.
+    fn eval(&self, y: &[f64], v: &[f64], mut f: Option<&mut [f64]>, mut sink: BlockSink<'_, '_>) {
+        let want_jac = sink.wants_blocks();
+        for (e, t) in self.triangles.iter().enumerate() {
             let cu = self.condition(t, &t.alpha, y, v, want_jac);
             let cv = self.condition(t, &t.beta, y, v, want_jac);
             if let Some(f) = f.as_deref_mut() {
                 scatter_scaled(&t.nodes, &t.alpha, &cu.fw, f);
                 scatter_scaled(&t.nodes, &t.beta, &cv.fw, f);
             }
-            if let Some((dfdy, dfdv)) = jac.as_mut() {
-                let (al, be) = (&t.alpha, &t.beta);
-                write_blocks::<3>(&mut dfdy[k..], |a, b| (al[a] * al[b]) * cu.mx + (be[a] * be[b]) * cv.mx);
-                k += write_blocks::<3>(&mut dfdv[k..], |a, b| (al[a] * al[b]) * cu.mv + (be[a] * be[b]) * cv.mv);
-            }
+            let (al, be) = (&t.alpha, &t.beta);
+            sink.element::<3>(e, &t.nodes, |a, b| {
+                let (su, sv) = (al[a] * al[b], be[a] * be[b]);
+                (su * cu.mx + sv * cv.mx, su * cu.mv + sv * cv.mv)
+            });
         }
     }
 }
@@ -104,15 +103,20 @@ impl Force for BwStretch {
     }
 
     fn add_force(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64]) {
-        self.eval(y, v, Some(f), None);
+        self.eval(y, v, Some(f), BlockSink::None);
     }
 
     fn jacobians(&self, y: &[f64], v: &[f64], _t: f64, dfdy: &mut [f64], dfdv: &mut [f64]) {
-        self.eval(y, v, None, Some((dfdy, dfdv)));
+        self.eval(y, v, None, BlockSink::Triplets(dfdy, dfdv));
     }
 
     fn add_force_and_jacobians(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64], dfdy: &mut [f64], dfdv: &mut [f64]) {
-        self.eval(y, v, Some(f), Some((dfdy, dfdv)));
+        self.eval(y, v, Some(f), BlockSink::Triplets(dfdy, dfdv));
+    }
+
+    fn add_force_and_system(&self, y: &[f64], v: &[f64], _t: f64, f: Option<&mut [f64]>, part: &mut crate::assembly::SystemPart<'_>) -> bool {
+        self.eval(y, v, f, BlockSink::System(part));
+        true
     }
 
     fn add_jacobian_product(

@@ -8,6 +8,7 @@
 //! ```
 //! with constant coefficients `αₘ = ∂λₘ/∂u`, `βₘ = ∂λₘ/∂v` (gradients of the linear hat functions).
 
+use crate::assembly::SystemPart;
 use nalgebra::{Matrix3, Vector3};
 
 /// How the damping force's `∂d/∂x` is formed.
@@ -83,16 +84,64 @@ pub fn push_element_pattern(nodes: &[usize], dfdy: &mut Vec<(usize, usize)>, dfd
     }
 }
 
-/// Write the `K×K` blocks `block(a, b)` (3×3, node `a` row, node `b` column) of an element
-/// into `out` in the order of [`push_element_pattern`]; returns the number of values written.
-#[inline(always)]
-pub fn write_blocks<const K: usize>(out: &mut [f64], mut block: impl FnMut(usize, usize) -> Matrix3<f64>) -> usize {
-    let out = &mut out[..9 * K * K];
-    for (i, dst) in out.chunks_exact_mut(9).enumerate() {
-        // nalgebra stores column-major: the pattern's order within a block
-        dst.copy_from_slice(block(i / K, i % K).as_slice());
+/// Where the elements' Jacobian blocks go, in the order of [`push_element_pattern`].
+pub enum BlockSink<'s, 'p> {
+    /// Nowhere (a force evaluation).
+    None,
+    /// The force's triplet values of `∂F/∂y` and `∂F/∂ẏ`.
+    Triplets(&'s mut [f64], &'s mut [f64]),
+    /// Straight into the implicit system (and the right-hand-side product when it asks for one):
+    /// `Force::add_force_and_system`, no triplet values written or read back.
+    System(&'s mut SystemPart<'p>),
+}
+
+impl BlockSink<'_, '_> {
+    /// Whether the blocks are wanted at all.
+    pub fn wants_blocks(&self) -> bool {
+        !matches!(self, BlockSink::None)
     }
-    9 * K * K
+
+    /// Element number `e` (each element `K` nodes, dof indices `nodes`): its blocks
+    /// `(∂Fₐ/∂x_b, ∂Fₐ/∂ẋ_b) = block(a, b)`.
+    #[inline(always)]
+    pub fn element<const K: usize>(&mut self, e: usize, nodes: &[usize; K], mut block: impl FnMut(usize, usize) -> (Matrix3<f64>, Matrix3<f64>)) {
+        match self {
+            BlockSink::None => {}
+            BlockSink::Triplets(dfdy, dfdv) => {
+                let d = 9 * K * K;
+                let (ky, kv) = (&mut dfdy[e * d..(e + 1) * d], &mut dfdv[e * d..(e + 1) * d]);
+                for (i, (ky, kv)) in ky.chunks_exact_mut(9).zip(kv.chunks_exact_mut(9)).enumerate() {
+                    // nalgebra stores column-major: the pattern's order within a block
+                    let (my, mv) = block(i / K, i % K);
+                    ky.copy_from_slice(my.as_slice());
+                    kv.copy_from_slice(mv.as_slice());
+                }
+            }
+            BlockSink::System(part) => {
+                let first = e * K * K;
+                let x = part.product.as_ref().map(|p| -> ([Vector3<f64>; K], [Vector3<f64>; K]) {
+                    (std::array::from_fn(|b| node(p.xy, nodes[b])), std::array::from_fn(|b| node(p.xv, nodes[b])))
+                });
+                for (a, &p) in nodes.iter().enumerate() {
+                    let mut w = Vector3::zeros();
+                    for b in 0..K {
+                        let (my, mv) = block(a, b);
+                        if let Some((xy, xv)) = &x {
+                            w += my * xy[b] + mv * xv[b];
+                        }
+                        part.add_block_y(first + a * K + b, my.as_slice().try_into().expect("3×3"), 1.0);
+                        part.add_block_v(first + a * K + b, mv.as_slice().try_into().expect("3×3"), 1.0);
+                    }
+                    if let Some(prod) = part.product.as_mut() {
+                        let o = &mut prod.out[p..p + 3];
+                        o[0] += prod.s * w.x;
+                        o[1] += prod.s * w.y;
+                        o[2] += prod.s * w.z;
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// Add `s·(Ky·xy + Kv·xv)` into `out` for elements of `K` nodes whose Jacobian values
