@@ -25,6 +25,11 @@ fn cloth_perf_times_every_choice_with_its_phases() {
         // direct choices report the factor's size, PCG its iterations
         assert_eq!(r[8].is_empty(), r[2].starts_with("pcg"), "{r:?}");
         assert_eq!(r[9].is_empty(), !r[2].starts_with("pcg"), "{r:?}");
+        // the direct solvers' fused force-and-system pass, timed like the other phases
+        if !r[2].starts_with("pcg") {
+            let fused: f64 = r[10].parse().unwrap();
+            assert!(fused > 0.0 && fused.is_finite(), "{r:?}");
+        }
     }
     assert!(dir.join("cloth-perf/cloth_step_scaling.png").exists());
     let _ = std::fs::remove_dir_all(&dir);

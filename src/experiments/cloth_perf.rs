@@ -13,6 +13,7 @@ use serde::Serialize;
 
 use super::newton::{fitted_exponent, progress_bar, write_csv};
 use super::{FigureEntry, Report};
+use crate::assembly::Product;
 use crate::error::Result;
 use crate::integrators::semi_implicit::SemiImplicit;
 use crate::integrators::{Integrator, State, Workspace};
@@ -102,6 +103,9 @@ pub struct Timing {
     pub step_s: f64,
     pub jacobians_s: f64,
     pub assembly_s: f64,
+    /// The step's fused pass instead of the two above, where the solver has storage of its
+    /// own: force, Jacobian blocks straight into the system and the right-hand-side product.
+    pub fused_s: Option<f64>,
     pub factor_s: f64,
     pub solve_s: f64,
     /// Entries of the Cholesky factor (direct choices) or CG iterations of the step (PCG).
@@ -129,7 +133,7 @@ fn time_case(m: &Model, start: &State, choice: &str, opts: &Options) -> Result<T
         }
     };
     let h = opts.h;
-    let (mut step, mut jac, mut asm, mut fac, mut sol) = (vec![], vec![], vec![], vec![], vec![]);
+    let (mut step, mut jac, mut asm, mut fused, mut fac, mut sol) = (vec![], vec![], vec![], vec![], vec![], vec![]);
     // consecutive steps from the start state (so PCG warm-starts from the previous step's Δv,
     // as in a run), one untimed first; after each timed step its phases are timed again on
     // the new state (the step's own right-hand side is not kept: a solve of h·F is the same
@@ -154,6 +158,19 @@ fn time_case(m: &Model, start: &State, choice: &str, opts: &Options) -> Result<T
             ws.asm.assemble(1.0, h, h * h);
         }
         asm.push(t.elapsed().as_secs_f64());
+        if direct && ws.solver.direct_active() {
+            // the semi-implicit step's own pass: rhs product with h·v, force into ws.f
+            for (e, &v) in ws.e.iter_mut().zip(&s.v) {
+                *e = h * v;
+            }
+            ws.a.fill(0.0);
+            ws.rhs.fill(0.0);
+            let t = Instant::now();
+            let product = Product { s: h, xy: &ws.e, xv: &ws.a, out: &mut ws.rhs };
+            let target = ws.solver.direct_values();
+            ws.asm.assemble_fused(m, (&s.y, &s.v, s.t), Some(&mut ws.f), (1.0, h, h * h), Some(product), target);
+            fused.push(t.elapsed().as_secs_f64());
+        }
         let t = Instant::now();
         if !(direct && ws.solver.factor_direct()?) {
             ws.asm.assemble(1.0, h, h * h);
@@ -178,6 +195,7 @@ fn time_case(m: &Model, start: &State, choice: &str, opts: &Options) -> Result<T
         step_s: median(step),
         jacobians_s: median(jac),
         assembly_s: median(asm),
+        fused_s: (!fused.is_empty()).then(|| median(fused)),
         factor_s: median(fac),
         solve_s: median(sol),
         factor_entries,
@@ -228,7 +246,7 @@ pub fn run(opts: &Options, reports: &Path) -> Result<Report> {
     let f = |x: f64| format!("{x:.6e}");
     write_csv(
         &dir.join("timings.csv"),
-        &["n", "dofs", "choice", "step_s", "jacobians_s", "assembly_s", "factor_s", "solve_s", "factor_entries", "cg_iterations"],
+        &["n", "dofs", "choice", "step_s", "jacobians_s", "assembly_s", "factor_s", "solve_s", "factor_entries", "cg_iterations", "fused_s"],
         &timings
             .iter()
             .map(|t| {
@@ -243,6 +261,7 @@ pub fn run(opts: &Options, reports: &Path) -> Result<Report> {
                     f(t.solve_s),
                     t.factor_entries.map_or(String::new(), |e| e.to_string()),
                     t.cg_iterations.map_or(String::new(), |e| e.to_string()),
+                    t.fused_s.map_or(String::new(), f),
                 ]
             })
             .collect::<Vec<_>>(),
@@ -285,7 +304,7 @@ pub fn run(opts: &Options, reports: &Path) -> Result<Report> {
             file: "cloth-perf/cloth_step_scaling".into(),
             title: fig.title.clone(),
             caption: format!(
-                "Fitted exponents of time per semi-implicit cloth step against dofs: {}. Phases (Jacobians, assembly, factorisation, solve) are in timings.csv. Timings are machine-dependent.",
+                "Fitted exponents of time per semi-implicit cloth step against dofs: {}. Phases (Jacobians, assembly, or the step's fused force-and-system pass; factorisation, solve) are in timings.csv. Timings are machine-dependent.",
                 parts.join("; ")
             ),
         }],
