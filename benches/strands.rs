@@ -4,6 +4,7 @@
 //! factorisation. Run: `cargo bench --bench strands`. The fields of a strand share one
 //! [`Frames`] pass per state `(q, q̇)`, so "forces" and "jacobians" repeat at one state measure
 //! the sums and products after that pass; "frames-update" is the pass itself (once per state).
+//! The step benches alternate between two states so that these per-state caches miss as in a run.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use pbm_testbed::integrators::{self, NewtonSettings, State, Workspace};
@@ -39,16 +40,36 @@ fn moving(m: &pbm_testbed::Model) -> State {
     s
 }
 
+/// Two consecutive states of [`moving`]: the step benches alternate between them, because the
+/// frames and the mass matrix are cached by the bits of the last state — stepping from one state
+/// over and over would measure a step that never rebuilds them (real runs rebuild every step).
+fn moving_pair(m: &pbm_testbed::Model) -> [State; 2] {
+    let si = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
+    let mut ws = Workspace::new(m, "auto").unwrap();
+    let a = moving(m);
+    let mut b = a.clone();
+    si.step(m, &mut b, 1e-3, &mut ws).unwrap();
+    [a, b]
+}
+
 fn step_bench(c: &mut Criterion, group: &str, m: &pbm_testbed::Model, methods: &[&str]) {
-    let start = moving(m);
+    let starts = moving_pair(m);
     let mut g = c.benchmark_group(group);
     g.sample_size(20);
     for &name in methods {
         let integ = integrators::by_name(name, NewtonSettings::default()).unwrap();
         let mut ws = Workspace::new(m, "auto").unwrap();
         integ.prepare(m, &mut ws).unwrap();
+        let mut k = 0usize;
         g.bench_function(format!("{name}/h=1e-3"), |b| {
-            b.iter_batched_ref(|| start.clone(), |s| black_box(integ.step(m, s, 1e-3, &mut ws).unwrap()), BatchSize::SmallInput)
+            b.iter_batched_ref(
+                || {
+                    k += 1;
+                    starts[k % 2].clone()
+                },
+                |s| black_box(integ.step(m, s, 1e-3, &mut ws).unwrap()),
+                BatchSize::SmallInput,
+            )
         });
     }
     g.finish();
