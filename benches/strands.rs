@@ -92,6 +92,9 @@ fn bench_strands(c: &mut Criterion) {
     g.bench_function("mass-matrix", |b| b.iter(|| mass_matrix(&geom, black_box(&s.y), &mut buf, &mut values)));
     let mut frames = Frames::new(&geom);
     g.bench_function("frames-update", |b| b.iter(|| frames.update(black_box(&s.y), &s.v)));
+    // The same pass on nested dual numbers (the tested reference), for an A/B under the same load.
+    g.bench_function("frames-update-by-duals", |b| b.iter(|| frames.update_by_duals(black_box(&s.y), &s.v)));
+    frames.update(&s.y, &s.v);
     // The mass matrix as the products P⁰ of the frames (after an update at this state).
     g.bench_function("mass-matrix-from-frames", |b| b.iter(|| frames.mass_matrix(black_box(&mut values))));
     let mut f = vec![0.0; n];

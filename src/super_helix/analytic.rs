@@ -23,6 +23,7 @@
 use super::dual::Dual;
 use super::field::{seed_tv, Tv};
 use super::kinematics::{identity, mat_mul, mat_vec, Geometry, Local, M3, QUAD};
+use super::local::{self, Partials};
 use crate::forces::rod_dual::V3;
 
 type V = [f64; 3];
@@ -46,8 +47,27 @@ fn add(a: &V, b: &V) -> V {
 fn jet(v: &V3<Tv>) -> Jet {
     [v.0.map(|c| c.v.v), v.0.map(|c| c.d[0].v), v.0.map(|c| c.d[0].d[0])]
 }
+// (written out: `[0, 1, 2].map(..)` is not always inlined, and this runs in the inner loops)
 fn rot(r: &[[f64; 3]; 3], x: &V) -> V {
-    [0, 1, 2].map(|i| r[i][0] * x[0] + r[i][1] * x[1] + r[i][2] * x[2])
+    let row = |i: usize| r[i][0] * x[0] + r[i][1] * x[1] + r[i][2] * x[2];
+    [row(0), row(1), row(2)]
+}
+/// The rates of `R·p` from those of a matrix `R` and a vector `p`.
+fn apply(r: &[M3<f64>; 3], p: &Jet) -> Jet {
+    let mut out = [rot(&r[0], &p[0]), add(&rot(&r[1], &p[0]), &rot(&r[0], &p[1])), rot(&r[0], &p[2])];
+    axpy(&mut out[2], 1.0, &rot(&r[2], &p[0]));
+    axpy(&mut out[2], 2.0, &rot(&r[1], &p[1]));
+    out
+}
+fn add_jet(a: &Jet, b: &Jet) -> Jet {
+    [add(&a[0], &b[0]), add(&a[1], &b[1]), add(&a[2], &b[2])]
+}
+/// The rates of `a × b`.
+fn cross_jet(a: &Jet, b: &Jet) -> Jet {
+    let mut out = [cross(&a[0], &b[0]), add(&cross(&a[1], &b[0]), &cross(&a[0], &b[1])), cross(&a[2], &b[0])];
+    axpy(&mut out[2], 2.0, &cross(&a[1], &b[1]));
+    axpy(&mut out[2], 1.0, &cross(&a[0], &b[2]));
+    out
 }
 /// The rates `D^k(u × x + c)` of a rigid field from the jets of `u`, `x`, `c`.
 fn rigid_jet(u: &Jet, x: &Jet, c: &Jet) -> Jet {
@@ -179,8 +199,99 @@ impl Frames {
     }
 
     /// The one `O(N)` pass: positions, twists and own columns with their rates along `q̇`, and the
-    /// local second derivatives.
+    /// local second derivatives, in plain `f64` from the element functions of [`super::local`]
+    /// (tested equal to [`Frames::update_by_duals`]).
     pub fn update(&mut self, q: &[f64], v: &[f64]) {
+        self.valid = false;
+        let geom = self.geom;
+        let eye = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        let mut rm: [M3<f64>; 3] = [eye, [[0.0; 3]; 3], [[0.0; 3]; 3]];
+        let mut r: Jet = [[0.0; 3]; 3];
+        // (by index: `p.map` would copy the whole numbers)
+        let parts = |p: &[Partials; 3]| -> Jet { [[p[0].v, p[1].v, p[2].v], [p[0].t, p[1].t, p[2].t], [p[0].tt, p[1].tt, p[2].tt]] };
+        let grad = |p: &[Partials; 3], b: usize| -> Jet {
+            [[p[0].g[b], p[1].g[b], p[2].g[b]], [p[0].gt[b], p[1].gt[b], p[2].gt[b]], [p[0].gtt[b], p[1].gtt[b], p[2].gtt[b]]]
+        };
+        for j in 0..geom.elements {
+            let qj = [q[3 * j], q[3 * j + 1], q[3 * j + 2]];
+            let vj = [v[3 * j], v[3 * j + 1], v[3 * j + 2]];
+            let el = local::Element::new(&qj, &vj);
+            let rv = rm[0];
+            let second = |p: &[Partials; 3]| -> [[V; 3]; 3] {
+                let mut out = [[[0.0; 3]; 3]; 3];
+                for a in 0..3 {
+                    for b in 0..3 {
+                        out[a][b] = rot(&rv, &[p[0].h[a][b], p[1].h[a][b], p[2].h[a][b]]);
+                    }
+                }
+                out
+            };
+            for k in 0..QUAD {
+                let (u, mass) = geom.quadrature(k);
+                let mut pk = [[Partials::default(); 3]];
+                el.v_fn(u, &mut pk);
+                let p = pk[0];
+                self.points[j * QUAD + k] = Point {
+                    element: j,
+                    mass,
+                    x: add_jet(&r, &apply(&rm, &parts(&p))),
+                    g: [apply(&rm, &grad(&p, 0)), apply(&rm, &grad(&p, 1)), apply(&rm, &grad(&p, 2))],
+                    ddp: second(&p),
+                };
+            }
+            // ω_a = V(ℓ, e_a), and P(ℓ) = ω₀
+            let mut omega = [[Partials::default(); 3]; 3];
+            el.v_fn(geom.ell, &mut omega);
+            let p_end = &omega[0];
+            let o = add_jet(&r, &apply(&rm, &parts(p_end)));
+            let dp_end = [apply(&rm, &grad(p_end, 0)), apply(&rm, &grad(p_end, 1)), apply(&rm, &grad(p_end, 2))];
+            let ddp_end = second(p_end);
+            if j + 1 == geom.elements {
+                self.points[geom.elements * QUAD] = Point { element: j, mass: 0.0, x: o, g: dp_end, ddp: ddp_end };
+            }
+            for a in 0..3 {
+                let w = apply(&rm, &parts(&omega[a]));
+                let c = add_jet(&dp_end[a], &cross_jet(&o, &w));
+                self.dofs[3 * j + a].w = w;
+                self.dofs[3 * j + a].c = c;
+            }
+            let mut dw = [[[0.0; 3]; 3]; 3];
+            for a in 0..3 {
+                for b in 0..3 {
+                    dw[a][b] = rot(&rv, &[omega[a][0].g[b], omega[a][1].g[b], omega[a][2].g[b]]);
+                }
+            }
+            self.elements[j] = Element { r_end: o[0], dw, ddp_end };
+            let e = el.rotation(geom.ell, &omega);
+            let mm = |a: &M3<f64>, b: &M3<f64>| -> M3<f64> {
+                let mut out = [[0.0; 3]; 3];
+                for i in 0..3 {
+                    for c in 0..3 {
+                        out[i][c] = a[i][0] * b[0][c] + a[i][1] * b[1][c] + a[i][2] * b[2][c];
+                    }
+                }
+                out
+            };
+            let (r0e0, r1e0, r0e1, r2e0, r1e1, r0e2) = (mm(&rm[0], &e[0]), mm(&rm[1], &e[0]), mm(&rm[0], &e[1]), mm(&rm[2], &e[0]), mm(&rm[1], &e[1]), mm(&rm[0], &e[2]));
+            let comb = |terms: &[(&M3<f64>, f64)]| -> M3<f64> {
+                let mut out = [[0.0; 3]; 3];
+                for (m, s) in terms {
+                    for i in 0..3 {
+                        for c in 0..3 {
+                            out[i][c] += s * m[i][c];
+                        }
+                    }
+                }
+                out
+            };
+            rm = [r0e0, comb(&[(&r1e0, 1.0), (&r0e1, 1.0)]), comb(&[(&r2e0, 1.0), (&r1e1, 2.0), (&r0e2, 1.0)])];
+            r = o;
+        }
+    }
+
+    /// [`Frames::update`] by nested dual numbers ([`Local`] on [`Tv`] and `Dual<f64, 3>`): the
+    /// reference the plain pass is tested against.
+    pub fn update_by_duals(&mut self, q: &[f64], v: &[f64]) {
         self.valid = false;
         let geom = self.geom;
         let mut rm: M3<Tv> = identity();
@@ -342,5 +453,76 @@ trait Zero {
 impl Zero for Tv {
     fn cst0() -> Tv {
         <Tv as crate::forces::rod_dual::Scalar>::cst(0.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn random(seed: u64, n: usize, scale: f64) -> Vec<f64> {
+        let mut s = seed;
+        (0..n)
+            .map(|_| {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                scale * (((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0)
+            })
+            .collect()
+    }
+
+    /// Every vector the frames hold, each with its kind (which field of which record).
+    fn flatten(fr: &Frames) -> Vec<(usize, V)> {
+        let mut out = Vec::new();
+        let mut push = |kind: &mut usize, v: &V| {
+            out.push((*kind, *v));
+            *kind += 1;
+        };
+        for p in &fr.points {
+            let mut k = 0;
+            p.x.iter().chain(p.g.iter().flatten()).chain(p.ddp.iter().flatten()).for_each(|v| push(&mut k, v));
+        }
+        for e in &fr.elements {
+            let mut k = 100;
+            std::iter::once(&e.r_end).chain(e.dw.iter().flatten()).chain(e.ddp_end.iter().flatten()).for_each(|v| push(&mut k, v));
+        }
+        for d in &fr.dofs {
+            let mut k = 200;
+            d.w.iter().chain(&d.c).for_each(|v| push(&mut k, v));
+        }
+        out
+    }
+
+    #[test]
+    fn plain_frames_equal_the_nested_dual_frames() {
+        // Two exact evaluations of the same derivatives (closed-form chain rule and Leibniz against
+        // nested dual numbers): they differ by round-off only. Each kind of vector (positions,
+        // columns, their rates, second derivatives) has its own scale, so the tolerance is relative
+        // to the largest vector of the same kind over the strand (a few tens of ε: 1e-13);
+        // curvatures from 0 (|Ω| → 0: the series branch) and 1e-6 to 300/m (x = ℓ²|q|² up to ~40:
+        // the closed-form branch), velocities up to 50/m/s.
+        let geom = Geometry { elements: 6, ell: 0.02, line_mass: 1.3e-5 };
+        let n = geom.ndof();
+        let mut worst = 0.0f64;
+        for (seed, scale) in [(1u64, 0.0), (2, 1e-6), (3, 1.0), (4, 30.0), (5, 80.0), (6, 300.0)] {
+            let q = random(seed, n, scale);
+            let v = random(seed + 100, n, 50.0);
+            let (mut a, mut b) = (Frames::new(&geom), Frames::new(&geom));
+            a.update(&q, &v);
+            b.update_by_duals(&q, &v);
+            let (fa, fb) = (flatten(&a), flatten(&b));
+            let norm = |v: &V| dot(v, v).sqrt();
+            let scale_of = |kind: usize| fb.iter().filter(|(k, _)| *k == kind).map(|(_, v)| norm(v)).fold(0.0, f64::max);
+            for ((kind, x), (_, y)) in fa.iter().zip(&fb) {
+                let s = scale_of(*kind);
+                let err = norm(&[x[0] - y[0], x[1] - y[1], x[2] - y[2]]);
+                if s == 0.0 {
+                    assert!(err == 0.0, "scale {scale}, kind {kind}: {x:?} vs {y:?}");
+                    continue;
+                }
+                worst = worst.max(err / s);
+                assert!(err <= 1e-13 * s, "scale {scale}, kind {kind}: {x:?} vs {y:?} (of {s:.3e})");
+            }
+        }
+        println!("plain vs nested-dual frames: worst relative difference {worst:.1e}");
     }
 }

@@ -119,10 +119,12 @@ pub fn helix_values(x: f64, out: &mut [f64]) {
     }
     if x < SERIES_BELOW {
         let top = if n >= 2 { n - 1 } else { n };
+        // below x = 1 ten terms do (truncation `x¹⁰·m!/(20 + m)! ≤ 1/21! = 2e-20` relative)
+        let terms = if x < 1.0 { 10 } else { SERIES_TERMS };
         for m in top..=n {
             // Horner from the highest term.
             let mut acc = 0.0;
-            for k in (0..SERIES_TERMS).rev() {
+            for k in (0..terms).rev() {
                 acc = inv_factorial(2 * k + m) - x * acc;
             }
             out[m - 1] = acc;

@@ -19,4 +19,5 @@ pub mod analytic;
 pub mod dual;
 pub mod field;
 pub mod kinematics;
+pub mod local;
 pub mod mass;

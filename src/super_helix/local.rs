@@ -1,0 +1,221 @@
+//! The local functions of one Super-Helix element in plain `f64`, with exactly the derivatives
+//! the frames need ([`super::analytic::Frames::update`]): in the element's own `q = (τ, κ₁, κ₂)`
+//! up to the third order, the higher ones only along its velocity `v = q̇`.
+//!
+//! **One function gives them all.** With `K = [q]×`, `s = |q|²`, `x = u²·s` and the helix
+//! functions `f₂, f₃` of [`super::kinematics`],
+//!
+//! ```text
+//! V(u, e) = u·e + u²·f₂(x)·q×e + u³·f₃(x)·(q·(q·e) − s·e)   ( = u·J_l(u·q)·e )
+//! ```
+//!
+//! is both the position `P(u) = V(u, e₀)` and the angular derivatives `ω_a = V(ℓ, e_a)` of the
+//! rotation `E = exp(ℓK) = I + ℓ·f₁(x)·K + ℓ²·f₂(x)·(q qᵀ − s·I)`: `[ω_a]× = ∂_aE·Eᵀ` is the left
+//! Jacobian of the exponential map of SO(3) applied to `ℓ·e_a` (so `P(ℓ) = ω₀`). Each is a sum
+//! of scalar functions of `s` times polynomials of degree ≤ 2 in `q`; the scalar functions are
+//! differentiated by the chain rule from `fₘ′ = (m·fₘ₊₂ − fₘ₊₁)/2` and the products by Leibniz's
+//! rule ([`Partials`]). The nested-dual [`super::kinematics::Local`] is the tested reference.
+
+use super::kinematics::{helix_values, M3};
+
+type V = [f64; 3];
+
+/// A scalar function of the element's `q` with the partials the frames need: value `v`,
+/// gradient `g_b = ∂_b`, Hessian `h_ab = ∂_a∂_b`, and along the velocity `v`: `t = D_v`,
+/// `tt = D_v²`, `gt_b = ∂_b D_v`, `gtt_b = ∂_b D_v²`.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Partials {
+    pub v: f64,
+    pub g: V,
+    pub h: M3<f64>,
+    pub t: f64,
+    pub tt: f64,
+    pub gt: V,
+    pub gtt: V,
+}
+
+impl Partials {
+    /// The constant `c`.
+    pub fn cst(c: f64) -> Partials {
+        Partials { v: c, ..Partials::default() }
+    }
+
+    /// The coordinate `q_b` (value `q`, moving at `v`).
+    pub fn coordinate(q: f64, b: usize, v: f64) -> Partials {
+        let mut p = Partials { v: q, t: v, ..Partials::default() };
+        p.g[b] = 1.0;
+        p
+    }
+
+    /// `s = |q|²` from the coordinates `q` and velocity `v`.
+    pub fn norm2(q: &V, v: &V) -> Partials {
+        let dot = |a: &V, b: &V| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+        let mut h = [[0.0; 3]; 3];
+        for (a, row) in h.iter_mut().enumerate() {
+            row[a] = 2.0;
+        }
+        Partials { v: dot(q, q), g: q.map(|x| 2.0 * x), h, t: 2.0 * dot(q, v), tt: 2.0 * dot(v, v), gt: v.map(|x| 2.0 * x), gtt: [0.0; 3] }
+    }
+
+    /// `φ(self)` from `φ, φ′, φ″, φ‴` at the value (chain rule).
+    pub fn compose(&self, phi: [f64; 4]) -> Partials {
+        let [p0, p1, p2, p3] = phi;
+        let s = self;
+        let mut out = Partials { v: p0, t: p1 * s.t, tt: p2 * s.t * s.t + p1 * s.tt, ..Partials::default() };
+        for a in 0..3 {
+            out.g[a] = p1 * s.g[a];
+            out.gt[a] = p2 * s.g[a] * s.t + p1 * s.gt[a];
+            out.gtt[a] = p3 * s.g[a] * s.t * s.t + p2 * (2.0 * s.gt[a] * s.t + s.g[a] * s.tt) + p1 * s.gtt[a];
+            for b in 0..3 {
+                out.h[a][b] = p2 * s.g[a] * s.g[b] + p1 * s.h[a][b];
+            }
+        }
+        out
+    }
+
+    /// `self·o` (Leibniz).
+    pub fn mul(&self, o: &Partials) -> Partials {
+        let (x, y) = (self, o);
+        let mut out = Partials { v: x.v * y.v, t: x.t * y.v + x.v * y.t, tt: x.tt * y.v + 2.0 * x.t * y.t + x.v * y.tt, ..Partials::default() };
+        for b in 0..3 {
+            out.g[b] = x.g[b] * y.v + x.v * y.g[b];
+            out.gt[b] = x.gt[b] * y.v + x.t * y.g[b] + x.g[b] * y.t + x.v * y.gt[b];
+            out.gtt[b] = x.gtt[b] * y.v + x.tt * y.g[b] + 2.0 * (x.gt[b] * y.t + x.t * y.gt[b]) + x.g[b] * y.tt + x.v * y.gtt[b];
+            for a in 0..3 {
+                out.h[a][b] = x.h[a][b] * y.v + x.g[a] * y.g[b] + x.g[b] * y.g[a] + x.v * y.h[a][b];
+            }
+        }
+        out
+    }
+
+    /// `self + s·o`.
+    pub fn add_scaled(&self, s: f64, o: &Partials) -> Partials {
+        let mut out = *self;
+        out.v += s * o.v;
+        out.t += s * o.t;
+        out.tt += s * o.tt;
+        for b in 0..3 {
+            out.g[b] += s * o.g[b];
+            out.gt[b] += s * o.gt[b];
+            out.gtt[b] += s * o.gtt[b];
+            for a in 0..3 {
+                out.h[a][b] += s * o.h[a][b];
+            }
+        }
+        out
+    }
+}
+
+/// `[fₘ, fₘ′, fₘ″, fₘ‴](x)` for `m = 1, 2, 3` (derivatives in `x`), by `fₘ′ = (m·fₘ₊₂ − fₘ₊₁)/2`
+/// applied three times to `f₁ … f₉`.
+pub fn helix_derivatives(x: f64) -> [[f64; 4]; 3] {
+    // d[k][m−1] = fₘ⁽ᵏ⁾ for m = 1 ..= 9 − 2k
+    let mut d = [[0.0f64; 9]; 4];
+    helix_values(x, &mut d[0]);
+    for k in 1..4 {
+        for m in 1..=9 - 2 * k {
+            d[k][m - 1] = 0.5 * (m as f64 * d[k - 1][m + 1] - d[k - 1][m]);
+        }
+    }
+    [0, 1, 2].map(|m| [d[0][m], d[1][m], d[2][m], d[3][m]])
+}
+
+/// One element `q` moving at `v`: the coordinates, `s = |q|²`, and what `V` needs of them.
+pub struct Element {
+    pub q: [Partials; 3],
+    pub s: Partials,
+}
+
+impl Element {
+    pub fn new(q: &V, v: &V) -> Element {
+        Element { q: [0, 1, 2].map(|b| Partials::coordinate(q[b], b, v[b])), s: Partials::norm2(q, v) }
+    }
+
+    /// `u²·f₂(u²s)` and `u³·f₃(u²s)` as functions of `q`.
+    fn coefficients(&self, u: f64) -> (Partials, Partials) {
+        let f = helix_derivatives(u * u * self.s.v);
+        let u2 = u * u;
+        let scaled = |m: usize, k: i32| {
+            let p = u.powi(k);
+            [f[m][0] * p, f[m][1] * p * u2, f[m][2] * p * u2 * u2, f[m][3] * p * u2 * u2 * u2]
+        };
+        (self.s.compose(scaled(1, 2)), self.s.compose(scaled(2, 3)))
+    }
+
+    /// `V(u, e_a)` for `a = 0 .. A` (same `u`, one evaluation of the helix functions), into `out`.
+    pub fn v_fn(&self, u: f64, out: &mut [[Partials; 3]]) {
+        let (c2, c3) = self.coefficients(u);
+        let q = &self.q;
+        for (a, va) in out.iter_mut().enumerate() {
+            // (q × e_a)_i = q_j·δ_ka − q_k·δ_ja (i, j, k cyclic) and q_i·q_a − s·δ_ia
+            for (i, o) in va.iter_mut().enumerate() {
+                let (j, k) = ((i + 1) % 3, (i + 2) % 3);
+                let mut dbl = q[i].mul(&q[a]);
+                if i == a {
+                    dbl = dbl.add_scaled(-1.0, &self.s);
+                }
+                *o = c3.mul(&dbl);
+                if k == a {
+                    *o = o.add_scaled(1.0, &c2.mul(&q[j]));
+                }
+                if j == a {
+                    *o = o.add_scaled(-1.0, &c2.mul(&q[k]));
+                }
+                if i == a {
+                    o.v += u;
+                }
+            }
+        }
+    }
+
+    /// `E = exp(ℓ·K)` with its first two rates along `v`, `[E, D_vE, D_v²E]`, from the
+    /// angular derivatives `omega` (`V(ℓ, e_a)` of this element): `∂_aE = [ω_a]×·E` gives
+    /// `D_vE = [W]×·E` and `D_v²E = [Ẇ]×·E + [W]×·D_vE` with `W = Σ_a v_a·ω_a`, `Ẇ = Σ_a v_a·D_vω_a`.
+    pub fn rotation(&self, ell: f64, omega: &[[Partials; 3]; 3]) -> [M3<f64>; 3] {
+        let s = self.s.v;
+        let mut f = [0.0; 2];
+        helix_values(ell * ell * s, &mut f);
+        let (a, b) = (ell * f[0], ell * ell * f[1]);
+        let q = self.q.map(|c| c.v);
+        let v = self.q.map(|c| c.t);
+        let k = skew(&q);
+        let mut e = [[0.0; 3]; 3];
+        for r in 0..3 {
+            for c in 0..3 {
+                let k2 = q[r] * q[c] - if r == c { s } else { 0.0 };
+                e[r][c] = a * k[r][c] + b * k2 + if r == c { 1.0 } else { 0.0 };
+            }
+        }
+        let (mut w, mut wd) = ([0.0; 3], [0.0; 3]);
+        for (ax, om) in omega.iter().enumerate() {
+            for i in 0..3 {
+                w[i] += v[ax] * om[i].v;
+                wd[i] += v[ax] * om[i].t;
+            }
+        }
+        let e1 = mat_mul(&skew(&w), &e);
+        let mut e2 = mat_mul(&skew(&wd), &e);
+        let we1 = mat_mul(&skew(&w), &e1);
+        for r in 0..3 {
+            for c in 0..3 {
+                e2[r][c] += we1[r][c];
+            }
+        }
+        [e, e1, e2]
+    }
+}
+
+/// `[x]×`.
+fn skew(x: &V) -> M3<f64> {
+    [[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]]
+}
+
+fn mat_mul(a: &M3<f64>, b: &M3<f64>) -> M3<f64> {
+    let mut out = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for c in 0..3 {
+            out[i][c] = a[i][0] * b[0][c] + a[i][1] * b[1][c] + a[i][2] * b[2][c];
+        }
+    }
+    out
+}
