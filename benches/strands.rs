@@ -1,7 +1,7 @@
 //! One implicit step of Super-Helix strands (`strand kind=super-helix`): 100 independent strands ×
 //! 10 elements (semi-implicit and backward Euler), the cost of one strand against the element count
 //! (5, 10, 20, 40), and the split of one strand's step into mass matrix, forces, Jacobians and
-//! factorisation. Run: `cargo bench --bench strands`. The fields of a strand share one
+//! factorisation (`auto`: block-lu, against sparse-lu). Run: `cargo bench --bench strands`. The fields of a strand share one
 //! [`Frames`] pass per state `(q, q̇)`, so "forces" and "jacobians" repeat at one state measure
 //! the sums and products after that pass; "frames-update" is the pass itself (once per state).
 //! The step benches alternate between two states so that these per-state caches miss as in a run.
@@ -104,6 +104,10 @@ fn bench_strands(c: &mut Criterion) {
     ws.asm.eval_jacobians(&m, &s.y, &s.v, 0.0);
     ws.asm.assemble(1.0, 1e-3, 1e-6);
     g.bench_function("factorisation", |b| b.iter(|| ws.solver.factor(black_box(&ws.asm.system)).unwrap()));
+    // The same factorisation by sparse LU (the automatic choice before block-lu), for an A/B.
+    let mut lu = pbm_testbed::solvers::by_name("sparse-lu", false).unwrap();
+    lu.analyze(&ws.asm.system).unwrap();
+    g.bench_function("factorisation-sparse-lu", |b| b.iter(|| lu.factor(black_box(&ws.asm.system)).unwrap()));
     g.finish();
 }
 

@@ -55,8 +55,8 @@ fn steps_allocate_nothing_after_the_first() {
     for (label, m) in &cases {
         let m = &*m;
         for &name in &integrators::NAMES {
-            for solver in ["auto", "dense-lu", "sparse-cholesky", "sparse-lu", "cg", "filtered-pcg"] {
-                if m.ndof() > 300 && solver == "dense-lu" {
+            for solver in ["auto", "dense-lu", "block-lu", "sparse-cholesky", "sparse-lu", "cg", "filtered-pcg"] {
+                if m.ndof() > 300 && (solver == "dense-lu" || solver == "block-lu") {
                     continue;
                 }
                 let integ = integrators::by_name(name, NewtonSettings::default()).unwrap();

@@ -463,3 +463,38 @@ fn explicit_euler_on_a_straight_super_helix_is_a_typed_singular_mass_error() {
     si.prepare(&m, &mut ws).unwrap();
     assert!(si.step(&m, &mut State::initial(&m), 1e-4, &mut ws).is_ok());
 }
+
+#[test]
+fn block_lu_steps_equal_sparse_lu_steps_on_independent_strands() {
+    // Two exact solvers of the same systems (block-lu assembled in place, the automatic choice;
+    // sparse-lu through the CSC matrix): states after 20 steps agree to round-off, relative to
+    // each state vector's largest entry (measured 2e-14; 1e-11 leaves room for other pivot
+    // orders of systems with condition numbers ~1e4; a wrong slot or pivot gives O(1)).
+    use pbm_testbed::integrators::{self, NewtonSettings, State, Workspace};
+    let m = build(&[("elements", "4".into()), ("strands", "3".into()), ("curvature", "30".into()), ("torsion", "10".into()), ("damping", "0.2".into())]);
+    let mut worst = 0.0f64;
+    for name in ["semi-implicit", "backward-euler"] {
+        let integ = integrators::by_name(name, NewtonSettings::default()).unwrap();
+        let mut states = Vec::new();
+        for solver in ["auto", "block-lu", "sparse-lu"] {
+            let mut ws = Workspace::new(&m, solver).unwrap();
+            assert_eq!(ws.solver.name(), if solver == "sparse-lu" { "sparse-lu" } else { "block-lu" });
+            integ.prepare(&m, &mut ws).unwrap();
+            let mut s = State::initial(&m);
+            s.y.iter_mut().enumerate().for_each(|(i, q)| *q = [10.0, 0.0, 30.0][i % 3]);
+            for _ in 0..20 {
+                integ.step(&m, &mut s, 1e-3, &mut ws).unwrap();
+            }
+            states.push(s);
+        }
+        for s in &states[1..] {
+            for (a, b) in [(&states[0].y, &s.y), (&states[0].v, &s.v)] {
+                let scale = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                let err = a.iter().zip(b.iter()).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+                worst = worst.max(err / scale);
+                assert!(err <= 1e-11 * scale, "{name}: {err:.2e} of {scale:.2e}");
+            }
+        }
+    }
+    println!("block-lu vs sparse-lu after 20 steps: worst relative difference {worst:.1e}");
+}

@@ -5,6 +5,7 @@
 //! allocated after `analyze`.
 
 pub mod banded_cholesky;
+pub mod block_lu;
 pub mod cg;
 pub mod dense_lu;
 pub mod filtered_pcg;
@@ -78,13 +79,14 @@ pub trait LinearSolver: Send {
 pub const NO_SLOT: usize = usize::MAX;
 
 /// The linear solvers by name; `auto` picks one from the system's size and symmetry.
-pub const NAMES: [&str; 7] = ["auto", "dense-lu", "banded-cholesky", "sparse-cholesky", "sparse-lu", "cg", "filtered-pcg"];
+pub const NAMES: [&str; 8] = ["auto", "dense-lu", "block-lu", "banded-cholesky", "sparse-cholesky", "sparse-lu", "cg", "filtered-pcg"];
 
 /// One line per solver for `pbm list`.
 pub fn descriptions() -> Vec<(&'static str, &'static str)> {
     vec![
-        ("auto", "symmetric: banded-cholesky when the band is narrow (n·b² < 50·nnz), else sparse-cholesky (nested dissection from 5000 unknowns), either falling back to sparse-lu if not positive definite; otherwise sparse-lu; dense-lu up to 8 unknowns"),
+        ("auto", "symmetric: banded-cholesky when the band is narrow (n·b² < 50·nnz), else sparse-cholesky (nested dissection from 5000 unknowns), either falling back to sparse-lu if not positive definite; otherwise block-lu when block-diagonal with dense blocks (≤ 128 unknowns each, Σb² ≤ 2·nnz), else sparse-lu; dense-lu up to 8 unknowns"),
         ("dense-lu", "dense LU with partial pivoting (faer); for small systems"),
+        ("block-lu", "dense LU with partial pivoting of each diagonal block of a block-diagonal system (independent Super-Helix strands), assembled in place"),
         ("banded-cholesky", "square-root-free Cholesky LDLᵀ of the band in the natural ordering, O(n·b²); chains and other narrow-band SPD systems"),
         ("sparse-cholesky", "faer sparse Cholesky LLᵀ, symbolic analysis reused across steps; symmetric positive definite systems"),
         ("sparse-lu", "faer sparse LU with partial pivoting, symbolic analysis reused across steps"),
@@ -107,6 +109,7 @@ pub fn by_name(name: &str, symmetric: bool) -> Result<Box<dyn LinearSolver>> {
     validate_name(name)?;
     Ok(match name {
         "dense-lu" => Box::new(dense_lu::DenseLu::default()),
+        "block-lu" => Box::new(block_lu::BlockLu::default()),
         "banded-cholesky" => Box::new(banded_cholesky::BandedCholesky::default()),
         "sparse-cholesky" => Box::new(sparse_cholesky::SparseCholesky::default()),
         "sparse-lu" => Box::new(sparse_lu::SparseLu::default()),
@@ -123,7 +126,9 @@ pub const ND_MIN_UNKNOWNS: usize = 5000;
 
 /// The automatic choice, made in `analyze` from the pattern: dense LU for tiny systems; for
 /// symmetric ones banded Cholesky when the band is narrow (`n·b² < 50·nnz`: a chain), else
-/// sparse Cholesky, either with a fallback to sparse LU; sparse LU otherwise.
+/// sparse Cholesky, either with a fallback to sparse LU; otherwise block LU when the matrix is
+/// block-diagonal with small dense blocks ([`dense_blocks`]: independent Super-Helix strands),
+/// sparse LU for the rest.
 #[derive(Default)]
 pub struct Auto {
     symmetric: bool,
@@ -145,6 +150,8 @@ impl LinearSolver for Auto {
             Box::new(CholeskyOrLu::new(Box::new(SparseCholesky::with(Ordering::NestedDissection, Variant::Auto))))
         } else if self.symmetric {
             Box::new(CholeskyOrLu::new(Box::new(sparse_cholesky::SparseCholesky::default())))
+        } else if dense_blocks(a) {
+            Box::new(block_lu::BlockLu::default())
         } else {
             Box::new(sparse_lu::SparseLu::default())
         };
@@ -170,6 +177,15 @@ impl LinearSolver for Auto {
     fn factor_direct(&mut self) -> Result<bool> {
         self.inner.as_mut().expect("analyze before factor").factor_direct()
     }
+}
+
+/// Whether `a` is block-diagonal with dense blocks of at most 128 unknowns (their dense storage
+/// `Σ b²` at most twice the entries: at least half full): [`block_lu::BlockLu`] then beats sparse LU (on one
+/// Super-Helix strand of 10 elements, a dense 30 × 30 block: see `benches/strands.rs`).
+pub fn dense_blocks(a: &CscMatrix) -> bool {
+    let starts = block_lu::BlockLu::blocks(a);
+    let sizes = || starts.windows(2).map(|w| w[1] - w[0]);
+    sizes().max().unwrap_or(0) <= 128 && sizes().map(|b| b * b).sum::<usize>() <= 2 * a.nnz()
 }
 
 /// Sparse Cholesky that switches to sparse LU for the rest of the run the first time a

@@ -1,0 +1,276 @@
+//! Dense LU with partial pivoting of each diagonal block of a block-diagonal system, `O(Σ b³)`:
+//! the systems of independent Super-Helix strands (one dense `3N × 3N` block per strand,
+//! not symmetric because of the inertia terms).
+//!
+//! `analyze` splits the unknowns into the smallest contiguous ranges that hold every entry of
+//! the pattern (an entry `(r, c)` ties the range `min(r, c) ..= max(r, c)` together), so any
+//! pattern works — one that is not block-diagonal becomes one dense block. Each block is stored
+//! dense, column-major, and the assembly writes straight into it ([`LinearSolver::direct_slots`]).
+//! Per block `P·A = L·U` by the right-looking algorithm (Golub & Van Loan, *Matrix
+//! Computations*, Alg. 3.4.1), then `L·U·x = P·b` by forward and back substitution.
+
+use super::{LinearSolver, SolveInfo};
+use crate::error::{PbmError, Result};
+use crate::sparse::CscMatrix;
+
+const NAME: &str = "block-lu";
+
+/// The blocks, their dense storage, pivots, and the slot of every pattern entry.
+#[derive(Default)]
+pub struct BlockLu {
+    n: usize,
+    /// Block `k` covers unknowns `starts[k] .. starts[k + 1]`; its matrix is at `offsets[k]`.
+    starts: Vec<usize>,
+    offsets: Vec<usize>,
+    values: Vec<f64>,
+    /// Row exchanged with row `i` at step `i` of the block holding unknown `i`.
+    pivots: Vec<usize>,
+    slots: Vec<usize>,
+    factored: bool,
+    analyzed: bool,
+}
+
+impl BlockLu {
+    /// The block ranges of the pattern of `a`: `starts` (with `n` at the end).
+    pub fn blocks(a: &CscMatrix) -> Vec<usize> {
+        let n = a.n;
+        // reach[i]: the farthest unknown tied to i by an entry whose smaller index is i
+        let mut reach: Vec<usize> = (0..n).collect();
+        for c in 0..n {
+            for &r in &a.row_idx[a.col_ptr[c]..a.col_ptr[c + 1]] {
+                let (lo, hi) = (r.min(c), r.max(c));
+                reach[lo] = reach[lo].max(hi);
+            }
+        }
+        let mut starts = vec![0];
+        let mut far = 0;
+        for (i, &r) in reach.iter().enumerate() {
+            far = far.max(r);
+            if far == i {
+                starts.push(i + 1);
+            }
+        }
+        starts
+    }
+
+    /// The largest block of the last `analyze` (0 before).
+    pub fn largest_block(&self) -> usize {
+        self.starts.windows(2).map(|w| w[1] - w[0]).max().unwrap_or(0)
+    }
+
+    fn factor_in_place(&mut self) -> Result<()> {
+        self.factored = false;
+        for k in 0..self.starts.len() - 1 {
+            let (s, b) = (self.starts[k], self.starts[k + 1] - self.starts[k]);
+            let m = &mut self.values[self.offsets[k]..self.offsets[k] + b * b];
+            let piv = &mut self.pivots[s..s + b];
+            for j in 0..b {
+                // pivot: the largest |entry| of column j at or below the diagonal
+                let col = &m[j * b..(j + 1) * b];
+                let mut p = j;
+                for i in j + 1..b {
+                    if col[i].abs() > col[p].abs() {
+                        p = i;
+                    }
+                }
+                let pivot = col[p];
+                if pivot == 0.0 || !pivot.is_finite() {
+                    return Err(PbmError::LinearSolveFailed { solver: NAME, reason: format!("matrix is singular (pivot {} is {pivot})", s + j) });
+                }
+                piv[j] = p;
+                if p != j {
+                    for c in 0..b {
+                        m.swap(c * b + j, c * b + p);
+                    }
+                }
+                let inv = 1.0 / pivot;
+                for x in &mut m[j * b + j + 1..(j + 1) * b] {
+                    *x *= inv;
+                }
+                // trailing update A₂₂ −= l·uᵀ, column by column (contiguous rows)
+                let (left, right) = m.split_at_mut((j + 1) * b);
+                let l = &left[j * b + j + 1..(j + 1) * b];
+                for c in 0..b - j - 1 {
+                    let col = &mut right[c * b..(c + 1) * b];
+                    let u = col[j];
+                    if u != 0.0 {
+                        for (x, &li) in col[j + 1..].iter_mut().zip(l) {
+                            *x -= li * u;
+                        }
+                    }
+                }
+            }
+        }
+        self.factored = true;
+        Ok(())
+    }
+}
+
+impl LinearSolver for BlockLu {
+    fn name(&self) -> &'static str {
+        NAME
+    }
+
+    fn analyze(&mut self, a: &CscMatrix) -> Result<()> {
+        let starts = Self::blocks(a);
+        let mut offsets = Vec::with_capacity(starts.len());
+        let mut total = 0;
+        for w in starts.windows(2) {
+            offsets.push(total);
+            total += (w[1] - w[0]).pow(2);
+        }
+        // block of each unknown
+        let mut block = vec![0; a.n];
+        for (k, w) in starts.windows(2).enumerate() {
+            block[w[0]..w[1]].iter_mut().for_each(|x| *x = k);
+        }
+        let mut slots = Vec::with_capacity(a.nnz());
+        for c in 0..a.n {
+            let k = block[c];
+            let (s, b) = (starts[k], starts[k + 1] - starts[k]);
+            for &r in &a.row_idx[a.col_ptr[c]..a.col_ptr[c + 1]] {
+                slots.push(offsets[k] + (c - s) * b + (r - s));
+            }
+        }
+        *self = BlockLu { n: a.n, starts, offsets, values: vec![0.0; total], pivots: vec![0; a.n], slots, factored: false, analyzed: true };
+        Ok(())
+    }
+
+    fn factor(&mut self, a: &CscMatrix) -> Result<()> {
+        if !self.analyzed {
+            return Err(super::not_analyzed(NAME));
+        }
+        super::check_dim("matrix size", self.n, a.n)?;
+        self.values.iter_mut().for_each(|x| *x = 0.0);
+        for (&slot, &v) in self.slots.iter().zip(&a.values) {
+            self.values[slot] += v;
+        }
+        self.factor_in_place()
+    }
+
+    fn solve(&mut self, _a: &CscMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo> {
+        super::check_solve(NAME, self.n, self.factored, b, x)?;
+        x.copy_from_slice(b);
+        for k in 0..self.starts.len() - 1 {
+            let (s, n) = (self.starts[k], self.starts[k + 1] - self.starts[k]);
+            let m = &self.values[self.offsets[k]..self.offsets[k] + n * n];
+            let xs = &mut x[s..s + n];
+            for (j, &p) in self.pivots[s..s + n].iter().enumerate() {
+                xs.swap(j, p);
+            }
+            // L·y = P·b (unit lower), column oriented
+            for j in 0..n {
+                let yj = xs[j];
+                if yj != 0.0 {
+                    for (xi, &l) in xs[j + 1..].iter_mut().zip(&m[j * n + j + 1..(j + 1) * n]) {
+                        *xi -= l * yj;
+                    }
+                }
+            }
+            // U·x = y
+            for j in (0..n).rev() {
+                xs[j] /= m[j * n + j];
+                let xj = xs[j];
+                for (xi, &u) in xs[..j].iter_mut().zip(&m[j * n..j * n + j]) {
+                    *xi -= u * xj;
+                }
+            }
+        }
+        if x.iter().all(|v| v.is_finite()) {
+            Ok(SolveInfo { iterations: 0 })
+        } else {
+            Err(PbmError::LinearSolveFailed { solver: NAME, reason: "solution is not finite".into() })
+        }
+    }
+
+    fn direct_slots(&self) -> Option<&[usize]> {
+        Some(&self.slots)
+    }
+
+    fn direct_values(&mut self) -> &mut [f64] {
+        &mut self.values
+    }
+
+    fn factor_direct(&mut self) -> Result<bool> {
+        self.factor_in_place().map(|()| true)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A block-diagonal matrix of dense blocks of sizes 3, 1, 4 (not symmetric, needs pivoting:
+    /// zero diagonal entries), as CSC, and its dense copy.
+    fn example() -> (CscMatrix, Vec<Vec<f64>>) {
+        let n = 8;
+        let mut dense = vec![vec![0.0; n]; n];
+        let blocks = [(0usize, 3usize), (3, 1), (4, 4)];
+        for &(s, b) in &blocks {
+            for r in 0..b {
+                for c in 0..b {
+                    dense[s + r][s + c] = if r == c { 0.0 } else { ((r * 7 + c * 3 + s) % 5) as f64 - 1.5 };
+                }
+            }
+        }
+        dense[3][3] = 2.5;
+        let mut pattern = Vec::new();
+        for c in 0..n {
+            for r in 0..n {
+                if blocks.iter().any(|&(s, b)| (s..s + b).contains(&r) && (s..s + b).contains(&c)) {
+                    pattern.push((r, c));
+                }
+            }
+        }
+        let mut a = CscMatrix::from_pattern(n, &pattern);
+        for c in 0..n {
+            for k in a.col_ptr[c]..a.col_ptr[c + 1] {
+                a.values[k] = dense[a.row_idx[k]][c];
+            }
+        }
+        (a, dense)
+    }
+
+    #[test]
+    fn finds_the_blocks_and_solves_with_pivoting() {
+        let (a, dense) = example();
+        assert_eq!(BlockLu::blocks(&a), vec![0, 3, 4, 8]);
+        let mut s = BlockLu::default();
+        s.analyze(&a).unwrap();
+        s.factor(&a).unwrap();
+        let b: Vec<f64> = (0..8).map(|i| (i as f64 * 0.9).sin() + 0.2).collect();
+        let mut x = vec![0.0; 8];
+        s.solve(&a, &b, &mut x).unwrap();
+        for r in 0..8 {
+            let ax: f64 = (0..8).map(|c| dense[r][c] * x[c]).sum();
+            assert!((ax - b[r]).abs() < 1e-13, "row {r}: {ax} vs {}", b[r]);
+        }
+        // the direct path: values written into the slots give the same factors
+        let mut d = BlockLu::default();
+        d.analyze(&a).unwrap();
+        let slots = d.direct_slots().unwrap().to_vec();
+        for (k, &t) in slots.iter().enumerate() {
+            d.direct_values()[t] = a.values[k];
+        }
+        assert!(d.factor_direct().unwrap());
+        let mut y = vec![0.0; 8];
+        d.solve(&a, &b, &mut y).unwrap();
+        assert_eq!(x, y);
+    }
+
+    #[test]
+    fn a_singular_block_is_a_typed_error() {
+        let (mut a, _) = example();
+        // zero the 1×1 block
+        for k in a.col_ptr[3]..a.col_ptr[4] {
+            a.values[k] = 0.0;
+        }
+        let mut s = BlockLu::default();
+        s.analyze(&a).unwrap();
+        let err = s.factor(&a).unwrap_err();
+        assert!(err.to_string().contains("singular"), "{err}");
+        // a chain-like pattern (every unknown tied to the next) is one block
+        let chain: Vec<(usize, usize)> = (0..5).flat_map(|i| [(i, i), (i + 1, i), (i, i + 1)]).filter(|&(r, c)| r < 6 && c < 6).collect();
+        assert_eq!(BlockLu::blocks(&CscMatrix::from_pattern(6, &chain)), vec![0, 6]);
+    }
+}
