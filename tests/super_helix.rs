@@ -498,3 +498,48 @@ fn block_lu_steps_equal_sparse_lu_steps_on_independent_strands() {
     }
     println!("block-lu vs sparse-lu after 20 steps: worst relative difference {worst:.1e}");
 }
+
+#[test]
+fn one_strand_fields_force_equals_the_sum_of_the_separate_fields() {
+    // The model's fused force (one frames pass, one fill with summed point forces) against the
+    // sum of the separate fields: the same terms added in another order (round-off, 1e-13 of the
+    // largest entry); with drag and a tip load, curvatures up to 80/m.
+    use pbm_testbed::super_helix::field::StrandFields;
+    let geom = Geometry { elements: 5, ell: 0.02, line_mass: 1.3e-5 };
+    let n = geom.ndof();
+    let kinds = vec![FieldKind::Gravity { g: 9.81 }, FieldKind::Inertia, FieldKind::Drag { c: 0.7 }, FieldKind::TipLoad { force: [-1e-5, 2e-5, 3e-5] }];
+    let fused = StrandFields::new(kinds.clone(), geom, 0);
+    let max = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    for seed in 0..3u64 {
+        let (q, v) = (random(seed, n, 80.0), random(seed + 11, n, 40.0));
+        let (mut fa, mut ya, mut va) = (vec![0.0; n], vec![0.0; n * n], vec![0.0; n * n]);
+        fused.add_force_and_jacobians(&q, &v, 0.0, &mut fa, &mut ya, &mut va);
+        let (mut fb, mut yb, mut vb) = (vec![0.0; n], vec![0.0; n * n], vec![0.0; n * n]);
+        for &kind in &kinds {
+            let f = SuperHelixField::new(kind, geom, 0);
+            let (mut dy, mut dv) = (vec![0.0; n * n], vec![0.0; n * n]);
+            f.add_force(&q, &v, 0.0, &mut fb);
+            f.jacobians(&q, &v, 0.0, &mut dy, &mut dv);
+            yb.iter_mut().zip(&dy).for_each(|(a, b)| *a += b);
+            if matches!(kind, FieldKind::Inertia | FieldKind::Drag { .. }) {
+                vb.iter_mut().zip(&dv).for_each(|(a, b)| *a += b);
+            }
+        }
+        for (what, a, b) in [("force", &fa, &fb), ("dF/dq", &ya, &yb), ("dF/dq'", &va, &vb)] {
+            let err = a.iter().zip(b.iter()).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+            assert!(err <= 1e-13 * max(b), "{what} seed {seed}: {err:.2e} of {:.2e}", max(b));
+        }
+        // the product override against the triplets'
+        let (x1, x2) = (random(seed + 3, n, 1.0), random(seed + 4, n, 1.0));
+        let mut pattern_y = Vec::new();
+        let mut pattern_v = Vec::new();
+        fused.jacobian_pattern(&mut pattern_y, &mut pattern_v);
+        let (ty, tv) = (pbm_testbed::sparse::TripletsRef { pattern: &pattern_y, values: &ya }, pbm_testbed::sparse::TripletsRef { pattern: &pattern_v, values: &va });
+        let (mut p1, mut p2) = (vec![0.0; n], vec![0.0; n]);
+        fused.add_jacobian_product(ty, tv, 0.3, &x1, &x2, &mut p1);
+        ty.mul_vec_add(0.3, &x1, &mut p2);
+        tv.mul_vec_add(0.3, &x2, &mut p2);
+        let err = p1.iter().zip(&p2).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        assert!(err <= 1e-14 * max(&p2), "product seed {seed}: {err:.2e}");
+    }
+}

@@ -18,7 +18,7 @@ use crate::forces::linear::LinearSpring;
 use crate::forces::Force;
 use crate::model::Model;
 use crate::params::Params;
-use crate::super_helix::field::{FieldKind, SuperHelixField};
+use crate::super_helix::field::{FieldKind, StrandFields};
 use crate::super_helix::kinematics::Geometry;
 use crate::super_helix::mass::SuperHelixMass;
 use std::f64::consts::PI;
@@ -45,13 +45,12 @@ pub fn build(p: &Params) -> Result<Model> {
             let k = stiffness[i % 3];
             forces.push(Box::new(LinearSpring { dof: o + i, k, c: eta * k, rest: rest[i % 3] }));
         }
-        // The strand's fields share one set of frames: one O(N) pass per state for all of them.
-        let frames = SuperHelixField::frames_for(&geom);
-        forces.push(Box::new(SuperHelixField::sharing(FieldKind::Gravity { g }, geom, o, frames.clone())));
-        forces.push(Box::new(SuperHelixField::sharing(FieldKind::Inertia, geom, o, frames.clone())));
+        // The strand's fields as one force: one O(N) frames pass and one Jacobian fill per state.
+        let mut kinds = vec![FieldKind::Gravity { g }, FieldKind::Inertia];
         if damping > 0.0 {
-            forces.push(Box::new(SuperHelixField::sharing(FieldKind::Drag { c: damping }, geom, o, frames)));
+            kinds.push(FieldKind::Drag { c: damping });
         }
+        forces.push(Box::new(StrandFields::new(kinds, geom, o)));
     }
     let ndof = n * strands;
     let mass = Box::new(SuperHelixMass::new(geom, strands));

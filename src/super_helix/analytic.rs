@@ -52,6 +52,63 @@ fn rot(r: &[[f64; 3]; 3], x: &V) -> V {
     let row = |i: usize| r[i][0] * x[0] + r[i][1] * x[1] + r[i][2] * x[2];
     [row(0), row(1), row(2)]
 }
+fn sub(a: &V, b: &V) -> V {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+fn scale(a: &V, s: f64) -> V {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+/// `A·x`, or `Aᵀ·x` if `transpose`.
+fn mat_t(a: &[[f64; 3]; 3], x: &V, transpose: bool) -> V {
+    if transpose {
+        [0, 1, 2].map(|i| a[0][i] * x[0] + a[1][i] * x[1] + a[2][i] * x[2])
+    } else {
+        rot(a, x)
+    }
+}
+/// `D^k(u × x) = Σ coef·u⁽ᵃ⁾ × x⁽ᵇ⁾` (Leibniz): `(a, b, coef)` for `k = 0, 1, 2`.
+const JET_TERMS: [&[(usize, usize, f64)]; 3] = [&[(0, 0, 1.0)], &[(1, 0, 1.0), (0, 1, 1.0)], &[(2, 0, 1.0), (1, 1, 2.0), (0, 2, 1.0)]];
+
+/// Suffix moments of the points (see [`Frames::sums`]).
+#[derive(Debug, Clone, Copy, Default)]
+struct Moments {
+    /// `Σf`, `Σx×f`, `Σ x fᵀ`, `Σx·f` (all points, the free end included).
+    f: V,
+    xf: V,
+    xft: [[f64; 3]; 3],
+    xdf: f64,
+    /// `Σm`, `Σm·x⁽ᵏ⁾`, `Σm·x⁽ᵏ⁾·x`, `Σm·x x⁽ᵏ⁾ᵀ`.
+    m: f64,
+    x: [V; 3],
+    s: [f64; 3],
+    t: [[[f64; 3]; 3]; 3],
+}
+
+impl Moments {
+    fn add(&mut self, pt: &Point, f: &V) {
+        let x = &pt.x[0];
+        self.f = add(&self.f, f);
+        self.xf = add(&self.xf, &cross(x, f));
+        self.xdf += dot(x, f);
+        for p in 0..3 {
+            for q in 0..3 {
+                self.xft[p][q] += x[p] * f[q];
+            }
+        }
+        let m = pt.mass;
+        self.m += m;
+        for k in 0..3 {
+            axpy(&mut self.x[k], m, &pt.x[k]);
+            self.s[k] += m * dot(&pt.x[k], x);
+            for p in 0..3 {
+                for q in 0..3 {
+                    self.t[k][p][q] += m * x[p] * pt.x[k][q];
+                }
+            }
+        }
+    }
+}
+
 /// The rates of `R·p` from those of a matrix `R` and a vector `p`.
 fn apply(r: &[M3<f64>; 3], p: &Jet) -> Jet {
     let mut out = [rot(&r[0], &p[0]), add(&rot(&r[1], &p[0]), &rot(&r[0], &p[1])), rot(&r[0], &p[2])];
@@ -69,6 +126,7 @@ fn cross_jet(a: &Jet, b: &Jet) -> Jet {
     axpy(&mut out[2], 1.0, &cross(&a[0], &b[2]));
     out
 }
+#[cfg(test)]
 /// The rates `D^k(u × x + c)` of a rigid field from the jets of `u`, `x`, `c`.
 fn rigid_jet(u: &Jet, x: &Jet, c: &Jet) -> Jet {
     let mut out = [add(&cross(&u[0], &x[0]), &c[0]), add(&add(&cross(&u[1], &x[0]), &cross(&u[0], &x[1])), &c[1]), c[2]];
@@ -394,8 +452,82 @@ impl Frames {
         self.jacobians(terms, m, &mut []);
     }
 
-    /// The row and column sums of the module docs, by direct loops over the points (`O(N²)`).
+    /// The row and column sums of the module docs in `O(N)`: a point downstream of dof `d`
+    /// contributes `J_d = w_d × x + c_d`, so its sums over those points are the twist `(w_d, c_d)`
+    /// applied to the suffix moments of the points ([`Moments`]: `Σf, Σx×f, Σx fᵀ, Σx·f, Σm,
+    /// Σm·x⁽ᵏ⁾, Σm·x⁽ᵏ⁾·x, Σm·x x⁽ᵏ⁾ᵀ`) by `a × (w × b) = w·(a·b) − b·(a·w)`; the points of
+    /// the dof's own element are summed directly. Tested equal to [`Frames::sums_by_points`].
     fn sums(&mut self) {
+        let ne = self.geom.elements;
+        let mut mo = Moments::default();
+        for j in (0..ne).rev() {
+            let end = if j + 1 == ne { self.points.len() } else { (j + 1) * QUAD };
+            for b in 0..3 {
+                let dof = &mut self.dofs[3 * j + b];
+                let (w, c) = (dof.w, dof.c);
+                // downstream of element j
+                let mut t = add(&sub(&mat_t(&mo.xft, &w[0], false), &scale(&w[0], mo.xdf)), &cross(&c[0], &mo.f));
+                let rigid = |k: usize| -> V {
+                    // Σ m·D^k(w × x + c) over the suffix
+                    let mut out = scale(&c[k], mo.m);
+                    for (a, bb, coef) in JET_TERMS[k] {
+                        axpy(&mut out, *coef, &cross(&w[*a], &mo.x[*bb]));
+                    }
+                    out
+                };
+                let moment = |k: usize| -> V {
+                    // Σ m·x × D^k(w × x + c) = Σ_{a+b=k} coef·(w⁽ᵃ⁾·S_b − T_bᵀ·w⁽ᵃ⁾) + X × c⁽ᵏ⁾
+                    let mut out = cross(&mo.x[0], &c[k]);
+                    for (a, bb, coef) in JET_TERMS[k] {
+                        let term = sub(&scale(&w[*a], mo.s[*bb]), &mat_t(&mo.t[*bb], &w[*a], true));
+                        axpy(&mut out, *coef, &term);
+                    }
+                    out
+                };
+                let mut g = rigid(0);
+                let (w_gt, u_gt) = ([g, rigid(1), rigid(2)], [moment(0), moment(1), moment(2)]);
+                // Σ m·x⁽ᵏ⁾ × (w × x + c) = w·S_k − T_k·w + X⁽ᵏ⁾ × c
+                let mut l = [0, 1, 2].map(|k| add(&sub(&scale(&w[0], mo.s[k]), &mat_t(&mo.t[k], &w[0], false)), &cross(&mo.x[k], &c[0])));
+                // the element's own points
+                let (mut w_own, mut u_own) = ([[0.0; 3]; 3], [[0.0; 3]; 3]);
+                for (pt, f) in self.points[j * QUAD..end].iter().zip(&self.f[j * QUAD..end]) {
+                    let jd = &pt.g[b];
+                    t = add(&t, &cross(&jd[0], f));
+                    if pt.mass == 0.0 {
+                        continue;
+                    }
+                    let m = pt.mass;
+                    axpy(&mut g, m, &jd[0]);
+                    for k in 0..3 {
+                        axpy(&mut l[k], m, &cross(&pt.x[k], &jd[0]));
+                        axpy(&mut w_own[k], m, &jd[k]);
+                        axpy(&mut u_own[k], m, &cross(&pt.x[0], &jd[k]));
+                    }
+                }
+                dof.t = t;
+                dof.g = g;
+                dof.l = l;
+                dof.w_gt = w_gt;
+                dof.u_gt = u_gt;
+                dof.w_all = [0, 1, 2].map(|k| add(&w_gt[k], &w_own[k]));
+                dof.u_all = [0, 1, 2].map(|k| add(&u_gt[k], &u_own[k]));
+            }
+            // the same-element Hessian's suffix sums (y = x − r_{j+1})
+            let r = self.elements[j].r_end;
+            let rf = cross(&r, &mo.f);
+            let s = sub(&mo.xf, &rf);
+            let y = [0, 1, 2].map(|p| [0, 1, 2].map(|q| mo.xft[p][q] - r[p] * mo.f[q]));
+            self.after[j] = After { f: mo.f, s, y };
+            for (pt, f) in self.points[j * QUAD..end].iter().zip(&self.f[j * QUAD..end]) {
+                mo.add(pt, f);
+            }
+        }
+    }
+
+    /// The row and column sums of the module docs by direct loops over the points (`O(N²)`):
+    /// the reference [`Frames::sums`] is tested against.
+    #[cfg(test)]
+    fn sums_by_points(&mut self) {
         let ne = self.geom.elements;
         for (d, dof) in self.dofs.iter_mut().enumerate() {
             let (i, b) = (d / 3, d % 3);
@@ -524,5 +656,42 @@ mod tests {
             }
         }
         println!("plain vs nested-dual frames: worst relative difference {worst:.1e}");
+    }
+
+    #[test]
+    fn suffix_moment_sums_equal_the_sums_over_points() {
+        // The O(N) sums against the direct O(N²) loops: the same sums regrouped (moments of
+        // absolute positions, |x| ≤ L), so round-off of the largest term of each kind (1e-13 of
+        // it); random point forces, the free end loaded, curvatures up to 80/m.
+        let geom = Geometry { elements: 7, ell: 0.015, line_mass: 1.3e-5 };
+        let n = geom.ndof();
+        let mut worst = 0.0f64;
+        for seed in 0..4u64 {
+            let (q, v) = (random(seed, n, 80.0), random(seed + 50, n, 40.0));
+            let mut a = Frames::new(&geom);
+            a.update(&q, &v);
+            let fr = random(seed + 7, 3 * a.f.len(), 1e-4);
+            for (i, f) in a.f.iter_mut().enumerate() {
+                *f = [fr[3 * i], fr[3 * i + 1], fr[3 * i + 2]];
+            }
+            let mut b = a.clone();
+            a.sums();
+            b.sums_by_points();
+            let rec = |d: &Dof| -> Vec<V> { [d.t, d.g].into_iter().chain(d.l).chain(d.w_gt).chain(d.u_gt).chain(d.w_all).chain(d.u_all).collect() };
+            let norm = |v: &V| dot(v, v).sqrt();
+            let (ra, rb): (Vec<Vec<V>>, Vec<Vec<V>>) = (a.dofs.iter().map(rec).collect(), b.dofs.iter().map(rec).collect());
+            for kind in 0..ra[0].len() {
+                let s = rb.iter().map(|r| norm(&r[kind])).fold(0.0, f64::max);
+                for (x, y) in ra.iter().zip(&rb) {
+                    let err = norm(&sub(&x[kind], &y[kind]));
+                    worst = worst.max(err / s);
+                    assert!(err <= 1e-13 * s, "seed {seed}, kind {kind}: {:?} vs {:?}", x[kind], y[kind]);
+                }
+            }
+            for (x, y) in a.after.iter().zip(&b.after) {
+                assert!(norm(&sub(&x.f, &y.f)) <= 1e-13 * norm(&y.f).max(1e-300) && norm(&sub(&x.s, &y.s)) <= 1e-13 * norm(&y.s).max(1e-300));
+            }
+        }
+        println!("suffix-moment vs per-point sums: worst relative difference {worst:.1e}");
     }
 }

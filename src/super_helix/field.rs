@@ -26,6 +26,7 @@ use super::dual::Dual;
 use super::kinematics::{chain, for_each_point, tip, At, ChainBuf, Geometry, Local};
 use crate::forces::rod_dual::{Scalar, V3};
 use crate::forces::Force;
+use crate::sparse::TripletsRef;
 use std::sync::{Arc, Mutex};
 
 /// `x, ẋ, ẍ_q` along `q̇`.
@@ -118,29 +119,35 @@ impl SuperHelixField {
     /// Write this field's point forces into `fr.f` (at the state of `fr`) and say which
     /// products its Jacobians need.
     fn fill(kind: FieldKind, fr: &mut Frames) -> Terms {
+        fr.f.iter_mut().for_each(|f| *f = [0.0; 3]);
+        Self::add_fill(kind, fr)
+    }
+
+    /// [`Self::fill`], adding to the point forces already in `fr.f`.
+    fn add_fill(kind: FieldKind, fr: &mut Frames) -> Terms {
+        let addv = |f: &mut [f64; 3], x: [f64; 3]| *f = [f[0] + x[0], f[1] + x[1], f[2] + x[2]];
         match kind {
             FieldKind::Gravity { g } => {
                 for (f, p) in fr.f.iter_mut().zip(&fr.points) {
-                    *f = [0.0, 0.0, -g * p.mass];
+                    addv(f, [0.0, 0.0, -g * p.mass]);
                 }
                 Terms { hess: true, dy: [0.0; 3], dv: [0.0; 3] }
             }
             FieldKind::TipLoad { force } => {
-                let last = fr.f.len() - 1;
-                for (i, f) in fr.f.iter_mut().enumerate() {
-                    *f = if i == last { force } else { [0.0; 3] };
+                if let Some(f) = fr.f.last_mut() {
+                    addv(f, force);
                 }
                 Terms { hess: true, dy: [0.0; 3], dv: [0.0; 3] }
             }
             FieldKind::Inertia => {
                 for (f, p) in fr.f.iter_mut().zip(&fr.points) {
-                    *f = p.x[2].map(|c| -p.mass * c);
+                    addv(f, p.x[2].map(|c| -p.mass * c));
                 }
                 Terms { hess: true, dy: [0.0, 0.0, -1.0], dv: [0.0, -2.0, 0.0] }
             }
             FieldKind::Drag { c } => {
                 for (f, p) in fr.f.iter_mut().zip(&fr.points) {
-                    *f = p.x[1].map(|x| -c * p.mass * x);
+                    addv(f, p.x[1].map(|x| -c * p.mass * x));
                 }
                 Terms { hess: true, dy: [0.0, -c, 0.0], dv: [-c, 0.0, 0.0] }
             }
@@ -211,6 +218,114 @@ impl SuperHelixField {
                 }
             }
         }
+    }
+}
+
+/// All the point-force fields of one strand summed as one force: one [`Frames`] pass and one
+/// Jacobian fill for all of them (the Hessian part `H` is linear in the point forces and the
+/// products `Pᵏ` do not depend on them, so the sum of the fields' Jacobians is one fill with the
+/// summed forces and coefficients). Equal to the sum of the separate [`SuperHelixField`]s to
+/// round-off (tested); the model uses it.
+pub struct StrandFields {
+    pub kinds: Vec<FieldKind>,
+    pub geom: Geometry,
+    pub offset: usize,
+    frames: Arc<Mutex<Frames>>,
+}
+
+impl StrandFields {
+    pub fn new(kinds: Vec<FieldKind>, geom: Geometry, offset: usize) -> Self {
+        StrandFields { kinds, geom, offset, frames: SuperHelixField::frames_for(&geom) }
+    }
+
+    /// The summed point forces into `fr.f` and the summed coefficients of the products.
+    fn fill(kinds: &[FieldKind], fr: &mut Frames) -> Terms {
+        let mut total = Terms { hess: false, dy: [0.0; 3], dv: [0.0; 3] };
+        fr.f.iter_mut().for_each(|f| *f = [0.0; 3]);
+        for &kind in kinds {
+            let t = SuperHelixField::add_fill(kind, fr);
+            total.hess |= t.hess;
+            for k in 0..3 {
+                total.dy[k] += t.dy[k];
+                total.dv[k] += t.dv[k];
+            }
+        }
+        total
+    }
+
+    fn has_dfdv(&self) -> bool {
+        self.kinds.iter().any(|k| matches!(k, FieldKind::Inertia | FieldKind::Drag { .. }))
+    }
+}
+
+impl Force for StrandFields {
+    fn name(&self) -> &str {
+        "super-helix fields"
+    }
+
+    fn jacobian_pattern(&self, dfdy: &mut Vec<(usize, usize)>, dfdv: &mut Vec<(usize, usize)>) {
+        let n = self.geom.ndof();
+        for c in 0..n {
+            for r in 0..n {
+                dfdy.push((self.offset + r, self.offset + c));
+                if self.has_dfdv() {
+                    dfdv.push((self.offset + r, self.offset + c));
+                }
+            }
+        }
+    }
+
+    fn add_force(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64]) {
+        let (o, n) = (self.offset, self.geom.ndof());
+        let mut fr = self.frames.lock().unwrap_or_else(|e| e.into_inner());
+        fr.ensure(&y[o..o + n], &v[o..o + n]);
+        Self::fill(&self.kinds, &mut fr);
+        fr.add_generalized(&mut f[o..o + n]);
+    }
+
+    fn jacobians(&self, y: &[f64], v: &[f64], _t: f64, dfdy: &mut [f64], dfdv: &mut [f64]) {
+        let (o, n) = (self.offset, self.geom.ndof());
+        let mut fr = self.frames.lock().unwrap_or_else(|e| e.into_inner());
+        fr.ensure(&y[o..o + n], &v[o..o + n]);
+        let terms = Self::fill(&self.kinds, &mut fr);
+        fr.jacobians(terms, dfdy, dfdv);
+    }
+
+    fn add_force_and_jacobians(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64], dfdy: &mut [f64], dfdv: &mut [f64]) {
+        let (o, n) = (self.offset, self.geom.ndof());
+        let mut fr = self.frames.lock().unwrap_or_else(|e| e.into_inner());
+        fr.ensure(&y[o..o + n], &v[o..o + n]);
+        let terms = Self::fill(&self.kinds, &mut fr);
+        fr.add_generalized(&mut f[o..o + n]);
+        fr.jacobians(terms, dfdy, dfdv);
+    }
+
+    /// The dense column-major blocks times `xy`, `xv` (one pass per column).
+    fn add_jacobian_product(&self, dfdy: TripletsRef<'_>, dfdv: TripletsRef<'_>, s: f64, xy: &[f64], xv: &[f64], out: &mut [f64]) {
+        let (o, n) = (self.offset, self.geom.ndof());
+        let out = &mut out[o..o + n];
+        for (d, col) in dfdy.values.chunks_exact(n).enumerate() {
+            let x = s * xy[o + d];
+            for (r, &a) in out.iter_mut().zip(col) {
+                *r += a * x;
+            }
+        }
+        for (d, col) in dfdv.values.chunks_exact(n).enumerate() {
+            let x = s * xv[o + d];
+            for (r, &a) in out.iter_mut().zip(col) {
+                *r += a * x;
+            }
+        }
+    }
+
+    fn potential(&self, y: &[f64]) -> Option<f64> {
+        // at rest the fields without a potential (drag) exert no force
+        let fields = self.kinds.iter().map(|&k| SuperHelixField { kind: k, geom: self.geom, offset: self.offset, frames: self.frames.clone() });
+        Some(fields.filter_map(|f| f.potential(y)).sum())
+    }
+
+    fn symmetric(&self) -> bool {
+        self.kinds.iter().all(|k| matches!(k, FieldKind::Gravity { .. } | FieldKind::TipLoad { .. }))
     }
 }
 
