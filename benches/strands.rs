@@ -11,6 +11,7 @@ use pbm_testbed::integrators::{self, NewtonSettings, State, Workspace};
 use pbm_testbed::models;
 use pbm_testbed::super_helix::analytic::Frames;
 use pbm_testbed::super_helix::kinematics::{mass_matrix, MassBuf};
+use pbm_testbed::super_helix::mass::{mass_matrix_by_twists, TwistBuf};
 use std::hint::black_box;
 
 /// The natural helix of the bench strands (1/m).
@@ -90,6 +91,9 @@ fn bench_strands(c: &mut Criterion) {
     let mut buf = MassBuf::new(&geom);
     let mut values = vec![0.0; n * n];
     g.bench_function("mass-matrix", |b| b.iter(|| mass_matrix(&geom, black_box(&s.y), &mut buf, &mut values)));
+    // The model's O(N²) mass matrix from the twists (the above, per quadrature point, is O(N³)).
+    let mut tw = TwistBuf::new(&geom);
+    g.bench_function("mass-matrix-by-twists", |b| b.iter(|| mass_matrix_by_twists(&geom, black_box(&s.y), &mut tw, &mut values)));
     let mut frames = Frames::new(&geom);
     g.bench_function("frames-update", |b| b.iter(|| frames.update(black_box(&s.y), &s.v)));
     // The same pass on nested dual numbers (the tested reference), for an A/B under the same load.

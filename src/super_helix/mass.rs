@@ -2,13 +2,210 @@
 //! eq. 9): dense per strand, block-diagonal over independent strands, and configuration dependent.
 //! The last evaluation is cached by the exact bits of `q`, so the implicit stage's repeated
 //! `M(y_lin)·x` products (M frozen at the step's start state) cost one build per step.
+//!
+//! **`O(N²)` by twists** ([`mass_matrix_by_twists`]). With the columns of the chain
+//! ([`super::kinematics`]: `J_d(x) = w_d × x + c_d` downstream of `d`'s element, `g_d = Rᵢ·∂_dP(u)`
+//! on it), `M_ad = Σₚ mₚ·J_a(xₚ)·J_d(xₚ)` for `d` upstream of `a`'s element is
+//! `w_d·L_a + c_d·G_a` with the row sums `G_a = Σ_{p ≥ e_a} m·J_a`, `L_a = Σ m·x × J_a`; for both in
+//! one element it is the own points' `Σ m·g_a·g_d` plus `w_a·U_d + c_a·W_d` over the later points
+//! (`W_d = Σ m·J_d = w_d × X + c_d·Σm`, `U_d = Σ m·x × J_d = w_d·S − T·w_d + X × c_d` from the
+//! suffix moments `X = Σm·x`, `S = Σm·|x|²`, `T = Σm·x xᵀ`). The per-point quadrature
+//! [`super::kinematics::mass_matrix`] (`O(N³)`) is the reference it is tested against.
 
-use super::kinematics::{mass_matrix, Geometry, MassBuf};
+use super::kinematics::{helix_values, Geometry, M3, QUAD};
+#[cfg(test)]
+use super::kinematics::{mass_matrix, MassBuf};
 use crate::mass::Mass;
 use std::sync::Mutex;
 
+type V = [f64; 3];
+
+fn dot(a: &V, b: &V) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+fn cross(a: &V, b: &V) -> V {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+fn rot(r: &M3<f64>, x: &V) -> V {
+    let row = |i: usize| r[i][0] * x[0] + r[i][1] * x[1] + r[i][2] * x[2];
+    [row(0), row(1), row(2)]
+}
+
+/// `V(u, e_a) = u·e_a + C·q×e_a + D·(q·q_a − s·e_a)` (`C = u²f₂(u²s)`, `D = u³f₃(u²s)`, see
+/// [`super::local`]) and its gradient `∂_bV = 2q_b·(C′·q×e_a + D′·(q·q_a − s·e_a)) + C·e_b×e_a +
+/// D·(e_b·q_a + q·δ_ab − 2q_b·e_a)` (`′ = d/ds`): the position `P(u) = V(u, e₀)` and the angular
+/// derivatives `ω_a = V(ℓ, e_a)` with the first derivatives the mass matrix needs.
+fn v_first(u: f64, q: &V, a: usize) -> (V, [V; 3]) {
+    v_first_axes(u, q, [a])[0]
+}
+
+/// [`v_first`] for several axes at one `u` (one evaluation of the helix functions).
+fn v_first_axes<const A: usize>(u: f64, q: &V, axes: [usize; A]) -> [(V, [V; 3]); A] {
+    let s = dot(q, q);
+    let x = u * u * s;
+    let mut f = [0.0; 5];
+    helix_values(x, &mut f);
+    // f₂′ = (2f₄ − f₃)/2, f₃′ = (3f₅ − f₄)/2
+    let (u2, u3) = (u * u, u * u * u);
+    let (c, d) = (u2 * f[1], u3 * f[2]);
+    let (c1, d1) = (u2 * u2 * 0.5 * (2.0 * f[3] - f[2]), u3 * u2 * 0.5 * (3.0 * f[4] - f[3]));
+    let mut out = [([0.0; 3], [[0.0; 3]; 3]); A];
+    for (o, &a) in out.iter_mut().zip(&axes) {
+        *o = v_axis(u, q, s, (c, d, c1, d1), a);
+    }
+    out
+}
+
+fn v_axis(u: f64, q: &V, s: f64, (c, d, c1, d1): (f64, f64, f64, f64), a: usize) -> (V, [V; 3]) {
+    let mut e = [0.0; 3];
+    e[a] = 1.0;
+    let l = cross(q, &e);
+    let qq = [q[0] * q[a] - s * e[0], q[1] * q[a] - s * e[1], q[2] * q[a] - s * e[2]];
+    // (loops, not `[0, 1, 2].map`: that is not always inlined, and this runs per point)
+    let (mut value, mut grad) = ([0.0; 3], [[0.0; 3]; 3]);
+    for i in 0..3 {
+        value[i] = u * e[i] + c * l[i] + d * qq[i];
+    }
+    for (b, gb) in grad.iter_mut().enumerate() {
+        let mut eb = [0.0; 3];
+        eb[b] = 1.0;
+        let lb = cross(&eb, &e);
+        let dab = if a == b { 1.0 } else { 0.0 };
+        for i in 0..3 {
+            gb[i] = 2.0 * q[b] * (c1 * l[i] + d1 * qq[i]) + c * lb[i] + d * (eb[i] * q[a] + q[i] * dab - 2.0 * q[b] * e[i]);
+        }
+    }
+    (value, grad)
+}
+
+/// Buffers of [`mass_matrix_by_twists`] (allocated once).
+#[derive(Debug, Clone)]
+pub struct TwistBuf {
+    /// Per point: position, own columns `g_b`, mass.
+    x: Vec<V>,
+    g: Vec<[V; 3]>,
+    /// Per dof: the twist `(w, c)`, the row sums `G`, `L` and the later points' `W`, `U`.
+    w: Vec<V>,
+    c: Vec<V>,
+    gs: Vec<V>,
+    ls: Vec<V>,
+    wl: Vec<V>,
+    ul: Vec<V>,
+}
+
+impl TwistBuf {
+    pub fn new(geom: &Geometry) -> Self {
+        let (p, n) = (geom.elements * QUAD, geom.ndof());
+        let z = vec![[0.0; 3]; n];
+        TwistBuf { x: vec![[0.0; 3]; p], g: vec![[[0.0; 3]; 3]; p], w: z.clone(), c: z.clone(), gs: z.clone(), ls: z.clone(), wl: z.clone(), ul: z }
+    }
+}
+
+/// `M(q)` (column-major `3N × 3N`) in `O(N²)` from the chain's twists (module docs); equal to
+/// [`super::kinematics::mass_matrix`] to round-off.
+pub fn mass_matrix_by_twists(geom: &Geometry, q: &[f64], buf: &mut TwistBuf, m: &mut [f64]) {
+    let (ne, n) = (geom.elements, geom.ndof());
+    let mut rm: M3<f64> = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let mut r = [0.0; 3];
+    for j in 0..ne {
+        let qj = [q[3 * j], q[3 * j + 1], q[3 * j + 2]];
+        for k in 0..QUAD {
+            let (p, dp) = v_first(geom.quadrature(k).0, &qj, 0);
+            let rp = rot(&rm, &p);
+            buf.x[j * QUAD + k] = [r[0] + rp[0], r[1] + rp[1], r[2] + rp[2]];
+            buf.g[j * QUAD + k] = [rot(&rm, &dp[0]), rot(&rm, &dp[1]), rot(&rm, &dp[2])];
+        }
+        let ell = geom.ell;
+        let [(p_end, dp_end), (om1, _), (om2, _)] = v_first_axes(ell, &qj, [0, 1, 2]);
+        let rp = rot(&rm, &p_end);
+        let o = [r[0] + rp[0], r[1] + rp[1], r[2] + rp[2]];
+        for a in 0..3 {
+            let omega = [p_end, om1, om2][a];
+            let w = rot(&rm, &omega);
+            let dpa = rot(&rm, &dp_end[a]);
+            let ow = cross(&o, &w);
+            buf.w[3 * j + a] = w;
+            buf.c[3 * j + a] = [dpa[0] + ow[0], dpa[1] + ow[1], dpa[2] + ow[2]];
+        }
+        // E = I + ℓf₁·K + ℓ²f₂·(q qᵀ − s·I)
+        let s = dot(&qj, &qj);
+        let mut f = [0.0; 2];
+        helix_values(ell * ell * s, &mut f);
+        let (a1, b1) = (ell * f[0], ell * ell * f[1]);
+        let kq = [[0.0, -qj[2], qj[1]], [qj[2], 0.0, -qj[0]], [-qj[1], qj[0], 0.0]];
+        let mut e = [[0.0; 3]; 3];
+        for (i, row) in e.iter_mut().enumerate() {
+            for (c, x) in row.iter_mut().enumerate() {
+                *x = a1 * kq[i][c] + b1 * (qj[i] * qj[c] - if i == c { s } else { 0.0 }) + if i == c { 1.0 } else { 0.0 };
+            }
+        }
+        let mut next = [[0.0; 3]; 3];
+        for i in 0..3 {
+            for c in 0..3 {
+                next[i][c] = rm[i][0] * e[0][c] + rm[i][1] * e[1][c] + rm[i][2] * e[2][c];
+            }
+        }
+        rm = next;
+        r = o;
+    }
+    // suffix moments over the points of later elements: Σm, Σm·x, Σm·|x|², Σm·x xᵀ
+    let (mut sm, mut sx, mut ss, mut st) = (0.0, [0.0; 3], 0.0, [[0.0; 3]; 3]);
+    for j in (0..ne).rev() {
+        for b in 0..3 {
+            let d = 3 * j + b;
+            let (w, c) = (buf.w[d], buf.c[d]);
+            let wx = cross(&w, &sx);
+            let wl = [wx[0] + sm * c[0], wx[1] + sm * c[1], wx[2] + sm * c[2]];
+            let tw = rot(&st, &w);
+            let xc = cross(&sx, &c);
+            let ul = [w[0] * ss - tw[0] + xc[0], w[1] * ss - tw[1] + xc[1], w[2] * ss - tw[2] + xc[2]];
+            let (mut gs, mut ls) = (wl, ul);
+            for k in 0..QUAD {
+                let (p, mass) = (j * QUAD + k, geom.quadrature(k).1);
+                let (x, g) = (&buf.x[p], &buf.g[p][b]);
+                let xg = cross(x, g);
+                for i in 0..3 {
+                    gs[i] += mass * g[i];
+                    ls[i] += mass * xg[i];
+                }
+            }
+            (buf.wl[d], buf.ul[d], buf.gs[d], buf.ls[d]) = (wl, ul, gs, ls);
+        }
+        for k in 0..QUAD {
+            let (x, mass) = (buf.x[j * QUAD + k], geom.quadrature(k).1);
+            sm += mass;
+            for i in 0..3 {
+                sx[i] += mass * x[i];
+                for c in 0..3 {
+                    st[i][c] += mass * x[i] * x[c];
+                }
+            }
+            ss += mass * dot(&x, &x);
+        }
+    }
+    // the lower triangle (row a ≥ column d), mirrored
+    for d in 0..n {
+        let i = d / 3;
+        for a in d..n {
+            let j = a / 3;
+            let v = if i < j {
+                dot(&buf.w[d], &buf.ls[a]) + dot(&buf.c[d], &buf.gs[a])
+            } else {
+                let mut v = dot(&buf.w[a], &buf.ul[d]) + dot(&buf.c[a], &buf.wl[d]);
+                for k in 0..QUAD {
+                    let g = &buf.g[j * QUAD + k];
+                    v += geom.quadrature(k).1 * dot(&g[a % 3], &g[d % 3]);
+                }
+                v
+            };
+            m[d * n + a] = v;
+            m[a * n + d] = v;
+        }
+    }
+}
+
 struct Cache {
-    buf: MassBuf,
+    buf: TwistBuf,
     q: Vec<f64>,
     m: Vec<f64>,
     valid: bool,
@@ -24,7 +221,7 @@ pub struct SuperHelixMass {
 impl SuperHelixMass {
     pub fn new(geom: Geometry, strands: usize) -> Self {
         let n = geom.ndof();
-        let cache = (0..strands).map(|_| Cache { buf: MassBuf::new(&geom), q: vec![0.0; n], m: vec![0.0; n * n], valid: false }).collect();
+        let cache = (0..strands).map(|_| Cache { buf: TwistBuf::new(&geom), q: vec![0.0; n], m: vec![0.0; n * n], valid: false }).collect();
         SuperHelixMass { geom, strands, cache: Mutex::new(cache) }
     }
 
@@ -35,7 +232,7 @@ impl SuperHelixMass {
         for (s, c) in guard.iter_mut().enumerate() {
             let q = &y[s * n..(s + 1) * n];
             if !c.valid || c.q.iter().zip(q).any(|(a, b)| a.to_bits() != b.to_bits()) {
-                mass_matrix(&self.geom, q, &mut c.buf, &mut c.m);
+                mass_matrix_by_twists(&self.geom, q, &mut c.buf, &mut c.m);
                 c.q.copy_from_slice(q);
                 c.valid = true;
             }
@@ -87,5 +284,37 @@ impl Mass for SuperHelixMass {
     }
     fn depends_on_state(&self) -> bool {
         true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mass_by_twists_equals_the_quadrature_reference() {
+        // The same quadrature sums regrouped (moments of absolute positions, |x| ≤ L): round-off
+        // of the largest entry (1e-13 of it); straight (q = 0: the series branch, a singular M),
+        // barely curved and curved up to 300/m (both helix-function branches).
+        let geom = Geometry { elements: 6, ell: 0.02, line_mass: 1.3e-5 };
+        let n = geom.ndof();
+        let mut seed = 7u64;
+        let mut worst = 0.0f64;
+        for scale in [0.0, 1e-6, 1.0, 30.0, 80.0, 300.0] {
+            let q: Vec<f64> = (0..n)
+                .map(|_| {
+                    seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    scale * (((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0)
+                })
+                .collect();
+            let (mut a, mut b) = (vec![0.0; n * n], vec![0.0; n * n]);
+            mass_matrix_by_twists(&geom, &q, &mut TwistBuf::new(&geom), &mut a);
+            mass_matrix(&geom, &q, &mut MassBuf::new(&geom), &mut b);
+            let top = b.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            let err = a.iter().zip(&b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+            worst = worst.max(err / top);
+            assert!(err <= 1e-13 * top, "scale {scale}: {err:.2e} of {top:.2e}");
+        }
+        println!("mass by twists vs quadrature: worst relative difference {worst:.1e}");
     }
 }
