@@ -1,7 +1,8 @@
 //! One implicit step of Super-Helix strands (`strand kind=super-helix`): 100 independent strands ×
 //! 10 elements (semi-implicit and backward Euler), the cost of one strand against the element count
-//! (5, 10, 20, 40), and the split of one strand's step into mass matrix, forces, Jacobians and
-//! factorisation (`auto`: block-lu, against sparse-lu). Run: `cargo bench --bench strands`. The fields of a strand share one
+//! (5, 10, 20, 40), and the split of one strand's step into mass matrix, frames pass, Jacobians and
+//! factorisation at each count (the tested reference paths at 10 elements, and sparse LU against
+//! `auto`'s block-lu). Run: `cargo bench --bench strands`. The fields of a strand share one
 //! [`Frames`] pass per state `(q, q̇)`, so "forces" and "jacobians" repeat at one state measure
 //! the sums and products after that pass; "frames-update" is the pass itself (once per state).
 //! The step benches alternate between two states so that these per-state caches miss as in a run.
@@ -81,37 +82,48 @@ fn bench_strands(c: &mut Criterion) {
     for n in [5, 10, 20, 40] {
         step_bench(c, &format!("super-helix-1x{n}"), &strand(n, 1), &["semi-implicit"]);
     }
-    // The split of one semi-implicit step of one strand × 10 elements.
-    let m = strand(10, 1);
+    for n in [5, 10, 20, 40] {
+        split(c, n, n == 10);
+    }
+}
+
+/// The split of one semi-implicit step of one strand of `elements`; with `references`, the
+/// tested reference paths too (A/B under the same load).
+fn split(c: &mut Criterion, elements: usize, references: bool) {
+    let m = strand(elements, 1);
     let s = moving(&m);
     let n = m.ndof();
     let mut ws = Workspace::new(&m, "auto").unwrap();
-    let mut g = c.benchmark_group("super-helix-1x10-split");
+    let mut g = c.benchmark_group(format!("super-helix-1x{elements}-split"));
     let geom = models::strand_super_helix::geometry_of(&m).unwrap();
-    let mut buf = MassBuf::new(&geom);
     let mut values = vec![0.0; n * n];
-    g.bench_function("mass-matrix", |b| b.iter(|| mass_matrix(&geom, black_box(&s.y), &mut buf, &mut values)));
-    // The model's O(N²) mass matrix from the twists (the above, per quadrature point, is O(N³)).
+    // The model's O(N²) mass matrix from the twists.
     let mut tw = TwistBuf::new(&geom);
     g.bench_function("mass-matrix-by-twists", |b| b.iter(|| mass_matrix_by_twists(&geom, black_box(&s.y), &mut tw, &mut values)));
     let mut frames = Frames::new(&geom);
     g.bench_function("frames-update", |b| b.iter(|| frames.update(black_box(&s.y), &s.v)));
-    // The same pass on nested dual numbers (the tested reference), for an A/B under the same load.
-    g.bench_function("frames-update-by-duals", |b| b.iter(|| frames.update_by_duals(black_box(&s.y), &s.v)));
-    frames.update(&s.y, &s.v);
-    // The mass matrix as the products P⁰ of the frames (after an update at this state).
-    g.bench_function("mass-matrix-from-frames", |b| b.iter(|| frames.mass_matrix(black_box(&mut values))));
-    let mut f = vec![0.0; n];
-    g.bench_function("forces", |b| b.iter(|| m.force(black_box(&s.y), &s.v, 0.0, &mut f)));
+    if references {
+        // The O(N³) quadrature per point, the frames on nested dual numbers, the mass as the
+        // frames' products P⁰.
+        let mut buf = MassBuf::new(&geom);
+        g.bench_function("mass-matrix", |b| b.iter(|| mass_matrix(&geom, black_box(&s.y), &mut buf, &mut values)));
+        g.bench_function("frames-update-by-duals", |b| b.iter(|| frames.update_by_duals(black_box(&s.y), &s.v)));
+        frames.update(&s.y, &s.v);
+        g.bench_function("mass-matrix-from-frames", |b| b.iter(|| frames.mass_matrix(black_box(&mut values))));
+        let mut f = vec![0.0; n];
+        g.bench_function("forces", |b| b.iter(|| m.force(black_box(&s.y), &s.v, 0.0, &mut f)));
+    }
     g.bench_function("jacobians", |b| b.iter(|| ws.asm.eval_jacobians(&m, black_box(&s.y), &s.v, 0.0)));
     ws.asm.eval_mass(&m, &s.y);
     ws.asm.eval_jacobians(&m, &s.y, &s.v, 0.0);
     ws.asm.assemble(1.0, 1e-3, 1e-6);
     g.bench_function("factorisation", |b| b.iter(|| ws.solver.factor(black_box(&ws.asm.system)).unwrap()));
-    // The same factorisation by sparse LU (the automatic choice before block-lu), for an A/B.
-    let mut lu = pbm_testbed::solvers::by_name("sparse-lu", false).unwrap();
-    lu.analyze(&ws.asm.system).unwrap();
-    g.bench_function("factorisation-sparse-lu", |b| b.iter(|| lu.factor(black_box(&ws.asm.system)).unwrap()));
+    if references {
+        // The same factorisation by sparse LU (the automatic choice before block-lu).
+        let mut lu = pbm_testbed::solvers::by_name("sparse-lu", false).unwrap();
+        lu.analyze(&ws.asm.system).unwrap();
+        g.bench_function("factorisation-sparse-lu", |b| b.iter(|| lu.factor(black_box(&ws.asm.system)).unwrap()));
+    }
     g.finish();
 }
 

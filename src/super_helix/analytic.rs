@@ -397,49 +397,69 @@ impl Frames {
         let (ne, n) = (self.geom.elements, self.geom.ndof());
         self.sums();
         let with_v = terms.dv.iter().any(|&c| c != 0.0);
+        let hs = if terms.hess { 1.0 } else { 0.0 };
+        let comb = |co: &[f64; 3], x: &Jet| -> V { [0, 1, 2].map(|i| co[0] * x[0][i] + co[1] * x[1][i] + co[2] * x[2][i]) };
         for d in 0..n {
             let (i, b) = (d / 3, d % 3);
-            let col = self.dofs[d];
-            for a in 0..n {
-                let (j, aa) = (a / 3, a % 3);
-                let row = &self.dofs[a];
-                let (h, p) = if i < j {
-                    // d upstream: rigid rotation of J_a by w_d; J_d⁽ᵏ⁾ rigid at every point of J_a.
-                    let (w, c) = (&col.w, &col.c);
-                    let p0 = dot(&w[0], &row.l[0]) + dot(&c[0], &row.g);
-                    let p1 = dot(&w[1], &row.l[0]) + dot(&w[0], &row.l[1]) + dot(&c[1], &row.g);
-                    let p2 = dot(&w[2], &row.l[0]) + 2.0 * dot(&w[1], &row.l[1]) + dot(&w[0], &row.l[2]) + dot(&c[2], &row.g);
-                    (dot(&w[0], &row.t), [p0, p1, p2])
-                } else if i > j {
-                    let (w, c) = (&row.w[0], &row.c[0]);
-                    let p = [0, 1, 2].map(|k| dot(w, &col.u_all[k]) + dot(c, &col.w_all[k]));
-                    (dot(w, &col.t), p)
-                } else {
-                    let (w, c) = (&row.w[0], &row.c[0]);
-                    let mut p = [0, 1, 2].map(|k| dot(w, &col.u_gt[k]) + dot(c, &col.w_gt[k]));
-                    let (el, af) = (&self.elements[j], &self.after[j]);
-                    let mut h = 0.0;
-                    if terms.hess {
-                        let wd = &col.w[0];
-                        let yw = rot(&af.y, wd);
-                        let tr = af.y[0][0] + af.y[1][1] + af.y[2][2];
-                        let z = [yw[0] - tr * wd[0], yw[1] - tr * wd[1], yw[2] - tr * wd[2]];
-                        h = dot(&af.f, &el.ddp_end[aa][b]) + dot(&el.dw[aa][b], &af.s) + dot(w, &z);
-                    }
-                    for (pt, f) in self.points.iter().zip(&self.f).skip(j * QUAD).take(QUAD + usize::from(j + 1 == ne)) {
-                        if terms.hess {
-                            h += dot(f, &pt.ddp[aa][b]);
-                        }
-                        for (k, pk) in p.iter_mut().enumerate() {
-                            *pk += pt.mass * dot(&pt.g[aa][0], &pt.g[b][k]);
-                        }
-                    }
-                    (h, p)
-                };
-                let hy = if terms.hess { h } else { 0.0 };
-                dfdy[d * n + a] = hy + terms.dy[0] * p[0] + terms.dy[1] * p[1] + terms.dy[2] * p[2];
+            let col = &self.dofs[d];
+            let (ry, rv) = (&mut dfdy[d * n..(d + 1) * n], if with_v { &mut dfdv[d * n..(d + 1) * n] } else { &mut [][..] });
+            // Rows a upstream of d's element: Σₖ coₖ·Pᵏ_ad = w_a·(Σₖ coₖ·U⁽ᵏ⁾_d) + c_a·(Σₖ coₖ·W⁽ᵏ⁾_d).
+            let (uy, wy, uv, wv) = (comb(&terms.dy, &col.u_all), comb(&terms.dy, &col.w_all), comb(&terms.dv, &col.u_all), comb(&terms.dv, &col.w_all));
+            for a in 0..3 * i {
+                let (w, c) = (&self.dofs[a].w[0], &self.dofs[a].c[0]);
+                ry[a] = hs * dot(w, &col.t) + dot(w, &uy) + dot(c, &wy);
                 if with_v {
-                    dfdv[d * n + a] = terms.dv[0] * p[0] + terms.dv[1] * p[1] + terms.dv[2] * p[2];
+                    rv[a] = dot(w, &uv) + dot(c, &wv);
+                }
+            }
+            // Rows a downstream: Pᵏ_ad = Σ_{a'+b'=k} coef·w_d⁽ᵃ'⁾·L⁽ᵇ'⁾_a + c_d⁽ᵏ⁾·G_a, so
+            // Σₖ coₖ·Pᵏ = A₀·L⁽⁰⁾ + A₁·L⁽¹⁾ + A₂·L⁽²⁾ + C·G with per-column A_b, C.
+            let (w, c) = (&col.w, &col.c);
+            let lin = |co: &[f64; 3]| -> [V; 4] {
+                let mut a0 = [0.0; 3];
+                let mut a1 = [0.0; 3];
+                for k in 0..3 {
+                    axpy(&mut a0, co[k], &w[k]);
+                }
+                axpy(&mut a1, co[1], &w[0]);
+                axpy(&mut a1, 2.0 * co[2], &w[1]);
+                [a0, a1, scale(&w[0], co[2]), comb(co, c)]
+            };
+            let (ly, lv) = (lin(&terms.dy), lin(&terms.dv));
+            for a in 3 * i + 3..n {
+                let row = &self.dofs[a];
+                ry[a] = hs * dot(&w[0], &row.t) + dot(&ly[0], &row.l[0]) + dot(&ly[1], &row.l[1]) + dot(&ly[2], &row.l[2]) + dot(&ly[3], &row.g);
+                if with_v {
+                    rv[a] = dot(&lv[0], &row.l[0]) + dot(&lv[1], &row.l[1]) + dot(&lv[2], &row.l[2]) + dot(&lv[3], &row.g);
+                }
+            }
+            // The same element.
+            let j = i;
+            for a in 3 * j..3 * j + 3 {
+                let aa = a % 3;
+                let row = &self.dofs[a];
+                let (w, c) = (&row.w[0], &row.c[0]);
+                let mut p = [0, 1, 2].map(|k| dot(w, &col.u_gt[k]) + dot(c, &col.w_gt[k]));
+                let (el, af) = (&self.elements[j], &self.after[j]);
+                let mut h = 0.0;
+                if terms.hess {
+                    let wd = &col.w[0];
+                    let yw = rot(&af.y, wd);
+                    let tr = af.y[0][0] + af.y[1][1] + af.y[2][2];
+                    let z = [yw[0] - tr * wd[0], yw[1] - tr * wd[1], yw[2] - tr * wd[2]];
+                    h = dot(&af.f, &el.ddp_end[aa][b]) + dot(&el.dw[aa][b], &af.s) + dot(w, &z);
+                }
+                for (pt, f) in self.points.iter().zip(&self.f).skip(j * QUAD).take(QUAD + usize::from(j + 1 == ne)) {
+                    if terms.hess {
+                        h += dot(f, &pt.ddp[aa][b]);
+                    }
+                    for (k, pk) in p.iter_mut().enumerate() {
+                        *pk += pt.mass * dot(&pt.g[aa][0], &pt.g[b][k]);
+                    }
+                }
+                ry[a] = hs * h + terms.dy[0] * p[0] + terms.dy[1] * p[1] + terms.dy[2] * p[2];
+                if with_v {
+                    rv[a] = terms.dv[0] * p[0] + terms.dv[1] * p[1] + terms.dv[2] * p[2];
                 }
             }
         }
