@@ -23,6 +23,7 @@
 use super::dual::Dual;
 use super::field::{seed_tv, Tv};
 use super::kinematics::{identity, mat_mul, mat_vec, Geometry, Local, M3, QUAD};
+use super::local::{self, Partials};
 use crate::forces::rod_dual::V3;
 
 type V = [f64; 3];
@@ -46,9 +47,86 @@ fn add(a: &V, b: &V) -> V {
 fn jet(v: &V3<Tv>) -> Jet {
     [v.0.map(|c| c.v.v), v.0.map(|c| c.d[0].v), v.0.map(|c| c.d[0].d[0])]
 }
+// (written out: `[0, 1, 2].map(..)` is not always inlined, and this runs in the inner loops)
 fn rot(r: &[[f64; 3]; 3], x: &V) -> V {
-    [0, 1, 2].map(|i| r[i][0] * x[0] + r[i][1] * x[1] + r[i][2] * x[2])
+    let row = |i: usize| r[i][0] * x[0] + r[i][1] * x[1] + r[i][2] * x[2];
+    [row(0), row(1), row(2)]
 }
+fn sub(a: &V, b: &V) -> V {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+fn scale(a: &V, s: f64) -> V {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+/// `A·x`, or `Aᵀ·x` if `transpose`.
+fn mat_t(a: &[[f64; 3]; 3], x: &V, transpose: bool) -> V {
+    if transpose {
+        [0, 1, 2].map(|i| a[0][i] * x[0] + a[1][i] * x[1] + a[2][i] * x[2])
+    } else {
+        rot(a, x)
+    }
+}
+/// `D^k(u × x) = Σ coef·u⁽ᵃ⁾ × x⁽ᵇ⁾` (Leibniz): `(a, b, coef)` for `k = 0, 1, 2`.
+const JET_TERMS: [&[(usize, usize, f64)]; 3] = [&[(0, 0, 1.0)], &[(1, 0, 1.0), (0, 1, 1.0)], &[(2, 0, 1.0), (1, 1, 2.0), (0, 2, 1.0)]];
+
+/// Suffix moments of the points (see [`Frames::sums`]).
+#[derive(Debug, Clone, Copy, Default)]
+struct Moments {
+    /// `Σf`, `Σx×f`, `Σ x fᵀ`, `Σx·f` (all points, the free end included).
+    f: V,
+    xf: V,
+    xft: [[f64; 3]; 3],
+    xdf: f64,
+    /// `Σm`, `Σm·x⁽ᵏ⁾`, `Σm·x⁽ᵏ⁾·x`, `Σm·x x⁽ᵏ⁾ᵀ`.
+    m: f64,
+    x: [V; 3],
+    s: [f64; 3],
+    t: [[[f64; 3]; 3]; 3],
+}
+
+impl Moments {
+    fn add(&mut self, pt: &Point, f: &V) {
+        let x = &pt.x[0];
+        self.f = add(&self.f, f);
+        self.xf = add(&self.xf, &cross(x, f));
+        self.xdf += dot(x, f);
+        for p in 0..3 {
+            for q in 0..3 {
+                self.xft[p][q] += x[p] * f[q];
+            }
+        }
+        let m = pt.mass;
+        self.m += m;
+        for k in 0..3 {
+            axpy(&mut self.x[k], m, &pt.x[k]);
+            self.s[k] += m * dot(&pt.x[k], x);
+            for p in 0..3 {
+                for q in 0..3 {
+                    self.t[k][p][q] += m * x[p] * pt.x[k][q];
+                }
+            }
+        }
+    }
+}
+
+/// The rates of `R·p` from those of a matrix `R` and a vector `p`.
+fn apply(r: &[M3<f64>; 3], p: &Jet) -> Jet {
+    let mut out = [rot(&r[0], &p[0]), add(&rot(&r[1], &p[0]), &rot(&r[0], &p[1])), rot(&r[0], &p[2])];
+    axpy(&mut out[2], 1.0, &rot(&r[2], &p[0]));
+    axpy(&mut out[2], 2.0, &rot(&r[1], &p[1]));
+    out
+}
+fn add_jet(a: &Jet, b: &Jet) -> Jet {
+    [add(&a[0], &b[0]), add(&a[1], &b[1]), add(&a[2], &b[2])]
+}
+/// The rates of `a × b`.
+fn cross_jet(a: &Jet, b: &Jet) -> Jet {
+    let mut out = [cross(&a[0], &b[0]), add(&cross(&a[1], &b[0]), &cross(&a[0], &b[1])), cross(&a[2], &b[0])];
+    axpy(&mut out[2], 2.0, &cross(&a[1], &b[1]));
+    axpy(&mut out[2], 1.0, &cross(&a[0], &b[2]));
+    out
+}
+#[cfg(test)]
 /// The rates `D^k(u × x + c)` of a rigid field from the jets of `u`, `x`, `c`.
 fn rigid_jet(u: &Jet, x: &Jet, c: &Jet) -> Jet {
     let mut out = [add(&cross(&u[0], &x[0]), &c[0]), add(&add(&cross(&u[1], &x[0]), &cross(&u[0], &x[1])), &c[1]), c[2]];
@@ -179,8 +257,99 @@ impl Frames {
     }
 
     /// The one `O(N)` pass: positions, twists and own columns with their rates along `q̇`, and the
-    /// local second derivatives.
+    /// local second derivatives, in plain `f64` from the element functions of [`super::local`]
+    /// (tested equal to [`Frames::update_by_duals`]).
     pub fn update(&mut self, q: &[f64], v: &[f64]) {
+        self.valid = false;
+        let geom = self.geom;
+        let eye = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        let mut rm: [M3<f64>; 3] = [eye, [[0.0; 3]; 3], [[0.0; 3]; 3]];
+        let mut r: Jet = [[0.0; 3]; 3];
+        // (by index: `p.map` would copy the whole numbers)
+        let parts = |p: &[Partials; 3]| -> Jet { [[p[0].v, p[1].v, p[2].v], [p[0].t, p[1].t, p[2].t], [p[0].tt, p[1].tt, p[2].tt]] };
+        let grad = |p: &[Partials; 3], b: usize| -> Jet {
+            [[p[0].g[b], p[1].g[b], p[2].g[b]], [p[0].gt[b], p[1].gt[b], p[2].gt[b]], [p[0].gtt[b], p[1].gtt[b], p[2].gtt[b]]]
+        };
+        for j in 0..geom.elements {
+            let qj = [q[3 * j], q[3 * j + 1], q[3 * j + 2]];
+            let vj = [v[3 * j], v[3 * j + 1], v[3 * j + 2]];
+            let el = local::Element::new(&qj, &vj);
+            let rv = rm[0];
+            let second = |p: &[Partials; 3]| -> [[V; 3]; 3] {
+                let mut out = [[[0.0; 3]; 3]; 3];
+                for a in 0..3 {
+                    for b in 0..3 {
+                        out[a][b] = rot(&rv, &[p[0].h[a][b], p[1].h[a][b], p[2].h[a][b]]);
+                    }
+                }
+                out
+            };
+            for k in 0..QUAD {
+                let (u, mass) = geom.quadrature(k);
+                let mut pk = [[Partials::default(); 3]];
+                el.v_fn(u, &mut pk);
+                let p = pk[0];
+                self.points[j * QUAD + k] = Point {
+                    element: j,
+                    mass,
+                    x: add_jet(&r, &apply(&rm, &parts(&p))),
+                    g: [apply(&rm, &grad(&p, 0)), apply(&rm, &grad(&p, 1)), apply(&rm, &grad(&p, 2))],
+                    ddp: second(&p),
+                };
+            }
+            // ω_a = V(ℓ, e_a), and P(ℓ) = ω₀
+            let mut omega = [[Partials::default(); 3]; 3];
+            el.v_fn(geom.ell, &mut omega);
+            let p_end = &omega[0];
+            let o = add_jet(&r, &apply(&rm, &parts(p_end)));
+            let dp_end = [apply(&rm, &grad(p_end, 0)), apply(&rm, &grad(p_end, 1)), apply(&rm, &grad(p_end, 2))];
+            let ddp_end = second(p_end);
+            if j + 1 == geom.elements {
+                self.points[geom.elements * QUAD] = Point { element: j, mass: 0.0, x: o, g: dp_end, ddp: ddp_end };
+            }
+            for a in 0..3 {
+                let w = apply(&rm, &parts(&omega[a]));
+                let c = add_jet(&dp_end[a], &cross_jet(&o, &w));
+                self.dofs[3 * j + a].w = w;
+                self.dofs[3 * j + a].c = c;
+            }
+            let mut dw = [[[0.0; 3]; 3]; 3];
+            for a in 0..3 {
+                for b in 0..3 {
+                    dw[a][b] = rot(&rv, &[omega[a][0].g[b], omega[a][1].g[b], omega[a][2].g[b]]);
+                }
+            }
+            self.elements[j] = Element { r_end: o[0], dw, ddp_end };
+            let e = el.rotation(geom.ell, &omega);
+            let mm = |a: &M3<f64>, b: &M3<f64>| -> M3<f64> {
+                let mut out = [[0.0; 3]; 3];
+                for i in 0..3 {
+                    for c in 0..3 {
+                        out[i][c] = a[i][0] * b[0][c] + a[i][1] * b[1][c] + a[i][2] * b[2][c];
+                    }
+                }
+                out
+            };
+            let (r0e0, r1e0, r0e1, r2e0, r1e1, r0e2) = (mm(&rm[0], &e[0]), mm(&rm[1], &e[0]), mm(&rm[0], &e[1]), mm(&rm[2], &e[0]), mm(&rm[1], &e[1]), mm(&rm[0], &e[2]));
+            let comb = |terms: &[(&M3<f64>, f64)]| -> M3<f64> {
+                let mut out = [[0.0; 3]; 3];
+                for (m, s) in terms {
+                    for i in 0..3 {
+                        for c in 0..3 {
+                            out[i][c] += s * m[i][c];
+                        }
+                    }
+                }
+                out
+            };
+            rm = [r0e0, comb(&[(&r1e0, 1.0), (&r0e1, 1.0)]), comb(&[(&r2e0, 1.0), (&r1e1, 2.0), (&r0e2, 1.0)])];
+            r = o;
+        }
+    }
+
+    /// [`Frames::update`] by nested dual numbers ([`Local`] on [`Tv`] and `Dual<f64, 3>`): the
+    /// reference the plain pass is tested against.
+    pub fn update_by_duals(&mut self, q: &[f64], v: &[f64]) {
         self.valid = false;
         let geom = self.geom;
         let mut rm: M3<Tv> = identity();
@@ -228,49 +397,69 @@ impl Frames {
         let (ne, n) = (self.geom.elements, self.geom.ndof());
         self.sums();
         let with_v = terms.dv.iter().any(|&c| c != 0.0);
+        let hs = if terms.hess { 1.0 } else { 0.0 };
+        let comb = |co: &[f64; 3], x: &Jet| -> V { [0, 1, 2].map(|i| co[0] * x[0][i] + co[1] * x[1][i] + co[2] * x[2][i]) };
         for d in 0..n {
             let (i, b) = (d / 3, d % 3);
-            let col = self.dofs[d];
-            for a in 0..n {
-                let (j, aa) = (a / 3, a % 3);
-                let row = &self.dofs[a];
-                let (h, p) = if i < j {
-                    // d upstream: rigid rotation of J_a by w_d; J_d⁽ᵏ⁾ rigid at every point of J_a.
-                    let (w, c) = (&col.w, &col.c);
-                    let p0 = dot(&w[0], &row.l[0]) + dot(&c[0], &row.g);
-                    let p1 = dot(&w[1], &row.l[0]) + dot(&w[0], &row.l[1]) + dot(&c[1], &row.g);
-                    let p2 = dot(&w[2], &row.l[0]) + 2.0 * dot(&w[1], &row.l[1]) + dot(&w[0], &row.l[2]) + dot(&c[2], &row.g);
-                    (dot(&w[0], &row.t), [p0, p1, p2])
-                } else if i > j {
-                    let (w, c) = (&row.w[0], &row.c[0]);
-                    let p = [0, 1, 2].map(|k| dot(w, &col.u_all[k]) + dot(c, &col.w_all[k]));
-                    (dot(w, &col.t), p)
-                } else {
-                    let (w, c) = (&row.w[0], &row.c[0]);
-                    let mut p = [0, 1, 2].map(|k| dot(w, &col.u_gt[k]) + dot(c, &col.w_gt[k]));
-                    let (el, af) = (&self.elements[j], &self.after[j]);
-                    let mut h = 0.0;
-                    if terms.hess {
-                        let wd = &col.w[0];
-                        let yw = rot(&af.y, wd);
-                        let tr = af.y[0][0] + af.y[1][1] + af.y[2][2];
-                        let z = [yw[0] - tr * wd[0], yw[1] - tr * wd[1], yw[2] - tr * wd[2]];
-                        h = dot(&af.f, &el.ddp_end[aa][b]) + dot(&el.dw[aa][b], &af.s) + dot(w, &z);
-                    }
-                    for (pt, f) in self.points.iter().zip(&self.f).skip(j * QUAD).take(QUAD + usize::from(j + 1 == ne)) {
-                        if terms.hess {
-                            h += dot(f, &pt.ddp[aa][b]);
-                        }
-                        for (k, pk) in p.iter_mut().enumerate() {
-                            *pk += pt.mass * dot(&pt.g[aa][0], &pt.g[b][k]);
-                        }
-                    }
-                    (h, p)
-                };
-                let hy = if terms.hess { h } else { 0.0 };
-                dfdy[d * n + a] = hy + terms.dy[0] * p[0] + terms.dy[1] * p[1] + terms.dy[2] * p[2];
+            let col = &self.dofs[d];
+            let (ry, rv) = (&mut dfdy[d * n..(d + 1) * n], if with_v { &mut dfdv[d * n..(d + 1) * n] } else { &mut [][..] });
+            // Rows a upstream of d's element: Σₖ coₖ·Pᵏ_ad = w_a·(Σₖ coₖ·U⁽ᵏ⁾_d) + c_a·(Σₖ coₖ·W⁽ᵏ⁾_d).
+            let (uy, wy, uv, wv) = (comb(&terms.dy, &col.u_all), comb(&terms.dy, &col.w_all), comb(&terms.dv, &col.u_all), comb(&terms.dv, &col.w_all));
+            for a in 0..3 * i {
+                let (w, c) = (&self.dofs[a].w[0], &self.dofs[a].c[0]);
+                ry[a] = hs * dot(w, &col.t) + dot(w, &uy) + dot(c, &wy);
                 if with_v {
-                    dfdv[d * n + a] = terms.dv[0] * p[0] + terms.dv[1] * p[1] + terms.dv[2] * p[2];
+                    rv[a] = dot(w, &uv) + dot(c, &wv);
+                }
+            }
+            // Rows a downstream: Pᵏ_ad = Σ_{a'+b'=k} coef·w_d⁽ᵃ'⁾·L⁽ᵇ'⁾_a + c_d⁽ᵏ⁾·G_a, so
+            // Σₖ coₖ·Pᵏ = A₀·L⁽⁰⁾ + A₁·L⁽¹⁾ + A₂·L⁽²⁾ + C·G with per-column A_b, C.
+            let (w, c) = (&col.w, &col.c);
+            let lin = |co: &[f64; 3]| -> [V; 4] {
+                let mut a0 = [0.0; 3];
+                let mut a1 = [0.0; 3];
+                for k in 0..3 {
+                    axpy(&mut a0, co[k], &w[k]);
+                }
+                axpy(&mut a1, co[1], &w[0]);
+                axpy(&mut a1, 2.0 * co[2], &w[1]);
+                [a0, a1, scale(&w[0], co[2]), comb(co, c)]
+            };
+            let (ly, lv) = (lin(&terms.dy), lin(&terms.dv));
+            for a in 3 * i + 3..n {
+                let row = &self.dofs[a];
+                ry[a] = hs * dot(&w[0], &row.t) + dot(&ly[0], &row.l[0]) + dot(&ly[1], &row.l[1]) + dot(&ly[2], &row.l[2]) + dot(&ly[3], &row.g);
+                if with_v {
+                    rv[a] = dot(&lv[0], &row.l[0]) + dot(&lv[1], &row.l[1]) + dot(&lv[2], &row.l[2]) + dot(&lv[3], &row.g);
+                }
+            }
+            // The same element.
+            let j = i;
+            for a in 3 * j..3 * j + 3 {
+                let aa = a % 3;
+                let row = &self.dofs[a];
+                let (w, c) = (&row.w[0], &row.c[0]);
+                let mut p = [0, 1, 2].map(|k| dot(w, &col.u_gt[k]) + dot(c, &col.w_gt[k]));
+                let (el, af) = (&self.elements[j], &self.after[j]);
+                let mut h = 0.0;
+                if terms.hess {
+                    let wd = &col.w[0];
+                    let yw = rot(&af.y, wd);
+                    let tr = af.y[0][0] + af.y[1][1] + af.y[2][2];
+                    let z = [yw[0] - tr * wd[0], yw[1] - tr * wd[1], yw[2] - tr * wd[2]];
+                    h = dot(&af.f, &el.ddp_end[aa][b]) + dot(&el.dw[aa][b], &af.s) + dot(w, &z);
+                }
+                for (pt, f) in self.points.iter().zip(&self.f).skip(j * QUAD).take(QUAD + usize::from(j + 1 == ne)) {
+                    if terms.hess {
+                        h += dot(f, &pt.ddp[aa][b]);
+                    }
+                    for (k, pk) in p.iter_mut().enumerate() {
+                        *pk += pt.mass * dot(&pt.g[aa][0], &pt.g[b][k]);
+                    }
+                }
+                ry[a] = hs * h + terms.dy[0] * p[0] + terms.dy[1] * p[1] + terms.dy[2] * p[2];
+                if with_v {
+                    rv[a] = terms.dv[0] * p[0] + terms.dv[1] * p[1] + terms.dv[2] * p[2];
                 }
             }
         }
@@ -283,8 +472,82 @@ impl Frames {
         self.jacobians(terms, m, &mut []);
     }
 
-    /// The row and column sums of the module docs, by direct loops over the points (`O(N²)`).
+    /// The row and column sums of the module docs in `O(N)`: a point downstream of dof `d`
+    /// contributes `J_d = w_d × x + c_d`, so its sums over those points are the twist `(w_d, c_d)`
+    /// applied to the suffix moments of the points ([`Moments`]: `Σf, Σx×f, Σx fᵀ, Σx·f, Σm,
+    /// Σm·x⁽ᵏ⁾, Σm·x⁽ᵏ⁾·x, Σm·x x⁽ᵏ⁾ᵀ`) by `a × (w × b) = w·(a·b) − b·(a·w)`; the points of
+    /// the dof's own element are summed directly. Tested equal to [`Frames::sums_by_points`].
     fn sums(&mut self) {
+        let ne = self.geom.elements;
+        let mut mo = Moments::default();
+        for j in (0..ne).rev() {
+            let end = if j + 1 == ne { self.points.len() } else { (j + 1) * QUAD };
+            for b in 0..3 {
+                let dof = &mut self.dofs[3 * j + b];
+                let (w, c) = (dof.w, dof.c);
+                // downstream of element j
+                let mut t = add(&sub(&mat_t(&mo.xft, &w[0], false), &scale(&w[0], mo.xdf)), &cross(&c[0], &mo.f));
+                let rigid = |k: usize| -> V {
+                    // Σ m·D^k(w × x + c) over the suffix
+                    let mut out = scale(&c[k], mo.m);
+                    for (a, bb, coef) in JET_TERMS[k] {
+                        axpy(&mut out, *coef, &cross(&w[*a], &mo.x[*bb]));
+                    }
+                    out
+                };
+                let moment = |k: usize| -> V {
+                    // Σ m·x × D^k(w × x + c) = Σ_{a+b=k} coef·(w⁽ᵃ⁾·S_b − T_bᵀ·w⁽ᵃ⁾) + X × c⁽ᵏ⁾
+                    let mut out = cross(&mo.x[0], &c[k]);
+                    for (a, bb, coef) in JET_TERMS[k] {
+                        let term = sub(&scale(&w[*a], mo.s[*bb]), &mat_t(&mo.t[*bb], &w[*a], true));
+                        axpy(&mut out, *coef, &term);
+                    }
+                    out
+                };
+                let mut g = rigid(0);
+                let (w_gt, u_gt) = ([g, rigid(1), rigid(2)], [moment(0), moment(1), moment(2)]);
+                // Σ m·x⁽ᵏ⁾ × (w × x + c) = w·S_k − T_k·w + X⁽ᵏ⁾ × c
+                let mut l = [0, 1, 2].map(|k| add(&sub(&scale(&w[0], mo.s[k]), &mat_t(&mo.t[k], &w[0], false)), &cross(&mo.x[k], &c[0])));
+                // the element's own points
+                let (mut w_own, mut u_own) = ([[0.0; 3]; 3], [[0.0; 3]; 3]);
+                for (pt, f) in self.points[j * QUAD..end].iter().zip(&self.f[j * QUAD..end]) {
+                    let jd = &pt.g[b];
+                    t = add(&t, &cross(&jd[0], f));
+                    if pt.mass == 0.0 {
+                        continue;
+                    }
+                    let m = pt.mass;
+                    axpy(&mut g, m, &jd[0]);
+                    for k in 0..3 {
+                        axpy(&mut l[k], m, &cross(&pt.x[k], &jd[0]));
+                        axpy(&mut w_own[k], m, &jd[k]);
+                        axpy(&mut u_own[k], m, &cross(&pt.x[0], &jd[k]));
+                    }
+                }
+                dof.t = t;
+                dof.g = g;
+                dof.l = l;
+                dof.w_gt = w_gt;
+                dof.u_gt = u_gt;
+                dof.w_all = [0, 1, 2].map(|k| add(&w_gt[k], &w_own[k]));
+                dof.u_all = [0, 1, 2].map(|k| add(&u_gt[k], &u_own[k]));
+            }
+            // the same-element Hessian's suffix sums (y = x − r_{j+1})
+            let r = self.elements[j].r_end;
+            let rf = cross(&r, &mo.f);
+            let s = sub(&mo.xf, &rf);
+            let y = [0, 1, 2].map(|p| [0, 1, 2].map(|q| mo.xft[p][q] - r[p] * mo.f[q]));
+            self.after[j] = After { f: mo.f, s, y };
+            for (pt, f) in self.points[j * QUAD..end].iter().zip(&self.f[j * QUAD..end]) {
+                mo.add(pt, f);
+            }
+        }
+    }
+
+    /// The row and column sums of the module docs by direct loops over the points (`O(N²)`):
+    /// the reference [`Frames::sums`] is tested against.
+    #[cfg(test)]
+    fn sums_by_points(&mut self) {
         let ne = self.geom.elements;
         for (d, dof) in self.dofs.iter_mut().enumerate() {
             let (i, b) = (d / 3, d % 3);
@@ -342,5 +605,113 @@ trait Zero {
 impl Zero for Tv {
     fn cst0() -> Tv {
         <Tv as crate::forces::rod_dual::Scalar>::cst(0.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn random(seed: u64, n: usize, scale: f64) -> Vec<f64> {
+        let mut s = seed;
+        (0..n)
+            .map(|_| {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                scale * (((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0)
+            })
+            .collect()
+    }
+
+    /// Every vector the frames hold, each with its kind (which field of which record).
+    fn flatten(fr: &Frames) -> Vec<(usize, V)> {
+        let mut out = Vec::new();
+        let mut push = |kind: &mut usize, v: &V| {
+            out.push((*kind, *v));
+            *kind += 1;
+        };
+        for p in &fr.points {
+            let mut k = 0;
+            p.x.iter().chain(p.g.iter().flatten()).chain(p.ddp.iter().flatten()).for_each(|v| push(&mut k, v));
+        }
+        for e in &fr.elements {
+            let mut k = 100;
+            std::iter::once(&e.r_end).chain(e.dw.iter().flatten()).chain(e.ddp_end.iter().flatten()).for_each(|v| push(&mut k, v));
+        }
+        for d in &fr.dofs {
+            let mut k = 200;
+            d.w.iter().chain(&d.c).for_each(|v| push(&mut k, v));
+        }
+        out
+    }
+
+    #[test]
+    fn plain_frames_equal_the_nested_dual_frames() {
+        // Two exact evaluations of the same derivatives (closed-form chain rule and Leibniz against
+        // nested dual numbers): they differ by round-off only. Each kind of vector (positions,
+        // columns, their rates, second derivatives) has its own scale, so the tolerance is relative
+        // to the largest vector of the same kind over the strand (a few tens of ε: 1e-13);
+        // curvatures from 0 (|Ω| → 0: the series branch) and 1e-6 to 300/m (x = ℓ²|q|² up to ~40:
+        // the closed-form branch), velocities up to 50/m/s.
+        let geom = Geometry { elements: 6, ell: 0.02, line_mass: 1.3e-5 };
+        let n = geom.ndof();
+        let mut worst = 0.0f64;
+        for (seed, scale) in [(1u64, 0.0), (2, 1e-6), (3, 1.0), (4, 30.0), (5, 80.0), (6, 300.0)] {
+            let q = random(seed, n, scale);
+            let v = random(seed + 100, n, 50.0);
+            let (mut a, mut b) = (Frames::new(&geom), Frames::new(&geom));
+            a.update(&q, &v);
+            b.update_by_duals(&q, &v);
+            let (fa, fb) = (flatten(&a), flatten(&b));
+            let norm = |v: &V| dot(v, v).sqrt();
+            let scale_of = |kind: usize| fb.iter().filter(|(k, _)| *k == kind).map(|(_, v)| norm(v)).fold(0.0, f64::max);
+            for ((kind, x), (_, y)) in fa.iter().zip(&fb) {
+                let s = scale_of(*kind);
+                let err = norm(&[x[0] - y[0], x[1] - y[1], x[2] - y[2]]);
+                if s == 0.0 {
+                    assert!(err == 0.0, "scale {scale}, kind {kind}: {x:?} vs {y:?}");
+                    continue;
+                }
+                worst = worst.max(err / s);
+                assert!(err <= 1e-13 * s, "scale {scale}, kind {kind}: {x:?} vs {y:?} (of {s:.3e})");
+            }
+        }
+        println!("plain vs nested-dual frames: worst relative difference {worst:.1e}");
+    }
+
+    #[test]
+    fn suffix_moment_sums_equal_the_sums_over_points() {
+        // The O(N) sums against the direct O(N²) loops: the same sums regrouped (moments of
+        // absolute positions, |x| ≤ L), so round-off of the largest term of each kind (1e-13 of
+        // it); random point forces, the free end loaded, curvatures up to 80/m.
+        let geom = Geometry { elements: 7, ell: 0.015, line_mass: 1.3e-5 };
+        let n = geom.ndof();
+        let mut worst = 0.0f64;
+        for seed in 0..4u64 {
+            let (q, v) = (random(seed, n, 80.0), random(seed + 50, n, 40.0));
+            let mut a = Frames::new(&geom);
+            a.update(&q, &v);
+            let fr = random(seed + 7, 3 * a.f.len(), 1e-4);
+            for (i, f) in a.f.iter_mut().enumerate() {
+                *f = [fr[3 * i], fr[3 * i + 1], fr[3 * i + 2]];
+            }
+            let mut b = a.clone();
+            a.sums();
+            b.sums_by_points();
+            let rec = |d: &Dof| -> Vec<V> { [d.t, d.g].into_iter().chain(d.l).chain(d.w_gt).chain(d.u_gt).chain(d.w_all).chain(d.u_all).collect() };
+            let norm = |v: &V| dot(v, v).sqrt();
+            let (ra, rb): (Vec<Vec<V>>, Vec<Vec<V>>) = (a.dofs.iter().map(rec).collect(), b.dofs.iter().map(rec).collect());
+            for kind in 0..ra[0].len() {
+                let s = rb.iter().map(|r| norm(&r[kind])).fold(0.0, f64::max);
+                for (x, y) in ra.iter().zip(&rb) {
+                    let err = norm(&sub(&x[kind], &y[kind]));
+                    worst = worst.max(err / s);
+                    assert!(err <= 1e-13 * s, "seed {seed}, kind {kind}: {:?} vs {:?}", x[kind], y[kind]);
+                }
+            }
+            for (x, y) in a.after.iter().zip(&b.after) {
+                assert!(norm(&sub(&x.f, &y.f)) <= 1e-13 * norm(&y.f).max(1e-300) && norm(&sub(&x.s, &y.s)) <= 1e-13 * norm(&y.s).max(1e-300));
+            }
+        }
+        println!("suffix-moment vs per-point sums: worst relative difference {worst:.1e}");
     }
 }
