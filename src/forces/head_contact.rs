@@ -38,6 +38,14 @@ pub struct HeadContact {
     /// which for light hair nodes at `h = 1/60` happens at sub-millimetre depths (as
     /// [`super::sphere_contact::SphereContact::definite`]). The Jacobian is then not exact.
     pub definite: bool,
+    /// Linearise friction as a viscous damping with its coefficient frozen at the current slip:
+    /// `∂F/∂ẋ = −μ·f_n·P/s` instead of `−μ·f_n·T·P`. The exact Jacobian vanishes along a fast slip
+    /// (`T·u = ε²u/s³`), so one linearised step applies the whole Coulomb impulse `h·μ·f_n`
+    /// explicitly there; for a light hair node that exceeds its momentum by orders of magnitude and
+    /// the slip reverses (measured: curly guides at `h = 1/60` reached 230 m/s). `P/s ⪰ T·P`, so the
+    /// frozen coefficient only adds implicit damping: a step can stop a slip, never reverse it.
+    /// Equal to the exact Jacobian when sticking (`|u| ≪ ε`). The Jacobian is then not exact.
+    pub viscous_friction: bool,
 }
 
 impl HeadContact {
@@ -67,7 +75,7 @@ impl HeadContact {
             + (mu * k / s) * u * n.transpose()
             + (mu * fn_ / r) * tt * (n.dot(&w) * proj + n * u.transpose())
             + mu * fn_ * tt * proj * om.cross_matrix();
-        let kv = -mu * fn_ * tt * proj;
+        let kv = if self.viscous_friction { -(mu * fn_ / s) * proj } else { -mu * fn_ * tt * proj };
         Some((f, kx, kv))
     }
 }
@@ -125,7 +133,7 @@ mod tests {
     #[test]
     fn jacobians_of_the_moving_head_match_finite_differences() {
         let head = Head { radius: 0.1, motion: Motion::Shake, t_start: 0.0 };
-        let c = HeadContact { particles: vec![0, 3, 6], head, radius: 0.102, stiffness: 10.0, friction: 0.4, epsilon: 1e-2, definite: false };
+        let c = HeadContact { particles: vec![0, 3, 6], head, radius: 0.102, stiffness: 10.0, friction: 0.4, epsilon: 1e-2, definite: false, viscous_friction: false };
         let t = 0.37;
         let ctr = head.centre(t);
         // two nodes inside the contact sphere (one sliding fast, one slow), one outside

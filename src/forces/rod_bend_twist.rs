@@ -214,6 +214,10 @@ impl RodBendTwist {
                 v.anchor_director[j] = unit3([u[0] - d * t[0], u[1] - d * t[1], u[2] - d * t[2]]);
                 v.anchor_tangent[j] = t;
             }
+            // the frames at y are unchanged by the move; carry the reference twist's branch
+            let q: [f64; LOCAL] = std::array::from_fn(|k| y[dof(v, k)]);
+            let g = geometry(&q, v);
+            v.ref_twist = g.twist - q[10] + q[9];
         }
     }
 }
@@ -348,6 +352,7 @@ mod tests {
             omega_bar: [[1.0, 0.2], [1.0, -0.2]],
             twist_bar: 0.4,
             voronoi: 0.02,
+            ref_twist: 0.0,
         };
         let q = [0.0, 0.0, 0.0, 0.02, 0.0, 0.0, 0.04, 0.001, 0.0, 0.0, 0.1];
         let qd: [Dual2<LOCAL>; LOCAL] = std::array::from_fn(|k| Dual2::var(q[k], k));

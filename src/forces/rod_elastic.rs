@@ -15,13 +15,17 @@
 //! vertex energy depends on its 11 local unknowns only `(xᵢ₋₁, xᵢ, xᵢ₊₁, θᵢ₋₁, θᵢ)`: the Jacobian is
 //! 11×11 blocks per vertex (banded), exact, symmetric. The reference twist
 //! `m_refᵢ = ∠(P(tᵢ₋₁ → tᵢ)·uⁱ⁻¹, uⁱ)` (signed about `tᵢ`) keeps the energy independent of the
-//! choice of reference frame. Limits: the transport is singular when an edge points opposite to
-//! its anchor tangent, and `m_ref` jumps by `2π` if it crosses `±π` (both far from the rest shape).
+//! choice of reference frame; it is taken on the branch within `π` of [`RodVertex::ref_twist`]
+//! (Bergou et al. update it incrementally for the same reason: with moving anchors the reference
+//! twist accumulates, and an angle wrapped to `(−π, π]` would jump by `2π`, a kick of
+//! `2π·k_t/ℓ̄` on the nearly massless twist). Limit: the transport is singular when an edge
+//! points opposite to its anchor tangent (far from the rest shape).
 //!
 //! Gradient and Hessian come from second-order forward-mode differentiation ([`Dual2`]) of the
 //! energy above (exact to round-off, checked against finite differences in `tests/jacobians.rs`).
 
 use super::rod_dual::{Dual2, Scalar, V3};
+use std::f64::consts::TAU;
 use super::Force;
 
 /// Local unknowns of one vertex: `xᵢ₋₁, xᵢ, xᵢ₊₁` (9) then `θᵢ₋₁, θᵢ`.
@@ -44,6 +48,10 @@ pub struct RodVertex {
     pub twist_bar: f64,
     /// Rest Voronoi length `ℓ̄ᵢ = (|ēᵢ₋₁| + |ēᵢ|)/2` (m).
     pub voronoi: f64,
+    /// The branch of the reference twist: `m_refᵢ` is the angle within `π` of this value (rad).
+    /// 0 for a new rod; moved anchors (time-parallel transport) carry the current, unwrapped
+    /// `m_ref` here, so the reference twist may accumulate beyond `±π` without jumping by `2π`.
+    pub ref_twist: f64,
 }
 
 /// Which energy of the vertex a force term holds.
@@ -83,7 +91,8 @@ pub fn geometry<T: Scalar>(q: &[T; LOCAL], v: &RodVertex) -> VertexGeometry<T> {
         u[j] = transport(&V3::cst(v.anchor_director[j]), &V3::cst(v.anchor_tangent[j]), &t[j]);
     }
     let p = transport(&u[0], &t[0], &t[1]);
-    let m_ref = p.cross(&u[1]).dot(&t[1]).atan2(p.dot(&u[1]));
+    let raw = p.cross(&u[1]).dot(&t[1]).atan2(p.dot(&u[1]));
+    let m_ref = raw - T::cst(TAU * ((raw.value() - v.ref_twist) / TAU).round());
     let mut m1 = u;
     let mut m2 = u;
     for j in 0..2 {
@@ -191,5 +200,37 @@ impl Force for RodElastic {
 
     fn potential(&self, y: &[f64]) -> Option<f64> {
         Some(self.vertices.iter().map(|v| vertex_energy(&Self::local(v, y, |x, _| x), v, self.term)).sum())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two collinear edges whose reference directors differ by `a` about the tangent.
+    fn vertex(a: f64, ref_twist: f64) -> RodVertex {
+        RodVertex {
+            nodes: [0, 3, 6],
+            twists: [9, 10],
+            anchor_tangent: [[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]],
+            anchor_director: [[0.0, 1.0, 0.0], [0.0, a.cos(), a.sin()]],
+            omega_bar: [[0.0; 2]; 2],
+            twist_bar: 0.0,
+            voronoi: 0.02,
+            ref_twist,
+        }
+    }
+
+    #[test]
+    fn the_reference_twist_stays_on_the_branch_of_its_last_value() {
+        let q = [0.0, 0.0, 0.0, 0.02, 0.0, 0.0, 0.04, 0.0, 0.0, 0.0, 0.0];
+        // a new rod (branch 0): the angle in (−π, π]
+        assert!((geometry(&q, &vertex(3.1, 0.0)).twist - 3.1).abs() < 1e-12);
+        assert!((geometry(&q, &vertex(-3.1, 0.0)).twist + 3.1).abs() < 1e-12);
+        // carried past π: −3.1 is read as 2π − 3.1 (no 2π jump of the twist energy)
+        assert!((geometry(&q, &vertex(-3.1, 3.0)).twist - (TAU - 3.1)).abs() < 1e-12);
+        assert!((geometry(&q, &vertex(3.1, 3.0)).twist - 3.1).abs() < 1e-12);
+        // several turns accumulated
+        assert!((geometry(&q, &vertex(0.2, 2.0 * TAU + 0.1)).twist - (2.0 * TAU + 0.2)).abs() < 1e-12);
     }
 }

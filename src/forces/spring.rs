@@ -42,13 +42,26 @@ pub struct Springs {
     springs: Vec<Spring>,
     /// Whether any spring is damped (otherwise `∂F/∂ẏ = 0` and no entries are declared for it).
     damped: bool,
+    /// Drop the negative transverse stiffness of compressed springs, see [`Springs::definite`].
+    definite: bool,
 }
 
 impl Springs {
     /// A named set of springs ("structural springs", ...).
     pub fn new(name: &str, springs: Vec<Spring>) -> Springs {
         let damped = springs.iter().any(|s| s.damping != 0.0);
-        Springs { name: name.to_string(), springs, damped }
+        Springs { name: name.to_string(), springs, damped, definite: false }
+    }
+
+    /// The same springs with a definite `∂F/∂x` (`definite = true`): the transverse term
+    /// `−k·(1 − L/ℓ)·(I − d̂d̂ᵀ)` is dropped while a spring is compressed (`ℓ < L`), which is the
+    /// PSD projection of the spring's stiffness (its transverse eigenvalues are `k·(1 − L/ℓ)`).
+    /// For a stiff, nearly inextensible spring (a rod edge) that term reaches `k·ε` at compressive
+    /// strain `ε`, far above a light node's `m/h²`; kept, it makes `M − h²·∂F/∂x` indefinite.
+    /// The force is unchanged; the Jacobian is then not exact under compression.
+    pub fn definite(mut self, definite: bool) -> Springs {
+        self.definite = definite;
+        self
     }
 
     /// The springs in the set.
@@ -109,7 +122,7 @@ fn spring_force(s: &Spring, y: &[f64], v: &[f64]) -> Option<Vector3<f64>> {
 
 /// Force on end `a` and the blocks `∂F_a/∂x_a`, `∂F_a/∂ẋ_a`.
 #[inline(always)]
-fn spring_terms(s: &Spring, y: &[f64], v: &[f64]) -> Option<(Vector3<f64>, Matrix3<f64>, Matrix3<f64>)> {
+fn spring_terms(s: &Spring, y: &[f64], v: &[f64], definite: bool) -> Option<(Vector3<f64>, Matrix3<f64>, Matrix3<f64>)> {
     let d = position(s.a, y) - position(s.b, y);
     let l = d.norm();
     if l <= f64::MIN_POSITIVE {
@@ -120,7 +133,7 @@ fn spring_terms(s: &Spring, y: &[f64], v: &[f64]) -> Option<(Vector3<f64>, Matri
     let n = d * inv_l;
     let nn = n * n.transpose();
     // −k·[d̂d̂ᵀ + (1 − L/ℓ)·(I − d̂d̂ᵀ)] = −k·(1 − L/ℓ)·I − k·(L/ℓ)·d̂d̂ᵀ
-    let ratio = s.rest * inv_l;
+    let ratio = if definite { (s.rest * inv_l).min(1.0) } else { s.rest * inv_l };
     let mut kx = Matrix3::from_diagonal_element(-s.k * (1.0 - ratio)) - (s.k * ratio) * nn;
     let mut f = -s.k * (l - s.rest) * n;
     let mut kv = Matrix3::zeros();
@@ -171,7 +184,7 @@ impl Springs {
         let mut k = 0;
         for s in &self.springs {
             let blocks = block_count(s);
-            let (fa, kx, kv) = spring_terms(s, y, v).unwrap_or((Vector3::zeros(), Matrix3::zeros(), Matrix3::zeros()));
+            let (fa, kx, kv) = spring_terms(s, y, v, self.definite).unwrap_or((Vector3::zeros(), Matrix3::zeros(), Matrix3::zeros()));
             if let Some(f) = f.as_deref_mut() {
                 add3(f, s.a, fa);
                 add3(f, s.b, -fa);
@@ -215,7 +228,7 @@ impl Springs {
             if l > f64::MIN_POSITIVE {
                 let inv_l = 1.0 / l;
                 let n = [d.x * inv_l, d.y * inv_l, d.z * inv_l];
-                let ratio = s.rest * inv_l;
+                let ratio = if self.definite { (s.rest * inv_l).min(1.0) } else { s.rest * inv_l };
                 let (diag, off) = (-s.k * (1.0 - ratio), s.k * ratio);
                 let (n01, n02, n12) = (off * (n[0] * n[1]), off * (n[0] * n[2]), off * (n[1] * n[2]));
                 #[rustfmt::skip]
@@ -329,7 +342,7 @@ impl Force for Springs {
             if blocks == 0 {
                 continue;
             }
-            let (fa, kx, kv) = spring_terms(s, y, v).unwrap_or((Vector3::zeros(), Matrix3::zeros(), Matrix3::zeros()));
+            let (fa, kx, kv) = spring_terms(s, y, v, self.definite).unwrap_or((Vector3::zeros(), Matrix3::zeros(), Matrix3::zeros()));
             if let Some(f) = f.as_deref_mut() {
                 add3(f, s.a, fa);
                 add3(f, s.b, -fa);
@@ -436,5 +449,39 @@ mod tests {
                 assert!((force[i] - force1[i]).abs() < 1e-13, "c = {c}, dof {i}");
             }
         }
+    }
+
+    #[test]
+    fn definite_springs_drop_only_the_compressed_transverse_stiffness() {
+        // spring 0 stretched (length 1.22 > 0.5), spring 1 compressed (length 1.22 < 2.0)
+        let sp = |a, b, rest| Spring { a: End::Particle(a), b: End::Particle(b), k: 50.0, rest, damping: 0.0 };
+        let f = Springs::new("two", vec![sp(3, 0, 0.5), sp(6, 3, 2.0)]);
+        let y = vec![0.0, 0.0, 0.0, 1.0, 0.7, 0.1, 1.9, 1.6, -0.3];
+        let v = vec![0.0; 9];
+        let d = f.springs()[1];
+        let len = |s: &Spring| (position(s.a, &y) - position(s.b, &y)).norm();
+        assert!(len(&d) < d.rest && len(&f.springs()[0]) > f.springs()[0].rest);
+        let g = f.clone().definite(true);
+        let (ty, _) = triplets(&f, &y, &v);
+        let (tg, _) = triplets(&g, &y, &v);
+        let (mut fe, mut fg) = (vec![0.0; 9], vec![0.0; 9]);
+        f.add_force(&y, &v, 0.0, &mut fe);
+        g.add_force(&y, &v, 0.0, &mut fg);
+        assert_eq!(fe, fg, "the force is unchanged");
+        // blocks: spring 0 has 4 (36 values), spring 1 the next 4
+        assert_eq!(ty.values[..36], tg.values[..36], "a stretched spring keeps its exact Jacobian");
+        let block = |t: &Triplets| Matrix3::from_column_slice(&t.values[36..45]);
+        let (exact, definite) = (block(&ty), block(&tg));
+        let n = (position(d.a, &y) - position(d.b, &y)).normalize();
+        // exact: −k·nnᵀ plus a positive transverse part k·(L/ℓ − 1)·P (a negative stiffness);
+        // definite: exactly −k·nnᵀ, whose negative is PSD
+        assert!((definite + d.k * n * n.transpose()).norm() < 1e-12 * d.k);
+        let eig = (-exact).symmetric_eigenvalues();
+        assert!(eig.min() < -1e-3 * d.k, "the exact compressed block is indefinite: {eig:?}");
+        assert!((-definite).symmetric_eigenvalues().min() > -1e-12 * d.k);
+        // the fused system path gives the same (tested for every model in tests/), and the
+        // compressed spring's exact Jacobian still matches finite differences
+        let rep = crate::verify::check_force(&f, 9, &y, &v, 0.0, &crate::verify::JacobianCheckOptions::default());
+        assert!(rep.pass, "{rep:#?}");
     }
 }

@@ -25,7 +25,17 @@
 //! current contacts, so changing contact pairs never change the sparsity (no re-analysis, no
 //! allocation). The penalty stiffness and the friction damping of each segment are implicit;
 //! the cross-strand coupling `∂F_a/∂x_b` is lagged by one step (the partner frozen), which is the
-//! price of the fixed pattern. Penalty contact as in Wriggers (2006); guide–guide penalties
+//! price of the fixed pattern.
+//!
+//! **Majorized Jacobian ([`StrandContact::majorized`], `hair_jacobian=majorized`).** The lag is a
+//! Jacobi splitting of the pair's stiffness `k·ggᵀ` (`g` the gradient of the gap over both
+//! segments); with `k·h²/m ≫ 1` its iteration ratio is −1 for one pair (an undamped period-2
+//! swap) and exceeds 1 in magnitude when contacts chain. By Cauchy–Schwarz
+//! `(g_a·δ_a + g_b·δ_b)² ≤ 2(g_a·δ_a)² + 2(g_b·δ_b)²`, so doubling each segment's own blocks gives a
+//! block-diagonal matrix that dominates the pair's exact stiffness (likewise its friction damping).
+//! Measured (80 crowded curly guides, h = 1/60): at `k_hair = 500` node speeds reach 3.4e3 m/s
+//! lagged and 23 m/s majorized; at the default `k_hair = 5` both stay below 4 m/s, and the lagged
+//! one lets guides overlap half as much (1.5 mm against 3.0 mm), so it stays the default. Penalty contact as in Wriggers (2006); guide–guide penalties
 //! between segments as in the hair pipelines surveyed by Ward et al., *A Survey on Hair Modeling*
 //! (IEEE TVCG 2007).
 
@@ -63,6 +73,11 @@ struct Inner {
     friction: f64,
     epsilon: f64,
     slots: usize,
+    /// Factor on the segment's own Jacobian blocks: 1 (the exact Jacobian of the lagged force) or 2
+    /// ([`StrandContact::majorized`]).
+    jacobian_factor: f64,
+    /// Friction linearised as a viscous damping with frozen coefficient, see [`StrandContact::viscous_friction`].
+    viscous_friction: bool,
     cand: RwLock<Candidates>,
 }
 
@@ -108,8 +123,23 @@ impl StrandContact {
             pairs: 0,
         };
         StrandContact {
-            inner: Arc::new(Inner { segments, strand, distance, margin, stiffness, friction, epsilon, slots, cand: RwLock::new(cand) }),
+            inner: Arc::new(Inner { segments, strand, distance, margin, stiffness, friction, epsilon, slots, jacobian_factor: 1.0, viscous_friction: false, cand: RwLock::new(cand) }),
         }
+    }
+
+    /// The same contact with its Jacobian blocks doubled (`majorize = true`), see the module docs.
+    pub fn majorized(mut self, majorize: bool) -> StrandContact {
+        let inner = Arc::get_mut(&mut self.inner).expect("majorized is called before the contact is shared");
+        inner.jacobian_factor = if majorize { 2.0 } else { 1.0 };
+        self
+    }
+
+    /// The same contact with friction linearised as a viscous damping with its coefficient frozen
+    /// at the current slip, `∂F/∂ṗ = −μ·f_n·P/s` (as [`super::head_contact::HeadContact::viscous_friction`]).
+    pub fn viscous_friction(mut self, viscous: bool) -> StrandContact {
+        let inner = Arc::get_mut(&mut self.inner).expect("viscous_friction is called before the contact is shared");
+        inner.viscous_friction = viscous;
+        self
     }
 
     /// The contact distance `d` (m).
@@ -191,7 +221,7 @@ impl StrandContact {
                 kx[r][col] = -k * n[r] * n[col] + mu * k * w[r] / s * n[col];
                 // T·P = P/s − wwᵀ/s³ (since P·w = w)
                 let pr = if r == col { 1.0 } else { 0.0 } - n[r] * n[col];
-                kv[r][col] = -mu * fnorm * (pr / s - w[r] * w[col] / (s2 * s));
+                kv[r][col] = if me.viscous_friction { -mu * fnorm * pr / s } else { -mu * fnorm * (pr / s - w[r] * w[col] / (s2 * s)) };
             }
         }
         Some((f, kx, kv))
@@ -249,7 +279,7 @@ impl Force for StrandContact {
                     let wts = [1.0 - c.u, c.u];
                     for a in 0..2 {
                         for b in 0..2 {
-                            let ww = wts[a] * wts[b];
+                            let ww = me.jacobian_factor * wts[a] * wts[b];
                             for r in 0..3 {
                                 for col in 0..3 {
                                     jy[3 * a + r][3 * b + col] += ww * kx[r][col];

@@ -129,6 +129,7 @@ impl RodParts {
                 anchor_director: [directors[i - 1], directors[i]],
                 omega_bar: [[w * hc, w * hs], [w * hc, -w * hs]],
                 twist_bar,
+                ref_twist: 0.0,
                 voronoi: dl,
             });
         }
@@ -144,10 +145,12 @@ impl RodParts {
 
     /// The forces of all appended rods: stretch, bending, twist, gravity and (if `damping > 0`) damping.
     /// The bend–twist term (with Jacobian `hessian`) is returned too (its anchors are moved once per step).
+    /// With [`RodHessian::Projected`] the stretch springs' Jacobian is definite as well
+    /// ([`Springs::definite`]: the PSD projection of each edge's stiffness).
     pub fn forces(&self, m: &RodMaterial, hessian: RodHessian) -> (Vec<Box<dyn Force>>, RodBendTwist) {
         let bt = RodBendTwist::new(m.c.bend, m.c.twist, self.vertices.clone()).with_hessian(hessian);
         let mut forces: Vec<Box<dyn Force>> = vec![
-            Box::new(Springs::new("rod stretch", self.springs.clone())),
+            Box::new(Springs::new("rod stretch", self.springs.clone()).definite(hessian == RodHessian::Projected)),
             Box::new(bt.clone()),
             Box::new(Gravity::on_particles(&self.node_dofs, &self.node_mass, m.g)),
         ];

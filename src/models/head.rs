@@ -40,7 +40,7 @@ use crate::params::{ParamSpec, Params};
 
 pub const SUMMARY: &str = "a head of hair: guide rod strands on a moving sphere with hair–head and hair–hair contact and friction";
 
-pub const SPECS: [ParamSpec; 22] = [
+pub const SPECS: [ParamSpec; 24] = [
     ParamSpec::count("guides", "100", 1, "guide strands on the scalp"),
     ParamSpec::choice("strand", "rod", &["rod", "super-helix"], "guide strand model (super-helix: not available yet)"),
     ParamSpec::choice("curl", "straight", &["straight", "wavy", "curly"], "natural curl of the strands"),
@@ -62,6 +62,8 @@ pub const SPECS: [ParamSpec; 22] = [
     ParamSpec::positive("epsilon", "1e-3", "friction regularisation speed ε (m/s)"),
     ParamSpec::nonneg("t_start", "0.5", "time the head starts moving (s)"),
     ParamSpec::choice("head_jacobian", "definite", &["definite", "exact"], "hair–head contact Jacobian: drop the indefinite f_n·P/r term, or exact"),
+    ParamSpec::choice("friction_jacobian", "viscous", &["viscous", "exact"], "friction Jacobian (head and hair): a viscous damping μ·f_n/s frozen at the current slip (stable at h = 1/60), or exact"),
+    ParamSpec::choice("hair_jacobian", "lagged", &["lagged", "majorized"], "hair–hair contact Jacobian: exact for the lagged force, or each segment’s own blocks doubled (bounds the lagged cross-strand coupling; for stiff k_hair)"),
     ParamSpec::choice("rod_hessian", "projected", &["projected", "exact"], "bend–twist Jacobian: per-vertex PSD projection of the Hessian (stable for curly hair), or exact"),
 ];
 
@@ -181,6 +183,7 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
         friction: p.real("mu_head"),
         epsilon: p.real("epsilon"),
         definite: p.choice("head_jacobian") == "definite",
+        viscous_friction: p.choice("friction_jacobian") == "viscous",
     }));
     let mut segments = Vec::new();
     let mut strand = Vec::new();
@@ -190,7 +193,9 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
             strand.push(k);
         }
     }
-    let contact = StrandContact::new(segments, strand, 2.0 * wisp, wisp, 1.5 * c.dl, p.real("k_hair"), p.real("mu_hair"), p.real("epsilon"), 8);
+    let contact = StrandContact::new(segments, strand, 2.0 * wisp, wisp, 1.5 * c.dl, p.real("k_hair"), p.real("mu_hair"), p.real("epsilon"), 8)
+        .majorized(p.choice("hair_jacobian") == "majorized")
+        .viscous_friction(p.choice("friction_jacobian") == "viscous");
     contact.refresh(&parts.y0, &vec![0.0; parts.y0.len()]);
     forces.push(Box::new(contact.clone()));
     let n = parts.y0.len();

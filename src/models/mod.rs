@@ -33,7 +33,7 @@ pub const CATALOGUE: &[ModelInfo] = &[
     ModelInfo { name: "cube", summary: cube::SUMMARY, params: &cube::SPECS, build: cube::build, small: &[("n", "3")] },
     ModelInfo { name: "cloth", summary: cloth::SUMMARY, params: &cloth::SPECS, build: cloth::build, small: &[("n", "4")] },
     ModelInfo { name: "strand", summary: strand::SUMMARY, params: &strand::SPECS, build: strand::build, small: &[("elements", "4")] },
-    ModelInfo { name: "head", summary: head::SUMMARY, params: &head::SPECS, build: head::build, small: &[("guides", "4"), ("elements", "4"), ("head_jacobian", "exact"), ("rod_hessian", "exact")] },
+    ModelInfo { name: "head", summary: head::SUMMARY, params: &head::SPECS, build: head::build, small: &[("guides", "4"), ("elements", "4"), ("head_jacobian", "exact"), ("rod_hessian", "exact"), ("friction_jacobian", "exact"), ("hair_jacobian", "lagged")] },
 ];
 
 /// The registry entry called `name`.

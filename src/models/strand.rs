@@ -140,6 +140,7 @@ pub fn build(p: &Params) -> Result<Model> {
             anchor_director: [[0.0, 1.0, 0.0]; 2],
             omega_bar: [[w * hc, w * hs], [w * hc, -w * hs]],
             twist_bar,
+            ref_twist: 0.0,
             voronoi: dl,
         })
         .collect();
