@@ -20,6 +20,7 @@ pub mod head_contact;
 pub mod linear;
 pub mod linearized;
 pub mod sphere_contact;
+pub mod rod_analytic;
 pub mod rod_bend_twist;
 pub mod rod_damping;
 pub mod rod_dual;

@@ -17,7 +17,8 @@
 //! definiteness fix) so every step matrix is SPD; the force and the energy are unchanged, only
 //! the Jacobian is no longer exact where the energy is not convex.
 
-use super::rod_dual::{Dual2, Scalar};
+use super::rod_analytic::bend_twist_derivatives;
+use super::rod_dual::Scalar;
 use super::rod_dual::V3;
 use super::rod_elastic::{geometry, transport, RodVertex, LOCAL};
 use std::sync::{Arc, RwLock};
@@ -222,6 +223,32 @@ impl RodBendTwist {
     }
 }
 
+impl RodBendTwist {
+    /// The Jacobian values (and the force into `f` when given) from the closed-form derivatives.
+    fn evaluate(&self, y: &[f64], mut f: Option<&mut [f64]>, dfdy: &mut [f64]) {
+        let (mut g, mut h) = ([0.0; LOCAL], [[0.0; LOCAL]; LOCAL]);
+        let mut slot = 0;
+        for v in self.vertices.read().expect("not poisoned").iter() {
+            let q: [f64; LOCAL] = std::array::from_fn(|k| y[dof(v, k)]);
+            bend_twist_derivatives(&q, v, self.bend, self.twist, true, &mut g, &mut h);
+            if let Some(f) = f.as_deref_mut() {
+                for k in 0..LOCAL {
+                    f[dof(v, k)] -= g[k];
+                }
+            }
+            if self.hessian == RodHessian::Projected {
+                project_psd(&mut h);
+            }
+            for c in 0..LOCAL {
+                for r in 0..LOCAL {
+                    dfdy[slot] = -h[r][c];
+                    slot += 1;
+                }
+            }
+        }
+    }
+}
+
 impl Force for RodBendTwist {
     fn name(&self) -> &str {
         "rod bending and twist"
@@ -238,30 +265,22 @@ impl Force for RodBendTwist {
     }
 
     fn add_force(&self, y: &[f64], _v: &[f64], _t: f64, f: &mut [f64]) {
+        let (mut g, mut h) = ([0.0; LOCAL], [[0.0; LOCAL]; LOCAL]);
         for v in self.vertices.read().expect("not poisoned").iter() {
-            let q: [Dual1<LOCAL>; LOCAL] = std::array::from_fn(|k| Dual1::var(y[dof(v, k)], k));
-            let e = bend_twist_energy(&q, v, self.bend, self.twist);
+            let q: [f64; LOCAL] = std::array::from_fn(|k| y[dof(v, k)]);
+            bend_twist_derivatives(&q, v, self.bend, self.twist, false, &mut g, &mut h);
             for k in 0..LOCAL {
-                f[dof(v, k)] -= e.g[k];
+                f[dof(v, k)] -= g[k];
             }
         }
     }
 
     fn jacobians(&self, y: &[f64], _v: &[f64], _t: f64, dfdy: &mut [f64], _dfdv: &mut [f64]) {
-        let mut slot = 0;
-        for v in self.vertices.read().expect("not poisoned").iter() {
-            let q: [Dual2<LOCAL>; LOCAL] = std::array::from_fn(|k| Dual2::var(y[dof(v, k)], k));
-            let mut e = bend_twist_energy(&q, v, self.bend, self.twist);
-            if self.hessian == RodHessian::Projected {
-                project_psd(&mut e.h);
-            }
-            for c in 0..LOCAL {
-                for r in 0..LOCAL {
-                    dfdy[slot] = -e.h[r][c];
-                    slot += 1;
-                }
-            }
-        }
+        self.evaluate(y, None, dfdy);
+    }
+
+    fn add_force_and_jacobians(&self, y: &[f64], _v: &[f64], _t: f64, f: &mut [f64], dfdy: &mut [f64], _dfdv: &mut [f64]) {
+        self.evaluate(y, Some(f), dfdy);
     }
 
     fn potential(&self, y: &[f64]) -> Option<f64> {
@@ -282,6 +301,7 @@ impl Force for RodBendTwist {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::forces::rod_dual::Dual2;
     use crate::forces::rod_elastic::{RodElastic, RodTerm};
     use crate::hair::guide::{RodMaterial, RodParts};
     use crate::models;
