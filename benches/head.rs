@@ -30,6 +30,22 @@ fn bench_head(c: &mut Criterion) {
             BatchSize::SmallInput,
         )
     });
+    // the same step with the other definite rod Jacobians (from the same start state)
+    for rh in ["frame-projected", "projected"] {
+        let (m2, _) = build_scene(&Params::resolve("head", &SPECS, &[("rod_hessian".into(), rh.into())]).unwrap()).unwrap();
+        let mut ws2 = Workspace::new(&m2, "auto").unwrap();
+        si.prepare(&m2, &mut ws2).unwrap();
+        g.bench_function(format!("step/100-guides/semi-implicit/rod_hessian={rh}"), |b| {
+            b.iter_batched_ref(
+                || start.clone(),
+                |s| {
+                    m2.begin_step(s.t, h, &mut s.y, &mut s.v);
+                    black_box(si.step(&m2, s, h, &mut ws2).unwrap());
+                },
+                BatchSize::SmallInput,
+            )
+        });
+    }
     let mut hairs = HairSet::new(&sc, 100_000, 32, 0.006, 2024);
     let mut buf = vec![[0.0f32; 3]; 100_000 * 32];
     hairs.sample_guides(&sc, &start.y);

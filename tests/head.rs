@@ -249,15 +249,18 @@ fn identical_curly_guides_in_one_model_evolve_like_a_single_guide() {
     assert_eq!(p3.vertices.len(), 3 * 7);
 }
 
-/// Largest node speed over `steps` steps of `h` (∞ if the run fails).
-fn max_speed_run(extra: &[(&str, &str)], h: f64, steps: usize) -> f64 {
+/// Largest node speed during the scripted motion (`t ≥ t_start`) over `steps` steps of `h`
+/// (∞ if the run fails).
+fn max_speed_during_motion(extra: &[(&str, &str)], h: f64, steps: usize) -> f64 {
     let (m, sc) = scene(extra);
     let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
     let mut vmax = 0.0f64;
     struct Speed<'a>(&'a HeadScene, &'a mut f64);
     impl Observer for Speed<'_> {
         fn observe(&mut self, _m: &Model, s: &State, _st: &StepStats) -> Result<()> {
-            *self.1 = self.1.max(max_node_speed(self.0, &s.v));
+            if s.t >= self.0.head.t_start {
+                *self.1 = self.1.max(max_node_speed(self.0, &s.v));
+            }
             Ok(())
         }
     }
@@ -266,21 +269,28 @@ fn max_speed_run(extra: &[(&str, &str)], h: f64, steps: usize) -> f64 {
 }
 
 /// Issue 6: semi-implicit stays stable with contact on at h = 1/60. 30 guides × 10 elements with
-/// hair–head and hair–hair contact and friction, the head turning (1.5 s): node speeds stay below
-/// 3 m/s. Bound: the draped start snaps the curly tips at up to 2.2 m/s at h = 1/240 (measured,
-/// the reference), 1.7 m/s at h = 1/60; the head moves at < 0.5 m/s. Before the fixes (compressed
-/// rod edges' negative transverse stiffness, the reference twist wrapping at ±π, the explicit
-/// Coulomb impulse of the exact friction Jacobian) the curly run reached 80–3,000 m/s. The last
-/// check is the one that can fail: with the exact friction Jacobian the same curly run exceeds it.
+/// hair–head and hair–hair contact and friction, the head turning from t = 0.5 s to 1.5 s: node
+/// speeds during the motion stay below 2 m/s. Reference: the same scenes at h = 1/240 reach
+/// 0.77 m/s (curly) and 0.38 m/s (straight) during the motion; at h = 1/60 the default measured
+/// 1.23 and 0.40 m/s (the bound leaves room for the step's first-order error, not for a kick).
+/// Before the fixes (compressed rod edges' negative transverse stiffness, the reference twist
+/// wrapping at ±π, the explicit Coulomb impulse of the exact friction Jacobian) the curly run
+/// reached 80–3,000 m/s. The last check is the one that can fail: with the exact friction
+/// Jacobian the same curly run exceeds the bound.
 #[test]
 fn curly_and_straight_guides_with_contact_are_stable_at_h_1_60() {
     let h = 1.0 / 60.0;
+    let base = [("elements", "10"), ("t_start", "0.5"), ("motion", "turn")];
     for curl in ["curly", "straight"] {
-        let v = max_speed_run(&[("curl", curl), ("elements", "10"), ("t_start", "0.5"), ("motion", "turn")], h, 90);
-        eprintln!("{curl}, 30 guides, contact on, turn, h = 1/60: max node speed {v:.3e} m/s");
-        assert!(v < 3.0, "{curl}: max node speed {v} m/s at h = 1/60");
+        let mut p = base.to_vec();
+        p.push(("curl", curl));
+        let v = max_speed_during_motion(&p, h, 90);
+        eprintln!("{curl}, 30 guides, contact on, turn, h = 1/60: max node speed during the motion {v:.3e} m/s");
+        assert!(v < 2.0, "{curl}: max node speed {v} m/s at h = 1/60");
     }
-    let v = max_speed_run(&[("curl", "curly"), ("elements", "10"), ("t_start", "0.5"), ("motion", "turn"), ("friction_jacobian", "exact")], h, 90);
-    eprintln!("curly with the exact friction Jacobian: max node speed {v:.3e} m/s");
-    assert!(v > 3.0, "the exact friction Jacobian no longer kicks ({v} m/s): the bound above may be vacuous");
+    let mut p = base.to_vec();
+    p.extend([("curl", "curly"), ("friction_jacobian", "exact")]);
+    let v = max_speed_during_motion(&p, h, 90);
+    eprintln!("curly with the exact friction Jacobian: max node speed during the motion {v:.3e} m/s");
+    assert!(v > 2.0, "the exact friction Jacobian no longer kicks ({v} m/s): the bound above may be vacuous");
 }

@@ -38,8 +38,9 @@ pub struct HeadContact {
     /// which for light hair nodes at `h = 1/60` happens at sub-millimetre depths (as
     /// [`super::sphere_contact::SphereContact::definite`]). The Jacobian is then not exact.
     pub definite: bool,
-    /// Linearise friction as a viscous damping with its coefficient frozen at the current slip:
-    /// `∂F/∂ẋ = −μ·f_n·P/s` instead of `−μ·f_n·T·P`. The exact Jacobian vanishes along a fast slip
+    /// Linearise friction as a viscous damping with its coefficient and its normal frozen at the
+    /// current state: `∂F/∂ẋ = −μ·f_n·P/s` instead of `−μ·f_n·T·P`, and no friction terms in
+    /// `∂F/∂x` (they are not symmetric; without them the system is, and Cholesky applies). The exact Jacobian vanishes along a fast slip
     /// (`T·u = ε²u/s³`), so one linearised step applies the whole Coulomb impulse `h·μ·f_n`
     /// explicitly there; for a light hair node that exceeds its momentum by orders of magnitude and
     /// the slip reverses (measured: curly guides at `h = 1/60` reached 230 m/s). `P/s ⪰ T·P`, so the
@@ -70,12 +71,15 @@ impl HeadContact {
         let fn_ = k * p;
         let f = fn_ * n - (mu * fn_ / s) * u;
         let tt = (Matrix3::identity() - u * u.transpose() / s2) / s;
-        let kx = -k * n * n.transpose()
-            + if self.definite { Matrix3::zeros() } else { (fn_ / r) * proj }
+        let normal = -k * n * n.transpose() + if self.definite { Matrix3::zeros() } else { (fn_ / r) * proj };
+        if self.viscous_friction {
+            return Some((f, normal, -(mu * fn_ / s) * proj));
+        }
+        let kx = normal
             + (mu * k / s) * u * n.transpose()
             + (mu * fn_ / r) * tt * (n.dot(&w) * proj + n * u.transpose())
             + mu * fn_ * tt * proj * om.cross_matrix();
-        let kv = if self.viscous_friction { -(mu * fn_ / s) * proj } else { -mu * fn_ * tt * proj };
+        let kv = -mu * fn_ * tt * proj;
         Some((f, kx, kv))
     }
 }
@@ -120,7 +124,7 @@ impl Force for HeadContact {
     }
 
     fn symmetric(&self) -> bool {
-        self.friction == 0.0
+        self.friction == 0.0 || self.viscous_friction
     }
 }
 

@@ -43,8 +43,24 @@ fn lin(a: f64, x: V, b: f64, y: V) -> V {
     [a * x[0] + b * y[0], a * x[1] + b * y[1], a * x[2] + b * y[2]]
 }
 
-/// Energy, gradient and (if `hessian`) Hessian of vertex `v`'s bend–twist energy at local unknowns `q`.
-pub fn bend_twist_derivatives(q: &[f64; LOCAL], v: &RodVertex, bend: f64, twist: f64, hessian: bool, grad: &mut [f64; LOCAL], hess: &mut [[f64; LOCAL]; LOCAL]) -> f64 {
+/// Which second derivative [`bend_twist_derivatives`] forms.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Second {
+    /// None (gradient only).
+    Skip,
+    /// The exact Hessian.
+    Exact,
+    /// Gauss–Newton: `Jᵀ·(E_κκ·Σ∇κ∇κᵀ + E_mm·∇m∇mᵀ)·J`, positive semi-definite by construction
+    /// (drops the `E_κ·κ''`, `E_m·m''` and normalisation terms, which carry the indefiniteness).
+    GaussNewton,
+    /// Positive semi-definite in the frame coordinates: the 6×6 `H_ξ` clamped to its PSD part
+    /// (eigen-decomposition), and the normalisation term `−(t·gᵀ + g·tᵀ)/r²` (eigenvalues
+    /// `±|g|/r²` on `(t ∓ ĝ)/√2`) replaced by its positive part `|g|·(t − ĝ)(t − ĝ)ᵀ/(2r²)`.
+    FrameProjected,
+}
+
+/// Energy, gradient and (per `second`) Hessian of vertex `v`'s bend–twist energy at local unknowns `q`.
+pub fn bend_twist_derivatives(q: &[f64; LOCAL], v: &RodVertex, bend: f64, twist: f64, second: Second, grad: &mut [f64; LOCAL], hess: &mut [[f64; LOCAL]; LOCAL]) -> f64 {
     let g = geometry(q, v);
     let t = [g.tangent[0].0, g.tangent[1].0];
     let m1 = [g.m1[0].0, g.m1[1].0];
@@ -119,9 +135,10 @@ pub fn bend_twist_derivatives(q: &[f64; LOCAL], v: &RodVertex, bend: f64, twist:
     }
     grad[9] = gx[4];
     grad[10] = gx[5];
-    if !hessian {
+    if second == Second::Skip {
         return energy;
     }
+    let exact = second != Second::GaussNewton;
 
     // H_ξ: Gauss–Newton part, then the second variations (quadratic forms, symmetrised)
     let mut hx = [[0.0; 6]; 6];
@@ -130,6 +147,8 @@ pub fn bend_twist_derivatives(q: &[f64; LOCAL], v: &RodVertex, bend: f64, twist:
             hx[a][b] = cb * (lk[0][0][a] * lk[0][0][b] + lk[0][1][a] * lk[0][1][b] + lk[1][0][a] * lk[1][0][b] + lk[1][1][a] * lk[1][1][b]) + ct * lm[a] * lm[b];
         }
     }
+    let lam = if exact { lam } else { [[0.0; 2]; 2] };
+    let (mu, gt) = if exact { (mu, gt) } else { (0.0, [[0.0; 3]; 2]) };
     let nvec = lin(lam[0][0], m2[0], -lam[0][1], m1[0]);
     let nvec = lin(1.0, nvec, 0.0, nvec);
     let nvec = {
@@ -190,6 +209,19 @@ pub fn bend_twist_derivatives(q: &[f64; LOCAL], v: &RodVertex, bend: f64, twist:
         }
     }
 
+    if second == Second::FrameProjected {
+        let m = nalgebra::SMatrix::<f64, 6, 6>::from_fn(|a, b| 0.5 * (hx[a][b] + hx[b][a]));
+        let mut eig = nalgebra::SymmetricEigen::new(m);
+        if eig.eigenvalues.iter().any(|&l| l < 0.0) {
+            eig.eigenvalues.iter_mut().for_each(|l| *l = l.max(0.0));
+            let p = eig.recompose();
+            for (a, row) in hx.iter_mut().enumerate() {
+                for (b, x) in row.iter_mut().enumerate() {
+                    *x = p[(a, b)];
+                }
+            }
+        }
+    }
     // back to edges and twists: He = Jᵀ·H_ξ·J − (t·gᵀ + g·tᵀ)/r², then to the nodes
     let mut he = [[[[0.0; 3]; 3]; 2]; 2]; // he[j][k][r][c]: ∂²E/∂eⱼ∂eₖ
     for j in 0..2 {
@@ -208,9 +240,21 @@ pub fn bend_twist_derivatives(q: &[f64; LOCAL], v: &RodVertex, bend: f64, twist:
             }
         }
         let f = 1.0 / (r[j] * r[j]);
-        for rr in 0..3 {
-            for cc in 0..3 {
-                he[j][j][rr][cc] -= f * (t[j][rr] * gt[j][cc] + gt[j][rr] * t[j][cc]);
+        if second == Second::FrameProjected {
+            let gn = dot(gt[j], gt[j]).sqrt();
+            if gn > 0.0 {
+                let d = lin(1.0, t[j], -1.0 / gn, gt[j]);
+                for rr in 0..3 {
+                    for cc in 0..3 {
+                        he[j][j][rr][cc] += 0.5 * f * gn * d[rr] * d[cc];
+                    }
+                }
+            }
+        } else {
+            for rr in 0..3 {
+                for cc in 0..3 {
+                    he[j][j][rr][cc] -= f * (t[j][rr] * gt[j][cc] + gt[j][rr] * t[j][cc]);
+                }
             }
         }
     }
@@ -251,6 +295,14 @@ pub fn bend_twist_derivatives(q: &[f64; LOCAL], v: &RodVertex, bend: f64, twist:
             hess[9 + i][9 + k] = hx[4 + i][4 + k];
         }
     }
+    // exactly symmetric (the sums above meet the two triangles in different orders)
+    for r in 0..LOCAL {
+        for c in 0..r {
+            let x = 0.5 * (hess[r][c] + hess[c][r]);
+            hess[r][c] = x;
+            hess[c][r] = x;
+        }
+    }
     energy
 }
 
@@ -277,7 +329,7 @@ mod tests {
         let qd: [Dual2<LOCAL>; LOCAL] = std::array::from_fn(|k| Dual2::var(q[k], k));
         let d = bend_twist_energy(&qd, v, 2.4e-7, 1.6e-7);
         let (mut g, mut h) = ([0.0; LOCAL], [[0.0; LOCAL]; LOCAL]);
-        let e = bend_twist_derivatives(&q, v, 2.4e-7, 1.6e-7, true, &mut g, &mut h);
+        let e = bend_twist_derivatives(&q, v, 2.4e-7, 1.6e-7, Second::Exact, &mut g, &mut h);
         assert!((e - d.v).abs() <= 1e-14 * d.v.abs().max(1e-300), "{what}: energy {e} {}", d.v);
         let gs = d.g.iter().fold(0.0f64, |a, x| a.max(x.abs()));
         let hs = d.h.iter().flatten().fold(0.0f64, |a, x| a.max(x.abs()));
@@ -370,6 +422,61 @@ mod tests {
             }
         }
         eprintln!("analytic vs dual: worst relative gradient error {:.1e}, Hessian {:.1e}", worst.0, worst.1);
+    }
+
+    fn derivatives(q: &[f64; LOCAL], v: &RodVertex, second: Second) -> [[f64; LOCAL]; LOCAL] {
+        let (mut g, mut h) = ([0.0; LOCAL], [[0.0; LOCAL]; LOCAL]);
+        bend_twist_derivatives(q, v, 2.4e-7, 1.6e-7, second, &mut g, &mut h);
+        h
+    }
+
+    fn eigenvalues(h: &[[f64; LOCAL]; LOCAL]) -> nalgebra::SVector<f64, LOCAL> {
+        nalgebra::SymmetricEigen::new(nalgebra::SMatrix::<f64, LOCAL, LOCAL>::from_fn(|r, c| h[r][c])).eigenvalues
+    }
+
+    /// The definite variants are positive semi-definite where the exact Hessian is not, and equal
+    /// to it (to round-off) at a natural shape, where the residuals `E_κ`, `E_m` and the gradient
+    /// vanish so that only the Gauss–Newton part is left.
+    #[test]
+    fn gauss_newton_and_frame_projected_hessians_are_definite_and_exact_at_rest() {
+        let mut rng = Rng(0x2545f4914f6cdd1d);
+        let mut saddles = 0;
+        for &bend in &[1e-9, 0.3, 1.5] {
+            for &spread in &[0.0, 0.3] {
+                for _ in 0..8 {
+                    let (q, mut v) = random_state(&mut rng, bend, spread);
+                    let exact = derivatives(&q, &v, Second::Exact);
+                    let scale = eigenvalues(&exact).iter().fold(0.0f64, |a, l| a.max(l.abs()));
+                    if eigenvalues(&exact).min() < -1e-6 * scale {
+                        saddles += 1;
+                    }
+                    for second in [Second::GaussNewton, Second::FrameProjected] {
+                        let h = derivatives(&q, &v, second);
+                        // PSD up to the round-off of forming it (entries ~ scale, 11×11 sums)
+                        assert!(eigenvalues(&h).min() > -1e-12 * scale, "{second:?}: {:?}", eigenvalues(&h));
+                        for r in 0..LOCAL {
+                            for c in 0..LOCAL {
+                                assert_eq!(h[r][c], h[c][r], "{second:?} exactly symmetric");
+                            }
+                        }
+                    }
+                    // the same vertex made natural at q: ω̄ = κ(q), m̄ = m(q)
+                    let g = geometry(&q, &v);
+                    for j in 0..2 {
+                        v.omega_bar[j] = [dot(g.kb.0, g.m2[j].0), -dot(g.kb.0, g.m1[j].0)];
+                    }
+                    v.twist_bar = g.twist;
+                    let exact = derivatives(&q, &v, Second::Exact);
+                    let scale = exact.iter().flatten().fold(0.0f64, |a, x| a.max(x.abs()));
+                    for second in [Second::GaussNewton, Second::FrameProjected] {
+                        let h = derivatives(&q, &v, second);
+                        let err = (0..LOCAL).flat_map(|r| (0..LOCAL).map(move |c| (r, c))).map(|(r, c)| (h[r][c] - exact[r][c]).abs()).fold(0.0, f64::max);
+                        assert!(err <= 1e-12 * scale, "{second:?} at rest: {err:.1e} of {scale:.1e}");
+                    }
+                }
+            }
+        }
+        assert!(saddles >= 8, "the random states must include saddles ({saddles})");
     }
 
     #[test]

@@ -17,7 +17,7 @@
 //! definiteness fix) so every step matrix is SPD; the force and the energy are unchanged, only
 //! the Jacobian is no longer exact where the energy is not convex.
 
-use super::rod_analytic::bend_twist_derivatives;
+use super::rod_analytic::{bend_twist_derivatives, Second};
 use super::rod_dual::Scalar;
 use super::rod_dual::V3;
 use super::rod_elastic::{geometry, transport, RodVertex, LOCAL};
@@ -163,6 +163,10 @@ pub struct RodBendTwist {
 pub enum RodHessian {
     Exact,
     Projected,
+    /// The Gauss–Newton part of the Hessian ([`Second::GaussNewton`]): PSD without an eigen-decomposition.
+    GaussNewton,
+    /// PSD in the material-frame coordinates ([`Second::FrameProjected`]): a 6×6 eigen-decomposition.
+    FrameProjected,
 }
 
 /// Replace the symmetric `h` by its positive semi-definite part (negative eigenvalues set to 0).
@@ -230,7 +234,12 @@ impl RodBendTwist {
         let mut slot = 0;
         for v in self.vertices.read().expect("not poisoned").iter() {
             let q: [f64; LOCAL] = std::array::from_fn(|k| y[dof(v, k)]);
-            bend_twist_derivatives(&q, v, self.bend, self.twist, true, &mut g, &mut h);
+            let second = match self.hessian {
+                RodHessian::GaussNewton => Second::GaussNewton,
+                RodHessian::FrameProjected => Second::FrameProjected,
+                _ => Second::Exact,
+            };
+            bend_twist_derivatives(&q, v, self.bend, self.twist, second, &mut g, &mut h);
             if let Some(f) = f.as_deref_mut() {
                 for k in 0..LOCAL {
                     f[dof(v, k)] -= g[k];
@@ -268,7 +277,7 @@ impl Force for RodBendTwist {
         let (mut g, mut h) = ([0.0; LOCAL], [[0.0; LOCAL]; LOCAL]);
         for v in self.vertices.read().expect("not poisoned").iter() {
             let q: [f64; LOCAL] = std::array::from_fn(|k| y[dof(v, k)]);
-            bend_twist_derivatives(&q, v, self.bend, self.twist, false, &mut g, &mut h);
+            bend_twist_derivatives(&q, v, self.bend, self.twist, Second::Skip, &mut g, &mut h);
             for k in 0..LOCAL {
                 f[dof(v, k)] -= g[k];
             }

@@ -56,6 +56,11 @@ pub struct ContactSlot {
 #[derive(Debug)]
 struct Candidates {
     grid: SegmentGrid,
+    /// Per segment: its bounding box `[min, max]` (a cheap rejection before the closest-point
+    /// test: segments closer than the reach have boxes within the reach on every axis).
+    boxes: Vec<[[f64; 3]; 2]>,
+    /// Per segment: `h` times its largest node speed (the refresh's step).
+    speed: Vec<f64>,
     count: Vec<usize>,
     slots: Vec<ContactSlot>,
     pairs: usize,
@@ -117,7 +122,9 @@ impl StrandContact {
     ) -> StrandContact {
         let n = segments.len();
         let cand = Candidates {
-            grid: SegmentGrid::new(n, max_len + distance + margin),
+            grid: SegmentGrid::new(n, max_len + distance + 2.0 * margin),
+            boxes: vec![[[0.0; 3]; 2]; n],
+            speed: vec![0.0; n],
             count: vec![0; n],
             slots: vec![ContactSlot::default(); n * slots],
             pairs: 0,
@@ -135,7 +142,8 @@ impl StrandContact {
     }
 
     /// The same contact with friction linearised as a viscous damping with its coefficient frozen
-    /// at the current slip, `∂F/∂ṗ = −μ·f_n·P/s` (as [`super::head_contact::HeadContact::viscous_friction`]).
+    /// at the current slip, `∂F/∂ṗ = −μ·f_n·P/s`, and without the friction term of `∂F/∂p`
+    /// (as [`super::head_contact::HeadContact::viscous_friction`]): the Jacobians are then symmetric.
     pub fn viscous_friction(mut self, viscous: bool) -> StrandContact {
         let inner = Arc::get_mut(&mut self.inner).expect("viscous_friction is called before the contact is shared");
         inner.viscous_friction = viscous;
@@ -154,9 +162,17 @@ impl StrandContact {
 
     /// Rebuild the candidate contacts from the state `(y, ẏ)` (start of a step). Allocates nothing.
     pub fn refresh(&self, y: &[f64], v: &[f64]) {
+        self.refresh_for_step(y, v, 0.0);
+    }
+
+    /// [`StrandContact::refresh`] for a step of length `h`: a pair is also kept while it may close
+    /// the gap within the step, `dist < d + margin + h·(sᵢ + sⱼ)` with `sᵢ` the largest node speed of
+    /// segment `i` (the extra reach capped at one more `margin`, which the grid's cells include). A
+    /// pair closing faster than `margin/h` was otherwise missed and met at full depth a step later.
+    pub fn refresh_for_step(&self, y: &[f64], v: &[f64], h: f64) {
         let me = &*self.inner;
         let mut guard = me.cand.write().expect("not poisoned");
-        let Candidates { grid, count, slots, pairs } = &mut *guard;
+        let Candidates { grid, boxes, speed, count, slots, pairs } = &mut *guard;
         count.iter_mut().for_each(|c| *c = 0);
         *pairs = 0;
         let reach = me.distance + me.margin;
@@ -174,15 +190,27 @@ impl StrandContact {
             }
         };
         let segs = &me.segments;
+        for ((b, sp), s) in boxes.iter_mut().zip(speed.iter_mut()).zip(segs) {
+            let (p, q) = (at(y, s[0]), at(y, s[1]));
+            *b = [std::array::from_fn(|k| p[k].min(q[k])), std::array::from_fn(|k| p[k].max(q[k]))];
+            let (a, c) = (at(v, s[0]), at(v, s[1]));
+            *sp = h * dot(a, a).max(dot(c, c)).sqrt();
+        }
+        let far = reach + me.margin;
+        let speed = &*speed;
+        let boxes = &*boxes;
         grid.for_each_candidate(
             |i| (at(y, segs[i][0]), at(y, segs[i][1])),
             |i, j| {
-                if me.strand[i] == me.strand[j] {
+                // same strand, or boxes farther apart than the reach on some axis
+                let (bi, bj) = (&boxes[i], &boxes[j]);
+                let r = far.min(reach + speed[i] + speed[j]);
+                if me.strand[i] == me.strand[j] || (0..3).any(|k| bi[0][k] > bj[1][k] + r || bj[0][k] > bi[1][k] + r) {
                     return;
                 }
                 let (p0, p1, q0, q1) = (at(y, segs[i][0]), at(y, segs[i][1]), at(y, segs[j][0]), at(y, segs[j][1]));
                 let (s, t, d2) = closest_points(p0, p1, q0, q1);
-                if d2 >= reach * reach || d2 < 1e-24 {
+                if d2 >= r * r || d2 < 1e-24 {
                     return;
                 }
                 let d = d2.sqrt();
@@ -218,7 +246,7 @@ impl StrandContact {
         let mut kv = [[0.0; 3]; 3];
         for r in 0..3 {
             for col in 0..3 {
-                kx[r][col] = -k * n[r] * n[col] + mu * k * w[r] / s * n[col];
+                kx[r][col] = -k * n[r] * n[col] + if me.viscous_friction { 0.0 } else { mu * k * w[r] / s * n[col] };
                 // T·P = P/s − wwᵀ/s³ (since P·w = w)
                 let pr = if r == col { 1.0 } else { 0.0 } - n[r] * n[col];
                 kv[r][col] = if me.viscous_friction { -mu * fnorm * pr / s } else { -mu * fnorm * (pr / s - w[r] * w[col] / (s2 * s)) };
@@ -313,7 +341,7 @@ impl Force for StrandContact {
     }
 
     fn symmetric(&self) -> bool {
-        self.inner.friction == 0.0
+        self.inner.friction == 0.0 || self.inner.viscous_friction
     }
 }
 

@@ -150,7 +150,7 @@ impl RodParts {
     pub fn forces(&self, m: &RodMaterial, hessian: RodHessian) -> (Vec<Box<dyn Force>>, RodBendTwist) {
         let bt = RodBendTwist::new(m.c.bend, m.c.twist, self.vertices.clone()).with_hessian(hessian);
         let mut forces: Vec<Box<dyn Force>> = vec![
-            Box::new(Springs::new("rod stretch", self.springs.clone()).definite(hessian == RodHessian::Projected)),
+            Box::new(Springs::new("rod stretch", self.springs.clone()).definite(hessian != RodHessian::Exact)),
             Box::new(bt.clone()),
             Box::new(Gravity::on_particles(&self.node_dofs, &self.node_mass, m.g)),
         ];

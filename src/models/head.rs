@@ -18,10 +18,16 @@
 //!   against each other at distance `2·wisp_radius` ([`StrandContact`], friction `mu_hair`, grid
 //!   broad phase). A guide stands for a wisp of hairs, hence the wisp radius for contact.
 //!
-//! - **Bend–twist Jacobian** (`rod_hessian`): `projected` (default) clamps each rod vertex's
-//!   Hessian to its PSD part so every implicit step matrix is SPD; with `exact` the draped curly
-//!   start (a saddle of the bend–twist energy) makes the linearised steps explode
-//!   ([`crate::forces::rod_bend_twist`]).
+//! - **Bend–twist Jacobian** (`rod_hessian`): closed-form derivatives
+//!   ([`crate::forces::rod_analytic`]); `frame-projected` (default) makes each vertex's Hessian
+//!   PSD in its material-frame coordinates (a 6×6 eigen-decomposition), `projected` clamps the
+//!   11×11 Hessian to its PSD part, `gauss-newton` keeps only its Gauss–Newton part; all three also
+//!   drop the transverse stiffness of compressed edges ([`crate::forces::spring::Springs::definite`]),
+//!   so every implicit step matrix is SPD. With `exact` the draped curly start (a saddle of the
+//!   bend–twist energy) makes the linearised steps explode ([`crate::forces::rod_bend_twist`]).
+//! - **Contact Jacobians**: `friction_jacobian=viscous` (default) linearises friction as a viscous
+//!   damping `μ·f_n/s` frozen at the current slip (stable at `h = 1/60`; symmetric, so Cholesky);
+//!   `hair_jacobian=majorized` doubles each segment's own hair–hair blocks (for stiff `k_hair`).
 //!
 //! `strand=super-helix` is reserved for the Super-Helix strand model and not available yet.
 
@@ -64,7 +70,7 @@ pub const SPECS: [ParamSpec; 24] = [
     ParamSpec::choice("head_jacobian", "definite", &["definite", "exact"], "hair–head contact Jacobian: drop the indefinite f_n·P/r term, or exact"),
     ParamSpec::choice("friction_jacobian", "viscous", &["viscous", "exact"], "friction Jacobian (head and hair): a viscous damping μ·f_n/s frozen at the current slip (stable at h = 1/60), or exact"),
     ParamSpec::choice("hair_jacobian", "lagged", &["lagged", "majorized"], "hair–hair contact Jacobian: exact for the lagged force, or each segment’s own blocks doubled (bounds the lagged cross-strand coupling; for stiff k_hair)"),
-    ParamSpec::choice("rod_hessian", "projected", &["projected", "exact"], "bend–twist Jacobian: per-vertex PSD projection of the Hessian (stable for curly hair), or exact"),
+    ParamSpec::choice("rod_hessian", "gauss-newton", &["gauss-newton", "frame-projected", "projected", "exact"], "bend–twist Jacobian (definite ones also drop compressed edges' transverse stiffness): Gauss–Newton part, PSD in the material-frame coordinates (6×6), per-vertex 11×11 PSD projection, or exact"),
 ];
 
 /// Natural curvature and torsion (1/m) of a curl name.
@@ -131,7 +137,7 @@ impl Kinematics for HeadScript {
             y[g.twist(0)] = ta;
             v[g.twist(0)] = (tb - ta) / h;
         }
-        self.contact.refresh(y, v);
+        self.contact.refresh_for_step(y, v, h);
     }
 }
 
@@ -171,7 +177,12 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
         let g = parts.append(&nodes, &m, true);
         script_roots.push((g, nodes[0], nodes[1]));
     }
-    let hessian = if p.choice("rod_hessian") == "exact" { RodHessian::Exact } else { RodHessian::Projected };
+    let hessian = match p.choice("rod_hessian") {
+        "exact" => RodHessian::Exact,
+        "frame-projected" => RodHessian::FrameProjected,
+        "projected" => RodHessian::Projected,
+        _ => RodHessian::GaussNewton,
+    };
     let (mut forces, rods) = parts.forces(&m, hessian);
     let first_vertex: Vec<usize> = (0..parts.guides.len()).map(|k| k * (c.elements - 1)).collect();
     let free_nodes: Vec<usize> = parts.guides.iter().flat_map(|g| (2..=g.elements).map(move |j| g.node(j))).collect();
