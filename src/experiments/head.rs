@@ -49,9 +49,10 @@ pub struct Options {
 }
 
 impl Default for Options {
-    /// The report size (about a minute on one loaded core): 64 guides at h = 1/240 — curly guides
-    /// need the shorter step (at h = 1/60 and 1/120 they explode once the head turns, even with
-    /// the projected rod Hessian; at 1/240 they do not) — straight and curly side by side.
+    /// The report size: 64 guides at h = 1/240, straight and curly side by side. At h = 1/60 the
+    /// run is stable (`tests/head.rs`), but curly tips moving ~2 m/s travel 3 cm in one step and
+    /// reach into the head before its penalty acts (the contact is linearised at the step's
+    /// start): measured 12.7 mm into the head at h = 1/60 against 0.8 mm at 1/240.
     fn default() -> Self {
         Options {
             guides: 64,
