@@ -1,11 +1,10 @@
 //! Bending and twisting of discrete elastic rods in one force term: the same per-vertex energies
 //! as two [`RodElastic`] terms (`RodTerm::Bend` + `RodTerm::Twist`, Bergou et al. 2008), evaluated
-//! together so the vertex geometry is built once, with first-order duals for the force and
-//! second-order duals ([`Dual2`]) only for the Jacobian.
+//! together, with the closed-form gradient and Hessian of [`super::rod_analytic`] (the dual-number
+//! energy [`bend_twist_energy`] stays as the tests' reference: equal to round-off).
 //!
 //! `E_i = B/(4ℓ̄ᵢ)·Σⱼ|ωᵢʲ − ω̄ᵢʲ|² + k_t/(2ℓ̄ᵢ)·(mᵢ − m̄ᵢ)²`, `F = −∇E`, `∂F/∂y = −∇²E` (11×11 per vertex).
-//! Gradient-only duals carry `1 + N` numbers instead of `1 + N + N²`, which is what makes the force
-//! evaluation cheap. Checked against the two separate terms to round-off (tests below).
+//! Checked against the two separate (dual-number) terms to round-off (tests below).
 //!
 //! **Projected Hessian ([`RodHessian::Projected`]).** Away from the natural shape the vertex
 //! Hessian is indefinite: a straight or draped edge pair with natural curvature `ω̄ ≠ 0` is a
@@ -15,7 +14,8 @@
 //! every step size tried. The projected variant clamps each vertex's 11×11 Hessian to its
 //! positive semi-definite part (`H = QΛQᵀ → Q·max(Λ, 0)·Qᵀ`, Teran et al. 2005's per-element
 //! definiteness fix) so every step matrix is SPD; the force and the energy are unchanged, only
-//! the Jacobian is no longer exact where the energy is not convex.
+//! the Jacobian is no longer exact where the energy is not convex. Cheaper definite variants:
+//! [`RodHessian::GaussNewton`] and [`RodHessian::FrameProjected`] (see [`super::rod_analytic::Second`]).
 
 use super::rod_analytic::{bend_twist_derivatives, Second};
 use super::rod_dual::Scalar;
@@ -23,101 +23,6 @@ use super::rod_dual::V3;
 use super::rod_elastic::{geometry, transport, RodVertex, LOCAL};
 use std::sync::{Arc, RwLock};
 use super::Force;
-use std::ops::{Add, Mul, Neg, Sub};
-
-/// Value and gradient over `N` variables (first-order forward mode).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Dual1<const N: usize> {
-    pub v: f64,
-    pub g: [f64; N],
-}
-
-impl<const N: usize> Dual1<N> {
-    pub fn var(v: f64, k: usize) -> Self {
-        let mut g = [0.0; N];
-        g[k] = 1.0;
-        Dual1 { v, g }
-    }
-    fn chain(self, f: f64, d1: f64) -> Self {
-        let mut g = self.g;
-        g.iter_mut().for_each(|x| *x *= d1);
-        Dual1 { v: f, g }
-    }
-}
-
-impl<const N: usize> Add for Dual1<N> {
-    type Output = Self;
-    fn add(mut self, b: Self) -> Self {
-        self.v += b.v;
-        for k in 0..N {
-            self.g[k] += b.g[k];
-        }
-        self
-    }
-}
-impl<const N: usize> Sub for Dual1<N> {
-    type Output = Self;
-    fn sub(mut self, b: Self) -> Self {
-        self.v -= b.v;
-        for k in 0..N {
-            self.g[k] -= b.g[k];
-        }
-        self
-    }
-}
-impl<const N: usize> Neg for Dual1<N> {
-    type Output = Self;
-    fn neg(self) -> Self {
-        self.chain(-self.v, -1.0)
-    }
-}
-impl<const N: usize> Mul for Dual1<N> {
-    type Output = Self;
-    fn mul(self, b: Self) -> Self {
-        let mut g = [0.0; N];
-        for k in 0..N {
-            g[k] = self.v * b.g[k] + b.v * self.g[k];
-        }
-        Dual1 { v: self.v * b.v, g }
-    }
-}
-impl<const N: usize> Scalar for Dual1<N> {
-    fn cst(x: f64) -> Self {
-        Dual1 { v: x, g: [0.0; N] }
-    }
-    fn value(&self) -> f64 {
-        self.v
-    }
-    fn scale(self, s: f64) -> Self {
-        self.chain(s * self.v, s)
-    }
-    fn recip(self) -> Self {
-        let r = 1.0 / self.v;
-        self.chain(r, -r * r)
-    }
-    fn sqrt(self) -> Self {
-        let s = self.v.sqrt();
-        self.chain(s, 0.5 / s)
-    }
-    fn sin(self) -> Self {
-        let (s, c) = self.v.sin_cos();
-        self.chain(s, c)
-    }
-    fn cos(self) -> Self {
-        let (s, c) = self.v.sin_cos();
-        self.chain(c, -s)
-    }
-    fn atan2(self, x: Self) -> Self {
-        let (yv, xv) = (self.v, x.v);
-        let r2 = xv * xv + yv * yv;
-        let (fy, fx) = (xv / r2, -yv / r2);
-        let mut g = [0.0; N];
-        for k in 0..N {
-            g[k] = fy * self.g[k] + fx * x.g[k];
-        }
-        Dual1 { v: yv.atan2(xv), g }
-    }
-}
 
 /// Bend + twist energy of vertex `v` at local unknowns `q`.
 pub fn bend_twist_energy<T: Scalar>(q: &[T; LOCAL], v: &RodVertex, bend: f64, twist: f64) -> T {
