@@ -25,7 +25,17 @@
 //! current contacts, so changing contact pairs never change the sparsity (no re-analysis, no
 //! allocation). The penalty stiffness and the friction damping of each segment are implicit;
 //! the cross-strand coupling `∂F_a/∂x_b` is lagged by one step (the partner frozen), which is the
-//! price of the fixed pattern. Penalty contact as in Wriggers (2006); guide–guide penalties
+//! price of the fixed pattern.
+//!
+//! **Majorized Jacobian ([`StrandContact::majorized`], `hair_jacobian=majorized`).** The lag is a
+//! Jacobi splitting of the pair's stiffness `k·ggᵀ` (`g` the gradient of the gap over both
+//! segments); with `k·h²/m ≫ 1` its iteration ratio is −1 for one pair (an undamped period-2
+//! swap) and exceeds 1 in magnitude when contacts chain. By Cauchy–Schwarz
+//! `(g_a·δ_a + g_b·δ_b)² ≤ 2(g_a·δ_a)² + 2(g_b·δ_b)²`, so doubling each segment's own blocks gives a
+//! block-diagonal matrix that dominates the pair's exact stiffness (likewise its friction damping).
+//! Measured (80 crowded curly guides, h = 1/60): at `k_hair = 500` node speeds reach 3.4e3 m/s
+//! lagged and 23 m/s majorized; at the default `k_hair = 5` both stay below 4 m/s, and the lagged
+//! one lets guides overlap half as much (1.5 mm against 3.0 mm), so it stays the default. Penalty contact as in Wriggers (2006); guide–guide penalties
 //! between segments as in the hair pipelines surveyed by Ward et al., *A Survey on Hair Modeling*
 //! (IEEE TVCG 2007).
 
@@ -46,6 +56,11 @@ pub struct ContactSlot {
 #[derive(Debug)]
 struct Candidates {
     grid: SegmentGrid,
+    /// Per segment: its bounding box `[min, max]` (a cheap rejection before the closest-point
+    /// test: segments closer than the reach have boxes within the reach on every axis).
+    boxes: Vec<[[f64; 3]; 2]>,
+    /// Per segment: `h` times its largest node speed (the refresh's step).
+    speed: Vec<f64>,
     count: Vec<usize>,
     slots: Vec<ContactSlot>,
     pairs: usize,
@@ -63,6 +78,11 @@ struct Inner {
     friction: f64,
     epsilon: f64,
     slots: usize,
+    /// Factor on the segment's own Jacobian blocks: 1 (the exact Jacobian of the lagged force) or 2
+    /// ([`StrandContact::majorized`]).
+    jacobian_factor: f64,
+    /// Friction linearised as a viscous damping with frozen coefficient, see [`StrandContact::viscous_friction`].
+    viscous_friction: bool,
     cand: RwLock<Candidates>,
 }
 
@@ -102,14 +122,32 @@ impl StrandContact {
     ) -> StrandContact {
         let n = segments.len();
         let cand = Candidates {
-            grid: SegmentGrid::new(n, max_len + distance + margin),
+            grid: SegmentGrid::new(n, max_len + distance + 2.0 * margin),
+            boxes: vec![[[0.0; 3]; 2]; n],
+            speed: vec![0.0; n],
             count: vec![0; n],
             slots: vec![ContactSlot::default(); n * slots],
             pairs: 0,
         };
         StrandContact {
-            inner: Arc::new(Inner { segments, strand, distance, margin, stiffness, friction, epsilon, slots, cand: RwLock::new(cand) }),
+            inner: Arc::new(Inner { segments, strand, distance, margin, stiffness, friction, epsilon, slots, jacobian_factor: 1.0, viscous_friction: false, cand: RwLock::new(cand) }),
         }
+    }
+
+    /// The same contact with its Jacobian blocks doubled (`majorize = true`), see the module docs.
+    pub fn majorized(mut self, majorize: bool) -> StrandContact {
+        let inner = Arc::get_mut(&mut self.inner).expect("majorized is called before the contact is shared");
+        inner.jacobian_factor = if majorize { 2.0 } else { 1.0 };
+        self
+    }
+
+    /// The same contact with friction linearised as a viscous damping with its coefficient frozen
+    /// at the current slip, `∂F/∂ṗ = −μ·f_n·P/s`, and without the friction term of `∂F/∂p`
+    /// (as [`super::head_contact::HeadContact::viscous_friction`]): the Jacobians are then symmetric.
+    pub fn viscous_friction(mut self, viscous: bool) -> StrandContact {
+        let inner = Arc::get_mut(&mut self.inner).expect("viscous_friction is called before the contact is shared");
+        inner.viscous_friction = viscous;
+        self
     }
 
     /// The contact distance `d` (m).
@@ -124,9 +162,17 @@ impl StrandContact {
 
     /// Rebuild the candidate contacts from the state `(y, ẏ)` (start of a step). Allocates nothing.
     pub fn refresh(&self, y: &[f64], v: &[f64]) {
+        self.refresh_for_step(y, v, 0.0);
+    }
+
+    /// [`StrandContact::refresh`] for a step of length `h`: a pair is also kept while it may close
+    /// the gap within the step, `dist < d + margin + h·(sᵢ + sⱼ)` with `sᵢ` the largest node speed of
+    /// segment `i` (the extra reach capped at one more `margin`, which the grid's cells include). A
+    /// pair closing faster than `margin/h` was otherwise missed and met at full depth a step later.
+    pub fn refresh_for_step(&self, y: &[f64], v: &[f64], h: f64) {
         let me = &*self.inner;
         let mut guard = me.cand.write().expect("not poisoned");
-        let Candidates { grid, count, slots, pairs } = &mut *guard;
+        let Candidates { grid, boxes, speed, count, slots, pairs } = &mut *guard;
         count.iter_mut().for_each(|c| *c = 0);
         *pairs = 0;
         let reach = me.distance + me.margin;
@@ -144,15 +190,27 @@ impl StrandContact {
             }
         };
         let segs = &me.segments;
+        for ((b, sp), s) in boxes.iter_mut().zip(speed.iter_mut()).zip(segs) {
+            let (p, q) = (at(y, s[0]), at(y, s[1]));
+            *b = [std::array::from_fn(|k| p[k].min(q[k])), std::array::from_fn(|k| p[k].max(q[k]))];
+            let (a, c) = (at(v, s[0]), at(v, s[1]));
+            *sp = h * dot(a, a).max(dot(c, c)).sqrt();
+        }
+        let far = reach + me.margin;
+        let speed = &*speed;
+        let boxes = &*boxes;
         grid.for_each_candidate(
             |i| (at(y, segs[i][0]), at(y, segs[i][1])),
             |i, j| {
-                if me.strand[i] == me.strand[j] {
+                // same strand, or boxes farther apart than the reach on some axis
+                let (bi, bj) = (&boxes[i], &boxes[j]);
+                let r = far.min(reach + speed[i] + speed[j]);
+                if me.strand[i] == me.strand[j] || (0..3).any(|k| bi[0][k] > bj[1][k] + r || bj[0][k] > bi[1][k] + r) {
                     return;
                 }
                 let (p0, p1, q0, q1) = (at(y, segs[i][0]), at(y, segs[i][1]), at(y, segs[j][0]), at(y, segs[j][1]));
                 let (s, t, d2) = closest_points(p0, p1, q0, q1);
-                if d2 >= reach * reach || d2 < 1e-24 {
+                if d2 >= r * r || d2 < 1e-24 {
                     return;
                 }
                 let d = d2.sqrt();
@@ -188,10 +246,10 @@ impl StrandContact {
         let mut kv = [[0.0; 3]; 3];
         for r in 0..3 {
             for col in 0..3 {
-                kx[r][col] = -k * n[r] * n[col] + mu * k * w[r] / s * n[col];
+                kx[r][col] = -k * n[r] * n[col] + if me.viscous_friction { 0.0 } else { mu * k * w[r] / s * n[col] };
                 // T·P = P/s − wwᵀ/s³ (since P·w = w)
                 let pr = if r == col { 1.0 } else { 0.0 } - n[r] * n[col];
-                kv[r][col] = -mu * fnorm * (pr / s - w[r] * w[col] / (s2 * s));
+                kv[r][col] = if me.viscous_friction { -mu * fnorm * pr / s } else { -mu * fnorm * (pr / s - w[r] * w[col] / (s2 * s)) };
             }
         }
         Some((f, kx, kv))
@@ -249,7 +307,7 @@ impl Force for StrandContact {
                     let wts = [1.0 - c.u, c.u];
                     for a in 0..2 {
                         for b in 0..2 {
-                            let ww = wts[a] * wts[b];
+                            let ww = me.jacobian_factor * wts[a] * wts[b];
                             for r in 0..3 {
                                 for col in 0..3 {
                                     jy[3 * a + r][3 * b + col] += ww * kx[r][col];
@@ -283,7 +341,7 @@ impl Force for StrandContact {
     }
 
     fn symmetric(&self) -> bool {
-        self.inner.friction == 0.0
+        self.inner.friction == 0.0 || self.inner.viscous_friction
     }
 }
 
