@@ -111,6 +111,11 @@ fn bad_input_exits_nonzero_with_one_clear_line() {
     assert_clear_error(&["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "0", "--steps", "1", "--out", o], "h must be positive");
     assert_clear_error(&["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "NaN", "--steps", "1", "--out", o], "h must be positive");
     assert_clear_error(&["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "0.01", "--steps", "1", "--solver", "magic", "--out", o], "unknown solver");
+    // a solver whose pattern the model does not have says which ones fit
+    assert_clear_error(
+        &["simulate", "--model", "cube", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "1", "--solver", "block-tridiagonal", "--out", o],
+        "pass --solver auto",
+    );
     // a Newton failure: no files are written
     assert_clear_error(
         &["simulate", "--model", "chain", "--param", "k=100000", "--integrator", "backward-euler", "--h", "0.05", "--steps", "5", "--newton-max-iterations", "2", "--out", o],

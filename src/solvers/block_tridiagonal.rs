@@ -240,9 +240,10 @@ impl LinearSolver for BlockTridiagonal {
 
     fn analyze(&mut self, a: &CscMatrix) -> Result<()> {
         if !fits(a) {
-            return Err(PbmError::LinearSolveFailed {
-                solver: NAME,
-                reason: "the matrix is not block tridiagonal in 3×3 blocks (use banded-cholesky or sparse-cholesky)".into(),
+            return Err(PbmError::InvalidSetting {
+                what: "the system matrix for --solver block-tridiagonal",
+                requirement: "3×3 blocks each coupled only to its two neighbours (a chain); pass --solver auto, banded-cholesky or sparse-cholesky",
+                value: format!("{} unknowns in another pattern", a.n),
             });
         }
         let n = a.n / 3;
