@@ -46,6 +46,8 @@ struct Direct {
     /// Each force's entries in groups of nine (its 3×3 blocks), described by slot structure.
     blocks_y: Vec<Vec<BlockSlots>>,
     blocks_v: Vec<Vec<BlockSlots>>,
+    /// Whether the solver reads only the lower triangle (a symmetric solver).
+    lower_only: bool,
 }
 
 /// Where nine consecutive entries `k + 3c + r` (a 3×3 block, column-major) land in a solver's
@@ -127,6 +129,10 @@ pub struct SystemPart<'a> {
     scale_v: f64,
     /// The right-hand-side product to add in the same pass, when the stage asks for one.
     pub product: Option<Product<'a>>,
+    /// The solver reads only entries `(row, col)` with `row ≥ col`: a force whose blocks are
+    /// symmetric (`∂Fₚ/∂x_q = (∂F_q/∂xₚ)ᵀ`) need only form those and use their transposes in
+    /// the product.
+    pub lower_only: bool,
 }
 
 impl SystemPart<'_> {
@@ -271,8 +277,18 @@ impl Assembly {
         };
         let blocks_y = blocks(&entry_y, &mut self.force_ranges.iter().map(|(ry, _)| ry.clone()));
         let blocks_v = blocks(&entry_v, &mut self.force_ranges.iter().map(|(_, rv)| rv.clone()));
-        let mut d =
-            Direct { set: Default::default(), add: Default::default(), fixed: Vec::new(), entry_y, entry_v, blocks_y, blocks_v };
+        let lower_only =
+            (0..self.system.n).all(|j| (self.system.col_ptr[j]..self.system.col_ptr[j + 1]).all(|k| self.system.row_idx[k] >= j || slots[k] == NO_SLOT));
+        let mut d = Direct {
+            set: Default::default(),
+            add: Default::default(),
+            fixed: Vec::new(),
+            entry_y,
+            entry_v,
+            blocks_y,
+            blocks_v,
+            lower_only,
+        };
         for (src, map) in [&self.map_m, &self.map_v, &self.map_y].into_iter().enumerate() {
             for (k, &slot) in map.iter().enumerate() {
                 let t = slots[slot];
@@ -363,6 +379,7 @@ impl Assembly {
                 scale_y: -gamma,
                 scale_v: -beta,
                 product: product.as_mut().map(|p| p.reborrow()),
+                lower_only: d.lower_only,
             };
             if force.add_force_and_system(y, v, t, f.as_deref_mut(), &mut part) {
                 continue;
@@ -518,6 +535,9 @@ mod tests {
         models.push(crate::models::build("chain", &[("n".into(), "7".into()), ("c".into(), "0.3".into())]).unwrap());
         // more springs than one batch of the undamped kernel (64)
         models.push(crate::models::build("chain", &[("n".into(), "150".into())]).unwrap());
+        // symmetric cloth blocks (Baraff–Witkin damping Jacobian): only the read half is formed
+        let bw = [("n", "5"), ("damping_jacobian", "bw"), ("definite", "true")].map(|(k, v)| (k.to_string(), v.to_string()));
+        models.push(crate::models::build("cloth", &bw).unwrap());
         for model in &models {
             let info = model;
             let mut asm = evaluated(&model);

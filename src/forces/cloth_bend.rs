@@ -288,7 +288,7 @@ impl Force for BwBend {
     }
 
     fn add_force_and_system(&self, y: &[f64], v: &[f64], _t: f64, f: Option<&mut [f64]>, part: &mut crate::assembly::SystemPart<'_>) -> bool {
-        self.eval(y, v, f, BlockSink::System(part));
+        self.eval(y, v, f, BlockSink::System { part, symmetric: self.symmetric() });
         true
     }
 

@@ -91,8 +91,10 @@ pub enum BlockSink<'s, 'p> {
     /// The force's triplet values of `∂F/∂y` and `∂F/∂ẏ`.
     Triplets(&'s mut [f64], &'s mut [f64]),
     /// Straight into the implicit system (and the right-hand-side product when it asks for one):
-    /// `Force::add_force_and_system`, no triplet values written or read back.
-    System(&'s mut SystemPart<'p>),
+    /// `Force::add_force_and_system`, no triplet values written or read back. With `symmetric`
+    /// (the force's blocks satisfy `block(b, a) = block(a, b)ᵀ`) and a solver that reads only
+    /// the lower triangle, only the blocks it reads are formed.
+    System { part: &'s mut SystemPart<'p>, symmetric: bool },
 }
 
 impl BlockSink<'_, '_> {
@@ -117,26 +119,49 @@ impl BlockSink<'_, '_> {
                     kv.copy_from_slice(mv.as_slice());
                 }
             }
-            BlockSink::System(part) => {
+            BlockSink::System { part, symmetric } => {
                 let first = e * K * K;
                 let x = part.product.as_ref().map(|p| -> ([Vector3<f64>; K], [Vector3<f64>; K]) {
                     (std::array::from_fn(|b| node(p.xy, nodes[b])), std::array::from_fn(|b| node(p.xv, nodes[b])))
                 });
-                for (a, &p) in nodes.iter().enumerate() {
-                    let mut w = Vector3::zeros();
-                    for b in 0..K {
-                        let (my, mv) = block(a, b);
-                        if let Some((xy, xv)) = &x {
-                            w += my * xy[b] + mv * xv[b];
+                let mut w = [Vector3::zeros(); K];
+                let add = |part: &mut SystemPart<'_>, a: usize, b: usize, my: &Matrix3<f64>, mv: &Matrix3<f64>| {
+                    part.add_block_y(first + a * K + b, my.as_slice().try_into().expect("3×3"), 1.0);
+                    part.add_block_v(first + a * K + b, mv.as_slice().try_into().expect("3×3"), 1.0);
+                };
+                if *symmetric && part.lower_only {
+                    // each node pair once: the block the solver reads (row node ≥ column node),
+                    // its transpose for the other half of the product
+                    for a in 0..K {
+                        for b in 0..=a {
+                            let (r, c) = if nodes[a] >= nodes[b] { (a, b) } else { (b, a) };
+                            let (my, mv) = block(r, c);
+                            if let Some((xy, xv)) = &x {
+                                w[r] += my * xy[c] + mv * xv[c];
+                                if r != c {
+                                    w[c] += my.tr_mul(&xy[r]) + mv.tr_mul(&xv[r]);
+                                }
+                            }
+                            add(part, r, c, &my, &mv);
                         }
-                        part.add_block_y(first + a * K + b, my.as_slice().try_into().expect("3×3"), 1.0);
-                        part.add_block_v(first + a * K + b, mv.as_slice().try_into().expect("3×3"), 1.0);
                     }
-                    if let Some(prod) = part.product.as_mut() {
+                } else {
+                    for (a, wa) in w.iter_mut().enumerate() {
+                        for b in 0..K {
+                            let (my, mv) = block(a, b);
+                            if let Some((xy, xv)) = &x {
+                                *wa += my * xy[b] + mv * xv[b];
+                            }
+                            add(part, a, b, &my, &mv);
+                        }
+                    }
+                }
+                if let Some(prod) = part.product.as_mut() {
+                    for (wa, &p) in w.iter().zip(nodes) {
                         let o = &mut prod.out[p..p + 3];
-                        o[0] += prod.s * w.x;
-                        o[1] += prod.s * w.y;
-                        o[2] += prod.s * w.z;
+                        o[0] += prod.s * wa.x;
+                        o[1] += prod.s * wa.y;
+                        o[2] += prod.s * wa.z;
                     }
                 }
             }
