@@ -66,8 +66,9 @@ impl Partials {
             out.g[a] = p1 * s.g[a];
             out.gt[a] = p2 * s.g[a] * s.t + p1 * s.gt[a];
             out.gtt[a] = p3 * s.g[a] * s.t * s.t + p2 * (2.0 * s.gt[a] * s.t + s.g[a] * s.tt) + p1 * s.gtt[a];
-            for b in 0..3 {
+            for b in a..3 {
                 out.h[a][b] = p2 * s.g[a] * s.g[b] + p1 * s.h[a][b];
+                out.h[b][a] = out.h[a][b];
             }
         }
         out
@@ -81,8 +82,13 @@ impl Partials {
             out.g[b] = x.g[b] * y.v + x.v * y.g[b];
             out.gt[b] = x.gt[b] * y.v + x.t * y.g[b] + x.g[b] * y.t + x.v * y.gt[b];
             out.gtt[b] = x.gtt[b] * y.v + x.tt * y.g[b] + 2.0 * (x.gt[b] * y.t + x.t * y.gt[b]) + x.g[b] * y.tt + x.v * y.gtt[b];
-            for a in 0..3 {
-                out.h[a][b] = x.h[a][b] * y.v + x.g[a] * y.g[b] + x.g[b] * y.g[a] + x.v * y.h[a][b];
+        }
+        // the Hessian is symmetric: the upper triangle, mirrored
+        for a in 0..3 {
+            for b in a..3 {
+                let h = x.h[a][b] * y.v + x.g[a] * y.g[b] + x.g[b] * y.g[a] + x.v * y.h[a][b];
+                out.h[a][b] = h;
+                out.h[b][a] = h;
             }
         }
         out
