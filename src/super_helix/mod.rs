@@ -6,7 +6,8 @@
 //! `M(q)·q̈ = −K·(q − q̄) − η·K·q̇ + Q_gravity + Q_drag + Q_inertia`, with
 //! `K = ℓ·diag(GJ, EI₁, EI₂)` per element ([`crate::forces::linear::LinearSpring`] per
 //! coordinate), `M(q)` from [`mass`], the point-force fields and the velocity-quadratic inertia
-//! terms from [`field`], the geometry from [`kinematics`], the exact derivatives by [`dual`].
+//! terms from [`field`], the geometry from [`kinematics`], the element functions and their
+//! derivatives in plain `f64` from [`local`] (nested [`dual`] numbers are the tested reference).
 //!
 //! **How integrators treat `M(q)`.** Explicit and symplectic Euler solve `M(qₙ)·a = F` every step
 //! (the mass is re-factorised since `depends_on_state()`). Backward Euler, semi-implicit,
