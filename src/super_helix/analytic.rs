@@ -21,7 +21,7 @@
 //! `∂_a∂_dP`, `∂_dω_a`, come from one plain-`f64` pass ([`Frames::update`], element functions of
 //! [`super::local`]); the same pass on nested dual numbers ([`Frames::update_by_duals`]: [`Tv`]
 //! and [`Local`]`<Dual<f64, 3>>`) is the reference it is tested against. The row and column sums
-//! are `O(N)` suffix moments ([`Frames::sums`]).
+//! are `O(N)` suffix moments (`Frames::sums`).
 
 use super::dual::Dual;
 use super::field::{seed_tv, Tv};
