@@ -52,6 +52,14 @@ fn steps_allocate_nothing_after_the_first() {
     let mut m = models::build("strand", &sh.map(|(k, v)| (k.to_string(), v.to_string()))).unwrap();
     m.y0.iter_mut().enumerate().for_each(|(i, q)| *q = [10.0, 20.0, 30.0][i % 3]);
     cases.push(("strand kind=super-helix".into(), m));
+    // the head with its default (definite, approximate) Jacobians, which the catalogue's small
+    // instance replaces by the exact ones for the Jacobian checks
+    let hd = [("guides", "4"), ("elements", "4")];
+    cases.push(("head (default Jacobians)".into(), models::build("head", &hd.map(|(k, v)| (k.to_string(), v.to_string()))).unwrap()));
+    for rh in ["frame-projected", "projected"] {
+        let p = [("guides", "4"), ("elements", "4"), ("rod_hessian", rh)];
+        cases.push((format!("head rod_hessian={rh}"), models::build("head", &p.map(|(k, v)| (k.to_string(), v.to_string()))).unwrap()));
+    }
     for (label, m) in &cases {
         let m = &*m;
         for &name in &integrators::NAMES {
