@@ -65,8 +65,10 @@ fn penetrations(m: &Model, sc: &HeadScene, what: &str) -> PenetrationMax {
 // touched by at most 1 mm (a fifth of the wisp radius). Wisps may overlap, but by at most one wisp
 // radius (centrelines at least r_w apart, half the contact distance d = 2·r_w): the penalty stops
 // an approach at depth v_rel·√(m/k) and a pair entering within one step (frozen candidates) goes
-// v_rel·h deeper; measured 0.9–1.2 mm of the 5-mm bound, while without hair–hair contact the same
-// guides overlap by 9 mm (see the next test).
+// v_rel·h deeper; measured 1.7–2.2 mm of the 5-mm bound (0.9–1.2 mm before the definite rod and
+// friction Jacobians; the trajectory is chaotic: with rod_hessian=frame-projected one deep overlap
+// reaches 8.8 mm in the turn), while without hair–hair contact the same guides overlap by 9 mm
+// (see the next test).
 #[test]
 fn guides_stay_out_of_the_head_and_apart_while_in_contact_during_the_motion() {
     for motion in ["turn", "shake", "nod"] {
