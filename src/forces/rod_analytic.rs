@@ -42,6 +42,9 @@ fn cross(a: V, b: V) -> V {
 fn lin(a: f64, x: V, b: f64, y: V) -> V {
     [a * x[0] + b * y[0], a * x[1] + b * y[1], a * x[2] + b * y[2]]
 }
+fn scale(a: f64, x: V) -> V {
+    [a * x[0], a * x[1], a * x[2]]
+}
 
 /// Which second derivative [`bend_twist_derivatives`] forms.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -91,7 +94,7 @@ pub fn bend_twist_derivatives(q: &[f64; LOCAL], v: &RodVertex, bend: f64, twist:
         let tb = v.anchor_tangent[j];
         cw[j] = 1.0 + dot(tb, t[j]);
         let n = cross(tb, t[j]);
-        w[j] = lin(-1.0 / cw[j], n, 0.0, n);
+        w[j] = scale(-1.0 / cw[j], n);
     }
     let wab = [[dot(w[0], m1[0]), dot(w[0], m2[0])], [dot(w[1], m1[1]), dot(w[1], m2[1])]];
     // κb' along each basis direction and χ'
@@ -127,7 +130,7 @@ pub fn bend_twist_derivatives(q: &[f64; LOCAL], v: &RodVertex, bend: f64, twist:
     }
     // tangent gradients gⱼ and the gradient over the local unknowns
     let gt = [lin(gx[0], s[0], gx[1], s[1]), lin(gx[2], s[2], gx[3], s[3])];
-    let ge = [lin(1.0 / r[0], gt[0], 0.0, gt[0]), lin(1.0 / r[1], gt[1], 0.0, gt[1])];
+    let ge = [scale(1.0 / r[0], gt[0]), scale(1.0 / r[1], gt[1])];
     for k in 0..3 {
         grad[k] = -ge[0][k];
         grad[3 + k] = ge[0][k] - ge[1][k];
@@ -149,12 +152,9 @@ pub fn bend_twist_derivatives(q: &[f64; LOCAL], v: &RodVertex, bend: f64, twist:
     }
     let lam = if exact { lam } else { [[0.0; 2]; 2] };
     let (mu, gt) = if exact { (mu, gt) } else { (0.0, [[0.0; 3]; 2]) };
-    let nvec = lin(lam[0][0], m2[0], -lam[0][1], m1[0]);
-    let nvec = lin(1.0, nvec, 0.0, nvec);
-    let nvec = {
-        let n1 = lin(lam[1][0], m2[1], -lam[1][1], m1[1]);
-        [nvec[0] + n1[0], nvec[1] + n1[1], nvec[2] + n1[2]]
-    };
+    // N = Σⱼ (λⱼ₁·m₂ʲ − λⱼ₂·m₁ʲ), so that Σ λ·κ'' carries N·κb''
+    let (n0, n1) = (lin(lam[0][0], m2[0], -lam[0][1], m1[0]), lin(lam[1][0], m2[1], -lam[1][1], m1[1]));
+    let nvec = [n0[0] + n1[0], n0[1] + n1[1], n0[2] + n1[2]];
     let nkb = dot(nvec, kb);
     let mut nkbp = [0.0; 4];
     for b in 0..4 {
