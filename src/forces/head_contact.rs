@@ -150,4 +150,30 @@ mod tests {
         let rep = check_force(&c, 9, &y, &v, t, &JacobianCheckOptions::default());
         assert!(rep.pass, "{rep:#?}");
     }
+
+    #[test]
+    fn viscous_friction_damps_at_least_as_much_as_the_exact_linearisation_and_is_symmetric() {
+        let head = Head { radius: 0.1, motion: Motion::Turn, t_start: 0.0 };
+        let exact = HeadContact { particles: vec![0], head, radius: 0.103, stiffness: 10.0, friction: 0.3, epsilon: 1e-3, definite: true, viscous_friction: false };
+        let viscous = HeadContact { viscous_friction: true, ..exact.clone() };
+        let t = 0.4;
+        let c = head.centre(t);
+        // a node 1 mm deep, sliding fast (|u| ≫ ε) and slowly
+        for v in [[0.3, -0.2, 0.05], [2e-4, 1e-4, 0.0]] {
+            let y = [c[0] + 0.102 * 0.6, c[1] + 0.102 * 0.8, c[2]];
+            let (fe, ke, de) = exact.terms(0, &y, &v, t).unwrap();
+            let (fv, kv, dv) = viscous.terms(0, &y, &v, t).unwrap();
+            assert_eq!(fe, fv, "the force is unchanged");
+            assert!((dv - dv.transpose()).norm() == 0.0 && (kv - kv.transpose()).norm() < 1e-15 * kv.norm());
+            // −∂F/∂ẋ: viscous ⪰ exact (P/s ⪰ T·P), both PSD
+            let diff = (de - dv).symmetric_part();
+            let eig = diff.symmetric_eigenvalues();
+            assert!(eig.min() > -1e-12 * dv.norm(), "{eig:?}");
+            // the position Jacobian keeps only the normal penalty
+            let n: Vector3<f64> = Vector3::new(0.6, 0.8, 0.0);
+            let nn: Matrix3<f64> = n * n.transpose();
+            assert!((kv + nn * 10.0).norm() < 1e-12, "{kv}");
+            assert!((ke - kv).norm() > 0.0);
+        }
+    }
 }

@@ -383,4 +383,32 @@ mod tests {
         let rep = check_force(&c, 18, &y, &v, 0.0, &JacobianCheckOptions::default());
         assert!(rep.pass, "{rep:#?}");
     }
+
+    /// Two parallel one-segment strands `gap` apart along z, approaching at `speed` each.
+    fn approaching(gap: f64, speed: f64) -> (StrandContact, Vec<f64>, Vec<f64>) {
+        let y = vec![-0.01, 0.0, 0.0, 0.01, 0.0, 0.0, -0.01, 0.0, gap, 0.01, 0.0, gap];
+        let v = vec![0.0, 0.0, speed, 0.0, 0.0, speed, 0.0, 0.0, -speed, 0.0, 0.0, -speed];
+        // d = 4 mm, margin 2 mm: candidates up to 6 mm, or 8 mm for pairs closing fast
+        let c = StrandContact::new(vec![[0, 3], [6, 9]], vec![0, 1], 0.004, 0.002, 0.021, 10.0, 0.3, 1e-2, 4);
+        (c, y, v)
+    }
+
+    #[test]
+    fn pairs_that_close_within_the_step_are_kept_up_to_one_more_margin() {
+        let h = 1.0 / 60.0;
+        // 7 mm apart, closing at 2 × 0.1 m/s: 3.3 mm within the step
+        let (c, y, v) = approaching(0.007, 0.1);
+        c.refresh(&y, &v);
+        assert_eq!(c.pairs(), 0, "beyond d + margin at rest");
+        c.refresh_for_step(&y, &v, h);
+        assert_eq!(c.pairs(), 1, "kept: it may close the gap within the step");
+        // slower (2 × 0.02 m/s: 0.7 mm within the step): not kept
+        let (c, y, v) = approaching(0.007, 0.02);
+        c.refresh_for_step(&y, &v, h);
+        assert_eq!(c.pairs(), 0);
+        // however fast, not beyond d + 2·margin = 8 mm (the grid's cells include no more)
+        let (c, y, v) = approaching(0.0085, 10.0);
+        c.refresh_for_step(&y, &v, h);
+        assert_eq!(c.pairs(), 0);
+    }
 }
