@@ -2,14 +2,17 @@
 //! full-Newton backward Euler, assembly and linear solve included, and explicit Euler for scale.
 //! Run: `cargo bench --bench steps`.
 //!
-//! Each timed step starts from a fresh clone of the same state, made untimed just before it
-//! (`BatchSize::PerIteration`): with batches of clones (`SmallInput`) a batch of 120 KB states
-//! evicted the workspace from the caches between timed steps, which a running simulation never does.
+//! Each timed step starts from the same state, copied (untimed) into the same buffers just before
+//! it, as a running simulation reuses its state: with batches of fresh clones a batch of 120 KB
+//! states evicted the workspace from the caches between timed steps, and a fresh clone per step
+//! put the state in newly allocated memory each time, which a running simulation never does.
 
-use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use criterion::{criterion_group, criterion_main, Criterion};
+use pbm_testbed::assembly::Product;
 use pbm_testbed::integrators::{self, NewtonSettings, State, Workspace};
 use pbm_testbed::models;
 use std::hint::black_box;
+use std::time::{Duration, Instant};
 
 fn chain(n: usize) -> pbm_testbed::Model {
     models::build("chain", &[("n".to_string(), n.to_string())]).unwrap()
@@ -29,6 +32,7 @@ fn bench_steps(c: &mut Criterion) {
     let mut group = c.benchmark_group("chain-1000");
     for (name, solver, h) in [
         ("semi-implicit", "auto", 0.01),
+        ("semi-implicit", "block-tridiagonal", 0.01),
         ("semi-implicit", "banded-cholesky", 0.01),
         ("semi-implicit", "sparse-cholesky", 0.01),
         ("semi-implicit", "sparse-lu", 0.01),
@@ -40,14 +44,18 @@ fn bench_steps(c: &mut Criterion) {
         let integ = integrators::by_name(name, NewtonSettings::default()).unwrap();
         let mut ws = Workspace::new(&m, solver).unwrap();
         integ.prepare(&m, &mut ws).unwrap();
+        let mut s = start.clone();
         group.bench_function(format!("{name}/{solver}/h={h}"), |b| {
-            b.iter_batched_ref(
-                || start.clone(),
-                |s| {
-                    black_box(integ.step(&m, s, h, &mut ws).unwrap());
-                },
-                BatchSize::PerIteration,
-            )
+            b.iter_custom(|iters| {
+                let mut total = Duration::ZERO;
+                for _ in 0..iters {
+                    s.clone_from(&start);
+                    let t0 = Instant::now();
+                    black_box(integ.step(&m, &mut s, h, &mut ws).unwrap());
+                    total += t0.elapsed();
+                }
+                total
+            })
         });
     }
     group.finish();
@@ -60,5 +68,37 @@ fn bench_steps(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench_steps);
+/// The phases of one semi-implicit step on chain-1000 (`auto` = block-tridiagonal LDLᵀ with the
+/// fused assembly), at the same moving state: force + system + right-hand-side product in one pass,
+/// the factorisation, and the two triangular solves.
+fn bench_phases(c: &mut Criterion) {
+    let m = chain(1000);
+    let mut s = State::initial(&m);
+    let si = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
+    let mut ws = Workspace::new(&m, "auto").unwrap();
+    for _ in 0..20 {
+        si.step(&m, &mut s, 0.01, &mut ws).unwrap();
+    }
+    let h = 0.01;
+    let n = m.ndof();
+    let (xy, xv) = (vec![0.5 * h; n], vec![0.0; n]);
+    let mut out = vec![0.0; n];
+    let mut f = vec![0.0; n];
+    ws.asm.eval_mass(&m, &s.y);
+    let mut group = c.benchmark_group("chain-1000-phases");
+    group.bench_function("fused-force-system-product", |b| {
+        b.iter(|| {
+            let product = Product { s: h, xy: &xy, xv: &xv, out: &mut out };
+            let target = ws.solver.direct_values();
+            ws.asm.assemble_fused(&m, (black_box(&s.y), &s.v, s.t), Some(&mut f), (1.0, 0.0, h * h), Some(product), target);
+        })
+    });
+    group.bench_function("factorisation", |b| b.iter(|| black_box(ws.solver.factor_direct().unwrap())));
+    let rhs: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
+    let mut x = vec![0.0; n];
+    group.bench_function("solve", |b| b.iter(|| ws.solver.solve(&ws.asm.system, black_box(&rhs), &mut x).unwrap()));
+    group.finish();
+}
+
+criterion_group!(benches, bench_steps, bench_phases);
 criterion_main!(benches);

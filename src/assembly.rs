@@ -130,16 +130,17 @@ pub struct SystemPart<'a> {
 }
 
 impl SystemPart<'_> {
-    /// Add `sign·m` (a 3×3 block, column-major) as the `∂F/∂y` entries `k..k + 9` of this force.
+    /// Add `sign·m` (a 3×3 block, column-major) as block `b` of this force's `∂F/∂y` pattern
+    /// (its entries `9b..9b + 9`).
     #[inline(always)]
-    pub fn add_block_y(&mut self, k: usize, m: &[f64; 9], sign: f64) {
-        add_block(self.target, self.blocks_y, self.slots_y, k, sign * self.scale_y, m);
+    pub fn add_block_y(&mut self, b: usize, m: &[f64; 9], sign: f64) {
+        add_block(self.target, self.blocks_y, self.slots_y, b, sign * self.scale_y, m);
     }
 
-    /// Add `sign·m` (a 3×3 block, column-major) as the `∂F/∂ẏ` entries `k..k + 9` of this force.
+    /// Add `sign·m` (a 3×3 block, column-major) as block `b` of this force's `∂F/∂ẏ` pattern.
     #[inline(always)]
-    pub fn add_block_v(&mut self, k: usize, m: &[f64; 9], sign: f64) {
-        add_block(self.target, self.blocks_v, self.slots_v, k, sign * self.scale_v, m);
+    pub fn add_block_v(&mut self, b: usize, m: &[f64; 9], sign: f64) {
+        add_block(self.target, self.blocks_v, self.slots_v, b, sign * self.scale_v, m);
     }
 
     /// Add `sign·values` as the `∂F/∂y` entries `k, k + 1, ...` of this force.
@@ -155,15 +156,14 @@ impl SystemPart<'_> {
     }
 }
 
-/// `add_entries` for the nine entries `k..k + 9`, through the block's slot structure when `k` starts
-/// one of the force's groups of nine.
+/// `add_entries` for block `b` (entries `9b..9b + 9`), through the block's slot structure.
 #[inline(always)]
-fn add_block(target: &mut [f64], blocks: &[BlockSlots], slots: &[u32], k: usize, scale: f64, m: &[f64; 9]) {
+fn add_block(target: &mut [f64], blocks: &[BlockSlots], slots: &[u32], b: usize, scale: f64, m: &[f64; 9]) {
     if scale == 0.0 {
         return;
     }
-    let kind = if k.is_multiple_of(9) { blocks.get(k / 9).copied().unwrap_or(BlockSlots::Entries) } else { BlockSlots::Entries };
-    match kind {
+    let k = 9 * b;
+    match blocks.get(b).copied().unwrap_or(BlockSlots::Entries) {
         BlockSlots::Skip => {}
         BlockSlots::Full { base, stride } => {
             for (c, col) in m.chunks_exact(3).enumerate() {
@@ -471,14 +471,20 @@ mod tests {
     #[test]
     fn direct_band_and_sparse_cholesky_assembly_equal_the_csc_assembly_on_every_model() {
         // pinned dofs (cloth, strand), damped and undamped springs, bending and contact terms
-        let cases = crate::models::CATALOGUE.iter().flat_map(|i| [(i, "banded-cholesky"), (i, "sparse-cholesky")]);
+        let cases =
+            crate::models::CATALOGUE.iter().flat_map(|i| [(i, "block-tridiagonal"), (i, "banded-cholesky"), (i, "sparse-cholesky")]);
+        let mut block_tridiagonal_models = 0;
         for (info, solver) in cases {
             let model = crate::models::build_small(info).unwrap();
             let mut asm = evaluated(&model);
-            let mut band: Box<dyn LinearSolver> = if solver == "banded-cholesky" {
-                Box::new(BandedCholesky::default())
-            } else {
-                Box::new(crate::solvers::sparse_cholesky::SparseCholesky::default())
+            let mut band: Box<dyn LinearSolver> = match solver {
+                "block-tridiagonal" if !crate::solvers::block_tridiagonal::fits(&asm.system) => continue,
+                "block-tridiagonal" => {
+                    block_tridiagonal_models += 1;
+                    Box::new(crate::solvers::block_tridiagonal::BlockTridiagonal::default())
+                }
+                "banded-cholesky" => Box::new(BandedCholesky::default()),
+                _ => Box::new(crate::solvers::sparse_cholesky::SparseCholesky::default()),
             };
             band.analyze(&asm.system).unwrap();
             let slots = band.direct_slots().unwrap().to_vec();
@@ -499,6 +505,8 @@ mod tests {
                 }
             }
         }
+        // the chain (and the oscillator-free particle models that are chains) reach it
+        assert!(block_tridiagonal_models >= 1);
     }
 
     #[test]
@@ -508,6 +516,8 @@ mod tests {
         let max = |x: &[f64]| x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let mut models: Vec<Model> = crate::models::CATALOGUE.iter().map(|i| crate::models::build_small(i).unwrap()).collect();
         models.push(crate::models::build("chain", &[("n".into(), "7".into()), ("c".into(), "0.3".into())]).unwrap());
+        // more springs than one batch of the undamped kernel (64)
+        models.push(crate::models::build("chain", &[("n".into(), "150".into())]).unwrap());
         for model in &models {
             let info = model;
             let mut asm = evaluated(&model);
@@ -553,10 +563,10 @@ mod tests {
     #[test]
     fn an_indefinite_system_falls_back_from_the_band_to_lu_and_still_solves() {
         // A = M + 10⁴·∂F/∂y on the chain: ∂F/∂y is negative semidefinite, so γ < 0 makes A
-        // indefinite; the automatic solver's banded Cholesky fails and sparse LU takes over
+        // indefinite; the automatic solver's block-tridiagonal LDLᵀ fails and sparse LU takes over
         let model = crate::models::build("chain", &[("n".into(), "30".into())]).unwrap();
         let mut ws = Workspace::new(&model, "auto").unwrap();
-        assert_eq!(ws.solver.name(), "banded-cholesky");
+        assert_eq!(ws.solver.name(), "block-tridiagonal");
         let asm = evaluated(&model);
         ws.asm.dfdy.values.copy_from_slice(&asm.dfdy.values);
         ws.asm.eval_mass(&model, &model.y0);
