@@ -9,7 +9,7 @@
 //! active `(b+1)×(b+1)` window of the matrix in registers while it slides down the band
 //! (`factor_window`), so the next pivot waits on one division and one multiply-add only.
 
-use super::lanes::{Lane, Pair};
+use super::lanes::{build, Lane, Pair};
 use super::{LinearSolver, SolveInfo, NO_SLOT};
 use crate::error::{PbmError, Result};
 use crate::sparse::CscMatrix;
@@ -115,7 +115,7 @@ fn down_start<const W: usize>(a: &[f64]) -> [[f64; W]; W] {
 fn down_row<const W: usize>(a: &[f64], j: usize) -> [f64; W] {
     let base = (j + 1) * W + (W - 1);
     let e = &a[base..=base + (W - 1) * (W - 1)];
-    std::array::from_fn(|q| e[q * (W - 1)])
+    build(|q| e[q * (W - 1)])
 }
 
 /// Walking up the band = down the reversed matrix `R[i, k] = A[n−1−i, n−1−k]`: its window at
@@ -135,7 +135,7 @@ fn up_start<const W: usize>(a: &[f64], n: usize) -> [[f64; W]; W] {
 fn up_row<const W: usize>(a: &[f64], n: usize, j: usize) -> [f64; W] {
     let r = n - 1 - j - W;
     let e = &a[r * W..r * W + W];
-    std::array::from_fn(|q| e[W - 1 - q])
+    build(|q| e[W - 1 - q])
 }
 
 /// `LDLᵀ` of the band `a` (width `W = b + 1`, layout of [`BandedCholesky`]) into `f`, one
@@ -168,7 +168,7 @@ fn factor_split<const W: usize>(a: &[f64], fp: &mut [Pair], sep: &mut [f64], n: 
     let mut win: [[Pair; W]; W] = std::array::from_fn(|p| std::array::from_fn(|q| Pair([top[p][q], bot[p][q]])));
     for (k, col) in fp.chunks_exact_mut(W).take(m).enumerate() {
         let (t, b) = (down_row::<W>(a, k), up_row::<W>(a, n, k));
-        eliminate(&mut win, col, std::array::from_fn(|q| Pair([t[q], b[q]])))
+        eliminate(&mut win, col, build(|q| Pair([t[q], b[q]])))
             .map_err(|(lane, d)| (if lane == 0 { k } else { n - 1 - k }, d))?;
     }
     // S = A_SS − (top Schur complement) − (bottom Schur complement); both windows started from

@@ -16,7 +16,7 @@
 //! between them are factorised last as one dense separator (one level of nested dissection).
 //! Positive definiteness is checked on every pivot block by Sylvester's criterion.
 
-use super::lanes::{Lane, Pair};
+use super::lanes::{build, Lane, Pair};
 use super::{LinearSolver, SolveInfo, NO_SLOT};
 use crate::error::{PbmError, Result};
 use crate::sparse::CscMatrix;
@@ -66,7 +66,7 @@ const SYM: [[usize; 3]; 3] = [[0, 1, 2], [1, 3, 4], [2, 4, 5]];
 #[inline(always)]
 fn diag_pair(v: &[f64], top: usize, bot: usize) -> Sym<Pair> {
     let at = |k: usize, r: usize, c: usize| v[k * ROW + r + 3 * c];
-    std::array::from_fn(|e| {
+    build(|e| {
         let (r, c) = [(0, 0), (1, 0), (2, 0), (1, 1), (2, 1), (2, 2)][e];
         Pair([at(top, r, c), at(bot, r, c)])
     })
@@ -82,16 +82,21 @@ fn eliminate(p: &Sym<Pair>, c: &[Pair; 9], a_next: &Sym<Pair>, out: &mut [Pair])
     // adjugate (symmetric) and determinant
     let adj: Sym<Pair> = [d * f - e * e, cc * e - b * f, b * e - cc * d, a * f - cc * cc, b * cc - a * e, a * d - b * b];
     let det = a * adj[0] + b * adj[1] + cc * adj[2];
-    // g = C·adj(P), t = g·Cᵀ (symmetric), independent of the division below
-    let g: [Pair; 9] = std::array::from_fn(|i| {
-        let (r, col) = (i % 3, i / 3);
-        c[r] * adj[SYM[0][col]] + c[r + 3] * adj[SYM[1][col]] + c[r + 6] * adj[SYM[2][col]]
-    });
-    let t: Sym<Pair> = std::array::from_fn(|e| {
-        let (r, s) = [(0, 0), (1, 0), (2, 0), (1, 1), (2, 1), (2, 2)][e];
-        g[r] * c[s] + g[r + 3] * c[s + 3] + g[r + 6] * c[s + 6]
-    });
+    // g = C·adj(P), t = g·Cᵀ (symmetric), independent of the division below (plain loops over
+    // constant indices: fully unrolled, no closures left for the optimiser to keep out of line)
+    let mut g = [Pair::ZERO; 9];
+    for col in 0..3 {
+        for r in 0..3 {
+            g[r + 3 * col] = c[r] * adj[SYM[0][col]] + c[r + 3] * adj[SYM[1][col]] + c[r + 6] * adj[SYM[2][col]];
+        }
+    }
+    const PAIRS: [(usize, usize); 6] = [(0, 0), (1, 0), (2, 0), (1, 1), (2, 1), (2, 2)];
+    let mut next = [Pair::ZERO; 6];
     let inv = det.recip();
+    for (e, &(r, s)) in PAIRS.iter().enumerate() {
+        let t = g[r] * c[s] + g[r + 3] * c[s + 3] + g[r + 6] * c[s + 6];
+        next[e] = a_next[e] - t * inv;
+    }
     let out = &mut out[..STEP];
     for (o, &x) in out[..6].iter_mut().zip(&adj) {
         *o = x * inv;
@@ -99,7 +104,7 @@ fn eliminate(p: &Sym<Pair>, c: &[Pair; 9], a_next: &Sym<Pair>, out: &mut [Pair])
     for (o, &x) in out[6..].iter_mut().zip(&g) {
         *o = x * inv;
     }
-    (std::array::from_fn(|e| a_next[e] - t[e] * inv), [a, adj[5], det])
+    (next, [a, adj[5], det])
 }
 
 /// Whether all leading minors are positive and finite (Sylvester's criterion), without branches.
@@ -139,7 +144,7 @@ fn dense_ldlt(s: &mut [f64], k: usize) -> std::result::Result<(), (usize, f64)> 
 /// `P⁻¹·z` for `P⁻¹` stored as a [`Sym`].
 #[inline(always)]
 fn sym_mul(p: &[Pair], z: &[Pair; 3]) -> [Pair; 3] {
-    std::array::from_fn(|r| p[SYM[r][0]] * z[0] + p[SYM[r][1]] * z[1] + p[SYM[r][2]] * z[2])
+    build(|r| p[SYM[r][0]] * z[0] + p[SYM[r][1]] * z[1] + p[SYM[r][2]] * z[2])
 }
 
 impl BlockTridiagonal {
@@ -161,7 +166,7 @@ impl BlockTridiagonal {
     fn coupling(&self, k: usize) -> [Pair; 9] {
         let n = self.blocks;
         let (top, bot) = (&self.values[(k + 1) * ROW + 9..], &self.values[(n - 1 - k) * ROW + 9..]);
-        std::array::from_fn(|i| {
+        build(|i| {
             let (r, c) = (i % 3, i / 3);
             Pair([top[i], bot[c + 3 * r]])
         })
@@ -292,7 +297,7 @@ impl LinearSolver for BlockTridiagonal {
     fn solve(&mut self, _a: &CscMatrix, rhs: &[f64], x: &mut [f64]) -> Result<SolveInfo> {
         super::check_solve(NAME, self.n, self.factored, rhs, x)?;
         let (n, m) = (self.blocks, self.m);
-        let load = |k: usize| -> [Pair; 3] { std::array::from_fn(|r| Pair([rhs[3 * k + r], rhs[3 * (n - 1 - k) + r]])) };
+        let load = |k: usize| -> [Pair; 3] { build(|r| Pair([rhs[3 * k + r], rhs[3 * (n - 1 - k) + r]])) };
         // forward: the pending right-hand side of the next block, z_k kept for the way back
         let mut pending = load(0);
         for k in 0..m {
@@ -301,7 +306,7 @@ impl LinearSolver for BlockTridiagonal {
             let l = &f[6..];
             let z = pending;
             // grouped so that only two dependent operations follow the products of z
-            pending = std::array::from_fn(|r| (next[r] - l[r] * z[0]) - (l[r + 3] * z[1] + l[r + 6] * z[2]));
+            pending = build(|r| (next[r] - l[r] * z[0]) - (l[r + 3] * z[1] + l[r + 6] * z[2]));
             self.z[3 * k..3 * k + 3].copy_from_slice(&z);
         }
         // separator
@@ -332,13 +337,13 @@ impl LinearSolver for BlockTridiagonal {
         x[3 * m..3 * (m + s)].copy_from_slice(&xs[..dim]);
         // backward: x_k = P_k⁻¹·z_k − L_{k+1}ᵀ·x_{k+1}; both chains' next block is the separator's
         // first (top) or last (bottom) block at k = m − 1
-        let mut after: [Pair; 3] = std::array::from_fn(|r| Pair([xs[r], xs[dim - 3 + r]]));
+        let mut after: [Pair; 3] = build(|r| Pair([xs[r], xs[dim - 3 + r]]));
         for k in (0..m).rev() {
             let f = &self.factor[k * STEP..(k + 1) * STEP];
             let z = [self.z[3 * k], self.z[3 * k + 1], self.z[3 * k + 2]];
             let pz = sym_mul(&f[..6], &z);
             let l = &f[6..];
-            let xk: [Pair; 3] = std::array::from_fn(|c| {
+            let xk: [Pair; 3] = build(|c| {
                 (pz[c] - l[3 * c] * after[0]) - (l[3 * c + 1] * after[1] + l[3 * c + 2] * after[2])
             });
             for r in 0..3 {

@@ -70,3 +70,16 @@ impl Lane for Pair {
     }
 }
 
+
+/// `[f(0), …, f(N − 1)]` by a plain loop. `std::array::from_fn` calls its closure through an
+/// iterator adaptor that the optimiser does not always inline into these kernels: measured on
+/// chain-1000, the block-tridiagonal factorisation went 15 → 20 µs and its solve 5 → 17 µs when
+/// an unrelated change moved it to another codegen unit.
+#[inline(always)]
+pub(crate) fn build<T: Lane, const N: usize>(mut f: impl FnMut(usize) -> T) -> [T; N] {
+    let mut out = [T::ZERO; N];
+    for (i, o) in out.iter_mut().enumerate() {
+        *o = f(i);
+    }
+    out
+}
