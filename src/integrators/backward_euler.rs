@@ -28,9 +28,9 @@ pub(crate) fn start_stage(s: &State, h: f64) -> Stage {
 
 /// Write the solved velocity `ws.vn` and `y₁ = y₀ + h·v₁` into the state.
 pub(crate) fn finish(s: &mut State, h: f64, ws: &Workspace) {
-    for i in 0..s.y.len() {
-        s.v[i] = ws.vn[i];
-        s.y[i] += h * ws.vn[i];
+    for ((y, v), &vn) in s.y.iter_mut().zip(s.v.iter_mut()).zip(&ws.vn) {
+        *v = vn;
+        *y += h * vn;
     }
     s.advance(h);
 }
