@@ -23,9 +23,16 @@ use crate::sparse::CscMatrix;
 
 const NAME: &str = "block-tridiagonal";
 
-/// Values stored per block row: the diagonal block (column-major, its lower triangle read) and
-/// the sub-diagonal block `Bₖ = Aₖ,ₖ₋₁` (column-major).
-const ROW: usize = 18;
+/// Values stored per block row: the lower triangle of the diagonal block, entry `(r, c)` at
+/// `r + 2c` (slot 5 unused), then the sub-diagonal block `Bₖ = Aₖ,ₖ₋₁` column-major from `SUB`.
+/// (Column-major with a column step of 2 keeps the assembly's affine block writes.)
+const ROW: usize = 16;
+const SUB: usize = 7;
+/// Slot of diagonal-block entry `(r, c)`, `r ≥ c`.
+#[inline(always)]
+const fn diag_slot(r: usize, c: usize) -> usize {
+    r + 2 * c
+}
 /// Factor values per chain step: `P⁻¹` (symmetric, 6) and the next `L` (9).
 const STEP: usize = 15;
 
@@ -65,7 +72,7 @@ const SYM: [[usize; 3]; 3] = [[0, 1, 2], [1, 3, 4], [2, 4, 5]];
 /// The lower triangle of the diagonal block of block row `k` (two block rows side by side).
 #[inline(always)]
 fn diag_pair(v: &[f64], top: usize, bot: usize) -> Sym<Pair> {
-    let at = |k: usize, r: usize, c: usize| v[k * ROW + r + 3 * c];
+    let at = |k: usize, r: usize, c: usize| v[k * ROW + diag_slot(r, c)];
     build(|e| {
         let (r, c) = [(0, 0), (1, 0), (2, 0), (1, 1), (2, 1), (2, 2)][e];
         Pair([at(top, r, c), at(bot, r, c)])
@@ -165,7 +172,7 @@ impl BlockTridiagonal {
     #[inline(always)]
     fn coupling(&self, k: usize) -> [Pair; 9] {
         let n = self.blocks;
-        let (top, bot) = (&self.values[(k + 1) * ROW + 9..], &self.values[(n - 1 - k) * ROW + 9..]);
+        let (top, bot) = (&self.values[(k + 1) * ROW + SUB..], &self.values[(n - 1 - k) * ROW + SUB..]);
         build(|i| {
             let (r, c) = (i % 3, i / 3);
             Pair([top[i], bot[c + 3 * r]])
@@ -225,7 +232,7 @@ impl BlockTridiagonal {
             }
         }
         if s == 2 {
-            let b = &self.values[(m + 1) * ROW + 9..(m + 1) * ROW + 18];
+            let b = &self.values[(m + 1) * ROW + SUB..(m + 1) * ROW + SUB + 9];
             for r in 0..3 {
                 for c in 0..3 {
                     sep[(r + 3) * k + c] = b[r + 3 * c];
@@ -263,8 +270,8 @@ impl LinearSolver for BlockTridiagonal {
                 let i = a.row_idx[k];
                 if i >= j {
                     let (bi, bj) = (i / 3, j / 3);
-                    let off = if bi == bj { 0 } else { 9 };
-                    self.slots[k] = bi * ROW + off + i % 3 + 3 * (j % 3);
+                    let (r, c) = (i % 3, j % 3);
+                    self.slots[k] = bi * ROW + if bi == bj { diag_slot(r, c) } else { SUB + r + 3 * c };
                 }
             }
         }
