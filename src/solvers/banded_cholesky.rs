@@ -180,24 +180,8 @@ fn factor_split<const W: usize>(a: &[f64], fp: &mut [Pair], sep: &mut [f64], n: 
             sep[i * s + k] = win[i][k].0[0] - (a_ss - win[s - 1 - k][s - 1 - i].0[1]);
         }
     }
-    // dense LDLᵀ of S in place (right-looking), lower triangle
-    for k in 0..s {
-        let d = sep[k * s + k];
-        if let Some((_, d)) = d.bad_pivot() {
-            return Err((m + k, d));
-        }
-        let inv = 1.0 / d;
-        sep[k * s + k] = inv;
-        for i in k + 1..s {
-            let lik = sep[i * s + k] * inv;
-            for c in k + 1..=i {
-                sep[i * s + c] -= lik * sep[c * s + k];
-            }
-        }
-        for i in k + 1..s {
-            sep[i * s + k] *= inv;
-        }
-    }
+    // dense LDLᵀ of S in place, lower triangle
+    super::separator::ldlt(sep, s).map_err(|(k, d)| (m + k, d))?;
     Ok(())
 }
 
@@ -264,20 +248,10 @@ fn solve_split<const W: usize>(fp: &[Pair], sep: &[f64], zp: &mut [Pair], rhs: &
     }
     // separator: L_S·D_S·L_Sᵀ·x_S = rhs_S minus both chains' updates
     let mut xs = [0.0f64; W];
-    for i in 0..s {
-        let mut y = pending[i].0[0] + pending[s - 1 - i].0[1];
-        for k in 0..i {
-            y -= sep[i * s + k] * xs[k];
-        }
-        xs[i] = y;
+    for (i, x) in xs[..s].iter_mut().enumerate() {
+        *x = pending[i].0[0] + pending[s - 1 - i].0[1];
     }
-    for i in (0..s).rev() {
-        let mut v = xs[i] * sep[i * s + i];
-        for k in i + 1..s {
-            v -= sep[k * s + i] * xs[k];
-        }
-        xs[i] = v;
-    }
+    super::separator::ldlt_solve(sep, s, &mut xs[..s]);
     x[m..m + s].copy_from_slice(&xs[..s]);
     let mut recent: [Pair; W] =
         std::array::from_fn(|p| if p < s { Pair([xs[p], xs[s - 1 - p]]) } else { Pair::ZERO });
@@ -404,12 +378,7 @@ impl LinearSolver for BandedCholesky {
     }
 
     fn factor(&mut self, a: &CscMatrix) -> Result<()> {
-        super::check_dim("matrix entries (the analysed pattern)", self.slots.len(), a.nnz())?;
-        for (&at, &v) in self.slots.iter().zip(&a.values) {
-            if at != NO_SLOT {
-                self.values[at] = v;
-            }
-        }
+        super::load_slots(&self.slots, a, &mut self.values)?;
         self.factor_values()
     }
 

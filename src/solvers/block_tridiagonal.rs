@@ -125,29 +125,6 @@ fn first_bad(minors: &[Pair; 3]) -> Option<(usize, usize, f64)> {
     minors.iter().enumerate().find_map(|(i, m)| m.bad_pivot().map(|(lane, v)| (lane, i, v)))
 }
 
-/// Dense `LDLᵀ` in place of the symmetric `k×k` row-major `s` (lower triangle): `L` below the
-/// diagonal, `1/d` on it. `Err((index, pivot))` at the first pivot that is not positive.
-fn dense_ldlt(s: &mut [f64], k: usize) -> std::result::Result<(), (usize, f64)> {
-    for j in 0..k {
-        let d = s[j * k + j];
-        if !(d > 0.0 && d.is_finite()) {
-            return Err((j, d));
-        }
-        let inv = 1.0 / d;
-        s[j * k + j] = inv;
-        for i in j + 1..k {
-            let lij = s[i * k + j] * inv;
-            for c in j + 1..=i {
-                s[i * k + c] -= lij * s[c * k + j];
-            }
-        }
-        for i in j + 1..k {
-            s[i * k + j] *= inv;
-        }
-    }
-    Ok(())
-}
-
 /// `P⁻¹·z` for `P⁻¹` stored as a [`Sym`].
 #[inline(always)]
 fn sym_mul(p: &[Pair], z: &[Pair; 3]) -> [Pair; 3] {
@@ -239,7 +216,7 @@ impl BlockTridiagonal {
                 }
             }
         }
-        dense_ldlt(sep, k).map_err(|(i, d)| self.not_positive_definite(m + i / 3, i % 3, d))?;
+        super::separator::ldlt(sep, k).map_err(|(i, d)| self.not_positive_definite(m + i / 3, i % 3, d))?;
         self.factored = true;
         Ok(())
     }
@@ -279,13 +256,7 @@ impl LinearSolver for BlockTridiagonal {
     }
 
     fn factor(&mut self, a: &CscMatrix) -> Result<()> {
-        super::check_dim("matrix entries (the analysed pattern)", self.slots.len(), a.nnz())?;
-        self.values.iter_mut().for_each(|v| *v = 0.0);
-        for (&at, &v) in self.slots.iter().zip(&a.values) {
-            if at != NO_SLOT {
-                self.values[at] = v;
-            }
-        }
+        super::load_slots(&self.slots, a, &mut self.values)?;
         self.factor_values()
     }
 
@@ -329,18 +300,7 @@ impl LinearSolver for BlockTridiagonal {
                 xs[r + 3] = pending[r].0[1];
             }
         }
-        for i in 0..dim {
-            for k in 0..i {
-                xs[i] -= sep[i * dim + k] * xs[k];
-            }
-        }
-        for i in (0..dim).rev() {
-            let mut v = xs[i] * sep[i * dim + i];
-            for k in i + 1..dim {
-                v -= sep[k * dim + i] * xs[k];
-            }
-            xs[i] = v;
-        }
+        super::separator::ldlt_solve(sep, dim, &mut xs[..dim]);
         x[3 * m..3 * (m + s)].copy_from_slice(&xs[..dim]);
         // backward: x_k = P_k⁻¹·z_k − L_{k+1}ᵀ·x_{k+1}; both chains' next block is the separator's
         // first (top) or last (bottom) block at k = m − 1

@@ -11,6 +11,7 @@ pub mod cg;
 pub mod dense_lu;
 pub mod filtered_pcg;
 pub(crate) mod lanes;
+pub(crate) mod separator;
 pub mod ordering;
 pub mod sparse_cholesky;
 pub mod sparse_lu;
@@ -268,6 +269,19 @@ pub(crate) fn check_dim(what: &'static str, expected: usize, got: usize) -> Resu
     } else {
         Err(PbmError::DimensionMismatch { what, expected, got })
     }
+}
+
+/// `factor` of a solver with storage of its own: copy the values of `a` (the analysed pattern)
+/// into `values` through its [`LinearSolver::direct_slots`] (`NO_SLOT` entries skipped). Slots no
+/// entry reaches keep the zeros `analyze` gave them.
+pub(crate) fn load_slots(slots: &[usize], a: &CscMatrix, values: &mut [f64]) -> Result<()> {
+    check_dim("matrix entries (the analysed pattern)", slots.len(), a.nnz())?;
+    for (&at, &v) in slots.iter().zip(&a.values) {
+        if at != NO_SLOT {
+            values[at] = v;
+        }
+    }
+    Ok(())
 }
 
 /// The error for `factor` or `solve` called before `analyze`.
