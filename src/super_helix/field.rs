@@ -258,21 +258,26 @@ impl StrandFields {
     }
 }
 
+/// Declare a strand's dense `n×n` block at `offset` (column-major) in `∂F/∂y`, and in `∂F/∂ẏ`
+/// when `with_dfdv`: every generalised force of a strand couples all its coordinates.
+fn push_dense_pattern(offset: usize, n: usize, with_dfdv: bool, dfdy: &mut Vec<(usize, usize)>, dfdv: &mut Vec<(usize, usize)>) {
+    for c in 0..n {
+        for r in 0..n {
+            dfdy.push((offset + r, offset + c));
+            if with_dfdv {
+                dfdv.push((offset + r, offset + c));
+            }
+        }
+    }
+}
+
 impl Force for StrandFields {
     fn name(&self) -> &str {
         "super-helix fields"
     }
 
     fn jacobian_pattern(&self, dfdy: &mut Vec<(usize, usize)>, dfdv: &mut Vec<(usize, usize)>) {
-        let n = self.geom.ndof();
-        for c in 0..n {
-            for r in 0..n {
-                dfdy.push((self.offset + r, self.offset + c));
-                if self.has_dfdv() {
-                    dfdv.push((self.offset + r, self.offset + c));
-                }
-            }
-        }
+        push_dense_pattern(self.offset, self.geom.ndof(), self.has_dfdv(), dfdy, dfdv);
     }
 
     fn add_force(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64]) {
@@ -340,15 +345,7 @@ impl Force for SuperHelixField {
     }
 
     fn jacobian_pattern(&self, dfdy: &mut Vec<(usize, usize)>, dfdv: &mut Vec<(usize, usize)>) {
-        let n = self.geom.ndof();
-        for c in 0..n {
-            for r in 0..n {
-                dfdy.push((self.offset + r, self.offset + c));
-                if self.has_dfdv() {
-                    dfdv.push((self.offset + r, self.offset + c));
-                }
-            }
-        }
+        push_dense_pattern(self.offset, self.geom.ndof(), self.has_dfdv(), dfdy, dfdv);
     }
 
     fn add_force(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64]) {
