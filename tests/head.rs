@@ -251,23 +251,31 @@ fn identical_curly_guides_in_one_model_evolve_like_a_single_guide() {
     assert_eq!(p3.vertices.len(), 3 * 7);
 }
 
-/// Largest node speed during the scripted motion (`t ≥ t_start`) over `steps` steps of `h`
-/// (∞ if the run fails).
+/// Largest node speed during the scripted motion (`t ≥ t_start`) over `steps` steps of `h` with
+/// the semi-implicit step (∞ if the run fails).
 fn max_speed_during_motion(extra: &[(&str, &str)], h: f64, steps: usize) -> f64 {
+    run_motion("semi-implicit", extra, h, steps).map_or(f64::INFINITY, |(v, _)| v)
+}
+
+/// Largest node speed during the scripted motion and the most hair–hair contact pairs of any
+/// step, over `steps` steps of `h` with `integrator` (default Newton settings); the run's error
+/// if it fails.
+fn run_motion(integrator: &str, extra: &[(&str, &str)], h: f64, steps: usize) -> Result<(f64, usize)> {
     let (m, sc) = scene(extra);
-    let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
-    let mut vmax = 0.0f64;
-    struct Speed<'a>(&'a HeadScene, &'a mut f64);
+    let integ = integrators::by_name(integrator, NewtonSettings::default()).unwrap();
+    let (mut vmax, mut pairs) = (0.0f64, 0);
+    struct Speed<'a>(&'a HeadScene, &'a mut f64, &'a mut usize);
     impl Observer for Speed<'_> {
         fn observe(&mut self, _m: &Model, s: &State, _st: &StepStats) -> Result<()> {
             if s.t >= self.0.head.t_start {
                 *self.1 = self.1.max(max_node_speed(self.0, &s.v));
             }
+            *self.2 = (*self.2).max(self.0.contact.pairs());
             Ok(())
         }
     }
-    let out = driver::run(&m, integ.as_ref(), &RunConfig::new(h, steps), &mut [&mut Speed(&sc, &mut vmax)]);
-    if out.is_err() { f64::INFINITY } else { vmax }
+    driver::run(&m, integ.as_ref(), &RunConfig::new(h, steps), &mut [&mut Speed(&sc, &mut vmax, &mut pairs)])?;
+    Ok((vmax, pairs))
 }
 
 /// Issue 6: semi-implicit stays stable with contact on at h = 1/60. 30 guides × 10 elements with
@@ -295,4 +303,23 @@ fn curly_and_straight_guides_with_contact_are_stable_at_h_1_60() {
     let v = max_speed_during_motion(&p, h, 90);
     eprintln!("curly with the exact friction Jacobian: max node speed during the motion {v:.3e} m/s");
     assert!(v > 2.0, "the exact friction Jacobian no longer kicks ({v} m/s): the bound above may be vacuous");
+}
+
+/// Issue 6: backward Euler's and BDF2's full Newton converge at h = 1/60 on 12 straight guides ×
+/// 10 elements with hair–head contact and friction through the turn (2.5 s, 150 steps; the
+/// guides never come within hair–hair reach, asserted). With Armijo's test on `‖r‖` alone the
+/// same backward-Euler run stalled at its first step (residual 4.9e-6 N·s after 25 iterations
+/// against a tolerance of 1e-12, each damped step taking 0.5 % off): the natural monotonicity
+/// test of the damping (integrators/newton.rs) is what lets it converge, in at most 19 (backward
+/// Euler) and 18 (BDF2) iterations a step (measured). The speed bound is the semi-implicit
+/// test's (2 m/s).
+#[test]
+fn backward_euler_and_bdf2_converge_on_straight_guides_with_head_contact_at_h_1_60() {
+    let p = [("guides", "12"), ("elements", "10"), ("t_start", "0.5"), ("motion", "turn"), ("curl", "straight")];
+    for integrator in ["backward-euler", "bdf2"] {
+        let (v, pairs) = run_motion(integrator, &p, 1.0 / 60.0, 150).unwrap_or_else(|e| panic!("{integrator}: {e}"));
+        eprintln!("{integrator}, 12 straight guides, h = 1/60: max node speed during the motion {v:.3e} m/s");
+        assert_eq!(pairs, 0, "{integrator}: the scene was meant to have no hair–hair contact");
+        assert!(v < 2.0, "{integrator}: max node speed {v} m/s at h = 1/60");
+    }
 }
