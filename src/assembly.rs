@@ -439,6 +439,15 @@ impl Assembly {
         }
     }
 
+    /// [`eval_mass`](Self::eval_mass) at the state `(y, ẏ)` whose forces are evaluated next
+    /// (`Mass::fill_at`).
+    pub fn eval_mass_at(&mut self, model: &Model, y: &[f64], v: &[f64]) {
+        if !self.mass_filled || model.mass.depends_on_state() {
+            model.mass.fill_at(y, v, &mut self.mass.values);
+            self.mass_filled = true;
+        }
+    }
+
     /// `system = α·M − β·∂F/∂ẏ − γ·∂F/∂y` from the last evaluations, with identity rows and
     /// columns for fixed degrees of freedom.
     pub fn assemble(&mut self, alpha: f64, beta: f64, gamma: f64) {

@@ -7,6 +7,12 @@ pub trait Mass: Send + Sync {
     fn pattern(&self, out: &mut Vec<(usize, usize)>);
     /// Overwrite `values` (as long as the pattern) with `M(y)`.
     fn fill(&self, y: &[f64], values: &mut [f64]);
+    /// [`Mass::fill`] at a state `(y, ẏ)` whose forces are evaluated next: a mass that shares a
+    /// pass with its model's forces (Super-Helices: one frames pass per state) uses `ẏ` to run
+    /// that pass once. The default ignores `ẏ`.
+    fn fill_at(&self, y: &[f64], _v: &[f64], values: &mut [f64]) {
+        self.fill(y, values);
+    }
     /// `out = M(y)·x`.
     fn apply(&self, y: &[f64], x: &[f64], out: &mut [f64]);
     /// `½·ẏᵀ·M(y)·ẏ`.

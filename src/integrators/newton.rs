@@ -114,7 +114,7 @@ pub fn solve_stage(
     // Iteration 1: linearise at (y_lin, w_lin):
     // rhs = a·F₀ − M·(v − v̂) + a·(∂F/∂y·(ŷ + c_y·v − y_lin) + ∂F/∂ẏ·(ŵ + c_w·v − w_lin))
     let fused = ws.asm.has_direct() && ws.solver.direct_active();
-    ws.asm.eval_mass(model, y_lin);
+    ws.asm.eval_mass_at(model, y_lin, w_lin);
     stats.force_evals += 1;
     stats.jacobian_evals += 1;
     if st.at_start {

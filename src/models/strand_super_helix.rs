@@ -18,7 +18,7 @@ use crate::forces::linear::LinearSpring;
 use crate::forces::Force;
 use crate::model::Model;
 use crate::params::Params;
-use crate::super_helix::field::{FieldKind, StrandFields};
+use crate::super_helix::field::{FieldKind, StrandFields, SuperHelixField};
 use crate::super_helix::kinematics::Geometry;
 use crate::super_helix::mass::SuperHelixMass;
 use std::f64::consts::PI;
@@ -39,6 +39,7 @@ pub fn build(p: &Params) -> Result<Model> {
     let rest = [p.real("torsion"), 0.0, p.real("curvature")];
     let stiffness = [c.twist * geom.ell, c.bend * geom.ell, c.bend * geom.ell];
     let mut forces: Vec<Box<dyn Force>> = Vec::new();
+    let mut frames = Vec::with_capacity(strands);
     for s in 0..strands {
         let o = s * n;
         for i in 0..n {
@@ -50,10 +51,13 @@ pub fn build(p: &Params) -> Result<Model> {
         if damping > 0.0 {
             kinds.push(FieldKind::Drag { c: damping });
         }
-        forces.push(Box::new(StrandFields::new(kinds, geom, o)));
+        // ... sharing that pass with the strand's mass matrix.
+        let fr = SuperHelixField::frames_for(&geom);
+        frames.push(fr.clone());
+        forces.push(Box::new(StrandFields::sharing(kinds, geom, o, fr)));
     }
     let ndof = n * strands;
-    let mass = Box::new(SuperHelixMass::new(geom, strands));
+    let mass = Box::new(SuperHelixMass::sharing(geom, strands, frames));
     Model::new("strand", p.pairs(), vec![0.0; ndof], vec![0.0; ndof], mass, forces, vec![false; ndof], 3)
 }
 

@@ -27,6 +27,7 @@ use super::dual::Dual;
 use super::field::{seed_tv, Tv};
 use super::kinematics::{identity, mat_mul, mat_vec, Geometry, Local, M3, QUAD};
 use super::local::{self, Partials};
+use super::mass::{mass_from_twists, TwistSums};
 use crate::forces::rod_dual::V3;
 
 type V = [f64; 3];
@@ -205,6 +206,7 @@ pub struct Frames {
     /// at the same state skip the pass.
     key: Vec<u64>,
     valid: bool,
+    twist_sums: TwistSums,
 }
 
 impl Frames {
@@ -219,6 +221,7 @@ impl Frames {
             f: vec![[0.0; 3]; n * QUAD + 1],
             key: vec![0; 6 * n],
             valid: false,
+            twist_sums: TwistSums::new(geom),
         }
     }
 
@@ -468,11 +471,15 @@ impl Frames {
         }
     }
 
-    /// `M(q)` (column-major `3N × 3N`) from the last [`Frames::update`]: the product `P⁰`.
+    /// `M(q)` (column-major `3N × 3N`) from the last [`Frames::update`] (the product `P⁰`): the
+    /// frames' positions, own columns and twists through [`super::mass::mass_from_twists`].
     pub fn mass_matrix(&mut self, m: &mut [f64]) {
-        self.f.iter_mut().for_each(|f| *f = [0.0; 3]);
-        let terms = Terms { hess: false, dy: [1.0, 0.0, 0.0], dv: [0.0; 3] };
-        self.jacobians(terms, m, &mut []);
+        let (points, dofs) = (&self.points, &self.dofs);
+        let point = |p: usize| {
+            let pt = &points[p];
+            (pt.x[0], [pt.g[0][0], pt.g[1][0], pt.g[2][0]])
+        };
+        mass_from_twists(&self.geom, point, |d| (dofs[d].w[0], dofs[d].c[0]), &mut self.twist_sums, m);
     }
 
     /// The row and column sums of the module docs in `O(N)`: a point downstream of dof `d`

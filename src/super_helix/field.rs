@@ -235,7 +235,13 @@ pub struct StrandFields {
 
 impl StrandFields {
     pub fn new(kinds: Vec<FieldKind>, geom: Geometry, offset: usize) -> Self {
-        StrandFields { kinds, geom, offset, frames: SuperHelixField::frames_for(&geom) }
+        Self::sharing(kinds, geom, offset, SuperHelixField::frames_for(&geom))
+    }
+
+    /// The fields using the shared `frames` (built for the same `geom`; the strand's
+    /// [`super::mass::SuperHelixMass`] may share them too).
+    pub fn sharing(kinds: Vec<FieldKind>, geom: Geometry, offset: usize, frames: Arc<Mutex<Frames>>) -> Self {
+        StrandFields { kinds, geom, offset, frames }
     }
 
     /// The summed point forces into `fr.f` and the summed coefficients of the products.

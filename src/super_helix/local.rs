@@ -94,22 +94,54 @@ impl Partials {
         out
     }
 
-    /// `self + s·o`.
-    pub fn add_scaled(&self, s: f64, o: &Partials) -> Partials {
-        let mut out = *self;
-        out.v += s * o.v;
-        out.t += s * o.t;
-        out.tt += s * o.tt;
+    /// `out += s·self·q_m` for the coordinate `q_m` moving at `v_m` (Leibniz with its partials
+    /// `∂_b q_m = δ_bm`, `D_v q_m = v_m`, the rest zero): `∂_a∂_b(C·q_m) = C_ab·q_m + C_a·δ_bm +
+    /// C_b·δ_am`, `∂_b D_v²(C·q_m) = C_ttb·q_m + C_tt·δ_bm + 2C_tb·v_m`, and so on.
+    #[inline]
+    pub fn add_times_coordinate(&self, s: f64, qm: f64, vm: f64, m: usize, out: &mut Partials) {
+        let (sq, sv) = (s * qm, s * vm);
+        out.v += sq * self.v;
+        out.t += sq * self.t + sv * self.v;
+        out.tt += sq * self.tt + 2.0 * sv * self.t;
         for b in 0..3 {
-            out.g[b] += s * o.g[b];
-            out.gt[b] += s * o.gt[b];
-            out.gtt[b] += s * o.gtt[b];
+            out.g[b] += sq * self.g[b];
+            out.gt[b] += sq * self.gt[b] + sv * self.g[b];
+            out.gtt[b] += sq * self.gtt[b] + 2.0 * sv * self.gt[b];
             for a in 0..3 {
-                out.h[a][b] += s * o.h[a][b];
+                out.h[a][b] += sq * self.h[a][b];
             }
+            out.h[b][m] += s * self.g[b];
+            out.h[m][b] += s * self.g[b];
         }
-        out
+        out.g[m] += s * self.v;
+        out.gt[m] += s * self.t;
+        out.gtt[m] += s * self.tt;
     }
+}
+
+/// `Q_ia = q_i·q_a − s·δ_ia` (`s = |q|²`) with its partials, for `q` moving at `v`: degree 2,
+/// so `∂_b Q = δ_bi·q_a + q_i·δ_ba − 2q_b·δ_ia`, `∂_b∂_c Q = δ_bi·δ_ca + δ_ci·δ_ba − 2δ_bc·δ_ia`,
+/// `D_v Q = v_i·q_a + q_i·v_a − 2q·v·δ_ia`, `D_v² Q = 2v_i·v_a − 2v·v·δ_ia`, `∂_b D_v² Q = 0`.
+pub fn quadratic(q: &V, v: &V, i: usize, a: usize) -> Partials {
+    let mut p = Partials { v: q[i] * q[a], t: v[i] * q[a] + q[i] * v[a], tt: 2.0 * v[i] * v[a], ..Partials::default() };
+    p.g[i] += q[a];
+    p.g[a] += q[i];
+    p.gt[i] += v[a];
+    p.gt[a] += v[i];
+    p.h[i][a] += 1.0;
+    p.h[a][i] += 1.0;
+    if i == a {
+        let dot = |x: &V, y: &V| x[0] * y[0] + x[1] * y[1] + x[2] * y[2];
+        p.v -= dot(q, q);
+        p.t -= 2.0 * dot(q, v);
+        p.tt -= 2.0 * dot(v, v);
+        for b in 0..3 {
+            p.g[b] -= 2.0 * q[b];
+            p.gt[b] -= 2.0 * v[b];
+            p.h[b][b] -= 2.0;
+        }
+    }
+    p
 }
 
 /// `[fₘ, fₘ′, fₘ″, fₘ‴](x)` for `m = 1, 2, 3` (derivatives in `x`), by `fₘ′ = (m·fₘ₊₂ − fₘ₊₁)/2`
@@ -148,24 +180,23 @@ impl Element {
         (self.s.compose(scaled(1, 2)), self.s.compose(scaled(2, 3)))
     }
 
-    /// `V(u, e_a)` for `a = 0 .. A` (same `u`, one evaluation of the helix functions), into `out`.
+    /// `V(u, e_a)` for `a = 0 .. A` (same `u`, one evaluation of the helix functions), into `out`:
+    /// per component `D·Q_ia ± C·q_m + u·δ_ia` with the quadratic `Q_ia = q_i·q_a − s·δ_ia` built
+    /// directly ([`quadratic`]) and the products by a coordinate in closed form
+    /// ([`Partials::add_times_coordinate`]), so one general product per component.
     pub fn v_fn(&self, u: f64, out: &mut [[Partials; 3]]) {
         let (c2, c3) = self.coefficients(u);
-        let q = &self.q;
+        let (q, v) = (self.q.map(|c| c.v), self.q.map(|c| c.t));
         for (a, va) in out.iter_mut().enumerate() {
-            // (q × e_a)_i = q_j·δ_ka − q_k·δ_ja (i, j, k cyclic) and q_i·q_a − s·δ_ia
+            // (q × e_a)_i = q_j·δ_ka − q_k·δ_ja (i, j, k cyclic)
             for (i, o) in va.iter_mut().enumerate() {
                 let (j, k) = ((i + 1) % 3, (i + 2) % 3);
-                let mut dbl = q[i].mul(&q[a]);
-                if i == a {
-                    dbl = dbl.add_scaled(-1.0, &self.s);
-                }
-                *o = c3.mul(&dbl);
+                *o = c3.mul(&quadratic(&q, &v, i, a));
                 if k == a {
-                    *o = o.add_scaled(1.0, &c2.mul(&q[j]));
+                    c2.add_times_coordinate(1.0, q[j], v[j], j, o);
                 }
                 if j == a {
-                    *o = o.add_scaled(-1.0, &c2.mul(&q[k]));
+                    c2.add_times_coordinate(-1.0, q[k], v[k], k, o);
                 }
                 if i == a {
                     o.v += u;

@@ -15,8 +15,9 @@
 use super::kinematics::{helix_values, Geometry, M3, QUAD};
 #[cfg(test)]
 use super::kinematics::{mass_matrix, MassBuf};
+use super::analytic::Frames;
 use crate::mass::Mass;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 type V = [f64; 3];
 
@@ -78,33 +79,45 @@ fn v_axis(u: f64, q: &V, s: f64, (c, d, c1, d1): (f64, f64, f64, f64), a: usize)
     (value, grad)
 }
 
+/// Per dof: the row sums `(L, G)` and the later points' `(U, W)` of [`mass_from_twists`]; per
+/// element the own points' `Σ m·g_a·g_b` (allocated once).
+#[derive(Debug, Clone)]
+pub struct TwistSums {
+    lg: Vec<[f64; 6]>,
+    uw: Vec<[f64; 6]>,
+    gram: Vec<M3<f64>>,
+}
+
+impl TwistSums {
+    pub fn new(geom: &Geometry) -> Self {
+        let n = geom.ndof();
+        TwistSums { lg: vec![[0.0; 6]; n], uw: vec![[0.0; 6]; n], gram: vec![[[0.0; 3]; 3]; geom.elements] }
+    }
+}
+
 /// Buffers of [`mass_matrix_by_twists`] (allocated once).
 #[derive(Debug, Clone)]
 pub struct TwistBuf {
-    /// Per point: position, own columns `g_b`, mass.
+    /// Per point: position, own columns `g_b`.
     x: Vec<V>,
     g: Vec<[V; 3]>,
-    /// Per dof: the twist `(w, c)`, the row sums `G`, `L` and the later points' `W`, `U`.
+    /// Per dof: the twist `(w, c)`.
     w: Vec<V>,
     c: Vec<V>,
-    gs: Vec<V>,
-    ls: Vec<V>,
-    wl: Vec<V>,
-    ul: Vec<V>,
+    sums: TwistSums,
 }
 
 impl TwistBuf {
     pub fn new(geom: &Geometry) -> Self {
         let (p, n) = (geom.elements * QUAD, geom.ndof());
-        let z = vec![[0.0; 3]; n];
-        TwistBuf { x: vec![[0.0; 3]; p], g: vec![[[0.0; 3]; 3]; p], w: z.clone(), c: z.clone(), gs: z.clone(), ls: z.clone(), wl: z.clone(), ul: z }
+        TwistBuf { x: vec![[0.0; 3]; p], g: vec![[[0.0; 3]; 3]; p], w: vec![[0.0; 3]; n], c: vec![[0.0; 3]; n], sums: TwistSums::new(geom) }
     }
 }
 
 /// `M(q)` (column-major `3N × 3N`) in `O(N²)` from the chain's twists (module docs); equal to
 /// [`super::kinematics::mass_matrix`] to round-off.
 pub fn mass_matrix_by_twists(geom: &Geometry, q: &[f64], buf: &mut TwistBuf, m: &mut [f64]) {
-    let (ne, n) = (geom.elements, geom.ndof());
+    let ne = geom.elements;
     let mut rm: M3<f64> = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
     let mut r = [0.0; 3];
     for j in 0..ne {
@@ -148,31 +161,54 @@ pub fn mass_matrix_by_twists(geom: &Geometry, q: &[f64], buf: &mut TwistBuf, m: 
         rm = next;
         r = o;
     }
+    let (x, g, w, c) = (&buf.x, &buf.g, &buf.w, &buf.c);
+    mass_from_twists(geom, |p| (x[p], g[p]), |d| (w[d], c[d]), &mut buf.sums, m);
+}
+
+/// The `O(N²)` part of the module docs' `M(q)` (column-major `3N × 3N`) from the quadrature
+/// points `p = j·QUAD + k` (`point(p)`: position and own columns `g_b`, weight
+/// `geom.quadrature(k).1`) and the twists `(w_d, c_d)` (`twist(d)`): shared by
+/// [`mass_matrix_by_twists`] and [`super::analytic::Frames::mass_matrix`].
+pub fn mass_from_twists(
+    geom: &Geometry,
+    point: impl Fn(usize) -> (V, [V; 3]),
+    twist: impl Fn(usize) -> (V, V),
+    buf: &mut TwistSums,
+    m: &mut [f64],
+) {
+    let (ne, n) = (geom.elements, geom.ndof());
+    let six = |a: &V, b: &V| [a[0], a[1], a[2], b[0], b[1], b[2]];
+    let dot6 = |a: &[f64; 6], b: &[f64; 6]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4] + a[5] * b[5];
     // suffix moments over the points of later elements: Σm, Σm·x, Σm·|x|², Σm·x xᵀ
     let (mut sm, mut sx, mut ss, mut st) = (0.0, [0.0; 3], 0.0, [[0.0; 3]; 3]);
     for j in (0..ne).rev() {
+        let pts: [((V, [V; 3]), f64); QUAD] = std::array::from_fn(|k| (point(j * QUAD + k), geom.quadrature(k).1));
         for b in 0..3 {
             let d = 3 * j + b;
-            let (w, c) = (buf.w[d], buf.c[d]);
+            let (w, c) = twist(d);
             let wx = cross(&w, &sx);
             let wl = [wx[0] + sm * c[0], wx[1] + sm * c[1], wx[2] + sm * c[2]];
             let tw = rot(&st, &w);
             let xc = cross(&sx, &c);
             let ul = [w[0] * ss - tw[0] + xc[0], w[1] * ss - tw[1] + xc[1], w[2] * ss - tw[2] + xc[2]];
             let (mut gs, mut ls) = (wl, ul);
-            for k in 0..QUAD {
-                let (p, mass) = (j * QUAD + k, geom.quadrature(k).1);
-                let (x, g) = (&buf.x[p], &buf.g[p][b]);
+            for ((x, g), mass) in &pts {
+                let g = &g[b];
                 let xg = cross(x, g);
                 for i in 0..3 {
                     gs[i] += mass * g[i];
                     ls[i] += mass * xg[i];
                 }
             }
-            (buf.wl[d], buf.ul[d], buf.gs[d], buf.ls[d]) = (wl, ul, gs, ls);
+            (buf.uw[d], buf.lg[d]) = (six(&ul, &wl), six(&ls, &gs));
         }
-        for k in 0..QUAD {
-            let (x, mass) = (buf.x[j * QUAD + k], geom.quadrature(k).1);
+        let mut gram = [[0.0; 3]; 3];
+        for ((x, g), mass) in &pts {
+            for (a, row) in gram.iter_mut().enumerate() {
+                for (b, e) in row.iter_mut().enumerate() {
+                    *e += mass * dot(&g[a], &g[b]);
+                }
+            }
             sm += mass;
             for i in 0..3 {
                 sx[i] += mass * x[i];
@@ -180,26 +216,27 @@ pub fn mass_matrix_by_twists(geom: &Geometry, q: &[f64], buf: &mut TwistBuf, m: 
                     st[i][c] += mass * x[i] * x[c];
                 }
             }
-            ss += mass * dot(&x, &x);
+            ss += mass * dot(x, x);
         }
+        buf.gram[j] = gram;
     }
-    // the lower triangle (row a ≥ column d), mirrored
+    // the lower triangle (row a ≥ column d) by columns, then mirrored
     for d in 0..n {
         let i = d / 3;
-        for a in d..n {
-            let j = a / 3;
-            let v = if i < j {
-                dot(&buf.w[d], &buf.ls[a]) + dot(&buf.c[d], &buf.gs[a])
-            } else {
-                let mut v = dot(&buf.w[a], &buf.ul[d]) + dot(&buf.c[a], &buf.wl[d]);
-                for k in 0..QUAD {
-                    let g = &buf.g[j * QUAD + k];
-                    v += geom.quadrature(k).1 * dot(&g[a % 3], &g[d % 3]);
-                }
-                v
-            };
-            m[d * n + a] = v;
-            m[a * n + d] = v;
+        let (wd, cd) = twist(d);
+        let twd = six(&wd, &cd);
+        let col = &mut m[d * n..(d + 1) * n];
+        for (a, x) in col.iter_mut().enumerate().take(3 * i + 3).skip(d) {
+            let (wa, ca) = twist(a);
+            *x = dot6(&six(&wa, &ca), &buf.uw[d]) + buf.gram[i][a % 3][d % 3];
+        }
+        for (x, lg) in col[3 * i + 3..].iter_mut().zip(&buf.lg[3 * i + 3..]) {
+            *x = dot6(&twd, lg);
+        }
+    }
+    for d in 0..n {
+        for a in d + 1..n {
+            m[a * n + d] = m[d * n + a];
         }
     }
 }
@@ -211,33 +248,54 @@ struct Cache {
     valid: bool,
 }
 
-/// Identical strands, strand `s` on the dofs `s·3N .. (s+1)·3N`.
+/// Identical strands, strand `s` on the dofs `s·3N .. (s+1)·3N`. Built [`SuperHelixMass::sharing`]
+/// the strands' [`Frames`] with their fields, `M` at a state `(q, q̇)` whose forces come next
+/// ([`Mass::fill_at`]) is read off that state's frames pass ([`Frames::mass_matrix`]), so the
+/// pass runs once for mass, forces and Jacobians; otherwise it is [`mass_matrix_by_twists`].
 pub struct SuperHelixMass {
     pub geom: Geometry,
     pub strands: usize,
     cache: Mutex<Vec<Cache>>,
+    frames: Vec<Arc<Mutex<Frames>>>,
 }
 
 impl SuperHelixMass {
     pub fn new(geom: Geometry, strands: usize) -> Self {
-        let n = geom.ndof();
-        let cache = (0..strands).map(|_| Cache { buf: TwistBuf::new(&geom), q: vec![0.0; n], m: vec![0.0; n * n], valid: false }).collect();
-        SuperHelixMass { geom, strands, cache: Mutex::new(cache) }
+        Self::sharing(geom, strands, Vec::new())
     }
 
-    /// Run `visit(strand, M_strand)` with each strand's mass matrix at `y` (column-major).
-    fn with_blocks(&self, y: &[f64], mut visit: impl FnMut(usize, &[f64])) {
+    /// The mass of `strands` strands sharing `frames` (one per strand, or none) with their fields.
+    pub fn sharing(geom: Geometry, strands: usize, frames: Vec<Arc<Mutex<Frames>>>) -> Self {
+        let n = geom.ndof();
+        let cache = (0..strands).map(|_| Cache { buf: TwistBuf::new(&geom), q: vec![0.0; n], m: vec![0.0; n * n], valid: false }).collect();
+        SuperHelixMass { geom, strands, cache: Mutex::new(cache), frames }
+    }
+
+    /// Run `visit(strand, M_strand)` with each strand's mass matrix at `y` (column-major), from
+    /// the shared frames at `(y, v)` when `v` is given and the frames are shared.
+    fn with_blocks_at(&self, y: &[f64], v: Option<&[f64]>, mut visit: impl FnMut(usize, &[f64])) {
         let n = self.geom.ndof();
         let mut guard = self.cache.lock().unwrap_or_else(|e| e.into_inner());
         for (s, c) in guard.iter_mut().enumerate() {
             let q = &y[s * n..(s + 1) * n];
             if !c.valid || c.q.iter().zip(q).any(|(a, b)| a.to_bits() != b.to_bits()) {
-                mass_matrix_by_twists(&self.geom, q, &mut c.buf, &mut c.m);
+                match (v, self.frames.get(s)) {
+                    (Some(v), Some(fr)) => {
+                        let mut fr = fr.lock().unwrap_or_else(|e| e.into_inner());
+                        fr.ensure(q, &v[s * n..(s + 1) * n]);
+                        fr.mass_matrix(&mut c.m);
+                    }
+                    _ => mass_matrix_by_twists(&self.geom, q, &mut c.buf, &mut c.m),
+                }
                 c.q.copy_from_slice(q);
                 c.valid = true;
             }
             visit(s, &c.m);
         }
+    }
+
+    fn with_blocks(&self, y: &[f64], visit: impl FnMut(usize, &[f64])) {
+        self.with_blocks_at(y, None, visit);
     }
 }
 
@@ -255,6 +313,10 @@ impl Mass for SuperHelixMass {
     fn fill(&self, y: &[f64], values: &mut [f64]) {
         let nn = self.geom.ndof().pow(2);
         self.with_blocks(y, |s, m| values[s * nn..(s + 1) * nn].copy_from_slice(m));
+    }
+    fn fill_at(&self, y: &[f64], v: &[f64], values: &mut [f64]) {
+        let nn = self.geom.ndof().pow(2);
+        self.with_blocks_at(y, Some(v), |s, m| values[s * nn..(s + 1) * nn].copy_from_slice(m));
     }
     fn apply(&self, y: &[f64], x: &[f64], out: &mut [f64]) {
         let n = self.geom.ndof();
@@ -316,5 +378,44 @@ mod tests {
             assert!(err <= 1e-13 * top, "scale {scale}: {err:.2e} of {top:.2e}");
         }
         println!("mass by twists vs quadrature: worst relative difference {worst:.1e}");
+    }
+
+    #[test]
+    fn mass_off_the_shared_frames_equals_the_twists_pass() {
+        // Two evaluations of the same sums (the frames' plain pass with rates, the twists' pass of
+        // values only): round-off of the largest entry (1e-13 of it), curvatures from 0 to 300/m;
+        // and the model's mass at a state (q, q̇) is the frames' one, bit for bit (the pass shared).
+        let geom = Geometry { elements: 7, ell: 0.015, line_mass: 1.3e-5 };
+        let n = geom.ndof();
+        let mut seed = 11u64;
+        let mut random = |scale: f64, len: usize| -> Vec<f64> {
+            (0..len)
+                .map(|_| {
+                    seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    scale * (((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0)
+                })
+                .collect()
+        };
+        let mut worst = 0.0f64;
+        for scale in [0.0, 1e-6, 1.0, 30.0, 80.0, 300.0] {
+            let (y, v) = (random(scale, 2 * n), random(40.0, 2 * n));
+            let frames: Vec<_> = (0..2).map(|_| Arc::new(Mutex::new(Frames::new(&geom)))).collect();
+            let model = SuperHelixMass::sharing(geom, 2, frames.clone());
+            let mut values = vec![0.0; 2 * n * n];
+            model.fill_at(&y, &v, &mut values);
+            for s in 0..2 {
+                let (mut a, mut b) = (vec![0.0; n * n], vec![0.0; n * n]);
+                let mut fr = Frames::new(&geom);
+                fr.update(&y[s * n..(s + 1) * n], &v[s * n..(s + 1) * n]);
+                fr.mass_matrix(&mut a);
+                mass_matrix_by_twists(&geom, &y[s * n..(s + 1) * n], &mut TwistBuf::new(&geom), &mut b);
+                assert!(a.iter().zip(&values[s * n * n..(s + 1) * n * n]).all(|(x, y)| x.to_bits() == y.to_bits()), "scale {scale}: not the frames' mass");
+                let top = b.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                let err = a.iter().zip(&b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+                worst = worst.max(err / top);
+                assert!(err <= 1e-13 * top, "scale {scale}: {err:.2e} of {top:.2e}");
+            }
+        }
+        println!("mass off the frames vs by twists: worst relative difference {worst:.1e}");
     }
 }
