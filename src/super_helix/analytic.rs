@@ -37,6 +37,21 @@ type Jet = [V; 3];
 fn cross(a: &V, b: &V) -> V {
     [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
+/// Length of a downstream row (15 values and a zero, for pairs of lanes).
+const DOWN: usize = 16;
+fn six(a: &V, b: &V) -> [f64; 6] {
+    [a[0], a[1], a[2], b[0], b[1], b[2]]
+}
+/// `a·b`, summed in pairs of lanes (the compiler keeps them in vector registers).
+#[inline(always)]
+fn dot_n<const K: usize>(a: &[f64; K], b: &[f64; K]) -> f64 {
+    let mut acc = [0.0; 2];
+    for (x, y) in a.chunks_exact(2).zip(b.chunks_exact(2)) {
+        acc[0] += x[0] * y[0];
+        acc[1] += x[1] * y[1];
+    }
+    acc[0] + acc[1]
+}
 fn dot(a: &V, b: &V) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
@@ -207,6 +222,10 @@ pub struct Frames {
     key: Vec<u64>,
     valid: bool,
     twist_sums: TwistSums,
+    /// Per dof `a`, the rows of the Jacobians' products: `(w_a, c_a)` for columns downstream of
+    /// `a`'s element, `(L⁽⁰⁾_a, L⁽¹⁾_a, L⁽²⁾_a, G_a, T_a, 0)` for columns upstream.
+    rows_up: Vec<[f64; 6]>,
+    rows_down: Vec<[f64; DOWN]>,
 }
 
 impl Frames {
@@ -222,6 +241,8 @@ impl Frames {
             key: vec![0; 6 * n],
             valid: false,
             twist_sums: TwistSums::new(geom),
+            rows_up: vec![[0.0; 6]; 3 * n],
+            rows_down: vec![[0.0; DOWN]; 3 * n],
         }
     }
 
@@ -402,6 +423,11 @@ impl Frames {
     pub fn jacobians(&mut self, terms: Terms, dfdy: &mut [f64], dfdv: &mut [f64]) {
         let (ne, n) = (self.geom.elements, self.geom.ndof());
         self.sums();
+        for ((up, down), dof) in self.rows_up.iter_mut().zip(self.rows_down.iter_mut()).zip(&self.dofs) {
+            *up = six(&dof.w[0], &dof.c[0]);
+            let (l, g, t) = (&dof.l, &dof.g, &dof.t);
+            *down = [l[0][0], l[0][1], l[0][2], l[1][0], l[1][1], l[1][2], l[2][0], l[2][1], l[2][2], g[0], g[1], g[2], t[0], t[1], t[2], 0.0];
+        }
         let with_v = terms.dv.iter().any(|&c| c != 0.0);
         let hs = if terms.hess { 1.0 } else { 0.0 };
         let comb = |co: &[f64; 3], x: &Jet| -> V { [0, 1, 2].map(|i| co[0] * x[0][i] + co[1] * x[1][i] + co[2] * x[2][i]) };
@@ -411,17 +437,21 @@ impl Frames {
             let (ry, rv) = (&mut dfdy[d * n..(d + 1) * n], if with_v { &mut dfdv[d * n..(d + 1) * n] } else { &mut [][..] });
             // Rows a upstream of d's element: Σₖ coₖ·Pᵏ_ad = w_a·(Σₖ coₖ·U⁽ᵏ⁾_d) + c_a·(Σₖ coₖ·W⁽ᵏ⁾_d).
             let (uy, wy, uv, wv) = (comb(&terms.dy, &col.u_all), comb(&terms.dy, &col.w_all), comb(&terms.dv, &col.u_all), comb(&terms.dv, &col.w_all));
-            for a in 0..3 * i {
-                let (w, c) = (&self.dofs[a].w[0], &self.dofs[a].c[0]);
-                ry[a] = hs * dot(w, &col.t) + dot(w, &uy) + dot(c, &wy);
-                if with_v {
-                    rv[a] = dot(w, &uv) + dot(c, &wv);
+            let up_y = six(&add(&scale(&col.t, hs), &uy), &wy);
+            let up_v = six(&uv, &wv);
+            for (a, row) in self.rows_up[..3 * i].iter().enumerate() {
+                ry[a] = dot_n(&up_y, row);
+            }
+            if with_v {
+                for (r, row) in rv[..3 * i].iter_mut().zip(&self.rows_up[..3 * i]) {
+                    *r = dot_n(&up_v, row);
                 }
             }
             // Rows a downstream: Pᵏ_ad = Σ_{a'+b'=k} coef·w_d⁽ᵃ'⁾·L⁽ᵇ'⁾_a + c_d⁽ᵏ⁾·G_a, so
-            // Σₖ coₖ·Pᵏ = A₀·L⁽⁰⁾ + A₁·L⁽¹⁾ + A₂·L⁽²⁾ + C·G with per-column A_b, C.
+            // Σₖ coₖ·Pᵏ = A₀·L⁽⁰⁾ + A₁·L⁽¹⁾ + A₂·L⁽²⁾ + C·G with per-column A_b, C; with the
+            // Hessian's `w_d·T_a`, one dot product with the row `(L⁽⁰⁾, L⁽¹⁾, L⁽²⁾, G, T)` of `a`.
             let (w, c) = (&col.w, &col.c);
-            let lin = |co: &[f64; 3]| -> [V; 4] {
+            let lin = |co: &[f64; 3], t: &V| -> [f64; DOWN] {
                 let mut a0 = [0.0; 3];
                 let mut a1 = [0.0; 3];
                 for k in 0..3 {
@@ -429,14 +459,16 @@ impl Frames {
                 }
                 axpy(&mut a1, co[1], &w[0]);
                 axpy(&mut a1, 2.0 * co[2], &w[1]);
-                [a0, a1, scale(&w[0], co[2]), comb(co, c)]
+                let (a2, cc) = (scale(&w[0], co[2]), comb(co, c));
+                [a0[0], a0[1], a0[2], a1[0], a1[1], a1[2], a2[0], a2[1], a2[2], cc[0], cc[1], cc[2], t[0], t[1], t[2], 0.0]
             };
-            let (ly, lv) = (lin(&terms.dy), lin(&terms.dv));
-            for a in 3 * i + 3..n {
-                let row = &self.dofs[a];
-                ry[a] = hs * dot(&w[0], &row.t) + dot(&ly[0], &row.l[0]) + dot(&ly[1], &row.l[1]) + dot(&ly[2], &row.l[2]) + dot(&ly[3], &row.g);
-                if with_v {
-                    rv[a] = dot(&lv[0], &row.l[0]) + dot(&lv[1], &row.l[1]) + dot(&lv[2], &row.l[2]) + dot(&lv[3], &row.g);
+            let (ly, lv) = (lin(&terms.dy, &scale(&w[0], hs)), lin(&terms.dv, &[0.0; 3]));
+            for (r, row) in ry[3 * i + 3..].iter_mut().zip(&self.rows_down[3 * i + 3..]) {
+                *r = dot_n(&ly, row);
+            }
+            if with_v {
+                for (r, row) in rv[3 * i + 3..].iter_mut().zip(&self.rows_down[3 * i + 3..]) {
+                    *r = dot_n(&lv, row);
                 }
             }
             // The same element.
