@@ -1,8 +1,8 @@
 //! One implicit step of Super-Helix strands (`strand kind=super-helix`): 100 independent strands ×
 //! 10 elements (semi-implicit and backward Euler), the cost of one strand against the element count
-//! (5, 10, 20, 40), and the split of one strand's step into mass matrix, frames pass, Jacobians and
-//! factorisation at each count (the tested reference paths at 10 elements, and sparse LU against
-//! `auto`'s block-lu). Run: `cargo bench --bench strands`. The fields of a strand share one
+//! (5, 10, 20, 40), and the split of one strand's step into frames pass, mass matrix (read off the
+//! frames), Jacobians and factorisation at each count (the tested reference paths at 10 elements,
+//! and sparse LU against `auto`'s block-lu). Run: `cargo bench --bench strands`. The fields of a strand share one
 //! [`Frames`] pass per state `(q, q̇)`, so "forces" and "jacobians" repeat at one state measure
 //! the sums and products after that pass; "frames-update" is the pass itself (once per state).
 //! The step benches alternate between two states so that these per-state caches miss as in a run.
@@ -97,19 +97,20 @@ fn split(c: &mut Criterion, elements: usize, references: bool) {
     let mut g = c.benchmark_group(format!("super-helix-1x{elements}-split"));
     let geom = models::strand_super_helix::geometry_of(&m).unwrap();
     let mut values = vec![0.0; n * n];
-    // The model's O(N²) mass matrix from the twists.
-    let mut tw = TwistBuf::new(&geom);
-    g.bench_function("mass-matrix-by-twists", |b| b.iter(|| mass_matrix_by_twists(&geom, black_box(&s.y), &mut tw, &mut values)));
+    // The frames pass (once per state, shared by mass, forces and Jacobians), and the model's
+    // O(N²) mass matrix read off it.
     let mut frames = Frames::new(&geom);
     g.bench_function("frames-update", |b| b.iter(|| frames.update(black_box(&s.y), &s.v)));
+    frames.update(&s.y, &s.v);
+    g.bench_function("mass-matrix-from-frames", |b| b.iter(|| frames.mass_matrix(black_box(&mut values))));
+    // The mass matrix by its own pass of the twists (when no velocity is known: explicit steps).
+    let mut tw = TwistBuf::new(&geom);
+    g.bench_function("mass-matrix-by-twists", |b| b.iter(|| mass_matrix_by_twists(&geom, black_box(&s.y), &mut tw, &mut values)));
     if references {
-        // The O(N³) quadrature per point, the frames on nested dual numbers, the mass as the
-        // frames' products P⁰.
+        // The O(N³) quadrature per point, the frames on nested dual numbers.
         let mut buf = MassBuf::new(&geom);
         g.bench_function("mass-matrix", |b| b.iter(|| mass_matrix(&geom, black_box(&s.y), &mut buf, &mut values)));
         g.bench_function("frames-update-by-duals", |b| b.iter(|| frames.update_by_duals(black_box(&s.y), &s.v)));
-        frames.update(&s.y, &s.v);
-        g.bench_function("mass-matrix-from-frames", |b| b.iter(|| frames.mass_matrix(black_box(&mut values))));
         let mut f = vec![0.0; n];
         g.bench_function("forces", |b| b.iter(|| m.force(black_box(&s.y), &s.v, 0.0, &mut f)));
     }

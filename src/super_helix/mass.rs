@@ -1,7 +1,9 @@
 //! The Super-Helix mass matrix `M(q)_ab = ∫ρS (∂r/∂q_a)·(∂r/∂q_b) ds` (Bertails et al. 2006,
 //! eq. 9): dense per strand, block-diagonal over independent strands, and configuration dependent.
 //! The last evaluation is cached by the exact bits of `q`, so the implicit stage's repeated
-//! `M(y_lin)·x` products (M frozen at the step's start state) cost one build per step.
+//! `M(y_lin)·x` products (M frozen at the step's start state) cost one build per step; the stage
+//! asks for it at its linearisation state `(q, q̇)` ([`Mass::fill_at`]), and the model's mass reads
+//! it off that state's frames pass, shared with the strand's fields ([`SuperHelixMass::sharing`]).
 //!
 //! **`O(N²)` by twists** ([`mass_matrix_by_twists`]). With the columns of the chain
 //! ([`super::kinematics`]: `J_d(x) = w_d × x + c_d` downstream of `d`'s element, `g_d = Rᵢ·∂_dP(u)`
@@ -9,7 +11,8 @@
 //! `w_d·L_a + c_d·G_a` with the row sums `G_a = Σ_{p ≥ e_a} m·J_a`, `L_a = Σ m·x × J_a`; for both in
 //! one element it is the own points' `Σ m·g_a·g_d` plus `w_a·U_d + c_a·W_d` over the later points
 //! (`W_d = Σ m·J_d = w_d × X + c_d·Σm`, `U_d = Σ m·x × J_d = w_d·S − T·w_d + X × c_d` from the
-//! suffix moments `X = Σm·x`, `S = Σm·|x|²`, `T = Σm·x xᵀ`). The per-point quadrature
+//! suffix moments `X = Σm·x`, `S = Σm·|x|²`, `T = Σm·x xᵀ`): [`mass_from_twists`], from the
+//! twists' own pass or from the frames' ([`Frames::mass_matrix`]). The per-point quadrature
 //! [`super::kinematics::mass_matrix`] (`O(N³)`) is the reference it is tested against.
 
 use super::kinematics::{helix_values, Geometry, M3, QUAD};
