@@ -400,6 +400,19 @@ impl Assembly {
         }
     }
 
+    /// Add `α·M` (the last [`eval_mass`](Self::eval_mass)) into the connected solver's storage
+    /// `target`, after an [`assemble_fused`](Self::assemble_fused) with `α = 0` (fixed rows and
+    /// columns stay identity). Does nothing unless connected.
+    pub fn add_mass_direct(&self, alpha: f64, target: &mut [f64]) {
+        let Some(d) = &self.direct else { return };
+        for &(k, t) in d.set[0].iter().chain(&d.add[0]) {
+            target[t as usize] += alpha * self.mass.values[k as usize];
+        }
+        for &(t, diag) in &d.fixed {
+            target[t as usize] = if diag { 1.0 } else { 0.0 };
+        }
+    }
+
     /// `f = F(y, ẏ, t)` and every force's `∂F/∂y`, `∂F/∂ẏ` at the same state, one pass per force
     /// (`Force::add_force_and_jacobians`).
     pub fn eval_force_and_jacobians(&mut self, model: &Model, y: &[f64], v: &[f64], t: f64, f: &mut [f64]) {

@@ -114,7 +114,13 @@ pub fn solve_stage(
     // Iteration 1: linearise at (y_lin, w_lin):
     // rhs = a·F₀ − M·(v − v̂) + a·(∂F/∂y·(ŷ + c_y·v − y_lin) + ∂F/∂ẏ·(ŵ + c_w·v − w_lin))
     let fused = ws.asm.has_direct() && ws.solver.direct_active();
-    ws.asm.eval_mass_at(model, y_lin, w_lin);
+    // From the start state the fused pass needs `M` only to add it: it is evaluated after the
+    // forces there, so a mass that shares their pass (Super-Helices) reads it while the forces'
+    // Jacobians have just used it, strand by strand.
+    let mass_last = fused && st.at_start;
+    if !mass_last {
+        ws.asm.eval_mass_at(model, y_lin, w_lin);
+    }
     stats.force_evals += 1;
     stats.jacobian_evals += 1;
     if st.at_start {
@@ -143,9 +149,12 @@ pub fn solve_stage(
     }
     let product = Product { s: st.a, xy: &ws.e, xv: &ws.a, out: &mut ws.rhs };
     if fused {
-        let coeffs = (1.0, st.a * st.c_w, st.a * st.c_y);
-        let target = ws.solver.direct_values();
-        ws.asm.assemble_fused(model, (y_lin, w_lin, st.t_lin), Some(&mut ws.f), coeffs, Some(product), target);
+        let coeffs = (if mass_last { 0.0 } else { 1.0 }, st.a * st.c_w, st.a * st.c_y);
+        ws.asm.assemble_fused(model, (y_lin, w_lin, st.t_lin), Some(&mut ws.f), coeffs, Some(product), ws.solver.direct_values());
+        if mass_last {
+            ws.asm.eval_mass_at(model, y_lin, w_lin);
+            ws.asm.add_mass_direct(1.0, ws.solver.direct_values());
+        }
     } else {
         ws.asm.eval_force_and_jacobians(model, y_lin, w_lin, st.t_lin, &mut ws.f);
         ws.asm.add_jacobian_product(model, product.s, product.xy, product.xv, product.out);
