@@ -239,6 +239,8 @@ pub fn solve_stage(
     }
 }
 
+/// Smallest damping factor tried with Armijo's test alone before the natural monotonicity test
+/// joins it (see [`damped_update`]).
 const ARMIJO_MIN: f64 = 0.25;
 
 /// Move `v` (in `ws.vn`) along the Newton correction `Δv` (in `ws.dx`) by a damping factor `α`
