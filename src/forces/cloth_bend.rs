@@ -179,18 +179,18 @@ fn dihedral(x: &[Vector3<f64>; 4], hessian: Option<&mut HingeHessian>) -> Option
     };
     // W = ∇²_zθ·J (rows z, columns q = e, a, b), then hq = Jᵀ·W, block by block
     let (sa, sb, se) = (skew(&a), skew(&b), skew(&e));
-    let w: Blocks3 = std::array::from_fn(|i| {
+    // (plain loops into place: building these arrays with `from_fn` copied them through memcpy)
+    let mut w: Blocks3 = [[Matrix3::zeros(); 3]; 3];
+    for (i, wi) in w.iter_mut().enumerate() {
         let (z0, z1, z2) = (hz(i, 0), hz(i, 1), hz(i, 2));
-        [z1 * sb - z0 * sa + z2, z0 * se, -(z1 * se)]
-    });
-    let mut hq: Blocks3 = std::array::from_fn(|j| [sa * w[0][j] - sb * w[1][j] + w[2][j], -(se * w[0][j]), se * w[1][j]]);
-    // transpose: hq was built column block by column block
-    for i in 0..3 {
-        for j in 0..i {
-            let tmp = hq[i][j];
-            hq[i][j] = hq[j][i];
-            hq[j][i] = tmp;
-        }
+        *wi = [z1 * sb - z0 * sa + z2, z0 * se, -(z1 * se)];
+    }
+    // hq = Jᵀ·W: block (i, j) from the column blocks w[·][j]
+    let hq = &mut out.q;
+    for j in 0..3 {
+        hq[0][j] = sa * w[0][j] - sb * w[1][j] + w[2][j];
+        hq[1][j] = -(se * w[0][j]);
+        hq[2][j] = se * w[1][j];
     }
     // λ·(e × a) = e·(a × λ): ∂²/∂e∂a = −[λ]×;  μ·(b × e) = e·(μ × b): ∂²/∂e∂b = [μ]×
     let (sl, sm) = (skew(&lam), skew(&mu));
@@ -208,10 +208,11 @@ fn dihedral(x: &[Vector3<f64>; 4], hessian: Option<&mut HingeHessian>) -> Option
         }
     }
     // to x: index 3 stands for x₁ ↦ −(e + a + b); these sums transpose exactly
-    out.col = std::array::from_fn(|p| -(hq[p][0] + hq[p][1] + hq[p][2]));
+    for p in 0..3 {
+        out.col[p] = -(hq[p][0] + hq[p][1] + hq[p][2]);
+    }
     let corner = -(out.col[0] + out.col[1] + out.col[2]);
     out.corner = 0.5 * (corner + corner.transpose());
-    out.q = hq;
     Some((theta, g))
 }
 

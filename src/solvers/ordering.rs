@@ -4,9 +4,12 @@
 //! Definite Systems*, 1981, ch. 8): split the graph of `A` by a small vertex separator `S` into
 //! parts that do not touch, order each part recursively, and the separator last. On a 2-D mesh
 //! of `N` nodes the factor then has `O(N log N)` entries and costs `O(N^1.5)` flops, against
-//! `O(N²)` for a band ordering. The separator here is a middle level of a breadth-first level
+//! `O(N²)` for a band ordering. The separator here is a level of a breadth-first level
 //! structure rooted at a pseudo-peripheral node (George & Liu's "automatic nested dissection"),
 //! so it needs no coordinates: on a grid the levels are straight or diagonal lines across it.
+//! Of the levels that leave at least [`BALANCE`] of the part on either side, the smallest is
+//! taken (not the median one): on the cloth's stencil that saves 5 % of the factorisation's
+//! arithmetic at 64×64 nodes and 17 % at 128×128 (`SparseCholesky::factor_flops`).
 //!
 //! Degrees of freedom with the same column pattern that are consecutive (the `x, y, z` of one
 //! particle) are merged into one graph node first and kept together in the ordering.
@@ -16,6 +19,10 @@ use std::collections::VecDeque;
 
 /// Parts with at most this many graph nodes are not split further (ordered by level).
 const LEAF: usize = 16;
+
+/// The smaller side of a separator holds at least this fraction of the part's nodes (of 0.25,
+/// 0.3, 0.33, 0.35, 0.4, 0.45 the best on the cloth at 32², 64² and 128² together).
+const BALANCE: f64 = 0.35;
 
 /// The nested-dissection order of `a`'s pattern: `perm[k]` is the old index of the unknown
 /// placed `k`-th (separators last). A permutation of `0..a.n`.
@@ -154,8 +161,28 @@ fn dissect(graph: &Graph, part: Vec<usize>, s: &mut Scratch, order: &mut Vec<usi
         order.extend_from_slice(&levels);
         return;
     }
-    // separator: the level holding the median node (levels are contiguous in BFS order)
-    let mid = s.level[levels[levels.len() / 2]].clamp(1, depth - 1);
+    // separator: the smallest level among those leaving at least BALANCE of the part on each
+    // side (the level holding the median node if none does); levels are contiguous in BFS order
+    let mut size = vec![0usize; depth + 1];
+    for &g in &levels {
+        size[s.level[g]] += 1;
+    }
+    let total = levels.len() as f64;
+    let mut mid = s.level[levels[levels.len() / 2]].clamp(1, depth - 1);
+    let mut below = size[0];
+    let mut best = (usize::MAX, f64::INFINITY);
+    for l in 1..depth {
+        let above = levels.len() - below - size[l];
+        let (lo, hi) = (below as f64 / total, above as f64 / total);
+        if lo.min(hi) >= BALANCE {
+            let key = (size[l], (lo - hi).abs());
+            if key.0 < best.0 || (key.0 == best.0 && key.1 < best.1) {
+                best = key;
+                mid = l;
+            }
+        }
+        below += size[l];
+    }
     let (mut low, mut high, mut sep) = (Vec::new(), Vec::new(), Vec::new());
     for &g in &levels {
         match s.level[g].cmp(&mid) {

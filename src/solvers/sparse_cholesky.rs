@@ -1,15 +1,15 @@
 //! Sparse Cholesky `LLᵀ` (faer) for symmetric positive definite systems, with the fill-reducing
 //! ordering (AMD or nested dissection, [`super::ordering`]) and the symbolic factorisation
-//! computed once in `analyze`.
+//! computed once in `analyze`. The matrix is kept as the lower triangle of `P·A·Pᵀ` (the direct
+//! assembly writes there), so faer factors it as given instead of permuting `A` on every call.
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering,
 };
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::sparse::linalg::SupernodalThreshold;
-use faer::perm::PermRef;
 use faer::{Conj, MatMut, Par, Side};
 
 use super::{LinearSolver, SolveInfo};
@@ -60,6 +60,23 @@ impl SparseCholesky {
     pub fn factor_entries(&self) -> Option<usize> {
         self.ws.as_ref().map(|w| w.symbolic.len_val())
     }
+
+    /// The factorisation's arithmetic `Σⱼ cⱼ²` over the factor's columns (`cⱼ` the stored
+    /// entries of column `j`, diagonal included; relaxed supernodes count their explicit zeros),
+    /// after `analyze`: about the flops (multiplications and additions) of the numeric factorisation.
+    pub fn factor_flops(&self) -> Option<f64> {
+        let ws = self.ws.as_ref()?;
+        Some(match ws.symbolic.raw() {
+            SymbolicCholeskyRaw::Simplicial(s) => s.col_ptr().windows(2).map(|w| ((w[1] - w[0]) as f64).powi(2)).sum(),
+            SymbolicCholeskyRaw::Supernodal(s) => (0..s.n_supernodes())
+                .map(|k| {
+                    let cols = s.supernode_end()[k] - s.supernode_begin()[k];
+                    let below = s.supernode(k).pattern().len();
+                    (0..cols).map(|j| ((cols - j + below) as f64).powi(2)).sum::<f64>()
+                })
+                .sum(),
+        })
+    }
 }
 
 /// Everything `analyze` builds.
@@ -67,15 +84,20 @@ struct Workspace {
     n: usize,
     /// Stored entries of the analysed full matrix (a pattern check for `factor`).
     nnz: usize,
-    /// The lower triangle (rows ≥ column) of `A` in CSC form, as faer is given it.
+    /// The lower triangle of `P·A·Pᵀ` in CSC form, as faer is given it (already permuted, so
+    /// faer's numeric factorisation does not permute `A` again each time).
     lower_col_ptr: Vec<usize>,
     lower_row_idx: Vec<usize>,
     lower_values: Vec<f64>,
-    /// Position in `CscMatrix::values` of each lower-triangle entry.
+    /// Position in `CscMatrix::values` of each entry of `lower_values`.
     lower_src: Vec<usize>,
     /// For each entry of the analysed full matrix, its index in `lower_values` (`NO_SLOT` above
-    /// the diagonal): the direct-assembly map.
+    /// the diagonal of `A`): the direct-assembly map.
     slots: Vec<usize>,
+    /// The ordering: `P·A·Pᵀ` has `A[fwd[p], fwd[q]]` at `(p, q)`.
+    fwd: Vec<usize>,
+    /// A permuted right-hand side (`solve`).
+    px: Vec<f64>,
     symbolic: SymbolicCholesky<usize>,
     /// Values of `L`, laid out by `symbolic`.
     l_values: Vec<f64>,
@@ -109,14 +131,20 @@ impl Workspace {
             })
     }
 
-    /// `x ← A⁻¹·x` with the current factor.
+    /// `x ← A⁻¹·x` with the current factor: `Pᵀ·(P·A·Pᵀ)⁻¹·P·x`.
     fn solve_in_place(&mut self, x: &mut [f64]) {
+        for (p, &i) in self.px.iter_mut().zip(&self.fwd) {
+            *p = x[i];
+        }
         LltRef::new(&self.symbolic, &self.l_values).solve_in_place_with_conj(
             Conj::No,
-            MatMut::from_column_major_slice_mut(x, self.n, 1),
+            MatMut::from_column_major_slice_mut(&mut self.px, self.n, 1),
             Par::Seq,
             MemStack::new(&mut self.mem),
         );
+        for (&p, &i) in self.px.iter().zip(&self.fwd) {
+            x[i] = p;
+        }
     }
 }
 
@@ -129,35 +157,13 @@ impl LinearSolver for SparseCholesky {
         self.ws = None;
         self.factored = false;
         let n = a.n;
-        let mut lower_col_ptr = Vec::with_capacity(n + 1);
-        let mut lower_row_idx = Vec::new();
-        let mut lower_src = Vec::new();
-        lower_col_ptr.push(0);
+        // the lower triangle of A (rows ≥ column), for faer's AMD
+        let mut col_ptr = vec![0];
+        let mut row_idx = Vec::new();
         for j in 0..n {
-            for k in a.col_ptr[j]..a.col_ptr[j + 1] {
-                if a.row_idx[k] >= j {
-                    lower_row_idx.push(a.row_idx[k]);
-                    lower_src.push(k);
-                }
-            }
-            lower_col_ptr.push(lower_row_idx.len());
+            row_idx.extend(a.row_idx[a.col_ptr[j]..a.col_ptr[j + 1]].iter().filter(|&&i| i >= j));
+            col_ptr.push(row_idx.len());
         }
-        let lower = SymbolicSparseColMatRef::new_checked(n, n, &lower_col_ptr, None, &lower_row_idx);
-        let (fwd, inv) = match self.ordering {
-            Ordering::Amd => (Vec::new(), Vec::new()),
-            Ordering::NestedDissection => {
-                let fwd = super::ordering::nested_dissection(a);
-                let mut inv = vec![0; n];
-                for (k, &i) in fwd.iter().enumerate() {
-                    inv[i] = k;
-                }
-                (fwd, inv)
-            }
-        };
-        let ordering = match self.ordering {
-            Ordering::Amd => SymmetricOrdering::Amd,
-            Ordering::NestedDissection => SymmetricOrdering::Custom(PermRef::new_checked(&fwd, &inv, n)),
-        };
         let params = CholeskySymbolicParams {
             supernodal_flop_ratio_threshold: match self.variant {
                 Variant::Auto => SupernodalThreshold::AUTO,
@@ -166,11 +172,54 @@ impl LinearSolver for SparseCholesky {
             },
             ..CholeskySymbolicParams::default()
         };
-        let symbolic = factorize_symbolic_cholesky(lower, Side::Lower, ordering, params)
-        .map_err(|e| PbmError::LinearSolveFailed {
-            solver: NAME,
-            reason: format!("symbolic factorisation failed: {e:?}"),
-        })?;
+        let symbolic_failed = |e| PbmError::LinearSolveFailed { solver: NAME, reason: format!("symbolic factorisation failed: {e:?}") };
+        let fwd = match self.ordering {
+            Ordering::Amd => {
+                let lower = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
+                let s = factorize_symbolic_cholesky(lower, Side::Lower, SymmetricOrdering::Amd, params).map_err(symbolic_failed)?;
+                s.perm().map_or_else(|| (0..n).collect(), |p| p.arrays().0.to_vec())
+            }
+            Ordering::NestedDissection => super::ordering::nested_dissection(a),
+        };
+        let mut inv = vec![0; n];
+        for (p, &i) in fwd.iter().enumerate() {
+            inv[i] = p;
+        }
+        // the lower triangle of P·A·Pᵀ: entry k = (i, j), i ≥ j, of A goes to (max, min) of
+        // (inv[i], inv[j]), columns in order, rows sorted in each
+        let mut entries: Vec<(usize, usize, usize)> = Vec::with_capacity(row_idx.len());
+        for j in 0..n {
+            for k in a.col_ptr[j]..a.col_ptr[j + 1] {
+                let i = a.row_idx[k];
+                if i >= j {
+                    let (p, q) = (inv[i], inv[j]);
+                    entries.push((p.min(q), p.max(q), k));
+                }
+            }
+        }
+        entries.sort_unstable();
+        let mut lower_col_ptr = vec![0; n + 1];
+        for &(c, _, _) in &entries {
+            lower_col_ptr[c + 1] += 1;
+        }
+        for c in 0..n {
+            lower_col_ptr[c + 1] += lower_col_ptr[c];
+        }
+        let lower_row_idx: Vec<usize> = entries.iter().map(|e| e.1).collect();
+        let lower_src: Vec<usize> = entries.iter().map(|e| e.2).collect();
+        // faer's symbolic factorisation reads an unpermuted matrix as its upper triangle: the
+        // transpose of the same pattern
+        let mut upper: Vec<(usize, usize)> = entries.iter().map(|&(c, r, _)| (r, c)).collect();
+        upper.sort_unstable();
+        let (mut upper_col_ptr, upper_row_idx) = (vec![0; n + 1], upper.iter().map(|e| e.1).collect::<Vec<_>>());
+        for &(c, _) in &upper {
+            upper_col_ptr[c + 1] += 1;
+        }
+        for c in 0..n {
+            upper_col_ptr[c + 1] += upper_col_ptr[c];
+        }
+        let upper = SymbolicSparseColMatRef::new_checked(n, n, &upper_col_ptr, None, &upper_row_idx);
+        let symbolic = factorize_symbolic_cholesky(upper, Side::Upper, SymmetricOrdering::Identity, params).map_err(symbolic_failed)?;
         let req = StackReq::any_of(&[
             symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
             symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
@@ -194,6 +243,8 @@ impl LinearSolver for SparseCholesky {
             lower_src,
             symbolic,
             mem,
+            fwd,
+            px: vec![0.0; n],
         };
         // Warm-up on the identity: faer's dense kernels (supernodal blocks) allocate a per-thread
         // packing buffer on their first large product; doing it here keeps `factor` and `solve`
@@ -306,6 +357,51 @@ mod tests {
         // random permutation would fill far more than the band.
         let band = g * g * g;
         assert!(entries[1] * 3 < band * 2, "nested dissection fill {} vs band {band}", entries[1]);
+    }
+
+    #[test]
+    fn flop_count_of_a_dense_and_a_path_matrix() {
+        // dense 12×12: one supernode, Σⱼ (12 − j)² = 12·13·25/6 = 650 whatever the ordering
+        let n = 12;
+        let all: Vec<(usize, usize)> = (0..n).flat_map(|i| (0..n).map(move |j| (i, j))).collect();
+        let dense = CscMatrix::from_pattern(n, &all);
+        for ordering in [Ordering::Amd, Ordering::NestedDissection] {
+            for variant in [Variant::Supernodal, Variant::Simplicial] {
+                let mut s = SparseCholesky::with(ordering, variant);
+                s.analyze(&dense).unwrap();
+                assert_eq!(s.factor_flops(), Some(650.0), "{ordering:?} {variant:?}");
+            }
+        }
+        // a path of 40: AMD eliminates it from its ends without fill, so the simplicial factor
+        // has one entry below each diagonal but the last: 39·2² + 1; any other ordering (nested
+        // dissection starts its parts next to their separator) and supernodes' zeros only add
+        let n = 40;
+        let path: Vec<(usize, usize)> = (1..n).flat_map(|i| [(i, i - 1), (i - 1, i)]).collect();
+        let path = CscMatrix::from_pattern(n, &path);
+        let mut s = SparseCholesky::with(Ordering::Amd, Variant::Simplicial);
+        s.analyze(&path).unwrap();
+        assert_eq!(s.factor_flops(), Some(39.0 * 4.0 + 1.0));
+        for (ordering, variant) in [(Ordering::Amd, Variant::Supernodal), (Ordering::NestedDissection, Variant::Simplicial)] {
+            let mut other = SparseCholesky::with(ordering, variant);
+            other.analyze(&path).unwrap();
+            assert!(other.factor_flops().unwrap() >= 157.0, "{ordering:?} {variant:?}");
+        }
+    }
+
+    #[test]
+    fn nested_dissection_saves_arithmetic_on_the_64x64_cloth() {
+        // the cloth's stencil (bend couples nodes two apart): AMD needs 6.8e8, nested
+        // dissection 5.3e8 (5.6e8 with the median level as separator instead of the smallest
+        // balanced one); require a 15 % saving
+        let m = crate::experiments::cloth_perf::perf_cloth(64).unwrap();
+        let a = crate::assembly::Assembly::new(&m).system;
+        let flops = |ordering| {
+            let mut s = SparseCholesky::with(ordering, Variant::Supernodal);
+            s.analyze(&a).unwrap();
+            s.factor_flops().unwrap()
+        };
+        let (amd, nd) = (flops(Ordering::Amd), flops(Ordering::NestedDissection));
+        assert!(nd < 0.85 * amd, "nested dissection {nd:e} vs AMD {amd:e}");
     }
 
     #[test]
