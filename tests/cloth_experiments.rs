@@ -29,6 +29,11 @@ fn cloth_perf_times_every_choice_with_its_phases() {
         if !r[2].starts_with("pcg") {
             let fused: f64 = r[10].parse().unwrap();
             assert!(fused > 0.0 && fused.is_finite(), "{r:?}");
+            // and the factorisation's arithmetic: at least one multiply-add per factor entry
+            let (flops, entries): (f64, f64) = (r[11].parse().unwrap(), r[8].parse().unwrap());
+            assert!(flops >= entries && flops.is_finite(), "{r:?}");
+        } else {
+            assert!(r[11].is_empty(), "{r:?}");
         }
     }
     assert!(dir.join("cloth-perf/cloth_step_scaling.png").exists());

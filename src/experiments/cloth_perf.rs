@@ -110,6 +110,8 @@ pub struct Timing {
     pub solve_s: f64,
     /// Entries of the Cholesky factor (direct choices) or CG iterations of the step (PCG).
     pub factor_entries: Option<usize>,
+    /// The factorisation's arithmetic `Σⱼ cⱼ²` over the factor's columns (direct choices).
+    pub factor_flops: Option<f64>,
     pub cg_iterations: Option<usize>,
 }
 
@@ -121,15 +123,15 @@ fn median(mut v: Vec<f64>) -> f64 {
 fn time_case(m: &Model, start: &State, choice: &str, opts: &Options) -> Result<Timing> {
     let mut ws = Workspace::new(m, "sparse-lu")?;
     ws.replace_solver(m, solver_of(choice))?;
-    let factor_entries = match choice {
-        c if c.starts_with("pcg") => None,
+    let (factor_entries, factor_flops) = match choice {
+        c if c.starts_with("pcg") => (None, None),
         c => {
             let mut s = SparseCholesky::with(
                 if c.starts_with("nd") { Ordering::NestedDissection } else { Ordering::Amd },
                 if c.ends_with("simplicial") { Variant::Simplicial } else { Variant::Supernodal },
             );
             s.analyze(&ws.asm.system)?;
-            s.factor_entries()
+            (s.factor_entries(), s.factor_flops())
         }
     };
     let h = opts.h;
@@ -199,6 +201,7 @@ fn time_case(m: &Model, start: &State, choice: &str, opts: &Options) -> Result<T
         factor_s: median(fac),
         solve_s: median(sol),
         factor_entries,
+        factor_flops,
         cg_iterations: choice.starts_with("pcg").then_some(iterations),
     })
 }
@@ -246,7 +249,7 @@ pub fn run(opts: &Options, reports: &Path) -> Result<Report> {
     let f = |x: f64| format!("{x:.6e}");
     write_csv(
         &dir.join("timings.csv"),
-        &["n", "dofs", "choice", "step_s", "jacobians_s", "assembly_s", "factor_s", "solve_s", "factor_entries", "cg_iterations", "fused_s"],
+        &["n", "dofs", "choice", "step_s", "jacobians_s", "assembly_s", "factor_s", "solve_s", "factor_entries", "cg_iterations", "fused_s", "factor_flops"],
         &timings
             .iter()
             .map(|t| {
@@ -262,6 +265,7 @@ pub fn run(opts: &Options, reports: &Path) -> Result<Report> {
                     t.factor_entries.map_or(String::new(), |e| e.to_string()),
                     t.cg_iterations.map_or(String::new(), |e| e.to_string()),
                     t.fused_s.map_or(String::new(), f),
+                    t.factor_flops.map_or(String::new(), f),
                 ]
             })
             .collect::<Vec<_>>(),
