@@ -46,6 +46,8 @@ struct Direct {
     /// Each force's entries in groups of nine (its 3×3 blocks), described by slot structure.
     blocks_y: Vec<Vec<BlockSlots>>,
     blocks_v: Vec<Vec<BlockSlots>>,
+    /// Per force: its `∂F/∂y` and `∂F/∂ẏ` entries land in the same slots (the same declared patterns).
+    same_yv: Vec<bool>,
     /// Whether the solver reads only the lower triangle (a symmetric solver).
     lower_only: bool,
 }
@@ -127,6 +129,8 @@ pub struct SystemPart<'a> {
     blocks_v: &'a [BlockSlots],
     scale_y: f64,
     scale_v: f64,
+    /// `∂F/∂y` entry `k` and `∂F/∂ẏ` entry `k` land in the same slot.
+    same_yv: bool,
     /// The right-hand-side product to add in the same pass, when the stage asks for one.
     pub product: Option<Product<'a>>,
     /// The solver reads only entries `(row, col)` with `row ≥ col`: a force whose blocks are
@@ -147,6 +151,21 @@ impl SystemPart<'_> {
     #[inline(always)]
     pub fn add_block_v(&mut self, b: usize, m: &[f64; 9], sign: f64) {
         add_block(self.target, self.blocks_v, self.slots_v, b, sign * self.scale_v, m);
+    }
+
+    /// [`add_block_y`](Self::add_block_y) of `my` and [`add_block_v`](Self::add_block_v) of
+    /// `mv` (sign 1): one pass over the slots when both patterns share them.
+    #[inline(always)]
+    pub fn add_block_yv(&mut self, b: usize, my: &[f64; 9], mv: &[f64; 9]) {
+        if !self.same_yv {
+            self.add_block_y(b, my, 1.0);
+            self.add_block_v(b, mv, 1.0);
+            return;
+        }
+        // a zero scale contributes nothing (as in `add_block`)
+        let (sy, sv) = (self.scale_y, self.scale_v);
+        let m: [f64; 9] = std::array::from_fn(|e| (if sy == 0.0 { 0.0 } else { sy * my[e] }) + (if sv == 0.0 { 0.0 } else { sv * mv[e] }));
+        add_block(self.target, self.blocks_y, self.slots_y, b, 1.0, &m);
     }
 
     /// Add `sign·values` as the `∂F/∂y` entries `k, k + 1, ...` of this force.
@@ -277,6 +296,7 @@ impl Assembly {
         };
         let blocks_y = blocks(&entry_y, &mut self.force_ranges.iter().map(|(ry, _)| ry.clone()));
         let blocks_v = blocks(&entry_v, &mut self.force_ranges.iter().map(|(_, rv)| rv.clone()));
+        let same_yv = self.force_ranges.iter().map(|(ry, rv)| entry_y[ry.clone()] == entry_v[rv.clone()]).collect();
         let lower_only =
             (0..self.system.n).all(|j| (self.system.col_ptr[j]..self.system.col_ptr[j + 1]).all(|k| self.system.row_idx[k] >= j || slots[k] == NO_SLOT));
         let mut d = Direct {
@@ -287,6 +307,7 @@ impl Assembly {
             entry_v,
             blocks_y,
             blocks_v,
+            same_yv,
             lower_only,
         };
         for (src, map) in [&self.map_m, &self.map_v, &self.map_y].into_iter().enumerate() {
@@ -378,6 +399,7 @@ impl Assembly {
                 blocks_v: &d.blocks_v[i],
                 scale_y: -gamma,
                 scale_v: -beta,
+                same_yv: d.same_yv[i],
                 product: product.as_mut().map(|p| p.reborrow()),
                 lower_only: d.lower_only,
             };

@@ -126,8 +126,7 @@ impl BlockSink<'_, '_> {
                 });
                 let mut w = [Vector3::zeros(); K];
                 let add = |part: &mut SystemPart<'_>, a: usize, b: usize, my: &Matrix3<f64>, mv: &Matrix3<f64>| {
-                    part.add_block_y(first + a * K + b, my.as_slice().try_into().expect("3×3"), 1.0);
-                    part.add_block_v(first + a * K + b, mv.as_slice().try_into().expect("3×3"), 1.0);
+                    part.add_block_yv(first + a * K + b, my.as_slice().try_into().expect("3×3"), mv.as_slice().try_into().expect("3×3"));
                 };
                 if *symmetric && part.lower_only {
                     // each node pair once: the block the solver reads (row node ≥ column node),
