@@ -125,8 +125,9 @@ pub fn by_name(name: &str, symmetric: bool) -> Result<Box<dyn LinearSolver>> {
 }
 
 /// From this many unknowns on, `auto`'s sparse Cholesky uses nested dissection instead of AMD:
-/// on the cloth (benches/cloth.rs) it factors 64×64 nodes in 26 ms against AMD's 31 ms and
-/// 128×128 in 218 against 273 ms, while at 16×16 and 32×32 the two are even.
+/// on the cloth (reports/cloth-perf/) its factor costs 5.3e8 flops at 64×64 nodes against AMD's
+/// 6.8e8 and 5.2e9 at 128×128 against 8.2e9 (30 against 32 ms and 191 against 329 ms), while at
+/// 32×32 AMD's is the smaller (5.1e7 against 6.2e7) and the times are even.
 pub const ND_MIN_UNKNOWNS: usize = 5000;
 
 /// The automatic choice, made in `analyze` from the pattern: dense LU for tiny systems; for
