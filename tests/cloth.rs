@@ -164,6 +164,37 @@ fn definite_option_clamps_the_indefinite_stiffness_and_is_not_the_exact_jacobian
     assert!(clamped.forces.iter().all(|f| f.name() == "gravity" || f.name() == "air drag" || f.symmetric()));
 }
 
+/// With `definite=true` the bend Jacobian is the Gauss–Newton part `−w·k_b·∇θ∇θᵀ`: on a folded
+/// sheet its stiffness is positive semi-definite of rank at most the number of hinges, while the
+/// exact one (with `k_b·θ·∇²θ`) is indefinite there; the force is the same, and both agree on the
+/// damping Jacobian `−w·k_d·∇θ∇θᵀ`.
+#[test]
+fn definite_bend_jacobian_is_the_gauss_newton_part_and_positive_semidefinite() {
+    let p = [("n", "4"), ("pins", "none"), ("damping", "0.05"), ("k_bend", "0.5"), ("damping_jacobian", "bw")];
+    let exact = build(&p);
+    let mut q = p.to_vec();
+    q.push(("definite", "true"));
+    let gn = build(&q);
+    let (y, v) = folded_state(&exact, 1.0);
+    let stiffness_eigs = |m: &Model| {
+        let (ay, av) = dense_jacobians(m, &y, &v, &["bend"]);
+        let k = -(&ay + ay.transpose()) * 0.5;
+        (SymmetricEigen::new(k).eigenvalues, av)
+    };
+    let ((e_exact, av_exact), (e_gn, av_gn)) = (stiffness_eigs(&exact), stiffness_eigs(&gn));
+    let scale = e_exact.amax();
+    assert!(e_exact.min() < -1e-3 * scale, "the exact bend stiffness is indefinite on the fold: λ = {e_exact}");
+    assert!(e_gn.min() > -1e-12 * scale, "the Gauss–Newton bend stiffness is PSD: λ_min = {}", e_gn.min());
+    let hinges = 21; // interior edges of a 4×4 node grid of 18 triangles: 33 edges − 12 on the boundary
+    let rank = e_gn.iter().filter(|&&l| l > 1e-9 * scale).count();
+    assert!(rank <= hinges, "rank {rank} of a sum of {hinges} rank-one terms");
+    assert!((&av_exact - &av_gn).amax() <= 1e-15 * av_exact.amax(), "the damping Jacobians differ");
+    let (mut fe, mut fg) = (vec![0.0; y.len()], vec![0.0; y.len()]);
+    exact.force(&y, &v, 0.0, &mut fe);
+    gn.force(&y, &v, 0.0, &mut fg);
+    assert_eq!(fe, fg, "definite changes only the Jacobian");
+}
+
 #[test]
 fn baraff_witkin_damping_jacobian_is_symmetric_and_drops_only_the_nonsymmetric_term() {
     let exact = build(&[("n", "4"), ("damping", "0.05"), ("k_bend", "0.5")]);

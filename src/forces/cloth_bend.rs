@@ -12,7 +12,9 @@
 //! ```
 //! `∇θ` and `∇²θ` (12 × 12, symmetric) are exact: the chain rule through `θ(N₀, N₁, e)` and the
 //! bilinear `N₀`, `N₁` (see [`dihedral_angle`]). [`DampingJacobian::BaraffWitkin`] drops the
-//! non-symmetric last term of `∂F/∂x`. The rest angle is 0 (a flat rest shape).
+//! non-symmetric last term of `∂F/∂x`. With `definite` the Jacobian keeps only the Gauss–Newton
+//! part `−w·k_b·∇θ∇θᵀ` (positive semi-definite stiffness; both `∇²θ` terms dropped, so `∇²θ` is
+//! not formed: the cloth's `definite=true`). The rest angle is 0 (a flat rest shape).
 
 use super::cloth_triangle::{node, push_element_pattern, BlockSink, DampingJacobian};
 use super::Force;
@@ -34,6 +36,9 @@ pub struct BwBend {
     /// Damping `k_d` (N·m·s).
     pub kd: f64,
     pub damping_jacobian: DampingJacobian,
+    /// Gauss–Newton stiffness `−w·k_b·∇θ∇θᵀ` only (drops the indefinite `(k_b·θ + k_d·θ̇)·∇²θ`
+    /// and the `k_d·∇θ·(∇²θ·ẋ)ᵀ` term).
+    pub definite: bool,
 }
 
 type M12 = SMatrix<f64, 12, 12>;
@@ -224,10 +229,11 @@ impl BwBend {
     /// Force (if `f` is given) and Jacobian blocks (into `sink`) of every hinge, one pass.
     fn eval(&self, y: &[f64], v: &[f64], mut f: Option<&mut [f64]>, mut sink: BlockSink<'_, '_>) {
         let want_jac = sink.wants_blocks();
-        let exact = self.damping_jacobian == DampingJacobian::Exact;
+        let want_hess = want_jac && !self.definite;
+        let exact = self.damping_jacobian == DampingJacobian::Exact && !self.definite;
         let mut hess = HingeHessian::default();
         for (e, h) in self.hinges.iter().enumerate() {
-            let Some((theta, g)) = dihedral(&Self::positions(h, y), if want_jac { Some(&mut hess) } else { None }) else {
+            let Some((theta, g)) = dihedral(&Self::positions(h, y), if want_hess { Some(&mut hess) } else { None }) else {
                 // a degenerate hinge (a triangle of zero area): no force, zero blocks
                 sink.element::<4>(e, &h.nodes, |_, _| (Matrix3::zeros(), Matrix3::zeros()));
                 continue;
@@ -256,6 +262,10 @@ impl BwBend {
             } else {
                 [Vector3::zeros(); 4]
             };
+            if self.definite {
+                sink.element::<4>(e, &h.nodes, |i, j| (g[i] * (wk * g[j]).transpose(), g[i] * (wd * g[j]).transpose()));
+                continue;
+            }
             sink.element::<4>(e, &h.nodes, |i, j| {
                 let mut m = g[i] * (wk * g[j] + wd * hv[j]).transpose();
                 m += wc * hess.block(i, j);
@@ -315,7 +325,7 @@ impl Force for BwBend {
     }
 
     fn symmetric(&self) -> bool {
-        self.kd == 0.0 || self.damping_jacobian == DampingJacobian::BaraffWitkin
+        self.kd == 0.0 || self.damping_jacobian == DampingJacobian::BaraffWitkin || self.definite
     }
 }
 

@@ -13,7 +13,8 @@
 //! ground `z = 0`; contact with both (per node stiffness `k_contact·l²`, friction `mu`).
 //!
 //! `definite=true` clamps the indefinite parts of the stiffness (stretch under compression,
-//! shear, the sphere's turning normal force; see the forces) so `M − h²·∂F/∂x` stays definite:
+//! shear, the sphere's turning normal force; the bend keeps its Gauss–Newton part; see the
+//! forces) so `M − h²·∂F/∂x` stays definite:
 //! what the semi-implicit step and CG want, but no longer the exact Jacobian (Newton of the
 //! implicit integrators then converges only linearly; exact checks use `definite=false`).
 //!
@@ -59,7 +60,7 @@ pub const SPECS: [ParamSpec; 18] = [
     ParamSpec::choice("forces", "bw", &["bw", "springs"], "Baraff–Witkin continuum forces or mass-spring cloth"),
     ParamSpec::choice("pins", "two-corners", &["two-corners", "top-edge", "four-corners", "none", "top-edge-sliding"], "pinned nodes (top-edge-sliding: top corners pinned, the other top nodes slide along x; needs --solver filtered-pcg)"),
     ParamSpec::choice("scene", "hang", &["hang", "drape"], "hang: vertical at rest; drape: falls onto a sphere and the ground"),
-    ParamSpec::choice("definite", "false", &["false", "true"], "clamp the indefinite stretch/shear/sphere-contact stiffness (inexact Jacobian)"),
+    ParamSpec::choice("definite", "false", &["false", "true"], "clamp the indefinite stretch/shear/sphere-contact stiffness, Gauss–Newton bend stiffness (inexact Jacobian)"),
     ParamSpec::choice("damping_jacobian", "exact", &["exact", "bw"], "exact ∂d/∂x, or Baraff–Witkin's symmetric approximation"),
     ParamSpec::nonneg("drag", "0.05", "air drag per unit area (N·s/m³)"),
     ParamSpec::positive("k_contact", "1e6", "contact penalty per unit area (N/m³): k_contact·l² per node"),
@@ -213,7 +214,7 @@ pub fn build(p: &Params) -> Result<Model> {
             .collect();
         forces.push(Box::new(BwStretch { triangles: triangles.clone(), k: ks, kd: beta * ks, definite, damping_jacobian }));
         forces.push(Box::new(BwShear { triangles, k: ksh, kd: beta * ksh, definite, damping_jacobian }));
-        forces.push(Box::new(BwBend { hinges, k: kb, kd: beta * kb, damping_jacobian }));
+        forces.push(Box::new(BwBend { hinges, k: kb, kd: beta * kb, damping_jacobian, definite }));
     } else {
         let kbs = kb / (l * l);
         forces.push(Box::new(grid_springs("structural springs", n, &[(0, 1), (1, 0)], l, ks, beta * ks)));
