@@ -226,6 +226,10 @@ pub struct Frames {
     /// `a`'s element, `(L⁽⁰⁾_a, L⁽¹⁾_a, L⁽²⁾_a, G_a, T_a, 0)` for columns upstream.
     rows_up: Vec<[f64; 6]>,
     rows_down: Vec<[f64; DOWN]>,
+    /// `M(q)` (column-major) as the product `P⁰` of the last [`Frames::jacobians`] at this state,
+    /// if `mass_ready`: [`Frames::mass_matrix`] then copies it instead of its own pass.
+    mass: Vec<f64>,
+    mass_ready: bool,
 }
 
 impl Frames {
@@ -243,6 +247,8 @@ impl Frames {
             twist_sums: TwistSums::new(geom),
             rows_up: vec![[0.0; 6]; 3 * n],
             rows_down: vec![[0.0; DOWN]; 3 * n],
+            mass: vec![0.0; 9 * n * n],
+            mass_ready: false,
         }
     }
 
@@ -288,6 +294,7 @@ impl Frames {
     /// (tested equal to [`Frames::update_by_duals`]).
     pub fn update(&mut self, q: &[f64], v: &[f64]) {
         self.valid = false;
+        self.mass_ready = false;
         let geom = self.geom;
         let eye = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
         let mut rm: [M3<f64>; 3] = [eye, [[0.0; 3]; 3], [[0.0; 3]; 3]];
@@ -378,6 +385,7 @@ impl Frames {
     /// reference the plain pass is tested against.
     pub fn update_by_duals(&mut self, q: &[f64], v: &[f64]) {
         self.valid = false;
+        self.mass_ready = false;
         let geom = self.geom;
         let mut rm: M3<Tv> = identity();
         let mut r = V3([Tv::cst0(); 3]);
@@ -463,8 +471,12 @@ impl Frames {
                 [a0[0], a0[1], a0[2], a1[0], a1[1], a1[2], a2[0], a2[1], a2[2], cc[0], cc[1], cc[2], t[0], t[1], t[2], 0.0]
             };
             let (ly, lv) = (lin(&terms.dy, &scale(&w[0], hs)), lin(&terms.dv, &[0.0; 3]));
-            for (r, row) in ry[3 * i + 3..].iter_mut().zip(&self.rows_down[3 * i + 3..]) {
+            // and the mass matrix below the diagonal, P⁰_ad = w_d·L⁽⁰⁾_a + c_d·G_a
+            let (wd, cd) = (&w[0], &c[0]);
+            let mcol = &mut self.mass[d * n..(d + 1) * n];
+            for ((r, m), row) in ry[3 * i + 3..].iter_mut().zip(&mut mcol[3 * i + 3..]).zip(&self.rows_down[3 * i + 3..]) {
                 *r = dot_n(&ly, row);
+                *m = wd[0] * row[0] + wd[1] * row[1] + wd[2] * row[2] + cd[0] * row[9] + cd[1] * row[10] + cd[2] * row[11];
             }
             if with_v {
                 for (r, row) in rv[3 * i + 3..].iter_mut().zip(&self.rows_down[3 * i + 3..]) {
@@ -499,13 +511,34 @@ impl Frames {
                 if with_v {
                     rv[a] = terms.dv[0] * p[0] + terms.dv[1] * p[1] + terms.dv[2] * p[2];
                 }
+                if a >= d {
+                    self.mass[d * n + a] = p[0];
+                }
             }
         }
+        // the mass matrix above the diagonal by symmetry
+        for d in 0..n {
+            for a in d + 1..n {
+                self.mass[a * n + d] = self.mass[d * n + a];
+            }
+        }
+        self.mass_ready = true;
     }
 
     /// `M(q)` (column-major `3N × 3N`) from the last [`Frames::update`] (the product `P⁰`): the
-    /// frames' positions, own columns and twists through [`super::mass::mass_from_twists`].
+    /// one [`Frames::jacobians`] made at this state if it ran (copied), else the frames'
+    /// positions, own columns and twists through [`super::mass::mass_from_twists`] (tested equal).
     pub fn mass_matrix(&mut self, m: &mut [f64]) {
+        if self.mass_ready {
+            m.copy_from_slice(&self.mass);
+            return;
+        }
+        self.mass_matrix_by_twists(m);
+    }
+
+    /// [`Frames::mass_matrix`] by [`super::mass::mass_from_twists`] (the reference of the product
+    /// the Jacobians leave).
+    pub fn mass_matrix_by_twists(&mut self, m: &mut [f64]) {
         let (points, dofs) = (&self.points, &self.dofs);
         let point = |p: usize| {
             let pt = &points[p];
@@ -718,6 +751,40 @@ mod tests {
             }
         }
         println!("plain vs nested-dual frames: worst relative difference {worst:.1e}");
+    }
+
+    #[test]
+    fn mass_left_by_the_jacobians_equals_the_twists_pass() {
+        // The product P⁰ the Jacobians leave against `mass_from_twists` off the same frames: the
+        // same sums grouped differently (row sums against column sums above the own element), so
+        // round-off of the largest entry (1e-13 of it), curvatures from 0 to 300/m; symmetric bit
+        // for bit, and not reused after the frames move to another state.
+        let geom = Geometry { elements: 7, ell: 0.015, line_mass: 1.3e-5 };
+        let n = geom.ndof();
+        let terms = Terms { hess: true, dy: [0.0, -0.7, -1.0], dv: [-0.7, -2.0, 0.0] };
+        let mut worst = 0.0f64;
+        for (seed, scale) in [(1u64, 0.0), (2, 1e-6), (3, 1.0), (4, 30.0), (5, 80.0), (6, 300.0)] {
+            let (q, v) = (random(seed, n, scale), random(seed + 50, n, 40.0));
+            let mut fr = Frames::new(&geom);
+            fr.update(&q, &v);
+            let (mut dy, mut dv) = (vec![0.0; n * n], vec![0.0; n * n]);
+            fr.jacobians(terms, &mut dy, &mut dv);
+            let (mut a, mut b) = (vec![0.0; n * n], vec![0.0; n * n]);
+            fr.mass_matrix(&mut a);
+            fr.mass_matrix_by_twists(&mut b);
+            let top = b.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            let err = a.iter().zip(&b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+            worst = worst.max(err / top);
+            assert!(err <= 1e-13 * top, "scale {scale}: {err:.2e} of {top:.2e}");
+            assert!((0..n).all(|d| (0..n).all(|r| a[d * n + r].to_bits() == a[r * n + d].to_bits())), "scale {scale}: not symmetric");
+            // another state: the product of the old one is not reused
+            let q2 = random(seed + 9, n, 30.0);
+            fr.update(&q2, &v);
+            fr.mass_matrix(&mut a);
+            fr.mass_matrix_by_twists(&mut b);
+            assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()), "scale {scale}: stale mass");
+        }
+        println!("mass left by the Jacobians vs the twists pass: worst relative difference {worst:.1e}");
     }
 
     #[test]
