@@ -15,7 +15,7 @@ struct Args {
     /// Nodes per side.
     #[arg(long, value_delimiter = ',')]
     ns: Option<Vec<usize>>,
-    /// Solver choices: amd-supernodal, amd-simplicial, nd-supernodal, nd-simplicial, pcg-jacobi, pcg-block-jacobi.
+    /// Solver choices: amd-supernodal, amd-simplicial, nd-supernodal, nd-simplicial, pcg-jacobi, pcg-block-jacobi, pcg-multigrid.
     #[arg(long, value_delimiter = ',')]
     choices: Option<Vec<String>>,
     /// Timed repeats per case (the median is reported).

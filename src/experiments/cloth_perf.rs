@@ -21,11 +21,12 @@ use crate::model::Model;
 use crate::output;
 use crate::plot::{Figure, Series};
 use crate::solvers::filtered_pcg::{FilteredPcg, Preconditioner};
+use crate::solvers::multigrid::MultigridPcg;
 use crate::solvers::sparse_cholesky::{Ordering, SparseCholesky, Variant};
 use crate::solvers::LinearSolver;
 
 /// The solver choices compared (names used in the CSV and the figure).
-pub const CHOICES: [&str; 6] = ["amd-supernodal", "amd-simplicial", "nd-supernodal", "nd-simplicial", "pcg-jacobi", "pcg-block-jacobi"];
+pub const CHOICES: [&str; 7] = ["amd-supernodal", "amd-simplicial", "nd-supernodal", "nd-simplicial", "pcg-jacobi", "pcg-block-jacobi", "pcg-multigrid"];
 
 /// Build the solver of a choice.
 pub fn solver_of(choice: &str) -> Box<dyn LinearSolver> {
@@ -36,6 +37,7 @@ pub fn solver_of(choice: &str) -> Box<dyn LinearSolver> {
         "nd-supernodal" => Box::new(SparseCholesky::with(Ordering::NestedDissection, Variant::Supernodal)),
         "nd-simplicial" => Box::new(SparseCholesky::with(Ordering::NestedDissection, Variant::Simplicial)),
         "pcg-jacobi" => pcg(Preconditioner::Jacobi),
+        "pcg-multigrid" => Box::new(MultigridPcg::default()),
         _ => pcg(Preconditioner::BlockJacobi),
     }
 }

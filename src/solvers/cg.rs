@@ -37,17 +37,8 @@ impl Default for JacobiCg {
     }
 }
 
-fn dot(a: &[f64], b: &[f64]) -> f64 {
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
-
-/// `r = b − A·x`; returns `‖r‖`.
-fn residual(a: &CscMatrix, b: &[f64], x: &[f64], r: &mut [f64]) -> f64 {
-    a.mul_vec(x, r);
-    for (ri, bi) in r.iter_mut().zip(b) {
-        *ri = bi - *ri;
-    }
-    dot(r, r).sqrt()
 }
 
 impl LinearSolver for JacobiCg {
@@ -87,75 +78,108 @@ impl LinearSolver for JacobiCg {
         let n = self.inv_diag.len();
         super::check_dim("matrix size", n, a.n)?;
         super::check_solve(NAME, n, self.factored, b, x)?;
-        if !(self.rel_tol > 0.0 && self.rel_tol.is_finite()) {
-            return Err(PbmError::InvalidSetting {
-                what: "cg relative tolerance",
-                requirement: "positive and finite",
-                value: self.rel_tol.to_string(),
-            });
-        }
-        let max_iterations = if self.max_iterations == 0 { (10 * n).max(1000) } else { self.max_iterations };
-        let norm_b = dot(b, b).sqrt();
-        if norm_b == 0.0 {
-            x.fill(0.0);
-            return Ok(SolveInfo { iterations: 0 });
-        }
-        if !norm_b.is_finite() || !x.iter().all(|v| v.is_finite()) {
-            return Err(PbmError::LinearSolveFailed {
-                solver: NAME,
-                reason: "right-hand side or starting guess is not finite".into(),
-            });
-        }
-        let target = self.rel_tol * norm_b;
-        let Self { inv_diag, r, z, p, q, .. } = self;
-        let mut norm_r = residual(a, b, x, r);
-        if norm_r <= target {
-            return Ok(SolveInfo { iterations: 0 });
-        }
-        let mut rz = restart(inv_diag, r, z, p);
-        for it in 1..=max_iterations {
-            a.mul_vec(p, q);
-            let pq = dot(p, q);
-            if !(pq > 0.0 && pq.is_finite()) {
-                // pᵀA·p ≤ 0: A is not positive definite (or the iteration broke down).
-                return Err(PbmError::CgDidNotConverge { iterations: it, residual: norm_r / norm_b });
-            }
-            let alpha = rz / pq;
-            for i in 0..n {
-                x[i] += alpha * p[i];
-                r[i] -= alpha * q[i];
-            }
-            norm_r = dot(r, r).sqrt();
-            if norm_r <= target {
-                // Confirm on the true residual; the recursive one drifts in floating point.
-                norm_r = residual(a, b, x, r);
-                if norm_r <= target {
-                    return Ok(SolveInfo { iterations: it });
-                }
-                rz = restart(inv_diag, r, z, p);
-                continue;
-            }
-            for i in 0..n {
+        let Self { inv_diag, r, z, p, q, rel_tol, max_iterations, .. } = self;
+        let jacobi = |r: &[f64], z: &mut [f64]| {
+            for i in 0..r.len() {
                 z[i] = inv_diag[i] * r[i];
             }
-            let rz_new = dot(r, z);
-            let beta = rz_new / rz;
-            rz = rz_new;
-            for i in 0..n {
-                p[i] = z[i] + beta * p[i];
-            }
-        }
-        Err(PbmError::CgDidNotConverge { iterations: max_iterations, residual: norm_r / norm_b })
+            Ok(())
+        };
+        let bufs = Buffers { r, z, p, q };
+        pcg(NAME, b, x, *rel_tol, *max_iterations, bufs, |v, out| a.mul_vec(v, out), jacobi)
     }
 }
 
-/// `z = M⁻¹·r`, `p = z`; returns `rᵀz`.
-fn restart(inv_diag: &[f64], r: &[f64], z: &mut [f64], p: &mut [f64]) -> f64 {
-    for i in 0..r.len() {
-        z[i] = inv_diag[i] * r[i];
-        p[i] = z[i];
+/// The work vectors of [`pcg`], each of the system's length.
+pub(crate) struct Buffers<'a> {
+    pub r: &'a mut [f64],
+    pub z: &'a mut [f64],
+    pub p: &'a mut [f64],
+    pub q: &'a mut [f64],
+}
+
+/// Preconditioned CG for `A·x = b` from the guess in `x`, `A` given by `mul` (`out = A·v`) and
+/// `M⁻¹` by `precondition` (`z = M⁻¹·r`, symmetric positive definite), stopping at
+/// `‖b − A·x‖ ≤ rel_tol·‖b‖` on the true residual; `max_iterations = 0` means `max(10·n, 1000)`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn pcg(
+    solver: &'static str,
+    b: &[f64],
+    x: &mut [f64],
+    rel_tol: f64,
+    max_iterations: usize,
+    bufs: Buffers<'_>,
+    mul: impl Fn(&[f64], &mut [f64]),
+    mut precondition: impl FnMut(&[f64], &mut [f64]) -> Result<()>,
+) -> Result<SolveInfo> {
+    let n = b.len();
+    if !(rel_tol > 0.0 && rel_tol.is_finite()) {
+        return Err(PbmError::InvalidSetting {
+            what: "conjugate-gradient relative tolerance",
+            requirement: "positive and finite",
+            value: rel_tol.to_string(),
+        });
     }
-    dot(r, z)
+    let max_iterations = if max_iterations == 0 { (10 * n).max(1000) } else { max_iterations };
+    let norm_b = dot(b, b).sqrt();
+    if norm_b == 0.0 {
+        x.fill(0.0);
+        return Ok(SolveInfo { iterations: 0 });
+    }
+    if !norm_b.is_finite() || !x.iter().all(|v| v.is_finite()) {
+        return Err(PbmError::LinearSolveFailed { solver, reason: "right-hand side or starting guess is not finite".into() });
+    }
+    let target = rel_tol * norm_b;
+    let Buffers { r, z, p, q } = bufs;
+    let residual = |x: &[f64], r: &mut [f64]| {
+        mul(x, r);
+        for (ri, bi) in r.iter_mut().zip(b) {
+            *ri = bi - *ri;
+        }
+        dot(r, r).sqrt()
+    };
+    let mut norm_r = residual(x, r);
+    if norm_r <= target {
+        return Ok(SolveInfo { iterations: 0 });
+    }
+    // z = M⁻¹·r, p = z; rᵀz
+    let restart = |precondition: &mut dyn FnMut(&[f64], &mut [f64]) -> Result<()>, r: &[f64], z: &mut [f64], p: &mut [f64]| -> Result<f64> {
+        precondition(r, z)?;
+        p.copy_from_slice(z);
+        Ok(dot(r, z))
+    };
+    let mut rz = restart(&mut precondition, r, z, p)?;
+    for it in 1..=max_iterations {
+        mul(p, q);
+        let pq = dot(p, q);
+        if !(pq > 0.0 && pq.is_finite()) {
+            // pᵀA·p ≤ 0: A is not positive definite (or the iteration broke down).
+            return Err(PbmError::CgDidNotConverge { iterations: it, residual: norm_r / norm_b });
+        }
+        let alpha = rz / pq;
+        for i in 0..n {
+            x[i] += alpha * p[i];
+            r[i] -= alpha * q[i];
+        }
+        norm_r = dot(r, r).sqrt();
+        if norm_r <= target {
+            // Confirm on the true residual; the recursive one drifts in floating point.
+            norm_r = residual(x, r);
+            if norm_r <= target {
+                return Ok(SolveInfo { iterations: it });
+            }
+            rz = restart(&mut precondition, r, z, p)?;
+            continue;
+        }
+        precondition(r, z)?;
+        let rz_new = dot(r, z);
+        let beta = rz_new / rz;
+        rz = rz_new;
+        for i in 0..n {
+            p[i] = z[i] + beta * p[i];
+        }
+    }
+    Err(PbmError::CgDidNotConverge { iterations: max_iterations, residual: norm_r / norm_b })
 }
 
 

@@ -10,6 +10,7 @@ pub mod block_tridiagonal;
 pub mod cg;
 pub mod dense_lu;
 pub mod filtered_pcg;
+pub mod multigrid;
 pub(crate) mod lanes;
 pub(crate) mod separator;
 pub mod ordering;
@@ -82,7 +83,7 @@ pub trait LinearSolver: Send {
 pub const NO_SLOT: usize = usize::MAX;
 
 /// The linear solvers by name; `auto` picks one from the system's size and symmetry.
-pub const NAMES: [&str; 9] = ["auto", "dense-lu", "block-tridiagonal", "block-lu", "banded-cholesky", "sparse-cholesky", "sparse-lu", "cg", "filtered-pcg"];
+pub const NAMES: [&str; 10] = ["auto", "dense-lu", "block-tridiagonal", "block-lu", "banded-cholesky", "sparse-cholesky", "sparse-lu", "cg", "filtered-pcg", "pcg-multigrid"];
 
 /// One line per solver for `pbm list`.
 pub fn descriptions() -> Vec<(&'static str, &'static str)> {
@@ -96,6 +97,7 @@ pub fn descriptions() -> Vec<(&'static str, &'static str)> {
         ("sparse-lu", "faer sparse LU with partial pivoting, symbolic analysis reused across steps"),
         ("cg", "Jacobi-preconditioned conjugate gradients, warm-started; symmetric positive definite systems"),
         ("filtered-pcg", "Baraff–Witkin filtered PCG (3×3 block-Jacobi), warm-started; pins and sliding constraints through the filter"),
+        ("pcg-multigrid", "CG preconditioned by a geometric multigrid V-cycle (bilinear prolongation, Galerkin coarse operators, block Gauss–Seidel, Cholesky on ≤ 16² nodes), warm-started; systems on a square node grid with 3 unknowns a node (the cloth)"),
     ]
 }
 
@@ -120,6 +122,7 @@ pub fn by_name(name: &str, symmetric: bool) -> Result<Box<dyn LinearSolver>> {
         "sparse-lu" => Box::new(sparse_lu::SparseLu::default()),
         "cg" => Box::new(cg::JacobiCg::default()),
         "filtered-pcg" => Box::new(filtered_pcg::FilteredPcg::default()),
+        "pcg-multigrid" => Box::new(multigrid::MultigridPcg::default()),
         _ => Box::new(Auto { symmetric, ..Auto::default() }),
     })
 }
