@@ -18,7 +18,7 @@ fn bench_steps(c: &mut Criterion) {
     for n in [16, 32, 64, 128] {
         let m = perf_cloth(n).unwrap();
         let start = moving_state(&m, H, 10).unwrap();
-        let choices: &[&str] = if n <= 64 { &["auto", "amd-supernodal", "nd-supernodal", "pcg-block-jacobi"] } else { &["auto", "amd-supernodal"] };
+        let choices: &[&str] = if n <= 64 { &["auto", "amd-supernodal", "nd-supernodal", "pcg-block-jacobi", "pcg-multigrid"] } else { &["auto", "amd-supernodal", "pcg-multigrid"] };
         for &choice in choices {
             let mut ws = Workspace::new(&m, "auto").unwrap();
             if choice != "auto" {

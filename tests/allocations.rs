@@ -112,5 +112,25 @@ fn steps_allocate_nothing_after_the_first() {
             failures.push(format!("cloth top-edge-sliding/{name}/filtered-pcg: {allocated} allocations in 10 steps"));
         }
     }
+    // the multigrid-preconditioned CG on a cloth grid (17² nodes: two levels below the finest)
+    let params: Vec<(String, String)> = [("n", "17"), ("definite", "true"), ("damping_jacobian", "bw")]
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
+    let m = models::build("cloth", &params).unwrap();
+    for name in ["semi-implicit", "backward-euler"] {
+        let integ = integrators::by_name(name, NewtonSettings::default()).unwrap();
+        let mut ws = Workspace::new(&m, "pcg-multigrid").unwrap();
+        let mut s = State::initial(&m);
+        integ.step(&m, &mut s, 1.0 / 60.0, &mut ws).unwrap();
+        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        for _ in 0..10 {
+            integ.step(&m, &mut s, 1.0 / 60.0, &mut ws).unwrap();
+        }
+        let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
+        if allocated > 0 {
+            failures.push(format!("cloth/{name}/pcg-multigrid: {allocated} allocations in 10 steps"));
+        }
+    }
     assert!(failures.is_empty(), "{failures:#?}");
 }

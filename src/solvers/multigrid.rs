@@ -27,6 +27,9 @@ struct Bsr {
     row_ptr: Vec<usize>,
     col: Vec<usize>,
     val: Vec<[f64; 9]>,
+    /// `val` in single precision, which the smoother reads (half the memory traffic; the
+    /// preconditioner need not be exact, CG's products and residuals stay in double).
+    val32: Vec<[f32; 9]>,
     diag: Vec<usize>,
 }
 
@@ -40,6 +43,7 @@ impl Bsr {
             b.row_ptr.push(b.col.len());
         }
         b.val = vec![[0.0; 9]; b.col.len()];
+        b.val32 = vec![[0.0; 9]; b.col.len()];
         b
     }
 
@@ -58,9 +62,9 @@ impl Bsr {
         for i in 0..self.rows() {
             let mut s = [0.0; 3];
             for k in self.row_ptr[i]..self.row_ptr[i + 1] {
-                let (v, j) = (&self.val[k], 3 * self.col[k]);
+                let y = block_mul(&self.val[k], x, 3 * self.col[k]);
                 for r in 0..3 {
-                    s[r] += v[3 * r] * x[j] + v[3 * r + 1] * x[j + 1] + v[3 * r + 2] * x[j + 2];
+                    s[r] += y[r];
                 }
             }
             out[3 * i..3 * i + 3].copy_from_slice(&s);
@@ -76,16 +80,13 @@ impl Bsr {
             for k in self.row_ptr[i]..self.row_ptr[i + 1] {
                 let j = self.col[k];
                 if j != i {
-                    let (v, j) = (&self.val[k], 3 * j);
+                    let y = block_mul(&self.val32[k], x, 3 * j);
                     for r in 0..3 {
-                        s[r] -= v[3 * r] * x[j] + v[3 * r + 1] * x[j + 1] + v[3 * r + 2] * x[j + 2];
+                        s[r] -= y[r];
                     }
                 }
             }
-            let d = &inv_diag[i];
-            for r in 0..3 {
-                x[3 * i + r] = d[3 * r] * s[0] + d[3 * r + 1] * s[1] + d[3 * r + 2] * s[2];
-            }
+            x[3 * i..3 * i + 3].copy_from_slice(&block_mul(&inv_diag[i], &s, 0));
         }
     }
 }
@@ -97,19 +98,16 @@ impl Bsr {
     fn gauss_seidel_from_zero(&self, inv_diag: &[[f64; 9]], b: &[f64], x: &mut [f64], r: &mut [f64]) {
         let row = |ks: std::ops::Range<usize>, x: &[f64], s: &mut [f64; 3]| {
             for k in ks {
-                let (v, j) = (&self.val[k], 3 * self.col[k]);
+                let y = block_mul(&self.val32[k], x, 3 * self.col[k]);
                 for r in 0..3 {
-                    s[r] -= v[3 * r] * x[j] + v[3 * r + 1] * x[j + 1] + v[3 * r + 2] * x[j + 2];
+                    s[r] -= y[r];
                 }
             }
         };
         for i in 0..self.rows() {
             let mut s = [b[3 * i], b[3 * i + 1], b[3 * i + 2]];
             row(self.row_ptr[i]..self.diag[i], x, &mut s);
-            let d = &inv_diag[i];
-            for r in 0..3 {
-                x[3 * i + r] = d[3 * r] * s[0] + d[3 * r + 1] * s[1] + d[3 * r + 2] * s[2];
-            }
+            x[3 * i..3 * i + 3].copy_from_slice(&block_mul(&inv_diag[i], &s, 0));
         }
         for i in 0..self.rows() {
             let mut s = [0.0; 3];
@@ -117,6 +115,18 @@ impl Bsr {
             r[3 * i..3 * i + 3].copy_from_slice(&s);
         }
     }
+}
+
+/// `V·x[j..j + 3]` for a row-major 3×3 block `V`.
+#[inline(always)]
+fn block_mul<T: Copy + Into<f64>>(v: &[T; 9], x: &[f64], j: usize) -> [f64; 3] {
+    let x: &[f64; 3] = x[j..j + 3].try_into().expect("three unknowns a node");
+    let v = v.map(Into::into);
+    [
+        v[0] * x[0] + v[1] * x[1] + v[2] * x[2],
+        v[3] * x[0] + v[4] * x[1] + v[5] * x[2],
+        v[6] * x[0] + v[7] * x[1] + v[8] * x[2],
+    ]
 }
 
 /// Interpolation between one level and the next coarser: per fine node, its coarse nodes and
@@ -287,22 +297,22 @@ fn v_cycle(levels: &[Level], vectors: &mut [Vectors], direct: &mut Direct, sweep
     }
     let p = &levels[l + 1].coarse.as_ref().expect("coarse level").p;
     c.b.fill(0.0);
-    for i in 0..a.rows() {
+    for (i, r) in f.r.chunks_exact(3).enumerate() {
         for k in p.row(i) {
-            let (jc, w) = (3 * p.col[k], p.w[k]);
+            let (out, w) = (&mut c.b[3 * p.col[k]..3 * p.col[k] + 3], p.w[k]);
             for d in 0..3 {
-                c.b[jc + d] += w * f.r[3 * i + d];
+                out[d] += w * r[d];
             }
         }
     }
     v_cycle(levels, vectors, direct, sweeps, l + 1)?;
     let (fine, rest) = vectors.split_at_mut(l + 1);
     let (f, c) = (&mut fine[l], &rest[0]);
-    for i in 0..a.rows() {
+    for (i, x) in f.x.chunks_exact_mut(3).enumerate() {
         for k in p.row(i) {
-            let (jc, w) = (3 * p.col[k], p.w[k]);
+            let (e, w) = (&c.x[3 * p.col[k]..3 * p.col[k] + 3], p.w[k]);
             for d in 0..3 {
-                f.x[3 * i + d] += w * c.x[jc + d];
+                x[d] += w * e[d];
             }
         }
     }
@@ -419,6 +429,9 @@ impl MultigridPcg {
         }
         for level in &mut self.levels {
             invert_diagonal(&level.a, &mut level.inv_diag)?;
+            for (lo, v) in level.a.val32.iter_mut().zip(&level.a.val) {
+                *lo = v.map(|e| e as f32);
+            }
         }
         let last = self.levels.last().expect("a level").a.val.as_flattened();
         for (&at, &v) in direct.slots.iter().zip(last) {
