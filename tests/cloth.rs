@@ -164,7 +164,7 @@ fn definite_option_clamps_the_indefinite_stiffness_and_is_not_the_exact_jacobian
     assert!(clamped.forces.iter().all(|f| f.name() == "gravity" || f.name() == "air drag" || f.symmetric()));
 }
 
-/// With `definite=true` the bend Jacobian is the Gauss–Newton part `−w·k_b·∇θ∇θᵀ`: on a folded
+/// With `bend_jacobian=gauss-newton` the bend Jacobian is `−w·k_b·∇θ∇θᵀ`: on a folded
 /// sheet its stiffness is positive semi-definite of rank at most the number of hinges, while the
 /// exact one (with `k_b·θ·∇²θ`) is indefinite there; the force is the same, and both agree on the
 /// damping Jacobian `−w·k_d·∇θ∇θᵀ`.
@@ -173,7 +173,7 @@ fn definite_bend_jacobian_is_the_gauss_newton_part_and_positive_semidefinite() {
     let p = [("n", "4"), ("pins", "none"), ("damping", "0.05"), ("k_bend", "0.5"), ("damping_jacobian", "bw")];
     let exact = build(&p);
     let mut q = p.to_vec();
-    q.push(("definite", "true"));
+    q.push(("bend_jacobian", "gauss-newton"));
     let gn = build(&q);
     let (y, v) = folded_state(&exact, 1.0);
     let stiffness_eigs = |m: &Model| {
@@ -193,6 +193,21 @@ fn definite_bend_jacobian_is_the_gauss_newton_part_and_positive_semidefinite() {
     exact.force(&y, &v, 0.0, &mut fe);
     gn.force(&y, &v, 0.0, &mut fg);
     assert_eq!(fe, fg, "definite changes only the Jacobian");
+    // majorized: the Gauss–Newton stiffness plus the PSD Σ w·k_b·(g₀ − g₃)(g₀ − g₃)ᵀ
+    let mut r = p.to_vec();
+    r.push(("bend_jacobian", "majorized"));
+    let mj = build(&r);
+    let stiffness = |m: &Model| {
+        let (ay, _) = dense_jacobians(m, &y, &v, &["bend"]);
+        -(&ay + ay.transpose()) * 0.5
+    };
+    let extra = stiffness(&mj) - stiffness(&gn);
+    let e_extra = SymmetricEigen::new(extra.clone()).eigenvalues;
+    assert!(e_extra.min() > -1e-12 * scale, "majorized − Gauss–Newton is PSD: λ_min = {}", e_extra.min());
+    assert!(extra.amax() > 1e-6 * scale, "majorized equals Gauss–Newton");
+    let mut fm = vec![0.0; y.len()];
+    mj.force(&y, &v, 0.0, &mut fm);
+    assert_eq!(fe, fm, "majorized changes only the Jacobian");
 }
 
 #[test]

@@ -12,9 +12,20 @@
 //! ```
 //! `∇θ` and `∇²θ` (12 × 12, symmetric) are exact: the chain rule through `θ(N₀, N₁, e)` and the
 //! bilinear `N₀`, `N₁` (see [`dihedral_angle`]). [`DampingJacobian::BaraffWitkin`] drops the
-//! non-symmetric last term of `∂F/∂x`. With `definite` the Jacobian keeps only the Gauss–Newton
-//! part `−w·k_b·∇θ∇θᵀ` (positive semi-definite stiffness; both `∇²θ` terms dropped, so `∇²θ` is
-//! not formed: the cloth's `definite=true`). The rest angle is 0 (a flat rest shape).
+//! non-symmetric last term of `∂F/∂x`. The rest angle is 0 (a flat rest shape).
+//!
+//! [`BendJacobian`] chooses the stiffness: exact; Gauss–Newton `−w·k_b·∇θ∇θᵀ` (positive
+//! semi-definite: both `∇²θ` terms dropped, so `∇²θ` is not formed); or majorized, the
+//! Gauss–Newton term plus `w·k_b·(g₀ − g₃)(g₀ − g₃)ᵀ` (`gₘ` the node blocks of `∇θ`), which
+//! cancels the coupling of the two opposite nodes `x₀, x₃`:
+//!
+//! ```text
+//! ∇θ∇θᵀ + (g₀ − g₃)(g₀ − g₃)ᵀ  =  ∇θ∇θᵀ with blocks (0,3), (3,0) → 0 and (0,0), (3,3) doubled  ≽  ∇θ∇θᵀ
+//! ```
+//!
+//! so the implicit matrix keeps the triangles' one-ring pattern (each hinge as two triangles
+//! `x₀x₁x₂`, `x₃x₁x₂`) and dominates the Gauss–Newton bend stiffness (and likewise its damping
+//! `−w·k_d·∇θ∇θᵀ`): nested dissection then needs separators one node thick instead of two.
 
 use super::cloth_triangle::{node, push_element_pattern, BlockSink, DampingJacobian};
 use super::Force;
@@ -36,9 +47,18 @@ pub struct BwBend {
     /// Damping `k_d` (N·m·s).
     pub kd: f64,
     pub damping_jacobian: DampingJacobian,
-    /// Gauss–Newton stiffness `−w·k_b·∇θ∇θᵀ` only (drops the indefinite `(k_b·θ + k_d·θ̇)·∇²θ`
-    /// and the `k_d·∇θ·(∇²θ·ẋ)ᵀ` term).
-    pub definite: bool,
+    pub jacobian: BendJacobian,
+}
+
+/// The bend stiffness in the Jacobian (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BendJacobian {
+    /// `−w·[k_b·∇θ∇θᵀ + (k_b·θ + k_d·θ̇)·∇²θ (+ k_d·∇θ·(∇²θ·ẋ)ᵀ with the exact damping Jacobian)]`.
+    Exact,
+    /// `−w·k_b·∇θ∇θᵀ` (damping `−w·k_d·∇θ∇θᵀ`).
+    GaussNewton,
+    /// `−w·k_b·[∇θ∇θᵀ + (g₀ − g₃)(g₀ − g₃)ᵀ]` (damping likewise): one-ring pattern.
+    Majorized,
 }
 
 type M12 = SMatrix<f64, 12, 12>;
@@ -221,6 +241,12 @@ fn dihedral(x: &[Vector3<f64>; 4], hessian: Option<&mut HingeHessian>) -> Option
     Some((theta, g))
 }
 
+/// A hinge `[x₀, x₁, x₂, x₃]` as its two triangles `[x₀, x₁, x₂]`, `[x₃, x₁, x₂]` (the majorized
+/// Jacobian's elements).
+fn split(nodes: &[usize; 4]) -> [[usize; 3]; 2] {
+    [[nodes[0], nodes[1], nodes[2]], [nodes[3], nodes[1], nodes[2]]]
+}
+
 impl BwBend {
     fn positions(h: &ClothHinge, y: &[f64]) -> [Vector3<f64>; 4] {
         std::array::from_fn(|m| node(y, h.nodes[m]))
@@ -229,13 +255,19 @@ impl BwBend {
     /// Force (if `f` is given) and Jacobian blocks (into `sink`) of every hinge, one pass.
     fn eval(&self, y: &[f64], v: &[f64], mut f: Option<&mut [f64]>, mut sink: BlockSink<'_, '_>) {
         let want_jac = sink.wants_blocks();
-        let want_hess = want_jac && !self.definite;
-        let exact = self.damping_jacobian == DampingJacobian::Exact && !self.definite;
+        let want_hess = want_jac && self.jacobian == BendJacobian::Exact;
+        let exact = self.damping_jacobian == DampingJacobian::Exact && self.jacobian == BendJacobian::Exact;
         let mut hess = HingeHessian::default();
         for (e, h) in self.hinges.iter().enumerate() {
             let Some((theta, g)) = dihedral(&Self::positions(h, y), if want_hess { Some(&mut hess) } else { None }) else {
                 // a degenerate hinge (a triangle of zero area): no force, zero blocks
-                sink.element::<4>(e, &h.nodes, |_, _| (Matrix3::zeros(), Matrix3::zeros()));
+                if self.jacobian == BendJacobian::Majorized {
+                    for (k, tri) in split(&h.nodes).iter().enumerate() {
+                        sink.element::<3>(2 * e + k, tri, |_, _| (Matrix3::zeros(), Matrix3::zeros()));
+                    }
+                } else {
+                    sink.element::<4>(e, &h.nodes, |_, _| (Matrix3::zeros(), Matrix3::zeros()));
+                }
                 continue;
             };
             let vel = Self::positions(h, v);
@@ -262,9 +294,27 @@ impl BwBend {
             } else {
                 [Vector3::zeros(); 4]
             };
-            if self.definite {
-                sink.element::<4>(e, &h.nodes, |i, j| (g[i] * (wk * g[j]).transpose(), g[i] * (wd * g[j]).transpose()));
-                continue;
+            match self.jacobian {
+                BendJacobian::GaussNewton => {
+                    sink.element::<4>(e, &h.nodes, |i, j| (g[i] * (wk * g[j]).transpose(), g[i] * (wd * g[j]).transpose()));
+                    continue;
+                }
+                BendJacobian::Majorized => {
+                    // x₀x₁x₂ carries the x₁x₂ blocks, x₃x₁x₂ only its x₃ row and column
+                    let [a, b] = split(&h.nodes);
+                    let ga = [g[0], g[1], g[2]];
+                    let gb = [g[3], g[1], g[2]];
+                    sink.element::<3>(2 * e, &a, |i, j| {
+                        let s = if i == 0 && j == 0 { 2.0 } else { 1.0 };
+                        (ga[i] * (s * wk * ga[j]).transpose(), ga[i] * (s * wd * ga[j]).transpose())
+                    });
+                    sink.element::<3>(2 * e + 1, &b, |i, j| {
+                        let s = if i == 0 && j == 0 { 2.0 } else if i == 0 || j == 0 { 1.0 } else { 0.0 };
+                        (gb[i] * (s * wk * gb[j]).transpose(), gb[i] * (s * wd * gb[j]).transpose())
+                    });
+                    continue;
+                }
+                BendJacobian::Exact => {}
             }
             sink.element::<4>(e, &h.nodes, |i, j| {
                 let mut m = g[i] * (wk * g[j] + wd * hv[j]).transpose();
@@ -282,7 +332,13 @@ impl Force for BwBend {
 
     fn jacobian_pattern(&self, dfdy: &mut Vec<(usize, usize)>, dfdv: &mut Vec<(usize, usize)>) {
         for h in &self.hinges {
-            push_element_pattern(&h.nodes, dfdy, dfdv);
+            if self.jacobian == BendJacobian::Majorized {
+                for tri in split(&h.nodes) {
+                    push_element_pattern(&tri, dfdy, dfdv);
+                }
+            } else {
+                push_element_pattern(&h.nodes, dfdy, dfdv);
+            }
         }
     }
 
@@ -312,7 +368,12 @@ impl Force for BwBend {
         xv: &[f64],
         out: &mut [f64],
     ) {
-        super::cloth_triangle::add_element_products::<4>(self.hinges.iter().map(|h| &h.nodes), dfdy.values, dfdv.values, s, xy, xv, out);
+        if self.jacobian == BendJacobian::Majorized {
+            let tris = self.hinges.iter().flat_map(|h| split(&h.nodes));
+            super::cloth_triangle::add_element_products::<3>(tris, dfdy.values, dfdv.values, s, xy, xv, out);
+        } else {
+            super::cloth_triangle::add_element_products::<4>(self.hinges.iter().map(|h| h.nodes), dfdy.values, dfdv.values, s, xy, xv, out);
+        }
     }
 
     fn potential(&self, y: &[f64]) -> Option<f64> {
@@ -325,7 +386,7 @@ impl Force for BwBend {
     }
 
     fn symmetric(&self) -> bool {
-        self.kd == 0.0 || self.damping_jacobian == DampingJacobian::BaraffWitkin || self.definite
+        self.kd == 0.0 || self.damping_jacobian == DampingJacobian::BaraffWitkin || self.jacobian != BendJacobian::Exact
     }
 }
 

@@ -116,7 +116,7 @@ impl Force for BwShear {
         xv: &[f64],
         out: &mut [f64],
     ) {
-        super::cloth_triangle::add_element_products::<3>(self.triangles.iter().map(|t| &t.nodes), dfdy.values, dfdv.values, s, xy, xv, out);
+        super::cloth_triangle::add_element_products::<3>(self.triangles.iter().map(|t| t.nodes), dfdy.values, dfdv.values, s, xy, xv, out);
     }
 
     fn potential(&self, y: &[f64]) -> Option<f64> {

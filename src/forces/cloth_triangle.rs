@@ -171,8 +171,8 @@ impl BlockSink<'_, '_> {
 /// Add `s·(Ky·xy + Kv·xv)` into `out` for elements of `K` nodes whose Jacobian values
 /// (`ky`, `kv`) were written by [`write_blocks`] in element order (`nodes` of each element):
 /// the product read block by block instead of entry by entry through the triplet pattern.
-pub fn add_element_products<'a, const K: usize>(
-    elements: impl Iterator<Item = &'a [usize; K]>,
+pub fn add_element_products<const K: usize>(
+    elements: impl Iterator<Item = [usize; K]>,
     ky: &[f64],
     kv: &[f64],
     s: f64,

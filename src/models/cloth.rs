@@ -13,8 +13,8 @@
 //! ground `z = 0`; contact with both (per node stiffness `k_contact·l²`, friction `mu`).
 //!
 //! `definite=true` clamps the indefinite parts of the stiffness (stretch under compression,
-//! shear, the sphere's turning normal force; the bend keeps its Gauss–Newton part; see the
-//! forces) so `M − h²·∂F/∂x` stays definite:
+//! shear, the sphere's turning normal force; the bend keeps its Gauss–Newton part, or with
+//! `bend_jacobian=majorized` a one-ring majorizer of it; see the forces) so `M − h²·∂F/∂x` stays definite:
 //! what the semi-implicit step and CG want, but no longer the exact Jacobian (Newton of the
 //! implicit integrators then converges only linearly; exact checks use `definite=false`).
 //!
@@ -31,7 +31,7 @@
 //! stretch only, the vertical stretch at depth `v` is `|w_v| = 1 + ρ·g·(size − v)/k_stretch`.
 
 use crate::error::Result;
-use crate::forces::cloth_bend::{BwBend, ClothHinge};
+use crate::forces::cloth_bend::{BendJacobian, BwBend, ClothHinge};
 use crate::forces::cloth_shear::BwShear;
 use crate::forces::cloth_stretch::BwStretch;
 use crate::forces::cloth_triangle::{ClothTriangle, DampingJacobian};
@@ -48,7 +48,7 @@ use std::collections::BTreeMap;
 
 pub const SUMMARY: &str = "n×n cloth patch: Baraff–Witkin stretch/shear/bend (or springs), pins, sphere and ground contact";
 
-pub const SPECS: [ParamSpec; 18] = [
+pub const SPECS: [ParamSpec; 19] = [
     ParamSpec::count("n", "32", 2, "nodes per side"),
     ParamSpec::positive("size", "1", "side length of the square at rest (m)"),
     ParamSpec::positive("density", "0.1", "mass per unit area (kg/m²)"),
@@ -62,6 +62,7 @@ pub const SPECS: [ParamSpec; 18] = [
     ParamSpec::choice("scene", "hang", &["hang", "drape"], "hang: vertical at rest; drape: falls onto a sphere and the ground"),
     ParamSpec::choice("definite", "false", &["false", "true"], "clamp the indefinite stretch/shear/sphere-contact stiffness, Gauss–Newton bend stiffness (inexact Jacobian)"),
     ParamSpec::choice("damping_jacobian", "exact", &["exact", "bw"], "exact ∂d/∂x, or Baraff–Witkin's symmetric approximation"),
+    ParamSpec::choice("bend_jacobian", "auto", &["auto", "exact", "gauss-newton", "majorized"], "bend stiffness in the Jacobian: auto (exact, or gauss-newton with definite=true), exact, Gauss–Newton ∇θ∇θᵀ, or majorized (Gauss–Newton plus (g₀ − g₃)(g₀ − g₃)ᵀ: one-ring pattern, less fill)"),
     ParamSpec::nonneg("drag", "0.05", "air drag per unit area (N·s/m³)"),
     ParamSpec::positive("k_contact", "1e6", "contact penalty per unit area (N/m³): k_contact·l² per node"),
     ParamSpec::nonneg("mu", "0.3", "friction coefficient (sphere and ground)"),
@@ -196,6 +197,13 @@ pub fn build(p: &Params) -> Result<Model> {
     let masses = node_masses(n, size, density);
     let dofs: Vec<usize> = (0..np).map(|i| 3 * i).collect();
     let damping_jacobian = if p.choice("damping_jacobian") == "bw" { DampingJacobian::BaraffWitkin } else { DampingJacobian::Exact };
+    let bend_jacobian = match p.choice("bend_jacobian") {
+        "exact" => BendJacobian::Exact,
+        "gauss-newton" => BendJacobian::GaussNewton,
+        "majorized" => BendJacobian::Majorized,
+        _ if p.choice("definite") == "true" => BendJacobian::GaussNewton,
+        _ => BendJacobian::Exact,
+    };
     let definite = p.choice("definite") == "true";
     let mut forces: Vec<Box<dyn Force>> = Vec::new();
     if p.choice("forces") == "bw" {
@@ -214,7 +222,7 @@ pub fn build(p: &Params) -> Result<Model> {
             .collect();
         forces.push(Box::new(BwStretch { triangles: triangles.clone(), k: ks, kd: beta * ks, definite, damping_jacobian }));
         forces.push(Box::new(BwShear { triangles, k: ksh, kd: beta * ksh, definite, damping_jacobian }));
-        forces.push(Box::new(BwBend { hinges, k: kb, kd: beta * kb, damping_jacobian, definite }));
+        forces.push(Box::new(BwBend { hinges, k: kb, kd: beta * kb, damping_jacobian, jacobian: bend_jacobian }));
     } else {
         let kbs = kb / (l * l);
         forces.push(Box::new(grid_springs("structural springs", n, &[(0, 1), (1, 0)], l, ks, beta * ks)));
