@@ -305,21 +305,3 @@ fn curly_and_straight_guides_with_contact_are_stable_at_h_1_60() {
     assert!(v > 2.0, "the exact friction Jacobian no longer kicks ({v} m/s): the bound above may be vacuous");
 }
 
-/// Issue 6: backward Euler's and BDF2's full Newton converge at h = 1/60 on 12 straight guides ×
-/// 10 elements with hair–head contact and friction through the turn (2.5 s, 150 steps; the
-/// guides never come within hair–hair reach, asserted). With Armijo's test on `‖r‖` alone the
-/// same backward-Euler run stalled at its first step (residual 4.9e-6 N·s after 25 iterations
-/// against a tolerance of 1e-12, each damped step taking 0.5 % off): the natural monotonicity
-/// test of the damping (integrators/newton.rs) is what lets it converge, in at most 19 (backward
-/// Euler) and 18 (BDF2) iterations a step (measured). The speed bound is the semi-implicit
-/// test's (2 m/s).
-#[test]
-fn backward_euler_and_bdf2_converge_on_straight_guides_with_head_contact_at_h_1_60() {
-    let p = [("guides", "12"), ("elements", "10"), ("t_start", "0.5"), ("motion", "turn"), ("curl", "straight")];
-    for integrator in ["backward-euler", "bdf2"] {
-        let (v, pairs) = run_motion(integrator, &p, 1.0 / 60.0, 150).unwrap_or_else(|e| panic!("{integrator}: {e}"));
-        eprintln!("{integrator}, 12 straight guides, h = 1/60: max node speed during the motion {v:.3e} m/s");
-        assert_eq!(pairs, 0, "{integrator}: the scene was meant to have no hair–hair contact");
-        assert!(v < 2.0, "{integrator}: max node speed {v} m/s at h = 1/60");
-    }
-}

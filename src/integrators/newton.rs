@@ -186,7 +186,7 @@ pub fn solve_stage(
         return Ok(stats);
     }
 
-    // Full Newton on r(v) with a damped update.
+    // Full Newton on r(v) with a backtracking line search.
     let mut rnorm = residual(
         model,
         st,
@@ -239,32 +239,10 @@ pub fn solve_stage(
     }
 }
 
-/// Smallest damping factor tried with Armijo's test alone before the natural monotonicity test
-/// joins it (see [`damped_update`]).
-const ARMIJO_MIN: f64 = 0.25;
-
-/// Move `v` (in `ws.vn`) along the Newton correction `Δv` (in `ws.dx`) by a damping factor `α`
-/// and return `‖r‖` at the accepted `v + α·Δv` (whose residual and state stay in `ws.r`, `ws.e`,
-/// `ws.a`). First Armijo's test on the residual, halving `α` from 1 down to [`ARMIJO_MIN`]:
-///
-/// ```text
-/// ‖r(v + αΔv)‖ ≤ (1 − 10⁻⁴·α)·‖r(v)‖
-/// ```
-///
-/// then, from `α = 1` again, either that test or Deuflhard's natural monotonicity test
-///
-/// ```text
-/// ‖Δv̄‖ ≤ (1 − α/4)·‖Δv‖,   Δv̄ = −J⁻¹·r(v + αΔv)   (the same factorisation, one more solve)
-/// ```
-///
-/// with `α ← max(min(α/2, μ), α/100)`, `μ = ½·α²·‖Δv‖ / ‖Δv̄ − (1 − α)·Δv‖` between trials
-/// (Deuflhard, *Newton Methods for Nonlinear Problems*, 2004, §3.3: NLEQ-ERR's damping). The
-/// natural test is affine invariant: on stiff strands `‖r‖` is ruled by the stretch residual
-/// `k·(|e| − ℓ)` that a step's linearised rotation raises even as it approaches the solution, and
-/// Armijo alone took `α ≈ 10⁻²` steps and stalled (12 straight guides on the head at h = 1/60:
-/// residual 4.9e-6 after 25 iterations), while `J⁻¹·r` measures that residual as a velocity
-/// error. Armijo first because the natural test alone drifted on the buckling chain of
-/// `tests/integrators.rs` (88 iterations against 12) and costs a solve per trial.
+/// Move `v` (in `ws.vn`) along the Newton correction `Δv` (in `ws.dx`) by a damping factor `α`,
+/// halved from 1 until Armijo's test `‖r(v + αΔv)‖ ≤ (1 − 10⁻⁴·α)·‖r(v)‖` holds (at most
+/// `max_backtracks` times, then the last trial is taken), and return `‖r‖` at the accepted
+/// point (whose residual and state stay in `ws.r`, `ws.e`, `ws.a`).
 fn damped_update(
     model: &Model,
     ws: &mut Workspace,
@@ -274,11 +252,8 @@ fn damped_update(
     stats: &mut StepStats,
     rnorm: f64,
 ) -> Result<f64> {
-    let dx_norm = norm(&ws.dx);
     let mut alpha = 1.0;
     let mut backtracks = 0;
-    // pass 1: Armijo, halving down to ARMIJO_MIN; pass 2: the natural test from α = 1
-    let mut natural = false;
     let trial = loop {
         for (vt, (&v, &dx)) in ws.vt.iter_mut().zip(ws.vn.iter().zip(&ws.dx)) {
             *vt = v + alpha * dx;
@@ -293,44 +268,12 @@ fn damped_update(
             &mut ws.r,
         );
         stats.force_evals += 1;
-        if !settings.line_search || backtracks >= settings.max_backtracks {
+        let sufficient = trial.is_finite() && trial <= (1.0 - 1e-4 * alpha) * rnorm;
+        if sufficient || !settings.line_search || backtracks >= settings.max_backtracks {
             break trial;
         }
+        alpha *= 0.5;
         backtracks += 1;
-        if trial.is_finite() && trial <= (1.0 - 1e-4 * alpha) * rnorm {
-            break trial;
-        }
-        if !natural {
-            alpha *= 0.5;
-            if alpha < ARMIJO_MIN {
-                natural = true;
-                alpha = 1.0;
-            }
-            continue;
-        }
-        if !trial.is_finite() {
-            alpha *= 0.5;
-            continue;
-        }
-        // the simplified Newton correction at the trial point, with the same factorisation
-        for (rhs, &r) in ws.rhs.iter_mut().zip(&ws.r) {
-            *rhs = -r;
-        }
-        ws.dxs.iter_mut().for_each(|x| *x = 0.0);
-        let info = ws.solver.solve(&ws.asm.system, &ws.rhs, &mut ws.dxs)?;
-        stats.linear_solves += 1;
-        stats.linear_iterations += info.iterations;
-        let bar_norm = norm(&ws.dxs);
-        if bar_norm <= (1.0 - 0.25 * alpha) * dx_norm {
-            break trial;
-        }
-        let mut dev = 0.0;
-        for (&b, &d) in ws.dxs.iter().zip(&ws.dx) {
-            let e = b - (1.0 - alpha) * d;
-            dev += e * e;
-        }
-        let mu = 0.5 * alpha * alpha * dx_norm / dev.sqrt();
-        alpha = if mu.is_finite() { mu.min(0.5 * alpha).max(0.01 * alpha) } else { 0.5 * alpha };
     };
     std::mem::swap(&mut ws.vn, &mut ws.vt);
     Ok(trial)

@@ -87,8 +87,6 @@ pub struct Workspace {
     pub e: Vec<f64>,
     /// Trial velocity of the line search.
     pub vt: Vec<f64>,
-    /// Simplified Newton correction `−J⁻¹·r` at a line-search trial (its natural monotonicity test).
-    pub dxs: Vec<f64>,
     /// The `2n×2n` first-order system, built by `prepare` of the first-order integrator only.
     pub first_order: Option<super::first_order::FirstOrderSystem>,
     /// `‖r‖₂` after each Newton iteration of the last implicit step (capacity reserved up front).
@@ -124,7 +122,6 @@ impl Workspace {
             d: z(),
             e: z(),
             vt: z(),
-            dxs: z(),
             first_order: None,
             residual_history: Vec::with_capacity(256),
             mass_factored: false,
