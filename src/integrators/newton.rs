@@ -117,7 +117,8 @@ pub fn solve_stage(
     // From the start state the fused pass needs `M` only to add it: it is evaluated after the
     // forces there, so a mass that shares their pass (Super-Helices) reads it while the forces'
     // Jacobians have just used it, strand by strand.
-    let mass_last = fused && st.at_start;
+    // (A constant mass is already filled: the fused pass adds it, no extra pass.)
+    let mass_last = fused && st.at_start && model.mass.depends_on_state();
     if !mass_last {
         ws.asm.eval_mass_at(model, y_lin, w_lin);
     }
