@@ -92,44 +92,28 @@ fn steps_allocate_nothing_after_the_first() {
             }
         }
     }
-    // the filter path: sliding constraints through filtered PCG (symmetric, definite cloth)
-    let params: Vec<(String, String)> = [("n", "6"), ("pins", "top-edge-sliding"), ("definite", "true"), ("damping_jacobian", "bw")]
-        .iter()
-        .map(|(k, v)| (k.to_string(), v.to_string()))
-        .collect();
-    let m = models::build("cloth", &params).unwrap();
-    for name in ["semi-implicit", "backward-euler"] {
-        let integ = integrators::by_name(name, NewtonSettings::default()).unwrap();
-        let mut ws = Workspace::new(&m, "filtered-pcg").unwrap();
-        let mut s = State::initial(&m);
-        integ.step(&m, &mut s, 1.0 / 60.0, &mut ws).unwrap();
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
-        for _ in 0..10 {
-            integ.step(&m, &mut s, 1.0 / 60.0, &mut ws).unwrap();
-        }
-        let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
-        if allocated > 0 {
-            failures.push(format!("cloth top-edge-sliding/{name}/filtered-pcg: {allocated} allocations in 10 steps"));
-        }
-    }
+    // the filter path: sliding constraints through filtered PCG (symmetric, definite cloth), and
     // the multigrid-preconditioned CG on a cloth grid (17² nodes: two levels below the finest)
-    let params: Vec<(String, String)> = [("n", "17"), ("definite", "true"), ("damping_jacobian", "bw")]
-        .iter()
-        .map(|(k, v)| (k.to_string(), v.to_string()))
-        .collect();
-    let m = models::build("cloth", &params).unwrap();
-    for name in ["semi-implicit", "backward-euler"] {
-        let integ = integrators::by_name(name, NewtonSettings::default()).unwrap();
-        let mut ws = Workspace::new(&m, "pcg-multigrid").unwrap();
-        let mut s = State::initial(&m);
-        integ.step(&m, &mut s, 1.0 / 60.0, &mut ws).unwrap();
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
-        for _ in 0..10 {
+    let cases = [
+        ("cloth top-edge-sliding", &[("n", "6"), ("pins", "top-edge-sliding"), ("definite", "true"), ("damping_jacobian", "bw")][..], "filtered-pcg"),
+        ("cloth", &[("n", "17"), ("definite", "true"), ("damping_jacobian", "bw")][..], "pcg-multigrid"),
+    ];
+    for (label, params, solver) in cases {
+        let params: Vec<(String, String)> = params.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+        let m = models::build("cloth", &params).unwrap();
+        for name in ["semi-implicit", "backward-euler"] {
+            let integ = integrators::by_name(name, NewtonSettings::default()).unwrap();
+            let mut ws = Workspace::new(&m, solver).unwrap();
+            let mut s = State::initial(&m);
             integ.step(&m, &mut s, 1.0 / 60.0, &mut ws).unwrap();
-        }
-        let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
-        if allocated > 0 {
-            failures.push(format!("cloth/{name}/pcg-multigrid: {allocated} allocations in 10 steps"));
+            let before = ALLOCATIONS.load(Ordering::Relaxed);
+            for _ in 0..10 {
+                integ.step(&m, &mut s, 1.0 / 60.0, &mut ws).unwrap();
+            }
+            let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
+            if allocated > 0 {
+                failures.push(format!("{label}/{name}/{solver}: {allocated} allocations in 10 steps"));
+            }
         }
     }
     assert!(failures.is_empty(), "{failures:#?}");
