@@ -251,31 +251,23 @@ fn identical_curly_guides_in_one_model_evolve_like_a_single_guide() {
     assert_eq!(p3.vertices.len(), 3 * 7);
 }
 
-/// Largest node speed during the scripted motion (`t ≥ t_start`) over `steps` steps of `h` with
-/// the semi-implicit step (∞ if the run fails).
+/// Largest node speed during the scripted motion (`t ≥ t_start`) over `steps` steps of `h`
+/// (∞ if the run fails).
 fn max_speed_during_motion(extra: &[(&str, &str)], h: f64, steps: usize) -> f64 {
-    run_motion("semi-implicit", extra, h, steps).map_or(f64::INFINITY, |(v, _)| v)
-}
-
-/// Largest node speed during the scripted motion and the most hair–hair contact pairs of any
-/// step, over `steps` steps of `h` with `integrator` (default Newton settings); the run's error
-/// if it fails.
-fn run_motion(integrator: &str, extra: &[(&str, &str)], h: f64, steps: usize) -> Result<(f64, usize)> {
     let (m, sc) = scene(extra);
-    let integ = integrators::by_name(integrator, NewtonSettings::default()).unwrap();
-    let (mut vmax, mut pairs) = (0.0f64, 0);
-    struct Speed<'a>(&'a HeadScene, &'a mut f64, &'a mut usize);
+    let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
+    let mut vmax = 0.0f64;
+    struct Speed<'a>(&'a HeadScene, &'a mut f64);
     impl Observer for Speed<'_> {
         fn observe(&mut self, _m: &Model, s: &State, _st: &StepStats) -> Result<()> {
             if s.t >= self.0.head.t_start {
                 *self.1 = self.1.max(max_node_speed(self.0, &s.v));
             }
-            *self.2 = (*self.2).max(self.0.contact.pairs());
             Ok(())
         }
     }
-    driver::run(&m, integ.as_ref(), &RunConfig::new(h, steps), &mut [&mut Speed(&sc, &mut vmax, &mut pairs)])?;
-    Ok((vmax, pairs))
+    let out = driver::run(&m, integ.as_ref(), &RunConfig::new(h, steps), &mut [&mut Speed(&sc, &mut vmax)]);
+    if out.is_err() { f64::INFINITY } else { vmax }
 }
 
 /// Issue 6: semi-implicit stays stable with contact on at h = 1/60. 30 guides × 10 elements with
@@ -304,4 +296,3 @@ fn curly_and_straight_guides_with_contact_are_stable_at_h_1_60() {
     eprintln!("curly with the exact friction Jacobian: max node speed during the motion {v:.3e} m/s");
     assert!(v > 2.0, "the exact friction Jacobian no longer kicks ({v} m/s): the bound above may be vacuous");
 }
-
