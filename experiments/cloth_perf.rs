@@ -24,6 +24,9 @@ struct Args {
     /// The few-second test size.
     #[arg(long)]
     tiny: bool,
+    /// A further cloth parameter, `key=value` (repeatable), e.g. `--param bend_jacobian=majorized`.
+    #[arg(long = "param")]
+    params: Vec<String>,
 }
 
 fn main() -> anyhow::Result<()> {
@@ -42,6 +45,15 @@ fn main() -> anyhow::Result<()> {
     }
     if !a.tiny {
         o.repeats = a.repeats;
+    }
+    for kv in &a.params {
+        let Some((k, v)) = kv.split_once('=') else {
+            anyhow::bail!("--param '{kv}': write it as key=value, e.g. --param bend_jacobian=majorized");
+        };
+        if k == "n" {
+            anyhow::bail!("--param n: the sizes come from --ns");
+        }
+        o.params.push((k.to_string(), v.to_string()));
     }
     pbm_testbed::experiments::run_from_binary("cloth-perf", || cloth_perf::run(&o, &a.out))?;
     Ok(())

@@ -164,6 +164,38 @@ fn definite_option_clamps_the_indefinite_stiffness_and_is_not_the_exact_jacobian
     assert!(clamped.forces.iter().all(|f| f.name() == "gravity" || f.name() == "air drag" || f.symmetric()));
 }
 
+#[test]
+fn definite_stiffness_stays_positive_semidefinite_while_damped_conditions_shrink_fast() {
+    // Stretch and shear damping put `k_d·(ŵ·ẇ)/ℓ` on stretch's transverse projector and
+    // `k_d·ṡ·S` (S indefinite) on shear: a sheet compressed in u and still closing at 2 /s,
+    // shearing at 1 /s, has an indefinite damped stiffness unless `definite` clamps those terms
+    // too (before it did, the crumpled start below blew up on some seeds). Tolerance: round-off
+    // of entries of size k·A·c² ≈ 1e3.
+    for forces_bw in ["exact", "bw"] {
+        let opts = [("n", "5"), ("pins", "none"), ("k_stretch", "5000"), ("k_shear", "500"), ("damping", "1e-3"), ("damping_jacobian", forces_bw)];
+        let exact = build(&opts);
+        let clamped = build(&[&opts[..], &[("definite", "true")]].concat());
+        let mut y = exact.y0.clone();
+        let mut v = vec![0.0; y.len()];
+        for p in 0..y.len() / 3 {
+            let (x, z) = (exact.y0[3 * p], exact.y0[3 * p + 2]);
+            y[3 * p] = 0.8 * x + 0.1 * z;
+            v[3 * p] = -2.0 * x + 1.0 * z;
+        }
+        let min_eig = |m: &Model| {
+            let (ay, _) = dense_jacobians(m, &y, &v, &["stretch", "shear"]);
+            let k = -(&ay + ay.transpose()) * 0.5;
+            SymmetricEigen::new(k).eigenvalues.min()
+        };
+        let (e_exact, e_clamped) = (min_eig(&exact), min_eig(&clamped));
+        println!("damping_jacobian={forces_bw}: λ_min exact {e_exact:.3e}, definite {e_clamped:.3e}");
+        assert!(e_exact < -1.0, "the exact damped stiffness is indefinite here: λ_min = {e_exact}");
+        if forces_bw == "bw" {
+            assert!(e_clamped > -1e-9 * 1e3, "definite damped stiffness is positive semidefinite: λ_min = {e_clamped}");
+        }
+    }
+}
+
 /// With `bend_jacobian=gauss-newton` the bend Jacobian is `−w·k_b·∇θ∇θᵀ`: on a folded
 /// sheet its stiffness is positive semi-definite of rank at most the number of hinges, while the
 /// exact one (with `k_b·θ·∇²θ`) is indefinite there; the force is the same, and both agree on the
@@ -308,30 +340,43 @@ fn semi_implicit_and_backward_euler_are_stable_on_the_hanging_cloth_with_stiff_s
 #[test]
 fn semi_implicit_with_the_definite_stiffness_recovers_from_a_crumpled_start() {
     // Every free node displaced by up to l/4 and moving at up to l per second, stiff stretch:
-    // many triangles compressed, where the exact stretch Hessian is indefinite. With
+    // many triangles compressed and closing fast, where the exact stiffness is indefinite. With
     // definite=true the step's matrix M − h·∂F/∂ẏ − h²·∂F/∂x is positive definite and the
-    // semi-implicit step dissipates. (Measured, not asserted: with the exact Jacobian the same
-    // run grows from 220 J to ~5e9 J, and backward Euler's Newton stalls at the first step,
-    // with either option, residual 0.16 or 0.06 after 200 iterations.)
+    // semi-implicit step dissipates, on every seed and with either definite bend Jacobian: the
+    // energy never rises above its start (220 J for seed 7) and ends near the rest energy.
+    // (Measured, not asserted: with the exact Jacobian the seed-7 run grows from 220 J to ~5e9 J,
+    // and backward Euler's Newton stalls at the first step, with either option, residual 0.16 or
+    // 0.06 after 200 iterations. Before `definite` also clamped the damping terms, seeds 4 and 7
+    // spiked to 4e14 and 2.6e27 J.)
     let h = 1.0 / 60.0;
-    let cfg = RunConfig::new(h, 60);
-    for definite in ["true", "false"] {
-        let m = build(&[("n", "12"), ("k_stretch", "5000"), ("k_shear", "500"), ("definite", definite)]);
-        let (y, v) = verify::random_state(&m, 7, 0.25);
-        let e0 = m.total_energy(&y, &v);
-        let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
-        let out = driver::run_from(&m, integ.as_ref(), &cfg, State::new(0.0, y.clone(), v.clone()), &mut []);
-        let Ok(out) = out else {
-            println!("definite={definite}: {}", out.err().unwrap());
-            continue;
-        };
-        let e1 = m.total_energy(&out.state.y, &out.state.v);
-        let w = max_stretch(&m, &out.state.y);
-        println!("definite={definite}: E {e0:.4} → {e1:.4} J, max |w| {:.4} → {w:.4}", max_stretch(&m, &y));
-        if definite == "true" {
-            assert!(out.state.is_finite() && e1 < 1e-2 * e0, "energy {e0} → {e1}");
-            assert!(w < 1.1, "|w| = {w}");
+    let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
+    for bend in ["gauss-newton", "majorized"] {
+        let m = build(&[("n", "12"), ("k_stretch", "5000"), ("k_shear", "500"), ("definite", "true"), ("bend_jacobian", bend)]);
+        for seed in 1..=8 {
+            let (y, v) = verify::random_state(&m, seed, 0.25);
+            let e0 = m.total_energy(&y, &v);
+            let mut s = State::new(0.0, y.clone(), v);
+            let mut ws = integrators::Workspace::new(&m, "auto").unwrap();
+            let mut peak = f64::NEG_INFINITY;
+            for _ in 0..60 {
+                integ.step(&m, &mut s, h, &mut ws).unwrap_or_else(|e| panic!("{bend} seed {seed}: {e}"));
+                peak = peak.max(m.total_energy(&s.y, &s.v));
+            }
+            let e1 = m.total_energy(&s.y, &s.v);
+            let w = max_stretch(&m, &s.y);
+            println!("{bend} seed {seed}: E {e0:.4} → peak {peak:.4} → {e1:.4} J, max |w| {:.4} → {w:.4}", max_stretch(&m, &y));
+            assert!(s.is_finite() && peak < e0, "{bend} seed {seed}: energy {e0} rose to {peak}");
+            assert!(e1 < 1e-2 * e0, "{bend} seed {seed}: energy {e0} → {e1}");
+            assert!(w < 1.1, "{bend} seed {seed}: |w| = {w}");
         }
+    }
+    // the exact stiffness at the same start (recorded only)
+    let m = build(&[("n", "12"), ("k_stretch", "5000"), ("k_shear", "500")]);
+    let (y, v) = verify::random_state(&m, 7, 0.25);
+    let out = driver::run_from(&m, integ.as_ref(), &RunConfig::new(h, 60), State::new(0.0, y.clone(), v.clone()), &mut []);
+    match out {
+        Ok(out) => println!("definite=false: E {:.4} → {:.4} J", m.total_energy(&y, &v), m.total_energy(&out.state.y, &out.state.v)),
+        Err(e) => println!("definite=false: {e}"),
     }
 }
 

@@ -44,10 +44,17 @@ pub fn solver_of(choice: &str) -> Box<dyn LinearSolver> {
 
 /// The benchmark cloth: `n×n`, stiff default stretch, the symmetric definite configuration.
 pub fn perf_cloth(n: usize) -> Result<Model> {
-    let p: Vec<(String, String)> = [("n", n.to_string()), ("definite", "true".into()), ("damping_jacobian", "bw".into())]
+    perf_cloth_with(n, &[])
+}
+
+/// [`perf_cloth`] with further `cloth` parameters (`extra` overrides the defaults above).
+pub fn perf_cloth_with(n: usize, extra: &[(String, String)]) -> Result<Model> {
+    let mut p: Vec<(String, String)> = [("n", n.to_string()), ("definite", "true".into()), ("damping_jacobian", "bw".into())]
         .into_iter()
         .map(|(k, v)| (k.to_string(), v))
         .collect();
+    p.retain(|(k, _)| !extra.iter().any(|(e, _)| e == k));
+    p.extend(extra.iter().cloned());
     crate::models::build("cloth", &p)
 }
 
@@ -73,6 +80,8 @@ pub struct Options {
     /// A choice is not timed on larger sizes once a step took longer than this (s).
     pub max_step_s: f64,
     pub progress: bool,
+    /// Further `cloth` parameters (`key=value`), e.g. `bend_jacobian=majorized`; `n` is set per size.
+    pub params: Vec<(String, String)>,
 }
 
 impl Default for Options {
@@ -84,6 +93,7 @@ impl Default for Options {
             repeats: 3,
             max_step_s: 2.0,
             progress: true,
+            params: Vec::new(),
         }
     }
 }
@@ -228,7 +238,7 @@ pub fn run(opts: &Options, reports: &Path) -> Result<Report> {
     let bar = progress_bar(opts.progress, opts.ns.len() * opts.choices.len(), "cloth-perf");
     let mut too_slow: Vec<String> = Vec::new();
     for &n in &opts.ns {
-        let m = perf_cloth(n)?;
+        let m = perf_cloth_with(n, &opts.params)?;
         let start = moving_state(&m, opts.h, 10)?;
         for choice in &opts.choices {
             bar.inc(1);

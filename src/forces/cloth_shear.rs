@@ -9,9 +9,10 @@
 //! ∂Fₘ/∂ẋₙ = −A·k_d·gₘgₙᵀ
 //! ```
 //! Baraff & Witkin 1998 §4.2 with `C = √A·s`, damping `d = −k_d·(∂C/∂x)·Ċ` (§5). Options:
-//! `definite` drops `k·s·Sₘₙ·I` (indefinite for every `s ≠ 0`; leaves the Gauss–Newton part
-//! `k·gₘgₙᵀ`, not the exact Jacobian); [`DampingJacobian::BaraffWitkin`] drops the
-//! non-symmetric last term.
+//! `definite` drops `(k·s + k_d·ṡ)·Sₘₙ·I` (`S` is indefinite, so this term is for every
+//! `k·s + k_d·ṡ ≠ 0`; leaves the Gauss–Newton part `k·gₘgₙᵀ`, not the exact Jacobian);
+//! [`DampingJacobian::BaraffWitkin`] drops the non-symmetric last term, so with both the
+//! stiffness `−∂F/∂x` is positive semi-definite.
 
 use super::cloth_triangle::{node, push_element_pattern, BlockSink, ClothTriangle, DampingJacobian};
 use super::Force;
@@ -57,7 +58,7 @@ impl BwShear {
             if !sink.wants_blocks() {
                 continue;
             }
-            let curvature = t.area * (if self.definite { 0.0 } else { self.k * s } + self.kd * sd);
+            let curvature = if self.definite { 0.0 } else { t.area * (self.k * s + self.kd * sd) };
             let (ak, akd) = (t.area * self.k, t.area * self.kd);
             let exact = self.damping_jacobian == DampingJacobian::Exact;
             // ∂ṡ/∂xₙ = αₙ·ẇ_v + βₙ·ẇ_u (the exact damping term's right factor)

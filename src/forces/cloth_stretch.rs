@@ -9,9 +9,11 @@
 //! ∂Fₘ/∂ẋₙ = −cₘcₙ·A·k_d·ŵŵᵀ
 //! ```
 //! This is Baraff & Witkin 1998 §4.2 with `C = √A·(ℓ − 1)` (so `½·k·C²` is the contract's energy)
-//! and damping `d = −k_d·(∂C/∂x)·Ċ` (§5). Options: `definite` replaces `1 − 1/ℓ` by
-//! `max(0, 1 − 1/ℓ)` (the only indefinite part, negative under compression; not the exact
-//! Jacobian then); [`DampingJacobian::BaraffWitkin`] drops the non-symmetric `ŵ·ẇᵀP/ℓ` term.
+//! and damping `d = −k_d·(∂C/∂x)·Ċ` (§5). Options: `definite` clamps the coefficient of `P`,
+//! `k·(1 − 1/ℓ) + k_d·(ŵ·ẇ)/ℓ`, at 0 (the only indefinite part: negative under compression,
+//! and while a condition shrinks fast, `ŵ·ẇ < −k·(ℓ − 1)/k_d`; not the exact Jacobian then);
+//! [`DampingJacobian::BaraffWitkin`] drops the non-symmetric `ŵ·ẇᵀP/ℓ` term, so with both the
+//! stiffness `−∂F/∂x` is positive semi-definite.
 
 use super::cloth_triangle::{node, push_element_pattern, scatter_scaled, BlockSink, ClothTriangle, DampingJacobian};
 use super::Force;
@@ -60,11 +62,12 @@ impl BwStretch {
         }
         let nn = n * n.transpose();
         let p = Matrix3::identity() - nn;
-        let mut gamma = 1.0 - 1.0 / l;
+        // the coefficient of P: negative under compression, or while the condition shrinks fast
+        let mut transverse = self.k * (1.0 - 1.0 / l) + self.kd * rate / l;
         if self.definite {
-            gamma = gamma.max(0.0);
+            transverse = transverse.max(0.0);
         }
-        let mut mx = -t.area * (self.k * (nn + gamma * p) + (self.kd * rate / l) * p);
+        let mut mx = -t.area * (self.k * nn + transverse * p);
         if self.damping_jacobian == DampingJacobian::Exact {
             mx -= (t.area * self.kd / l) * n * (wd.transpose() * p);
         }
