@@ -53,15 +53,21 @@ struct Direct {
 }
 
 /// Where nine consecutive entries `k + 3c + r` (a 3×3 block, column-major) land in a solver's
-/// storage: found once per run, so adding a block needs no per-entry slot lookups.
+/// storage: found once per run, so adding a block needs no per-entry slot lookups. Column `c`
+/// of the block starts at `base + col[c]` (`col = [0, s₁, s₁ + s₂]`): in compressed-column
+/// storage with a node's three unknowns consecutive (as the orderings keep them) the block's
+/// three rows are consecutive in each column, and the columns lie one column length apart.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum BlockSlots {
     /// None is read (the upper triangle of a symmetric solver).
     Skip,
-    /// All nine are read, entry `(r, c)` at `base + c·stride + r`.
-    Full { base: u32, stride: u32 },
-    /// The lower triangle `r ≥ c` is read (a diagonal block), entry `(r, c)` at `base + c·stride + r`.
-    Lower { base: u32, stride: u32 },
+    /// All nine are read, entry `(r, c)` at `base + col[c] + r`.
+    Full { base: u32, s1: u32, s2: u32 },
+    /// All nine are read, transposed: entry `(r, c)` at `base + col[r] + c` (an off-diagonal
+    /// block that the ordering moved to the other triangle).
+    Transposed { base: u32, s1: u32, s2: u32 },
+    /// The lower triangle `r ≥ c` is read (a diagonal block), entry `(r, c)` at `base + col[c] + r`.
+    Lower { base: u32, s1: u32, s2: u32 },
     /// Anything else: the per-entry slots.
     Entries,
 }
@@ -73,26 +79,38 @@ impl BlockSlots {
         if s.iter().all(|&t| t == NO_ENTRY) {
             return BlockSlots::Skip;
         }
-        let affine = |base: u32, stride: i64, lower: bool| {
-            (0..9).all(|e| {
-                let (r, c) = (e % 3, e / 3);
-                if lower && r < c {
-                    !read(e)
-                } else {
-                    read(e) && s[e] as i64 == base as i64 + c as i64 * stride + r as i64
-                }
-            })
+        let fits = |base: i64, col: [i64; 3], lower: bool, transposed: bool| {
+            col[1] >= 0
+                && col[2] >= col[1]
+                && (0..9).all(|e| {
+                    let (r, c) = if transposed { (e / 3, e % 3) } else { (e % 3, e / 3) };
+                    if lower && r < c {
+                        !read(e)
+                    } else {
+                        read(e) && s[e] as i64 == base + col[c] + r as i64
+                    }
+                })
         };
-        let base = s[0];
+        let at = |e: usize| s[e] as i64;
+        let base = at(0);
+        let pack = |col: [i64; 3]| (base as u32, col[1] as u32, (col[2] - col[1]) as u32);
         if s.iter().all(|&t| t != NO_ENTRY) {
-            let stride = s[3] as i64 - base as i64;
-            if stride >= 0 && affine(base, stride, false) {
-                return BlockSlots::Full { base, stride: stride as u32 };
+            let col = [0, at(3) - base, at(6) - base];
+            if fits(base, col, false, false) {
+                let (base, s1, s2) = pack(col);
+                return BlockSlots::Full { base, s1, s2 };
             }
-        } else if read(0) && read(4) {
-            let stride = s[4] as i64 - base as i64 - 1;
-            if stride >= 0 && affine(base, stride, true) {
-                return BlockSlots::Lower { base, stride: stride as u32 };
+            let col = [0, at(1) - base, at(2) - base];
+            if fits(base, col, false, true) {
+                let (base, s1, s2) = pack(col);
+                return BlockSlots::Transposed { base, s1, s2 };
+            }
+        } else if read(0) && read(4) && read(8) {
+            // the diagonal entries (c, c) at base + col[c] + c
+            let col = [0, at(4) - base - 1, at(8) - base - 2];
+            if fits(base, col, true, false) {
+                let (base, s1, s2) = pack(col);
+                return BlockSlots::Lower { base, s1, s2 };
             }
         }
         BlockSlots::Entries
@@ -168,6 +186,23 @@ impl SystemPart<'_> {
         add_block(self.target, self.blocks_y, self.slots_y, b, 1.0, &m);
     }
 
+    /// The scales `(−γ, −β)` that [`add_block_y`](Self::add_block_y) and
+    /// [`add_block_v`](Self::add_block_v) apply, and whether both patterns share their slots
+    /// (then [`add_block_scaled`](Self::add_block_scaled) adds a block already combined as
+    /// `−γ·∂Fₐ/∂x_b − β·∂Fₐ/∂ẋ_b`).
+    #[inline(always)]
+    pub fn scales(&self) -> (f64, f64, bool) {
+        (self.scale_y, self.scale_v, self.same_yv)
+    }
+
+    /// Add `m`, a block already scaled (see [`scales`](Self::scales)), as block `b` of this
+    /// force's shared `∂F/∂y`, `∂F/∂ẏ` pattern. Only when the patterns share their slots.
+    #[inline(always)]
+    pub fn add_block_scaled(&mut self, b: usize, m: &[f64; 9]) {
+        debug_assert!(self.same_yv);
+        add_block(self.target, self.blocks_y, self.slots_y, b, 1.0, m);
+    }
+
     /// Add `sign·values` as the `∂F/∂y` entries `k, k + 1, ...` of this force.
     #[inline]
     pub fn add_y(&mut self, k: usize, values: &[f64], sign: f64) {
@@ -190,24 +225,44 @@ fn add_block(target: &mut [f64], blocks: &[BlockSlots], slots: &[u32], b: usize,
     let k = 9 * b;
     match blocks.get(b).copied().unwrap_or(BlockSlots::Entries) {
         BlockSlots::Skip => {}
-        BlockSlots::Full { base, stride } => {
-            for (c, col) in m.chunks_exact(3).enumerate() {
-                let at = base as usize + c * stride as usize;
-                for (t, &x) in target[at..at + 3].iter_mut().zip(col) {
-                    *t += scale * x;
-                }
+        BlockSlots::Full { base, s1, s2 } => {
+            let at = column_starts(base, s1, s2);
+            for c in 0..3 {
+                let t = &mut target[at[c]..at[c] + 3];
+                t[0] += scale * m[3 * c];
+                t[1] += scale * m[3 * c + 1];
+                t[2] += scale * m[3 * c + 2];
             }
         }
-        BlockSlots::Lower { base, stride } => {
-            for (c, col) in m.chunks_exact(3).enumerate() {
-                let at = base as usize + c * stride as usize;
-                for (t, &x) in target[at + c..at + 3].iter_mut().zip(&col[c..]) {
-                    *t += scale * x;
-                }
+        BlockSlots::Transposed { base, s1, s2 } => {
+            let at = column_starts(base, s1, s2);
+            for r in 0..3 {
+                let t = &mut target[at[r]..at[r] + 3];
+                t[0] += scale * m[r];
+                t[1] += scale * m[3 + r];
+                t[2] += scale * m[6 + r];
             }
+        }
+        BlockSlots::Lower { base, s1, s2 } => {
+            let at = column_starts(base, s1, s2);
+            let t = &mut target[at[0]..at[0] + 3];
+            t[0] += scale * m[0];
+            t[1] += scale * m[1];
+            t[2] += scale * m[2];
+            let t = &mut target[at[1] + 1..at[1] + 3];
+            t[0] += scale * m[4];
+            t[1] += scale * m[5];
+            target[at[2] + 2] += scale * m[8];
         }
         BlockSlots::Entries => add_entries(target, &slots[k..k + 9], scale, m),
     }
+}
+
+/// Where the three columns of a block start: `base + [0, s₁, s₁ + s₂]`.
+#[inline(always)]
+fn column_starts(base: u32, s1: u32, s2: u32) -> [usize; 3] {
+    let (b, s1, s2) = (base as usize, s1 as usize, s2 as usize);
+    [b, b + s1, b + s1 + s2]
 }
 
 /// `target[slot] += scale·value` for the read slots; nothing for a zero scale (as `assemble`
@@ -511,6 +566,7 @@ impl Assembly {
 mod tests {
     use super::*;
     use crate::integrators::Workspace;
+    use crate::solvers::sparse_cholesky::{Ordering, SparseCholesky, Variant};
     use crate::solvers::{banded_cholesky::BandedCholesky, LinearSolver, NO_SLOT};
 
     /// A perturbed initial state of `model` (stretched, moving springs).
@@ -582,15 +638,30 @@ mod tests {
         // symmetric cloth blocks (Baraff–Witkin damping Jacobian): only the read half is formed
         let bw = [("n", "5"), ("damping_jacobian", "bw"), ("definite", "true")].map(|(k, v)| (k.to_string(), v.to_string()));
         models.push(crate::models::build("cloth", &bw).unwrap());
-        for model in &models {
+        // and the other definite bend Jacobian (the default one above is majorized)
+        let gn = [("n", "5"), ("damping_jacobian", "bw"), ("definite", "true"), ("bend_jacobian", "gauss-newton")].map(|(k, v)| (k.to_string(), v.to_string()));
+        models.push(crate::models::build("cloth", &gn).unwrap());
+        // and the sparse Cholesky's permuted lower triangle, with both orderings
+        let mut cases: Vec<(&Model, Box<dyn LinearSolver>)> = models.iter().map(|m| (m, Box::new(BandedCholesky::default()) as Box<dyn LinearSolver>)).collect();
+        for m in models.iter().filter(|m| m.name == "cloth") {
+            for ordering in [Ordering::Amd, Ordering::NestedDissection] {
+                cases.push((m, Box::new(SparseCholesky::with(ordering, Variant::Auto))));
+            }
+        }
+        for (model, mut solver) in cases {
             let info = model;
             let mut asm = evaluated(&model);
             let (y, v) = perturbed(&model);
             let n = model.ndof();
-            let mut band = BandedCholesky::default();
-            band.analyze(&asm.system).unwrap();
-            let slots = band.direct_slots().unwrap().to_vec();
+            solver.analyze(&asm.system).unwrap();
+            let slots = solver.direct_slots().unwrap().to_vec();
             assert!(asm.connect_direct(&slots), "{}", info.name);
+            if model.name == "cloth" {
+                // every block of the cloth forces lands as runs of three (no per-entry slots)
+                let d = asm.direct.as_ref().unwrap();
+                let entries = d.blocks_y.iter().flatten().filter(|b| **b == BlockSlots::Entries).count();
+                assert_eq!(entries, 0, "{}: {entries} blocks through per-entry slots", info.name);
+            }
             let xy: Vec<f64> = (0..n).map(|i| 1.0 - 0.01 * i as f64).collect();
             let xv: Vec<f64> = (0..n).map(|i| (i as f64 * 0.9).sin()).collect();
             let mut f_ref = vec![0.0; n];
@@ -600,7 +671,7 @@ mod tests {
             for (alpha, beta, gamma) in [(1.0, 0.01, 1e-4), (1.0, 0.0, 2.5e-3), (1.0, 0.0, 0.0)] {
                 asm.assemble(alpha, beta, gamma);
                 // stale values everywhere: the fused pass must overwrite the band and the force
-                let target = band.direct_values();
+                let target = solver.direct_values();
                 target.iter_mut().for_each(|x| *x = f64::NAN);
                 let mut f = vec![f64::NAN; n];
                 let mut p = vec![0.25; n];

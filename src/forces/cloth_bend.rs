@@ -27,7 +27,7 @@
 //! `x₀x₁x₂`, `x₃x₁x₂`) and dominates the Gauss–Newton bend stiffness (and likewise its damping
 //! `−w·k_d·∇θ∇θᵀ`): nested dissection then needs separators one node thick instead of two.
 
-use super::cloth_triangle::{node, push_element_pattern, BlockSink, DampingJacobian};
+use super::cloth_triangle::{mix, node, push_element_pattern, BlockSink, DampingJacobian};
 use super::Force;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
@@ -296,21 +296,30 @@ impl BwBend {
             };
             match self.jacobian {
                 BendJacobian::GaussNewton => {
-                    sink.element::<4>(e, &h.nodes, |i, j| (g[i] * (wk * g[j]).transpose(), g[i] * (wd * g[j]).transpose()));
+                    // blocks c·gᵢgⱼᵀ; product ∇θ·(∇θ·(w·k_b·xy + w·k_d·xv))
+                    sink.element_mixed::<4, f64>(e, &h.nodes, |cy, cv| mix(cy, wk, cv, wd), |&c, i, j| Some(g[i] * (c * g[j]).transpose()));
+                    sink.product::<4>(&h.nodes, |xy, xv| {
+                        let p: f64 = (0..4).map(|b| g[b].dot(&(wk * xy[b] + wd * xv[b]))).sum();
+                        std::array::from_fn(|a| p * g[a])
+                    });
                     continue;
                 }
                 BendJacobian::Majorized => {
-                    // x₀x₁x₂ carries the x₁x₂ blocks, x₃x₁x₂ only its x₃ row and column
-                    let [a, b] = split(&h.nodes);
-                    let ga = [g[0], g[1], g[2]];
-                    let gb = [g[3], g[1], g[2]];
-                    sink.element::<3>(2 * e, &a, |i, j| {
-                        let s = if i == 0 && j == 0 { 2.0 } else { 1.0 };
-                        (ga[i] * (s * wk * ga[j]).transpose(), ga[i] * (s * wd * ga[j]).transpose())
+                    // c·[∇θ∇θᵀ + ddᵀ], d = (g₀, 0, 0, −g₃): x₀x₁x₂ carries the x₁x₂ blocks, x₃x₁x₂
+                    // only its x₃ row and column
+                    let [ta, tb] = split(&h.nodes);
+                    let (ga, gb) = ([g[0], g[1], g[2]], [g[3], g[1], g[2]]);
+                    let twice = |i: usize, j: usize| if i == 0 && j == 0 { 2.0 } else { 1.0 };
+                    sink.element_mixed::<3, f64>(2 * e, &ta, |cy, cv| mix(cy, wk, cv, wd), |&c, i, j| Some(ga[i] * (twice(i, j) * c * ga[j]).transpose()));
+                    sink.element_mixed::<3, f64>(2 * e + 1, &tb, |cy, cv| mix(cy, wk, cv, wd), |&c, i, j| {
+                        (i == 0 || j == 0).then(|| gb[i] * (twice(i, j) * c * gb[j]).transpose())
                     });
-                    sink.element::<3>(2 * e + 1, &b, |i, j| {
-                        let s = if i == 0 && j == 0 { 2.0 } else if i == 0 || j == 0 { 1.0 } else { 0.0 };
-                        (gb[i] * (s * wk * gb[j]).transpose(), gb[i] * (s * wd * gb[j]).transpose())
+                    // the product ∇θ·p + d·q, p = ∇θ·x̃, q = d·x̃, x̃ = w·k_b·xy + w·k_d·xv
+                    sink.product::<4>(&h.nodes, |xy, xv| {
+                        let xt: [Vector3<f64>; 4] = std::array::from_fn(|b| wk * xy[b] + wd * xv[b]);
+                        let p: f64 = (0..4).map(|b| g[b].dot(&xt[b])).sum();
+                        let q = g[0].dot(&xt[0]) - g[3].dot(&xt[3]);
+                        [(p + q) * g[0], p * g[1], p * g[2], (p - q) * g[3]]
                     });
                     continue;
                 }

@@ -14,7 +14,7 @@
 //! [`DampingJacobian::BaraffWitkin`] drops the non-symmetric last term, so with both the
 //! stiffness `−∂F/∂x` is positive semi-definite.
 
-use super::cloth_triangle::{node, push_element_pattern, BlockSink, ClothTriangle, DampingJacobian};
+use super::cloth_triangle::{mix, node, push_element_pattern, BlockSink, ClothTriangle, DampingJacobian};
 use super::Force;
 use nalgebra::Vector3;
 
@@ -64,17 +64,30 @@ impl BwShear {
             // ∂ṡ/∂xₙ = αₙ·ẇ_v + βₙ·ẇ_u (the exact damping term's right factor)
             let h: [Vector3<f64>; 3] = std::array::from_fn(|n| t.alpha[n] * wvd + t.beta[n] * wud);
             let (al, be) = (&t.alpha, &t.beta);
-            sink.element::<3>(e, &t.nodes, |a, b| {
-                let sab = al[a] * be[b] + be[a] * al[b];
-                let mut mx = g[a] * (-ak * g[b]).transpose();
+            // blocks gₐ·(c_g·g_b + c_h·h_b)ᵀ + c_i·Sₐ_b·I
+            sink.element_mixed::<3, _>(
+                e,
+                &t.nodes,
+                |sy, sv| (mix(sy, -ak, sv, -akd), if exact { mix(sy, -akd, 0.0, 0.0) } else { 0.0 }, mix(sy, -curvature, 0.0, 0.0)),
+                |&(cg, ch, ci), a, b| {
+                    let mut m = g[a] * (cg * g[b] + ch * h[b]).transpose();
+                    let d = ci * (al[a] * be[b] + be[a] * al[b]);
+                    m[(0, 0)] += d;
+                    m[(1, 1)] += d;
+                    m[(2, 2)] += d;
+                    Some(m)
+                },
+            );
+            // product: gₐ·Σ_b (−k·g_b·xy_b − k_d·g_b·xv_b − k_d·h_b·xy_b) − c·(αₐ·Σβ_b·xy_b + βₐ·Σα_b·xy_b)
+            sink.product::<3>(&t.nodes, |xy, xv| {
+                let dot = |u: &[Vector3<f64>; 3], x: &[Vector3<f64>; 3]| u[0].dot(&x[0]) + u[1].dot(&x[1]) + u[2].dot(&x[2]);
+                let sum = |c: &[f64; 3], x: &[Vector3<f64>; 3]| c[0] * x[0] + c[1] * x[1] + c[2] * x[2];
+                let mut p = -ak * dot(&g, xy) - akd * dot(&g, xv);
                 if exact {
-                    mx -= g[a] * (akd * h[b]).transpose();
+                    p -= akd * dot(&h, xy);
                 }
-                let d = curvature * sab;
-                mx[(0, 0)] -= d;
-                mx[(1, 1)] -= d;
-                mx[(2, 2)] -= d;
-                (mx, g[a] * (-akd * g[b]).transpose())
+                let (sa, sb) = (sum(al, xy), sum(be, xy));
+                std::array::from_fn(|a| p * g[a] - curvature * (al[a] * sb + be[a] * sa))
             });
         }
     }

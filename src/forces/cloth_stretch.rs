@@ -15,7 +15,7 @@
 //! [`DampingJacobian::BaraffWitkin`] drops the non-symmetric `ŵ·ẇᵀP/ℓ` term, so with both the
 //! stiffness `−∂F/∂x` is positive semi-definite.
 
-use super::cloth_triangle::{node, push_element_pattern, scatter_scaled, BlockSink, ClothTriangle, DampingJacobian};
+use super::cloth_triangle::{mix3, node, push_element_pattern, scatter_scaled, BlockSink, ClothTriangle, DampingJacobian};
 use super::Force;
 use nalgebra::{Matrix3, Vector3};
 
@@ -86,9 +86,18 @@ impl BwStretch {
                 scatter_scaled(&t.nodes, &t.beta, &cv.fw, f);
             }
             let (al, be) = (&t.alpha, &t.beta);
-            sink.element::<3>(e, &t.nodes, |a, b| {
-                let (su, sv) = (al[a] * al[b], be[a] * be[b]);
-                (su * cu.mx + sv * cv.mx, su * cu.mv + sv * cv.mv)
+            // blocks αₐα_b·M_u + βₐβ_b·M_v; product αₐ·M_u·(Σ α_b·x_b) + βₐ·M_v·(Σ β_b·x_b)
+            sink.element_mixed::<3, _>(
+                e,
+                &t.nodes,
+                |sy, sv| (mix3(sy, &cu.mx, sv, &cu.mv), mix3(sy, &cv.mx, sv, &cv.mv)),
+                |(mu, mv), a, b| Some((al[a] * al[b]) * mu + (be[a] * be[b]) * mv),
+            );
+            sink.product::<3>(&t.nodes, |xy, xv| {
+                let sum = |c: &[f64; 3], x: &[Vector3<f64>; 3]| c[0] * x[0] + c[1] * x[1] + c[2] * x[2];
+                let wu = cu.mx * sum(al, xy) + cu.mv * sum(al, xv);
+                let wv = cv.mx * sum(be, xy) + cv.mv * sum(be, xv);
+                std::array::from_fn(|a| al[a] * wu + be[a] * wv)
             });
         }
     }

@@ -168,6 +168,92 @@ impl BlockSink<'_, '_> {
     }
 }
 
+/// `cy·y + cv·v`, a term with a zero coefficient left out (so a non-finite Jacobian whose
+/// scale is zero leaves no trace, as in the assembly).
+#[inline(always)]
+pub fn mix(cy: f64, y: f64, cv: f64, v: f64) -> f64 {
+    (if cy == 0.0 { 0.0 } else { cy * y }) + (if cv == 0.0 { 0.0 } else { cv * v })
+}
+
+/// [`mix`] of two 3×3 matrices.
+#[inline(always)]
+pub fn mix3(cy: f64, y: &Matrix3<f64>, cv: f64, v: &Matrix3<f64>) -> Matrix3<f64> {
+    match (cy == 0.0, cv == 0.0) {
+        (true, true) => Matrix3::zeros(),
+        (false, true) => cy * y,
+        (true, false) => cv * v,
+        (false, false) => cy * y + cv * v,
+    }
+}
+
+impl BlockSink<'_, '_> {
+    /// [`element`](Self::element) for an element whose blocks are cheap to form in any
+    /// combination (the Baraff–Witkin forces: rank-one and scaled-identity blocks), with its
+    /// part of the right-hand-side product left to [`product`](Self::product):
+    ///
+    /// - `prepare(cy, cv)` returns what the blocks of `cy·∂F/∂x + cv·∂F/∂ẋ` need (formed once
+    ///   per element and combination);
+    /// - `block(&prepared, a, b)` is block `(a, b)` of that combination, `None` if it is zero.
+    ///
+    /// Into the system, each block is formed once, already scaled (`cy = −γ`, `cv = −β`); the
+    /// triplet values are the two combinations `(1, 0)` and `(0, 1)`.
+    #[inline(always)]
+    pub fn element_mixed<const K: usize, P>(
+        &mut self,
+        e: usize,
+        nodes: &[usize; K],
+        prepare: impl Fn(f64, f64) -> P,
+        block: impl Fn(&P, usize, usize) -> Option<Matrix3<f64>>,
+    ) {
+        let as9 = |m: &Matrix3<f64>| -> [f64; 9] { m.as_slice().try_into().expect("3×3") };
+        match self {
+            BlockSink::None => {}
+            BlockSink::Triplets(..) => {
+                let (py, pv) = (prepare(1.0, 0.0), prepare(0.0, 1.0));
+                self.element::<K>(e, nodes, |a, b| (block(&py, a, b).unwrap_or_else(Matrix3::zeros), block(&pv, a, b).unwrap_or_else(Matrix3::zeros)));
+            }
+            BlockSink::System { part, symmetric } => {
+                let first = e * K * K;
+                let (sy, sv, same) = part.scales();
+                let lower = *symmetric && part.lower_only;
+                // each block once: the lower one when the solver reads only those
+                let (py, pv) = if same { (prepare(sy, sv), None) } else { (prepare(1.0, 0.0), Some(prepare(0.0, 1.0))) };
+                for a in 0..K {
+                    for b in 0..if lower { a + 1 } else { K } {
+                        let (r, c) = if lower && nodes[a] < nodes[b] { (b, a) } else { (a, b) };
+                        let k = first + r * K + c;
+                        match &pv {
+                            None => block(&py, r, c).inspect(|m| part.add_block_scaled(k, &as9(m))),
+                            Some(pv) => {
+                                block(&py, r, c).inspect(|m| part.add_block_y(k, &as9(m), 1.0));
+                                block(pv, r, c).inspect(|m| part.add_block_v(k, &as9(m), 1.0))
+                            }
+                        };
+                    }
+                }
+            }
+        }
+    }
+
+    /// The right-hand-side product's part of the nodes `nodes` (dof indices), when the system
+    /// sink asks for one: `out[a] += s·w[a]` with `w = product(xy, xv)` from the node vectors,
+    /// `product(xy, xv)[a] = Σ_b ∂Fₐ/∂x_b·xy[b] + ∂Fₐ/∂ẋ_b·xv[b]` in closed form (see
+    /// [`element_mixed`](Self::element_mixed)).
+    #[inline(always)]
+    pub fn product<const K: usize>(&mut self, nodes: &[usize; K], product: impl FnOnce(&[Vector3<f64>; K], &[Vector3<f64>; K]) -> [Vector3<f64>; K]) {
+        let BlockSink::System { part, .. } = self else { return };
+        let Some(prod) = part.product.as_mut() else { return };
+        let xy = std::array::from_fn(|b| node(prod.xy, nodes[b]));
+        let xv = std::array::from_fn(|b| node(prod.xv, nodes[b]));
+        for (wa, &p) in product(&xy, &xv).iter().zip(nodes) {
+            let o = &mut prod.out[p..p + 3];
+            o[0] += prod.s * wa.x;
+            o[1] += prod.s * wa.y;
+            o[2] += prod.s * wa.z;
+        }
+    }
+}
+
 /// Add `s·(Ky·xy + Kv·xv)` into `out` for elements of `K` nodes whose Jacobian values
 /// (`ky`, `kv`) were written by [`write_blocks`] in element order (`nodes` of each element):
 /// the product read block by block instead of entry by entry through the triplet pattern.

@@ -12,9 +12,10 @@
 //! `z = 2·radius + 0.05·size`, above a sphere of `radius` centred at `(0, 0, radius)` on the
 //! ground `z = 0`; contact with both (per node stiffness `k_contact·l²`, friction `mu`).
 //!
-//! `definite=true` clamps the indefinite parts of the stiffness (stretch under compression,
-//! shear, the sphere's turning normal force; the bend keeps its Gauss–Newton part, or with
-//! `bend_jacobian=majorized` a one-ring majorizer of it; see the forces) so `M − h²·∂F/∂x` stays definite:
+//! `definite=true` clamps the indefinite parts of the stiffness (stretch under compression or
+//! fast-closing damping, shear, the sphere's turning normal force; the bend gets, by default,
+//! the one-ring majorizer of its Gauss–Newton part, `bend_jacobian=majorized`; see the forces)
+//! so `M − h²·∂F/∂x` stays definite:
 //! what the semi-implicit step and CG want, but no longer the exact Jacobian (Newton of the
 //! implicit integrators then converges only linearly; exact checks use `definite=false`).
 //!
@@ -62,7 +63,7 @@ pub const SPECS: [ParamSpec; 19] = [
     ParamSpec::choice("scene", "hang", &["hang", "drape"], "hang: vertical at rest; drape: falls onto a sphere and the ground"),
     ParamSpec::choice("definite", "false", &["false", "true"], "clamp the indefinite stretch/shear/sphere-contact stiffness, Gauss–Newton bend stiffness (inexact Jacobian)"),
     ParamSpec::choice("damping_jacobian", "exact", &["exact", "bw"], "exact ∂d/∂x, or Baraff–Witkin's symmetric approximation"),
-    ParamSpec::choice("bend_jacobian", "auto", &["auto", "exact", "gauss-newton", "majorized"], "bend stiffness in the Jacobian: auto (exact, or gauss-newton with definite=true), exact, Gauss–Newton ∇θ∇θᵀ, or majorized (Gauss–Newton plus (g₀ − g₃)(g₀ − g₃)ᵀ: one-ring pattern, less fill)"),
+    ParamSpec::choice("bend_jacobian", "auto", &["auto", "exact", "gauss-newton", "majorized"], "bend stiffness in the Jacobian: auto (exact, or majorized with definite=true), exact, Gauss–Newton ∇θ∇θᵀ, or majorized (Gauss–Newton plus (g₀ − g₃)(g₀ − g₃)ᵀ: one-ring pattern, less fill)"),
     ParamSpec::nonneg("drag", "0.05", "air drag per unit area (N·s/m³)"),
     ParamSpec::positive("k_contact", "1e6", "contact penalty per unit area (N/m³): k_contact·l² per node"),
     ParamSpec::nonneg("mu", "0.3", "friction coefficient (sphere and ground)"),
@@ -201,7 +202,7 @@ pub fn build(p: &Params) -> Result<Model> {
         "exact" => BendJacobian::Exact,
         "gauss-newton" => BendJacobian::GaussNewton,
         "majorized" => BendJacobian::Majorized,
-        _ if p.choice("definite") == "true" => BendJacobian::GaussNewton,
+        _ if p.choice("definite") == "true" => BendJacobian::Majorized,
         _ => BendJacobian::Exact,
     };
     let definite = p.choice("definite") == "true";

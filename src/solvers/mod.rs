@@ -127,10 +127,12 @@ pub fn by_name(name: &str, symmetric: bool) -> Result<Box<dyn LinearSolver>> {
     })
 }
 
-/// From this many unknowns on, `auto`'s sparse Cholesky uses nested dissection instead of AMD:
-/// on the cloth (reports/cloth-perf/) its factor costs 5.3e8 flops at 64×64 nodes against AMD's
-/// 6.8e8 and 5.2e9 at 128×128 against 8.2e9 (30 against 32 ms and 191 against 329 ms), while at
-/// 32×32 AMD's is the smaller (5.1e7 against 6.2e7) and the times are even.
+/// From this many unknowns on, `auto`'s sparse Cholesky also analyses nested dissection and
+/// keeps whichever ordering needs less arithmetic ([`sparse_cholesky::Ordering::Cheaper`]): on
+/// the cloth with the two-ring bend pattern nested dissection's factor costs 5.3e8 flops at
+/// 64×64 nodes against AMD's 6.8e8 and 5.2e9 at 128×128 against 8.2e9 (30 against 32 ms and 191
+/// against 329 ms), while below (32×32) AMD's is the smaller (5.1e7 against 6.2e7), the times
+/// even and the second analysis not worth its time.
 pub const ND_MIN_UNKNOWNS: usize = 5000;
 
 /// The automatic choice, made in `analyze` from the pattern: dense LU for tiny systems; for
@@ -158,7 +160,7 @@ impl LinearSolver for Auto {
             Box::new(CholeskyOrLu::new(Box::new(banded_cholesky::BandedCholesky::default())))
         } else if self.symmetric && a.n >= ND_MIN_UNKNOWNS {
             use sparse_cholesky::{Ordering, SparseCholesky, Variant};
-            Box::new(CholeskyOrLu::new(Box::new(SparseCholesky::with(Ordering::NestedDissection, Variant::Auto))))
+            Box::new(CholeskyOrLu::new(Box::new(SparseCholesky::with(Ordering::Cheaper, Variant::Auto))))
         } else if self.symmetric {
             Box::new(CholeskyOrLu::new(Box::new(sparse_cholesky::SparseCholesky::default())))
         } else if dense_blocks(a) {

@@ -14,6 +14,7 @@
 //! Degrees of freedom with the same column pattern that are consecutive (the `x, y, z` of one
 //! particle) are merged into one graph node first and kept together in the ordering.
 
+use crate::error::{PbmError, Result};
 use crate::sparse::CscMatrix;
 use std::collections::VecDeque;
 
@@ -27,7 +28,43 @@ const BALANCE: f64 = 0.35;
 /// The nested-dissection order of `a`'s pattern: `perm[k]` is the old index of the unknown
 /// placed `k`-th (separators last). A permutation of `0..a.n`.
 pub fn nested_dissection(a: &CscMatrix) -> Vec<usize> {
-    // merge consecutive unknowns with identical columns into one graph node
+    let (first, graph) = node_graph(a);
+    let m = first.len() - 1;
+    let mut order = Vec::with_capacity(m);
+    let mut state = Scratch { mark: vec![0; m], level: vec![0; m], stamp: 0, queue: VecDeque::new() };
+    let all: Vec<usize> = (0..m).collect();
+    // separators are pushed after their parts, recursion by an explicit stack of parts
+    dissect(&graph, all, &mut state, &mut order);
+    expand(&order, &first)
+}
+
+/// faer's approximate minimum degree order of `a`'s pattern, computed on the graph of merged
+/// unknowns (as [`nested_dissection`]) so each particle's `x, y, z` stay together and in order:
+/// the assembly then adds a 3×3 block as three runs of three entries.
+pub fn minimum_degree(a: &CscMatrix) -> Result<Vec<usize>> {
+    use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, SymmetricOrdering};
+    use faer::sparse::SymbolicSparseColMatRef;
+    let (first, graph) = node_graph(a);
+    let m = first.len() - 1;
+    // the lower triangle of the node graph's pattern, diagonal included
+    let (mut col_ptr, mut row_idx) = (vec![0], Vec::new());
+    for g in 0..m {
+        row_idx.push(g);
+        let mut below: Vec<usize> = graph.adj[graph.adj_ptr[g]..graph.adj_ptr[g + 1]].iter().copied().filter(|&h| h > g).collect();
+        below.sort_unstable();
+        row_idx.extend(below);
+        col_ptr.push(row_idx.len());
+    }
+    let lower = SymbolicSparseColMatRef::new_checked(m, m, &col_ptr, None, &row_idx);
+    let s = factorize_symbolic_cholesky(lower, faer::Side::Lower, SymmetricOrdering::Amd, Default::default())
+        .map_err(|e| PbmError::LinearSolveFailed { solver: "sparse-cholesky", reason: format!("minimum-degree ordering failed: {e:?}") })?;
+    let order: Vec<usize> = s.perm().map_or_else(|| (0..m).collect(), |p| p.arrays().0.to_vec());
+    Ok(expand(&order, &first))
+}
+
+/// Consecutive unknowns with identical columns merged into graph nodes: `first[g]..first[g + 1]`
+/// are node `g`'s unknowns, and the graph of the nodes (no self loops).
+fn node_graph(a: &CscMatrix) -> (Vec<usize>, Graph) {
     let n = a.n;
     let col = |j: usize| &a.row_idx[a.col_ptr[j]..a.col_ptr[j + 1]];
     let mut first = Vec::new(); // first unknown of each graph node
@@ -53,12 +90,11 @@ pub fn nested_dissection(a: &CscMatrix) -> Vec<usize> {
         }
         adj_ptr.push(adj.len());
     }
-    let graph = Graph { adj_ptr, adj };
-    let mut order = Vec::with_capacity(m);
-    let mut state = Scratch { mark: vec![0; m], level: vec![0; m], stamp: 0, queue: VecDeque::new() };
-    let all: Vec<usize> = (0..m).collect();
-    // separators are pushed after their parts, recursion by an explicit stack of parts
-    dissect(&graph, all, &mut state, &mut order);
+    (first, Graph { adj_ptr, adj })
+}
+
+/// A node order as the order of the unknowns.
+fn expand(order: &[usize], first: &[usize]) -> Vec<usize> {
     order.iter().flat_map(|&g| first[g]..first[g + 1]).collect()
 }
 

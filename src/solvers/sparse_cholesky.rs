@@ -38,6 +38,12 @@ pub enum Ordering {
     Amd,
     /// Graph nested dissection ([`super::ordering::nested_dissection`]).
     NestedDissection,
+    /// Both analysed, the one whose factorisation needs less arithmetic kept
+    /// ([`SparseCholesky::factor_flops`]): on the cloth, nested dissection with the two-ring
+    /// Gauss–Newton bend pattern (5.3e8 against AMD's 6.8e8 at 64×64 nodes), AMD with the
+    /// one-ring majorized one at 64×64 (1.20e8 against 1.32e8), nested dissection again at
+    /// 128×128 (1.09e9 against 1.16e9).
+    Cheaper,
 }
 
 /// faer's two numeric factorisations.
@@ -156,14 +162,19 @@ impl LinearSolver for SparseCholesky {
     fn analyze(&mut self, a: &CscMatrix) -> Result<()> {
         self.ws = None;
         self.factored = false;
-        let n = a.n;
-        // the lower triangle of A (rows ≥ column), for faer's AMD
-        let mut col_ptr = vec![0];
-        let mut row_idx = Vec::new();
-        for j in 0..n {
-            row_idx.extend(a.row_idx[a.col_ptr[j]..a.col_ptr[j + 1]].iter().filter(|&&i| i >= j));
-            col_ptr.push(row_idx.len());
+        if self.ordering == Ordering::Cheaper {
+            let mut best: Option<SparseCholesky> = None;
+            for ordering in [Ordering::Amd, Ordering::NestedDissection] {
+                let mut s = SparseCholesky::with(ordering, self.variant);
+                s.analyze(a)?;
+                if best.as_ref().is_none_or(|b| s.factor_flops() < b.factor_flops()) {
+                    best = Some(s);
+                }
+            }
+            self.ws = best.and_then(|b| b.ws);
+            return Ok(());
         }
+        let n = a.n;
         let params = CholeskySymbolicParams {
             supernodal_flop_ratio_threshold: match self.variant {
                 Variant::Auto => SupernodalThreshold::AUTO,
@@ -174,12 +185,9 @@ impl LinearSolver for SparseCholesky {
         };
         let symbolic_failed = |e| PbmError::LinearSolveFailed { solver: NAME, reason: format!("symbolic factorisation failed: {e:?}") };
         let fwd = match self.ordering {
-            Ordering::Amd => {
-                let lower = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
-                let s = factorize_symbolic_cholesky(lower, Side::Lower, SymmetricOrdering::Amd, params).map_err(symbolic_failed)?;
-                s.perm().map_or_else(|| (0..n).collect(), |p| p.arrays().0.to_vec())
-            }
+            Ordering::Amd => super::ordering::minimum_degree(a)?,
             Ordering::NestedDissection => super::ordering::nested_dissection(a),
+            Ordering::Cheaper => unreachable!("analysed above"),
         };
         let mut inv = vec![0; n];
         for (p, &i) in fwd.iter().enumerate() {
@@ -187,7 +195,7 @@ impl LinearSolver for SparseCholesky {
         }
         // the lower triangle of P·A·Pᵀ: entry k = (i, j), i ≥ j, of A goes to (max, min) of
         // (inv[i], inv[j]), columns in order, rows sorted in each
-        let mut entries: Vec<(usize, usize, usize)> = Vec::with_capacity(row_idx.len());
+        let mut entries: Vec<(usize, usize, usize)> = Vec::with_capacity(a.nnz());
         for j in 0..n {
             for k in a.col_ptr[j]..a.col_ptr[j + 1] {
                 let i = a.row_idx[k];
@@ -389,19 +397,25 @@ mod tests {
     }
 
     #[test]
-    fn nested_dissection_saves_arithmetic_on_the_64x64_cloth() {
-        // the cloth's stencil (bend couples nodes two apart): AMD needs 6.8e8, nested
-        // dissection 5.3e8 (5.6e8 with the median level as separator instead of the smallest
-        // balanced one); require a 15 % saving
-        let m = crate::experiments::cloth_perf::perf_cloth(64).unwrap();
-        let a = crate::assembly::Assembly::new(&m).system;
-        let flops = |ordering| {
+    fn nested_dissection_saves_arithmetic_on_the_64x64_cloth_with_the_two_ring_bend_pattern() {
+        // the Gauss–Newton bend couples nodes two apart: AMD needs 6.8e8, nested dissection
+        // 5.3e8 (5.6e8 with the median level as separator instead of the smallest balanced
+        // one); require a 15 % saving. With the one-ring (majorized) pattern AMD's 1.20e8 beats
+        // nested dissection's 1.32e8, and `Cheaper` keeps whichever is smaller.
+        let flops = |bend: &str, ordering| {
+            let extra = [("bend_jacobian".to_string(), bend.to_string())];
+            let m = crate::experiments::cloth_perf::perf_cloth_with(64, &extra).unwrap();
+            let a = crate::assembly::Assembly::new(&m).system;
             let mut s = SparseCholesky::with(ordering, Variant::Supernodal);
             s.analyze(&a).unwrap();
             s.factor_flops().unwrap()
         };
-        let (amd, nd) = (flops(Ordering::Amd), flops(Ordering::NestedDissection));
+        let (amd, nd) = (flops("gauss-newton", Ordering::Amd), flops("gauss-newton", Ordering::NestedDissection));
         assert!(nd < 0.85 * amd, "nested dissection {nd:e} vs AMD {amd:e}");
+        assert_eq!(flops("gauss-newton", Ordering::Cheaper), nd);
+        let (amd1, nd1) = (flops("majorized", Ordering::Amd), flops("majorized", Ordering::NestedDissection));
+        assert!(nd1 < 0.4 * nd, "the one-ring pattern needs far less: {nd1:e} vs {nd:e}");
+        assert_eq!(flops("majorized", Ordering::Cheaper), amd1.min(nd1));
     }
 
     #[test]
