@@ -4,7 +4,7 @@
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
 use pbm_testbed::driver::{self, EnergyRecorder, RunConfig};
-use pbm_testbed::integrators::{self, NewtonSettings};
+use pbm_testbed::integrators::{self, Merit, NewtonSettings};
 use pbm_testbed::{models, output, params, solvers, stability, statics, verify, Model};
 use serde_json::json;
 use std::path::PathBuf;
@@ -48,6 +48,11 @@ struct NewtonArgs {
     /// Turn the Newton line search off.
     #[arg(long)]
     no_line_search: bool,
+    /// What the Newton line search decreases: `residual` (Armijo on ‖r‖₂), `energy` (the stage's
+    /// incremental potential, approximate Wolfe test on its slope r·Δv), or `auto` (energy when
+    /// every force's Jacobians are symmetric).
+    #[arg(long, default_value = "auto")]
+    newton_merit: String,
 }
 
 impl NewtonArgs {
@@ -65,6 +70,7 @@ impl NewtonArgs {
             rel_tol: self.newton_rel_tol,
             max_iterations: self.newton_max_iterations,
             line_search: !self.no_line_search,
+            merit: Merit::parse(&self.newton_merit)?,
             ..NewtonSettings::default()
         })
     }

@@ -9,7 +9,7 @@ use pbm_testbed::hair::head::{Head, Motion};
 use pbm_testbed::hair::interpolation::HairSet;
 use pbm_testbed::hair::penetration::{self, PenetrationMax};
 use pbm_testbed::hair::render::{render, Camera};
-use pbm_testbed::integrators::{self, NewtonSettings, State, StepStats};
+use pbm_testbed::integrators::{self, Merit, NewtonSettings, State, StepStats};
 use pbm_testbed::mass::LumpedMass;
 use pbm_testbed::models::head::{build_scene, HeadScene, SPECS};
 use pbm_testbed::params::Params;
@@ -295,4 +295,47 @@ fn curly_and_straight_guides_with_contact_are_stable_at_h_1_60() {
     let v = max_speed_during_motion(&p, h, 90);
     eprintln!("curly with the exact friction Jacobian: max node speed during the motion {v:.3e} m/s");
     assert!(v > 2.0, "the exact friction Jacobian no longer kicks ({v} m/s): the bound above may be vacuous");
+}
+
+/// Per run: the largest node speed after `t_start` and the most Newton iterations in a step.
+fn newton_run(integrator: &str, merit: Merit, extra: &[(&str, &str)], h: f64, steps: usize) -> Result<(f64, usize)> {
+    let (m, sc) = scene(extra);
+    let integ = integrators::by_name(integrator, NewtonSettings { merit, ..NewtonSettings::default() })?;
+    struct Watch<'a>(&'a HeadScene, f64, usize);
+    impl Observer for Watch<'_> {
+        fn observe(&mut self, _m: &Model, s: &State, st: &StepStats) -> Result<()> {
+            if s.t >= self.0.head.t_start {
+                self.1 = self.1.max(max_node_speed(self.0, &s.v));
+            }
+            self.2 = self.2.max(st.newton_iterations);
+            Ok(())
+        }
+    }
+    let mut w = Watch(&sc, 0.0, 0);
+    driver::run(&m, integ.as_ref(), &RunConfig::new(h, steps), &mut [&mut w])?;
+    Ok((w.1, w.2))
+}
+
+/// Issue 6: backward Euler's and BDF2's full Newton converge (to the default tolerances, 1e-12 N·s
+/// absolute) at h = 1/60 on 12 straight guides × 10 elements with hair–head contact and friction
+/// through the turn (2.5 s, 150 steps), within the default 25 iterations a step: measured at most
+/// 17 (backward Euler) and 18 (BDF2). The line search decreases the step's incremental potential
+/// (`Merit::Auto` picks it: the scene's Jacobians are symmetric). The check that can fail: with
+/// Armijo on `‖r‖` (`Merit::Residual`) the same run stalls at its first step (residual 4.9e-6 N·s
+/// after 25 iterations: a full step's linearised rotation stretches the stiff edges, which rules
+/// `‖r‖` but barely moves the potential). The speed bound is the semi-implicit test's (2 m/s).
+#[test]
+fn backward_euler_converges_on_12_straight_guides_at_h_1_60_through_the_turn() {
+    let p = [("guides", "12"), ("elements", "10"), ("t_start", "0.5"), ("motion", "turn"), ("curl", "straight")];
+    let h = 1.0 / 60.0;
+    for integrator in ["backward-euler", "bdf2"] {
+        let (v, its) = newton_run(integrator, Merit::Auto, &p, h, 150).unwrap_or_else(|e| panic!("{integrator}: {e}"));
+        eprintln!("{integrator}, 12 straight guides, h = 1/60: max node speed during the motion {v:.3e} m/s, ≤ {its} Newton iterations a step");
+        assert!(v < 2.0, "{integrator}: max node speed {v} m/s at h = 1/60");
+    }
+    let stalled = newton_run("backward-euler", Merit::Residual, &p, h, 1);
+    assert!(
+        matches!(stalled, Err(pbm_testbed::PbmError::NewtonDidNotConverge { .. })),
+        "Armijo on ‖r‖ now converges too ({stalled:?}): the energy merit is no longer what this test shows"
+    );
 }

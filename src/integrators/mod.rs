@@ -6,12 +6,14 @@ pub mod bdf2;
 pub mod explicit_euler;
 pub mod first_order;
 pub mod implicit_midpoint;
+pub mod merit;
 pub mod newton;
 pub mod semi_implicit;
 pub mod stats;
 pub mod symplectic_euler;
 pub mod workspace;
 
+pub use merit::Merit;
 pub use newton::NewtonSettings;
 pub use stats::{RunStats, StepStats};
 pub use workspace::{State, Workspace};

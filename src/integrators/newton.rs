@@ -9,8 +9,10 @@
 //! this is exactly the Baraff & Witkin (1998, eq. 6) step `(M − h·∂F/∂ẏ − h²·∂F/∂y)·Δv =
 //! h·(F₀ + h·∂F/∂y·v₀)`, i.e. the first Newton iterate of the first-order form `(I − h·∂G/∂x)·Δx =
 //! h·G(xₙ)`. The semi-implicit integrator stops there; the others continue with full Newton on
-//! `r(v)` with a backtracking (Armijo) line search until `‖r‖ ≤ abs_tol + rel_tol·‖r_lin‖`.
+//! `r(v)` with a backtracking line search (on `‖r‖` or on the stage's incremental potential, see
+//! [`Merit`]) until `‖r‖ ≤ abs_tol + rel_tol·‖r_lin‖`.
 
+use super::merit::{self, Merit};
 use super::stats::StepStats;
 use super::workspace::Workspace;
 use crate::assembly::Product;
@@ -30,11 +32,13 @@ pub struct NewtonSettings {
     pub line_search: bool,
     /// Most halvings of the step length in one line search.
     pub max_backtracks: usize,
+    /// What the line search decreases (see [`Merit`]).
+    pub merit: Merit,
 }
 
 impl Default for NewtonSettings {
     fn default() -> Self {
-        NewtonSettings { abs_tol: 1e-12, rel_tol: 1e-9, max_iterations: 25, line_search: true, max_backtracks: 12 }
+        NewtonSettings { abs_tol: 1e-12, rel_tol: 1e-9, max_iterations: 25, line_search: true, max_backtracks: 12, merit: Merit::Auto }
     }
 }
 
@@ -81,6 +85,19 @@ fn residual(
     }
     model.zero_fixed(r);
     norm(r)
+}
+
+/// `x·y`, in eight interleaved partial sums like [`norm`].
+fn dot(x: &[f64], y: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 8];
+    let (cx, cy) = (x.chunks_exact(8), y.chunks_exact(8));
+    let tail: f64 = cx.remainder().iter().zip(cy.remainder()).map(|(a, b)| a * b).sum();
+    for (a8, b8) in cx.zip(cy) {
+        for ((s, a), b) in acc.iter_mut().zip(a8).zip(b8) {
+            *s += a * b;
+        }
+    }
+    acc.iter().sum::<f64>() + tail
 }
 
 /// `‖x‖₂`, summed in eight interleaved partial sums: one running sum is a chain of dependent
@@ -188,6 +205,7 @@ pub fn solve_stage(
     }
 
     // Full Newton on r(v) with a backtracking line search.
+    let merit = settings.merit.resolve(model);
     let mut rnorm = residual(
         model,
         st,
@@ -236,25 +254,31 @@ pub fn solve_stage(
             linear_solve(ws, st, &mut stats, false)?;
         }
         stats.newton_iterations += 1;
-        rnorm = damped_update(model, ws, st, y_lin, settings, &mut stats, rnorm)?;
+        rnorm = damped_update(model, ws, st, y_lin, settings, merit, &mut stats, rnorm)?;
     }
 }
 
 /// Move `v` (in `ws.vn`) along the Newton correction `Δv` (in `ws.dx`) by a damping factor `α`,
-/// halved from 1 until Armijo's test `‖r(v + αΔv)‖ ≤ (1 − 10⁻⁴·α)·‖r(v)‖` holds (at most
+/// halved from 1 until the merit's test holds ([`merit::residual_decreases`], or
+/// [`merit::energy_decreases`] when `Δv` descends the incremental potential, `r·Δv < 0`; at most
 /// `max_backtracks` times, then the last trial is taken), and return `‖r‖` at the accepted
 /// point (whose residual and state stay in `ws.r`, `ws.e`, `ws.a`).
+#[allow(clippy::too_many_arguments)]
 fn damped_update(
     model: &Model,
     ws: &mut Workspace,
     st: &Stage,
     y_mass: &[f64],
     settings: &NewtonSettings,
+    merit: Merit,
     stats: &mut StepStats,
     rnorm: f64,
 ) -> Result<f64> {
     let mut alpha = 1.0;
     let mut backtracks = 0;
+    // ws.r still holds r(v): the potential's slope along Δv at α = 0
+    let slope0 = if merit == Merit::Energy { dot(&ws.r, &ws.dx) } else { 0.0 };
+    let energy = slope0 < 0.0;
     let trial = loop {
         for (vt, (&v, &dx)) in ws.vt.iter_mut().zip(ws.vn.iter().zip(&ws.dx)) {
             *vt = v + alpha * dx;
@@ -269,7 +293,11 @@ fn damped_update(
             &mut ws.r,
         );
         stats.force_evals += 1;
-        let sufficient = trial.is_finite() && trial <= (1.0 - 1e-4 * alpha) * rnorm;
+        let sufficient = if energy {
+            merit::energy_decreases(trial, dot(&ws.r, &ws.dx), slope0)
+        } else {
+            merit::residual_decreases(trial, rnorm, alpha)
+        };
         if sufficient || !settings.line_search || backtracks >= settings.max_backtracks {
             break trial;
         }
