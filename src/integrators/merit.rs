@@ -98,6 +98,21 @@ mod tests {
         assert!(matches!(Merit::parse("armijo"), Err(PbmError::UnknownName { kind: "Newton merit", .. })));
     }
 
+    /// `auto` keeps Armijo on `‖r‖` where the stability experiment runs (a damped chain, the cube
+    /// with friction: non-symmetric Jacobians) and takes the energy on the head and the undamped chain.
+    #[test]
+    fn auto_is_energy_only_for_symmetric_jacobians() {
+        let build = |name: &str, p: &[(&str, &str)]| {
+            let o: Vec<(String, String)> = p.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+            crate::models::build(name, &o).unwrap()
+        };
+        assert_eq!(Merit::Auto.resolve(&build("chain", &[("c", "0.5")])), Merit::Residual);
+        assert_eq!(Merit::Auto.resolve(&build("cube", &[])), Merit::Residual);
+        assert_eq!(Merit::Auto.resolve(&build("chain", &[])), Merit::Energy);
+        assert_eq!(Merit::Auto.resolve(&build("head", &[("guides", "3")])), Merit::Energy);
+        assert_eq!(Merit::Residual.resolve(&build("chain", &[])), Merit::Residual);
+    }
+
     /// On `φ(α) = ½·q·(α − α*)²` (`φ'(0) = −q·α*`) the test accepts exactly `α ≤ 2(1 − c₁)·α*`,
     /// Armijo's range on the function itself.
     #[test]
