@@ -11,7 +11,7 @@
 //! the incremental potential of optimisation-based time stepping, Gast et al., *Optimization
 //! Integrator for Large Time Steps*, TVCG 2015); a Rayleigh damping adds its dissipation
 //! potential. The energy test is Hager & Zhang's approximate Wolfe condition (SIAM J. Optim. 16,
-//! 2005, eq. 4.1): the trapezoid estimate `φ(α) − φ(0) ≈ α/2·(φ'(0) + φ'(α))`, exact for a
+//! 2005): the trapezoid estimate `φ(α) − φ(0) ≈ α/2·(φ'(0) + φ'(α))`, exact for a
 //! quadratic `φ`, put into Armijo's test. It needs only residuals, no potentials.
 //!
 //! Why it matters: on a stiff spring (a rod's stretch) a step along the linearised rotation
