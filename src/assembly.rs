@@ -50,6 +50,21 @@ struct Direct {
     same_yv: Vec<bool>,
     /// Whether the solver reads only the lower triangle (a symmetric solver).
     lower_only: bool,
+    /// Per force, [`dense_layout`] of its `∂F/∂y` entries.
+    dense: Vec<Option<(u32, u32)>>,
+}
+
+/// `(base, stride)` if the slots `s` of `n²` entries `k = c·n + r` (a dense column-major
+/// pattern) are all read and entry `(r, c)` lands at `base + c·stride + r`.
+fn dense_layout(s: &[u32]) -> Option<(u32, u32)> {
+    let n = s.len().isqrt();
+    if n == 0 || n * n != s.len() {
+        return None;
+    }
+    let base = s[0];
+    let stride = if n > 1 { s[n].checked_sub(base)? } else { 0 };
+    let fits = s.chunks_exact(n).enumerate().all(|(c, col)| col.iter().enumerate().all(|(r, &t)| t != NO_ENTRY && t as u64 == base as u64 + c as u64 * stride as u64 + r as u64));
+    fits.then_some((base, stride))
 }
 
 /// Where nine consecutive entries `k + 3c + r` (a 3×3 block, column-major) land in a solver's
@@ -131,6 +146,9 @@ pub struct SystemPart<'a> {
     scale_v: f64,
     /// `∂F/∂y` entry `k` and `∂F/∂ẏ` entry `k` land in the same slot.
     same_yv: bool,
+    /// `(base, stride)` if this force's `∂F/∂y` pattern is one dense column-major block stored
+    /// with consecutive rows (see [`SystemPart::dense_block`]).
+    dense: Option<(u32, u32)>,
     /// The right-hand-side product to add in the same pass, when the stage asks for one.
     pub product: Option<Product<'a>>,
     /// The solver reads only entries `(row, col)` with `row ≥ col`: a force whose blocks are
@@ -178,6 +196,41 @@ impl SystemPart<'_> {
     #[inline]
     pub fn add_v(&mut self, k: usize, values: &[f64], sign: f64) {
         add_entries(self.target, &self.slots_v[k..k + values.len()], sign * self.scale_v, values);
+    }
+}
+
+/// A force's dense `n × n` pattern block (entries `k = c·n + r`, column-major, the same for
+/// `∂F/∂y` and `∂F/∂ẏ`) as it lies in a solver's storage: entry `(r, c)` at
+/// `target[base + c·stride + r]` (see [`SystemPart::dense_block`]).
+pub struct DenseBlock<'b> {
+    pub target: &'b mut [f64],
+    pub base: usize,
+    pub stride: usize,
+    /// `−γ` and `−β`: `A += scale_y·∂F/∂y + scale_v·∂F/∂ẏ`.
+    pub scale_y: f64,
+    pub scale_v: f64,
+    pub product: Option<Product<'b>>,
+}
+
+impl SystemPart<'_> {
+    /// The solver's storage of this force's pattern when it is one dense `n × n` block stored
+    /// column by column with consecutive rows (a dense LU block: every entry read, entry `(r, c)`
+    /// at `base + c·stride + r`), and `∂F/∂ẏ` is either declared on the same entries
+    /// (`with_v`) or not at all; `None` otherwise (the force then takes the general path).
+    /// (The layout is found once per run, in `connect_direct`.)
+    pub fn dense_block(&mut self, n: usize, with_v: bool) -> Option<DenseBlock<'_>> {
+        let (base, stride) = self.dense?;
+        if self.slots_y.len() != n * n || (with_v && !self.same_yv) || (!with_v && !self.slots_v.is_empty()) {
+            return None;
+        }
+        Some(DenseBlock {
+            target: &mut *self.target,
+            base: base as usize,
+            stride: stride as usize,
+            scale_y: self.scale_y,
+            scale_v: self.scale_v,
+            product: self.product.as_mut().map(|p| p.reborrow()),
+        })
     }
 }
 
@@ -297,6 +350,7 @@ impl Assembly {
         let blocks_y = blocks(&entry_y, &mut self.force_ranges.iter().map(|(ry, _)| ry.clone()));
         let blocks_v = blocks(&entry_v, &mut self.force_ranges.iter().map(|(_, rv)| rv.clone()));
         let same_yv = self.force_ranges.iter().map(|(ry, rv)| entry_y[ry.clone()] == entry_v[rv.clone()]).collect();
+        let dense = self.force_ranges.iter().map(|(ry, _)| dense_layout(&entry_y[ry.clone()])).collect();
         let lower_only =
             (0..self.system.n).all(|j| (self.system.col_ptr[j]..self.system.col_ptr[j + 1]).all(|k| self.system.row_idx[k] >= j || slots[k] == NO_SLOT));
         let mut d = Direct {
@@ -309,6 +363,7 @@ impl Assembly {
             blocks_v,
             same_yv,
             lower_only,
+            dense,
         };
         for (src, map) in [&self.map_m, &self.map_v, &self.map_y].into_iter().enumerate() {
             for (k, &slot) in map.iter().enumerate() {
@@ -400,6 +455,7 @@ impl Assembly {
                 scale_y: -gamma,
                 scale_v: -beta,
                 same_yv: d.same_yv[i],
+                dense: d.dense[i],
                 product: product.as_mut().map(|p| p.reborrow()),
                 lower_only: d.lower_only,
             };
@@ -620,6 +676,67 @@ mod tests {
                     assert!((f[i] - f_ref[i]).abs() <= 1e-14 * fs, "{}: force dof {i}: {} vs {}", info.name, f[i], f_ref[i]);
                     assert!((p[i] - p_ref[i]).abs() <= 1e-14 * ps, "{}: product dof {i}: {} vs {}", info.name, p[i], p_ref[i]);
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn super_helix_strands_write_block_lu_storage_directly_with_the_triplet_sums() {
+        // Block LU stores each strand's block densely, so the strands' fields take the fast path
+        // (`Frames::system`: combined columns, O(N) product); it must give the triplet path's
+        // matrix, force and product. Curved, moving strands (κ ≈ 30/m, q̇ ≈ 3/m/s), with and
+        // without air drag, two strands so the offsets matter.
+        use crate::solvers::block_lu::BlockLu;
+        for damping in ["0", "0.4"] {
+            let p = [("kind", "super-helix"), ("elements", "5"), ("strands", "2"), ("damping", damping)];
+            let model = crate::models::build("strand", &p.map(|(k, v)| (k.to_string(), v.to_string()))).unwrap();
+            let n = model.ndof();
+            let y: Vec<f64> = (0..n).map(|i| [10.0, 0.0, 30.0][i % 3] + 5.0 * (i as f64 * 1.7).sin()).collect();
+            let v: Vec<f64> = (0..n).map(|i| 3.0 * (i as f64 * 0.3).cos()).collect();
+            let mut asm = Assembly::new(&model);
+            asm.eval_mass(&model, &y);
+            asm.eval_jacobians(&model, &y, &v, 0.0);
+            let mut lu = BlockLu::default();
+            lu.analyze(&asm.system).unwrap();
+            let slots = lu.direct_slots().unwrap().to_vec();
+            assert!(asm.connect_direct(&slots));
+            let xy: Vec<f64> = (0..n).map(|i| 1.0 - 0.03 * i as f64).collect();
+            let xv: Vec<f64> = (0..n).map(|i| (i as f64 * 0.9).sin()).collect();
+            let mut f_ref = vec![0.0; n];
+            model.force(&y, &v, 0.0, &mut f_ref);
+            // the product's terms: J_ad·x_d, whose absolute sums bound the round-off of any order
+            let mut p_ref = vec![0.0; n];
+            asm.add_jacobian_product(&model, 0.7, &xy, &xv, &mut p_ref);
+            let mut p_abs = vec![0.0; n];
+            let (ay, av): (Vec<f64>, Vec<f64>) = (xy.iter().map(|x| x.abs()).collect(), xv.iter().map(|x| x.abs()).collect());
+            let abs = |t: &Triplets| Triplets { pattern: t.pattern.clone(), values: t.values.iter().map(|x| x.abs()).collect() };
+            abs(&asm.dfdy).mul_vec_add(0.7, &ay, &mut p_abs);
+            abs(&asm.dfdv).mul_vec_add(0.7, &av, &mut p_abs);
+            for (alpha, beta, gamma) in [(1.0, 1e-3, 1e-6), (0.0, 0.01, 2.5e-3), (1.0, 0.0, 1e-4)] {
+                asm.assemble(alpha, beta, gamma);
+                // the fields' triplets poisoned: the fast path neither reads nor needs them
+                asm.dfdy.values.iter_mut().for_each(|x| *x = f64::NAN);
+                asm.dfdv.values.iter_mut().for_each(|x| *x = f64::NAN);
+                let target = lu.direct_values();
+                target.iter_mut().for_each(|x| *x = f64::NAN);
+                let (mut f, mut p) = (vec![f64::NAN; n], vec![0.0; n]);
+                let product = Product { s: 0.7, xy: &xy, xv: &xv, out: &mut p };
+                asm.assemble_fused(&model, (&y, &v, 0.0), Some(&mut f), (alpha, beta, gamma), Some(product), target);
+                // the same terms grouped otherwise (scales inside the dot products, the product
+                // by prefix sums): a few round-offs (1e-14) of the largest entry / term
+                let scale = asm.system.values.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                for (k, &t) in slots.iter().enumerate() {
+                    let (csc, fused) = (asm.system.values[k], target[t]);
+                    assert!((csc - fused).abs() <= 1e-14 * scale, "damping {damping}: slot {k}: {csc} vs {fused}");
+                }
+                let fs = f_ref.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                for i in 0..n {
+                    assert!((f[i] - f_ref[i]).abs() <= 1e-14 * fs, "damping {damping}: force dof {i}: {} vs {}", f[i], f_ref[i]);
+                    assert!((p[i] - p_ref[i]).abs() <= 1e-14 * p_abs[i], "damping {damping}: product dof {i}: {} vs {} (terms {:.2e})", p[i], p_ref[i], p_abs[i]);
+                }
+                // the strands' triplets are still poisoned: the fast path ran
+                assert!(asm.dfdy.values.iter().filter(|x| x.is_nan()).count() == 2 * 15 * 15);
+                asm.eval_jacobians(&model, &y, &v, 0.0);
             }
         }
     }

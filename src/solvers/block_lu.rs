@@ -87,15 +87,19 @@ impl BlockLu {
                 for x in &mut m[j * b + j + 1..(j + 1) * b] {
                     *x *= inv;
                 }
-                // trailing update A₂₂ −= l·uᵀ, column by column (contiguous rows)
+                // trailing update A₂₂ −= l·uᵀ, four columns per pass over the rows (each
+                // multiplier l_r loaded once for four columns: 4× fewer loop set-ups than
+                // column by column, which at 3N = 30 cost as much as the arithmetic)
                 let (left, right) = m.split_at_mut((j + 1) * b);
                 let l = &left[j * b + j + 1..(j + 1) * b];
-                for c in 0..b - j - 1 {
-                    let col = &mut right[c * b..(c + 1) * b];
-                    let u = col[j];
-                    if u != 0.0 {
-                        for (x, &li) in col[j + 1..].iter_mut().zip(l) {
-                            *x -= li * u;
+                let mut cols = right.chunks_exact_mut(b);
+                while let Some(c0) = cols.next() {
+                    match (cols.next(), cols.next(), cols.next()) {
+                        (Some(c1), Some(c2), Some(c3)) => update4(l, j, [c0, c1, c2, c3]),
+                        (c1, c2, _) => {
+                            for col in [Some(c0), c1, c2].into_iter().flatten() {
+                                update1(l, j, col);
+                            }
                         }
                     }
                 }
@@ -103,6 +107,39 @@ impl BlockLu {
         }
         self.factored = true;
         Ok(())
+    }
+}
+
+/// `col[j + 1 + r] −= l[r]·col[j]` (one column of the trailing update; nothing if `col[j] = 0`).
+#[inline(always)]
+fn update1(l: &[f64], j: usize, col: &mut [f64]) {
+    let u = col[j];
+    if u != 0.0 {
+        for (x, &li) in col[j + 1..].iter_mut().zip(l) {
+            *x -= li * u;
+        }
+    }
+}
+
+/// [`update1`] of four columns in one pass over the rows (the same operations on each entry).
+#[inline(always)]
+fn update4(l: &[f64], j: usize, [c0, c1, c2, c3]: [&mut [f64]; 4]) {
+    let u = [c0[j], c1[j], c2[j], c3[j]];
+    if u.iter().any(|&x| x == 0.0) {
+        // keep the skip of zero multipliers exactly as column by column
+        for col in [c0, c1, c2, c3] {
+            update1(l, j, col);
+        }
+        return;
+    }
+    let m = l.len();
+    let (x0, x1, x2, x3) = (&mut c0[j + 1..j + 1 + m], &mut c1[j + 1..j + 1 + m], &mut c2[j + 1..j + 1 + m], &mut c3[j + 1..j + 1 + m]);
+    for r in 0..m {
+        let li = l[r];
+        x0[r] -= li * u[0];
+        x1[r] -= li * u[1];
+        x2[r] -= li * u[2];
+        x3[r] -= li * u[3];
     }
 }
 

@@ -28,6 +28,7 @@ use super::field::{seed_tv, Tv};
 use super::kinematics::{identity, mat_mul, mat_vec, Geometry, Local, M3, QUAD};
 use super::local::{self, Partials};
 use super::mass::{mass_from_twists, TwistSums};
+use crate::assembly::DenseBlock;
 use crate::forces::rod_dual::V3;
 
 type V = [f64; 3];
@@ -199,6 +200,13 @@ struct After {
     y: [[f64; 3]; 3],
 }
 
+/// A column's factors outside its own element (see [`Frames::column`]).
+#[derive(Debug, Clone, Copy, Default)]
+struct Column {
+    up: [f64; 6],
+    down: [f64; DOWN],
+}
+
 /// Which products a field needs: `∂Q/∂q = H·hess + Σₖ dy[k]·Pᵏ`, `∂Q/∂q̇ = Σₖ dv[k]·Pᵏ`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Terms {
@@ -230,6 +238,8 @@ pub struct Frames {
     /// if `mass_ready`: [`Frames::mass_matrix`] then copies it instead of its own pass.
     mass: Vec<f64>,
     mass_ready: bool,
+    /// Per element, `Σ_d xy_d·up_y_d + xv_d·up_v_d` over its columns ([`Frames::system`]'s product; zero between calls).
+    ups: Vec<[f64; 6]>,
 }
 
 impl Frames {
@@ -249,6 +259,7 @@ impl Frames {
             rows_down: vec![[0.0; DOWN]; 3 * n],
             mass: vec![0.0; 9 * n * n],
             mass_ready: false,
+            ups: vec![[0.0; 6]; n],
         }
     }
 
@@ -426,87 +437,114 @@ impl Frames {
         }
     }
 
-    /// Overwrite `dfdy`, `dfdv` (column-major `3N × 3N`) with the field's Jacobians; `self.f` holds
-    /// the point forces at the state of the last [`Frames::update`].
-    pub fn jacobians(&mut self, terms: Terms, dfdy: &mut [f64], dfdv: &mut [f64]) {
-        let (ne, n) = (self.geom.elements, self.geom.ndof());
-        self.sums();
+    /// The per-dof rows of the products (see `rows_up`, `rows_down`), after [`Frames::sums`].
+    fn rows(&mut self) {
         for ((up, down), dof) in self.rows_up.iter_mut().zip(self.rows_down.iter_mut()).zip(&self.dofs) {
             *up = six(&dof.w[0], &dof.c[0]);
             let (l, g, t) = (&dof.l, &dof.g, &dof.t);
             *down = [l[0][0], l[0][1], l[0][2], l[1][0], l[1][1], l[1][2], l[2][0], l[2][1], l[2][2], g[0], g[1], g[2], t[0], t[1], t[2], 0.0];
         }
+    }
+
+    /// Column `d`'s factors of `hess·H + Σₖ coₖ·Pᵏ` outside its own element: the entry of a row
+    /// `a` upstream is `up·rows_up[a]`, of a row downstream `down·rows_down[a]` (see
+    /// [`Frames::jacobians`]).
+    fn column(&self, co: &[f64; 3], hess: f64, d: usize) -> Column {
+        let col = &self.dofs[d];
+        let comb = |x: &Jet| -> V { [co[0] * x[0][0] + co[1] * x[1][0] + co[2] * x[2][0], co[0] * x[0][1] + co[1] * x[1][1] + co[2] * x[2][1], co[0] * x[0][2] + co[1] * x[1][2] + co[2] * x[2][2]] };
+        // Rows a upstream of d's element: Σₖ coₖ·Pᵏ_ad = w_a·(Σₖ coₖ·U⁽ᵏ⁾_d) + c_a·(Σₖ coₖ·W⁽ᵏ⁾_d),
+        // with the Hessian's c_a·… w_a·T_d.
+        let up = six(&add(&scale(&col.t, hess), &comb(&col.u_all)), &comb(&col.w_all));
+        // Rows a downstream: Pᵏ_ad = Σ_{a'+b'=k} coef·w_d⁽ᵃ'⁾·L⁽ᵇ'⁾_a + c_d⁽ᵏ⁾·G_a, so
+        // Σₖ coₖ·Pᵏ = A₀·L⁽⁰⁾ + A₁·L⁽¹⁾ + A₂·L⁽²⁾ + C·G with per-column A_b, C; with the
+        // Hessian's `w_d·T_a`, one dot product with the row `(L⁽⁰⁾, L⁽¹⁾, L⁽²⁾, G, T)` of `a`.
+        let (w, c) = (&col.w, &col.c);
+        let mut a0 = [0.0; 3];
+        let mut a1 = [0.0; 3];
+        for k in 0..3 {
+            axpy(&mut a0, co[k], &w[k]);
+        }
+        axpy(&mut a1, co[1], &w[0]);
+        axpy(&mut a1, 2.0 * co[2], &w[1]);
+        let (a2, cc, t) = (scale(&w[0], co[2]), comb(c), scale(&w[0], hess));
+        let down = [a0[0], a0[1], a0[2], a1[0], a1[1], a1[2], a2[0], a2[1], a2[2], cc[0], cc[1], cc[2], t[0], t[1], t[2], 0.0];
+        Column { up, down }
+    }
+
+    /// The entries of row `a` and column `d` of the same element: `(P⁰, P¹, P²)_ad` and, if
+    /// `hess`, `H_ad`.
+    fn same_element(&self, hess: bool, a: usize, d: usize) -> ([f64; 3], f64) {
+        let (j, aa, b) = (d / 3, a % 3, d % 3);
+        let (row, col) = (&self.dofs[a], &self.dofs[d]);
+        let (w, c) = (&row.w[0], &row.c[0]);
+        let mut p = [0, 1, 2].map(|k| dot(w, &col.u_gt[k]) + dot(c, &col.w_gt[k]));
+        let (el, af) = (&self.elements[j], &self.after[j]);
+        let mut h = 0.0;
+        if hess {
+            let wd = &col.w[0];
+            let yw = rot(&af.y, wd);
+            let tr = af.y[0][0] + af.y[1][1] + af.y[2][2];
+            let z = [yw[0] - tr * wd[0], yw[1] - tr * wd[1], yw[2] - tr * wd[2]];
+            h = dot(&af.f, &el.ddp_end[aa][b]) + dot(&el.dw[aa][b], &af.s) + dot(w, &z);
+        }
+        let last = usize::from(j + 1 == self.geom.elements);
+        for (pt, f) in self.points.iter().zip(&self.f).skip(j * QUAD).take(QUAD + last) {
+            if hess {
+                h += dot(f, &pt.ddp[aa][b]);
+            }
+            for (k, pk) in p.iter_mut().enumerate() {
+                *pk += pt.mass * dot(&pt.g[aa][0], &pt.g[b][k]);
+            }
+        }
+        (p, h)
+    }
+
+    /// The mass matrix above the diagonal by symmetry (after the fill below it).
+    fn mirror_mass(&mut self) {
+        let n = self.geom.ndof();
+        for d in 0..n {
+            for a in d + 1..n {
+                self.mass[a * n + d] = self.mass[d * n + a];
+            }
+        }
+        self.mass_ready = true;
+    }
+
+    /// Overwrite `dfdy`, `dfdv` (column-major `3N × 3N`) with the field's Jacobians; `self.f` holds
+    /// the point forces at the state of the last [`Frames::update`].
+    pub fn jacobians(&mut self, terms: Terms, dfdy: &mut [f64], dfdv: &mut [f64]) {
+        let n = self.geom.ndof();
+        self.sums();
+        self.rows();
         let with_v = terms.dv.iter().any(|&c| c != 0.0);
         let hs = if terms.hess { 1.0 } else { 0.0 };
-        let comb = |co: &[f64; 3], x: &Jet| -> V { [0, 1, 2].map(|i| co[0] * x[0][i] + co[1] * x[1][i] + co[2] * x[2][i]) };
         for d in 0..n {
-            let (i, b) = (d / 3, d % 3);
-            let col = &self.dofs[d];
+            let i = d / 3;
             let (ry, rv) = (&mut dfdy[d * n..(d + 1) * n], if with_v { &mut dfdv[d * n..(d + 1) * n] } else { &mut [][..] });
-            // Rows a upstream of d's element: Σₖ coₖ·Pᵏ_ad = w_a·(Σₖ coₖ·U⁽ᵏ⁾_d) + c_a·(Σₖ coₖ·W⁽ᵏ⁾_d).
-            let (uy, wy, uv, wv) = (comb(&terms.dy, &col.u_all), comb(&terms.dy, &col.w_all), comb(&terms.dv, &col.u_all), comb(&terms.dv, &col.w_all));
-            let up_y = six(&add(&scale(&col.t, hs), &uy), &wy);
-            let up_v = six(&uv, &wv);
+            let cy = self.column(&terms.dy, hs, d);
+            let cv = if with_v { self.column(&terms.dv, 0.0, d) } else { Column::default() };
             for (a, row) in self.rows_up[..3 * i].iter().enumerate() {
-                ry[a] = dot_n(&up_y, row);
+                ry[a] = dot_n(&cy.up, row);
             }
             if with_v {
                 for (r, row) in rv[..3 * i].iter_mut().zip(&self.rows_up[..3 * i]) {
-                    *r = dot_n(&up_v, row);
+                    *r = dot_n(&cv.up, row);
                 }
             }
-            // Rows a downstream: Pᵏ_ad = Σ_{a'+b'=k} coef·w_d⁽ᵃ'⁾·L⁽ᵇ'⁾_a + c_d⁽ᵏ⁾·G_a, so
-            // Σₖ coₖ·Pᵏ = A₀·L⁽⁰⁾ + A₁·L⁽¹⁾ + A₂·L⁽²⁾ + C·G with per-column A_b, C; with the
-            // Hessian's `w_d·T_a`, one dot product with the row `(L⁽⁰⁾, L⁽¹⁾, L⁽²⁾, G, T)` of `a`.
-            let (w, c) = (&col.w, &col.c);
-            let lin = |co: &[f64; 3], t: &V| -> [f64; DOWN] {
-                let mut a0 = [0.0; 3];
-                let mut a1 = [0.0; 3];
-                for k in 0..3 {
-                    axpy(&mut a0, co[k], &w[k]);
-                }
-                axpy(&mut a1, co[1], &w[0]);
-                axpy(&mut a1, 2.0 * co[2], &w[1]);
-                let (a2, cc) = (scale(&w[0], co[2]), comb(co, c));
-                [a0[0], a0[1], a0[2], a1[0], a1[1], a1[2], a2[0], a2[1], a2[2], cc[0], cc[1], cc[2], t[0], t[1], t[2], 0.0]
-            };
-            let (ly, lv) = (lin(&terms.dy, &scale(&w[0], hs)), lin(&terms.dv, &[0.0; 3]));
             // and the mass matrix below the diagonal, P⁰_ad = w_d·L⁽⁰⁾_a + c_d·G_a
-            let (wd, cd) = (&w[0], &c[0]);
+            let (wd, cd) = (&self.dofs[d].w[0], &self.dofs[d].c[0]);
             let mcol = &mut self.mass[d * n..(d + 1) * n];
             for ((r, m), row) in ry[3 * i + 3..].iter_mut().zip(&mut mcol[3 * i + 3..]).zip(&self.rows_down[3 * i + 3..]) {
-                *r = dot_n(&ly, row);
+                *r = dot_n(&cy.down, row);
                 *m = wd[0] * row[0] + wd[1] * row[1] + wd[2] * row[2] + cd[0] * row[9] + cd[1] * row[10] + cd[2] * row[11];
             }
             if with_v {
                 for (r, row) in rv[3 * i + 3..].iter_mut().zip(&self.rows_down[3 * i + 3..]) {
-                    *r = dot_n(&lv, row);
+                    *r = dot_n(&cv.down, row);
                 }
             }
-            // The same element.
-            let j = i;
-            for a in 3 * j..3 * j + 3 {
-                let aa = a % 3;
-                let row = &self.dofs[a];
-                let (w, c) = (&row.w[0], &row.c[0]);
-                let mut p = [0, 1, 2].map(|k| dot(w, &col.u_gt[k]) + dot(c, &col.w_gt[k]));
-                let (el, af) = (&self.elements[j], &self.after[j]);
-                let mut h = 0.0;
-                if terms.hess {
-                    let wd = &col.w[0];
-                    let yw = rot(&af.y, wd);
-                    let tr = af.y[0][0] + af.y[1][1] + af.y[2][2];
-                    let z = [yw[0] - tr * wd[0], yw[1] - tr * wd[1], yw[2] - tr * wd[2]];
-                    h = dot(&af.f, &el.ddp_end[aa][b]) + dot(&el.dw[aa][b], &af.s) + dot(w, &z);
-                }
-                for (pt, f) in self.points.iter().zip(&self.f).skip(j * QUAD).take(QUAD + usize::from(j + 1 == ne)) {
-                    if terms.hess {
-                        h += dot(f, &pt.ddp[aa][b]);
-                    }
-                    for (k, pk) in p.iter_mut().enumerate() {
-                        *pk += pt.mass * dot(&pt.g[aa][0], &pt.g[b][k]);
-                    }
-                }
+            for a in 3 * i..3 * i + 3 {
+                let (p, h) = self.same_element(terms.hess, a, d);
                 ry[a] = hs * h + terms.dy[0] * p[0] + terms.dy[1] * p[1] + terms.dy[2] * p[2];
                 if with_v {
                     rv[a] = terms.dv[0] * p[0] + terms.dv[1] * p[1] + terms.dv[2] * p[2];
@@ -516,13 +554,91 @@ impl Frames {
                 }
             }
         }
-        // the mass matrix above the diagonal by symmetry
+        self.mirror_mass();
+    }
+
+    /// [`Frames::jacobians`] straight into the implicit system: `A += scale_y·∂F/∂y +
+    /// scale_v·∂F/∂ẏ` in the strand's dense block of a solver's storage, and the product
+    /// `out += s·(∂F/∂y·xy + ∂F/∂ẏ·xv)` (strand dofs at `offset` of the vectors) when asked for.
+    ///
+    /// **Why it is cheaper.** Outside a column's own element both Jacobians are one dot product
+    /// of a per-row vector with a per-column one (`rows_up[a]·up_d`, `rows_down[a]·down_d`), so
+    /// their combination in `A` is one dot product with the combined column
+    /// `scale_y·up_y + scale_v·up_v` (and so for `down`) instead of two, and `∂F/∂y`, `∂F/∂ẏ`
+    /// are never stored nor scattered. The product needs no entries either: for the rows
+    /// downstream of the columns of elements `< e`, `Σ_d (∂F/∂y)_ad·xy_d = rows_down[a]·Σ_d
+    /// xy_d·down_d` is a prefix sum over the columns, for the rows upstream a suffix sum of
+    /// `xy_d·up_d`; only the 3×3 blocks on the diagonal are multiplied entry by entry. The mass
+    /// matrix is left as [`Frames::jacobians`] leaves it. Same sums as the triplet path up to
+    /// round-off (tested).
+    pub fn system(&mut self, terms: Terms, offset: usize, block: DenseBlock<'_>) {
+        let (ne, n) = (self.geom.elements, self.geom.ndof());
+        self.sums();
+        self.rows();
+        let hs = if terms.hess { 1.0 } else { 0.0 };
+        let DenseBlock { target, base, stride, scale_y: sy, scale_v: sv, mut product } = block;
+        // a zero scale contributes nothing (as in the triplet path)
+        let mix = |y: f64, v: f64| (if sy == 0.0 { 0.0 } else { sy * y }) + (if sv == 0.0 { 0.0 } else { sv * v });
+        let (mut acc_down, mut acc_up) = ([0.0; DOWN], [0.0; 6]);
         for d in 0..n {
-            for a in d + 1..n {
-                self.mass[a * n + d] = self.mass[d * n + a];
+            let i = d / 3;
+            let cy = self.column(&terms.dy, hs, d);
+            let cv = self.column(&terms.dv, 0.0, d);
+            let up: [f64; 6] = std::array::from_fn(|k| mix(cy.up[k], cv.up[k]));
+            let down: [f64; DOWN] = std::array::from_fn(|k| mix(cy.down[k], cv.down[k]));
+            let at = base + d * stride;
+            let tcol = &mut target[at..at + n];
+            for (t, row) in tcol[..3 * i].iter_mut().zip(&self.rows_up[..3 * i]) {
+                *t += dot_n(&up, row);
+            }
+            let (wd, cd) = (&self.dofs[d].w[0], &self.dofs[d].c[0]);
+            let mcol = &mut self.mass[d * n..(d + 1) * n];
+            for ((t, m), row) in tcol[3 * i + 3..].iter_mut().zip(&mut mcol[3 * i + 3..]).zip(&self.rows_down[3 * i + 3..]) {
+                *t += dot_n(&down, row);
+                *m = wd[0] * row[0] + wd[1] * row[1] + wd[2] * row[2] + cd[0] * row[9] + cd[1] * row[10] + cd[2] * row[11];
+            }
+            if let Some(p) = product.as_mut() {
+                if d % 3 == 0 {
+                    // rows of element i: the columns of the elements before it are all summed
+                    for a in 3 * i..3 * i + 3 {
+                        p.out[offset + a] += p.s * dot_n(&acc_down, &self.rows_down[a]);
+                    }
+                }
+                let (xy, xv) = (p.xy[offset + d], p.xv[offset + d]);
+                for k in 0..DOWN {
+                    acc_down[k] += xy * cy.down[k] + xv * cv.down[k];
+                }
+                let ups = &mut self.ups[i];
+                for k in 0..6 {
+                    ups[k] += xy * cy.up[k] + xv * cv.up[k];
+                }
+            }
+            for a in 3 * i..3 * i + 3 {
+                let (p, h) = self.same_element(terms.hess, a, d);
+                let ry = hs * h + terms.dy[0] * p[0] + terms.dy[1] * p[1] + terms.dy[2] * p[2];
+                let rv = terms.dv[0] * p[0] + terms.dv[1] * p[1] + terms.dv[2] * p[2];
+                tcol[a] += mix(ry, rv);
+                if let Some(pr) = product.as_mut() {
+                    pr.out[offset + a] += pr.s * (ry * pr.xy[offset + d] + rv * pr.xv[offset + d]);
+                }
+                if a >= d {
+                    self.mass[d * n + a] = p[0];
+                }
             }
         }
-        self.mass_ready = true;
+        if let Some(p) = product.as_mut() {
+            // rows of element e: the columns of the elements after it (suffix sums)
+            for e in (0..ne).rev() {
+                for a in 3 * e..3 * e + 3 {
+                    p.out[offset + a] += p.s * dot_n(&acc_up, &self.rows_up[a]);
+                }
+                for k in 0..6 {
+                    acc_up[k] += self.ups[e][k];
+                }
+                self.ups[e] = [0.0; 6];
+            }
+        }
+        self.mirror_mass();
     }
 
     /// `M(q)` (column-major `3N × 3N`) from the last [`Frames::update`] (the product `P⁰`): the

@@ -26,6 +26,7 @@ use super::dual::Dual;
 use super::kinematics::{chain, for_each_point, tip, At, ChainBuf, Geometry, Local};
 use crate::forces::rod_dual::{Scalar, V3};
 use crate::forces::Force;
+use crate::assembly::SystemPart;
 use crate::sparse::TripletsRef;
 use std::sync::{Arc, Mutex};
 
@@ -309,6 +310,21 @@ impl Force for StrandFields {
         let terms = Self::fill(&self.kinds, &mut fr);
         fr.add_generalized(&mut f[o..o + n]);
         fr.jacobians(terms, dfdy, dfdv);
+    }
+
+    /// The fast path of the implicit step when the solver stores the strand's block densely
+    /// (block LU): [`Frames::system`] adds `A`'s part and the product without the triplets.
+    fn add_force_and_system(&self, y: &[f64], v: &[f64], _t: f64, f: Option<&mut [f64]>, part: &mut SystemPart<'_>) -> bool {
+        let (o, n) = (self.offset, self.geom.ndof());
+        let Some(block) = part.dense_block(n, self.has_dfdv()) else { return false };
+        let mut fr = self.frames.lock().unwrap_or_else(|e| e.into_inner());
+        fr.ensure(&y[o..o + n], &v[o..o + n]);
+        let terms = Self::fill(&self.kinds, &mut fr);
+        if let Some(f) = f {
+            fr.add_generalized(&mut f[o..o + n]);
+        }
+        fr.system(terms, o, block);
+        true
     }
 
     /// The dense column-major blocks times `xy`, `xv` (one pass per column).
