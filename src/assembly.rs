@@ -52,6 +52,34 @@ struct Direct {
     lower_only: bool,
     /// Per force, [`dense_layout`] of its `∂F/∂y` entries.
     dense: Vec<Option<(u32, u32)>>,
+    /// The mass entries `set[0]` then `add[0]` as runs `(k, t, len)`: entries `k .. k + len`
+    /// land in slots `t .. t + len` (a dense mass block column is one run).
+    mass_runs: Vec<(u32, u32, u32)>,
+}
+
+impl Direct {
+    /// `target[t] += α·mass[k]` for the mass entries, run by run (the same additions in the same
+    /// order as entry by entry; a run is one slice operation).
+    fn add_mass(&self, alpha: f64, mass: &[f64], target: &mut [f64]) {
+        for &(k, t, len) in &self.mass_runs {
+            let (k, t, len) = (k as usize, t as usize, len as usize);
+            for (x, &m) in target[t..t + len].iter_mut().zip(&mass[k..k + len]) {
+                *x += alpha * m;
+            }
+        }
+    }
+}
+
+/// The pairs `(k, t)` grouped into runs of consecutive `k` and `t`.
+fn runs(pairs: impl Iterator<Item = (u32, u32)>) -> Vec<(u32, u32, u32)> {
+    let mut out: Vec<(u32, u32, u32)> = Vec::new();
+    for (k, t) in pairs {
+        match out.last_mut() {
+            Some((k0, t0, len)) if *k0 as u64 + *len as u64 == k as u64 && *t0 as u64 + *len as u64 == t as u64 => *len += 1,
+            _ => out.push((k, t, 1)),
+        }
+    }
+    out
 }
 
 /// `(base, stride)` if the slots `s` of `n²` entries `k = c·n + r` (a dense column-major
@@ -364,6 +392,7 @@ impl Assembly {
             same_yv,
             lower_only,
             dense,
+            mass_runs: Vec::new(),
         };
         for (src, map) in [&self.map_m, &self.map_v, &self.map_y].into_iter().enumerate() {
             for (k, &slot) in map.iter().enumerate() {
@@ -381,6 +410,7 @@ impl Assembly {
                 d.fixed.push((slots[slot] as u32, diag));
             }
         }
+        d.mass_runs = runs(d.set[0].iter().chain(&d.add[0]).copied());
         self.direct = Some(d);
         true
     }
@@ -441,9 +471,7 @@ impl Assembly {
             f.iter_mut().for_each(|x| *x = 0.0);
         }
         if alpha != 0.0 {
-            for &(k, t) in d.set[0].iter().chain(&d.add[0]) {
-                target[t as usize] += alpha * self.mass.values[k as usize];
-            }
+            d.add_mass(alpha, &self.mass.values, target);
         }
         for (i, (force, (ry, rv))) in model.forces.iter().zip(&self.force_ranges).enumerate() {
             let mut part = SystemPart {
@@ -483,9 +511,7 @@ impl Assembly {
     /// columns stay identity). Does nothing unless connected.
     pub fn add_mass_direct(&self, alpha: f64, target: &mut [f64]) {
         let Some(d) = &self.direct else { return };
-        for &(k, t) in d.set[0].iter().chain(&d.add[0]) {
-            target[t as usize] += alpha * self.mass.values[k as usize];
-        }
+        d.add_mass(alpha, &self.mass.values, target);
         for &(t, diag) in &d.fixed {
             target[t as usize] = if diag { 1.0 } else { 0.0 };
         }

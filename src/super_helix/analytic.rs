@@ -35,6 +35,12 @@ type V = [f64; 3];
 /// A vector and its first two rates along `q̇`.
 type Jet = [V; 3];
 
+/// `[f(0), f(1), f(2)]` (written out: `[0, 1, 2].map(f)` is not always inlined in the hot loops).
+#[inline(always)]
+fn each3<T>(mut f: impl FnMut(usize) -> T) -> [T; 3] {
+    [f(0), f(1), f(2)]
+}
+
 fn cross(a: &V, b: &V) -> V {
     [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
@@ -81,7 +87,7 @@ fn scale(a: &V, s: f64) -> V {
 /// `A·x`, or `Aᵀ·x` if `transpose`.
 fn mat_t(a: &[[f64; 3]; 3], x: &V, transpose: bool) -> V {
     if transpose {
-        [0, 1, 2].map(|i| a[0][i] * x[0] + a[1][i] * x[1] + a[2][i] * x[2])
+        each3(|i| a[0][i] * x[0] + a[1][i] * x[1] + a[2][i] * x[2])
     } else {
         rot(a, x)
     }
@@ -129,6 +135,17 @@ impl Moments {
     }
 }
 
+/// `∂_a∂_bP` of the three components `p` (in the element's frame).
+fn local_second(p: &[Partials; 3]) -> [[V; 3]; 3] {
+    let mut out = [[[0.0; 3]; 3]; 3];
+    for (a, row) in out.iter_mut().enumerate() {
+        for (b, x) in row.iter_mut().enumerate() {
+            *x = [p[0].h[a][b], p[1].h[a][b], p[2].h[a][b]];
+        }
+    }
+    out
+}
+
 /// The rates of `R·p` from those of a matrix `R` and a vector `p`.
 fn apply(r: &[M3<f64>; 3], p: &Jet) -> Jet {
     let mut out = [rot(&r[0], &p[0]), add(&rot(&r[1], &p[0]), &rot(&r[0], &p[1])), rot(&r[0], &p[2])];
@@ -164,14 +181,16 @@ pub struct Point {
     pub x: Jet,
     /// `g_b = Rⱼ·∂_bP(u)` for the element's own coordinates, with rates.
     pub g: [Jet; 3],
-    /// `Rⱼ·∂_a∂_bP(u)` (values).
+    /// `∂_a∂_bP(u)` (values) in the element's frame `Rⱼ`: the Hessian sums take `(Rⱼᵀf)·∂_a∂_bP`,
+    /// one rotation per point instead of nine.
     pub ddp: [[V; 3]; 3],
 }
 
-/// Per element: `r_{j+1}`, `Rⱼ·∂_bω_a`, `Rⱼ·∂_a∂_bP(ℓ)` (values).
+/// Per element: `r_{j+1}`, `Rⱼ·∂_bω_a`, `Rⱼ·∂_a∂_bP(ℓ)` (values), and `Rⱼ`.
 #[derive(Debug, Clone, Copy, Default)]
 struct Element {
     r_end: V,
+    rot: M3<f64>,
     dw: [[V; 3]; 3],
     ddp_end: [[V; 3]; 3],
 }
@@ -223,8 +242,9 @@ pub struct Frames {
     elements: Vec<Element>,
     dofs: Vec<Dof>,
     after: Vec<After>,
-    /// The point forces `fₚ` (values).
+    /// The point forces `fₚ` (values), and `Rⱼᵀfₚ` in the frame of the point's element.
     pub f: Vec<V>,
+    f_local: Vec<V>,
     /// The `(q, q̇)` of the last [`Frames::update`] (bits), so fields sharing these frames
     /// at the same state skip the pass.
     key: Vec<u64>,
@@ -252,6 +272,7 @@ impl Frames {
             dofs: vec![Dof::default(); 3 * n],
             after: vec![After::default(); n],
             f: vec![[0.0; 3]; n * QUAD + 1],
+            f_local: vec![[0.0; 3]; n * QUAD + 1],
             key: vec![0; 6 * n],
             valid: false,
             twist_sums: TwistSums::new(geom),
@@ -332,25 +353,25 @@ impl Frames {
             for k in 0..QUAD {
                 let (u, mass) = geom.quadrature(k);
                 let mut pk = [[Partials::default(); 3]];
-                el.v_fn(u, &mut pk);
+                el.v_fn(u, &mut pk, 1);
                 let p = pk[0];
                 self.points[j * QUAD + k] = Point {
                     element: j,
                     mass,
                     x: add_jet(&r, &apply(&rm, &parts(&p))),
                     g: [apply(&rm, &grad(&p, 0)), apply(&rm, &grad(&p, 1)), apply(&rm, &grad(&p, 2))],
-                    ddp: second(&p),
+                    ddp: local_second(&p),
                 };
             }
             // ω_a = V(ℓ, e_a), and P(ℓ) = ω₀
             let mut omega = [[Partials::default(); 3]; 3];
-            el.v_fn(geom.ell, &mut omega);
+            el.v_fn(geom.ell, &mut omega, 1);
             let p_end = &omega[0];
             let o = add_jet(&r, &apply(&rm, &parts(p_end)));
             let dp_end = [apply(&rm, &grad(p_end, 0)), apply(&rm, &grad(p_end, 1)), apply(&rm, &grad(p_end, 2))];
             let ddp_end = second(p_end);
             if j + 1 == geom.elements {
-                self.points[geom.elements * QUAD] = Point { element: j, mass: 0.0, x: o, g: dp_end, ddp: ddp_end };
+                self.points[geom.elements * QUAD] = Point { element: j, mass: 0.0, x: o, g: dp_end, ddp: local_second(p_end) };
             }
             for a in 0..3 {
                 let w = apply(&rm, &parts(&omega[a]));
@@ -364,7 +385,7 @@ impl Frames {
                     dw[a][b] = rot(&rv, &[omega[a][0].g[b], omega[a][1].g[b], omega[a][2].g[b]]);
                 }
             }
-            self.elements[j] = Element { r_end: o[0], dw, ddp_end };
+            self.elements[j] = Element { r_end: o[0], rot: rv, dw, ddp_end };
             let e = el.rotation(geom.ell, &omega);
             let mm = |a: &M3<f64>, b: &M3<f64>| -> M3<f64> {
                 let mut out = [[0.0; 3]; 3];
@@ -415,14 +436,14 @@ impl Frames {
                     mass: geom.quadrature(k).1,
                     x: jet(&x),
                     g: [0, 1, 2].map(|b| jet(&mat_vec(&rm, &l.dp[k][b]))),
-                    ddp: second(&l2.dp[k]),
+                    ddp: [0, 1, 2].map(|a| [0, 1, 2].map(|b| l2.dp[k][a].0.map(|c| c.d[b]))),
                 };
             }
             let o = r.add(&mat_vec(&rm, &l.p_end));
             let ddp_end = second(&l2.dp_end);
             if j + 1 == geom.elements {
                 self.points[geom.elements * QUAD] =
-                    Point { element: j, mass: 0.0, x: jet(&o), g: [0, 1, 2].map(|b| jet(&mat_vec(&rm, &l.dp_end[b]))), ddp: ddp_end };
+                    Point { element: j, mass: 0.0, x: jet(&o), g: [0, 1, 2].map(|b| jet(&mat_vec(&rm, &l.dp_end[b]))), ddp: [0, 1, 2].map(|a| [0, 1, 2].map(|b| l2.dp_end[a].0.map(|c| c.d[b]))) };
             }
             for a in 0..3 {
                 let w = mat_vec(&rm, &l.omega[a]);
@@ -431,7 +452,7 @@ impl Frames {
                 self.dofs[3 * j + a].c = jet(&c);
             }
             let dw = [0, 1, 2].map(|a| [0, 1, 2].map(|b| rot(&rv, &l2.omega[a].0.map(|c| c.d[b]))));
-            self.elements[j] = Element { r_end: o.0.map(|c| c.v.v), dw, ddp_end };
+            self.elements[j] = Element { r_end: o.0.map(|c| c.v.v), rot: rv, dw, ddp_end };
             rm = mat_mul(&rm, &l.rot);
             r = o;
         }
@@ -471,29 +492,46 @@ impl Frames {
         Column { up, down }
     }
 
-    /// The entries of row `a` and column `d` of the same element: `(P⁰, P¹, P²)_ad` and, if
-    /// `hess`, `H_ad`.
-    fn same_element(&self, hess: bool, a: usize, d: usize) -> ([f64; 3], f64) {
-        let (j, aa, b) = (d / 3, a % 3, d % 3);
-        let (row, col) = (&self.dofs[a], &self.dofs[d]);
-        let (w, c) = (&row.w[0], &row.c[0]);
-        let mut p = [0, 1, 2].map(|k| dot(w, &col.u_gt[k]) + dot(c, &col.w_gt[k]));
-        let (el, af) = (&self.elements[j], &self.after[j]);
-        let mut h = 0.0;
-        if hess {
-            let wd = &col.w[0];
-            let yw = rot(&af.y, wd);
-            let tr = af.y[0][0] + af.y[1][1] + af.y[2][2];
-            let z = [yw[0] - tr * wd[0], yw[1] - tr * wd[1], yw[2] - tr * wd[2]];
-            h = dot(&af.f, &el.ddp_end[aa][b]) + dot(&el.dw[aa][b], &af.s) + dot(w, &z);
+    /// `Rⱼᵀfₚ` of every point (after the fields wrote `f`), for the Hessian sums.
+    fn local_forces(&mut self) {
+        for ((fl, f), pt) in self.f_local.iter_mut().zip(&self.f).zip(&self.points) {
+            *fl = mat_t(&self.elements[pt.element].rot, f, true);
+        }
+    }
+
+    /// The 3×3 block of element `j` on the diagonal, indexed `[aa][b]` for the row `a = 3j + aa`
+    /// and the column `d = 3j + b`: `(P⁰, P¹, P²)_ad` and, if `hess`, `H_ad`. All nine entries
+    /// in one pass over the element's points (after [`Frames::local_forces`]).
+    fn element_block(&self, hess: bool, j: usize) -> ([[[f64; 3]; 3]; 3], [[f64; 3]; 3]) {
+        let (el, af, dofs) = (&self.elements[j], &self.after[j], &self.dofs[3 * j..3 * j + 3]);
+        let mut p = [[[0.0; 3]; 3]; 3];
+        let mut h = [[0.0; 3]; 3];
+        for (aa, (pa, ha)) in p.iter_mut().zip(h.iter_mut()).enumerate() {
+            let (w, c) = (&dofs[aa].w[0], &dofs[aa].c[0]);
+            for (b, pab) in pa.iter_mut().enumerate() {
+                let col = &dofs[b];
+                *pab = each3(|k| dot(w, &col.u_gt[k]) + dot(c, &col.w_gt[k]));
+                if hess {
+                    let wd = &col.w[0];
+                    let yw = rot(&af.y, wd);
+                    let tr = af.y[0][0] + af.y[1][1] + af.y[2][2];
+                    let z = [yw[0] - tr * wd[0], yw[1] - tr * wd[1], yw[2] - tr * wd[2]];
+                    ha[b] = dot(&af.f, &el.ddp_end[aa][b]) + dot(&el.dw[aa][b], &af.s) + dot(w, &z);
+                }
+            }
         }
         let last = usize::from(j + 1 == self.geom.elements);
-        for (pt, f) in self.points.iter().zip(&self.f).skip(j * QUAD).take(QUAD + last) {
-            if hess {
-                h += dot(f, &pt.ddp[aa][b]);
-            }
-            for (k, pk) in p.iter_mut().enumerate() {
-                *pk += pt.mass * dot(&pt.g[aa][0], &pt.g[b][k]);
+        let range = j * QUAD..(j + 1) * QUAD + last;
+        for (pt, fl) in self.points[range.clone()].iter().zip(&self.f_local[range]) {
+            for aa in 0..3 {
+                for b in 0..3 {
+                    if hess {
+                        h[aa][b] += dot(fl, &pt.ddp[aa][b]);
+                    }
+                    for k in 0..3 {
+                        p[aa][b][k] += pt.mass * dot(&pt.g[aa][0], &pt.g[b][k]);
+                    }
+                }
             }
         }
         (p, h)
@@ -516,10 +554,15 @@ impl Frames {
         let n = self.geom.ndof();
         self.sums();
         self.rows();
+        self.local_forces();
         let with_v = terms.dv.iter().any(|&c| c != 0.0);
         let hs = if terms.hess { 1.0 } else { 0.0 };
+        let mut block = Default::default();
         for d in 0..n {
             let i = d / 3;
+            if d % 3 == 0 {
+                block = self.element_block(terms.hess, i);
+            }
             let (ry, rv) = (&mut dfdy[d * n..(d + 1) * n], if with_v { &mut dfdv[d * n..(d + 1) * n] } else { &mut [][..] });
             let cy = self.column(&terms.dy, hs, d);
             let cv = if with_v { self.column(&terms.dv, 0.0, d) } else { Column::default() };
@@ -544,7 +587,7 @@ impl Frames {
                 }
             }
             for a in 3 * i..3 * i + 3 {
-                let (p, h) = self.same_element(terms.hess, a, d);
+                let (p, h) = (block.0[a % 3][d % 3], block.1[a % 3][d % 3]);
                 ry[a] = hs * h + terms.dy[0] * p[0] + terms.dy[1] * p[1] + terms.dy[2] * p[2];
                 if with_v {
                     rv[a] = terms.dv[0] * p[0] + terms.dv[1] * p[1] + terms.dv[2] * p[2];
@@ -575,13 +618,18 @@ impl Frames {
         let (ne, n) = (self.geom.elements, self.geom.ndof());
         self.sums();
         self.rows();
+        self.local_forces();
         let hs = if terms.hess { 1.0 } else { 0.0 };
         let DenseBlock { target, base, stride, scale_y: sy, scale_v: sv, mut product } = block;
         // a zero scale contributes nothing (as in the triplet path)
         let mix = |y: f64, v: f64| (if sy == 0.0 { 0.0 } else { sy * y }) + (if sv == 0.0 { 0.0 } else { sv * v });
         let (mut acc_down, mut acc_up) = ([0.0; DOWN], [0.0; 6]);
+        let mut eblock = Default::default();
         for d in 0..n {
             let i = d / 3;
+            if d % 3 == 0 {
+                eblock = self.element_block(terms.hess, i);
+            }
             let cy = self.column(&terms.dy, hs, d);
             let cv = self.column(&terms.dv, 0.0, d);
             let up: [f64; 6] = std::array::from_fn(|k| mix(cy.up[k], cv.up[k]));
@@ -614,7 +662,7 @@ impl Frames {
                 }
             }
             for a in 3 * i..3 * i + 3 {
-                let (p, h) = self.same_element(terms.hess, a, d);
+                let (p, h) = (eblock.0[a % 3][d % 3], eblock.1[a % 3][d % 3]);
                 let ry = hs * h + terms.dy[0] * p[0] + terms.dy[1] * p[1] + terms.dy[2] * p[2];
                 let rv = terms.dv[0] * p[0] + terms.dv[1] * p[1] + terms.dv[2] * p[2];
                 tcol[a] += mix(ry, rv);
@@ -698,7 +746,7 @@ impl Frames {
                 let mut g = rigid(0);
                 let (w_gt, u_gt) = ([g, rigid(1), rigid(2)], [moment(0), moment(1), moment(2)]);
                 // Σ m·x⁽ᵏ⁾ × (w × x + c) = w·S_k − T_k·w + X⁽ᵏ⁾ × c
-                let mut l = [0, 1, 2].map(|k| add(&sub(&scale(&w[0], mo.s[k]), &mat_t(&mo.t[k], &w[0], false)), &cross(&mo.x[k], &c[0])));
+                let mut l = each3(|k| add(&sub(&scale(&w[0], mo.s[k]), &mat_t(&mo.t[k], &w[0], false)), &cross(&mo.x[k], &c[0])));
                 // the element's own points
                 let (mut w_own, mut u_own) = ([[0.0; 3]; 3], [[0.0; 3]; 3]);
                 for (pt, f) in self.points[j * QUAD..end].iter().zip(&self.f[j * QUAD..end]) {
@@ -720,14 +768,14 @@ impl Frames {
                 dof.l = l;
                 dof.w_gt = w_gt;
                 dof.u_gt = u_gt;
-                dof.w_all = [0, 1, 2].map(|k| add(&w_gt[k], &w_own[k]));
-                dof.u_all = [0, 1, 2].map(|k| add(&u_gt[k], &u_own[k]));
+                dof.w_all = each3(|k| add(&w_gt[k], &w_own[k]));
+                dof.u_all = each3(|k| add(&u_gt[k], &u_own[k]));
             }
             // the same-element Hessian's suffix sums (y = x − r_{j+1})
             let r = self.elements[j].r_end;
             let rf = cross(&r, &mo.f);
             let s = sub(&mo.xf, &rf);
-            let y = [0, 1, 2].map(|p| [0, 1, 2].map(|q| mo.xft[p][q] - r[p] * mo.f[q]));
+            let y = each3(|p| each3(|q| mo.xft[p][q] - r[p] * mo.f[q]));
             self.after[j] = After { f: mo.f, s, y };
             for (pt, f) in self.points[j * QUAD..end].iter().zip(&self.f[j * QUAD..end]) {
                 mo.add(pt, f);

@@ -124,8 +124,9 @@ pub fn helix_values(x: f64, out: &mut [f64]) {
         for m in top..=n {
             // Horner from the highest term.
             let mut acc = 0.0;
-            for k in (0..terms).rev() {
-                acc = inv_factorial(2 * k + m) - x * acc;
+            // 1/(2k + m)! for k = terms − 1 down to 0
+            for &c in INV_FACTORIAL[m..=m + 2 * (terms - 1)].iter().rev().step_by(2) {
+                acc = c - x * acc;
             }
             out[m - 1] = acc;
         }

@@ -94,6 +94,17 @@ impl Partials {
         out
     }
 
+    /// [`Partials::mul`] of the value, gradient and rates only (`v`, `g`, `t`, `tt`; the rest
+    /// zero): what the angular derivatives `ω₁`, `ω₂` of an element are needed to.
+    pub fn mul_first(&self, o: &Partials) -> Partials {
+        let (x, y) = (self, o);
+        let mut out = Partials { v: x.v * y.v, t: x.t * y.v + x.v * y.t, tt: x.tt * y.v + 2.0 * x.t * y.t + x.v * y.tt, ..Partials::default() };
+        for b in 0..3 {
+            out.g[b] = x.g[b] * y.v + x.v * y.g[b];
+        }
+        out
+    }
+
     /// `out += s·self·q_m` for the coordinate `q_m` moving at `v_m` (Leibniz with its partials
     /// `∂_b q_m = δ_bm`, `D_v q_m = v_m`, the rest zero): `∂_a∂_b(C·q_m) = C_ab·q_m + C_a·δ_bm +
     /// C_b·δ_am`, `∂_b D_v²(C·q_m) = C_ttb·q_m + C_tt·δ_bm + 2C_tb·v_m`, and so on.
@@ -116,6 +127,19 @@ impl Partials {
         out.g[m] += s * self.v;
         out.gt[m] += s * self.t;
         out.gtt[m] += s * self.tt;
+    }
+
+    /// [`Partials::add_times_coordinate`] of `v`, `g`, `t`, `tt` only (see [`Partials::mul_first`]).
+    #[inline]
+    pub fn add_times_coordinate_first(&self, s: f64, qm: f64, vm: f64, m: usize, out: &mut Partials) {
+        let (sq, sv) = (s * qm, s * vm);
+        out.v += sq * self.v;
+        out.t += sq * self.t + sv * self.v;
+        out.tt += sq * self.tt + 2.0 * sv * self.t;
+        for b in 0..3 {
+            out.g[b] += sq * self.g[b];
+        }
+        out.g[m] += s * self.v;
     }
 }
 
@@ -155,7 +179,7 @@ pub fn helix_derivatives(x: f64) -> [[f64; 4]; 3] {
             d[k][m - 1] = 0.5 * (m as f64 * d[k - 1][m + 1] - d[k - 1][m]);
         }
     }
-    [0, 1, 2].map(|m| [d[0][m], d[1][m], d[2][m], d[3][m]])
+    [[d[0][0], d[1][0], d[2][0], d[3][0]], [d[0][1], d[1][1], d[2][1], d[3][1]], [d[0][2], d[1][2], d[2][2], d[3][2]]]
 }
 
 /// One element `q` moving at `v`: the coordinates, `s = |q|²`, and what `V` needs of them.
@@ -166,7 +190,7 @@ pub struct Element {
 
 impl Element {
     pub fn new(q: &V, v: &V) -> Element {
-        Element { q: [0, 1, 2].map(|b| Partials::coordinate(q[b], b, v[b])), s: Partials::norm2(q, v) }
+        Element { q: [Partials::coordinate(q[0], 0, v[0]), Partials::coordinate(q[1], 1, v[1]), Partials::coordinate(q[2], 2, v[2])], s: Partials::norm2(q, v) }
     }
 
     /// `u²·f₂(u²s)` and `u³·f₃(u²s)` as functions of `q`.
@@ -183,20 +207,32 @@ impl Element {
     /// `V(u, e_a)` for `a = 0 .. A` (same `u`, one evaluation of the helix functions), into `out`:
     /// per component `D·Q_ia ± C·q_m + u·δ_ia` with the quadratic `Q_ia = q_i·q_a − s·δ_ia` built
     /// directly ([`quadratic`]) and the products by a coordinate in closed form
-    /// ([`Partials::add_times_coordinate`]), so one general product per component.
-    pub fn v_fn(&self, u: f64, out: &mut [[Partials; 3]]) {
+    /// ([`Partials::add_times_coordinate`]), so one general product per component. The
+    /// directions `a ≥ full` get their value, gradient and rates only ([`Partials::mul_first`]:
+    /// the frames need no more of `ω₁`, `ω₂`).
+    pub fn v_fn(&self, u: f64, out: &mut [[Partials; 3]], full: usize) {
         let (c2, c3) = self.coefficients(u);
         let (q, v) = (self.q.map(|c| c.v), self.q.map(|c| c.t));
         for (a, va) in out.iter_mut().enumerate() {
             // (q × e_a)_i = q_j·δ_ka − q_k·δ_ja (i, j, k cyclic)
             for (i, o) in va.iter_mut().enumerate() {
                 let (j, k) = ((i + 1) % 3, (i + 2) % 3);
-                *o = c3.mul(&quadratic(&q, &v, i, a));
-                if k == a {
-                    c2.add_times_coordinate(1.0, q[j], v[j], j, o);
-                }
-                if j == a {
-                    c2.add_times_coordinate(-1.0, q[k], v[k], k, o);
+                if a < full {
+                    *o = c3.mul(&quadratic(&q, &v, i, a));
+                    if k == a {
+                        c2.add_times_coordinate(1.0, q[j], v[j], j, o);
+                    }
+                    if j == a {
+                        c2.add_times_coordinate(-1.0, q[k], v[k], k, o);
+                    }
+                } else {
+                    *o = c3.mul_first(&quadratic(&q, &v, i, a));
+                    if k == a {
+                        c2.add_times_coordinate_first(1.0, q[j], v[j], j, o);
+                    }
+                    if j == a {
+                        c2.add_times_coordinate_first(-1.0, q[k], v[k], k, o);
+                    }
                 }
                 if i == a {
                     o.v += u;
