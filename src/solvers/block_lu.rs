@@ -95,7 +95,7 @@ impl BlockLu {
                 let mut cols = right.chunks_exact_mut(b);
                 while let Some(c0) = cols.next() {
                     match (cols.next(), cols.next(), cols.next()) {
-                        (Some(c1), Some(c2), Some(c3)) => update4(l, j, [c0, c1, c2, c3]),
+                        (Some(c1), Some(c2), Some(c3)) => update4(l, j, c0, c1, c2, c3),
                         (c1, c2, _) => {
                             for col in [Some(c0), c1, c2].into_iter().flatten() {
                                 update1(l, j, col);
@@ -122,8 +122,10 @@ fn update1(l: &[f64], j: usize, col: &mut [f64]) {
 }
 
 /// [`update1`] of four columns in one pass over the rows (the same operations on each entry).
-#[inline(always)]
-fn update4(l: &[f64], j: usize, [c0, c1, c2, c3]: [&mut [f64]; 4]) {
+/// (Not inlined: as separate `&mut` arguments the columns are known not to overlap, so the
+/// compiler vectorises the pass over the rows.)
+#[inline(never)]
+fn update4(l: &[f64], j: usize, c0: &mut [f64], c1: &mut [f64], c2: &mut [f64], c3: &mut [f64]) {
     let u = [c0[j], c1[j], c2[j], c3[j]];
     if u.iter().any(|&x| x == 0.0) {
         // keep the skip of zero multipliers exactly as column by column
