@@ -725,7 +725,7 @@ impl Frames {
                 let dof = &mut self.dofs[3 * j + b];
                 let (w, c) = (dof.w, dof.c);
                 // downstream of element j
-                let mut t = add(&sub(&mat_t(&mo.xft, &w[0], false), &scale(&w[0], mo.xdf)), &cross(&c[0], &mo.f));
+                let t = add(&sub(&mat_t(&mo.xft, &w[0], false), &scale(&w[0], mo.xdf)), &cross(&c[0], &mo.f));
                 let rigid = |k: usize| -> V {
                     // Σ m·D^k(w × x + c) over the suffix
                     let mut out = scale(&c[k], mo.m);
@@ -743,33 +743,43 @@ impl Frames {
                     }
                     out
                 };
-                let mut g = rigid(0);
-                let (w_gt, u_gt) = ([g, rigid(1), rigid(2)], [moment(0), moment(1), moment(2)]);
+                let g = rigid(0);
                 // Σ m·x⁽ᵏ⁾ × (w × x + c) = w·S_k − T_k·w + X⁽ᵏ⁾ × c
-                let mut l = each3(|k| add(&sub(&scale(&w[0], mo.s[k]), &mat_t(&mo.t[k], &w[0], false)), &cross(&mo.x[k], &c[0])));
-                // the element's own points
-                let (mut w_own, mut u_own) = ([[0.0; 3]; 3], [[0.0; 3]; 3]);
-                for (pt, f) in self.points[j * QUAD..end].iter().zip(&self.f[j * QUAD..end]) {
+                let l = each3(|k| add(&sub(&scale(&w[0], mo.s[k]), &mat_t(&mo.t[k], &w[0], false)), &cross(&mo.x[k], &c[0])));
+                dof.t = t;
+                dof.g = g;
+                dof.l = l;
+                dof.w_gt = [g, rigid(1), rigid(2)];
+                dof.u_gt = [moment(0), moment(1), moment(2)];
+            }
+            // the element's own points, added to the three dofs' sums point by point (each
+            // point's x and f read once for the three)
+            let (mut w_own, mut u_own) = ([[[0.0; 3]; 3]; 3], [[[0.0; 3]; 3]; 3]);
+            let dofs = &mut self.dofs[3 * j..3 * j + 3];
+            for (pt, f) in self.points[j * QUAD..end].iter().zip(&self.f[j * QUAD..end]) {
+                for (b, dof) in dofs.iter_mut().enumerate() {
                     let jd = &pt.g[b];
-                    t = add(&t, &cross(&jd[0], f));
+                    dof.t = add(&dof.t, &cross(&jd[0], f));
                     if pt.mass == 0.0 {
                         continue;
                     }
                     let m = pt.mass;
-                    axpy(&mut g, m, &jd[0]);
-                    for k in 0..3 {
-                        axpy(&mut l[k], m, &cross(&pt.x[k], &jd[0]));
-                        axpy(&mut w_own[k], m, &jd[k]);
-                        axpy(&mut u_own[k], m, &cross(&pt.x[0], &jd[k]));
+                    axpy(&mut dof.g, m, &jd[0]);
+                    // (x⁽⁰⁾ × J⁽⁰⁾ serves both L⁽⁰⁾ and the own moment U⁽⁰⁾)
+                    let x0j0 = cross(&pt.x[0], &jd[0]);
+                    axpy(&mut dof.l[0], m, &x0j0);
+                    axpy(&mut w_own[b][0], m, &jd[0]);
+                    axpy(&mut u_own[b][0], m, &x0j0);
+                    for k in 1..3 {
+                        axpy(&mut dof.l[k], m, &cross(&pt.x[k], &jd[0]));
+                        axpy(&mut w_own[b][k], m, &jd[k]);
+                        axpy(&mut u_own[b][k], m, &cross(&pt.x[0], &jd[k]));
                     }
                 }
-                dof.t = t;
-                dof.g = g;
-                dof.l = l;
-                dof.w_gt = w_gt;
-                dof.u_gt = u_gt;
-                dof.w_all = each3(|k| add(&w_gt[k], &w_own[k]));
-                dof.u_all = each3(|k| add(&u_gt[k], &u_own[k]));
+            }
+            for (b, dof) in dofs.iter_mut().enumerate() {
+                dof.w_all = each3(|k| add(&dof.w_gt[k], &w_own[b][k]));
+                dof.u_all = each3(|k| add(&dof.u_gt[k], &u_own[b][k]));
             }
             // the same-element Hessian's suffix sums (y = x − r_{j+1})
             let r = self.elements[j].r_end;

@@ -146,6 +146,7 @@ impl Partials {
 /// `Q_ia = q_i·q_a − s·δ_ia` (`s = |q|²`) with its partials, for `q` moving at `v`: degree 2,
 /// so `∂_b Q = δ_bi·q_a + q_i·δ_ba − 2q_b·δ_ia`, `∂_b∂_c Q = δ_bi·δ_ca + δ_ci·δ_ba − 2δ_bc·δ_ia`,
 /// `D_v Q = v_i·q_a + q_i·v_a − 2q·v·δ_ia`, `D_v² Q = 2v_i·v_a − 2v·v·δ_ia`, `∂_b D_v² Q = 0`.
+#[inline]
 pub fn quadratic(q: &V, v: &V, i: usize, a: usize) -> Partials {
     let mut p = Partials { v: q[i] * q[a], t: v[i] * q[a] + q[i] * v[a], tt: 2.0 * v[i] * v[a], ..Partials::default() };
     p.g[i] += q[a];
@@ -186,11 +187,19 @@ pub fn helix_derivatives(x: f64) -> [[f64; 4]; 3] {
 pub struct Element {
     pub q: [Partials; 3],
     pub s: Partials,
+    /// `quad[a][i]` = [`quadratic`]`(q, v, i, a)`: independent of `u`, so built once per element
+    /// for all its quadrature points.
+    quad: [[Partials; 3]; 3],
 }
 
 impl Element {
     pub fn new(q: &V, v: &V) -> Element {
-        Element { q: [Partials::coordinate(q[0], 0, v[0]), Partials::coordinate(q[1], 1, v[1]), Partials::coordinate(q[2], 2, v[2])], s: Partials::norm2(q, v) }
+        let quad = [
+            [quadratic(q, v, 0, 0), quadratic(q, v, 1, 0), quadratic(q, v, 2, 0)],
+            [quadratic(q, v, 0, 1), quadratic(q, v, 1, 1), quadratic(q, v, 2, 1)],
+            [quadratic(q, v, 0, 2), quadratic(q, v, 1, 2), quadratic(q, v, 2, 2)],
+        ];
+        Element { q: [Partials::coordinate(q[0], 0, v[0]), Partials::coordinate(q[1], 1, v[1]), Partials::coordinate(q[2], 2, v[2])], s: Partials::norm2(q, v), quad }
     }
 
     /// `u²·f₂(u²s)` and `u³·f₃(u²s)` as functions of `q`.
@@ -206,7 +215,7 @@ impl Element {
 
     /// `V(u, e_a)` for `a = 0 .. A` (same `u`, one evaluation of the helix functions), into `out`:
     /// per component `D·Q_ia ± C·q_m + u·δ_ia` with the quadratic `Q_ia = q_i·q_a − s·δ_ia` built
-    /// directly ([`quadratic`]) and the products by a coordinate in closed form
+    /// directly ([`quadratic`], once per element) and the products by a coordinate in closed form
     /// ([`Partials::add_times_coordinate`]), so one general product per component. The
     /// directions `a ≥ full` get their value, gradient and rates only ([`Partials::mul_first`]:
     /// the frames need no more of `ω₁`, `ω₂`).
@@ -218,7 +227,7 @@ impl Element {
             for (i, o) in va.iter_mut().enumerate() {
                 let (j, k) = ((i + 1) % 3, (i + 2) % 3);
                 if a < full {
-                    *o = c3.mul(&quadratic(&q, &v, i, a));
+                    *o = c3.mul(&self.quad[a][i]);
                     if k == a {
                         c2.add_times_coordinate(1.0, q[j], v[j], j, o);
                     }
@@ -226,7 +235,7 @@ impl Element {
                         c2.add_times_coordinate(-1.0, q[k], v[k], k, o);
                     }
                 } else {
-                    *o = c3.mul_first(&quadratic(&q, &v, i, a));
+                    *o = c3.mul_first(&self.quad[a][i]);
                     if k == a {
                         c2.add_times_coordinate_first(1.0, q[j], v[j], j, o);
                     }
