@@ -66,21 +66,15 @@ impl BlockLu {
             let piv = &mut self.pivots[s..s + b];
             for j in 0..b {
                 // pivot: the largest |entry| of column j at or below the diagonal
-                let col = &m[j * b..(j + 1) * b];
-                let mut p = j;
-                for i in j + 1..b {
-                    if col[i].abs() > col[p].abs() {
-                        p = i;
-                    }
-                }
-                let pivot = col[p];
+                // (the first of equal magnitudes, as a scan with `>`)
+                let (p, pivot) = m[j * b + j..(j + 1) * b].iter().enumerate().fold((j, 0.0f64), |(p, best), (i, &x)| if i == 0 || x.abs() > best.abs() { (j + i, x) } else { (p, best) });
                 if pivot == 0.0 || !pivot.is_finite() {
                     return Err(PbmError::LinearSolveFailed { solver: NAME, reason: format!("matrix is singular (pivot {} is {pivot})", s + j) });
                 }
                 piv[j] = p;
                 if p != j {
-                    for c in 0..b {
-                        m.swap(c * b + j, c * b + p);
+                    for col in m.chunks_exact_mut(b) {
+                        col.swap(j, p);
                     }
                 }
                 let inv = 1.0 / pivot;
@@ -96,11 +90,12 @@ impl BlockLu {
                 while let Some(c0) = cols.next() {
                     match (cols.next(), cols.next(), cols.next()) {
                         (Some(c1), Some(c2), Some(c3)) => update4(l, j, c0, c1, c2, c3),
-                        (c1, c2, _) => {
-                            for col in [Some(c0), c1, c2].into_iter().flatten() {
-                                update1(l, j, col);
-                            }
+                        (Some(c1), Some(c2), None) => {
+                            update2(l, j, c0, c1);
+                            update1(l, j, c2);
                         }
+                        (Some(c1), None, _) => update2(l, j, c0, c1),
+                        _ => update1(l, j, c0),
                     }
                 }
             }
@@ -111,13 +106,31 @@ impl BlockLu {
 }
 
 /// `col[j + 1 + r] −= l[r]·col[j]` (one column of the trailing update; nothing if `col[j] = 0`).
-#[inline(always)]
+#[inline(never)]
 fn update1(l: &[f64], j: usize, col: &mut [f64]) {
     let u = col[j];
     if u != 0.0 {
         for (x, &li) in col[j + 1..].iter_mut().zip(l) {
             *x -= li * u;
         }
+    }
+}
+
+/// [`update1`] of two columns in one pass over the rows (see [`update4`]).
+#[inline(never)]
+fn update2(l: &[f64], j: usize, c0: &mut [f64], c1: &mut [f64]) {
+    let u = [c0[j], c1[j]];
+    if u.iter().any(|&x| x == 0.0) {
+        update1(l, j, c0);
+        update1(l, j, c1);
+        return;
+    }
+    let m = l.len();
+    let (x0, x1) = (&mut c0[j + 1..j + 1 + m], &mut c1[j + 1..j + 1 + m]);
+    for r in 0..m {
+        let li = l[r];
+        x0[r] -= li * u[0];
+        x1[r] -= li * u[1];
     }
 }
 
