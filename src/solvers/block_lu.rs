@@ -64,40 +64,38 @@ impl BlockLu {
             let (s, b) = (self.starts[k], self.starts[k + 1] - self.starts[k]);
             let m = &mut self.values[self.offsets[k]..self.offsets[k] + b * b];
             let piv = &mut self.pivots[s..s + b];
-            for j in 0..b {
-                // pivot: the largest |entry| of column j at or below the diagonal
-                // (the first of equal magnitudes, as a scan with `>`)
-                let (p, pivot) = m[j * b + j..(j + 1) * b].iter().enumerate().fold((j, 0.0f64), |(p, best), (i, &x)| if i == 0 || x.abs() > best.abs() { (j + i, x) } else { (p, best) });
-                if pivot == 0.0 || !pivot.is_finite() {
-                    return Err(PbmError::LinearSolveFailed { solver: NAME, reason: format!("matrix is singular (pivot {} is {pivot})", s + j) });
+            // Two elimination steps per pass over the trailing columns (a rank-2 update): step
+            // j + 1 needs only column j + 1 updated by step j first, and the row exchange of
+            // step j + 1 commutes with step j's pending update of the other columns (it permutes
+            // their rows and the multipliers alike). Each entry then sees the same operations in
+            // the same order as one step at a time, `(x − l₀·u₀) − l₁·u₁`, with one load and
+            // store instead of two.
+            let mut j = 0;
+            while j < b {
+                pivot_and_scale(m, b, j, s, piv)?;
+                if j + 1 == b {
+                    break;
                 }
-                piv[j] = p;
-                if p != j {
-                    for col in m.chunks_exact_mut(b) {
-                        col.swap(j, p);
-                    }
+                {
+                    let (left, right) = m.split_at_mut((j + 1) * b);
+                    update1(&left[j * b + j + 1..(j + 1) * b], j, &mut right[..b]);
                 }
-                let inv = 1.0 / pivot;
-                for x in &mut m[j * b + j + 1..(j + 1) * b] {
-                    *x *= inv;
-                }
-                // trailing update A₂₂ −= l·uᵀ, four columns per pass over the rows (each
-                // multiplier l_r loaded once for four columns: 4× fewer loop set-ups than
-                // column by column, which at 3N = 30 cost as much as the arithmetic)
-                let (left, right) = m.split_at_mut((j + 1) * b);
-                let l = &left[j * b + j + 1..(j + 1) * b];
+                pivot_and_scale(m, b, j + 1, s, piv)?;
+                let (left, right) = m.split_at_mut((j + 2) * b);
+                let l10 = left[j * b + j + 1];
+                let (l0, l1) = (&left[j * b + j + 2..(j + 1) * b], &left[(j + 1) * b + j + 2..(j + 2) * b]);
                 let mut cols = right.chunks_exact_mut(b);
                 while let Some(c0) = cols.next() {
                     match (cols.next(), cols.next(), cols.next()) {
-                        (Some(c1), Some(c2), Some(c3)) => update4(l, j, c0, c1, c2, c3),
-                        (Some(c1), Some(c2), None) => {
-                            update2(l, j, c0, c1);
-                            update1(l, j, c2);
+                        (Some(c1), Some(c2), Some(c3)) => update4x2(l0, l1, l10, j, c0, c1, c2, c3),
+                        (c1, c2, _) => {
+                            for col in [Some(c0), c1, c2].into_iter().flatten() {
+                                update1x2(l0, l1, l10, j, col);
+                            }
                         }
-                        (Some(c1), None, _) => update2(l, j, c0, c1),
-                        _ => update1(l, j, c0),
                     }
                 }
+                j += 2;
             }
         }
         self.factored = true;
@@ -105,7 +103,28 @@ impl BlockLu {
     }
 }
 
-/// `col[j + 1 + r] −= l[r]·col[j]` (one column of the trailing update; nothing if `col[j] = 0`).
+/// Step `j` of the factorisation of the `b × b` block `m` (unknowns from `s`): the pivot (the
+/// largest |entry| of column `j` at or below the diagonal, the first of equal magnitudes), the
+/// exchange of rows `j` and `p` in every column, and the multipliers `l = col_j[j+1..]/pivot`.
+fn pivot_and_scale(m: &mut [f64], b: usize, j: usize, s: usize, piv: &mut [usize]) -> Result<()> {
+    let (p, pivot) = m[j * b + j..(j + 1) * b].iter().enumerate().fold((j, 0.0f64), |(p, best), (i, &x)| if i == 0 || x.abs() > best.abs() { (j + i, x) } else { (p, best) });
+    if pivot == 0.0 || !pivot.is_finite() {
+        return Err(PbmError::LinearSolveFailed { solver: NAME, reason: format!("matrix is singular (pivot {} is {pivot})", s + j) });
+    }
+    piv[j] = p;
+    if p != j {
+        for col in m.chunks_exact_mut(b) {
+            col.swap(j, p);
+        }
+    }
+    let inv = 1.0 / pivot;
+    for x in &mut m[j * b + j + 1..(j + 1) * b] {
+        *x *= inv;
+    }
+    Ok(())
+}
+
+/// `col[j + 1 + r] −= l[r]·col[j]` (step `j` on one column; nothing if `col[j] = 0`).
 #[inline(never)]
 fn update1(l: &[f64], j: usize, col: &mut [f64]) {
     let u = col[j];
@@ -116,45 +135,70 @@ fn update1(l: &[f64], j: usize, col: &mut [f64]) {
     }
 }
 
-/// [`update1`] of two columns in one pass over the rows (see [`update4`]).
+/// Steps `j` and `j + 1` on one column: `col[j+1] −= l₁₀·col[j]`, then with `u₀ = col[j]`,
+/// `u₁ = col[j+1]`, `col[j + 2 + r] = (col[j + 2 + r] − l₀[r]·u₀) − l₁[r]·u₁` (nothing for a
+/// zero `u`, as step by step).
 #[inline(never)]
-fn update2(l: &[f64], j: usize, c0: &mut [f64], c1: &mut [f64]) {
-    let u = [c0[j], c1[j]];
-    if u.iter().any(|&x| x == 0.0) {
-        update1(l, j, c0);
-        update1(l, j, c1);
-        return;
+fn update1x2(l0: &[f64], l1: &[f64], l10: f64, j: usize, col: &mut [f64]) {
+    let u0 = col[j];
+    if u0 != 0.0 {
+        col[j + 1] -= l10 * u0;
     }
-    let m = l.len();
-    let (x0, x1) = (&mut c0[j + 1..j + 1 + m], &mut c1[j + 1..j + 1 + m]);
-    for r in 0..m {
-        let li = l[r];
-        x0[r] -= li * u[0];
-        x1[r] -= li * u[1];
+    let u1 = col[j + 1];
+    let m = l0.len();
+    let x = &mut col[j + 2..j + 2 + m];
+    match (u0 != 0.0, u1 != 0.0) {
+        (true, true) => {
+            for r in 0..m {
+                x[r] = (x[r] - l0[r] * u0) - l1[r] * u1;
+            }
+        }
+        (true, false) => (0..m).for_each(|r| x[r] -= l0[r] * u0),
+        (false, true) => (0..m).for_each(|r| x[r] -= l1[r] * u1),
+        (false, false) => {}
     }
 }
 
-/// [`update1`] of four columns in one pass over the rows (the same operations on each entry).
-/// (Not inlined: as separate `&mut` arguments the columns are known not to overlap, so the
-/// compiler vectorises the pass over the rows.)
+/// [`update1x2`] of four columns in one pass over the rows (each pair of multipliers loaded once
+/// for four columns). Not inlined: as separate `&mut` arguments the columns are known not to
+/// overlap, so the compiler vectorises the pass over the rows.
+#[allow(clippy::too_many_arguments)]
 #[inline(never)]
-fn update4(l: &[f64], j: usize, c0: &mut [f64], c1: &mut [f64], c2: &mut [f64], c3: &mut [f64]) {
-    let u = [c0[j], c1[j], c2[j], c3[j]];
-    if u.iter().any(|&x| x == 0.0) {
-        // keep the skip of zero multipliers exactly as column by column
+fn update4x2(l0: &[f64], l1: &[f64], l10: f64, j: usize, c0: &mut [f64], c1: &mut [f64], c2: &mut [f64], c3: &mut [f64]) {
+    if [c0[j], c1[j], c2[j], c3[j]].iter().any(|&x| x == 0.0) {
+        // keep the skips of zero multipliers exactly as step by step
         for col in [c0, c1, c2, c3] {
-            update1(l, j, col);
+            update1x2(l0, l1, l10, j, col);
         }
         return;
     }
-    let m = l.len();
-    let (x0, x1, x2, x3) = (&mut c0[j + 1..j + 1 + m], &mut c1[j + 1..j + 1 + m], &mut c2[j + 1..j + 1 + m], &mut c3[j + 1..j + 1 + m]);
+    for c in [&mut *c0, &mut *c1, &mut *c2, &mut *c3] {
+        c[j + 1] -= l10 * c[j];
+    }
+    let (u0, u1) = ([c0[j], c1[j], c2[j], c3[j]], [c0[j + 1], c1[j + 1], c2[j + 1], c3[j + 1]]);
+    if u1.iter().any(|&x| x == 0.0) {
+        for col in [c0, c1, c2, c3] {
+            let m = l0.len();
+            let (u0, u1) = (col[j], col[j + 1]);
+            let x = &mut col[j + 2..j + 2 + m];
+            for r in 0..m {
+                x[r] -= l0[r] * u0;
+                if u1 != 0.0 {
+                    x[r] -= l1[r] * u1;
+                }
+            }
+        }
+        return;
+    }
+    let m = l0.len();
+    let (x0, x1, x2, x3) = (&mut c0[j + 2..j + 2 + m], &mut c1[j + 2..j + 2 + m], &mut c2[j + 2..j + 2 + m], &mut c3[j + 2..j + 2 + m]);
+    let l1 = &l1[..m];
     for r in 0..m {
-        let li = l[r];
-        x0[r] -= li * u[0];
-        x1[r] -= li * u[1];
-        x2[r] -= li * u[2];
-        x3[r] -= li * u[3];
+        let (a, b) = (l0[r], l1[r]);
+        x0[r] = (x0[r] - a * u0[0]) - b * u1[0];
+        x1[r] = (x1[r] - a * u0[1]) - b * u1[1];
+        x2[r] = (x2[r] - a * u0[2]) - b * u1[2];
+        x3[r] = (x3[r] - a * u0[3]) - b * u1[3];
     }
 }
 
@@ -308,6 +352,63 @@ mod tests {
         let mut y = vec![0.0; 8];
         d.solve(&a, &b, &mut y).unwrap();
         assert_eq!(x, y);
+    }
+
+    #[test]
+    fn two_steps_per_pass_give_the_factors_of_one_step_at_a_time_bit_for_bit() {
+        // The rank-2 pass does each entry's operations in the same order as the textbook
+        // right-looking LU (Golub & Van Loan Alg. 3.4.1, one step at a time, skipping zero
+        // multipliers), so the factors and pivots are equal bit for bit: dense blocks of even and
+        // odd sizes (four-column passes and their tails), rows that need exchanges, and a block
+        // with zero entries (the skips).
+        for (b, zeros) in [(2usize, false), (7, false), (23, false), (30, false), (13, true)] {
+            let mut seed = 1234567u64 + b as u64;
+            let mut dense = vec![0.0; b * b];
+            for (k, x) in dense.iter_mut().enumerate() {
+                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let r = ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0;
+                *x = if zeros && (k % 5 == 1 || k % 7 == 3) { 0.0 } else { r };
+            }
+            // the reference, step by step (column-major, `m[c·b + r]`)
+            let (mut m, mut piv) = (dense.clone(), vec![0; b]);
+            for j in 0..b {
+                let mut p = j;
+                for i in j + 1..b {
+                    if m[j * b + i].abs() > m[j * b + p].abs() {
+                        p = i;
+                    }
+                }
+                piv[j] = p;
+                for c in 0..b {
+                    m.swap(c * b + j, c * b + p);
+                }
+                let inv = 1.0 / m[j * b + j];
+                for i in j + 1..b {
+                    m[j * b + i] *= inv;
+                }
+                for c in j + 1..b {
+                    let u = m[c * b + j];
+                    if u != 0.0 {
+                        for i in j + 1..b {
+                            m[c * b + i] -= m[j * b + i] * u;
+                        }
+                    }
+                }
+            }
+            let pattern: Vec<(usize, usize)> = (0..b).flat_map(|c| (0..b).map(move |r| (r, c))).collect();
+            let mut a = CscMatrix::from_pattern(b, &pattern);
+            for c in 0..b {
+                for k in a.col_ptr[c]..a.col_ptr[c + 1] {
+                    a.values[k] = dense[c * b + a.row_idx[k]];
+                }
+            }
+            let mut lu = BlockLu::default();
+            lu.analyze(&a).unwrap();
+            lu.factor(&a).unwrap();
+            assert_eq!(lu.pivots, piv, "b = {b}");
+            assert!(lu.values.iter().zip(&m).all(|(x, y)| x.to_bits() == y.to_bits()), "b = {b}: factors differ");
+            assert!(b < 7 || piv.iter().enumerate().any(|(j, &p)| p != j), "b = {b}: no row exchange tested");
+        }
     }
 
     #[test]
