@@ -28,11 +28,18 @@ use super::field::{seed_tv, Tv};
 use super::kinematics::{identity, mat_mul, mat_vec, Geometry, Local, M3, QUAD};
 use super::local::{self, Partials};
 use super::mass::{mass_from_twists, TwistSums};
+use crate::assembly::DenseBlock;
 use crate::forces::rod_dual::V3;
 
 type V = [f64; 3];
 /// A vector and its first two rates along `q̇`.
 type Jet = [V; 3];
+
+/// `[f(0), f(1), f(2)]` (written out: `[0, 1, 2].map(f)` is not always inlined in the hot loops).
+#[inline(always)]
+fn each3<T>(mut f: impl FnMut(usize) -> T) -> [T; 3] {
+    [f(0), f(1), f(2)]
+}
 
 fn cross(a: &V, b: &V) -> V {
     [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
@@ -80,7 +87,7 @@ fn scale(a: &V, s: f64) -> V {
 /// `A·x`, or `Aᵀ·x` if `transpose`.
 fn mat_t(a: &[[f64; 3]; 3], x: &V, transpose: bool) -> V {
     if transpose {
-        [0, 1, 2].map(|i| a[0][i] * x[0] + a[1][i] * x[1] + a[2][i] * x[2])
+        each3(|i| a[0][i] * x[0] + a[1][i] * x[1] + a[2][i] * x[2])
     } else {
         rot(a, x)
     }
@@ -128,6 +135,17 @@ impl Moments {
     }
 }
 
+/// `∂_a∂_bP` of the three components `p` (in the element's frame).
+fn local_second(p: &[Partials; 3]) -> [[V; 3]; 3] {
+    let mut out = [[[0.0; 3]; 3]; 3];
+    for (a, row) in out.iter_mut().enumerate() {
+        for (b, x) in row.iter_mut().enumerate() {
+            *x = [p[0].h[a][b], p[1].h[a][b], p[2].h[a][b]];
+        }
+    }
+    out
+}
+
 /// The rates of `R·p` from those of a matrix `R` and a vector `p`.
 fn apply(r: &[M3<f64>; 3], p: &Jet) -> Jet {
     let mut out = [rot(&r[0], &p[0]), add(&rot(&r[1], &p[0]), &rot(&r[0], &p[1])), rot(&r[0], &p[2])];
@@ -163,14 +181,16 @@ pub struct Point {
     pub x: Jet,
     /// `g_b = Rⱼ·∂_bP(u)` for the element's own coordinates, with rates.
     pub g: [Jet; 3],
-    /// `Rⱼ·∂_a∂_bP(u)` (values).
+    /// `∂_a∂_bP(u)` (values) in the element's frame `Rⱼ`: the Hessian sums take `(Rⱼᵀf)·∂_a∂_bP`,
+    /// one rotation per point instead of nine.
     pub ddp: [[V; 3]; 3],
 }
 
-/// Per element: `r_{j+1}`, `Rⱼ·∂_bω_a`, `Rⱼ·∂_a∂_bP(ℓ)` (values).
+/// Per element: `r_{j+1}`, `Rⱼ·∂_bω_a`, `Rⱼ·∂_a∂_bP(ℓ)` (values), and `Rⱼ`.
 #[derive(Debug, Clone, Copy, Default)]
 struct Element {
     r_end: V,
+    rot: M3<f64>,
     dw: [[V; 3]; 3],
     ddp_end: [[V; 3]; 3],
 }
@@ -199,6 +219,13 @@ struct After {
     y: [[f64; 3]; 3],
 }
 
+/// A column's factors outside its own element (see [`Frames::column`]).
+#[derive(Debug, Clone, Copy, Default)]
+struct Column {
+    up: [f64; 6],
+    down: [f64; DOWN],
+}
+
 /// Which products a field needs: `∂Q/∂q = H·hess + Σₖ dy[k]·Pᵏ`, `∂Q/∂q̇ = Σₖ dv[k]·Pᵏ`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Terms {
@@ -215,8 +242,9 @@ pub struct Frames {
     elements: Vec<Element>,
     dofs: Vec<Dof>,
     after: Vec<After>,
-    /// The point forces `fₚ` (values).
+    /// The point forces `fₚ` (values), and `Rⱼᵀfₚ` in the frame of the point's element.
     pub f: Vec<V>,
+    f_local: Vec<V>,
     /// The `(q, q̇)` of the last [`Frames::update`] (bits), so fields sharing these frames
     /// at the same state skip the pass.
     key: Vec<u64>,
@@ -230,6 +258,8 @@ pub struct Frames {
     /// if `mass_ready`: [`Frames::mass_matrix`] then copies it instead of its own pass.
     mass: Vec<f64>,
     mass_ready: bool,
+    /// Per element, `Σ_d xy_d·up_y_d + xv_d·up_v_d` over its columns ([`Frames::system`]'s product; zero between calls).
+    ups: Vec<[f64; 6]>,
 }
 
 impl Frames {
@@ -242,6 +272,7 @@ impl Frames {
             dofs: vec![Dof::default(); 3 * n],
             after: vec![After::default(); n],
             f: vec![[0.0; 3]; n * QUAD + 1],
+            f_local: vec![[0.0; 3]; n * QUAD + 1],
             key: vec![0; 6 * n],
             valid: false,
             twist_sums: TwistSums::new(geom),
@@ -249,6 +280,7 @@ impl Frames {
             rows_down: vec![[0.0; DOWN]; 3 * n],
             mass: vec![0.0; 9 * n * n],
             mass_ready: false,
+            ups: vec![[0.0; 6]; n],
         }
     }
 
@@ -321,25 +353,25 @@ impl Frames {
             for k in 0..QUAD {
                 let (u, mass) = geom.quadrature(k);
                 let mut pk = [[Partials::default(); 3]];
-                el.v_fn(u, &mut pk);
+                el.v_fn(u, &mut pk, 1);
                 let p = pk[0];
                 self.points[j * QUAD + k] = Point {
                     element: j,
                     mass,
                     x: add_jet(&r, &apply(&rm, &parts(&p))),
                     g: [apply(&rm, &grad(&p, 0)), apply(&rm, &grad(&p, 1)), apply(&rm, &grad(&p, 2))],
-                    ddp: second(&p),
+                    ddp: local_second(&p),
                 };
             }
             // ω_a = V(ℓ, e_a), and P(ℓ) = ω₀
             let mut omega = [[Partials::default(); 3]; 3];
-            el.v_fn(geom.ell, &mut omega);
+            el.v_fn(geom.ell, &mut omega, 1);
             let p_end = &omega[0];
             let o = add_jet(&r, &apply(&rm, &parts(p_end)));
             let dp_end = [apply(&rm, &grad(p_end, 0)), apply(&rm, &grad(p_end, 1)), apply(&rm, &grad(p_end, 2))];
             let ddp_end = second(p_end);
             if j + 1 == geom.elements {
-                self.points[geom.elements * QUAD] = Point { element: j, mass: 0.0, x: o, g: dp_end, ddp: ddp_end };
+                self.points[geom.elements * QUAD] = Point { element: j, mass: 0.0, x: o, g: dp_end, ddp: local_second(p_end) };
             }
             for a in 0..3 {
                 let w = apply(&rm, &parts(&omega[a]));
@@ -353,7 +385,7 @@ impl Frames {
                     dw[a][b] = rot(&rv, &[omega[a][0].g[b], omega[a][1].g[b], omega[a][2].g[b]]);
                 }
             }
-            self.elements[j] = Element { r_end: o[0], dw, ddp_end };
+            self.elements[j] = Element { r_end: o[0], rot: rv, dw, ddp_end };
             let e = el.rotation(geom.ell, &omega);
             let mm = |a: &M3<f64>, b: &M3<f64>| -> M3<f64> {
                 let mut out = [[0.0; 3]; 3];
@@ -404,14 +436,14 @@ impl Frames {
                     mass: geom.quadrature(k).1,
                     x: jet(&x),
                     g: [0, 1, 2].map(|b| jet(&mat_vec(&rm, &l.dp[k][b]))),
-                    ddp: second(&l2.dp[k]),
+                    ddp: [0, 1, 2].map(|a| [0, 1, 2].map(|b| l2.dp[k][a].0.map(|c| c.d[b]))),
                 };
             }
             let o = r.add(&mat_vec(&rm, &l.p_end));
             let ddp_end = second(&l2.dp_end);
             if j + 1 == geom.elements {
                 self.points[geom.elements * QUAD] =
-                    Point { element: j, mass: 0.0, x: jet(&o), g: [0, 1, 2].map(|b| jet(&mat_vec(&rm, &l.dp_end[b]))), ddp: ddp_end };
+                    Point { element: j, mass: 0.0, x: jet(&o), g: [0, 1, 2].map(|b| jet(&mat_vec(&rm, &l.dp_end[b]))), ddp: [0, 1, 2].map(|a| [0, 1, 2].map(|b| l2.dp_end[a].0.map(|c| c.d[b]))) };
             }
             for a in 0..3 {
                 let w = mat_vec(&rm, &l.omega[a]);
@@ -420,93 +452,142 @@ impl Frames {
                 self.dofs[3 * j + a].c = jet(&c);
             }
             let dw = [0, 1, 2].map(|a| [0, 1, 2].map(|b| rot(&rv, &l2.omega[a].0.map(|c| c.d[b]))));
-            self.elements[j] = Element { r_end: o.0.map(|c| c.v.v), dw, ddp_end };
+            self.elements[j] = Element { r_end: o.0.map(|c| c.v.v), rot: rv, dw, ddp_end };
             rm = mat_mul(&rm, &l.rot);
             r = o;
         }
     }
 
-    /// Overwrite `dfdy`, `dfdv` (column-major `3N × 3N`) with the field's Jacobians; `self.f` holds
-    /// the point forces at the state of the last [`Frames::update`].
-    pub fn jacobians(&mut self, terms: Terms, dfdy: &mut [f64], dfdv: &mut [f64]) {
-        let (ne, n) = (self.geom.elements, self.geom.ndof());
-        self.sums();
+    /// The per-dof rows of the products (see `rows_up`, `rows_down`), after [`Frames::sums`].
+    fn rows(&mut self) {
         for ((up, down), dof) in self.rows_up.iter_mut().zip(self.rows_down.iter_mut()).zip(&self.dofs) {
             *up = six(&dof.w[0], &dof.c[0]);
             let (l, g, t) = (&dof.l, &dof.g, &dof.t);
             *down = [l[0][0], l[0][1], l[0][2], l[1][0], l[1][1], l[1][2], l[2][0], l[2][1], l[2][2], g[0], g[1], g[2], t[0], t[1], t[2], 0.0];
         }
-        let with_v = terms.dv.iter().any(|&c| c != 0.0);
-        let hs = if terms.hess { 1.0 } else { 0.0 };
-        let comb = |co: &[f64; 3], x: &Jet| -> V { [0, 1, 2].map(|i| co[0] * x[0][i] + co[1] * x[1][i] + co[2] * x[2][i]) };
-        for d in 0..n {
-            let (i, b) = (d / 3, d % 3);
-            let col = &self.dofs[d];
-            let (ry, rv) = (&mut dfdy[d * n..(d + 1) * n], if with_v { &mut dfdv[d * n..(d + 1) * n] } else { &mut [][..] });
-            // Rows a upstream of d's element: Σₖ coₖ·Pᵏ_ad = w_a·(Σₖ coₖ·U⁽ᵏ⁾_d) + c_a·(Σₖ coₖ·W⁽ᵏ⁾_d).
-            let (uy, wy, uv, wv) = (comb(&terms.dy, &col.u_all), comb(&terms.dy, &col.w_all), comb(&terms.dv, &col.u_all), comb(&terms.dv, &col.w_all));
-            let up_y = six(&add(&scale(&col.t, hs), &uy), &wy);
-            let up_v = six(&uv, &wv);
-            for (a, row) in self.rows_up[..3 * i].iter().enumerate() {
-                ry[a] = dot_n(&up_y, row);
-            }
-            if with_v {
-                for (r, row) in rv[..3 * i].iter_mut().zip(&self.rows_up[..3 * i]) {
-                    *r = dot_n(&up_v, row);
-                }
-            }
-            // Rows a downstream: Pᵏ_ad = Σ_{a'+b'=k} coef·w_d⁽ᵃ'⁾·L⁽ᵇ'⁾_a + c_d⁽ᵏ⁾·G_a, so
-            // Σₖ coₖ·Pᵏ = A₀·L⁽⁰⁾ + A₁·L⁽¹⁾ + A₂·L⁽²⁾ + C·G with per-column A_b, C; with the
-            // Hessian's `w_d·T_a`, one dot product with the row `(L⁽⁰⁾, L⁽¹⁾, L⁽²⁾, G, T)` of `a`.
-            let (w, c) = (&col.w, &col.c);
-            let lin = |co: &[f64; 3], t: &V| -> [f64; DOWN] {
-                let mut a0 = [0.0; 3];
-                let mut a1 = [0.0; 3];
-                for k in 0..3 {
-                    axpy(&mut a0, co[k], &w[k]);
-                }
-                axpy(&mut a1, co[1], &w[0]);
-                axpy(&mut a1, 2.0 * co[2], &w[1]);
-                let (a2, cc) = (scale(&w[0], co[2]), comb(co, c));
-                [a0[0], a0[1], a0[2], a1[0], a1[1], a1[2], a2[0], a2[1], a2[2], cc[0], cc[1], cc[2], t[0], t[1], t[2], 0.0]
-            };
-            let (ly, lv) = (lin(&terms.dy, &scale(&w[0], hs)), lin(&terms.dv, &[0.0; 3]));
-            // and the mass matrix below the diagonal, P⁰_ad = w_d·L⁽⁰⁾_a + c_d·G_a
-            let (wd, cd) = (&w[0], &c[0]);
-            let mcol = &mut self.mass[d * n..(d + 1) * n];
-            for ((r, m), row) in ry[3 * i + 3..].iter_mut().zip(&mut mcol[3 * i + 3..]).zip(&self.rows_down[3 * i + 3..]) {
-                *r = dot_n(&ly, row);
-                *m = wd[0] * row[0] + wd[1] * row[1] + wd[2] * row[2] + cd[0] * row[9] + cd[1] * row[10] + cd[2] * row[11];
-            }
-            if with_v {
-                for (r, row) in rv[3 * i + 3..].iter_mut().zip(&self.rows_down[3 * i + 3..]) {
-                    *r = dot_n(&lv, row);
-                }
-            }
-            // The same element.
-            let j = i;
-            for a in 3 * j..3 * j + 3 {
-                let aa = a % 3;
-                let row = &self.dofs[a];
-                let (w, c) = (&row.w[0], &row.c[0]);
-                let mut p = [0, 1, 2].map(|k| dot(w, &col.u_gt[k]) + dot(c, &col.w_gt[k]));
-                let (el, af) = (&self.elements[j], &self.after[j]);
-                let mut h = 0.0;
-                if terms.hess {
+    }
+
+    /// Column `d`'s factors of `hess·H + Σₖ coₖ·Pᵏ` outside its own element: the entry of a row
+    /// `a` upstream is `up·rows_up[a]`, of a row downstream `down·rows_down[a]` (see
+    /// [`Frames::jacobians`]).
+    fn column(&self, co: &[f64; 3], hess: f64, d: usize) -> Column {
+        let col = &self.dofs[d];
+        let comb = |x: &Jet| -> V { [co[0] * x[0][0] + co[1] * x[1][0] + co[2] * x[2][0], co[0] * x[0][1] + co[1] * x[1][1] + co[2] * x[2][1], co[0] * x[0][2] + co[1] * x[1][2] + co[2] * x[2][2]] };
+        // Rows a upstream of d's element: Σₖ coₖ·Pᵏ_ad = w_a·(Σₖ coₖ·U⁽ᵏ⁾_d) + c_a·(Σₖ coₖ·W⁽ᵏ⁾_d),
+        // with the Hessian's c_a·… w_a·T_d.
+        let up = six(&add(&scale(&col.t, hess), &comb(&col.u_all)), &comb(&col.w_all));
+        // Rows a downstream: Pᵏ_ad = Σ_{a'+b'=k} coef·w_d⁽ᵃ'⁾·L⁽ᵇ'⁾_a + c_d⁽ᵏ⁾·G_a, so
+        // Σₖ coₖ·Pᵏ = A₀·L⁽⁰⁾ + A₁·L⁽¹⁾ + A₂·L⁽²⁾ + C·G with per-column A_b, C; with the
+        // Hessian's `w_d·T_a`, one dot product with the row `(L⁽⁰⁾, L⁽¹⁾, L⁽²⁾, G, T)` of `a`.
+        let (w, c) = (&col.w, &col.c);
+        let mut a0 = [0.0; 3];
+        let mut a1 = [0.0; 3];
+        for k in 0..3 {
+            axpy(&mut a0, co[k], &w[k]);
+        }
+        axpy(&mut a1, co[1], &w[0]);
+        axpy(&mut a1, 2.0 * co[2], &w[1]);
+        let (a2, cc, t) = (scale(&w[0], co[2]), comb(c), scale(&w[0], hess));
+        let down = [a0[0], a0[1], a0[2], a1[0], a1[1], a1[2], a2[0], a2[1], a2[2], cc[0], cc[1], cc[2], t[0], t[1], t[2], 0.0];
+        Column { up, down }
+    }
+
+    /// `Rⱼᵀfₚ` of every point (after the fields wrote `f`), for the Hessian sums.
+    fn local_forces(&mut self) {
+        for ((fl, f), pt) in self.f_local.iter_mut().zip(&self.f).zip(&self.points) {
+            *fl = mat_t(&self.elements[pt.element].rot, f, true);
+        }
+    }
+
+    /// The 3×3 block of element `j` on the diagonal, indexed `[aa][b]` for the row `a = 3j + aa`
+    /// and the column `d = 3j + b`: `(P⁰, P¹, P²)_ad` and, if `hess`, `H_ad`. All nine entries
+    /// in one pass over the element's points (after [`Frames::local_forces`]).
+    fn element_block(&self, hess: bool, j: usize) -> ([[[f64; 3]; 3]; 3], [[f64; 3]; 3]) {
+        let (el, af, dofs) = (&self.elements[j], &self.after[j], &self.dofs[3 * j..3 * j + 3]);
+        let mut p = [[[0.0; 3]; 3]; 3];
+        let mut h = [[0.0; 3]; 3];
+        for (aa, (pa, ha)) in p.iter_mut().zip(h.iter_mut()).enumerate() {
+            let (w, c) = (&dofs[aa].w[0], &dofs[aa].c[0]);
+            for (b, pab) in pa.iter_mut().enumerate() {
+                let col = &dofs[b];
+                *pab = each3(|k| dot(w, &col.u_gt[k]) + dot(c, &col.w_gt[k]));
+                if hess {
                     let wd = &col.w[0];
                     let yw = rot(&af.y, wd);
                     let tr = af.y[0][0] + af.y[1][1] + af.y[2][2];
                     let z = [yw[0] - tr * wd[0], yw[1] - tr * wd[1], yw[2] - tr * wd[2]];
-                    h = dot(&af.f, &el.ddp_end[aa][b]) + dot(&el.dw[aa][b], &af.s) + dot(w, &z);
+                    ha[b] = dot(&af.f, &el.ddp_end[aa][b]) + dot(&el.dw[aa][b], &af.s) + dot(w, &z);
                 }
-                for (pt, f) in self.points.iter().zip(&self.f).skip(j * QUAD).take(QUAD + usize::from(j + 1 == ne)) {
-                    if terms.hess {
-                        h += dot(f, &pt.ddp[aa][b]);
+            }
+        }
+        let last = usize::from(j + 1 == self.geom.elements);
+        let range = j * QUAD..(j + 1) * QUAD + last;
+        for (pt, fl) in self.points[range.clone()].iter().zip(&self.f_local[range]) {
+            for aa in 0..3 {
+                for b in 0..3 {
+                    if hess {
+                        h[aa][b] += dot(fl, &pt.ddp[aa][b]);
                     }
-                    for (k, pk) in p.iter_mut().enumerate() {
-                        *pk += pt.mass * dot(&pt.g[aa][0], &pt.g[b][k]);
+                    for k in 0..3 {
+                        p[aa][b][k] += pt.mass * dot(&pt.g[aa][0], &pt.g[b][k]);
                     }
                 }
+            }
+        }
+        (p, h)
+    }
+
+    /// The mass matrix above the diagonal by symmetry (after the fill below it).
+    fn mirror_mass(&mut self) {
+        let n = self.geom.ndof();
+        for d in 0..n {
+            for a in d + 1..n {
+                self.mass[a * n + d] = self.mass[d * n + a];
+            }
+        }
+        self.mass_ready = true;
+    }
+
+    /// Overwrite `dfdy`, `dfdv` (column-major `3N × 3N`) with the field's Jacobians; `self.f` holds
+    /// the point forces at the state of the last [`Frames::update`].
+    pub fn jacobians(&mut self, terms: Terms, dfdy: &mut [f64], dfdv: &mut [f64]) {
+        let n = self.geom.ndof();
+        self.sums();
+        self.rows();
+        self.local_forces();
+        let with_v = terms.dv.iter().any(|&c| c != 0.0);
+        let hs = if terms.hess { 1.0 } else { 0.0 };
+        let mut block = Default::default();
+        for d in 0..n {
+            let i = d / 3;
+            if d % 3 == 0 {
+                block = self.element_block(terms.hess, i);
+            }
+            let (ry, rv) = (&mut dfdy[d * n..(d + 1) * n], if with_v { &mut dfdv[d * n..(d + 1) * n] } else { &mut [][..] });
+            let cy = self.column(&terms.dy, hs, d);
+            let cv = if with_v { self.column(&terms.dv, 0.0, d) } else { Column::default() };
+            for (a, row) in self.rows_up[..3 * i].iter().enumerate() {
+                ry[a] = dot_n(&cy.up, row);
+            }
+            if with_v {
+                for (r, row) in rv[..3 * i].iter_mut().zip(&self.rows_up[..3 * i]) {
+                    *r = dot_n(&cv.up, row);
+                }
+            }
+            // and the mass matrix below the diagonal, P⁰_ad = w_d·L⁽⁰⁾_a + c_d·G_a
+            let (wd, cd) = (&self.dofs[d].w[0], &self.dofs[d].c[0]);
+            let mcol = &mut self.mass[d * n..(d + 1) * n];
+            for ((r, m), row) in ry[3 * i + 3..].iter_mut().zip(&mut mcol[3 * i + 3..]).zip(&self.rows_down[3 * i + 3..]) {
+                *r = dot_n(&cy.down, row);
+                *m = wd[0] * row[0] + wd[1] * row[1] + wd[2] * row[2] + cd[0] * row[9] + cd[1] * row[10] + cd[2] * row[11];
+            }
+            if with_v {
+                for (r, row) in rv[3 * i + 3..].iter_mut().zip(&self.rows_down[3 * i + 3..]) {
+                    *r = dot_n(&cv.down, row);
+                }
+            }
+            for a in 3 * i..3 * i + 3 {
+                let (p, h) = (block.0[a % 3][d % 3], block.1[a % 3][d % 3]);
                 ry[a] = hs * h + terms.dy[0] * p[0] + terms.dy[1] * p[1] + terms.dy[2] * p[2];
                 if with_v {
                     rv[a] = terms.dv[0] * p[0] + terms.dv[1] * p[1] + terms.dv[2] * p[2];
@@ -516,13 +597,96 @@ impl Frames {
                 }
             }
         }
-        // the mass matrix above the diagonal by symmetry
+        self.mirror_mass();
+    }
+
+    /// [`Frames::jacobians`] straight into the implicit system: `A += scale_y·∂F/∂y +
+    /// scale_v·∂F/∂ẏ` in the strand's dense block of a solver's storage, and the product
+    /// `out += s·(∂F/∂y·xy + ∂F/∂ẏ·xv)` (strand dofs at `offset` of the vectors) when asked for.
+    ///
+    /// **Why it is cheaper.** Outside a column's own element both Jacobians are one dot product
+    /// of a per-row vector with a per-column one (`rows_up[a]·up_d`, `rows_down[a]·down_d`), so
+    /// their combination in `A` is one dot product with the combined column
+    /// `scale_y·up_y + scale_v·up_v` (and so for `down`) instead of two, and `∂F/∂y`, `∂F/∂ẏ`
+    /// are never stored nor scattered. The product needs no entries either: for the rows
+    /// downstream of the columns of elements `< e`, `Σ_d (∂F/∂y)_ad·xy_d = rows_down[a]·Σ_d
+    /// xy_d·down_d` is a prefix sum over the columns, for the rows upstream a suffix sum of
+    /// `xy_d·up_d`; only the 3×3 blocks on the diagonal are multiplied entry by entry. The mass
+    /// matrix is left as [`Frames::jacobians`] leaves it. Same sums as the triplet path up to
+    /// round-off (tested).
+    pub fn system(&mut self, terms: Terms, offset: usize, block: DenseBlock<'_>) {
+        let (ne, n) = (self.geom.elements, self.geom.ndof());
+        self.sums();
+        self.rows();
+        self.local_forces();
+        let hs = if terms.hess { 1.0 } else { 0.0 };
+        let DenseBlock { target, base, stride, scale_y: sy, scale_v: sv, mut product } = block;
+        // a zero scale contributes nothing (as in the triplet path)
+        let mix = |y: f64, v: f64| (if sy == 0.0 { 0.0 } else { sy * y }) + (if sv == 0.0 { 0.0 } else { sv * v });
+        let (mut acc_down, mut acc_up) = ([0.0; DOWN], [0.0; 6]);
+        let mut eblock = Default::default();
         for d in 0..n {
-            for a in d + 1..n {
-                self.mass[a * n + d] = self.mass[d * n + a];
+            let i = d / 3;
+            if d % 3 == 0 {
+                eblock = self.element_block(terms.hess, i);
+            }
+            let cy = self.column(&terms.dy, hs, d);
+            let cv = self.column(&terms.dv, 0.0, d);
+            let up: [f64; 6] = std::array::from_fn(|k| mix(cy.up[k], cv.up[k]));
+            let down: [f64; DOWN] = std::array::from_fn(|k| mix(cy.down[k], cv.down[k]));
+            let at = base + d * stride;
+            let tcol = &mut target[at..at + n];
+            for (t, row) in tcol[..3 * i].iter_mut().zip(&self.rows_up[..3 * i]) {
+                *t += dot_n(&up, row);
+            }
+            let (wd, cd) = (&self.dofs[d].w[0], &self.dofs[d].c[0]);
+            let mcol = &mut self.mass[d * n..(d + 1) * n];
+            for ((t, m), row) in tcol[3 * i + 3..].iter_mut().zip(&mut mcol[3 * i + 3..]).zip(&self.rows_down[3 * i + 3..]) {
+                *t += dot_n(&down, row);
+                *m = wd[0] * row[0] + wd[1] * row[1] + wd[2] * row[2] + cd[0] * row[9] + cd[1] * row[10] + cd[2] * row[11];
+            }
+            if let Some(p) = product.as_mut() {
+                if d % 3 == 0 {
+                    // rows of element i: the columns of the elements before it are all summed
+                    for a in 3 * i..3 * i + 3 {
+                        p.out[offset + a] += p.s * dot_n(&acc_down, &self.rows_down[a]);
+                    }
+                }
+                let (xy, xv) = (p.xy[offset + d], p.xv[offset + d]);
+                for k in 0..DOWN {
+                    acc_down[k] += xy * cy.down[k] + xv * cv.down[k];
+                }
+                let ups = &mut self.ups[i];
+                for k in 0..6 {
+                    ups[k] += xy * cy.up[k] + xv * cv.up[k];
+                }
+            }
+            for a in 3 * i..3 * i + 3 {
+                let (p, h) = (eblock.0[a % 3][d % 3], eblock.1[a % 3][d % 3]);
+                let ry = hs * h + terms.dy[0] * p[0] + terms.dy[1] * p[1] + terms.dy[2] * p[2];
+                let rv = terms.dv[0] * p[0] + terms.dv[1] * p[1] + terms.dv[2] * p[2];
+                tcol[a] += mix(ry, rv);
+                if let Some(pr) = product.as_mut() {
+                    pr.out[offset + a] += pr.s * (ry * pr.xy[offset + d] + rv * pr.xv[offset + d]);
+                }
+                if a >= d {
+                    self.mass[d * n + a] = p[0];
+                }
             }
         }
-        self.mass_ready = true;
+        if let Some(p) = product.as_mut() {
+            // rows of element e: the columns of the elements after it (suffix sums)
+            for e in (0..ne).rev() {
+                for a in 3 * e..3 * e + 3 {
+                    p.out[offset + a] += p.s * dot_n(&acc_up, &self.rows_up[a]);
+                }
+                for k in 0..6 {
+                    acc_up[k] += self.ups[e][k];
+                }
+                self.ups[e] = [0.0; 6];
+            }
+        }
+        self.mirror_mass();
     }
 
     /// `M(q)` (column-major `3N × 3N`) from the last [`Frames::update`] (the product `P⁰`): the
@@ -561,7 +725,7 @@ impl Frames {
                 let dof = &mut self.dofs[3 * j + b];
                 let (w, c) = (dof.w, dof.c);
                 // downstream of element j
-                let mut t = add(&sub(&mat_t(&mo.xft, &w[0], false), &scale(&w[0], mo.xdf)), &cross(&c[0], &mo.f));
+                let t = add(&sub(&mat_t(&mo.xft, &w[0], false), &scale(&w[0], mo.xdf)), &cross(&c[0], &mo.f));
                 let rigid = |k: usize| -> V {
                     // Σ m·D^k(w × x + c) over the suffix
                     let mut out = scale(&c[k], mo.m);
@@ -579,39 +743,49 @@ impl Frames {
                     }
                     out
                 };
-                let mut g = rigid(0);
-                let (w_gt, u_gt) = ([g, rigid(1), rigid(2)], [moment(0), moment(1), moment(2)]);
+                let g = rigid(0);
                 // Σ m·x⁽ᵏ⁾ × (w × x + c) = w·S_k − T_k·w + X⁽ᵏ⁾ × c
-                let mut l = [0, 1, 2].map(|k| add(&sub(&scale(&w[0], mo.s[k]), &mat_t(&mo.t[k], &w[0], false)), &cross(&mo.x[k], &c[0])));
-                // the element's own points
-                let (mut w_own, mut u_own) = ([[0.0; 3]; 3], [[0.0; 3]; 3]);
-                for (pt, f) in self.points[j * QUAD..end].iter().zip(&self.f[j * QUAD..end]) {
+                let l = each3(|k| add(&sub(&scale(&w[0], mo.s[k]), &mat_t(&mo.t[k], &w[0], false)), &cross(&mo.x[k], &c[0])));
+                dof.t = t;
+                dof.g = g;
+                dof.l = l;
+                dof.w_gt = [g, rigid(1), rigid(2)];
+                dof.u_gt = [moment(0), moment(1), moment(2)];
+            }
+            // the element's own points, added to the three dofs' sums point by point (each
+            // point's x and f read once for the three)
+            let (mut w_own, mut u_own) = ([[[0.0; 3]; 3]; 3], [[[0.0; 3]; 3]; 3]);
+            let dofs = &mut self.dofs[3 * j..3 * j + 3];
+            for (pt, f) in self.points[j * QUAD..end].iter().zip(&self.f[j * QUAD..end]) {
+                for (b, dof) in dofs.iter_mut().enumerate() {
                     let jd = &pt.g[b];
-                    t = add(&t, &cross(&jd[0], f));
+                    dof.t = add(&dof.t, &cross(&jd[0], f));
                     if pt.mass == 0.0 {
                         continue;
                     }
                     let m = pt.mass;
-                    axpy(&mut g, m, &jd[0]);
-                    for k in 0..3 {
-                        axpy(&mut l[k], m, &cross(&pt.x[k], &jd[0]));
-                        axpy(&mut w_own[k], m, &jd[k]);
-                        axpy(&mut u_own[k], m, &cross(&pt.x[0], &jd[k]));
+                    axpy(&mut dof.g, m, &jd[0]);
+                    // (x⁽⁰⁾ × J⁽⁰⁾ serves both L⁽⁰⁾ and the own moment U⁽⁰⁾)
+                    let x0j0 = cross(&pt.x[0], &jd[0]);
+                    axpy(&mut dof.l[0], m, &x0j0);
+                    axpy(&mut w_own[b][0], m, &jd[0]);
+                    axpy(&mut u_own[b][0], m, &x0j0);
+                    for k in 1..3 {
+                        axpy(&mut dof.l[k], m, &cross(&pt.x[k], &jd[0]));
+                        axpy(&mut w_own[b][k], m, &jd[k]);
+                        axpy(&mut u_own[b][k], m, &cross(&pt.x[0], &jd[k]));
                     }
                 }
-                dof.t = t;
-                dof.g = g;
-                dof.l = l;
-                dof.w_gt = w_gt;
-                dof.u_gt = u_gt;
-                dof.w_all = [0, 1, 2].map(|k| add(&w_gt[k], &w_own[k]));
-                dof.u_all = [0, 1, 2].map(|k| add(&u_gt[k], &u_own[k]));
+            }
+            for (b, dof) in dofs.iter_mut().enumerate() {
+                dof.w_all = each3(|k| add(&dof.w_gt[k], &w_own[b][k]));
+                dof.u_all = each3(|k| add(&dof.u_gt[k], &u_own[b][k]));
             }
             // the same-element Hessian's suffix sums (y = x − r_{j+1})
             let r = self.elements[j].r_end;
             let rf = cross(&r, &mo.f);
             let s = sub(&mo.xf, &rf);
-            let y = [0, 1, 2].map(|p| [0, 1, 2].map(|q| mo.xft[p][q] - r[p] * mo.f[q]));
+            let y = each3(|p| each3(|q| mo.xft[p][q] - r[p] * mo.f[q]));
             self.after[j] = After { f: mo.f, s, y };
             for (pt, f) in self.points[j * QUAD..end].iter().zip(&self.f[j * QUAD..end]) {
                 mo.add(pt, f);

@@ -94,6 +94,17 @@ impl Partials {
         out
     }
 
+    /// [`Partials::mul`] of the value, gradient and rates only (`v`, `g`, `t`, `tt`; the rest
+    /// zero): what the angular derivatives `ω₁`, `ω₂` of an element are needed to.
+    pub fn mul_first(&self, o: &Partials) -> Partials {
+        let (x, y) = (self, o);
+        let mut out = Partials { v: x.v * y.v, t: x.t * y.v + x.v * y.t, tt: x.tt * y.v + 2.0 * x.t * y.t + x.v * y.tt, ..Partials::default() };
+        for b in 0..3 {
+            out.g[b] = x.g[b] * y.v + x.v * y.g[b];
+        }
+        out
+    }
+
     /// `out += s·self·q_m` for the coordinate `q_m` moving at `v_m` (Leibniz with its partials
     /// `∂_b q_m = δ_bm`, `D_v q_m = v_m`, the rest zero): `∂_a∂_b(C·q_m) = C_ab·q_m + C_a·δ_bm +
     /// C_b·δ_am`, `∂_b D_v²(C·q_m) = C_ttb·q_m + C_tt·δ_bm + 2C_tb·v_m`, and so on.
@@ -117,11 +128,25 @@ impl Partials {
         out.gt[m] += s * self.t;
         out.gtt[m] += s * self.tt;
     }
+
+    /// [`Partials::add_times_coordinate`] of `v`, `g`, `t`, `tt` only (see [`Partials::mul_first`]).
+    #[inline]
+    pub fn add_times_coordinate_first(&self, s: f64, qm: f64, vm: f64, m: usize, out: &mut Partials) {
+        let (sq, sv) = (s * qm, s * vm);
+        out.v += sq * self.v;
+        out.t += sq * self.t + sv * self.v;
+        out.tt += sq * self.tt + 2.0 * sv * self.t;
+        for b in 0..3 {
+            out.g[b] += sq * self.g[b];
+        }
+        out.g[m] += s * self.v;
+    }
 }
 
 /// `Q_ia = q_i·q_a − s·δ_ia` (`s = |q|²`) with its partials, for `q` moving at `v`: degree 2,
 /// so `∂_b Q = δ_bi·q_a + q_i·δ_ba − 2q_b·δ_ia`, `∂_b∂_c Q = δ_bi·δ_ca + δ_ci·δ_ba − 2δ_bc·δ_ia`,
 /// `D_v Q = v_i·q_a + q_i·v_a − 2q·v·δ_ia`, `D_v² Q = 2v_i·v_a − 2v·v·δ_ia`, `∂_b D_v² Q = 0`.
+#[inline]
 pub fn quadratic(q: &V, v: &V, i: usize, a: usize) -> Partials {
     let mut p = Partials { v: q[i] * q[a], t: v[i] * q[a] + q[i] * v[a], tt: 2.0 * v[i] * v[a], ..Partials::default() };
     p.g[i] += q[a];
@@ -155,18 +180,26 @@ pub fn helix_derivatives(x: f64) -> [[f64; 4]; 3] {
             d[k][m - 1] = 0.5 * (m as f64 * d[k - 1][m + 1] - d[k - 1][m]);
         }
     }
-    [0, 1, 2].map(|m| [d[0][m], d[1][m], d[2][m], d[3][m]])
+    [[d[0][0], d[1][0], d[2][0], d[3][0]], [d[0][1], d[1][1], d[2][1], d[3][1]], [d[0][2], d[1][2], d[2][2], d[3][2]]]
 }
 
 /// One element `q` moving at `v`: the coordinates, `s = |q|²`, and what `V` needs of them.
 pub struct Element {
     pub q: [Partials; 3],
     pub s: Partials,
+    /// `quad[a][i]` = [`quadratic`]`(q, v, i, a)`: independent of `u`, so built once per element
+    /// for all its quadrature points.
+    quad: [[Partials; 3]; 3],
 }
 
 impl Element {
     pub fn new(q: &V, v: &V) -> Element {
-        Element { q: [0, 1, 2].map(|b| Partials::coordinate(q[b], b, v[b])), s: Partials::norm2(q, v) }
+        let quad = [
+            [quadratic(q, v, 0, 0), quadratic(q, v, 1, 0), quadratic(q, v, 2, 0)],
+            [quadratic(q, v, 0, 1), quadratic(q, v, 1, 1), quadratic(q, v, 2, 1)],
+            [quadratic(q, v, 0, 2), quadratic(q, v, 1, 2), quadratic(q, v, 2, 2)],
+        ];
+        Element { q: [Partials::coordinate(q[0], 0, v[0]), Partials::coordinate(q[1], 1, v[1]), Partials::coordinate(q[2], 2, v[2])], s: Partials::norm2(q, v), quad }
     }
 
     /// `u²·f₂(u²s)` and `u³·f₃(u²s)` as functions of `q`.
@@ -182,21 +215,33 @@ impl Element {
 
     /// `V(u, e_a)` for `a = 0 .. A` (same `u`, one evaluation of the helix functions), into `out`:
     /// per component `D·Q_ia ± C·q_m + u·δ_ia` with the quadratic `Q_ia = q_i·q_a − s·δ_ia` built
-    /// directly ([`quadratic`]) and the products by a coordinate in closed form
-    /// ([`Partials::add_times_coordinate`]), so one general product per component.
-    pub fn v_fn(&self, u: f64, out: &mut [[Partials; 3]]) {
+    /// directly ([`quadratic`], once per element) and the products by a coordinate in closed form
+    /// ([`Partials::add_times_coordinate`]), so one general product per component. The
+    /// directions `a ≥ full` get their value, gradient and rates only ([`Partials::mul_first`]:
+    /// the frames need no more of `ω₁`, `ω₂`).
+    pub fn v_fn(&self, u: f64, out: &mut [[Partials; 3]], full: usize) {
         let (c2, c3) = self.coefficients(u);
         let (q, v) = (self.q.map(|c| c.v), self.q.map(|c| c.t));
         for (a, va) in out.iter_mut().enumerate() {
             // (q × e_a)_i = q_j·δ_ka − q_k·δ_ja (i, j, k cyclic)
             for (i, o) in va.iter_mut().enumerate() {
                 let (j, k) = ((i + 1) % 3, (i + 2) % 3);
-                *o = c3.mul(&quadratic(&q, &v, i, a));
-                if k == a {
-                    c2.add_times_coordinate(1.0, q[j], v[j], j, o);
-                }
-                if j == a {
-                    c2.add_times_coordinate(-1.0, q[k], v[k], k, o);
+                if a < full {
+                    *o = c3.mul(&self.quad[a][i]);
+                    if k == a {
+                        c2.add_times_coordinate(1.0, q[j], v[j], j, o);
+                    }
+                    if j == a {
+                        c2.add_times_coordinate(-1.0, q[k], v[k], k, o);
+                    }
+                } else {
+                    *o = c3.mul_first(&self.quad[a][i]);
+                    if k == a {
+                        c2.add_times_coordinate_first(1.0, q[j], v[j], j, o);
+                    }
+                    if j == a {
+                        c2.add_times_coordinate_first(-1.0, q[k], v[k], k, o);
+                    }
                 }
                 if i == a {
                     o.v += u;
