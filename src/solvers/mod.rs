@@ -160,7 +160,7 @@ impl LinearSolver for Auto {
             Box::new(CholeskyOrLu::new(Box::new(banded_cholesky::BandedCholesky::default())))
         } else if self.symmetric && a.n >= ND_MIN_UNKNOWNS {
             use sparse_cholesky::{Ordering, SparseCholesky, Variant};
-            Box::new(CholeskyOrLu::new(Box::new(SparseCholesky::with(Ordering::Cheaper, Variant::Auto))))
+            Box::new(CholeskyOrLu::new(Box::new(SparseCholesky::with(Ordering::Cheaper, Variant::Supernodal))))
         } else if self.symmetric {
             Box::new(CholeskyOrLu::new(Box::new(sparse_cholesky::SparseCholesky::default())))
         } else if dense_blocks(a) {

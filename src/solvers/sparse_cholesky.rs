@@ -49,9 +49,12 @@ pub enum Ordering {
 /// faer's two numeric factorisations.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub enum Variant {
-    /// faer decides from the flop count of the symbolic factor.
-    #[default]
+    /// faer decides from the flop count of the symbolic factor (its rule picks simplicial for
+    /// the one-ring 32×32 cloth, 9.0 ms against the supernodal 2.4 ms: not the default).
     Auto,
+    /// Dense blocks for runs of columns with one pattern (the default: as fast or faster on
+    /// every cloth size measured, `reports/cloth-perf/`).
+    #[default]
     Supernodal,
     Simplicial,
 }
