@@ -110,12 +110,10 @@ impl Partials {
     /// C_b·δ_am`, `∂_b D_v²(C·q_m) = C_ttb·q_m + C_tt·δ_bm + 2C_tb·v_m`, and so on.
     #[inline]
     pub fn add_times_coordinate(&self, s: f64, qm: f64, vm: f64, m: usize, out: &mut Partials) {
+        // v, t, tt, g (each field's terms in the same order as written out in full)
+        self.add_times_coordinate_first(s, qm, vm, m, out);
         let (sq, sv) = (s * qm, s * vm);
-        out.v += sq * self.v;
-        out.t += sq * self.t + sv * self.v;
-        out.tt += sq * self.tt + 2.0 * sv * self.t;
         for b in 0..3 {
-            out.g[b] += sq * self.g[b];
             out.gt[b] += sq * self.gt[b] + sv * self.g[b];
             out.gtt[b] += sq * self.gtt[b] + 2.0 * sv * self.gt[b];
             for a in 0..3 {
@@ -124,7 +122,6 @@ impl Partials {
             out.h[b][m] += s * self.g[b];
             out.h[m][b] += s * self.g[b];
         }
-        out.g[m] += s * self.v;
         out.gt[m] += s * self.t;
         out.gtt[m] += s * self.tt;
     }
