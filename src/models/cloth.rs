@@ -61,7 +61,7 @@ pub const SPECS: [ParamSpec; 19] = [
     ParamSpec::choice("forces", "bw", &["bw", "springs"], "Baraff–Witkin continuum forces or mass-spring cloth"),
     ParamSpec::choice("pins", "two-corners", &["two-corners", "top-edge", "four-corners", "none", "top-edge-sliding"], "pinned nodes (top-edge-sliding: top corners pinned, the other top nodes slide along x; needs --solver filtered-pcg)"),
     ParamSpec::choice("scene", "hang", &["hang", "drape"], "hang: vertical at rest; drape: falls onto a sphere and the ground"),
-    ParamSpec::choice("definite", "false", &["false", "true"], "clamp the indefinite stretch/shear/sphere-contact stiffness, Gauss–Newton bend stiffness (inexact Jacobian)"),
+    ParamSpec::choice("definite", "false", &["false", "true"], "clamp the indefinite stretch/shear (damping terms included) and sphere-contact stiffness, a positive semi-definite bend stiffness (see bend_jacobian; inexact Jacobian)"),
     ParamSpec::choice("damping_jacobian", "exact", &["exact", "bw"], "exact ∂d/∂x, or Baraff–Witkin's symmetric approximation"),
     ParamSpec::choice("bend_jacobian", "auto", &["auto", "exact", "gauss-newton", "majorized"], "bend stiffness in the Jacobian: auto (exact, or majorized with definite=true), exact, Gauss–Newton ∇θ∇θᵀ, or majorized (Gauss–Newton plus (g₀ − g₃)(g₀ − g₃)ᵀ: one-ring pattern, less fill)"),
     ParamSpec::nonneg("drag", "0.05", "air drag per unit area (N·s/m³)"),
