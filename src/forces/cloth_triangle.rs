@@ -156,12 +156,7 @@ impl BlockSink<'_, '_> {
                     }
                 }
                 if let Some(prod) = part.product.as_mut() {
-                    for (wa, &p) in w.iter().zip(nodes) {
-                        let o = &mut prod.out[p..p + 3];
-                        o[0] += prod.s * wa.x;
-                        o[1] += prod.s * wa.y;
-                        o[2] += prod.s * wa.z;
-                    }
+                    add_node_vectors(prod, nodes, &w);
                 }
             }
         }
@@ -245,12 +240,18 @@ impl BlockSink<'_, '_> {
         let Some(prod) = part.product.as_mut() else { return };
         let xy = std::array::from_fn(|b| node(prod.xy, nodes[b]));
         let xv = std::array::from_fn(|b| node(prod.xv, nodes[b]));
-        for (wa, &p) in product(&xy, &xv).iter().zip(nodes) {
-            let o = &mut prod.out[p..p + 3];
-            o[0] += prod.s * wa.x;
-            o[1] += prod.s * wa.y;
-            o[2] += prod.s * wa.z;
-        }
+        add_node_vectors(prod, nodes, &product(&xy, &xv));
+    }
+}
+
+/// `out[nodes[a]] += s·w[a]` (3-vectors) into the product's output.
+#[inline(always)]
+fn add_node_vectors(prod: &mut crate::assembly::Product<'_>, nodes: &[usize], w: &[Vector3<f64>]) {
+    for (wa, &p) in w.iter().zip(nodes) {
+        let o = &mut prod.out[p..p + 3];
+        o[0] += prod.s * wa.x;
+        o[1] += prod.s * wa.y;
+        o[2] += prod.s * wa.z;
     }
 }
 

@@ -103,15 +103,7 @@ fn dot(x: &[f64], y: &[f64]) -> f64 {
 /// `‖x‖₂`, summed in eight interleaved partial sums: one running sum is a chain of dependent
 /// additions (3,000 of them on the chain model, ~4 µs), eight run side by side.
 fn norm(x: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 8];
-    let chunks = x.chunks_exact(8);
-    let tail: f64 = chunks.remainder().iter().map(|v| v * v).sum();
-    for c in chunks {
-        for (a, v) in acc.iter_mut().zip(c) {
-            *a += v * v;
-        }
-    }
-    (acc.iter().sum::<f64>() + tail).sqrt()
+    dot(x, x).sqrt()
 }
 
 /// Solve the stage; `one_step` stops after the linearised first iteration (semi-implicit).

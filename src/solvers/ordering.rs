@@ -46,13 +46,12 @@ pub fn minimum_degree(a: &CscMatrix) -> Result<Vec<usize>> {
     use faer::sparse::SymbolicSparseColMatRef;
     let (first, graph) = node_graph(a);
     let m = first.len() - 1;
-    // the lower triangle of the node graph's pattern, diagonal included
+    // the lower triangle of the node graph's pattern, diagonal included (each node's neighbours
+    // are ascending, as the rows of `a`'s columns are)
     let (mut col_ptr, mut row_idx) = (vec![0], Vec::new());
     for g in 0..m {
         row_idx.push(g);
-        let mut below: Vec<usize> = graph.adj[graph.adj_ptr[g]..graph.adj_ptr[g + 1]].iter().copied().filter(|&h| h > g).collect();
-        below.sort_unstable();
-        row_idx.extend(below);
+        row_idx.extend(graph.adj[graph.adj_ptr[g]..graph.adj_ptr[g + 1]].iter().filter(|&&h| h > g));
         col_ptr.push(row_idx.len());
     }
     let lower = SymbolicSparseColMatRef::new_checked(m, m, &col_ptr, None, &row_idx);
