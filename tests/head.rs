@@ -339,3 +339,27 @@ fn backward_euler_converges_on_12_straight_guides_at_h_1_60_through_the_turn() {
         "Armijo on ‖r‖ now converges too ({stalled:?}): the energy merit is no longer what this test shows"
     );
 }
+
+/// Issue 6: full Newton needs the consistent Jacobian. The default rod Jacobian (Gauss–Newton)
+/// and friction Jacobian (viscous, a majorizer of the friction's dissipation: along a slip it
+/// is `μ·f_n/s` where the exact derivative is `μ·f_n·ε²/s³`) keep the semi-implicit step stable,
+/// but Newton then converges only linearly (by ~0.78 an iteration in the tail) and 30 straight
+/// guides × 10 elements at h = 1/60 miss the default 25 iterations at the first step. With
+/// `rod_hessian=exact friction_jacobian=exact` and the energy merit (exact friction is not
+/// symmetric, so `auto` would pick Armijo on `‖r‖`, which stalls on rods) the tail is quadratic
+/// and the same turn converges within the default cap: measured at most 22 iterations a step
+/// (mean 4.9). The bound on node speed is the semi-implicit test's (2 m/s).
+#[test]
+fn backward_euler_with_exact_jacobians_converges_on_30_straight_guides_within_the_default_cap() {
+    let base = [("guides", "30"), ("elements", "10"), ("t_start", "0.5"), ("motion", "turn"), ("curl", "straight")];
+    let exact = [&base[..], &[("friction_jacobian", "exact"), ("rod_hessian", "exact")]].concat();
+    let h = 1.0 / 60.0;
+    let (v, its) = newton_run("backward-euler", Merit::Energy, &exact, h, 150).unwrap_or_else(|e| panic!("exact Jacobians: {e}"));
+    eprintln!("backward Euler, 30 straight guides, exact Jacobians, h = 1/60: max node speed {v:.3e} m/s, ≤ {its} Newton iterations a step");
+    assert!(v < 2.0, "max node speed {v} m/s at h = 1/60");
+    let default = newton_run("backward-euler", Merit::Auto, &base, h, 1);
+    assert!(
+        matches!(default, Err(pbm_testbed::PbmError::NewtonDidNotConverge { .. })),
+        "the default Jacobians now converge too ({default:?}): this test no longer shows what the exact ones buy"
+    );
+}
