@@ -65,8 +65,8 @@ fn penetrations(m: &Model, sc: &HeadScene, what: &str) -> PenetrationMax {
 // touched by at most 1 mm (a fifth of the wisp radius). Wisps may overlap, but by at most one wisp
 // radius (centrelines at least r_w apart, half the contact distance d = 2·r_w): the penalty stops
 // an approach at depth v_rel·√(m/k) and a pair entering within one step (frozen candidates) goes
-// v_rel·h deeper; measured 1.7–2.2 mm of the 5-mm bound (0.9–1.2 mm before the definite rod and
-// friction Jacobians; the trajectory is chaotic: with rod_hessian=frame-projected one deep overlap
+// v_rel·h deeper; measured 2.8 mm of the 5-mm bound, while the guides settle from their separated
+// start (1.7–2.2 mm from the overlapping drape, 0.9–1.2 mm before the definite rod and friction Jacobians; the trajectory is chaotic: with rod_hessian=frame-projected one deep overlap
 // reaches 8.8 mm in the turn), while without hair–hair contact the same guides overlap by 9 mm
 // (see the next test).
 #[test]
@@ -347,8 +347,8 @@ fn backward_euler_converges_on_12_straight_guides_at_h_1_60_through_the_turn() {
 /// guides × 10 elements at h = 1/60 miss the default 25 iterations at the first step. With
 /// `rod_hessian=exact friction_jacobian=exact` and the energy merit (exact friction is not
 /// symmetric, so `auto` would pick Armijo on `‖r‖`, which stalls on rods) the tail is quadratic
-/// and the same turn converges within the default cap: measured at most 22 iterations a step
-/// (mean 4.9). The bound on node speed is the semi-implicit test's (2 m/s).
+/// and the same turn converges within the default cap: measured at most 17 iterations a step
+/// (mean 4.7; 22 / 4.9 from the overlapping drape before the untangled start). The bound on node speed is the semi-implicit test's (2 m/s).
 #[test]
 fn backward_euler_with_exact_jacobians_converges_on_30_straight_guides_within_the_default_cap() {
     let base = [("guides", "30"), ("elements", "10"), ("t_start", "0.5"), ("motion", "turn"), ("curl", "straight")];
@@ -362,4 +362,24 @@ fn backward_euler_with_exact_jacobians_converges_on_30_straight_guides_within_th
         matches!(default, Err(pbm_testbed::PbmError::NewtonDidNotConverge { .. })),
         "the default Jacobians now converge too ({default:?}): this test no longer shows what the exact ones buy"
     );
+}
+
+/// Issue 6: the default head (100 guides × 10 elements, straight, and curly) starts with no two
+/// guides closer than the contact distance and no node inside the head: the drape alone leaves 75
+/// pairs overlapping by up to 5.6 of 6 mm, which the separation sweeps remove before the start
+/// (so the first steps do not begin with a kick; backward Euler's first step with exact Jacobians
+/// 38 → 25 Newton iterations).
+#[test]
+fn the_default_head_starts_with_the_guides_apart_and_outside_the_head() {
+    for curl in ["straight", "curly"] {
+        let o = [("curl".to_string(), curl.to_string())];
+        let (m, sc) = build_scene(&Params::resolve("head", &SPECS, &o).unwrap()).unwrap();
+        let s = sc.separation;
+        eprintln!("{curl}: drape {} pairs overlapping, deepest {:.2e} m; after {} sweeps {} pairs", s.overlapping_pairs_before, s.deepest_before, s.sweeps, s.overlapping_pairs);
+        assert!(s.overlapping_pairs_before > 0, "the drape no longer overlaps: {s:?}");
+        let p = penetration::measure(&sc, &m.y0, 0.0, &mut penetration::grid_for(&sc));
+        assert_eq!(p.hair_pairs, 0, "{curl}: {p:?}");
+        assert_eq!(p.head_contact, 0.0, "{curl}: {p:?}");
+        assert!(p.hair_min_dist >= 2.0 * sc.wisp_radius, "{curl}: {p:?}");
+    }
 }

@@ -253,6 +253,7 @@ pub fn run(o: &Options, out: &Path) -> Result<Report> {
                 "step_ms_with_measurement": r.step_ms,
                 "newton_iterations": r.newton_iterations,
                 "contact_pairs_last_step": r.pairs_end,
+                "initial_separation": r.scene.separation,
             })
         })
         .collect();

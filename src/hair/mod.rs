@@ -8,3 +8,4 @@ pub mod interpolation;
 pub mod penetration;
 pub mod render;
 pub mod scalp;
+pub mod separate;

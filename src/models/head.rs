@@ -5,7 +5,9 @@
 //!
 //! - **Roots**: a Fibonacci lattice on the scalp; guide `k` is dofs `k·(4N+3) ..` in the guide
 //!   layout. The initial centrelines leave along the normal and drape down and outwards around the
-//!   head ([`crate::hair::guide::drape`]); the head stays still for `t_start` seconds while they settle.
+//!   head ([`crate::hair::guide::drape`]), then are pulled apart where they overlap
+//!   ([`crate::hair::separate`]: no two guides start within the contact distance); the head
+//!   stays still for `t_start` seconds while they settle.
 //! - **Curl** (`curl`): the natural helix of the strand, `straight` `κ = τ = 0`, `wavy`
 //!   `κ = 20, τ = 10` (helix radius 4 cm, pitch 12.6 cm), `curly` `κ = 50, τ = 20` (radius 1.7 cm,
 //!   pitch 4.3 cm) in 1/m.
@@ -40,6 +42,7 @@ use crate::forces::strand_contact::StrandContact;
 use crate::hair::guide::{drape, GuideDofs, RodMaterial, RodParts};
 use crate::hair::head::{Head, Motion};
 use crate::hair::scalp::fibonacci_roots;
+use crate::hair::separate::{separate, Separation};
 use crate::mass::LumpedMass;
 use crate::model::{Kinematics, Model};
 use crate::params::{ParamSpec, Params};
@@ -73,6 +76,9 @@ pub const SPECS: [ParamSpec; 24] = [
     ParamSpec::choice("rod_hessian", "gauss-newton", &["gauss-newton", "frame-projected", "projected", "exact"], "bend–twist Jacobian (definite ones also drop compressed edges' transverse stiffness): Gauss–Newton part, PSD in the material-frame coordinates (6×6), per-vertex 11×11 PSD projection, or exact"),
 ];
 
+/// Most sweeps of [`separate`] on the draped guides.
+pub const SEPARATION_SWEEPS: usize = 100;
+
 /// Natural curvature and torsion (1/m) of a curl name.
 pub fn curl(name: &str) -> (f64, f64) {
     match name {
@@ -92,6 +98,8 @@ pub struct HeadScene {
     pub wisp_radius: f64,
     pub length: f64,
     pub contact: StrandContact,
+    /// How the draped guides were pulled apart before the start ([`separate`]).
+    pub separation: Separation,
 }
 
 /// Drives the root edges with the head and refreshes the contact candidates.
@@ -162,8 +170,7 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
         return Err(invalid("wisp_radius", p.choice("wisp_radius"), "must be smaller than a segment (length/elements)"));
     }
     let roots = fibonacci_roots(p.count("guides"));
-    let mut parts = RodParts::default();
-    let mut script_roots = Vec::new();
+    let mut polylines = Vec::with_capacity(roots.len());
     for u in &roots {
         let root = [head.radius * u[0], head.radius * u[1], head.radius * u[2]];
         let horiz = (u[0] * u[0] + u[1] * u[1]).sqrt();
@@ -173,8 +180,13 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
             let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
             [d[0] / n, d[1] / n, d[2] / n]
         };
-        let nodes = drape(root, *u, comb, head.radius, 2.0 * wisp, c.elements, c.dl);
-        let g = parts.append(&nodes, &m, true);
+        polylines.push(drape(root, *u, comb, head.radius, 2.0 * wisp, c.elements, c.dl));
+    }
+    let separation = separate(&mut polylines, head.radius, 2.0 * wisp, 2.0 * wisp, c.dl, SEPARATION_SWEEPS);
+    let mut parts = RodParts::default();
+    let mut script_roots = Vec::new();
+    for nodes in &polylines {
+        let g = parts.append(nodes, &m, true);
         script_roots.push((g, nodes[0], nodes[1]));
     }
     let hessian = match p.choice("rod_hessian") {
@@ -213,7 +225,7 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
     let script = HeadScript { head, roots: script_roots, contact: contact.clone(), rods, first_vertex };
     let model = Model::new("head", p.pairs(), parts.y0.clone(), vec![0.0; n], Box::new(LumpedMass { diagonal: parts.diagonal.clone() }), forces, parts.fixed.clone(), 3)?
         .with_kinematics(Box::new(script));
-    let scene = HeadScene { head, guides: parts.guides, roots, wisp_radius: wisp, length: c.length, contact };
+    let scene = HeadScene { head, guides: parts.guides, roots, wisp_radius: wisp, length: c.length, contact, separation };
     Ok((model, scene))
 }
 
