@@ -35,7 +35,17 @@
 //! block-diagonal matrix that dominates the pair's exact stiffness (likewise its friction damping).
 //! Measured (80 crowded curly guides, h = 1/60): at `k_hair = 500` node speeds reach 3.4e3 m/s
 //! lagged and 23 m/s majorized; at the default `k_hair = 5` both stay below 4 m/s, and the lagged
-//! one lets guides overlap half as much (1.5 mm against 3.0 mm), so it stays the default. Penalty contact as in Wriggers (2006); guide–guide penalties
+//! one lets guides overlap half as much (1.5 mm against 3.0 mm), so it stays the default.
+//!
+//! **Midpoint obstacle ([`StrandContact::midpoint`], `hair_obstacle=midpoint`).** Against a frozen
+//! partner both sides of a pair take the whole overlap `o` within a step, so a resting pair
+//! overshoots to `d + o`, falls back, and chatters with period 2 (100 guides settling at
+//! h = 1/60, backward Euler with exact Jacobians: overlap 0.23 / 0.04 mm and 15 / 5 Newton iterations on alternate
+//! steps). With the pair's midpoint `m = (p + q)/2` frozen instead, gap `n·(p − m) − d/2` and
+//! stiffness `2k`, each side starts with the same force `k·o` and takes half of it: the same run
+//! rests at a steady 0.038 mm and 4–5 iterations. A side that cannot move (a driven root segment)
+//! still takes only half, so in the crowded turn the deepest overlap grows (2.8 → 3.7 mm) and it
+//! is not the default. Penalty contact as in Wriggers (2006); guide–guide penalties
 //! between segments as in the hair pipelines surveyed by Ward et al., *A Survey on Hair Modeling*
 //! (IEEE TVCG 2007).
 
@@ -83,6 +93,8 @@ struct Inner {
     jacobian_factor: f64,
     /// Friction linearised as a viscous damping with frozen coefficient, see [`StrandContact::viscous_friction`].
     viscous_friction: bool,
+    /// Each side pushes against the pair's frozen midpoint, see [`StrandContact::midpoint`].
+    midpoint: bool,
     cand: RwLock<Candidates>,
 }
 
@@ -130,7 +142,7 @@ impl StrandContact {
             pairs: 0,
         };
         StrandContact {
-            inner: Arc::new(Inner { segments, strand, distance, margin, stiffness, friction, epsilon, slots, jacobian_factor: 1.0, viscous_friction: false, cand: RwLock::new(cand) }),
+            inner: Arc::new(Inner { segments, strand, distance, margin, stiffness, friction, epsilon, slots, jacobian_factor: 1.0, viscous_friction: false, midpoint: false, cand: RwLock::new(cand) }),
         }
     }
 
@@ -138,6 +150,15 @@ impl StrandContact {
     pub fn majorized(mut self, majorize: bool) -> StrandContact {
         let inner = Arc::get_mut(&mut self.inner).expect("majorized is called before the contact is shared");
         inner.jacobian_factor = if majorize { 2.0 } else { 1.0 };
+        self
+    }
+
+    /// The same contact with each segment of a pair pushing against the pair's midpoint
+    /// `m = (p + q)/2` frozen at the start of the step, at half the distance and twice the
+    /// stiffness: gap `g = n·(p − m) − d/2`, `f_n = −2k·g` (see the module docs).
+    pub fn midpoint(mut self, midpoint: bool) -> StrandContact {
+        let inner = Arc::get_mut(&mut self.inner).expect("midpoint is called before the contact is shared");
+        inner.midpoint = midpoint;
         self
     }
 
@@ -220,8 +241,9 @@ impl StrandContact {
                 let pv = lerp(at(v, segs[i][0]), at(v, segs[i][1]), s);
                 let qv = lerp(at(v, segs[j][0]), at(v, segs[j][1]), t);
                 *pairs += 1;
-                insert(i, ContactSlot { u: s, q, qdot: qv, n, dist: d });
-                insert(j, ContactSlot { u: t, q: p, qdot: pv, n: [-n[0], -n[1], -n[2]], dist: d });
+                let (qi, qj) = if me.midpoint { (lerp(p, q, 0.5), lerp(p, q, 0.5)) } else { (q, p) };
+                insert(i, ContactSlot { u: s, q: qi, qdot: qv, n, dist: d });
+                insert(j, ContactSlot { u: t, q: qj, qdot: pv, n: [-n[0], -n[1], -n[2]], dist: d });
             },
         );
     }
@@ -230,11 +252,12 @@ impl StrandContact {
     #[allow(clippy::type_complexity)]
     fn terms(&self, c: &ContactSlot, p: [f64; 3], pv: [f64; 3]) -> Option<([f64; 3], [[f64; 3]; 3], [[f64; 3]; 3])> {
         let me = &*self.inner;
-        let g = dot(c.n, sub(p, c.q)) - me.distance;
+        let (reach, k) = if me.midpoint { (0.5 * me.distance, 2.0 * me.stiffness) } else { (me.distance, me.stiffness) };
+        let g = dot(c.n, sub(p, c.q)) - reach;
         if g >= 0.0 {
             return None;
         }
-        let (k, mu, n) = (me.stiffness, me.friction, c.n);
+        let (mu, n) = (me.friction, c.n);
         let fnorm = -k * g;
         let rel = sub(pv, c.qdot);
         let rn = dot(rel, n);
@@ -410,5 +433,38 @@ mod tests {
         let (c, y, v) = approaching(0.0085, 10.0);
         c.refresh_for_step(&y, &v, h);
         assert_eq!(c.pairs(), 0);
+    }
+    /// `midpoint`: at the step's start each side feels the same force as against the partner
+    /// (`2k` times half the overlap), its Jacobians pass the finite-difference check, and a side
+    /// that has moved by half the overlap feels none (against the partner it still would).
+    #[test]
+    fn a_midpoint_obstacle_starts_with_the_partner_force_and_each_side_takes_half_the_overlap() {
+        let (partner, y, v) = crossing();
+        let mid = crossing().0.midpoint(true);
+        mid.refresh(&y, &v);
+        let (mut fp, mut fm) = (vec![0.0; 18], vec![0.0; 18]);
+        partner.add_force(&y, &v, 0.0, &mut fp);
+        mid.add_force(&y, &v, 0.0, &mut fm);
+        for (a, b) in fp.iter().zip(&fm) {
+            assert!((a - b).abs() <= 1e-12 * a.abs().max(1e-6), "{fp:?}\n{fm:?}");
+        }
+        let rep = check_force(&mid, 18, &y, &v, 0.0, &JacobianCheckOptions::default());
+        assert!(rep.pass, "{rep:#?}");
+        // 2 mm apart at d = 4 mm; the lower segment moves down by half the 2-mm overlap
+        let (c, y, _) = approaching(0.002, 0.0);
+        let c = c.midpoint(true);
+        let rest = vec![0.0; 12];
+        c.refresh(&y, &rest);
+        let mut moved = y.clone();
+        moved[2] -= 0.001;
+        moved[5] -= 0.001;
+        let mut f = vec![0.0; 12];
+        c.add_force(&moved, &rest, 0.0, &mut f);
+        assert_eq!(f[2] + f[5], 0.0, "the lower side has taken its half: {f:?}");
+        let (p, y, _) = approaching(0.002, 0.0);
+        p.refresh(&y, &rest);
+        let mut f = vec![0.0; 12];
+        p.add_force(&moved, &rest, 0.0, &mut f);
+        assert!((f[2] + f[5] + 10.0 * 0.001).abs() < 1e-12, "against the partner it still feels k·1 mm: {f:?}");
     }
 }

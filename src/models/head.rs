@@ -29,7 +29,9 @@
 //!   bend–twist energy) makes the linearised steps explode ([`crate::forces::rod_bend_twist`]).
 //! - **Contact Jacobians**: `friction_jacobian=viscous` (default) linearises friction as a viscous
 //!   damping `μ·f_n/s` frozen at the current slip (stable at `h = 1/60`; symmetric, so Cholesky);
-//!   `hair_jacobian=majorized` doubles each segment's own hair–hair blocks (for stiff `k_hair`).
+//!   `hair_jacobian=majorized` doubles each segment's own hair–hair blocks (for stiff `k_hair`);
+//!   `hair_obstacle=midpoint` has each segment of a pair push from the pair's frozen midpoint
+//!   ([`StrandContact::midpoint`]) instead of the frozen partner.
 //!
 //! `strand=super-helix` is reserved for the Super-Helix strand model and not available yet.
 
@@ -49,7 +51,7 @@ use crate::params::{ParamSpec, Params};
 
 pub const SUMMARY: &str = "a head of hair: guide rod strands on a moving sphere with hair–head and hair–hair contact and friction";
 
-pub const SPECS: [ParamSpec; 24] = [
+pub const SPECS: [ParamSpec; 25] = [
     ParamSpec::count("guides", "100", 1, "guide strands on the scalp"),
     ParamSpec::choice("strand", "rod", &["rod", "super-helix"], "guide strand model (super-helix: not available yet)"),
     ParamSpec::choice("curl", "straight", &["straight", "wavy", "curly"], "natural curl of the strands"),
@@ -72,6 +74,7 @@ pub const SPECS: [ParamSpec; 24] = [
     ParamSpec::nonneg("t_start", "0.5", "time the head starts moving (s)"),
     ParamSpec::choice("head_jacobian", "definite", &["definite", "exact"], "hair–head contact Jacobian: drop the indefinite f_n·P/r term, or exact"),
     ParamSpec::choice("friction_jacobian", "viscous", &["viscous", "exact"], "friction Jacobian (head and hair): a viscous damping μ·f_n/s frozen at the current slip (stable at h = 1/60), or exact"),
+    ParamSpec::choice("hair_obstacle", "partner", &["partner", "midpoint"], "what each segment of a touching pair is pushed from within a step: the frozen partner, each side taking all of the overlap (the pair overshoots: a period-2 chatter at rest), or the pair's frozen midpoint, each side taking half at twice the stiffness (no chatter; deeper overlaps against driven root segments)"),
     ParamSpec::choice("hair_jacobian", "lagged", &["lagged", "majorized"], "hair–hair contact Jacobian: exact for the lagged force, or each segment’s own blocks doubled (bounds the lagged cross-strand coupling; for stiff k_hair)"),
     ParamSpec::choice("rod_hessian", "gauss-newton", &["gauss-newton", "frame-projected", "projected", "exact"], "bend–twist Jacobian (definite ones also drop compressed edges' transverse stiffness): Gauss–Newton part, PSD in the material-frame coordinates (6×6), per-vertex 11×11 PSD projection, or exact"),
 ];
@@ -218,6 +221,7 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
     }
     let contact = StrandContact::new(segments, strand, 2.0 * wisp, wisp, 1.5 * c.dl, p.real("k_hair"), p.real("mu_hair"), p.real("epsilon"), 8)
         .majorized(p.choice("hair_jacobian") == "majorized")
+        .midpoint(p.choice("hair_obstacle") == "midpoint")
         .viscous_friction(p.choice("friction_jacobian") == "viscous");
     contact.refresh(&parts.y0, &vec![0.0; parts.y0.len()]);
     forces.push(Box::new(contact.clone()));
