@@ -37,17 +37,17 @@
 //! lagged and 23 m/s majorized; at the default `k_hair = 5` both stay below 4 m/s, and the lagged
 //! one lets guides overlap half as much (1.5 mm against 3.0 mm), so it stays the default.
 //!
-//! **Midpoint obstacle ([`StrandContact::midpoint`], `hair_obstacle=midpoint`).** Against a frozen
-//! partner both sides of a pair take the whole overlap `o` within a step, so a resting pair
-//! overshoots to `d + o`, falls back, and chatters with period 2 (100 guides settling at
-//! h = 1/60, backward Euler with exact Jacobians: overlap 0.23 / 0.04 mm and 15 / 5 Newton iterations on alternate
-//! steps). With the pair's midpoint `m = (p + q)/2` frozen instead, gap `n·(p − m) − d/2` and
-//! stiffness `2k`, each side starts with the same force `k·o` and takes half of it: the same run
-//! rests at a steady 0.038 mm and 4–5 iterations. A side that cannot move (a driven root segment)
-//! still takes only half, so in the crowded turn the deepest overlap grows (2.8 → 3.7 mm) and it
-//! is not the default. Penalty contact as in Wriggers (2006); guide–guide penalties
-//! between segments as in the hair pipelines surveyed by Ward et al., *A Survey on Hair Modeling*
-//! (IEEE TVCG 2007).
+//! **Midpoint obstacle ([`StrandContact::midpoint`], the head's default `hair_obstacle=midpoint`).**
+//! Against a frozen partner both sides of a pair take the whole overlap `o` within a step, so a
+//! resting pair overshoots to `d + o`, falls back, and chatters with period 2 (100 guides
+//! settling at h = 1/60, backward Euler with exact Jacobians: overlap 0.23 / 0.04 mm and 15 / 5
+//! Newton iterations on alternate steps), and a pair pressed together acts as stiffness `2k`.
+//! With the pair's midpoint `m` frozen instead (gap `n·(p − m) − d/2`, stiffness `2k`), each side
+//! starts with the same force `k·o` and takes half of it, so the pair's stiffness is the stated
+//! `k` (energy `½·k·o²`) and resting pairs are still (the same run: a steady 0.02–0.03 mm).
+//! Shares follow the segments' mobilities ([`StrandContact::mobility`]): a free segment against
+//! a driven root segment takes all of the overlap, at distance `d` and stiffness `k`.
+//! The partner obstacle stays as `hair_obstacle=partner`.
 
 use super::Force;
 use crate::hair::broad_phase::{closest_points, SegmentGrid};
@@ -61,6 +61,10 @@ pub struct ContactSlot {
     pub qdot: [f64; 3],
     pub n: [f64; 3],
     pub dist: f64,
+    /// The share `σ` of the overlap this side takes within the step (1 against the frozen partner;
+    /// with [`StrandContact::midpoint`] its mobility's share of the pair's): the obstacle `q` is
+    /// then the point `σ` of the way from `p` to the partner, at distance `σ·d`, stiffness `k/σ`.
+    pub share: f64,
 }
 
 #[derive(Debug)]
@@ -95,6 +99,8 @@ struct Inner {
     viscous_friction: bool,
     /// Each side pushes against the pair's frozen midpoint, see [`StrandContact::midpoint`].
     midpoint: bool,
+    /// Per segment: how far it can move with the step (1: both nodes free; 0: both driven).
+    mobility: Vec<f64>,
     cand: RwLock<Candidates>,
 }
 
@@ -112,6 +118,14 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
 }
 fn lerp(a: [f64; 3], b: [f64; 3], u: f64) -> [f64; 3] {
     [a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1]), a[2] + u * (b[2] - a[2])]
+}
+/// The point the share `s` of the way from `a` to `b` (`b` itself, exactly, for `s = 1`).
+fn toward(a: [f64; 3], b: [f64; 3], s: f64) -> [f64; 3] {
+    if s == 1.0 {
+        b
+    } else {
+        lerp(a, b, s)
+    }
 }
 fn at(y: &[f64], i: usize) -> [f64; 3] {
     [y[i], y[i + 1], y[i + 2]]
@@ -141,8 +155,9 @@ impl StrandContact {
             slots: vec![ContactSlot::default(); n * slots],
             pairs: 0,
         };
+        let mobility = vec![1.0; n];
         StrandContact {
-            inner: Arc::new(Inner { segments, strand, distance, margin, stiffness, friction, epsilon, slots, jacobian_factor: 1.0, viscous_friction: false, midpoint: false, cand: RwLock::new(cand) }),
+            inner: Arc::new(Inner { segments, strand, distance, margin, stiffness, friction, epsilon, slots, jacobian_factor: 1.0, viscous_friction: false, midpoint: false, mobility, cand: RwLock::new(cand) }),
         }
     }
 
@@ -159,6 +174,16 @@ impl StrandContact {
     pub fn midpoint(mut self, midpoint: bool) -> StrandContact {
         let inner = Arc::get_mut(&mut self.inner).expect("midpoint is called before the contact is shared");
         inner.midpoint = midpoint;
+        self
+    }
+
+    /// The same contact with per-segment mobilities (`0 ≤ mᵢ ≤ 1`, default 1; a segment whose nodes
+    /// are driven has 0): with [`StrandContact::midpoint`], side `i` of a pair takes the share
+    /// `mᵢ/(mᵢ + mⱼ)` of the overlap, so a free segment against a driven one takes all of it.
+    pub fn mobility(mut self, mobility: Vec<f64>) -> StrandContact {
+        let inner = Arc::get_mut(&mut self.inner).expect("mobility is called before the contact is shared");
+        assert_eq!(mobility.len(), inner.segments.len(), "one mobility per segment");
+        inner.mobility = mobility;
         self
     }
 
@@ -241,9 +266,18 @@ impl StrandContact {
                 let pv = lerp(at(v, segs[i][0]), at(v, segs[i][1]), s);
                 let qv = lerp(at(v, segs[j][0]), at(v, segs[j][1]), t);
                 *pairs += 1;
-                let (qi, qj) = if me.midpoint { (lerp(p, q, 0.5), lerp(p, q, 0.5)) } else { (q, p) };
-                insert(i, ContactSlot { u: s, q: qi, qdot: qv, n, dist: d });
-                insert(j, ContactSlot { u: t, q: qj, qdot: pv, n: [-n[0], -n[1], -n[2]], dist: d });
+                let (si, sj) = if me.midpoint {
+                    let (mi, mj) = (me.mobility[i], me.mobility[j]);
+                    if mi + mj > 0.0 { (mi / (mi + mj), mj / (mi + mj)) } else { (0.0, 0.0) }
+                } else {
+                    (1.0, 1.0)
+                };
+                if si > 0.0 {
+                    insert(i, ContactSlot { u: s, q: toward(p, q, si), qdot: qv, n, dist: d, share: si });
+                }
+                if sj > 0.0 {
+                    insert(j, ContactSlot { u: t, q: toward(q, p, sj), qdot: pv, n: [-n[0], -n[1], -n[2]], dist: d, share: sj });
+                }
             },
         );
     }
@@ -252,7 +286,7 @@ impl StrandContact {
     #[allow(clippy::type_complexity)]
     fn terms(&self, c: &ContactSlot, p: [f64; 3], pv: [f64; 3]) -> Option<([f64; 3], [[f64; 3]; 3], [[f64; 3]; 3])> {
         let me = &*self.inner;
-        let (reach, k) = if me.midpoint { (0.5 * me.distance, 2.0 * me.stiffness) } else { (me.distance, me.stiffness) };
+        let (reach, k) = (c.share * me.distance, me.stiffness / c.share);
         let g = dot(c.n, sub(p, c.q)) - reach;
         if g >= 0.0 {
             return None;
@@ -435,10 +469,11 @@ mod tests {
         assert_eq!(c.pairs(), 0);
     }
     /// `midpoint`: at the step's start each side feels the same force as against the partner
-    /// (`2k` times half the overlap), its Jacobians pass the finite-difference check, and a side
-    /// that has moved by half the overlap feels none (against the partner it still would).
+    /// (`2k` times half the overlap), its Jacobians pass the finite-difference check, a side that
+    /// has moved by half the overlap feels none (against the partner it still would), and against
+    /// a driven segment the free side takes all of it.
     #[test]
-    fn a_midpoint_obstacle_starts_with_the_partner_force_and_each_side_takes_half_the_overlap() {
+    fn a_midpoint_obstacle_starts_with_the_partner_force_and_each_side_takes_its_share_of_the_overlap() {
         let (partner, y, v) = crossing();
         let mid = crossing().0.midpoint(true);
         mid.refresh(&y, &v);
@@ -466,5 +501,16 @@ mod tests {
         let mut f = vec![0.0; 12];
         p.add_force(&moved, &rest, 0.0, &mut f);
         assert!((f[2] + f[5] + 10.0 * 0.001).abs() < 1e-12, "against the partner it still feels k·1 mm: {f:?}");
+        // the lower segment driven (mobility 0): the upper one takes all of the overlap
+        let (c, y, _) = approaching(0.002, 0.0);
+        let c = c.midpoint(true).mobility(vec![0.0, 1.0]);
+        c.refresh(&y, &rest);
+        let mut up = y.clone();
+        up[8] += 0.001;
+        up[11] += 0.001;
+        let mut f = vec![0.0; 12];
+        c.add_force(&up, &rest, 0.0, &mut f);
+        assert!((f[8] + f[11] - 10.0 * 0.001).abs() < 1e-12, "the free side still feels k·1 mm: {f:?}");
+        assert!(f[..6].iter().all(|&x| x == 0.0), "the driven side gets no contact: {f:?}");
     }
 }
