@@ -65,8 +65,8 @@ fn penetrations(m: &Model, sc: &HeadScene, what: &str) -> PenetrationMax {
 // touched by at most 1 mm (a fifth of the wisp radius). Wisps may overlap, but by at most one wisp
 // radius (centrelines at least r_w apart, half the contact distance d = 2·r_w): the penalty stops
 // an approach at depth v_rel·√(m/k) and a pair entering within one step (frozen candidates) goes
-// v_rel·h deeper; measured 3.6 mm of the 5-mm bound in the turn with the midpoint obstacle (2.8 mm against
-// frozen partners, whose pairs act as 2k; 1.7–2.2 mm from the overlapping drape, 0.9–1.2 mm before the definite rod and friction Jacobians; the trajectory is chaotic: with rod_hessian=frame-projected one deep overlap
+// v_rel·h deeper; measured 2.8 mm of the 5-mm bound, while the guides settle from their separated
+// start (1.7–2.2 mm from the overlapping drape, 0.9–1.2 mm before the definite rod and friction Jacobians; the trajectory is chaotic: with rod_hessian=frame-projected one deep overlap
 // reaches 8.8 mm in the turn), while without hair–hair contact the same guides overlap by 9 mm
 // (see the next test).
 #[test]
@@ -347,8 +347,8 @@ fn backward_euler_converges_on_12_straight_guides_at_h_1_60_through_the_turn() {
 /// guides × 10 elements at h = 1/60 miss the default 25 iterations at the first step. With
 /// `rod_hessian=exact friction_jacobian=exact` and the energy merit (exact friction is not
 /// symmetric, so `auto` would pick Armijo on `‖r‖`, which stalls on rods) the tail is quadratic
-/// and the same turn converges within the default cap: measured at most 16 iterations a step
-/// (mean 4.6; 22 / 4.9 from the overlapping drape against frozen partners). The bound on node speed is the semi-implicit test's (2 m/s).
+/// and the same turn converges within the default cap: measured at most 17 iterations a step
+/// (mean 4.7; 22 / 4.9 from the overlapping drape before the untangled start). The bound on node speed is the semi-implicit test's (2 m/s).
 #[test]
 fn backward_euler_with_exact_jacobians_converges_on_30_straight_guides_within_the_default_cap() {
     let base = [("guides", "30"), ("elements", "10"), ("t_start", "0.5"), ("motion", "turn"), ("curl", "straight")];

@@ -52,7 +52,7 @@ impl Default for Options {
     /// The report size: 64 guides at h = 1/240, straight and curly side by side. At h = 1/60 the
     /// run is stable (`tests/head.rs`), but curly tips moving ~2 m/s travel 3 cm in one step and
     /// reach into the head before its penalty acts (the contact is linearised at the step's
-    /// start): measured 12.7 mm into the head at h = 1/60 against 0.8 mm at 1/240.
+    /// start): measured 21 mm into the head at h = 1/60 against 0.15 mm at 1/240.
     fn default() -> Self {
         Options {
             guides: 64,

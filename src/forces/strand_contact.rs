@@ -37,7 +37,7 @@
 //! lagged and 23 m/s majorized; at the default `k_hair = 5` both stay below 4 m/s, and the lagged
 //! one lets guides overlap half as much (1.5 mm against 3.0 mm), so it stays the default.
 //!
-//! **Midpoint obstacle ([`StrandContact::midpoint`], the head's default `hair_obstacle=midpoint`).**
+//! **Midpoint obstacle ([`StrandContact::midpoint`], `hair_obstacle=midpoint`).**
 //! Against a frozen partner both sides of a pair take the whole overlap `o` within a step, so a
 //! resting pair overshoots to `d + o`, falls back, and chatters with period 2 (100 guides
 //! settling at h = 1/60, backward Euler with exact Jacobians: overlap 0.23 / 0.04 mm and 15 / 5
@@ -47,7 +47,9 @@
 //! `k` (energy `½·k·o²`) and resting pairs are still (the same run: a steady 0.02–0.03 mm).
 //! Shares follow the segments' mobilities ([`StrandContact::mobility`]): a free segment against
 //! a driven root segment takes all of the overlap, at distance `d` and stiffness `k`.
-//! The partner obstacle stays as `hair_obstacle=partner`.
+//! It is not the default: it lets the hair press deeper into the head and into each other (the
+//! head report's curly guides at h = 1/240: 0.15 → 4.0 mm into the head, 3.7 mm with `k_hair`
+//! doubled; the crowded turn of the penetration test: 2.8 → 3.6 mm between wisps).
 
 use super::Force;
 use crate::hair::broad_phase::{closest_points, SegmentGrid};

@@ -30,8 +30,8 @@
 //! - **Contact Jacobians**: `friction_jacobian=viscous` (default) linearises friction as a viscous
 //!   damping `μ·f_n/s` frozen at the current slip (stable at `h = 1/60`; symmetric, so Cholesky);
 //!   `hair_jacobian=majorized` doubles each segment's own hair–hair blocks (for stiff `k_hair`);
-//!   `hair_obstacle=midpoint` (default) has each segment of a pair push from the pair's frozen
-//!   midpoint ([`StrandContact::midpoint`]), `partner` from the frozen partner.
+//!   `hair_obstacle=midpoint` has each segment of a pair push from the pair's frozen midpoint
+//!   ([`StrandContact::midpoint`]) instead of the frozen partner (the default).
 //!
 //! `strand=super-helix` is reserved for the Super-Helix strand model and not available yet.
 
@@ -74,7 +74,7 @@ pub const SPECS: [ParamSpec; 25] = [
     ParamSpec::nonneg("t_start", "0.5", "time the head starts moving (s)"),
     ParamSpec::choice("head_jacobian", "definite", &["definite", "exact"], "hair–head contact Jacobian: drop the indefinite f_n·P/r term, or exact"),
     ParamSpec::choice("friction_jacobian", "viscous", &["viscous", "exact"], "friction Jacobian (head and hair): a viscous damping μ·f_n/s frozen at the current slip (stable at h = 1/60), or exact"),
-    ParamSpec::choice("hair_obstacle", "midpoint", &["midpoint", "partner"], "what each segment of a touching pair is pushed from within a step: the pair's frozen midpoint, each side taking its share of the overlap (half; all against a driven root segment) at stiffness k/share, or the frozen partner, each side taking all of it (a resting pair overshoots and chatters, a pressed one acts as 2k)"),
+    ParamSpec::choice("hair_obstacle", "partner", &["partner", "midpoint"], "what each segment of a touching pair is pushed from within a step: the frozen partner, each side taking all of the overlap (a resting pair overshoots and chatters, a pressed one acts as 2k), or the pair's frozen midpoint, each side taking its share (half; all against a driven root segment) at stiffness k/share"),
     ParamSpec::choice("hair_jacobian", "lagged", &["lagged", "majorized"], "hair–hair contact Jacobian: exact for the lagged force, or each segment’s own blocks doubled (bounds the lagged cross-strand coupling; for stiff k_hair)"),
     ParamSpec::choice("rod_hessian", "gauss-newton", &["gauss-newton", "frame-projected", "projected", "exact"], "bend–twist Jacobian (definite ones also drop compressed edges' transverse stiffness): Gauss–Newton part, PSD in the material-frame coordinates (6×6), per-vertex 11×11 PSD projection, or exact"),
 ];
