@@ -58,7 +58,11 @@ impl Springs {
     /// PSD projection of the spring's stiffness (its transverse eigenvalues are `k·(1 − L/ℓ)`).
     /// For a stiff, nearly inextensible spring (a rod edge) that term reaches `k·ε` at compressive
     /// strain `ε`, far above a light node's `m/h²`; kept, it makes `M − h²·∂F/∂x` indefinite.
-    /// The force is unchanged; the Jacobian is then not exact under compression.
+    /// The force is unchanged; the Jacobian is then not exact under compression. A damped spring's
+    /// `∂F/∂x` also holds `−(c/ℓ)·[(u·d̂)·P + d̂·(Pu)ᵀ]` (`u` the ends' relative velocity, `P = I − d̂d̂ᵀ`),
+    /// which a fast-closing spring (`u·d̂ < 0`) makes indefinite as well: `definite` clamps the
+    /// whole transverse coefficient `k·(1 − L/ℓ) + c·(u·d̂)/ℓ` at 0 and drops the rotation term
+    /// `d̂·(Pu)ᵀ`, so `∂F/∂x = −k·d̂d̂ᵀ − max(0, ·)·P` and the set's Jacobians are symmetric.
     pub fn definite(mut self, definite: bool) -> Springs {
         self.definite = definite;
         self
@@ -142,7 +146,14 @@ fn spring_terms(s: &Spring, y: &[f64], v: &[f64], definite: bool) -> Option<(Vec
         let un = u.dot(&n);
         let p = Matrix3::identity() - nn;
         f -= s.damping * un * n;
-        kx -= (s.damping * inv_l) * (n * (u.transpose() * p) + un * p);
+        if definite {
+            // the whole transverse coefficient k·(1 − L/ℓ) + c·(u·n)/ℓ clamped at 0, the
+            // rotation term c/ℓ·d̂·(Pu)ᵀ (non-symmetric, indefinite) dropped
+            let coef = s.k * (1.0 - s.rest * inv_l) + s.damping * un * inv_l;
+            kx = -s.k * nn - coef.max(0.0) * p;
+        } else {
+            kx -= (s.damping * inv_l) * (n * (u.transpose() * p) + un * p);
+        }
         kv = -s.damping * nn;
     }
     Some((f, kx, kv))
@@ -398,7 +409,7 @@ impl Force for Springs {
     }
 
     fn symmetric(&self) -> bool {
-        self.springs.iter().all(|s| s.damping == 0.0)
+        self.definite || self.springs.iter().all(|s| s.damping == 0.0)
     }
 }
 
@@ -503,6 +514,37 @@ mod tests {
         // the fused system path gives the same (tested for every model in tests/), and the
         // compressed spring's exact Jacobian still matches finite differences
         let rep = crate::verify::check_force(&f, 9, &y, &v, 0.0, &crate::verify::JacobianCheckOptions::default());
+        assert!(rep.pass, "{rep:#?}");
+    }
+    /// A stretched damped spring whose ends close fast: its exact `−∂F/∂x` is indefinite (the
+    /// damping's `(c/ℓ)·(u·d̂)·P` with `u·d̂ < 0` outweighs `k·(1 − L/ℓ)·P`, and the rotation term
+    /// `d̂·(Pu)ᵀ` is not symmetric); `definite` makes it `k·d̂d̂ᵀ + max(0, ·)·P`, symmetric PSD,
+    /// with the force unchanged, and the set then declares symmetric Jacobians.
+    #[test]
+    fn definite_damped_springs_clamp_the_damping_transverse_term_of_a_fast_closing_spring() {
+        let s0 = Spring { a: End::Particle(3), b: End::Particle(0), k: 50.0, rest: 1.0, damping: 4.0 };
+        let f = Springs::new("one", vec![s0]);
+        let y = vec![0.0, 0.0, 0.0, 1.1, 0.2, 0.0];
+        // the ends close at 3 m/s along the spring and slide 1 m/s across it
+        let d: Vector3<f64> = Vector3::new(1.1, 0.2, 0.0).normalize();
+        let across: Vector3<f64> = Vector3::new(-d.y, d.x, 0.0);
+        let u: Vector3<f64> = d * -3.0 + across;
+        let v = vec![0.0, 0.0, 0.0, u.x, u.y, u.z];
+        let g = f.clone().definite(true);
+        assert!(!f.symmetric() && g.symmetric());
+        let (mut fe, mut fg) = (vec![0.0; 6], vec![0.0; 6]);
+        f.add_force(&y, &v, 0.0, &mut fe);
+        g.add_force(&y, &v, 0.0, &mut fg);
+        assert_eq!(fe, fg, "the force is unchanged");
+        let block = |t: &Triplets| Matrix3::from_column_slice(&t.values[..9]);
+        let (exact, definite) = (block(&triplets(&f, &y, &v).0), block(&triplets(&g, &y, &v).0));
+        let sym = -(exact + exact.transpose()) * 0.5;
+        assert!(sym.symmetric_eigenvalues().min() < -1.0, "the exact block is indefinite: {:?}", sym.symmetric_eigenvalues());
+        assert!((definite - definite.transpose()).norm() < 1e-12 * s0.k);
+        assert!((-definite).symmetric_eigenvalues().min() > -1e-12 * s0.k);
+        // here k·(1 − L/ℓ) + c·(u·d̂)/ℓ < 0: exactly −k·d̂d̂ᵀ
+        assert!((definite + s0.k * d * d.transpose()).norm() < 1e-12 * s0.k);
+        let rep = crate::verify::check_force(&f, 6, &y, &v, 0.0, &crate::verify::JacobianCheckOptions::default());
         assert!(rep.pass, "{rep:#?}");
     }
 }
