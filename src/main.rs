@@ -5,7 +5,7 @@ use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
 use pbm_testbed::driver::{self, EnergyRecorder, RunConfig};
 use pbm_testbed::integrators::{self, Merit, NewtonSettings};
-use pbm_testbed::{models, output, params, solvers, stability, statics, verify, Model};
+use pbm_testbed::{models, output, params, solvers, stability, statics, verify, Model, PbmError};
 use serde_json::json;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -306,11 +306,14 @@ fn simulate(
     if obj_every.is_some() {
         observers.push(&mut frames);
     }
-    let (outcome, adaptive_stats) = if adaptive {
-        let (o, a) = pbm_testbed::adaptive::run(&m, integ.as_ref(), &cfg, Default::default(), &mut observers)?;
-        (o, Some(a))
+    let run = if adaptive {
+        pbm_testbed::adaptive::run(&m, integ.as_ref(), &cfg, Default::default(), &mut observers).map(|(o, a)| (o, Some(a)))
     } else {
-        (driver::run(&m, integ.as_ref(), &cfg, &mut observers)?, None)
+        driver::run(&m, integ.as_ref(), &cfg, &mut observers).map(|o| (o, None))
+    };
+    let (outcome, adaptive_stats) = match (run, m.newton_hint) {
+        (Err(e @ PbmError::NewtonDidNotConverge { .. }), Some(hint)) => anyhow::bail!("{e}; {hint}"),
+        (r, _) => r?,
     };
     drop(observers);
     output::ensure_dir(out)?;

@@ -29,6 +29,9 @@ pub struct Model {
     /// Scripted motion of fixed dofs (and per-step refreshes), applied by the driver at the start
     /// of every step; `None` for models whose pins stay where they start.
     pub kinematics: Option<Box<dyn Kinematics>>,
+    /// What to change when full Newton does not converge on this model, if the generic advice
+    /// (a smaller step, a larger iteration cap) is not the best (the CLI adds it to the error).
+    pub newton_hint: Option<&'static str>,
 }
 
 /// A particle that may move only perpendicular to `normals` (one normal: on a plane; two: on
@@ -116,7 +119,13 @@ impl Model {
         if p.iter().any(|&(r, c)| r >= n || c >= n) {
             return Err(PbmError::DimensionMismatch { what: "mass matrix pattern", expected: n, got: p.len() });
         }
-        Ok(Model { name: name.to_string(), params, y0, v0, mass, forces, fixed, dofs_per_node, sliding: Vec::new(), kinematics: None })
+        Ok(Model { name: name.to_string(), params, y0, v0, mass, forces, fixed, dofs_per_node, sliding: Vec::new(), kinematics: None, newton_hint: None })
+    }
+
+    /// Attach the advice for a Newton solve that does not converge (see [`Model::newton_hint`]).
+    pub fn with_newton_hint(mut self, hint: &'static str) -> Model {
+        self.newton_hint = Some(hint);
+        self
     }
 
     /// Attach scripted motion of fixed dofs (see [`Kinematics`]).

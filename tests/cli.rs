@@ -123,6 +123,15 @@ fn bad_input_exits_nonzero_with_one_clear_line() {
         "Newton did not converge",
     );
     assert!(!d.join("energy.csv").exists() && !d.join("summary.json").exists());
+    // on the head (30 guides, default Jacobians: fails at the first step) the line says what to change
+    assert_clear_error(
+        &["simulate", "--model", "head", "--param", "guides=30", "--integrator", "backward-euler", "--h", "0.016667", "--steps", "2", "--out", o],
+        "Newton did not converge at t = 0.016667: 25 iterations",
+    );
+    assert_clear_error(
+        &["simulate", "--model", "head", "--param", "guides=30", "--integrator", "backward-euler", "--h", "0.016667", "--steps", "2", "--out", o],
+        "--param rod_hessian=exact --param friction_jacobian=exact --newton-merit energy",
+    );
     // explicit Euler far beyond its limit: a non-finite state is reported, not written
     assert_clear_error(&["simulate", "--model", "chain", "--param", "k=10000", "--integrator", "explicit-euler", "--h", "0.05", "--steps", "2000", "--out", o], "non-finite");
     assert!(!d.join("energy.csv").exists());

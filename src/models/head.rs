@@ -79,6 +79,10 @@ pub const SPECS: [ParamSpec; 25] = [
     ParamSpec::choice("rod_hessian", "gauss-newton", &["gauss-newton", "frame-projected", "projected", "exact"], "bend–twist Jacobian (definite ones also drop compressed edges' transverse stiffness): Gauss–Newton part, PSD in the material-frame coordinates (6×6), per-vertex 11×11 PSD projection, or exact"),
 ];
 
+/// The advice for full Newton on the head (measured in the README's head section): the default
+/// rod and friction Jacobians keep the semi-implicit step stable but make Newton's tail linear.
+pub const NEWTON_HINT: &str = "on the head, full Newton needs the exact Jacobians: add --param rod_hessian=exact --param friction_jacobian=exact --newton-merit energy (and --newton-max-iterations 100 for BDF2 or more than 30 guides; curly guides do not converge), or use --integrator semi-implicit";
+
 /// Most sweeps of [`separate`] on the draped guides.
 pub const SEPARATION_SWEEPS: usize = 100;
 
@@ -236,7 +240,8 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
     let n = parts.y0.len();
     let script = HeadScript { head, roots: script_roots, contact: contact.clone(), rods, first_vertex };
     let model = Model::new("head", p.pairs(), parts.y0.clone(), vec![0.0; n], Box::new(LumpedMass { diagonal: parts.diagonal.clone() }), forces, parts.fixed.clone(), 3)?
-        .with_kinematics(Box::new(script));
+        .with_kinematics(Box::new(script))
+        .with_newton_hint(NEWTON_HINT);
     let scene = HeadScene { head, guides: parts.guides, roots, wisp_radius: wisp, length: c.length, contact, separation };
     Ok((model, scene))
 }
