@@ -52,7 +52,8 @@ pub fn separate(guides: &mut [Vec<[f64; 3]>], head_r: f64, clearance: f64, dista
     out
 }
 
-/// Whether segments `i` of `a` and `j` of `b` may be within `reach − Δl` (their midpoints within `reach`).
+/// A cheap rejection: segments `i` of `a` and `j` of `b` (each of length `Δl`) can only be closer
+/// than `reach − Δl` if their midpoints are within `reach`.
 fn near(a: &[[f64; 3]], i: usize, b: &[[f64; 3]], j: usize, reach: f64) -> bool {
     let m = |p: &[[f64; 3]], k: usize| [0.5 * (p[k][0] + p[k + 1][0]), 0.5 * (p[k][1] + p[k + 1][1]), 0.5 * (p[k][2] + p[k + 1][2])];
     let (ma, mb) = (m(a, i), m(b, j));
