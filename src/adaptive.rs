@@ -89,6 +89,8 @@ struct Ctx<'a> {
 fn advance(c: &mut Ctx, s: &mut State, h: f64, depth: usize, backups: &mut [State]) -> Result<()> {
     let (mine, deeper) = backups.split_first_mut().expect("one backup per level");
     copy_state(mine, s);
+    // scripted motion and per-step refreshes for this (sub)step, as the plain driver does
+    c.model.begin_step(s.t, h, &mut s.y, &mut s.v);
     let outcome = c.integ.step(c.model, s, h, c.ws);
     let verdict = match outcome {
         Ok(st) if s.is_finite() => {
@@ -195,6 +197,18 @@ mod tests {
         let (out, a) = run(&m, si.as_ref(), &cfg, AdaptiveSettings::default(), &mut []).unwrap();
         let plain = crate::driver::run(&m, si.as_ref(), &cfg, &mut []).unwrap();
         assert_eq!(a.rejected_steps, 0);
+        assert_eq!(out.state.y, plain.state.y);
+        // with scripted motion (the head turning from t = 0): the same, pins and contacts moved
+        let p: Vec<(String, String)> =
+            [("guides", "3"), ("elements", "4"), ("t_start", "0"), ("motion", "turn")].iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+        // (a model each: the rods' reference frames and the contact candidates live in the model)
+        let head = || crate::models::build("head", &p).unwrap();
+        let cfg = RunConfig::new(1.0 / 240.0, 20);
+        let (out, a) = run(&head(), si.as_ref(), &cfg, AdaptiveSettings::default(), &mut []).unwrap();
+        let head = head();
+        let plain = crate::driver::run(&head, si.as_ref(), &cfg, &mut []).unwrap();
+        assert_eq!(a.rejected_steps, 0);
+        assert_ne!(plain.state.y[..3], head.y0[..3], "the root moved with the head");
         assert_eq!(out.state.y, plain.state.y);
     }
 }
