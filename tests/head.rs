@@ -383,3 +383,30 @@ fn the_default_head_starts_with_the_guides_apart_and_outside_the_head() {
         assert!(p.hair_min_dist >= 2.0 * sc.wisp_radius, "{curl}: {p:?}");
     }
 }
+
+/// Issue 6: backward Euler at h = 1/60 through the turn on the default head (100 straight guides
+/// × 10 elements, contact on) with the exact rod and friction Jacobians, the energy merit and
+/// reject-and-halve stepping (`--adaptive`): the default 25 iterations suffice in all but a few
+/// steps, which are retried as two half steps (measured: 2 rejections, 152 substeps, smallest
+/// step h/2, at most 25 iterations). Without halving the same run fails at step 8. The bound on
+/// node speed is the semi-implicit test's (2 m/s).
+#[test]
+fn backward_euler_with_exact_jacobians_and_halving_runs_the_default_head_through_the_turn() {
+    let p = [("friction_jacobian", "exact"), ("rod_hessian", "exact")].map(|(k, v)| (k.to_string(), v.to_string()));
+    let (m, sc) = build_scene(&Params::resolve("head", &SPECS, &p).unwrap()).unwrap();
+    let be = integrators::by_name("backward-euler", NewtonSettings { merit: Merit::Energy, ..NewtonSettings::default() }).unwrap();
+    struct Speed<'a>(&'a HeadScene, f64);
+    impl Observer for Speed<'_> {
+        fn observe(&mut self, _m: &Model, s: &State, _st: &StepStats) -> Result<()> {
+            self.1 = self.1.max(max_node_speed(self.0, &s.v));
+            Ok(())
+        }
+    }
+    let mut w = Speed(&sc, 0.0);
+    let cfg = RunConfig::new(1.0 / 60.0, 150);
+    let (out, a) = pbm_testbed::adaptive::run(&m, be.as_ref(), &cfg, Default::default(), &mut [&mut w]).unwrap_or_else(|e| panic!("{e}"));
+    eprintln!("backward Euler, default head, exact Jacobians, halving: {a:?}, max node speed {:.3e} m/s, ≤ {} Newton iterations", w.1, out.stats.max_newton_iterations);
+    assert!((out.state.t - 2.5).abs() < 1e-9);
+    assert!(a.rejected_steps <= 10 && a.min_h >= cfg.h / 8.0, "{a:?}");
+    assert!(w.1 < 2.0, "max node speed {} m/s", w.1);
+}
