@@ -117,8 +117,8 @@ fn advance(c: &mut Ctx, s: &mut State, h: f64, depth: usize, backups: &mut [Stat
     advance(c, s, 0.5 * h, depth + 1, deeper)
 }
 
-/// Run like [`crate::driver::run`], with rejection and step halving. Multistep methods (BDF2)
-/// are refused: their history assumes a constant step.
+/// Run like [`crate::driver::run`], with rejection and step halving. BDF2 takes the halved and
+/// restored steps in its variable-step form ([`crate::integrators::bdf2`]).
 pub fn run(
     model: &Model,
     integrator: &dyn Integrator,
@@ -127,13 +127,6 @@ pub fn run(
     observers: &mut [&mut dyn Observer],
 ) -> Result<(RunOutcome, AdaptiveStats)> {
     integrators::check_step(cfg.h)?;
-    if integrator.name() == "bdf2" {
-        return Err(PbmError::InvalidSetting {
-            what: "integrator for adaptive stepping",
-            requirement: "a one-step method (not bdf2, whose history assumes a constant step)",
-            value: integrator.name().into(),
-        });
-    }
     if !(settings.max_stretch_change > 0.0) {
         return Err(PbmError::InvalidSetting { what: "max stretch change", requirement: "positive", value: settings.max_stretch_change.to_string() });
     }

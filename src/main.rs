@@ -107,8 +107,8 @@ enum Command {
         #[arg(long)]
         obj_every: Option<usize>,
         /// Reject a step that fails (Newton, linear solver, non-finite) or changes a cloth
-        /// edge's length by more than 10 % and retry it as two half steps (up to 8 halvings);
-        /// summary.json then has an "adaptive" object with the counts.
+        /// edge's length by more than 10 % and retry it as two half steps (up to 8 halvings;
+        /// BDF2 in its variable-step form); summary.json then has an "adaptive" object with the counts.
         #[arg(long)]
         adaptive: bool,
         #[command(flatten)]

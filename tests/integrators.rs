@@ -136,6 +136,38 @@ fn fitted_convergence_orders_are_one_for_the_euler_family_and_two_for_midpoint_a
     }
 }
 
+/// Variable-step BDF2 (`ω = h/h_prev`, as `--adaptive` halves and restores steps) keeps order 2:
+/// on the damped oscillator with steps repeating `H, H/2, H/2` (ratios ½, 1, 2) the error at
+/// t = 1 against the closed form has fitted slope 2 ± 0.1 in `H`. The constant-step formula on
+/// the same varying steps (ω taken as 1) would be first order at best.
+#[test]
+fn variable_step_bdf2_keeps_order_two_on_halved_and_restored_steps() {
+    let (mm, k, c, x0, v0) = (1.0, 100.0, 1.0, 1.0, 0.0);
+    let m = model("oscillator", &[("c", "1")]);
+    let t_end = 1.0;
+    let (xe, ve) = oscillator::exact(mm, k, c, x0, v0, t_end);
+    let bdf2 = integrator("bdf2");
+    let hs: Vec<f64> = (0..5).map(|i| 2e-3 / 2f64.powi(i)).collect();
+    let errs: Vec<f64> = hs
+        .iter()
+        .map(|&big| {
+            let mut ws = Workspace::new(&m, "auto").unwrap();
+            bdf2.prepare(&m, &mut ws).unwrap();
+            let mut s = State::initial(&m);
+            let pattern = [big, 0.5 * big, 0.5 * big];
+            let mut k = 0;
+            while s.t < t_end - 1e-12 {
+                let h = pattern[k % 3].min(t_end - s.t);
+                bdf2.step(&m, &mut s, h, &mut ws).unwrap();
+                k += 1;
+            }
+            ((s.y[0] - xe).powi(2) + ((s.v[0] - ve) / 10.0).powi(2)).sqrt()
+        })
+        .collect();
+    let p = fitted_slope(&hs, &errs);
+    assert!((p - 2.0).abs() < 0.1, "fitted order {p:.3}, errors {errs:?}");
+}
+
 #[test]
 fn newton_residual_falls_quadratically_on_the_nonlinear_chain() {
     // a large step on a stiff chain, so that Newton needs several iterations

@@ -1,6 +1,12 @@
 //! BDF2: `x₂ − 4/3·x₁ + 1/3·x₀ = 2/3·h·G(x₂)` for `x = [y; ẏ]`, i.e. `y₂ = (4y₁ − y₀)/3 + 2/3·h·v₂`
 //! and `M(v₂ − (4v₁ − v₀)/3) = 2/3·h·F(y₂, v₂)`, solved by Newton in `v₂`. Second order, L-stable.
-//! Constant step only; the first step is backward Euler (its O(h²) local error keeps order 2).
+//! The first step is backward Euler (its O(h²) local error keeps order 2).
+//!
+//! A step `h` after a step `h_prev` uses the variable-step form with `ω = h/h_prev`
+//! (Hairer, Nørsett & Wanner, *Solving ODEs I*, §III.5):
+//! `x₂ − (1+ω)²/(1+2ω)·x₁ + ω²/(1+2ω)·x₀ = (1+ω)/(1+2ω)·h·G(x₂)`, which is the formula above at
+//! `ω = 1` (the same operations, so constant steps give the same numbers) and zero-stable for
+//! `ω < 1 + √2`: the halved and doubled steps of `--adaptive` (`ω = ½, 2`) qualify.
 
 use super::backward_euler::BackwardEuler;
 use super::newton::{solve_stage, NewtonSettings, Stage};
@@ -32,13 +38,16 @@ impl Integrator for Bdf2 {
             s.push_history();
             return BackwardEuler { newton: self.newton }.step(model, s, h, ws);
         }
+        let omega = if s.h_prev > 0.0 { h / s.h_prev } else { 1.0 };
+        let (a1, a0, den) = ((1.0 + omega) * (1.0 + omega), omega * omega, 1.0 + 2.0 * omega);
         for i in 0..s.y.len() {
-            ws.b[i] = (4.0 * s.y[i] - s.y_prev[i]) / 3.0;
-            ws.d[i] = (4.0 * s.v[i] - s.v_prev[i]) / 3.0;
+            ws.b[i] = (a1 * s.y[i] - a0 * s.y_prev[i]) / den;
+            ws.d[i] = (a1 * s.v[i] - a0 * s.v_prev[i]) / den;
             ws.c[i] = 0.0;
         }
         ws.vn.copy_from_slice(&s.v);
-        let st = Stage { c_y: 2.0 * h / 3.0, c_w: 1.0, a: 2.0 * h / 3.0, t: s.t + h, t_lin: s.t, at_start: false };
+        let c = (1.0 + omega) * h / den;
+        let st = Stage { c_y: c, c_w: 1.0, a: c, t: s.t + h, t_lin: s.t, at_start: false };
         let stats = solve_stage(model, ws, &st, &s.y, &s.v, &self.newton, false)?;
         s.push_history();
         for i in 0..s.y.len() {

@@ -18,11 +18,13 @@ pub struct State {
     pub v_prev: Vec<f64>,
     /// Steps taken since the start (a multistep method starts itself while this is 0).
     pub steps: usize,
+    /// Size of the last step taken (0 before the first); variable-step BDF2 reads it.
+    pub h_prev: f64,
 }
 
 impl Clone for State {
     fn clone(&self) -> State {
-        State { t: self.t, y: self.y.clone(), v: self.v.clone(), y_prev: self.y_prev.clone(), v_prev: self.v_prev.clone(), steps: self.steps }
+        State { t: self.t, y: self.y.clone(), v: self.v.clone(), y_prev: self.y_prev.clone(), v_prev: self.v_prev.clone(), steps: self.steps, h_prev: self.h_prev }
     }
     /// Copy into the existing buffers (no allocation when the sizes match: a retried step, a reset).
     fn clone_from(&mut self, o: &State) {
@@ -32,6 +34,7 @@ impl Clone for State {
         self.y_prev.clone_from(&o.y_prev);
         self.v_prev.clone_from(&o.v_prev);
         self.steps = o.steps;
+        self.h_prev = o.h_prev;
     }
 }
 
@@ -44,7 +47,7 @@ impl State {
     /// A state with no history.
     pub fn new(t: f64, y: Vec<f64>, v: Vec<f64>) -> State {
         let n = y.len();
-        State { t, y, v, y_prev: vec![0.0; n], v_prev: vec![0.0; n], steps: 0 }
+        State { t, y, v, y_prev: vec![0.0; n], v_prev: vec![0.0; n], steps: 0, h_prev: 0.0 }
     }
 
     /// Remember the current state as the previous one (call at the start of a step).
@@ -57,6 +60,7 @@ impl State {
     pub fn advance(&mut self, h: f64) {
         self.t += h;
         self.steps += 1;
+        self.h_prev = h;
     }
 
     /// Whether every entry is finite.
