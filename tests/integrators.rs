@@ -108,12 +108,17 @@ fn fitted_slope(hs: &[f64], errs: &[f64]) -> f64 {
     sxy / sxx
 }
 
+/// The order tests' problem: the oscillator with `c = 1` (m = 1, k = 100, x₀ = 1, v₀ = 0) and its
+/// closed-form state at t = 1.
+fn damped_oscillator_to_one_second() -> (Model, f64, (f64, f64)) {
+    let (mm, k, c, x0, v0) = (1.0, 100.0, 1.0, 1.0, 0.0);
+    let t_end = 1.0;
+    (model("oscillator", &[("c", "1")]), t_end, oscillator::exact(mm, k, c, x0, v0, t_end))
+}
+
 #[test]
 fn fitted_convergence_orders_are_one_for_the_euler_family_and_two_for_midpoint_and_bdf2() {
-    let (mm, k, c, x0, v0) = (1.0, 100.0, 1.0, 1.0, 0.0);
-    let m = model("oscillator", &[("c", "1")]);
-    let t_end = 1.0;
-    let (xe, ve) = oscillator::exact(mm, k, c, x0, v0, t_end);
+    let (m, t_end, (xe, ve)) = damped_oscillator_to_one_second();
     for (name, order) in [
         ("explicit-euler", 1.0),
         ("symplectic-euler", 1.0),
@@ -142,10 +147,7 @@ fn fitted_convergence_orders_are_one_for_the_euler_family_and_two_for_midpoint_a
 /// the same varying steps (ω taken as 1) would be first order at best.
 #[test]
 fn variable_step_bdf2_keeps_order_two_on_halved_and_restored_steps() {
-    let (mm, k, c, x0, v0) = (1.0, 100.0, 1.0, 1.0, 0.0);
-    let m = model("oscillator", &[("c", "1")]);
-    let t_end = 1.0;
-    let (xe, ve) = oscillator::exact(mm, k, c, x0, v0, t_end);
+    let (m, t_end, (xe, ve)) = damped_oscillator_to_one_second();
     let bdf2 = integrator("bdf2");
     let hs: Vec<f64> = (0..5).map(|i| 2e-3 / 2f64.powi(i)).collect();
     let errs: Vec<f64> = hs
