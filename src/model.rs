@@ -174,6 +174,11 @@ impl Model {
         self.forces.iter().all(|f| f.symmetric())
     }
 
+    /// Whether every force allows the energy merit ([`Force::energy_merit`]).
+    pub fn energy_merit(&self) -> bool {
+        self.forces.iter().all(|f| f.energy_merit())
+    }
+
     /// Whether any degree of freedom is pinned.
     pub fn has_fixed(&self) -> bool {
         self.fixed.iter().any(|&b| b)

@@ -130,7 +130,7 @@ fn bad_input_exits_nonzero_with_one_clear_line() {
     );
     assert_clear_error(
         &["simulate", "--model", "head", "--param", "guides=30", "--integrator", "backward-euler", "--h", "0.016667", "--steps", "2", "--out", o],
-        "--param rod_hessian=exact --param friction_jacobian=exact --newton-merit energy",
+        "--param rod_hessian=exact --param friction_jacobian=exact, and beyond 30 straight guides --adaptive",
     );
     // explicit Euler far beyond its limit: a non-finite state is reported, not written
     assert_clear_error(&["simulate", "--model", "chain", "--param", "k=10000", "--integrator", "explicit-euler", "--h", "0.05", "--steps", "2000", "--out", o], "non-finite");

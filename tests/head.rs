@@ -345,8 +345,8 @@ fn backward_euler_converges_on_12_straight_guides_at_h_1_60_through_the_turn() {
 /// is `μ·f_n/s` where the exact derivative is `μ·f_n·ε²/s³`) keep the semi-implicit step stable,
 /// but Newton then converges only linearly (by ~0.78 an iteration in the tail) and 30 straight
 /// guides × 10 elements at h = 1/60 miss the default 25 iterations at the first step. With
-/// `rod_hessian=exact friction_jacobian=exact` and the energy merit (exact friction is not
-/// symmetric, so `auto` would pick Armijo on `‖r‖`, which stalls on rods) the tail is quadratic
+/// `rod_hessian=exact friction_jacobian=exact` and the energy merit (which `auto` picks for the
+/// head's contacts although exact friction is not symmetric; Armijo on `‖r‖` stalls on rods) the tail is quadratic
 /// and the same turn converges within the default cap: measured at most 17 iterations a step
 /// (mean 4.7; 22 / 4.9 from the overlapping drape before the untangled start). The bound on node speed is the semi-implicit test's (2 m/s).
 #[test]

@@ -126,6 +126,15 @@ impl Force for HeadContact {
     fn symmetric(&self) -> bool {
         self.friction == 0.0 || self.viscous_friction
     }
+
+    /// The exact friction Jacobian is not symmetric only through friction's dependence on the
+    /// contact (its normal force, normal and the scalp's motion): the penalty is a potential and
+    /// the friction a dissipation potential at a frozen contact, so the energy merit applies
+    /// (measured on the head: with Armijo on `‖r‖` the exact Jacobians stall, with the energy
+    /// merit they converge quadratically).
+    fn energy_merit(&self) -> bool {
+        true
+    }
 }
 
 #[cfg(test)]

@@ -56,6 +56,14 @@ pub trait Force: Send + Sync {
         true
     }
 
+    /// Whether Newton's `auto` merit may treat this force as the gradient of a potential (plus a
+    /// dissipation potential) and backtrack on the stage's incremental potential (see
+    /// [`crate::integrators::Merit`]). The default: when its Jacobians are symmetric. Penalty
+    /// contacts whose only asymmetry is friction's dependence on the normal force override it.
+    fn energy_merit(&self) -> bool {
+        self.symmetric()
+    }
+
     /// `add_force` and `jacobians` at the same `(y, ẏ, t)` in one call. Forces whose force and
     /// Jacobians share work (lengths, directions) override it to make one pass.
     fn add_force_and_jacobians(&self, y: &[f64], v: &[f64], t: f64, f: &mut [f64], dfdy: &mut [f64], dfdv: &mut [f64]) {

@@ -402,6 +402,14 @@ impl Force for StrandContact {
     fn symmetric(&self) -> bool {
         self.inner.friction == 0.0 || self.inner.viscous_friction
     }
+
+    /// The exact friction Jacobian is not symmetric only through `f_n`'s dependence on the
+    /// penetration (`μ·k·(w/s)·nᵀ`): the penalty is a potential and the friction a dissipation
+    /// potential at frozen `f_n`, so the energy merit applies (measured on the head: with Armijo
+    /// on `‖r‖` the exact Jacobians stall, with the energy merit they converge quadratically).
+    fn energy_merit(&self) -> bool {
+        true
+    }
 }
 
 #[cfg(test)]

@@ -23,8 +23,10 @@
 //! The energy test needs a descent direction (`φ'(0) < 0`): Newton's `Δv = −J⁻¹·r` is one when
 //! the stage Jacobian `J` is symmetric positive definite. A step whose `φ'(0) ≥ 0` (an
 //! indefinite `J`) falls back to the residual test; `auto` picks `energy` only when every force
-//! declares symmetric Jacobians (`r` is then a gradient field as far as the solve can see), so
-//! models with damped springs or exact friction (the chain, the cube) keep Armijo on `‖r‖`.
+//! allows it ([`crate::forces::Force::energy_merit`]: symmetric Jacobians, so `r` is a gradient
+//! field as far as the solve can see, or the head's penalty contacts with exact friction, whose
+//! asymmetry is friction's dependence on the frozen contact), so models with damped springs or
+//! the ground's exact friction (the chain, the cube) keep Armijo on `‖r‖`.
 
 use crate::error::{PbmError, Result};
 use crate::model::Model;
@@ -69,7 +71,7 @@ impl Merit {
     /// `auto` made concrete for `model`.
     pub fn resolve(self, model: &Model) -> Merit {
         match self {
-            Merit::Auto if model.symmetric() => Merit::Energy,
+            Merit::Auto if model.energy_merit() => Merit::Energy,
             Merit::Auto => Merit::Residual,
             m => m,
         }
@@ -101,7 +103,7 @@ mod tests {
     /// `auto` keeps Armijo on `‖r‖` where the stability experiment runs (a damped chain, the cube
     /// with friction: non-symmetric Jacobians) and takes the energy on the head and the undamped chain.
     #[test]
-    fn auto_is_energy_only_for_symmetric_jacobians() {
+    fn auto_is_energy_for_symmetric_jacobians_and_the_heads_contacts() {
         let build = |name: &str, p: &[(&str, &str)]| {
             let o: Vec<(String, String)> = p.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
             crate::models::build(name, &o).unwrap()
@@ -110,6 +112,10 @@ mod tests {
         assert_eq!(Merit::Auto.resolve(&build("cube", &[])), Merit::Residual);
         assert_eq!(Merit::Auto.resolve(&build("chain", &[])), Merit::Energy);
         assert_eq!(Merit::Auto.resolve(&build("head", &[("guides", "3")])), Merit::Energy);
+        // the head's exact friction is not symmetric, but its contacts allow the energy merit
+        let exact = build("head", &[("guides", "3"), ("friction_jacobian", "exact")]);
+        assert!(!exact.symmetric());
+        assert_eq!(Merit::Auto.resolve(&exact), Merit::Energy);
         assert_eq!(Merit::Residual.resolve(&build("chain", &[])), Merit::Residual);
     }
 

@@ -81,7 +81,7 @@ pub const SPECS: [ParamSpec; 25] = [
 
 /// The advice for full Newton on the head (measured in the README's head section): the default
 /// rod and friction Jacobians keep the semi-implicit step stable but make Newton's tail linear.
-pub const NEWTON_HINT: &str = "on the head, full Newton needs the exact Jacobians: add --param rod_hessian=exact --param friction_jacobian=exact --newton-merit energy, and beyond 30 straight guides --adaptive (it retries a failing step as two halves); or use --integrator semi-implicit";
+pub const NEWTON_HINT: &str = "on the head, full Newton needs the exact Jacobians: add --param rod_hessian=exact --param friction_jacobian=exact, and beyond 30 straight guides --adaptive (it retries a failing step as two halves); or use --integrator semi-implicit";
 
 /// Most sweeps of [`separate`] on the draped guides.
 pub const SEPARATION_SWEEPS: usize = 100;
