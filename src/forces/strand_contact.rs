@@ -52,7 +52,7 @@
 //! doubled; the crowded turn of the penetration test: 2.8 → 3.6 mm between wisps).
 
 use super::Force;
-use crate::hair::broad_phase::{closest_points, SegmentGrid};
+use crate::hair::broad_phase::{closest_points, dot, lerp, sub, SegmentGrid};
 use std::sync::{Arc, RwLock};
 
 /// One frozen contact of a segment.
@@ -112,15 +112,6 @@ pub struct StrandContact {
     inner: Arc<Inner>,
 }
 
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-fn lerp(a: [f64; 3], b: [f64; 3], u: f64) -> [f64; 3] {
-    [a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1]), a[2] + u * (b[2] - a[2])]
-}
 /// The point the share `s` of the way from `a` to `b` (`b` itself, exactly, for `s = 1`).
 fn toward(a: [f64; 3], b: [f64; 3], s: f64) -> [f64; 3] {
     if s == 1.0 {

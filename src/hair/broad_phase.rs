@@ -91,11 +91,17 @@ impl SegmentGrid {
     }
 }
 
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+/// `a − b` of 3-vectors.
+pub fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+/// `a·b` of 3-vectors.
+pub fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+/// The point `a + u·(b − a)` of segment `ab`.
+pub fn lerp(a: [f64; 3], b: [f64; 3], u: f64) -> [f64; 3] {
+    [a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1]), a[2] + u * (b[2] - a[2])]
 }
 
 /// Closest points of segments `p0p1` and `q0q1`: parameters `(s, t) ∈ [0, 1]²` of

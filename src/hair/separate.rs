@@ -14,7 +14,7 @@
 //! together from its root by follow-the-leader (every edge back to its length `Δl`, nodes kept
 //! `clearance` outside the head), the clamped root edge never moving. Deterministic: fixed order.
 
-use super::broad_phase::closest_points;
+use super::broad_phase::{closest_points, lerp, sub};
 
 /// What [`separate`] did: segment pairs of different guides closer than the contact distance
 /// and the deepest such overlap (m), before and after its sweeps.
@@ -169,14 +169,6 @@ fn follow_the_leader(g: &mut [[f64; 3]], keep: f64, dl: f64) {
         let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
         g[j] = std::array::from_fn(|r| last[r] + dl * d[r] / len);
     }
-}
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn lerp(a: [f64; 3], b: [f64; 3], u: f64) -> [f64; 3] {
-    [a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1]), a[2] + u * (b[2] - a[2])]
 }
 
 #[cfg(test)]
