@@ -51,7 +51,7 @@ pub fn minimum_degree(a: &CscMatrix) -> Result<Vec<usize>> {
     let (mut col_ptr, mut row_idx) = (vec![0], Vec::new());
     for g in 0..m {
         row_idx.push(g);
-        row_idx.extend(graph.adj[graph.adj_ptr[g]..graph.adj_ptr[g + 1]].iter().filter(|&&h| h > g));
+        row_idx.extend(graph.neighbours(g).iter().filter(|&&h| h > g));
         col_ptr.push(row_idx.len());
     }
     let lower = SymbolicSparseColMatRef::new_checked(m, m, &col_ptr, None, &row_idx);
