@@ -14,7 +14,7 @@
 //! [`DampingJacobian::BaraffWitkin`] drops the non-symmetric last term, so with both the
 //! stiffness `−∂F/∂x` is positive semi-definite.
 
-use super::cloth_triangle::{mix, node, push_element_pattern, BlockSink, ClothTriangle, DampingJacobian};
+use super::cloth_triangle::{combine, mix, node, push_element_pattern, BlockSink, ClothTriangle, DampingJacobian};
 use super::Force;
 use nalgebra::Vector3;
 
@@ -81,12 +81,11 @@ impl BwShear {
             // product: gₐ·Σ_b (−k·g_b·xy_b − k_d·g_b·xv_b − k_d·h_b·xy_b) − c·(αₐ·Σβ_b·xy_b + βₐ·Σα_b·xy_b)
             sink.product::<3>(&t.nodes, |xy, xv| {
                 let dot = |u: &[Vector3<f64>; 3], x: &[Vector3<f64>; 3]| u[0].dot(&x[0]) + u[1].dot(&x[1]) + u[2].dot(&x[2]);
-                let sum = |c: &[f64; 3], x: &[Vector3<f64>; 3]| c[0] * x[0] + c[1] * x[1] + c[2] * x[2];
                 let mut p = -ak * dot(&g, xy) - akd * dot(&g, xv);
                 if exact {
                     p -= akd * dot(&h, xy);
                 }
-                let (sa, sb) = (sum(al, xy), sum(be, xy));
+                let (sa, sb) = (combine(al, xy), combine(be, xy));
                 std::array::from_fn(|a| p * g[a] - curvature * (al[a] * sb + be[a] * sa))
             });
         }

@@ -15,7 +15,7 @@
 //! [`DampingJacobian::BaraffWitkin`] drops the non-symmetric `ŵ·ẇᵀP/ℓ` term, so with both the
 //! stiffness `−∂F/∂x` is positive semi-definite.
 
-use super::cloth_triangle::{mix3, node, push_element_pattern, scatter_scaled, BlockSink, ClothTriangle, DampingJacobian};
+use super::cloth_triangle::{combine, mix3, node, push_element_pattern, scatter_scaled, BlockSink, ClothTriangle, DampingJacobian};
 use super::Force;
 use nalgebra::{Matrix3, Vector3};
 
@@ -94,9 +94,8 @@ impl BwStretch {
                 |(mu, mv), a, b| Some((al[a] * al[b]) * mu + (be[a] * be[b]) * mv),
             );
             sink.product::<3>(&t.nodes, |xy, xv| {
-                let sum = |c: &[f64; 3], x: &[Vector3<f64>; 3]| c[0] * x[0] + c[1] * x[1] + c[2] * x[2];
-                let wu = cu.mx * sum(al, xy) + cu.mv * sum(al, xv);
-                let wv = cv.mx * sum(be, xy) + cv.mv * sum(be, xv);
+                let wu = cu.mx * combine(al, xy) + cu.mv * combine(al, xv);
+                let wv = cv.mx * combine(be, xy) + cv.mv * combine(be, xv);
                 std::array::from_fn(|a| al[a] * wu + be[a] * wv)
             });
         }

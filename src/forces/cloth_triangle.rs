@@ -244,6 +244,13 @@ impl BlockSink<'_, '_> {
     }
 }
 
+/// `Σ_b c_b·x_b`: a triangle's node vectors weighted by its coefficients (`α` or `β`), the
+/// product closures' counterpart of [`ClothTriangle::w`].
+#[inline(always)]
+pub fn combine(c: &[f64; 3], x: &[Vector3<f64>; 3]) -> Vector3<f64> {
+    c[0] * x[0] + c[1] * x[1] + c[2] * x[2]
+}
+
 /// `out[nodes[a]] += s·w[a]` (3-vectors) into the product's output.
 #[inline(always)]
 fn add_node_vectors(prod: &mut crate::assembly::Product<'_>, nodes: &[usize], w: &[Vector3<f64>]) {
