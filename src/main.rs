@@ -50,7 +50,7 @@ struct NewtonArgs {
     no_line_search: bool,
     /// What the Newton line search decreases: `residual` (Armijo on ‖r‖₂), `energy` (the stage's
     /// incremental potential, approximate Wolfe test on its slope r·Δv), or `auto` (energy when
-    /// every force's Jacobians are symmetric).
+    /// every force allows it: symmetric Jacobians, or the head's contacts with exact friction).
     #[arg(long, default_value = "auto")]
     newton_merit: String,
 }

@@ -59,7 +59,8 @@ pub trait Force: Send + Sync {
     /// Whether Newton's `auto` merit may treat this force as the gradient of a potential (plus a
     /// dissipation potential) and backtrack on the stage's incremental potential (see
     /// [`crate::integrators::Merit`]). The default: when its Jacobians are symmetric. Penalty
-    /// contacts whose only asymmetry is friction's dependence on the normal force override it.
+    /// contacts whose only asymmetry is friction's dependence on the frozen contact (its normal
+    /// force and normal) override it.
     fn energy_merit(&self) -> bool {
         self.symmetric()
     }

@@ -41,7 +41,8 @@ pub enum Merit {
     Residual,
     /// The approximate Wolfe test on the slope of the incremental potential.
     Energy,
-    /// `energy` when every force's Jacobians are symmetric, else `residual` (the default).
+    /// `energy` when every force allows it ([`crate::forces::Force::energy_merit`]), else
+    /// `residual` (the default).
     Auto,
 }
 
