@@ -410,3 +410,45 @@ fn backward_euler_with_exact_jacobians_and_halving_runs_the_default_head_through
     assert!(a.rejected_steps <= 10 && a.min_h >= cfg.h / 8.0, "{a:?}");
     assert!(w.1 < 2.0, "max node speed {} m/s", w.1);
 }
+
+/// The largest total energy (J) over `steps` steps of `integrator` on one guide with no contact
+/// and the head still, and the start energy; a Newton failure ends the run early (the energy
+/// reached until then is what counts).
+fn lone_guide_energy(integrator: &str, h: f64, steps: usize) -> (f64, f64) {
+    let (m, _) = scene(&[("guides", "1"), ("elements", "10"), ("k_hair", "0"), ("k_head", "0"), ("motion", "none")]);
+    let integ = integrators::by_name(integrator, NewtonSettings::default()).unwrap();
+    struct Top(f64);
+    impl Observer for Top {
+        fn observe(&mut self, m: &Model, s: &State, _st: &StepStats) -> Result<()> {
+            self.0 = self.0.max(m.total_energy(&s.y, &s.v));
+            Ok(())
+        }
+    }
+    let start = State::initial(&m);
+    let e0 = m.total_energy(&start.y, &start.v);
+    let mut top = Top(e0);
+    let _ = driver::run(&m, integ.as_ref(), &RunConfig::new(h, steps), &mut [&mut top]);
+    (e0, top.0)
+}
+
+/// Issue 6: why implicit midpoint fails on the head, whatever the contact. On one guide with no
+/// contact at all, under gravity and drag (so the energy should only fall), the midpoint rule
+/// at h = 1/60 pumps energy into the stiff stretch and bending modes (ω·h ≈ 1,300 for the
+/// stretch): measured 350× the start energy within 18 steps, after which Newton fails (step
+/// 20). This is the midpoint rule's known instability on stiff nonlinear elastodynamics (Simo,
+/// Tarnow & Wong 1992, who built the energy–momentum method against it); it is not a contact
+/// or Jacobian matter (the same happens on `strand kind=rod`). At h = 1 ms the same 0.3 s never
+/// exceed the start energy (measured: ×1; 2.8× at h = 1/240), nor does backward Euler at h = 1/60.
+/// Bounds: 10× for the growth (measured 350×), the start energy plus round-off for the others.
+#[test]
+fn implicit_midpoint_pumps_energy_into_a_lone_guide_at_h_1_60_and_not_at_1_ms() {
+    let (e0, im) = lone_guide_energy("implicit-midpoint", 1.0 / 60.0, 18);
+    eprintln!("implicit midpoint, one guide, no contact, h = 1/60: max energy {im:.3e} J, start {e0:.3e} J (×{:.0})", im / e0);
+    assert!(im > 10.0 * e0, "implicit midpoint no longer gains energy at h = 1/60 ({im:.3e} from {e0:.3e} J)");
+    let (_, small) = lone_guide_energy("implicit-midpoint", 1e-3, 300);
+    let (_, be) = lone_guide_energy("backward-euler", 1.0 / 60.0, 18);
+    eprintln!("implicit midpoint at h = 1 ms: max {small:.3e} J; backward Euler at h = 1/60: max {be:.3e} J");
+    for (what, e) in [("implicit midpoint at h = 1 ms", small), ("backward Euler at h = 1/60", be)] {
+        assert!(e <= e0 * (1.0 + 1e-9), "{what}: energy rose to {e:.3e} from {e0:.3e} J");
+    }
+}

@@ -33,7 +33,11 @@
 //!   `hair_obstacle=midpoint` has each segment of a pair push from the pair's frozen midpoint
 //!   ([`StrandContact::midpoint`]) instead of the frozen partner (the default).
 //!
-//! `strand=super-helix` is reserved for the Super-Helix strand model and not available yet.
+//! **Guides are discrete elastic rods** (`strand=rod`, the only choice). Super-Helix guides are
+//! not built: in reduced coordinates a root carried by the head needs the frame's fictitious
+//! forces (`−m·Rᵀ·(c̈ + Ω̇ × x + Ω × (Ω × x) + 2Ω × ẋ)`, with their Jacobians), and each contact
+//! point's force and stiffness mapped through the strand's dense `3 × 3N` Jacobian (hair–hair
+//! pairs then couple whole strands).
 
 use crate::error::{PbmError, Result};
 use crate::forces::head_contact::HeadContact;
@@ -53,7 +57,7 @@ pub const SUMMARY: &str = "a head of hair: guide rod strands on a moving sphere 
 
 pub const SPECS: [ParamSpec; 25] = [
     ParamSpec::count("guides", "100", 1, "guide strands on the scalp"),
-    ParamSpec::choice("strand", "rod", &["rod", "super-helix"], "guide strand model (super-helix: not available yet)"),
+    ParamSpec::choice("strand", "rod", &["rod"], "guide strand model: discrete elastic rods (see the model docs for Super-Helix guides)"),
     ParamSpec::choice("curl", "straight", &["straight", "wavy", "curly"], "natural curl of the strands"),
     ParamSpec::choice("motion", "turn", &["turn", "nod", "shake", "none"], "scripted head motion"),
     ParamSpec::count("elements", "10", 2, "elements (edges) per guide strand"),
@@ -162,9 +166,6 @@ fn invalid(key: &str, value: &str, reason: &str) -> PbmError {
 
 /// Build the model and its scene description.
 pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
-    if p.choice("strand") == "super-helix" {
-        return Err(invalid("strand", "super-helix", "Super-Helix guides are not available yet; use strand=rod"));
-    }
     let c = crate::models::strand::constants(p).map_err(|e| match e {
         PbmError::InvalidParameter { key, value, reason, .. } => invalid(&key, &value, &reason),
         other => other,
