@@ -26,6 +26,9 @@ struct Pen<'a> {
     scene: &'a HeadScene,
     grid: pbm_testbed::hair::broad_phase::SegmentGrid,
     after_start: PenetrationMax,
+    /// Guide crossings over the whole run, the still phase included, and the last state.
+    crossings: usize,
+    last: Vec<f64>,
 }
 
 impl Observer for Pen<'_> {
@@ -34,6 +37,10 @@ impl Observer for Pen<'_> {
             let p = penetration::measure(self.scene, &s.y, s.t, &mut self.grid);
             self.after_start.add(&p, s.t);
         }
+        if !self.last.is_empty() {
+            self.crossings += penetration::crossings(self.scene, &self.last, &s.y);
+        }
+        self.last.clone_from(&s.y);
         Ok(())
     }
 }
@@ -47,16 +54,17 @@ fn crowded(motion: &str, k_hair: &str) -> (Model, HeadScene) {
 /// Runs the scripted motion (45 steps of 1/60 s) and returns the penetration maxima after `t_start`.
 fn penetrations(m: &Model, sc: &HeadScene, what: &str) -> PenetrationMax {
     let integ = integrators::by_name("semi-implicit", NewtonSettings { rel_tol: 1e-6, abs_tol: 1e-9, ..NewtonSettings::default() }).unwrap();
-    let mut pen = Pen { scene: sc, grid: penetration::grid_for(sc), after_start: PenetrationMax::default() };
+    let mut pen = Pen { scene: sc, grid: penetration::grid_for(sc), after_start: PenetrationMax::default(), crossings: 0, last: Vec::new() };
     let out = match driver::run(m, integ.as_ref(), &RunConfig::new(1.0 / 60.0, 45), &mut [&mut pen]) {
         Ok(o) => o,
         Err(e) => panic!("{what}: {e}"),
     };
     assert!(out.state.is_finite(), "{what}");
-    let p = pen.after_start;
+    let mut p = pen.after_start;
+    p.hair_crossings = pen.crossings;
     eprintln!(
-        "{what}: head {:.3e} m, head contact sphere {:.3e} m, hair {:.3e} m (t = {:.2}); active hair pairs ≤ {}, in {}/{} states",
-        p.head, p.head_contact, p.hair, p.hair_t, p.hair_pairs, p.states_in_contact, p.states
+        "{what}: head {:.3e} m, head contact sphere {:.3e} m, hair {:.3e} m (t = {:.2}); active hair pairs ≤ {}, in {}/{} states; {} guide crossings",
+        p.head, p.head_contact, p.hair, p.hair_t, p.hair_pairs, p.states_in_contact, p.states, p.hair_crossings
     );
     p
 }
@@ -78,6 +86,7 @@ fn guides_stay_out_of_the_head_and_apart_while_in_contact_during_the_motion() {
         assert!(p.states_in_contact > 0 && p.hair_pairs > 0, "{what}: no active hair–hair contact, the hair check would be vacuous");
         assert!(p.head <= 1e-3, "{what}: {:.3e} m into the head", p.head);
         assert!(p.hair <= sc.wisp_radius, "{what}: guides overlap by {:.3e} m > wisp radius {:.1e} m", p.hair, sc.wisp_radius);
+        assert_eq!(p.hair_crossings, 0, "{what}: guides passed through each other");
     }
 }
 

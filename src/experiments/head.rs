@@ -1,7 +1,8 @@
 //! `head`: the head-of-hair pipeline end to end — simulate the guides (`head` model) under a
 //! scripted motion with contact, interpolate render hairs every frame, render PNG frames, a GIF
 //! (straight and curly side by side) and a straight-vs-curly comparison, and record the measured
-//! maximum penetrations (hair–head and hair–hair) in `summary.json`.
+//! maximum penetrations (hair–head and hair–hair) and the guides' crossings through each other
+//! between steps ([`penetration::crossings`]) in `summary.json`.
 
 use super::{FigureEntry, Report};
 use crate::driver::{self, Observer, RunConfig};
@@ -99,12 +100,18 @@ struct Recorder<'a> {
     frame_steps: Vec<usize>,
     frames: Vec<(f64, Vec<f64>)>,
     step: usize,
+    /// The last state, for the crossings of the step since.
+    last: Vec<f64>,
 }
 
 impl Observer for Recorder<'_> {
     fn observe(&mut self, _m: &Model, s: &State, _st: &StepStats) -> Result<()> {
         let p = penetration::measure(self.scene, &s.y, s.t, &mut self.grid);
         self.max.add(&p, s.t);
+        if !self.last.is_empty() {
+            self.max.hair_crossings += penetration::crossings(self.scene, &self.last, &s.y);
+        }
+        self.last.clone_from(&s.y);
         if self.frame_steps.contains(&self.step) {
             self.frames.push((s.t, s.y.clone()));
         }
@@ -138,7 +145,7 @@ fn simulate(o: &Options, curl: &str, frame_steps: &[usize], steps: usize) -> Res
     let integ = integrators::by_name(&o.integrator, NewtonSettings::default())?;
     let mut cfg = RunConfig::new(o.h, steps);
     cfg.progress = true;
-    let mut rec = Recorder { scene: &scene, grid: penetration::grid_for(&scene), max: PenetrationMax::default(), frame_steps: frame_steps.to_vec(), frames: Vec::new(), step: 0 };
+    let mut rec = Recorder { scene: &scene, grid: penetration::grid_for(&scene), max: PenetrationMax::default(), frame_steps: frame_steps.to_vec(), frames: Vec::new(), step: 0, last: Vec::new() };
     let out = driver::run(&model, integ.as_ref(), &cfg, &mut [&mut rec])?;
     let (frames, max) = (rec.frames, rec.max);
     let hairs = HairSet::new(&scene, o.render_hairs, o.points, o.spread, o.seed);
@@ -246,6 +253,7 @@ pub fn run(o: &Options, out: &Path) -> Result<Report> {
                     "hair": r.max.hair,
                     "hair_t": r.max.hair_t,
                 },
+                "hair_crossings": r.max.hair_crossings,
                 "active_hair_pairs_max": r.max.hair_pairs,
                 "states_in_hair_contact": r.max.states_in_contact,
                 "wisp_radius": r.scene.wisp_radius,
@@ -280,11 +288,12 @@ pub fn run(o: &Options, out: &Path) -> Result<Report> {
         .iter()
         .map(|r| {
             format!(
-                "{}: max penetration into the head {:.2e} m, hair–hair overlap {:.2e} m of the {:.1e} m contact distance",
+                "{}: max penetration into the head {:.2e} m, hair–hair overlap {:.2e} m of the {:.1e} m contact distance, {} guide crossings",
                 r.curl,
                 r.max.head,
                 r.max.hair,
-                r.scene.contact.distance()
+                r.scene.contact.distance(),
+                r.max.hair_crossings
             )
         })
         .collect();

@@ -1,7 +1,7 @@
 //! Measured penetrations of a head-of-hair state: how far guide segments pass into the head
 //! sphere, and how far segments of different guides come closer than the contact distance.
 
-use super::broad_phase::{closest_points, SegmentGrid};
+use super::broad_phase::{closest_points, dot, lerp, sub, SegmentGrid};
 use crate::models::head::HeadScene;
 
 /// Penetration depths of one state (m).
@@ -71,6 +71,100 @@ pub fn measure(scene: &HeadScene, y: &[f64], t: f64, grid: &mut SegmentGrid) -> 
     out
 }
 
+/// `(b − a) × (d − c) · (c − a)`: zero when the lines of segments `ab` and `cd` meet (or are parallel).
+fn triple(a: [f64; 3], b: [f64; 3], c: [f64; 3], d: [f64; 3]) -> f64 {
+    let (u, w, r) = (sub(b, a), sub(d, c), sub(c, a));
+    (u[1] * w[2] - u[2] * w[1]) * r[0] + (u[2] * w[0] - u[0] * w[2]) * r[1] + (u[0] * w[1] - u[1] * w[0]) * r[2]
+}
+
+/// Sub-intervals of a step on which [`crossings`] looks for a sign change of the (cubic) coplanarity
+/// function: a cubic has at most three roots, so 16 samples find every simple crossing whose
+/// roots are more than 1/16 of the step apart.
+const CROSSING_SAMPLES: usize = 16;
+
+/// Whether segment `ab` passes through segment `cd` while their end points move on straight lines
+/// from `start = [a, b, c, d]` to `end` (the narrow phase of [`crossings`]).
+pub fn segments_cross(start: [[f64; 3]; 4], end: [[f64; 3]; 4]) -> bool {
+    let at = |t: f64| -> [[f64; 3]; 4] { [0, 1, 2, 3].map(|k| lerp(start[k], end[k], t)) };
+    let f = |t: f64| {
+        let [a, b, c, d] = at(t);
+        triple(a, b, c, d)
+    };
+    // the segments meet at a time where they are coplanar iff their closest points coincide
+    let meet = |t: f64| {
+        let [a, b, c, d] = at(t);
+        let scale = dot(sub(b, a), sub(b, a)).max(dot(sub(d, c), sub(d, c)));
+        closest_points(a, b, c, d).2 <= 1e-12 * scale
+    };
+    let (mut t_lo, mut f_lo) = (0.0, f(0.0));
+    if f_lo == 0.0 && meet(0.0) {
+        return true;
+    }
+    for k in 1..=CROSSING_SAMPLES {
+        let t_hi = k as f64 / CROSSING_SAMPLES as f64;
+        let f_hi = f(t_hi);
+        if f_hi == 0.0 {
+            if meet(t_hi) {
+                return true;
+            }
+            continue;
+        }
+        // (a zero at the start was checked above; look for a change after it)
+        if f_lo * f_hi < 0.0 {
+            let (mut lo, mut hi) = (t_lo, t_hi);
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                if f(mid) * f_lo > 0.0 {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            if meet(0.5 * (lo + hi)) {
+                return true;
+            }
+        }
+        (t_lo, f_lo) = (t_hi, f_hi);
+    }
+    false
+}
+
+/// Segment pairs of different guides whose centrelines pass through each other between the states
+/// `y0` and `y1`, every node moving on a straight line over the step (the edge–edge test of
+/// continuous collision detection: a root `t*` of the cubic `(b − a) × (d − c) · (c − a)` at which
+/// the closest points of the two segments meet, Provot 1997). Wisps that only overlap, as the
+/// penalty lets them, are not counted: a crossing means one guide went through the other, which
+/// sampled states alone cannot show when it happens within a step. All segments take part.
+pub fn crossings(scene: &HeadScene, y0: &[f64], y1: &[f64]) -> usize {
+    let mut segs: Vec<([[f64; 3]; 2], [[f64; 3]; 2], usize)> = Vec::new();
+    let mut reach: f64 = 0.0;
+    for (k, g) in scene.guides.iter().enumerate() {
+        for j in 0..g.elements {
+            let (a, b) = (g.node(j), g.node(j + 1));
+            let (a0, a1, b0, b1) = (at(y0, a), at(y1, a), at(y0, b), at(y1, b));
+            for v in [sub(a1, a0), sub(b1, b0), sub(b0, a0), sub(b1, a1)] {
+                reach = reach.max(dot(v, v).sqrt());
+            }
+            segs.push(([a0, a1], [b0, b1], k));
+        }
+    }
+    // Two segments that meet at t* have their mid-step midpoints within one segment length plus
+    // one node displacement of each other (`reach` bounds both; [`SegmentGrid`] cells must
+    // exceed that distance; 10 % for the lengths between the two states).
+    let mut grid = SegmentGrid::new(segs.len(), 2.2 * reach);
+    let mut count = 0;
+    grid.for_each_candidate(
+        |i| (lerp(segs[i].0[0], segs[i].0[1], 0.5), lerp(segs[i].1[0], segs[i].1[1], 0.5)),
+        |i, j| {
+            let ((a, b, gi), (c, d, gj)) = (segs[i], segs[j]);
+            if gi != gj && segments_cross([a[0], b[0], c[0], d[0]], [a[1], b[1], c[1], d[1]]) {
+                count += 1;
+            }
+        },
+    );
+    count
+}
+
 /// A grid sized for the scene's segments (cells for segments up to 1.5 element lengths).
 pub fn grid_for(scene: &HeadScene) -> SegmentGrid {
     let n: usize = scene.guides.iter().map(|g| g.elements).sum();
@@ -91,6 +185,9 @@ pub struct PenetrationMax {
     /// States measured, and how many of them had at least one active hair–hair contact.
     pub states: usize,
     pub states_in_contact: usize,
+    /// Segment pairs of different guides that passed through each other between consecutive
+    /// measured states ([`crossings`]), summed over the run.
+    pub hair_crossings: usize,
 }
 
 impl PenetrationMax {
@@ -104,5 +201,35 @@ impl PenetrationMax {
             self.hair = p.hair;
             self.hair_t = t;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::segments_cross;
+
+    /// `cd` along y at height `z`, `ab` along x at height 0 moving from `z0` to `z1`.
+    fn sweep(z0: f64, z1: f64, cd_x: f64) -> bool {
+        let cd = [[cd_x, -1.0, 0.5], [cd_x, 1.0, 0.5]];
+        let ab = |z: f64| [[-1.0, 0.0, z], [1.0, 0.0, z]];
+        let (s, e) = (ab(z0), ab(z1));
+        segments_cross([s[0], s[1], cd[0], cd[1]], [e[0], e[1], cd[0], cd[1]])
+    }
+
+    #[test]
+    fn a_segment_moving_through_another_crosses_it_and_one_passing_beyond_its_end_does_not() {
+        // through the other's middle, either way
+        assert!(sweep(0.0, 1.0, 0.0));
+        assert!(sweep(1.0, 0.0, 0.3));
+        // the lines meet, but beyond ab's end (x = 1.5): no crossing
+        assert!(!sweep(0.0, 1.0, 1.5));
+        // stopping 1 mm short is no crossing
+        assert!(!sweep(0.0, 0.499, 0.0));
+        // cd tilted and moving down through the still ab (its midpoint, at y = 0, from z = 0.05 to −0.35)
+        let (ab, cd0, cd1) = ([[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]], [[-0.2, -1.0, -0.3], [0.1, 1.0, 0.4]], [[-0.2, -1.0, -0.4], [0.1, 1.0, -0.3]]);
+        assert!(segments_cross([ab[0], ab[1], cd0[0], cd0[1]], [ab[0], ab[1], cd1[0], cd1[1]]));
+        // parallel segments sliding past each other never meet
+        let (p, q0, q1) = ([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]], [[0.0, 0.1, 0.0], [1.0, 0.1, 0.0]], [[0.5, 0.1, 0.0], [1.5, 0.1, 0.0]]);
+        assert!(!segments_cross([p[0], p[1], q0[0], q0[1]], [p[0], p[1], q1[0], q1[1]]));
     }
 }
