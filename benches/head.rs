@@ -1,5 +1,6 @@
 //! The head of hair: one semi-implicit step of 100 guides with contact (h = 1/60, after 0.5 s of
-//! settling), interpolation of 10⁵ hairs × 32 points (both cores), and a 1024×1024 render of them.
+//! settling; with the driver's per-step hooks: scripted motion and contact refresh before, the
+//! impulses between guides and off the head after), interpolation of 10⁵ hairs × 32 points (both cores), and a 1024×1024 render of them.
 //! Run: `cargo bench --bench head`.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
@@ -26,6 +27,7 @@ fn bench_head(c: &mut Criterion) {
             |s| {
                 m.begin_step(s.t, h, &mut s.y, &mut s.v);
                 black_box(si.step(&m, s, h, &mut ws).unwrap());
+                m.end_step(s.t, h, &mut s.y, &mut s.v);
             },
             BatchSize::SmallInput,
         )
@@ -41,6 +43,7 @@ fn bench_head(c: &mut Criterion) {
                 |s| {
                     m2.begin_step(s.t, h, &mut s.y, &mut s.v);
                     black_box(si.step(&m2, s, h, &mut ws2).unwrap());
+                    m2.end_step(s.t, h, &mut s.y, &mut s.v);
                 },
                 BatchSize::SmallInput,
             )

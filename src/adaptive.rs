@@ -94,6 +94,7 @@ fn advance(c: &mut Ctx, s: &mut State, h: f64, depth: usize, backups: &mut [Stat
     let outcome = c.integ.step(c.model, s, h, c.ws);
     let verdict = match outcome {
         Ok(st) if s.is_finite() => {
+            c.model.end_step(s.t, h, &mut s.y, &mut s.v);
             let stretch = largest_stretch_change(&c.edges, &mine.y, &s.y);
             if stretch <= c.settings.max_stretch_change || depth >= c.settings.max_halvings {
                 c.stats.add(&st);

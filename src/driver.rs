@@ -99,6 +99,7 @@ pub fn run_from(
         if !state.is_finite() {
             return Err(PbmError::NonFiniteState { t: state.t, step: k + 1 });
         }
+        model.end_step(state.t, cfg.h, &mut state.y, &mut state.v);
         stats.add(&s);
         for o in observers.iter_mut() {
             o.observe(model, &state, &s)?;

@@ -81,7 +81,8 @@ impl SlidingConstraint {
 }
 
 /// Prescribed motion of fixed degrees of freedom, `y_fixed = p(t)`, applied by the driver
-/// ([`Model::begin_step`]) before every step.
+/// ([`Model::begin_step`]) before every step, and an optional correction after it
+/// ([`Model::end_step`]).
 ///
 /// Every integrator keeps `Δẏ = 0` on fixed dofs and moves them by its own position update, which
 /// for the Euler family, semi-implicit and implicit midpoint is `y₁ = y₀ + h·ẏ₀` on fixed dofs. So
@@ -94,6 +95,12 @@ pub trait Kinematics: Send + Sync {
     /// refresh any data the forces read from the start-of-step state (contact candidates).
     /// Called once per step, outside the step's solve; must not allocate.
     fn begin_step(&self, t: f64, h: f64, y: &mut [f64], v: &mut [f64]);
+
+    /// Correct the state a step of size `h` ended in (at time `t`), before observers see it:
+    /// e.g. impulses that stop strands passing through each other within the step
+    /// ([`crate::hair::impacts`]). Called once per accepted integrator step; must not allocate.
+    /// Default: nothing.
+    fn end_step(&self, _t: f64, _h: f64, _y: &mut [f64], _v: &mut [f64]) {}
 }
 
 impl Model {
@@ -138,6 +145,13 @@ impl Model {
     pub fn begin_step(&self, t: f64, h: f64, y: &mut [f64], v: &mut [f64]) {
         if let Some(k) = &self.kinematics {
             k.begin_step(t, h, y, v);
+        }
+    }
+
+    /// Apply the model's end-of-step correction (if any) after a step of size `h` ending at `t`.
+    pub fn end_step(&self, t: f64, h: f64, y: &mut [f64], v: &mut [f64]) {
+        if let Some(k) = &self.kinematics {
+            k.end_step(t, h, y, v);
         }
     }
 

@@ -116,5 +116,31 @@ fn steps_allocate_nothing_after_the_first() {
             }
         }
     }
+    // the head's per-step hooks as the driver calls them (scripted motion and contact refresh
+    // before the step, the impulses between guides after it), on curly guides that do collide
+    let params: Vec<(String, String)> = [("guides", "100"), ("elements", "6"), ("curl", "curly")].iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+    let (m, scene) = models::head::build_scene(&pbm_testbed::params::Params::resolve("head", &models::head::SPECS, &params).unwrap()).unwrap();
+    let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
+    let mut ws = Workspace::new(&m, "auto").unwrap();
+    let mut s = State::initial(&m);
+    let h = 1.0 / 60.0;
+    let mut step = |s: &mut State| {
+        m.begin_step(s.t, h, &mut s.y, &mut s.v);
+        integ.step(&m, s, h, &mut ws).unwrap();
+        m.end_step(s.t, h, &mut s.y, &mut s.v);
+    };
+    for _ in 0..3 {
+        step(&mut s);
+    }
+    let impulses = || scene.impacts.as_ref().expect("on by default").stats().impulses;
+    let (before, impulses_before) = (ALLOCATIONS.load(Ordering::Relaxed), impulses());
+    for _ in 0..10 {
+        step(&mut s);
+    }
+    let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
+    assert!(impulses() > impulses_before, "no impulses between the curly guides in the counted steps: the hook check would be vacuous");
+    if allocated > 0 {
+        failures.push(format!("head hooks (begin_step, step, end_step): {allocated} allocations in 10 steps"));
+    }
     assert!(failures.is_empty(), "{failures:#?}");
 }

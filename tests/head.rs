@@ -283,11 +283,13 @@ fn max_speed_during_motion(extra: &[(&str, &str)], h: f64, steps: usize) -> f64 
 /// hair–head and hair–hair contact and friction, the head turning from t = 0.5 s to 1.5 s: node
 /// speeds during the motion stay below 2 m/s. Reference: the same scenes at h = 1/240 reach
 /// 0.77 m/s (curly) and 0.38 m/s (straight) during the motion; at h = 1/60 the default measured
-/// 1.23 and 0.40 m/s (the bound leaves room for the step's first-order error, not for a kick).
+/// 0.82 and 0.39 m/s (1.23 and 0.40 without the post-step impulses, `hair_impacts=off`; the bound
+/// leaves room for the step's first-order error, not for a kick).
 /// Before the fixes (compressed rod edges' negative transverse stiffness, the reference twist
 /// wrapping at ±π, the explicit Coulomb impulse of the exact friction Jacobian) the curly run
 /// reached 80–3,000 m/s. The last check is the one that can fail: with the exact friction
-/// Jacobian the same curly run exceeds the bound.
+/// Jacobian the same curly run exceeds the bound (without the post-step corrections, which put
+/// the kicked nodes back on the scalp and take their inward speed: 1.7 m/s with them).
 #[test]
 fn curly_and_straight_guides_with_contact_are_stable_at_h_1_60() {
     let h = 1.0 / 60.0;
@@ -300,7 +302,7 @@ fn curly_and_straight_guides_with_contact_are_stable_at_h_1_60() {
         assert!(v < 2.0, "{curl}: max node speed {v} m/s at h = 1/60");
     }
     let mut p = base.to_vec();
-    p.extend([("curl", "curly"), ("friction_jacobian", "exact")]);
+    p.extend([("curl", "curly"), ("friction_jacobian", "exact"), ("hair_impacts", "off")]);
     let v = max_speed_during_motion(&p, h, 90);
     eprintln!("curly with the exact friction Jacobian: max node speed during the motion {v:.3e} m/s");
     assert!(v > 2.0, "the exact friction Jacobian no longer kicks ({v} m/s): the bound above may be vacuous");
@@ -460,4 +462,38 @@ fn implicit_midpoint_pumps_energy_into_a_lone_guide_at_h_1_60_and_not_at_1_ms() 
     for (what, e) in [("implicit midpoint at h = 1 ms", small), ("backward Euler at h = 1/60", be)] {
         assert!(e <= e0 * (1.0 + 1e-9), "{what}: energy rose to {e:.3e} from {e0:.3e} J");
     }
+}
+
+/// Issue 6: no guide passes through another or into the head. At h = 1/60 the curls snap at
+/// ~2 m/s, 3 cm a step, more than the 6-mm contact distance, so the penalty alone lets curly
+/// guides jump through each other: 60 curly guides × 10 elements, 40 steps of the semi-implicit
+/// step, measured 70 crossings ([`penetration::crossings`], between consecutive states) and 7.5 mm
+/// into the head with `hair_impacts=off` (the default head over its 150 steps: 450 crossings, 3,190
+/// with no hair contact at all). The post-step corrections (`hair_impacts=on`, the default;
+/// [`pbm_testbed::hair::impacts`]) leave none: measured 123 impulses in 35 of the 40 steps, at most
+/// 2 passes a step, none unresolved, 30 nodes put back on the scalp, 0.59 mm into the head (a
+/// chord between nodes on the surface; the bound is the penetration test's 1 mm). Node speeds
+/// stay within the stability test's 2 m/s.
+#[test]
+fn impulses_stop_curly_guides_passing_through_each_other_at_h_1_60() {
+    let run = |impacts: &str| {
+        let (m, sc) = scene(&[("guides", "60"), ("elements", "10"), ("curl", "curly"), ("hair_impacts", impacts)]);
+        let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
+        let mut pen = Pen { scene: &sc, grid: penetration::grid_for(&sc), after_start: PenetrationMax::default(), crossings: 0, last: Vec::new() };
+        let out = driver::run(&m, integ.as_ref(), &RunConfig::new(1.0 / 60.0, 40), &mut [&mut pen]).unwrap();
+        let speed = max_node_speed(&sc, &out.state.v);
+        (pen.crossings, pen.after_start.head, speed, sc.impacts.as_ref().map(|f| f.stats()))
+    };
+    let (crossed, head_off, _, none) = run("off");
+    assert!(none.is_none());
+    eprintln!("60 curly guides, h = 1/60, hair_impacts=off: {crossed} crossings, {head_off:.2e} m into the head");
+    assert!(crossed > 0, "the curly guides no longer cross without impulses: this test shows nothing");
+    let (crossed, head, speed, stats) = run("on");
+    let stats = stats.expect("hair_impacts=on");
+    eprintln!("hair_impacts=on: {crossed} crossings, {stats:?}, {head:.2e} m into the head, end speed {speed:.3} m/s");
+    assert_eq!(crossed, 0, "guides passed through each other despite the impulses ({stats:?})");
+    assert_eq!(stats.unresolved, 0, "{stats:?}");
+    assert!(stats.impulses > 0);
+    assert!(head <= 1e-3, "{head} m into the head");
+    assert!(speed < 2.0, "end speed {speed} m/s");
 }

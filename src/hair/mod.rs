@@ -4,6 +4,7 @@
 pub mod broad_phase;
 pub mod guide;
 pub mod head;
+pub mod impacts;
 pub mod interpolation;
 pub mod penetration;
 pub mod render;

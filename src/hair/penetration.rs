@@ -85,6 +85,12 @@ const CROSSING_SAMPLES: usize = 16;
 /// Whether segment `ab` passes through segment `cd` while their end points move on straight lines
 /// from `start = [a, b, c, d]` to `end` (the narrow phase of [`crossings`]).
 pub fn segments_cross(start: [[f64; 3]; 4], end: [[f64; 3]; 4]) -> bool {
+    meeting_time(start, end).is_some()
+}
+
+/// The first time `t ∈ [0, 1]` of the step at which segments `ab` and `cd` meet, their end points
+/// moving on straight lines from `start = [a, b, c, d]` to `end` (`None` if they do not).
+pub fn meeting_time(start: [[f64; 3]; 4], end: [[f64; 3]; 4]) -> Option<f64> {
     let at = |t: f64| -> [[f64; 3]; 4] { [0, 1, 2, 3].map(|k| lerp(start[k], end[k], t)) };
     let f = |t: f64| {
         let [a, b, c, d] = at(t);
@@ -98,14 +104,14 @@ pub fn segments_cross(start: [[f64; 3]; 4], end: [[f64; 3]; 4]) -> bool {
     };
     let (mut t_lo, mut f_lo) = (0.0, f(0.0));
     if f_lo == 0.0 && meet(0.0) {
-        return true;
+        return Some(0.0);
     }
     for k in 1..=CROSSING_SAMPLES {
         let t_hi = k as f64 / CROSSING_SAMPLES as f64;
         let f_hi = f(t_hi);
         if f_hi == 0.0 {
             if meet(t_hi) {
-                return true;
+                return Some(t_hi);
             }
             continue;
         }
@@ -120,13 +126,14 @@ pub fn segments_cross(start: [[f64; 3]; 4], end: [[f64; 3]; 4]) -> bool {
                     hi = mid;
                 }
             }
-            if meet(0.5 * (lo + hi)) {
-                return true;
+            let t = 0.5 * (lo + hi);
+            if meet(t) {
+                return Some(t);
             }
         }
         (t_lo, f_lo) = (t_hi, f_hi);
     }
-    false
+    None
 }
 
 /// Segment pairs of different guides whose centrelines pass through each other between the states

@@ -47,6 +47,7 @@ use crate::forces::rod_elastic::transport;
 use crate::forces::strand_contact::StrandContact;
 use crate::hair::guide::{drape, GuideDofs, RodMaterial, RodParts};
 use crate::hair::head::{Head, Motion};
+use crate::hair::impacts::ImpactFilter;
 use crate::hair::scalp::fibonacci_roots;
 use crate::hair::separate::{separate, Separation};
 use crate::mass::LumpedMass;
@@ -55,7 +56,7 @@ use crate::params::{ParamSpec, Params};
 
 pub const SUMMARY: &str = "a head of hair: guide rod strands on a moving sphere with hair–head and hair–hair contact and friction";
 
-pub const SPECS: [ParamSpec; 25] = [
+pub const SPECS: [ParamSpec; 26] = [
     ParamSpec::count("guides", "100", 1, "guide strands on the scalp"),
     ParamSpec::choice("strand", "rod", &["rod"], "guide strand model: discrete elastic rods (see the model docs for Super-Helix guides)"),
     ParamSpec::choice("curl", "straight", &["straight", "wavy", "curly"], "natural curl of the strands"),
@@ -80,6 +81,7 @@ pub const SPECS: [ParamSpec; 25] = [
     ParamSpec::choice("friction_jacobian", "viscous", &["viscous", "exact"], "friction Jacobian (head and hair): a viscous damping μ·f_n/s frozen at the current slip (stable at h = 1/60), or exact"),
     ParamSpec::choice("hair_obstacle", "partner", &["partner", "midpoint"], "what each segment of a touching pair is pushed from within a step: the frozen partner, each side taking all of the overlap (a resting pair overshoots and chatters, a pressed one acts as 2k), or the pair's frozen midpoint, each side taking its share (half; all against a driven root segment) at stiffness k/share"),
     ParamSpec::choice("hair_jacobian", "lagged", &["lagged", "majorized"], "hair–hair contact Jacobian: exact for the lagged force, or each segment’s own blocks doubled (bounds the lagged cross-strand coupling; for stiff k_hair)"),
+    ParamSpec::choice("hair_impacts", "on", &["on", "off"], "after each step, inelastic impulses stop guide segments that passed through each other within it, and nodes that ended inside the head are put back on its surface (crate::hair::impacts)"),
     ParamSpec::choice("rod_hessian", "gauss-newton", &["gauss-newton", "frame-projected", "projected", "exact"], "bend–twist Jacobian (definite ones also drop compressed edges' transverse stiffness): Gauss–Newton part, PSD in the material-frame coordinates (6×6), per-vertex 11×11 PSD projection, or exact"),
 ];
 
@@ -111,6 +113,8 @@ pub struct HeadScene {
     pub contact: StrandContact,
     /// How the draped guides were pulled apart before the start ([`separate`]).
     pub separation: Separation,
+    /// The post-step impulses between guides (`hair_impacts=on`), whose counts a run can read.
+    pub impacts: Option<ImpactFilter>,
 }
 
 /// Drives the root edges with the head and refreshes the contact candidates.
@@ -122,6 +126,7 @@ struct HeadScript {
     rods: RodBendTwist,
     /// Index of each guide's first interior vertex (whose edge 0 is the root edge).
     first_vertex: Vec<usize>,
+    impacts: Option<ImpactFilter>,
 }
 
 impl HeadScript {
@@ -157,6 +162,15 @@ impl Kinematics for HeadScript {
             v[g.twist(0)] = (tb - ta) / h;
         }
         self.contact.refresh_for_step(y, v, h);
+        if let Some(f) = &self.impacts {
+            f.begin(y);
+        }
+    }
+
+    fn end_step(&self, t: f64, h: f64, y: &mut [f64], v: &mut [f64]) {
+        if let Some(f) = &self.impacts {
+            f.apply(t, h, y, v);
+        }
     }
 }
 
@@ -207,7 +221,7 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
     let first_vertex: Vec<usize> = (0..parts.guides.len()).map(|k| k * (c.elements - 1)).collect();
     let free_nodes: Vec<usize> = parts.guides.iter().flat_map(|g| (2..=g.elements).map(move |j| g.node(j))).collect();
     forces.push(Box::new(HeadContact {
-        particles: free_nodes,
+        particles: free_nodes.clone(),
         head,
         radius: head.radius + wisp,
         stiffness: p.real("k_head"),
@@ -231,6 +245,10 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
             });
         }
     }
+    let impacts = (p.choice("hair_impacts") == "on").then(|| {
+        let inv_mass = parts.diagonal.iter().zip(&parts.fixed).map(|(&m, &f)| if f || m <= 0.0 { 0.0 } else { 1.0 / m }).collect();
+        ImpactFilter::new(segments.clone(), strand.clone(), inv_mass, 0.2 * wisp, parts.y0.len()).with_head(head, free_nodes.clone())
+    });
     let contact = StrandContact::new(segments, strand, 2.0 * wisp, wisp, 1.5 * c.dl, p.real("k_hair"), p.real("mu_hair"), p.real("epsilon"), 8)
         .majorized(p.choice("hair_jacobian") == "majorized")
         .midpoint(p.choice("hair_obstacle") == "midpoint")
@@ -239,11 +257,11 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
     contact.refresh(&parts.y0, &vec![0.0; parts.y0.len()]);
     forces.push(Box::new(contact.clone()));
     let n = parts.y0.len();
-    let script = HeadScript { head, roots: script_roots, contact: contact.clone(), rods, first_vertex };
+    let script = HeadScript { head, roots: script_roots, contact: contact.clone(), rods, first_vertex, impacts: impacts.clone() };
     let model = Model::new("head", p.pairs(), parts.y0.clone(), vec![0.0; n], Box::new(LumpedMass { diagonal: parts.diagonal.clone() }), forces, parts.fixed.clone(), 3)?
         .with_kinematics(Box::new(script))
         .with_newton_hint(NEWTON_HINT);
-    let scene = HeadScene { head, guides: parts.guides, roots, wisp_radius: wisp, length: c.length, contact, separation };
+    let scene = HeadScene { head, guides: parts.guides, roots, wisp_radius: wisp, length: c.length, contact, separation, impacts };
     Ok((model, scene))
 }
 

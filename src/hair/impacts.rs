@@ -1,0 +1,258 @@
+//! Impacts between guides: after each step, inelastic impulses stop segments of different guides
+//! from passing through each other within the step (Bridson, Fedkiw & Anderson, *Robust Treatment
+//! of Collisions, Contact and Friction for Cloth Animation*, SIGGRAPH 2002, §7.2; the edge–edge
+//! test of Provot 1997).
+//!
+//! The penalty of [`crate::forces::strand_contact`] acts only where wisps overlap at the step's
+//! iterates, and a node moving faster than the contact distance per step (curls snapping at
+//! h = 1/60 move ~3 cm) can jump over it. So, with every node moving on a straight line from the
+//! step's start `x₀` to its end `x₁`, each pair of segments of different guides that meets
+//! ([`segments_cross`]) at `t*` gets an impulse along the normal `n̂ = ê_a × ê_b` at `t*`, oriented
+//! from `a` to `b` at the start: with the contact points `p(s)` on `a` and `q(u)` on `b`, weights
+//! `w = (1 − s, s, 1 − u, u)`, inverse masses `m⁻¹` (zero on driven nodes) and the separation at
+//! the end `g₁ = n̂·(q₁ − p₁)`, the end positions move by
+//!
+//! ```text
+//! Δx_i = ∓ w_i·m_i⁻¹·J·n̂ ,   J = (g* − g₁) / Σ w_i²·m_i⁻¹ ,   g* = min(g₀, δ)
+//! ```
+//!
+//! (`−` on `a`, `+` on `b`; `g₀` the separation at the start, `δ` a tenth of the contact distance),
+//! and the end velocities by `Δx_i/h`: momentum is kept, the relative normal motion is what
+//! is removed. Passes repeat until no pair crosses (at most [`MAX_PASSES`]; the counts say if any
+//! were left).
+//!
+//! **The head** (if given): the hair–head penalty is linearised at the step's start in the
+//! semi-implicit step, so a node outside the contact sphere there gets no stiffness and a fast
+//! one can end the step deep inside the head. Such a node (`r = |x − c| < R`, the head itself,
+//! not the contact sphere around it) is put back on the head's surface along its radius, and its
+//! inward velocity relative to the moving scalp, `(ẋ − ω × (x − o))·n̂ < 0`, is removed.
+
+use super::broad_phase::{closest_points, dot, lerp, sub, SegmentGrid};
+use super::head::Head;
+use super::penetration::meeting_time;
+use std::sync::{Arc, Mutex};
+
+/// Most passes of detection and impulses per step.
+pub const MAX_PASSES: usize = 20;
+
+/// What the filter did over a run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct ImpactStats {
+    /// Impulses applied (one per crossing pair per pass).
+    pub impulses: usize,
+    /// Steps that needed at least one impulse.
+    pub steps_with_impacts: usize,
+    /// Most passes one step took.
+    pub max_passes: usize,
+    /// Crossings still found after the last pass, summed over steps (0 when every step resolved).
+    pub unresolved: usize,
+    /// Nodes put back on the head's surface.
+    pub head_projections: usize,
+}
+
+#[derive(Debug)]
+struct Buffers {
+    /// Positions at the step's start (set by [`ImpactFilter::begin`]).
+    y0: Vec<f64>,
+    /// Per segment: the end points at the start and the end of the step, and the swept box.
+    start: Vec<[[f64; 3]; 2]>,
+    end: Vec<[[f64; 3]; 2]>,
+    boxes: Vec<[[f64; 3]; 2]>,
+    /// The crossing pairs of one pass.
+    hits: Vec<(usize, usize, f64)>,
+    grid: SegmentGrid,
+    stats: ImpactStats,
+}
+
+#[derive(Debug)]
+struct Inner {
+    /// Node `x` dofs of each segment, and the guide it belongs to.
+    segments: Vec<[usize; 2]>,
+    strand: Vec<usize>,
+    /// Inverse mass of each node by its `x` dof (0 on driven nodes).
+    inv_mass: Vec<f64>,
+    /// `δ`: the separation an impulse restores at most (m).
+    target: f64,
+    /// The head sphere and the free nodes (`x` dofs) kept out of it.
+    head: Option<(Head, Vec<usize>)>,
+    buf: Mutex<Buffers>,
+}
+
+/// The post-step impulse filter of a head's guides (shared: the model's per-step hook applies it,
+/// the scene reads its counts).
+#[derive(Debug, Clone)]
+pub struct ImpactFilter {
+    inner: Arc<Inner>,
+}
+
+fn at(y: &[f64], i: usize) -> [f64; 3] {
+    [y[i], y[i + 1], y[i + 2]]
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+impl ImpactFilter {
+    /// A filter over `segments` (node `x` dofs) of guides `strand`, nodes of inverse mass
+    /// `inv_mass[x dof]`, restoring separations up to `target` (m), for states of `ndof` entries.
+    pub fn new(segments: Vec<[usize; 2]>, strand: Vec<usize>, inv_mass: Vec<f64>, target: f64, ndof: usize) -> ImpactFilter {
+        let n = segments.len();
+        let buf = Buffers {
+            y0: vec![0.0; ndof],
+            start: vec![[[0.0; 3]; 2]; n],
+            end: vec![[[0.0; 3]; 2]; n],
+            boxes: vec![[[0.0; 3]; 2]; n],
+            hits: Vec::with_capacity(4 * n),
+            grid: SegmentGrid::new(n, 1.0),
+            stats: ImpactStats::default(),
+        };
+        ImpactFilter { inner: Arc::new(Inner { segments, strand, inv_mass, target, head: None, buf: Mutex::new(buf) }) }
+    }
+
+    /// Also keep `nodes` (`x` dofs) out of `head` (see the module docs).
+    pub fn with_head(self, head: Head, nodes: Vec<usize>) -> ImpactFilter {
+        let inner = Arc::try_unwrap(self.inner).expect("not shared yet");
+        ImpactFilter { inner: Arc::new(Inner { head: Some((head, nodes)), ..inner }) }
+    }
+
+    /// Record the step's start positions.
+    pub fn begin(&self, y: &[f64]) {
+        let mut b = self.inner.buf.lock().expect("not poisoned");
+        b.y0.copy_from_slice(y);
+    }
+
+    /// The counts so far.
+    pub fn stats(&self) -> ImpactStats {
+        self.inner.buf.lock().expect("not poisoned").stats
+    }
+
+    /// Apply the impulses to the end state `(y, v)` at time `t` of a step of size `h`, then keep
+    /// the nodes out of the head (see the module docs). Allocates nothing once the pair buffer
+    /// has grown to its largest pass.
+    pub fn apply(&self, t: f64, h: f64, y: &mut [f64], v: &mut [f64]) {
+        let me = &*self.inner;
+        let mut guard = me.buf.lock().expect("not poisoned");
+        let Buffers { y0, start, end, boxes, hits, grid, stats } = &mut *guard;
+        let mut passes = 0;
+        let mut resolved = false;
+        let mut any = false;
+        while passes < MAX_PASSES {
+            // segments at both ends of the step; their swept boxes; the grid's cell
+            let mut reach: f64 = 0.0;
+            for (k, s) in me.segments.iter().enumerate() {
+                let (a0, b0, a1, b1) = (at(y0, s[0]), at(y0, s[1]), at(y, s[0]), at(y, s[1]));
+                start[k] = [a0, b0];
+                end[k] = [a1, b1];
+                boxes[k] = [std::array::from_fn(|i| a0[i].min(b0[i]).min(a1[i]).min(b1[i])), std::array::from_fn(|i| a0[i].max(b0[i]).max(a1[i]).max(b1[i]))];
+                for d in [sub(a1, a0), sub(b1, b0), sub(b0, a0), sub(b1, a1)] {
+                    reach = reach.max(dot(d, d).sqrt());
+                }
+            }
+            // (as in `penetration::crossings`: mid-step midpoints of meeting segments are within
+            // a segment length plus a node's displacement)
+            grid.cell = (2.2 * reach).max(1e-9);
+            hits.clear();
+            let (start_r, end_r, boxes_r) = (&*start, &*end, &*boxes);
+            grid.for_each_candidate(
+                |k| (lerp(start_r[k][0], end_r[k][0], 0.5), lerp(start_r[k][1], end_r[k][1], 0.5)),
+                |i, j| {
+                    if me.strand[i] == me.strand[j] {
+                        return;
+                    }
+                    let (bi, bj) = (&boxes_r[i], &boxes_r[j]);
+                    if (0..3).any(|d| bi[1][d] < bj[0][d] || bj[1][d] < bi[0][d]) {
+                        return;
+                    }
+                    let (si, sj, ei, ej) = (start_r[i], start_r[j], end_r[i], end_r[j]);
+                    if let Some(t) = meeting_time([si[0], si[1], sj[0], sj[1]], [ei[0], ei[1], ej[0], ej[1]]) {
+                        hits.push((i, j, t));
+                    }
+                },
+            );
+            if hits.is_empty() {
+                resolved = true;
+                break;
+            }
+            any = true;
+            passes += 1;
+            for &(i, j, t) in hits.iter() {
+                if self.impulse(i, j, t, h, y0, y, v) {
+                    stats.impulses += 1;
+                }
+            }
+        }
+        if any {
+            stats.steps_with_impacts += 1;
+        }
+        stats.max_passes = stats.max_passes.max(passes);
+        if !resolved {
+            stats.unresolved += hits.len();
+        }
+        if let Some((head, nodes)) = &me.head {
+            let (c, om, o) = (head.centre(t), head.omega(t), head.pivot());
+            for &i in nodes {
+                let d = sub(at(y, i), c);
+                let r = dot(d, d).sqrt();
+                if r >= head.radius || r == 0.0 {
+                    continue;
+                }
+                let n = d.map(|x| x / r);
+                let x = [0, 1, 2].map(|k| c[k] + head.radius * n[k]);
+                let surface = cross(om, sub(x, o));
+                let wn = dot(sub(at(v, i), surface), n);
+                for k in 0..3 {
+                    y[i + k] = x[k];
+                    if wn < 0.0 {
+                        v[i + k] -= wn * n[k];
+                    }
+                }
+                stats.head_projections += 1;
+            }
+        }
+    }
+
+    /// One impulse on the pair `(i, j)` (segments `a`, `b`) that met at `t` of the step, from its
+    /// current end positions; false if both are driven or the pair no longer closes (see the
+    /// module docs).
+    #[allow(clippy::too_many_arguments)]
+    fn impulse(&self, i: usize, j: usize, t: f64, h: f64, y0: &[f64], y: &mut [f64], v: &mut [f64]) -> bool {
+        let me = &*self.inner;
+        let (sa, sb) = (me.segments[i], me.segments[j]);
+        let nodes = [sa[0], sa[1], sb[0], sb[1]];
+        let p0 = nodes.map(|k| at(y0, k));
+        let p1 = nodes.map(|k| at(y, k));
+        let pt = [0, 1, 2, 3].map(|k| lerp(p0[k], p1[k], t));
+        let (s, u, _) = closest_points(pt[0], pt[1], pt[2], pt[3]);
+        let mut n = cross(sub(pt[1], pt[0]), sub(pt[3], pt[2]));
+        let nn = dot(n, n).sqrt();
+        if nn == 0.0 {
+            return false;
+        }
+        n = n.map(|c| c / nn);
+        let gap = |n: [f64; 3], p: &[[f64; 3]; 4]| dot(n, sub(lerp(p[2], p[3], u), lerp(p[0], p[1], s)));
+        let mut g0 = gap(n, &p0);
+        if g0 < 0.0 {
+            n = n.map(|c| -c);
+            g0 = -g0;
+        }
+        let g1 = gap(n, &p1);
+        let target = g0.min(me.target);
+        let w = [1.0 - s, s, 1.0 - u, u];
+        let sign = [-1.0, -1.0, 1.0, 1.0];
+        let inv = nodes.map(|k| me.inv_mass[k]);
+        let wsum: f64 = (0..4).map(|k| w[k] * w[k] * inv[k]).sum();
+        if wsum == 0.0 || g1 >= target {
+            return false;
+        }
+        let jn = (target - g1) / wsum;
+        for k in 0..4 {
+            let dx = sign[k] * w[k] * inv[k] * jn;
+            for r in 0..3 {
+                y[nodes[k] + r] += dx * n[r];
+                v[nodes[k] + r] += dx * n[r] / h;
+            }
+        }
+        true
+    }
+}
