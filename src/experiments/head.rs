@@ -261,6 +261,7 @@ pub fn run(o: &Options, out: &Path) -> Result<Report> {
                 "step_ms_with_measurement": r.step_ms,
                 "newton_iterations": r.newton_iterations,
                 "contact_pairs_last_step": r.pairs_end,
+                "impacts": r.scene.impacts.as_ref().map(|f| f.stats()),
                 "initial_separation": r.scene.separation,
             })
         })

@@ -127,8 +127,8 @@ impl ImpactFilter {
         self.inner.buf.lock().expect("not poisoned").stats
     }
 
-    /// Apply the impulses to the end state `(y, v)` at time `t` of a step of size `h`, then keep
-    /// the nodes out of the head (see the module docs). Allocates nothing once the pair buffer
+    /// Keep the nodes out of the head and apply the impulses to the end state `(y, v)` at time `t`
+    /// of a step of size `h`, pass after pass (see the module docs). Allocates nothing once the pair buffer
     /// has grown to its largest pass.
     pub fn apply(&self, t: f64, h: f64, y: &mut [f64], v: &mut [f64]) {
         let me = &*self.inner;
@@ -138,6 +138,8 @@ impl ImpactFilter {
         let mut resolved = false;
         let mut any = false;
         while passes < MAX_PASSES {
+            // off the head first, so that the last detection sees the final positions
+            stats.head_projections += self.keep_out_of_head(t, y, v);
             // segments at both ends of the step; their swept boxes; the grid's cell
             let mut reach: f64 = 0.0;
             for (k, s) in me.segments.iter().enumerate() {
@@ -176,8 +178,8 @@ impl ImpactFilter {
             }
             any = true;
             passes += 1;
-            for &(i, j, t) in hits.iter() {
-                if self.impulse(i, j, t, h, y0, y, v) {
+            for &(i, j, t_meet) in hits.iter() {
+                if self.impulse(i, j, t_meet, h, y0, y, v) {
                     stats.impulses += 1;
                 }
             }
@@ -188,28 +190,35 @@ impl ImpactFilter {
         stats.max_passes = stats.max_passes.max(passes);
         if !resolved {
             stats.unresolved += hits.len();
+            stats.head_projections += self.keep_out_of_head(t, y, v);
         }
-        if let Some((head, nodes)) = &me.head {
-            let (c, om, o) = (head.centre(t), head.omega(t), head.pivot());
-            for &i in nodes {
-                let d = sub(at(y, i), c);
-                let r = dot(d, d).sqrt();
-                if r >= head.radius || r == 0.0 {
-                    continue;
-                }
-                let n = d.map(|x| x / r);
-                let x = [0, 1, 2].map(|k| c[k] + head.radius * n[k]);
-                let surface = cross(om, sub(x, o));
-                let wn = dot(sub(at(v, i), surface), n);
-                for k in 0..3 {
-                    y[i + k] = x[k];
-                    if wn < 0.0 {
-                        v[i + k] -= wn * n[k];
-                    }
-                }
-                stats.head_projections += 1;
+    }
+
+    /// Put the nodes that are inside the head back on its surface, without their inward speed
+    /// relative to the scalp (see the module docs); returns how many.
+    fn keep_out_of_head(&self, t: f64, y: &mut [f64], v: &mut [f64]) -> usize {
+        let Some((head, nodes)) = &self.inner.head else { return 0 };
+        let (c, om, o) = (head.centre(t), head.omega(t), head.pivot());
+        let mut moved = 0;
+        for &i in nodes {
+            let d = sub(at(y, i), c);
+            let r = dot(d, d).sqrt();
+            if r >= head.radius || r == 0.0 {
+                continue;
             }
+            let n = d.map(|x| x / r);
+            let x = [0, 1, 2].map(|k| c[k] + head.radius * n[k]);
+            let surface = cross(om, sub(x, o));
+            let wn = dot(sub(at(v, i), surface), n);
+            for k in 0..3 {
+                y[i + k] = x[k];
+                if wn < 0.0 {
+                    v[i + k] -= wn * n[k];
+                }
+            }
+            moved += 1;
         }
+        moved
     }
 
     /// One impulse on the pair `(i, j)` (segments `a`, `b`) that met at `t` of the step, from its
