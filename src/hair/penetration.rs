@@ -136,6 +136,8 @@ pub fn meeting_time(start: [[f64; 3]; 4], end: [[f64; 3]; 4]) -> Option<f64> {
     None
 }
 
+type SweptSegment = ([[f64; 3]; 2], [[f64; 3]; 2], usize);
+
 /// Segment pairs of different guides whose centrelines pass through each other between the states
 /// `y0` and `y1`, every node moving on a straight line over the step (the edge–edge test of
 /// continuous collision detection: a root `t*` of the cubic `(b − a) × (d − c) · (c − a)` at which
@@ -143,7 +145,8 @@ pub fn meeting_time(start: [[f64; 3]; 4], end: [[f64; 3]; 4]) -> Option<f64> {
 /// penalty lets them, are not counted: a crossing means one guide went through the other, which
 /// sampled states alone cannot show when it happens within a step. All segments take part.
 pub fn crossings(scene: &HeadScene, y0: &[f64], y1: &[f64]) -> usize {
-    let mut segs: Vec<([[f64; 3]; 2], [[f64; 3]; 2], usize)> = Vec::new();
+    // per segment: its first node at the start and the end, its second node likewise, its guide
+    let mut segs: Vec<SweptSegment> = Vec::new();
     let mut reach: f64 = 0.0;
     for (k, g) in scene.guides.iter().enumerate() {
         for j in 0..g.elements {
