@@ -3,7 +3,7 @@
 //! 16² … 128² nodes, per linear-solver choice; and the factor+solve alone at 64².
 //! Run: `cargo bench --bench cloth` (criterion medians; `reports/cloth-perf/` has the phases).
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use pbm_testbed::experiments::cloth_perf::{moving_state, perf_cloth, solver_of};
 use pbm_testbed::integrators::semi_implicit::SemiImplicit;
 use pbm_testbed::integrators::{Integrator, Workspace};
@@ -18,7 +18,7 @@ fn bench_steps(c: &mut Criterion) {
     for n in [16, 32, 64, 128] {
         let m = perf_cloth(n).unwrap();
         let start = moving_state(&m, H, 10).unwrap();
-        let choices: &[&str] = if n <= 64 { &["auto", "amd-supernodal", "nd-supernodal", "pcg-block-jacobi", "pcg-multigrid"] } else { &["auto", "amd-supernodal", "pcg-multigrid"] };
+        let choices: &[&str] = if n <= 64 { &["auto", "amd-supernodal", "nd-supernodal", "pcg-block-jacobi", "pcg-multigrid", "lagged-cholesky"] } else { &["auto", "amd-supernodal", "pcg-multigrid", "lagged-cholesky"] };
         for &choice in choices {
             let mut ws = Workspace::new(&m, "auto").unwrap();
             if choice != "auto" {
@@ -28,6 +28,38 @@ fn bench_steps(c: &mut Criterion) {
             let mut s = start.clone();
             group.bench_function(format!("{n}x{n}/{choice}"), |b| {
                 b.iter(|| black_box(SemiImplicit.step(&m, &mut s, H, &mut ws).unwrap()))
+            });
+        }
+    }
+    group.finish();
+}
+
+/// 20 consecutive steps from the same moving start with a fresh solver each time (analysis
+/// untimed): for `lagged-cholesky` the run's first factorisation and every refactorisation are
+/// in the time, as in a run of 20 steps (divide by 20 for the time per step).
+fn bench_runs(c: &mut Criterion) {
+    let mut group = c.benchmark_group("cloth-run-20-steps");
+    group.sample_size(10).warm_up_time(Duration::from_secs(1)).measurement_time(Duration::from_secs(6));
+    for n in [32, 64, 128] {
+        let m = perf_cloth(n).unwrap();
+        let start = moving_state(&m, H, 10).unwrap();
+        for choice in ["auto", "lagged-cholesky"] {
+            group.bench_function(format!("{n}x{n}/{choice}"), |b| {
+                b.iter_batched(
+                    || {
+                        let mut ws = Workspace::new(&m, "auto").unwrap();
+                        if choice != "auto" {
+                            ws.replace_solver(&m, solver_of(choice)).unwrap();
+                        }
+                        (start.clone(), ws)
+                    },
+                    |(mut s, mut ws)| {
+                        for _ in 0..20 {
+                            black_box(SemiImplicit.step(&m, &mut s, H, &mut ws).unwrap());
+                        }
+                    },
+                    BatchSize::PerIteration,
+                )
             });
         }
     }
@@ -61,5 +93,5 @@ fn bench_factor(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_steps, bench_factor);
+criterion_group!(benches, bench_steps, bench_runs, bench_factor);
 criterion_main!(benches);

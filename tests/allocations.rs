@@ -63,7 +63,7 @@ fn steps_allocate_nothing_after_the_first() {
     for (label, m) in &cases {
         let m = &*m;
         for &name in &integrators::NAMES {
-            for solver in ["auto", "dense-lu", "block-lu", "sparse-cholesky", "sparse-lu", "cg", "filtered-pcg"] {
+            for solver in ["auto", "dense-lu", "block-lu", "sparse-cholesky", "sparse-lu", "cg", "filtered-pcg", "lagged-cholesky"] {
                 if m.ndof() > 300 && (solver == "dense-lu" || solver == "block-lu") {
                     continue;
                 }
@@ -97,6 +97,7 @@ fn steps_allocate_nothing_after_the_first() {
     let cases = [
         ("cloth top-edge-sliding", &[("n", "6"), ("pins", "top-edge-sliding"), ("definite", "true"), ("damping_jacobian", "bw")][..], "filtered-pcg"),
         ("cloth", &[("n", "17"), ("definite", "true"), ("damping_jacobian", "bw")][..], "pcg-multigrid"),
+        ("cloth", &[("n", "17"), ("definite", "true"), ("damping_jacobian", "bw")][..], "lagged-cholesky"),
     ];
     for (label, params, solver) in cases {
         let params: Vec<(String, String)> = params.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();

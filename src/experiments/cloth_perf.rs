@@ -38,6 +38,7 @@ pub fn solver_of(choice: &str) -> Box<dyn LinearSolver> {
         "nd-simplicial" => Box::new(SparseCholesky::with(Ordering::NestedDissection, Variant::Simplicial)),
         "pcg-jacobi" => pcg(Preconditioner::Jacobi),
         "pcg-multigrid" => Box::new(MultigridPcg::default()),
+        "lagged-cholesky" => Box::new(crate::solvers::lagged_cholesky::LaggedCholesky::default()),
         _ => pcg(Preconditioner::BlockJacobi),
     }
 }

@@ -10,6 +10,7 @@ pub mod block_tridiagonal;
 pub mod cg;
 pub mod dense_lu;
 pub mod filtered_pcg;
+pub mod lagged_cholesky;
 pub mod multigrid;
 pub(crate) mod lanes;
 pub(crate) mod separator;
@@ -83,7 +84,7 @@ pub trait LinearSolver: Send {
 pub const NO_SLOT: usize = usize::MAX;
 
 /// The linear solvers by name; `auto` picks one from the system's size and symmetry.
-pub const NAMES: [&str; 10] = ["auto", "dense-lu", "block-tridiagonal", "block-lu", "banded-cholesky", "sparse-cholesky", "sparse-lu", "cg", "filtered-pcg", "pcg-multigrid"];
+pub const NAMES: [&str; 11] = ["auto", "dense-lu", "block-tridiagonal", "block-lu", "banded-cholesky", "sparse-cholesky", "sparse-lu", "cg", "filtered-pcg", "pcg-multigrid", "lagged-cholesky"];
 
 /// One line per solver for `pbm list`.
 pub fn descriptions() -> Vec<(&'static str, &'static str)> {
@@ -97,6 +98,7 @@ pub fn descriptions() -> Vec<(&'static str, &'static str)> {
         ("sparse-lu", "faer sparse LU with partial pivoting, symbolic analysis reused across steps"),
         ("cg", "Jacobi-preconditioned conjugate gradients, warm-started; symmetric positive definite systems"),
         ("filtered-pcg", "Baraff–Witkin filtered PCG (3×3 block-Jacobi), warm-started; pins and sliding constraints through the filter"),
+        ("lagged-cholesky", "sparse Cholesky whose factor is kept over steps as the preconditioner of CG (refactorised when CG needs more than 4 iterations, after 30 steps, or if CG misses 1e-10 in 25), assembled in place; SPD systems that change slowly from step to step (the cloth)"),
         ("pcg-multigrid", "CG preconditioned by a geometric multigrid V-cycle (bilinear prolongation, Galerkin coarse operators, block Gauss–Seidel, Cholesky on ≤ 16² nodes), warm-started; systems on a square node grid with 3 unknowns a node (the cloth)"),
     ]
 }
@@ -123,6 +125,7 @@ pub fn by_name(name: &str, symmetric: bool) -> Result<Box<dyn LinearSolver>> {
         "cg" => Box::new(cg::JacobiCg::default()),
         "filtered-pcg" => Box::new(filtered_pcg::FilteredPcg::default()),
         "pcg-multigrid" => Box::new(multigrid::MultigridPcg::default()),
+        "lagged-cholesky" => Box::new(lagged_cholesky::LaggedCholesky::default()),
         _ => Box::new(Auto { symmetric, ..Auto::default() }),
     })
 }

@@ -65,6 +65,54 @@ impl SparseCholesky {
         SparseCholesky { ordering, variant, ..SparseCholesky::default() }
     }
 
+    /// Load the values of `a` (the analysed pattern) as [`LinearSolver::factor`] does, without
+    /// factorising them: the matrix [`SparseCholesky::pcg_with_factor`] then multiplies by.
+    pub(crate) fn load(&mut self, a: &CscMatrix) -> Result<()> {
+        let ws = self.ws.as_mut().ok_or_else(|| super::not_analyzed(NAME))?;
+        super::check_dim("matrix size", ws.n, a.n)?;
+        super::check_dim("matrix entries (the analysed pattern)", ws.nnz, a.nnz())?;
+        for (v, &k) in ws.lower_values.iter_mut().zip(&ws.lower_src) {
+            *v = a.values[k];
+        }
+        Ok(())
+    }
+
+    /// Solve `A·x = b` for the values now loaded (assembled in place or by
+    /// [`SparseCholesky::load`]) by conjugate gradients preconditioned by the factor held, which
+    /// may be of earlier values ([`super::lagged_cholesky`]); `x` is the starting guess.
+    pub(crate) fn pcg_with_factor(&mut self, b: &[f64], x: &mut [f64], rel_tol: f64, max_iterations: usize, bufs: super::cg::Buffers<'_>) -> Result<SolveInfo> {
+        let ws = self.ws.as_mut().ok_or_else(|| super::not_analyzed(NAME))?;
+        super::check_solve(NAME, ws.n, self.factored, b, x)?;
+        let Workspace { n, lower_col_ptr, lower_row_idx, lower_values, fwd, px, symbolic, l_values, mem, .. } = ws;
+        let n = *n;
+        // out = A·v from the lower triangle of P·A·Pᵀ: entry (p, q) is A[fwd[p], fwd[q]]
+        let mul = |v: &[f64], out: &mut [f64]| {
+            out.fill(0.0);
+            for q in 0..n {
+                let (jq, vq) = (fwd[q], v[fwd[q]]);
+                for k in lower_col_ptr[q]..lower_col_ptr[q + 1] {
+                    let (p, a) = (lower_row_idx[k], lower_values[k]);
+                    let ip = fwd[p];
+                    out[ip] += a * vq;
+                    if p != q {
+                        out[jq] += a * v[ip];
+                    }
+                }
+            }
+        };
+        let precondition = |r: &[f64], z: &mut [f64]| -> Result<()> {
+            for (pp, &i) in px.iter_mut().zip(fwd.iter()) {
+                *pp = r[i];
+            }
+            LltRef::new(symbolic, l_values).solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(px, n, 1), Par::Seq, MemStack::new(mem));
+            for (&pp, &i) in px.iter().zip(fwd.iter()) {
+                z[i] = pp;
+            }
+            Ok(())
+        };
+        super::cg::pcg(super::lagged_cholesky::NAME, b, x, rel_tol, max_iterations, bufs, mul, precondition)
+    }
+
     /// Stored entries of the factor `L` (after `analyze`): the fill the ordering left.
     pub fn factor_entries(&self) -> Option<usize> {
         self.ws.as_ref().map(|w| w.symbolic.len_val())
