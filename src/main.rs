@@ -344,6 +344,9 @@ fn simulate(
     if let Some(a) = adaptive_stats {
         summary["adaptive"] = json!(a);
     }
+    if let Some(c) = m.kinematics.as_ref().and_then(|k| k.counters()) {
+        summary["model_counters"] = c;
+    }
     if let Some(tip) = models::strand::tip(&m, &outcome.state.y) {
         summary["tip"] = json!(tip);
     }

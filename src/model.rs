@@ -101,6 +101,12 @@ pub trait Kinematics: Send + Sync {
     /// ([`crate::hair::impacts`]). Called once per accepted integrator step; must not allocate.
     /// Default: nothing.
     fn end_step(&self, _t: f64, _h: f64, _y: &mut [f64], _v: &mut [f64]) {}
+
+    /// Counts of what the hooks did so far (e.g. impulses applied), for a run's `summary.json`
+    /// (`model_counters`). Default: none.
+    fn counters(&self) -> Option<serde_json::Value> {
+        None
+    }
 }
 
 impl Model {

@@ -132,9 +132,28 @@ fn bad_input_exits_nonzero_with_one_clear_line() {
         &["simulate", "--model", "head", "--param", "guides=30", "--integrator", "backward-euler", "--h", "0.016667", "--steps", "2", "--out", o],
         "--param rod_hessian=exact --param friction_jacobian=exact, and beyond 30 straight guides --adaptive",
     );
+    // implicit midpoint on the head (fails at step 7 of 12 straight guides): the line says to switch
+    assert_clear_error(
+        &["simulate", "--model", "head", "--param", "guides=12", "--integrator", "implicit-midpoint", "--h", "0.016667", "--steps", "10", "--out", o],
+        "implicit midpoint cannot run the guides' stiff rods at h = 1/60",
+    );
     // explicit Euler far beyond its limit: a non-finite state is reported, not written
     assert_clear_error(&["simulate", "--model", "chain", "--param", "k=10000", "--integrator", "explicit-euler", "--h", "0.05", "--steps", "2000", "--out", o], "non-finite");
     assert!(!d.join("energy.csv").exists());
+}
+
+#[test]
+fn simulate_on_the_head_reports_the_post_step_impacts() {
+    let dir = temp_dir("head-impacts");
+    let d = dir.to_str().unwrap();
+    let args = ["simulate", "--model", "head", "--param", "guides=60", "--param", "curl=curly", "--integrator", "semi-implicit", "--h", "0.016667", "--steps", "10", "--out", d];
+    let out = pbm(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let impacts = &v["model_counters"]["impacts"];
+    // curly guides snapping at h = 1/60 collide within the first steps (tests/head.rs)
+    assert!(impacts["impulses"].as_u64().unwrap() > 0, "{impacts}");
+    assert_eq!(impacts["unresolved"].as_u64(), Some(0), "{impacts}");
 }
 
 #[test]

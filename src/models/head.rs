@@ -87,7 +87,7 @@ pub const SPECS: [ParamSpec; 26] = [
 
 /// The advice for full Newton on the head (measured in the README's head section): the default
 /// rod and friction Jacobians keep the semi-implicit step stable but make Newton's tail linear.
-pub const NEWTON_HINT: &str = "on the head, full Newton needs the exact Jacobians: add --param rod_hessian=exact --param friction_jacobian=exact, and beyond 30 straight guides --adaptive (it retries a failing step as two halves); or use --integrator semi-implicit";
+pub const NEWTON_HINT: &str = "on the head, full Newton needs the exact Jacobians: add --param rod_hessian=exact --param friction_jacobian=exact, and beyond 30 straight guides --adaptive (it retries a failing step as two halves); or use --integrator semi-implicit (implicit midpoint cannot run the guides' stiff rods at h = 1/60 whatever the Jacobians: use backward-euler or bdf2)";
 
 /// Most sweeps of [`separate`] on the draped guides.
 pub const SEPARATION_SWEEPS: usize = 100;
@@ -171,6 +171,10 @@ impl Kinematics for HeadScript {
         if let Some(f) = &self.impacts {
             f.apply(t, h, y, v);
         }
+    }
+
+    fn counters(&self) -> Option<serde_json::Value> {
+        self.impacts.as_ref().map(|f| serde_json::json!({ "impacts": f.stats() }))
     }
 }
 
