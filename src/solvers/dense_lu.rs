@@ -134,6 +134,25 @@ fn out_of_memory() -> PbmError {
 pub(crate) mod testing {
     use crate::sparse::CscMatrix;
 
+    /// The iterative solvers' cloth: 17×17 nodes pinned along the top edge, `definite=true`,
+    /// `damping_jacobian=bw`, and a lower bound on the smallest eigenvalue of its step matrices:
+    /// `A = M − h·∂F/∂ẏ − h²·∂F/∂y ⪰ M` (definite stiffness, symmetric damping) with pinned rows
+    /// unit, so `λ_min(A) ≥ min(m_min, 1)`, and a CG stop at `‖A·Δv − b‖ ≤ 1e-10·‖b‖` bounds the
+    /// error by `1e-10·‖b‖/λ_min` (a Cholesky solve's own is far below that).
+    pub fn hanging_cloth() -> (crate::Model, f64) {
+        let p: Vec<(String, String)> = [("n", "17"), ("definite", "true"), ("damping_jacobian", "bw"), ("pins", "top-edge")]
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect();
+        let m = crate::models::build("cloth", &p).unwrap();
+        let mut asm = crate::assembly::Assembly::new(&m);
+        asm.eval_mass(&m, &m.y0);
+        asm.assemble(1.0, 0.0, 0.0);
+        let a = &asm.system;
+        let lambda_min = (0..a.n).map(|i| a.values[a.diag_idx[i]]).fold(1.0, f64::min);
+        (m, lambda_min)
+    }
+
     /// Deterministic pseudo-random numbers in `[0, 1)` (64-bit LCG, top 53 bits).
     pub struct Lcg(pub u64);
 

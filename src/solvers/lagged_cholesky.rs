@@ -177,22 +177,14 @@ mod tests {
     use crate::integrators::{Integrator, State, Workspace};
 
     /// The hanging cloth (17×17, top edge pinned, definite) under semi-implicit steps: each step
-    /// with the lagged factor agrees with sparse Cholesky's to CG's tolerance, bounded as in the
-    /// multigrid test (`A ⪰ M`, so `‖Δv − Δv_chol‖ ≤ 1e-10·‖b‖/λ_min`), and the factor is reused.
+    /// with the lagged factor agrees with sparse Cholesky's within CG's bound `1e-10·‖b‖/λ_min`
+    /// (see `hanging_cloth`), and the factor is reused.
     #[test]
     fn hanging_cloth_steps_agree_with_sparse_cholesky_and_reuse_the_factor() {
-        let p: Vec<(String, String)> = [("n", "17"), ("definite", "true"), ("damping_jacobian", "bw"), ("pins", "top-edge")]
-            .iter()
-            .map(|(k, v)| (k.to_string(), v.to_string()))
-            .collect();
-        let m = crate::models::build("cloth", &p).unwrap();
+        let (m, lambda_min) = hanging_cloth();
         let h = 1.0 / 60.0;
         let mut reference = Workspace::new(&m, "sparse-cholesky").unwrap();
         let mut ws = Workspace::new(&m, "lagged-cholesky").unwrap();
-        ws.asm.eval_mass(&m, &m.y0);
-        ws.asm.assemble(1.0, 0.0, 0.0);
-        let a = &ws.asm.system;
-        let lambda_min = (0..a.n).map(|i| a.values[a.diag_idx[i]]).fold(1.0, f64::min);
         let mut s = State::initial(&m);
         let mut lagged_steps = 0;
         for step in 0..40 {

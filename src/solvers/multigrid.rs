@@ -579,11 +579,7 @@ mod tests {
     #[test]
     fn hanging_cloth_steps_agree_with_sparse_cholesky() {
         // 17×17 nodes pinned along the top edge, three levels (17 → 9 → 5, Cholesky on 5²)
-        let p: Vec<(String, String)> = [("n", "17"), ("definite", "true"), ("damping_jacobian", "bw"), ("pins", "top-edge")]
-            .iter()
-            .map(|(k, v)| (k.to_string(), v.to_string()))
-            .collect();
-        let m = crate::models::build("cloth", &p).unwrap();
+        let (m, lambda_min) = crate::solvers::dense_lu::testing::hanging_cloth();
         let h = 1.0 / 60.0;
         let mut mg = MultigridPcg { coarsest: 5, ..MultigridPcg::default() };
         let mut reference = Workspace::new(&m, "sparse-cholesky").unwrap();
@@ -592,13 +588,7 @@ mod tests {
         mg.analyze(&ws.asm.system).unwrap();
         assert_eq!(mg.levels(), 3);
         ws.replace_solver(&m, Box::new(mg)).unwrap();
-        // A = M − h·∂F/∂ẏ − h²·∂F/∂y ⪰ M here (definite stiffness, symmetric damping), pinned
-        // rows unit: λ_min(A) ≥ min(m_min, 1), so the stopping rule ‖A·Δv − b‖ ≤ 1e-10·‖b‖
-        // bounds the error by 1e-10·‖b‖/min(m_min, 1); Cholesky's own is far below that
-        ws.asm.eval_mass(&m, &m.y0);
-        ws.asm.assemble(1.0, 0.0, 0.0);
-        let a = &ws.asm.system;
-        let lambda_min = (0..a.n).map(|i| a.values[a.diag_idx[i]]).fold(1.0, f64::min);
+        // the error bound 1e-10·‖b‖/λ_min of CG's stopping rule (see `hanging_cloth`)
         let mut s = State::initial(&m);
         for step in 0..6 {
             let mut sr = s.clone();
