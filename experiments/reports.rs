@@ -23,7 +23,7 @@ struct Cli {
 
 type Runner = fn(&std::path::Path) -> pbm_testbed::Result<Report>;
 
-const EXPERIMENTS: [(&str, Runner); 9] = [
+const EXPERIMENTS: [(&str, Runner); 10] = [
     ("stability", |d| experiments::stability::run(&Default::default(), d)),
     ("energy-drift", |d| experiments::energy_drift::run(&Default::default(), d)),
     ("convergence", |d| experiments::convergence::run(&Default::default(), d)),
@@ -35,6 +35,8 @@ const EXPERIMENTS: [(&str, Runner); 9] = [
     ("cloth", |d| experiments::cloth_render::run(&Default::default(), d)),
     // the head experiment writes into the folder it is given (17 s on a quiet machine)
     ("head", |d| experiments::head::run(&Default::default(), &d.join("head"))),
+    // the default head at h = 1/60 (real time), with the post-step impacts
+    ("head-60", |d| experiments::head::run(&experiments::head::Options::real_time(), &d.join("head-60"))),
 ];
 
 fn main() -> anyhow::Result<()> {

@@ -283,8 +283,9 @@ fn max_speed_during_motion(extra: &[(&str, &str)], h: f64, steps: usize) -> f64 
 /// hair–head and hair–hair contact and friction, the head turning from t = 0.5 s to 1.5 s: node
 /// speeds during the motion stay below 2 m/s. Reference: the same scenes at h = 1/240 reach
 /// 0.77 m/s (curly) and 0.38 m/s (straight) during the motion; at h = 1/60 the default measured
-/// 0.82 and 0.39 m/s (1.23 and 0.40 without the post-step impulses, `hair_impacts=off`; the bound
-/// leaves room for the step's first-order error, not for a kick).
+/// 1.53 and 0.39 m/s (the curly trajectory is chaotic: 0.82 with the earlier grid broad phase's
+/// candidate order, 1.23 before the post-step impulses; the bound leaves room for the step's
+/// first-order error, not for a kick).
 /// Before the fixes (compressed rod edges' negative transverse stiffness, the reference twist
 /// wrapping at ±π, the explicit Coulomb impulse of the exact friction Jacobian) the curly run
 /// reached 80–3,000 m/s. The last check is the one that can fail: with the exact friction
@@ -468,12 +469,12 @@ fn implicit_midpoint_pumps_energy_into_a_lone_guide_at_h_1_60_and_not_at_1_ms() 
 /// ~2 m/s, 3 cm a step, more than the 6-mm contact distance, so the penalty alone lets curly
 /// guides jump through each other: 60 curly guides × 10 elements, 40 steps of the semi-implicit
 /// step, measured 70 crossings ([`penetration::crossings`], between consecutive states) and 7.5 mm
-/// into the head with `hair_impacts=off` (the default head over its 150 steps: 450 crossings, 3,190
+/// into the head with `hair_impacts=off` (the default head over its 150 steps: 485 crossings, 3,190
 /// with no hair contact at all). The post-step corrections (`hair_impacts=on`, the default;
-/// [`pbm_testbed::hair::impacts`]) leave none: measured 123 impulses in 35 of the 40 steps, at most
-/// 2 passes a step, none unresolved, 30 nodes put back on the scalp, 0.59 mm into the head (a
+/// [`pbm_testbed::hair::impacts`]) leave none: measured 133 impulses in 39 of the 40 steps, at most
+/// 3 passes a step, none unresolved, 33 nodes put back on the scalp, 0.59 mm into the head (a
 /// chord between nodes on the surface; the bound is the penetration test's 1 mm). Node speeds
-/// stay within the stability test's 2 m/s.
+/// stay within the stability test's 2 m/s (1.0 m/s at the end).
 #[test]
 fn impulses_stop_curly_guides_passing_through_each_other_at_h_1_60() {
     let run = |impacts: &str| {

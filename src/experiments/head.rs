@@ -50,10 +50,8 @@ pub struct Options {
 }
 
 impl Default for Options {
-    /// The report size: 64 guides at h = 1/240, straight and curly side by side. At h = 1/60 the
-    /// run is stable (`tests/head.rs`), but curly tips moving ~2 m/s travel 3 cm in one step and
-    /// reach into the head before its penalty acts (the contact is linearised at the step's
-    /// start): measured 21 mm into the head at h = 1/60 against 0.15 mm at 1/240.
+    /// The report size: 64 guides at h = 1/240, straight and curly side by side (the pictures'
+    /// resolution in time; [`Options::real_time`] is the h = 1/60 report).
     fn default() -> Self {
         Options {
             guides: 64,
@@ -76,6 +74,14 @@ impl Default for Options {
 }
 
 impl Options {
+    /// The real-time report: the default head (100 guides × 10 elements) at h = 1/60. Curly tips
+    /// moving ~2 m/s travel 3 cm a step: the post-step impacts (`hair_impacts=on`) keep them out
+    /// of the head and from passing through each other (without them the 64-guide report scene
+    /// measured 21 mm into the head and 141 crossings at this step).
+    pub fn real_time() -> Options {
+        Options { guides: 100, h: 1.0 / 60.0, ..Options::default() }
+    }
+
     /// The few-second test size.
     pub fn tiny() -> Options {
         Options {
@@ -303,8 +309,8 @@ pub fn run(o: &Options, out: &Path) -> Result<Report> {
         o.guides, o.elements, o.motion, o.render_hairs, o.points, o.integrator, o.h, penetrations.join("; ")
     );
     Ok(Report {
-        experiment: "head".into(),
-        figures: vec![FigureEntry { file: format!("{dir_name}/comparison"), title: "A head of hair: straight vs curly".into(), caption }],
+        experiment: dir_name.clone(),
+        figures: vec![FigureEntry { file: format!("{dir_name}/comparison"), title: format!("A head of hair: straight vs curly, {} guides at h = 1/{:.0} s", o.guides, 1.0 / o.h), caption }],
         data: vec![format!("{dir_name}/summary.json")],
     })
 }

@@ -1,9 +1,9 @@
 //! Hair–hair contact between guide segments: a penalty that pushes overlapping segments apart,
-//! with regularised Coulomb friction, over candidate pairs found by a uniform-grid broad phase.
+//! with regularised Coulomb friction, over candidate pairs found by a sweep-and-prune broad phase.
 //!
 //! **Candidates, refreshed once per step (outside the solve).** At the start of every step
-//! ([`StrandContact::refresh`], called from the model's kinematics hook) the grid of
-//! [`crate::hair::broad_phase`] lists segment pairs of different strands; each pair closer than
+//! ([`StrandContact::refresh`], called from the model's kinematics hook) the sweep and prune of
+//! [`crate::hair::broad_phase::overlapping_boxes`] lists segment pairs of different strands; each pair closer than
 //! `d + margin` (`d` the contact distance, twice the wisp radius) becomes a contact on *both*
 //! segments: for segment `a` the closest-point parameter `u`, the partner's closest point `q`, its
 //! velocity `q̇` and the unit normal `n = (p(u) − q)/|p(u) − q|`, all frozen for the step (at most
@@ -52,7 +52,7 @@
 //! doubled; the crowded turn of the penetration test: 2.8 → 3.6 mm between wisps).
 
 use super::Force;
-use crate::hair::broad_phase::{closest_points, dot, lerp, sub, SegmentGrid};
+use crate::hair::broad_phase::{closest_points, dot, lerp, overlapping_boxes, sub};
 use std::sync::{Arc, RwLock};
 
 /// One frozen contact of a segment.
@@ -71,7 +71,10 @@ pub struct ContactSlot {
 
 #[derive(Debug)]
 struct Candidates {
-    grid: SegmentGrid,
+    /// Per segment: its box grown by half the largest reach `d + 2·margin` (the broad phase's),
+    /// and the sort order of the sweep.
+    grown: Vec<[[f64; 3]; 2]>,
+    order: Vec<usize>,
     /// Per segment: its bounding box `[min, max]` (a cheap rejection before the closest-point
     /// test: segments closer than the reach have boxes within the reach on every axis).
     boxes: Vec<[[f64; 3]; 2]>,
@@ -126,14 +129,13 @@ fn at(y: &[f64], i: usize) -> [f64; 3] {
 
 impl StrandContact {
     /// Contact between `segments` (node `x` dofs, with the strand each belongs to), contact
-    /// distance `d`, candidates kept up to `d + margin`, cells sized for segments up to `max_len`.
+    /// distance `d`, candidates kept up to `d + margin`.
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         segments: Vec<[usize; 2]>,
         strand: Vec<usize>,
         distance: f64,
         margin: f64,
-        max_len: f64,
         stiffness: f64,
         friction: f64,
         epsilon: f64,
@@ -141,7 +143,8 @@ impl StrandContact {
     ) -> StrandContact {
         let n = segments.len();
         let cand = Candidates {
-            grid: SegmentGrid::new(n, max_len + distance + 2.0 * margin),
+            grown: vec![[[0.0; 3]; 2]; n],
+            order: Vec::with_capacity(n),
             boxes: vec![[[0.0; 3]; 2]; n],
             speed: vec![0.0; n],
             count: vec![0; n],
@@ -206,12 +209,12 @@ impl StrandContact {
 
     /// [`StrandContact::refresh`] for a step of length `h`: a pair is also kept while it may close
     /// the gap within the step, `dist < d + margin + h·(sᵢ + sⱼ)` with `sᵢ` the largest node speed of
-    /// segment `i` (the extra reach capped at one more `margin`, which the grid's cells include). A
+    /// segment `i` (the extra reach capped at one more `margin`, which the broad phase includes). A
     /// pair closing faster than `margin/h` was otherwise missed and met at full depth a step later.
     pub fn refresh_for_step(&self, y: &[f64], v: &[f64], h: f64) {
         let me = &*self.inner;
         let mut guard = me.cand.write().expect("not poisoned");
-        let Candidates { grid, boxes, speed, count, slots, pairs } = &mut *guard;
+        let Candidates { grown, order, boxes, speed, count, slots, pairs } = &mut *guard;
         count.iter_mut().for_each(|c| *c = 0);
         *pairs = 0;
         let reach = me.distance + me.margin;
@@ -236,43 +239,44 @@ impl StrandContact {
             *sp = h * dot(a, a).max(dot(c, c)).sqrt();
         }
         let far = reach + me.margin;
+        // boxes within `far` of each other on every axis overlap once each grows by far/2
+        for (g, b) in grown.iter_mut().zip(boxes.iter()) {
+            *g = [b[0].map(|x| x - 0.5 * far), b[1].map(|x| x + 0.5 * far)];
+        }
         let speed = &*speed;
         let boxes = &*boxes;
-        grid.for_each_candidate(
-            |i| (at(y, segs[i][0]), at(y, segs[i][1])),
-            |i, j| {
-                // same strand, or boxes farther apart than the reach on some axis
-                let (bi, bj) = (&boxes[i], &boxes[j]);
-                let r = far.min(reach + speed[i] + speed[j]);
-                if me.strand[i] == me.strand[j] || (0..3).any(|k| bi[0][k] > bj[1][k] + r || bj[0][k] > bi[1][k] + r) {
-                    return;
-                }
-                let (p0, p1, q0, q1) = (at(y, segs[i][0]), at(y, segs[i][1]), at(y, segs[j][0]), at(y, segs[j][1]));
-                let (s, t, d2) = closest_points(p0, p1, q0, q1);
-                if d2 >= r * r || d2 < 1e-24 {
-                    return;
-                }
-                let d = d2.sqrt();
-                let (p, q) = (lerp(p0, p1, s), lerp(q0, q1, t));
-                let nrm = sub(p, q);
-                let n = [nrm[0] / d, nrm[1] / d, nrm[2] / d];
-                let pv = lerp(at(v, segs[i][0]), at(v, segs[i][1]), s);
-                let qv = lerp(at(v, segs[j][0]), at(v, segs[j][1]), t);
-                *pairs += 1;
-                let (si, sj) = if me.midpoint {
-                    let (mi, mj) = (me.mobility[i], me.mobility[j]);
-                    if mi + mj > 0.0 { (mi / (mi + mj), mj / (mi + mj)) } else { (0.0, 0.0) }
-                } else {
-                    (1.0, 1.0)
-                };
-                if si > 0.0 {
-                    insert(i, ContactSlot { u: s, q: toward(p, q, si), qdot: qv, n, dist: d, share: si });
-                }
-                if sj > 0.0 {
-                    insert(j, ContactSlot { u: t, q: toward(q, p, sj), qdot: pv, n: [-n[0], -n[1], -n[2]], dist: d, share: sj });
-                }
-            },
-        );
+        overlapping_boxes(grown, order, |i, j| {
+            // same strand, or boxes farther apart than the reach on some axis
+            let (bi, bj) = (&boxes[i], &boxes[j]);
+            let r = far.min(reach + speed[i] + speed[j]);
+            if me.strand[i] == me.strand[j] || (0..3).any(|k| bi[0][k] > bj[1][k] + r || bj[0][k] > bi[1][k] + r) {
+                return;
+            }
+            let (p0, p1, q0, q1) = (at(y, segs[i][0]), at(y, segs[i][1]), at(y, segs[j][0]), at(y, segs[j][1]));
+            let (s, t, d2) = closest_points(p0, p1, q0, q1);
+            if d2 >= r * r || d2 < 1e-24 {
+                return;
+            }
+            let d = d2.sqrt();
+            let (p, q) = (lerp(p0, p1, s), lerp(q0, q1, t));
+            let nrm = sub(p, q);
+            let n = [nrm[0] / d, nrm[1] / d, nrm[2] / d];
+            let pv = lerp(at(v, segs[i][0]), at(v, segs[i][1]), s);
+            let qv = lerp(at(v, segs[j][0]), at(v, segs[j][1]), t);
+            *pairs += 1;
+            let (si, sj) = if me.midpoint {
+                let (mi, mj) = (me.mobility[i], me.mobility[j]);
+                if mi + mj > 0.0 { (mi / (mi + mj), mj / (mi + mj)) } else { (0.0, 0.0) }
+            } else {
+                (1.0, 1.0)
+            };
+            if si > 0.0 {
+                insert(i, ContactSlot { u: s, q: toward(p, q, si), qdot: qv, n, dist: d, share: si });
+            }
+            if sj > 0.0 {
+                insert(j, ContactSlot { u: t, q: toward(q, p, sj), qdot: pv, n: [-n[0], -n[1], -n[2]], dist: d, share: sj });
+            }
+        });
     }
 
     /// Force on the contact point and `∂F/∂p`, `∂F/∂ṗ` (row-major) for one slot, if in contact.
@@ -416,7 +420,7 @@ mod tests {
         ];
         let v = vec![0.0, 0.01, 0.0, 0.02, 0.0, -0.01, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.03, 0.0, 0.001, 0.0, 0.0, 0.0];
         let segs = vec![[0, 3], [3, 6], [9, 12], [12, 15]];
-        let c = StrandContact::new(segs, vec![0, 0, 1, 1], 0.004, 0.002, 0.011, 10.0, 0.3, 1e-2, 4);
+        let c = StrandContact::new(segs, vec![0, 0, 1, 1], 0.004, 0.002, 10.0, 0.3, 1e-2, 4);
         c.refresh(&y, &v);
         (c, y, v)
     }
@@ -447,7 +451,7 @@ mod tests {
         let y = vec![-0.01, 0.0, 0.0, 0.01, 0.0, 0.0, -0.01, 0.0, gap, 0.01, 0.0, gap];
         let v = vec![0.0, 0.0, speed, 0.0, 0.0, speed, 0.0, 0.0, -speed, 0.0, 0.0, -speed];
         // d = 4 mm, margin 2 mm: candidates up to 6 mm, or 8 mm for pairs closing fast
-        let c = StrandContact::new(vec![[0, 3], [6, 9]], vec![0, 1], 0.004, 0.002, 0.021, 10.0, 0.3, 1e-2, 4);
+        let c = StrandContact::new(vec![[0, 3], [6, 9]], vec![0, 1], 0.004, 0.002, 10.0, 0.3, 1e-2, 4);
         (c, y, v)
     }
 
@@ -464,7 +468,7 @@ mod tests {
         let (c, y, v) = approaching(0.007, 0.02);
         c.refresh_for_step(&y, &v, h);
         assert_eq!(c.pairs(), 0);
-        // however fast, not beyond d + 2·margin = 8 mm (the grid's cells include no more)
+        // however fast, not beyond d + 2·margin = 8 mm (the broad phase includes no more)
         let (c, y, v) = approaching(0.0085, 10.0);
         c.refresh_for_step(&y, &v, h);
         assert_eq!(c.pairs(), 0);

@@ -91,6 +91,39 @@ impl SegmentGrid {
     }
 }
 
+/// Sweep and prune (Cohen, Lin, Manocha & Ponamgi, *I-COLLIDE*, 1995): every pair `i < j` of
+/// axis-aligned boxes `[lo, hi]` that overlap, found by sorting them along the axis on which their
+/// centres spread most (`order` is the reused sort buffer) and sweeping; `O(n log n + pairs
+/// overlapping on that axis)`, whatever the boxes' sizes (a grid's cells must fit the largest).
+/// Allocates nothing once `order` has `n` slots.
+pub fn overlapping_boxes(boxes: &[[[f64; 3]; 2]], order: &mut Vec<usize>, mut pair: impl FnMut(usize, usize)) {
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for b in boxes {
+        for d in 0..3 {
+            let c = b[0][d] + b[1][d];
+            lo[d] = lo[d].min(c);
+            hi[d] = hi[d].max(c);
+        }
+    }
+    let ax = (0..3).fold(0, |best, d| if hi[d] - lo[d] > hi[best] - lo[best] { d } else { best });
+    let (o1, o2) = ((ax + 1) % 3, (ax + 2) % 3);
+    order.clear();
+    order.extend(0..boxes.len());
+    order.sort_unstable_by(|&a, &b| boxes[a][0][ax].total_cmp(&boxes[b][0][ax]).then(a.cmp(&b)));
+    for (k, &i) in order.iter().enumerate() {
+        let bi = &boxes[i];
+        for &j in &order[k + 1..] {
+            let bj = &boxes[j];
+            if bj[0][ax] > bi[1][ax] {
+                break;
+            }
+            if bi[1][o1] >= bj[0][o1] && bj[1][o1] >= bi[0][o1] && bi[1][o2] >= bj[0][o2] && bj[1][o2] >= bi[0][o2] {
+                pair(i.min(j), i.max(j));
+            }
+        }
+    }
+}
+
 /// `a − b` of 3-vectors.
 pub fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
@@ -176,6 +209,32 @@ mod tests {
             assert!(d2 <= best + 1e-12, "{d2} > {best}");
             assert!(best.sqrt() - d2.sqrt() < 2.0 * 1.8 / 200.0);
         }
+    }
+
+    #[test]
+    fn sweep_and_prune_finds_every_overlapping_box_pair_once() {
+        let mut st = 5u64;
+        let boxes: Vec<[[f64; 3]; 2]> = (0..300)
+            .map(|_| {
+                let lo = [lcg(&mut st), lcg(&mut st), lcg(&mut st)];
+                let size = 0.2 * lcg(&mut st);
+                [lo, [lo[0] + size, lo[1] + 0.1 * lcg(&mut st), lo[2] + size]]
+            })
+            .collect();
+        let mut found = Vec::new();
+        overlapping_boxes(&boxes, &mut Vec::new(), |i, j| found.push((i, j)));
+        let overlap = |a: &[[f64; 3]; 2], b: &[[f64; 3]; 2]| (0..3).all(|d| a[1][d] >= b[0][d] && b[1][d] >= a[0][d]);
+        let mut brute = Vec::new();
+        for i in 0..boxes.len() {
+            for j in i + 1..boxes.len() {
+                if overlap(&boxes[i], &boxes[j]) {
+                    brute.push((i, j));
+                }
+            }
+        }
+        found.sort();
+        assert!(!brute.is_empty());
+        assert_eq!(found, brute);
     }
 
     #[test]

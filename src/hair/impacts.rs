@@ -27,7 +27,7 @@
 //! not the contact sphere around it) is put back on the head's surface along its radius, and its
 //! inward velocity relative to the moving scalp, `(ẋ − ω × (x − o))·n̂ < 0`, is removed.
 
-use super::broad_phase::{closest_points, dot, lerp, sub, SegmentGrid};
+use super::broad_phase::{closest_points, dot, lerp, overlapping_boxes, sub};
 use super::head::Head;
 use super::penetration::meeting_time;
 use std::sync::{Arc, Mutex};
@@ -60,7 +60,8 @@ struct Buffers {
     boxes: Vec<[[f64; 3]; 2]>,
     /// The crossing pairs of one pass.
     hits: Vec<(usize, usize, f64)>,
-    grid: SegmentGrid,
+    /// The sweep-and-prune order.
+    order: Vec<usize>,
     stats: ImpactStats,
 }
 
@@ -104,7 +105,7 @@ impl ImpactFilter {
             end: vec![[[0.0; 3]; 2]; n],
             boxes: vec![[[0.0; 3]; 2]; n],
             hits: Vec::with_capacity(4 * n),
-            grid: SegmentGrid::new(n, 1.0),
+            order: Vec::with_capacity(n),
             stats: ImpactStats::default(),
         };
         ImpactFilter { inner: Arc::new(Inner { segments, strand, inv_mass, target, head: None, buf: Mutex::new(buf) }) }
@@ -133,45 +134,31 @@ impl ImpactFilter {
     pub fn apply(&self, t: f64, h: f64, y: &mut [f64], v: &mut [f64]) {
         let me = &*self.inner;
         let mut guard = me.buf.lock().expect("not poisoned");
-        let Buffers { y0, start, end, boxes, hits, grid, stats } = &mut *guard;
+        let Buffers { y0, start, end, boxes, hits, order, stats } = &mut *guard;
         let mut passes = 0;
         let mut resolved = false;
         let mut any = false;
         while passes < MAX_PASSES {
             // off the head first, so that the last detection sees the final positions
             stats.head_projections += self.keep_out_of_head(t, y, v);
-            // segments at both ends of the step; their swept boxes; the grid's cell
-            let mut reach: f64 = 0.0;
+            // segments at both ends of the step, and their swept boxes
             for (k, s) in me.segments.iter().enumerate() {
                 let (a0, b0, a1, b1) = (at(y0, s[0]), at(y0, s[1]), at(y, s[0]), at(y, s[1]));
                 start[k] = [a0, b0];
                 end[k] = [a1, b1];
                 boxes[k] = [std::array::from_fn(|i| a0[i].min(b0[i]).min(a1[i]).min(b1[i])), std::array::from_fn(|i| a0[i].max(b0[i]).max(a1[i]).max(b1[i]))];
-                for d in [sub(a1, a0), sub(b1, b0), sub(b0, a0), sub(b1, a1)] {
-                    reach = reach.max(dot(d, d).sqrt());
-                }
             }
-            // (as in `penetration::crossings`: mid-step midpoints of meeting segments are within
-            // a segment length plus a node's displacement)
-            grid.cell = (2.2 * reach).max(1e-9);
             hits.clear();
-            let (start_r, end_r, boxes_r) = (&*start, &*end, &*boxes);
-            grid.for_each_candidate(
-                |k| (lerp(start_r[k][0], end_r[k][0], 0.5), lerp(start_r[k][1], end_r[k][1], 0.5)),
-                |i, j| {
-                    if me.strand[i] == me.strand[j] {
-                        return;
-                    }
-                    let (bi, bj) = (&boxes_r[i], &boxes_r[j]);
-                    if (0..3).any(|d| bi[1][d] < bj[0][d] || bj[1][d] < bi[0][d]) {
-                        return;
-                    }
-                    let (si, sj, ei, ej) = (start_r[i], start_r[j], end_r[i], end_r[j]);
-                    if let Some(t) = meeting_time([si[0], si[1], sj[0], sj[1]], [ei[0], ei[1], ej[0], ej[1]]) {
-                        hits.push((i, j, t));
-                    }
-                },
-            );
+            let (start_r, end_r) = (&*start, &*end);
+            overlapping_boxes(boxes, order, |i, j| {
+                if me.strand[i] == me.strand[j] {
+                    return;
+                }
+                let (si, sj, ei, ej) = (start_r[i], start_r[j], end_r[i], end_r[j]);
+                if let Some(t) = meeting_time([si[0], si[1], sj[0], sj[1]], [ei[0], ei[1], ej[0], ej[1]]) {
+                    hits.push((i, j, t));
+                }
+            });
             if hits.is_empty() {
                 resolved = true;
                 break;

@@ -1,7 +1,7 @@
 //! Measured penetrations of a head-of-hair state: how far guide segments pass into the head
 //! sphere, and how far segments of different guides come closer than the contact distance.
 
-use super::broad_phase::{closest_points, dot, lerp, sub, SegmentGrid};
+use super::broad_phase::{closest_points, dot, lerp, overlapping_boxes, sub, SegmentGrid};
 use crate::models::head::HeadScene;
 
 /// Penetration depths of one state (m).
@@ -91,6 +91,20 @@ pub fn segments_cross(start: [[f64; 3]; 4], end: [[f64; 3]; 4]) -> bool {
 /// The first time `t ∈ [0, 1]` of the step at which segments `ab` and `cd` meet, their end points
 /// moving on straight lines from `start = [a, b, c, d]` to `end` (`None` if they do not).
 pub fn meeting_time(start: [[f64; 3]; 4], end: [[f64; 3]; 4]) -> Option<f64> {
+    // a point of a segment moves at most as far as its farther end point, so segments farther
+    // apart at the start than their two largest moves together cannot meet
+    let moved = |k: usize| {
+        let d = sub(end[k], start[k]);
+        dot(d, d).sqrt()
+    };
+    let reach = moved(0).max(moved(1)) + moved(2).max(moved(3));
+    // (first by the segments' bounding spheres, then by their closest points)
+    let half = |a: [f64; 3], b: [f64; 3]| 0.5 * dot(sub(b, a), sub(b, a)).sqrt();
+    let gap = sub(lerp(start[2], start[3], 0.5), lerp(start[0], start[1], 0.5));
+    let spheres = half(start[0], start[1]) + half(start[2], start[3]) + reach;
+    if dot(gap, gap) > spheres * spheres || closest_points(start[0], start[1], start[2], start[3]).2 > reach * reach {
+        return None;
+    }
     let at = |t: f64| -> [[f64; 3]; 4] { [0, 1, 2, 3].map(|k| lerp(start[k], end[k], t)) };
     let f = |t: f64| {
         let [a, b, c, d] = at(t);
@@ -147,31 +161,26 @@ type SweptSegment = ([[f64; 3]; 2], [[f64; 3]; 2], usize);
 pub fn crossings(scene: &HeadScene, y0: &[f64], y1: &[f64]) -> usize {
     // per segment: its first node at the start and the end, its second node likewise, its guide
     let mut segs: Vec<SweptSegment> = Vec::new();
-    let mut reach: f64 = 0.0;
     for (k, g) in scene.guides.iter().enumerate() {
         for j in 0..g.elements {
             let (a, b) = (g.node(j), g.node(j + 1));
-            let (a0, a1, b0, b1) = (at(y0, a), at(y1, a), at(y0, b), at(y1, b));
-            for v in [sub(a1, a0), sub(b1, b0), sub(b0, a0), sub(b1, a1)] {
-                reach = reach.max(dot(v, v).sqrt());
-            }
-            segs.push(([a0, a1], [b0, b1], k));
+            segs.push(([at(y0, a), at(y1, a)], [at(y0, b), at(y1, b)], k));
         }
     }
-    // Two segments that meet at t* have their mid-step midpoints within one segment length plus
-    // one node displacement of each other (`reach` bounds both; [`SegmentGrid`] cells must
-    // exceed that distance; 10 % for the lengths between the two states).
-    let mut grid = SegmentGrid::new(segs.len(), 2.2 * reach);
+    let boxes: Vec<[[f64; 3]; 2]> = segs
+        .iter()
+        .map(|(a, b, _)| {
+            let p = [a[0], a[1], b[0], b[1]];
+            [std::array::from_fn(|i| p.iter().map(|q| q[i]).fold(f64::INFINITY, f64::min)), std::array::from_fn(|i| p.iter().map(|q| q[i]).fold(f64::NEG_INFINITY, f64::max))]
+        })
+        .collect();
     let mut count = 0;
-    grid.for_each_candidate(
-        |i| (lerp(segs[i].0[0], segs[i].0[1], 0.5), lerp(segs[i].1[0], segs[i].1[1], 0.5)),
-        |i, j| {
-            let ((a, b, gi), (c, d, gj)) = (segs[i], segs[j]);
-            if gi != gj && segments_cross([a[0], b[0], c[0], d[0]], [a[1], b[1], c[1], d[1]]) {
-                count += 1;
-            }
-        },
-    );
+    overlapping_boxes(&boxes, &mut Vec::new(), |i, j| {
+        let ((a, b, gi), (c, d, gj)) = (segs[i], segs[j]);
+        if gi != gj && segments_cross([a[0], b[0], c[0], d[0]], [a[1], b[1], c[1], d[1]]) {
+            count += 1;
+        }
+    });
     count
 }
 

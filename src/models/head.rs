@@ -253,7 +253,7 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
         let inv_mass = parts.diagonal.iter().zip(&parts.fixed).map(|(&m, &f)| if f || m <= 0.0 { 0.0 } else { 1.0 / m }).collect();
         ImpactFilter::new(segments.clone(), strand.clone(), inv_mass, 0.2 * wisp, parts.y0.len()).with_head(head, free_nodes.clone())
     });
-    let contact = StrandContact::new(segments, strand, 2.0 * wisp, wisp, 1.5 * c.dl, p.real("k_hair"), p.real("mu_hair"), p.real("epsilon"), 8)
+    let contact = StrandContact::new(segments, strand, 2.0 * wisp, wisp, p.real("k_hair"), p.real("mu_hair"), p.real("epsilon"), 8)
         .majorized(p.choice("hair_jacobian") == "majorized")
         .midpoint(p.choice("hair_obstacle") == "midpoint")
         .mobility(mobility)
