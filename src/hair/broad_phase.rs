@@ -6,7 +6,13 @@
 //! midpoints closer than `ℓ_max + d`, so they are in the same or neighbouring cells (the 27-cell
 //! neighbourhood). Hash collisions only add candidates (the narrow phase rejects them); a stamp per
 //! segment drops the duplicates that collisions would produce. (Teschner et al., *Optimized
-//! Spatial Hashing for Collision Detection of Deformable Objects*, VMV 2003.)
+//! Spatial Hashing for Collision Detection of Deformable Objects*, VMV 2003.) The untangled start
+//! and the penetration measure use it.
+//!
+//! [`overlapping_boxes`] is the other broad phase, sweep and prune over boxes of any size: the
+//! hair–hair contact refresh (boxes grown by the reach) and the post-step impacts (boxes swept
+//! over the step) use it, since in dense curly hair the grid's cells, sized for the largest
+//! reach, held ~340 candidates a segment.
 
 /// A spatial hash grid over segments, reused query after query.
 #[derive(Debug, Clone)]
