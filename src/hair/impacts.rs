@@ -6,8 +6,9 @@
 //! The penalty of [`crate::forces::strand_contact`] acts only where wisps overlap at the step's
 //! iterates, and a node moving faster than the contact distance per step (curls snapping at
 //! h = 1/60 move ~3 cm) can jump over it. So, with every node moving on a straight line from the
-//! step's start `x₀` to its end `x₁`, each pair of segments of different guides that meets
-//! ([`segments_cross`]) at `t*` gets an impulse along the normal `n̂ = ê_a × ê_b` at `t*`, oriented
+//! step's start `x₀` to its end `x₁`, each pair of segments of different guides whose swept boxes
+//! overlap ([`super::broad_phase::overlapping_boxes`]) and that meets
+//! ([`super::penetration::meeting_time`]) at `t*` gets an impulse along the normal `n̂ = ê_a × ê_b` at `t*`, oriented
 //! from `a` to `b` at the start: with the contact points `p(s)` on `a` and `q(u)` on `b`, weights
 //! `w = (1 − s, s, 1 − u, u)`, inverse masses `m⁻¹` (zero on driven nodes) and the separation at
 //! the end `g₁ = n̂·(q₁ − p₁)`, the end positions move by
