@@ -68,7 +68,15 @@ fn steps_allocate_nothing_after_the_first() {
                     continue;
                 }
                 let integ = integrators::by_name(name, NewtonSettings::default()).unwrap();
-                let mut ws = Workspace::new(m, solver).unwrap();
+                let mut ws = match Workspace::new(m, solver) {
+                    Ok(ws) => ws,
+                    // a lower-triangle solver refused for a model whose Jacobians are not symmetric
+                    Err(e) if !m.symmetric() && pbm_testbed::solvers::SYMMETRIC_ONLY.contains(&solver) => {
+                        assert!(e.to_string().contains("not symmetric"), "{label}/{solver}: {e}");
+                        continue;
+                    }
+                    Err(e) => panic!("{label}/{solver}: {e}"),
+                };
                 if integ.prepare(m, &mut ws).is_err() {
                     // a typed refusal (the first-order form needs a diagonal mass): nothing runs
                     assert!(m.mass.lumped().is_none(), "{label}/{name}: only non-diagonal masses are refused");

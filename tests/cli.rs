@@ -117,6 +117,12 @@ fn bad_input_exits_nonzero_with_one_clear_line() {
         &["simulate", "--model", "cube", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "1", "--solver", "block-tridiagonal", "--out", o],
         "pass --solver auto",
     );
+    // a lower-triangle solver on a model whose Jacobians are not symmetric (the cube's friction
+    // and damped springs) would solve another system: refused, with the solvers that fit
+    assert_clear_error(
+        &["simulate", "--model", "cube", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "1", "--solver", "sparse-cholesky", "--out", o],
+        "sparse-lu, dense-lu, block-lu, cg or auto",
+    );
     // a Newton failure: no files are written
     assert_clear_error(
         &["simulate", "--model", "chain", "--param", "k=100000", "--integrator", "backward-euler", "--h", "0.05", "--steps", "5", "--newton-max-iterations", "2", "--out", o],

@@ -108,6 +108,7 @@ impl Workspace {
         let mut solver = solvers::by_name(solver, model.symmetric())?;
         solver.set_filter(&model.fixed, &model.sliding)?;
         solver.analyze(&asm.system)?;
+        solvers::check_symmetry(solver.name(), model.symmetric())?;
         if let Some(slots) = solver.direct_slots() {
             asm.connect_direct(slots);
         }
@@ -137,6 +138,7 @@ impl Workspace {
     pub fn replace_solver(&mut self, model: &Model, mut solver: Box<dyn LinearSolver>) -> Result<()> {
         solver.set_filter(&model.fixed, &model.sliding)?;
         solver.analyze(&self.asm.system)?;
+        solvers::check_symmetry(solver.name(), model.symmetric())?;
         match solver.direct_slots() {
             Some(slots) => {
                 self.asm.connect_direct(slots);

@@ -103,6 +103,25 @@ pub fn descriptions() -> Vec<(&'static str, &'static str)> {
     ]
 }
 
+/// The solvers that read only the lower triangle of `A` (Cholesky, LDLᵀ; the lagged Cholesky's
+/// CG multiplies by it too): on a model whose Jacobians are not symmetric they would solve another
+/// system without a word, so [`check_symmetry`] refuses them there. (CG and the other Krylov
+/// solvers multiply by the whole `A` and stop on its true residual: a converged answer is right,
+/// though convergence is not promised.)
+pub const SYMMETRIC_ONLY: [&str; 4] = ["block-tridiagonal", "banded-cholesky", "sparse-cholesky", "lagged-cholesky"];
+
+/// An error if the solver called `name` needs a symmetric system and the model's is not.
+pub fn check_symmetry(name: &str, symmetric: bool) -> Result<()> {
+    if symmetric || !SYMMETRIC_ONLY.contains(&name) {
+        return Ok(());
+    }
+    Err(PbmError::InvalidSetting {
+        what: "solver for a model whose force Jacobians are not symmetric (friction, exact damping)",
+        requirement: "sparse-lu, dense-lu, block-lu, cg or auto (this solver reads only the lower triangle, so it would solve another system)",
+        value: name.to_string(),
+    })
+}
+
 /// Check a solver name without building anything.
 pub fn validate_name(name: &str) -> Result<()> {
     if NAMES.contains(&name) {
