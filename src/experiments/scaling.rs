@@ -93,11 +93,12 @@ pub struct Timing {
 }
 
 /// The model of a family at size `n`. The cube starts high above the ground so that no contact
-/// (and no unsymmetric friction Jacobian) appears while it is timed, with undamped springs
-/// (`c = 0`: a damped spring's Jacobian is not symmetric, and Cholesky reads one triangle).
+/// appears while it is timed, with undamped springs and frictionless ground (`c = 0`, `mu = 0`:
+/// a damped spring's and friction's Jacobians are not symmetric, and Cholesky reads one
+/// triangle, so the solvers would otherwise refuse it).
 fn family_model(family: &str, n: usize) -> Result<Model> {
     match family {
-        "cube" => build_model("cube", &[("n", n.to_string()), ("height", "1000".into()), ("c", "0".into())]),
+        "cube" => build_model("cube", &[("n", n.to_string()), ("height", "1000".into()), ("c", "0".into()), ("mu", "0".into())]),
         _ => build_model(family, &[("n", n.to_string())]),
     }
 }
