@@ -21,12 +21,19 @@ fn temp_dir(name: &str) -> PathBuf {
 
 /// A bad invocation fails with one clear line on stderr and no panic.
 fn assert_clear_error(args: &[&str], mention: &str) {
+    assert_clear_error_mentioning_all(args, &[mention]);
+}
+
+/// [`assert_clear_error`] with every one of `mentions` in the line (one run).
+fn assert_clear_error_mentioning_all(args: &[&str], mentions: &[&str]) {
     let out = pbm(args);
     assert!(!out.status.success(), "{args:?} should fail");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
     assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: not one line: {err}");
-    assert!(err.contains(mention), "{args:?}: '{err}' does not mention '{mention}'");
+    for mention in mentions {
+        assert!(err.contains(mention), "{args:?}: '{err}' does not mention '{mention}'");
+    }
 }
 
 #[test]
@@ -130,13 +137,9 @@ fn bad_input_exits_nonzero_with_one_clear_line() {
     );
     assert!(!d.join("energy.csv").exists() && !d.join("summary.json").exists());
     // on the head (30 guides, default Jacobians: fails at the first step) the line says what to change
-    assert_clear_error(
+    assert_clear_error_mentioning_all(
         &["simulate", "--model", "head", "--param", "guides=30", "--integrator", "backward-euler", "--h", "0.016667", "--steps", "2", "--out", o],
-        "Newton did not converge at t = 0.016667: 25 iterations",
-    );
-    assert_clear_error(
-        &["simulate", "--model", "head", "--param", "guides=30", "--integrator", "backward-euler", "--h", "0.016667", "--steps", "2", "--out", o],
-        "--param rod_hessian=exact --param friction_jacobian=exact, and beyond 30 straight guides --adaptive",
+        &["Newton did not converge at t = 0.016667: 25 iterations", "--param rod_hessian=exact --param friction_jacobian=exact, and beyond 30 straight guides --adaptive"],
     );
     // implicit midpoint on the head (fails at step 7 of 12 straight guides): the line says to switch
     assert_clear_error(

@@ -52,7 +52,7 @@
 //! doubled; the crowded turn of the penetration test: 2.8 → 3.6 mm between wisps).
 
 use super::Force;
-use crate::hair::broad_phase::{closest_points, dot, lerp, overlapping_boxes, sub};
+use crate::hair::broad_phase::{at, closest_points, dot, lerp, overlapping_boxes, sub};
 use std::sync::{Arc, RwLock};
 
 /// One frozen contact of a segment.
@@ -122,9 +122,6 @@ fn toward(a: [f64; 3], b: [f64; 3], s: f64) -> [f64; 3] {
     } else {
         lerp(a, b, s)
     }
-}
-fn at(y: &[f64], i: usize) -> [f64; 3] {
-    [y[i], y[i + 1], y[i + 2]]
 }
 
 impl StrandContact {

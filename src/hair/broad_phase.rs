@@ -138,6 +138,14 @@ pub fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 pub fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
+/// `a × b` of 3-vectors.
+pub fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+/// The 3-vector of a state `y` starting at index `i` (a node's `x, y, z`).
+pub fn at(y: &[f64], i: usize) -> [f64; 3] {
+    [y[i], y[i + 1], y[i + 2]]
+}
 /// The point `a + u·(b − a)` of segment `ab`.
 pub fn lerp(a: [f64; 3], b: [f64; 3], u: f64) -> [f64; 3] {
     [a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1]), a[2] + u * (b[2] - a[2])]

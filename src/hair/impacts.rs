@@ -6,9 +6,8 @@
 //! The penalty of [`crate::forces::strand_contact`] acts only where wisps overlap at the step's
 //! iterates, and a node moving faster than the contact distance per step (curls snapping at
 //! h = 1/60 move ~3 cm) can jump over it. So, with every node moving on a straight line from the
-//! step's start `x₀` to its end `x₁`, each pair of segments of different guides whose swept boxes
-//! overlap ([`super::broad_phase::overlapping_boxes`]) and that meets
-//! ([`super::penetration::meeting_time`]) at `t*` gets an impulse along the normal `n̂ = ê_a × ê_b` at `t*`, oriented
+//! step's start `x₀` to its end `x₁`, each pair of segments of different guides that meets at `t*`
+//! ([`super::penetration::Sweep`]: swept boxes, then the edge–edge test) gets an impulse along the normal `n̂ = ê_a × ê_b` at `t*`, oriented
 //! from `a` to `b` at the start: with the contact points `p(s)` on `a` and `q(u)` on `b`, weights
 //! `w = (1 − s, s, 1 − u, u)`, inverse masses `m⁻¹` (zero on driven nodes) and the separation at
 //! the end `g₁ = n̂·(q₁ − p₁)`, the end positions move by
@@ -28,9 +27,9 @@
 //! not the contact sphere around it) is put back on the head's surface along its radius, and its
 //! inward velocity relative to the moving scalp, `(ẋ − ω × (x − o))·n̂ < 0`, is removed.
 
-use super::broad_phase::{closest_points, dot, lerp, overlapping_boxes, sub};
+use super::broad_phase::{at, closest_points, cross, dot, lerp, sub};
 use super::head::Head;
-use super::penetration::meeting_time;
+use super::penetration::Sweep;
 use std::sync::{Arc, Mutex};
 
 /// Most passes of detection and impulses per step.
@@ -55,14 +54,9 @@ pub struct ImpactStats {
 struct Buffers {
     /// Positions at the step's start (set by [`ImpactFilter::begin`]).
     y0: Vec<f64>,
-    /// Per segment: the end points at the start and the end of the step, and the swept box.
-    start: Vec<[[f64; 3]; 2]>,
-    end: Vec<[[f64; 3]; 2]>,
-    boxes: Vec<[[f64; 3]; 2]>,
-    /// The crossing pairs of one pass.
+    /// The segments swept over the step, and the crossing pairs of one pass.
+    sweep: Sweep,
     hits: Vec<(usize, usize, f64)>,
-    /// The sweep-and-prune order.
-    order: Vec<usize>,
     stats: ImpactStats,
 }
 
@@ -87,14 +81,6 @@ pub struct ImpactFilter {
     inner: Arc<Inner>,
 }
 
-fn at(y: &[f64], i: usize) -> [f64; 3] {
-    [y[i], y[i + 1], y[i + 2]]
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
-
 impl ImpactFilter {
     /// A filter over `segments` (node `x` dofs) of guides `strand`, nodes of inverse mass
     /// `inv_mass[x dof]`, restoring separations up to `target` (m), for states of `ndof` entries.
@@ -102,11 +88,8 @@ impl ImpactFilter {
         let n = segments.len();
         let buf = Buffers {
             y0: vec![0.0; ndof],
-            start: vec![[[0.0; 3]; 2]; n],
-            end: vec![[[0.0; 3]; 2]; n],
-            boxes: vec![[[0.0; 3]; 2]; n],
+            sweep: Sweep::default(),
             hits: Vec::with_capacity(4 * n),
-            order: Vec::with_capacity(n),
             stats: ImpactStats::default(),
         };
         ImpactFilter { inner: Arc::new(Inner { segments, strand, inv_mass, target, head: None, buf: Mutex::new(buf) }) }
@@ -131,35 +114,19 @@ impl ImpactFilter {
 
     /// Keep the nodes out of the head and apply the impulses to the end state `(y, v)` at time `t`
     /// of a step of size `h`, pass after pass (see the module docs). Allocates nothing once the pair buffer
-    /// has grown to its largest pass.
+    /// and the sweep's buffers have grown to their largest pass.
     pub fn apply(&self, t: f64, h: f64, y: &mut [f64], v: &mut [f64]) {
         let me = &*self.inner;
         let mut guard = me.buf.lock().expect("not poisoned");
-        let Buffers { y0, start, end, boxes, hits, order, stats } = &mut *guard;
+        let Buffers { y0, sweep, hits, stats } = &mut *guard;
         let mut passes = 0;
         let mut resolved = false;
         let mut any = false;
         while passes < MAX_PASSES {
             // off the head first, so that the last detection sees the final positions
             stats.head_projections += self.keep_out_of_head(t, y, v);
-            // segments at both ends of the step, and their swept boxes
-            for (k, s) in me.segments.iter().enumerate() {
-                let (a0, b0, a1, b1) = (at(y0, s[0]), at(y0, s[1]), at(y, s[0]), at(y, s[1]));
-                start[k] = [a0, b0];
-                end[k] = [a1, b1];
-                boxes[k] = [std::array::from_fn(|i| a0[i].min(b0[i]).min(a1[i]).min(b1[i])), std::array::from_fn(|i| a0[i].max(b0[i]).max(a1[i]).max(b1[i]))];
-            }
             hits.clear();
-            let (start_r, end_r) = (&*start, &*end);
-            overlapping_boxes(boxes, order, |i, j| {
-                if me.strand[i] == me.strand[j] {
-                    return;
-                }
-                let (si, sj, ei, ej) = (start_r[i], start_r[j], end_r[i], end_r[j]);
-                if let Some(t) = meeting_time([si[0], si[1], sj[0], sj[1]], [ei[0], ei[1], ej[0], ej[1]]) {
-                    hits.push((i, j, t));
-                }
-            });
+            sweep.for_each_meeting(&me.segments, &me.strand, y0, y, |i, j, t| hits.push((i, j, t)));
             if hits.is_empty() {
                 resolved = true;
                 break;

@@ -1,7 +1,7 @@
 //! Measured penetrations of a head-of-hair state: how far guide segments pass into the head
 //! sphere, and how far segments of different guides come closer than the contact distance.
 
-use super::broad_phase::{closest_points, dot, lerp, overlapping_boxes, sub, SegmentGrid};
+use super::broad_phase::{at, closest_points, cross, dot, lerp, overlapping_boxes, sub, SegmentGrid};
 use crate::models::head::HeadScene;
 
 /// Penetration depths of one state (m).
@@ -17,10 +17,6 @@ pub struct Penetration {
     pub hair_pairs: usize,
     /// Smallest distance between segments of different guides (m; infinite if none is near).
     pub hair_min_dist: f64,
-}
-
-fn at(y: &[f64], i: usize) -> [f64; 3] {
-    [y[i], y[i + 1], y[i + 2]]
 }
 
 /// Distance from point `c` to segment `ab`.
@@ -73,20 +69,13 @@ pub fn measure(scene: &HeadScene, y: &[f64], t: f64, grid: &mut SegmentGrid) -> 
 
 /// `(b − a) × (d − c) · (c − a)`: zero when the lines of segments `ab` and `cd` meet (or are parallel).
 fn triple(a: [f64; 3], b: [f64; 3], c: [f64; 3], d: [f64; 3]) -> f64 {
-    let (u, w, r) = (sub(b, a), sub(d, c), sub(c, a));
-    (u[1] * w[2] - u[2] * w[1]) * r[0] + (u[2] * w[0] - u[0] * w[2]) * r[1] + (u[0] * w[1] - u[1] * w[0]) * r[2]
+    dot(cross(sub(b, a), sub(d, c)), sub(c, a))
 }
 
-/// Sub-intervals of a step on which [`crossings`] looks for a sign change of the (cubic) coplanarity
+/// Sub-intervals of a step on which [`meeting_time`] looks for a sign change of the (cubic) coplanarity
 /// function: a cubic has at most three roots, so 16 samples find every simple crossing whose
 /// roots are more than 1/16 of the step apart.
 const CROSSING_SAMPLES: usize = 16;
-
-/// Whether segment `ab` passes through segment `cd` while their end points move on straight lines
-/// from `start = [a, b, c, d]` to `end` (the narrow phase of [`crossings`]).
-pub fn segments_cross(start: [[f64; 3]; 4], end: [[f64; 3]; 4]) -> bool {
-    meeting_time(start, end).is_some()
-}
 
 /// The first time `t ∈ [0, 1]` of the step at which segments `ab` and `cd` meet, their end points
 /// moving on straight lines from `start = [a, b, c, d]` to `end` (`None` if they do not).
@@ -150,7 +139,46 @@ pub fn meeting_time(start: [[f64; 3]; 4], end: [[f64; 3]; 4]) -> Option<f64> {
     None
 }
 
-type SweptSegment = ([[f64; 3]; 2], [[f64; 3]; 2], usize);
+/// Segments swept over a step, and the search for those that meet (buffers kept between calls:
+/// nothing is allocated once they have grown to the number of segments).
+#[derive(Debug, Clone, Default)]
+pub struct Sweep {
+    /// Per segment: its end points at the start and at the end of the step, and its swept box.
+    start: Vec<[[f64; 3]; 2]>,
+    end: Vec<[[f64; 3]; 2]>,
+    boxes: Vec<[[f64; 3]; 2]>,
+    /// The sweep-and-prune order.
+    order: Vec<usize>,
+}
+
+impl Sweep {
+    /// Call `meet(i, j, t)` for every pair of `segments` (node `x` dofs) of different strands whose
+    /// centrelines meet at `t` of the step ([`meeting_time`]), every node moving on a straight line
+    /// from `y0` to `y1`; candidates are the pairs whose swept boxes overlap
+    /// ([`overlapping_boxes`]).
+    pub fn for_each_meeting(&mut self, segments: &[[usize; 2]], strand: &[usize], y0: &[f64], y1: &[f64], mut meet: impl FnMut(usize, usize, f64)) {
+        let Sweep { start, end, boxes, order } = self;
+        start.clear();
+        end.clear();
+        boxes.clear();
+        for s in segments {
+            let (a0, b0, a1, b1) = (at(y0, s[0]), at(y0, s[1]), at(y1, s[0]), at(y1, s[1]));
+            start.push([a0, b0]);
+            end.push([a1, b1]);
+            boxes.push([std::array::from_fn(|i| a0[i].min(b0[i]).min(a1[i]).min(b1[i])), std::array::from_fn(|i| a0[i].max(b0[i]).max(a1[i]).max(b1[i]))]);
+        }
+        let (start, end) = (&*start, &*end);
+        overlapping_boxes(boxes, order, |i, j| {
+            if strand[i] == strand[j] {
+                return;
+            }
+            let (si, sj, ei, ej) = (start[i], start[j], end[i], end[j]);
+            if let Some(t) = meeting_time([si[0], si[1], sj[0], sj[1]], [ei[0], ei[1], ej[0], ej[1]]) {
+                meet(i, j, t);
+            }
+        });
+    }
+}
 
 /// Segment pairs of different guides whose centrelines pass through each other between the states
 /// `y0` and `y1`, every node moving on a straight line over the step (the edge–edge test of
@@ -159,28 +187,15 @@ type SweptSegment = ([[f64; 3]; 2], [[f64; 3]; 2], usize);
 /// penalty lets them, are not counted: a crossing means one guide went through the other, which
 /// sampled states alone cannot show when it happens within a step. All segments take part.
 pub fn crossings(scene: &HeadScene, y0: &[f64], y1: &[f64]) -> usize {
-    // per segment: its first node at the start and the end, its second node likewise, its guide
-    let mut segs: Vec<SweptSegment> = Vec::new();
+    let (mut segments, mut strand) = (Vec::new(), Vec::new());
     for (k, g) in scene.guides.iter().enumerate() {
         for j in 0..g.elements {
-            let (a, b) = (g.node(j), g.node(j + 1));
-            segs.push(([at(y0, a), at(y1, a)], [at(y0, b), at(y1, b)], k));
+            segments.push([g.node(j), g.node(j + 1)]);
+            strand.push(k);
         }
     }
-    let boxes: Vec<[[f64; 3]; 2]> = segs
-        .iter()
-        .map(|(a, b, _)| {
-            let p = [a[0], a[1], b[0], b[1]];
-            [std::array::from_fn(|i| p.iter().map(|q| q[i]).fold(f64::INFINITY, f64::min)), std::array::from_fn(|i| p.iter().map(|q| q[i]).fold(f64::NEG_INFINITY, f64::max))]
-        })
-        .collect();
     let mut count = 0;
-    overlapping_boxes(&boxes, &mut Vec::new(), |i, j| {
-        let ((a, b, gi), (c, d, gj)) = (segs[i], segs[j]);
-        if gi != gj && segments_cross([a[0], b[0], c[0], d[0]], [a[1], b[1], c[1], d[1]]) {
-            count += 1;
-        }
-    });
+    Sweep::default().for_each_meeting(&segments, &strand, y0, y1, |_, _, _| count += 1);
     count
 }
 
@@ -225,7 +240,12 @@ impl PenetrationMax {
 
 #[cfg(test)]
 mod tests {
-    use super::segments_cross;
+    use super::meeting_time;
+
+    /// Whether segment `ab` passes through segment `cd` (end points moving from `start` to `end`).
+    fn segments_cross(start: [[f64; 3]; 4], end: [[f64; 3]; 4]) -> bool {
+        meeting_time(start, end).is_some()
+    }
 
     /// `cd` along y at height `z`, `ab` along x at height 0 moving from `z0` to `z1`.
     fn sweep(z0: f64, z1: f64, cd_x: f64) -> bool {

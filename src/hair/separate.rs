@@ -14,7 +14,7 @@
 //! together from its root by follow-the-leader (every edge back to its length `Δl`, nodes kept
 //! `clearance` outside the head), the clamped root edge never moving. Deterministic: fixed order.
 
-use super::broad_phase::{closest_points, lerp, sub};
+use super::broad_phase::{closest_points, cross, dot, lerp, sub};
 
 /// What [`separate`] did: segment pairs of different guides closer than the contact distance
 /// and the deepest such overlap (m), before and after its sweeps.
@@ -138,14 +138,14 @@ fn shift(g: &mut [[f64; 3]], k: usize, u: f64, amount: f64, n: [f64; 3]) {
 /// A unit normal of two segments whose closest points coincide: across both, else any ⊥ to the first.
 fn crossing_normal(p0: [f64; 3], p1: [f64; 3], q0: [f64; 3], q1: [f64; 3]) -> [f64; 3] {
     let (a, b) = (sub(p1, p0), sub(q1, q0));
-    let c = [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
-    let n = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+    let c = cross(a, b);
+    let n = dot(c, c).sqrt();
     if n > 1e-12 {
         return [c[0] / n, c[1] / n, c[2] / n];
     }
     let e = if a[0].abs() < a[1].abs().max(a[2].abs()) { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
-    let c = [a[1] * e[2] - a[2] * e[1], a[2] * e[0] - a[0] * e[2], a[0] * e[1] - a[1] * e[0]];
-    let n = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+    let c = cross(a, e);
+    let n = dot(c, c).sqrt();
     [c[0] / n, c[1] / n, c[2] / n]
 }
 

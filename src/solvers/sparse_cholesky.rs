@@ -101,13 +101,8 @@ impl SparseCholesky {
             }
         };
         let precondition = |r: &[f64], z: &mut [f64]| -> Result<()> {
-            for (pp, &i) in px.iter_mut().zip(fwd.iter()) {
-                *pp = r[i];
-            }
-            LltRef::new(symbolic, l_values).solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(px, n, 1), Par::Seq, MemStack::new(mem));
-            for (&pp, &i) in px.iter().zip(fwd.iter()) {
-                z[i] = pp;
-            }
+            z.copy_from_slice(r);
+            solve_with_factor(symbolic, l_values, fwd, px, mem, z);
             Ok(())
         };
         super::cg::pcg(super::lagged_cholesky::NAME, b, x, rel_tol, max_iterations, bufs, mul, precondition)
@@ -190,18 +185,21 @@ impl Workspace {
 
     /// `x ← A⁻¹·x` with the current factor: `Pᵀ·(P·A·Pᵀ)⁻¹·P·x`.
     fn solve_in_place(&mut self, x: &mut [f64]) {
-        for (p, &i) in self.px.iter_mut().zip(&self.fwd) {
-            *p = x[i];
-        }
-        LltRef::new(&self.symbolic, &self.l_values).solve_in_place_with_conj(
-            Conj::No,
-            MatMut::from_column_major_slice_mut(&mut self.px, self.n, 1),
-            Par::Seq,
-            MemStack::new(&mut self.mem),
-        );
-        for (&p, &i) in self.px.iter().zip(&self.fwd) {
-            x[i] = p;
-        }
+        solve_with_factor(&self.symbolic, &self.l_values, &self.fwd, &mut self.px, &mut self.mem, x);
+    }
+}
+
+/// `x ← A⁻¹·x` by the factor `l_values` of `P·A·Pᵀ` (`fwd` the ordering, `px` and `mem` scratch):
+/// [`Workspace::solve_in_place`] on the workspace's fields, so the lagged CG can multiply by `A`
+/// from the other fields while it preconditions.
+fn solve_with_factor(symbolic: &SymbolicCholesky<usize>, l_values: &[f64], fwd: &[usize], px: &mut [f64], mem: &mut MemBuffer, x: &mut [f64]) {
+    for (p, &i) in px.iter_mut().zip(fwd) {
+        *p = x[i];
+    }
+    let n = px.len();
+    LltRef::new(symbolic, l_values).solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(px, n, 1), Par::Seq, MemStack::new(mem));
+    for (&p, &i) in px.iter().zip(fwd) {
+        x[i] = p;
     }
 }
 
@@ -321,13 +319,8 @@ impl LinearSolver for SparseCholesky {
 
     fn factor(&mut self, a: &CscMatrix) -> Result<()> {
         self.factored = false;
-        let ws = self.ws.as_mut().ok_or_else(|| super::not_analyzed(NAME))?;
-        super::check_dim("matrix size", ws.n, a.n)?;
-        super::check_dim("matrix entries (the analysed pattern)", ws.nnz, a.nnz())?;
-        for (v, &k) in ws.lower_values.iter_mut().zip(&ws.lower_src) {
-            *v = a.values[k];
-        }
-        ws.factor_lower()?;
+        self.load(a)?;
+        self.ws.as_mut().ok_or_else(|| super::not_analyzed(NAME))?.factor_lower()?;
         self.factored = true;
         Ok(())
     }
