@@ -99,10 +99,10 @@ fn split(c: &mut Criterion, elements: usize, references: bool) {
     let mut values = vec![0.0; n * n];
     // The frames pass (once per state, shared by mass, forces and Jacobians), and the model's
     // O(N²) mass matrix read off it.
-    let mut frames = Frames::new(&geom);
-    g.bench_function("frames-update", |b| b.iter(|| frames.update(black_box(&s.y), &s.v)));
-    frames.update(&s.y, &s.v);
-    g.bench_function("mass-matrix-from-frames", |b| b.iter(|| frames.mass_matrix(black_box(&mut values))));
+    let mut frames = Frames::<1>::new(&geom);
+    g.bench_function("frames-update", |b| b.iter(|| frames.update(black_box(&[&s.y]), &[&s.v])));
+    frames.update(&[&s.y], &[&s.v]);
+    g.bench_function("mass-matrix-from-frames", |b| b.iter(|| frames.mass_matrix(0, black_box(&mut values))));
     // The mass matrix by its own pass of the twists (when no velocity is known: explicit steps).
     let mut tw = TwistBuf::new(&geom);
     g.bench_function("mass-matrix-by-twists", |b| b.iter(|| mass_matrix_by_twists(&geom, black_box(&s.y), &mut tw, &mut values)));

@@ -50,8 +50,8 @@ struct Direct {
     same_yv: Vec<bool>,
     /// Whether the solver reads only the lower triangle (a symmetric solver).
     lower_only: bool,
-    /// Per force, [`dense_layout`] of its `∂F/∂y` entries.
-    dense: Vec<Option<(u32, u32)>>,
+    /// Per force, [`dense_layouts`] of its `∂F/∂y` entries.
+    dense: Vec<Vec<DenseLayout>>,
     /// The mass entries `set[0]` then `add[0]` as runs `(k, t, len)`: entries `k .. k + len`
     /// land in slots `t .. t + len` (a dense mass block column is one run).
     mass_runs: Vec<(u32, u32, u32)>,
@@ -93,6 +93,30 @@ fn dense_layout(s: &[u32]) -> Option<(u32, u32)> {
     let stride = if n > 1 { s[n].checked_sub(base)? } else { 0 };
     let fits = s.chunks_exact(n).enumerate().all(|(c, col)| col.iter().enumerate().all(|(r, &t)| t != NO_ENTRY && t as u64 == base as u64 + c as u64 * stride as u64 + r as u64));
     fits.then_some((base, stride))
+}
+
+/// A force's pattern read as `blocks.len()` dense `n × n` blocks: [`dense_layout`] of each.
+#[derive(Debug, Clone, PartialEq)]
+struct DenseLayout {
+    n: usize,
+    blocks: Vec<(u32, u32)>,
+}
+
+/// Every way the slots `s` split into `k ≤ 16` equal dense blocks (a bundle of strands declares
+/// one block per strand; blocks stored one after another also read as fewer larger ones, so the
+/// force asks for its own block size in [`SystemPart::dense_block`]).
+fn dense_layouts(s: &[u32]) -> Vec<DenseLayout> {
+    let mut out = Vec::new();
+    for k in 1..=16.min(s.len()) {
+        let m = s.len() / k;
+        if m * k != s.len() || m.isqrt().pow(2) != m {
+            continue;
+        }
+        if let Some(blocks) = s.chunks_exact(m).map(dense_layout).collect::<Option<Vec<_>>>() {
+            out.push(DenseLayout { n: m.isqrt(), blocks });
+        }
+    }
+    out
 }
 
 /// Where nine consecutive entries `k + 3c + r` (a 3×3 block, column-major) land in a solver's
@@ -192,9 +216,9 @@ pub struct SystemPart<'a> {
     scale_v: f64,
     /// `∂F/∂y` entry `k` and `∂F/∂ẏ` entry `k` land in the same slot.
     same_yv: bool,
-    /// `(base, stride)` if this force's `∂F/∂y` pattern is one dense column-major block stored
-    /// with consecutive rows (see [`SystemPart::dense_block`]).
-    dense: Option<(u32, u32)>,
+    /// `(base, stride)` of each block if this force's `∂F/∂y` pattern is one dense column-major
+    /// block or several equal ones, stored with consecutive rows (see [`SystemPart::dense_block`]).
+    dense: &'a [DenseLayout],
     /// The right-hand-side product to add in the same pass, when the stage asks for one.
     pub product: Option<Product<'a>>,
     /// The solver reads only entries `(row, col)` with `row ≥ col`: a force whose blocks are
@@ -262,13 +286,13 @@ impl SystemPart<'_> {
     }
 }
 
-/// A force's dense `n × n` pattern block (entries `k = c·n + r`, column-major, the same for
-/// `∂F/∂y` and `∂F/∂ẏ`) as it lies in a solver's storage: entry `(r, c)` at
-/// `target[base + c·stride + r]` (see [`SystemPart::dense_block`]).
+/// A force's dense `n × n` pattern blocks (block `b`'s entries `k = b·n² + c·n + r`,
+/// column-major, the same for `∂F/∂y` and `∂F/∂ẏ`) as they lie in a solver's storage: entry
+/// `(r, c)` of block `b` at `target[base + c·stride + r]` with `(base, stride) = layout[b]` (see
+/// [`SystemPart::dense_block`]).
 pub struct DenseBlock<'b> {
     pub target: &'b mut [f64],
-    pub base: usize,
-    pub stride: usize,
+    pub layout: &'b [(u32, u32)],
     /// `−γ` and `−β`: `A += scale_y·∂F/∂y + scale_v·∂F/∂ẏ`.
     pub scale_y: f64,
     pub scale_v: f64,
@@ -276,20 +300,19 @@ pub struct DenseBlock<'b> {
 }
 
 impl SystemPart<'_> {
-    /// The solver's storage of this force's pattern when it is one dense `n × n` block stored
-    /// column by column with consecutive rows (a dense LU block: every entry read, entry `(r, c)`
-    /// at `base + c·stride + r`), and `∂F/∂ẏ` is either declared on the same entries
-    /// (`with_v`) or not at all; `None` otherwise (the force then takes the general path).
-    /// (The layout is found once per run, in `connect_direct`.)
+    /// The solver's storage of this force's pattern when it is dense `n × n` blocks (one, or
+    /// one per strand of a bundle), each stored column by column with consecutive rows (a dense
+    /// LU block: every entry read, entry `(r, c)` at `base + c·stride + r`), and `∂F/∂ẏ` is
+    /// either declared on the same entries (`with_v`) or not at all; `None` otherwise (the force
+    /// then takes the general path). (The layout is found once per run, in `connect_direct`.)
     pub fn dense_block(&mut self, n: usize, with_v: bool) -> Option<DenseBlock<'_>> {
-        let (base, stride) = self.dense?;
-        if self.slots_y.len() != n * n || (with_v && !self.same_yv) || (!with_v && !self.slots_v.is_empty()) {
+        let layout = self.dense.iter().find(|d| d.n == n)?;
+        if (with_v && !self.same_yv) || (!with_v && !self.slots_v.is_empty()) {
             return None;
         }
         Some(DenseBlock {
             target: &mut *self.target,
-            base: base as usize,
-            stride: stride as usize,
+            layout: &layout.blocks,
             scale_y: self.scale_y,
             scale_v: self.scale_v,
             product: self.product.as_mut().map(|p| p.reborrow()),
@@ -433,7 +456,7 @@ impl Assembly {
         let blocks_y = blocks(&entry_y, &mut self.force_ranges.iter().map(|(ry, _)| ry.clone()));
         let blocks_v = blocks(&entry_v, &mut self.force_ranges.iter().map(|(_, rv)| rv.clone()));
         let same_yv = self.force_ranges.iter().map(|(ry, rv)| entry_y[ry.clone()] == entry_v[rv.clone()]).collect();
-        let dense = self.force_ranges.iter().map(|(ry, _)| dense_layout(&entry_y[ry.clone()])).collect();
+        let dense = self.force_ranges.iter().map(|(ry, _)| dense_layouts(&entry_y[ry.clone()])).collect();
         let lower_only =
             (0..self.system.n).all(|j| (self.system.col_ptr[j]..self.system.col_ptr[j + 1]).all(|k| self.system.row_idx[k] >= j || slots[k] == NO_SLOT));
         let mut d = Direct {
@@ -538,7 +561,7 @@ impl Assembly {
                 scale_y: -gamma,
                 scale_v: -beta,
                 same_yv: d.same_yv[i],
-                dense: d.dense[i],
+                dense: &d.dense[i],
                 product: product.as_mut().map(|p| p.reborrow()),
                 lower_only: d.lower_only,
             };

@@ -434,9 +434,9 @@ fn analytic_jacobians_and_mass_matrix_equal_the_nested_dual_reference() {
         }
         let (mut m1, mut m2) = (vec![0.0; n * n], vec![0.0; n * n]);
         kin::mass_matrix(&geom, &q, &mut kin::MassBuf::new(&geom), &mut m1);
-        let mut fr = pbm_testbed::super_helix::analytic::Frames::new(&geom);
-        fr.update(&q, &v);
-        fr.mass_matrix(&mut m2);
+        let mut fr = pbm_testbed::super_helix::analytic::Frames::<1>::new(&geom);
+        fr.update(&[&q], &[&v]);
+        fr.mass_matrix(0, &mut m2);
         let scale = m1.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         let err = m1.iter().zip(&m2).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
         assert!(err <= 1e-12 * scale, "mass matrix seed {seed}: {err:.2e} of {scale:.2e}");

@@ -18,7 +18,8 @@ use crate::forces::linear::LinearSpring;
 use crate::forces::Force;
 use crate::model::Model;
 use crate::params::Params;
-use crate::super_helix::field::{FieldKind, StrandFields, SuperHelixField};
+use crate::super_helix::field::{FieldKind, StrandFields};
+use crate::super_helix::lanes::BUNDLE;
 use crate::super_helix::kinematics::Geometry;
 use crate::super_helix::mass::SuperHelixMass;
 use std::f64::consts::PI;
@@ -39,22 +40,28 @@ pub fn build(p: &Params) -> Result<Model> {
     let rest = [p.real("torsion"), 0.0, p.real("curvature")];
     let stiffness = [c.twist * geom.ell, c.bend * geom.ell, c.bend * geom.ell];
     let mut forces: Vec<Box<dyn Force>> = Vec::new();
-    let mut frames = Vec::with_capacity(strands);
-    for s in 0..strands {
-        let o = s * n;
-        for i in 0..n {
-            let k = stiffness[i % 3];
-            forces.push(Box::new(LinearSpring { dof: o + i, k, c: eta * k, rest: rest[i % 3] }));
+    let mut frames = Vec::new();
+    // Bundles of `BUNDLE` strands: their springs, then their fields as one force computed side
+    // by side ([`crate::super_helix::lanes`]), so each entry of a strand's system sums its
+    // mass, springs and fields in the same order as for a strand alone.
+    for first in (0..strands).step_by(BUNDLE) {
+        let members: Vec<usize> = (first..strands.min(first + BUNDLE)).collect();
+        for &s in &members {
+            let o = s * n;
+            for i in 0..n {
+                let k = stiffness[i % 3];
+                forces.push(Box::new(LinearSpring { dof: o + i, k, c: eta * k, rest: rest[i % 3] }));
+            }
         }
-        // The strand's fields as one force: one O(N) frames pass and one Jacobian fill per state.
+        // The strands' fields as one force: one O(N) frames pass and one Jacobian fill per state.
         let mut kinds = vec![FieldKind::Gravity { g }, FieldKind::Inertia];
         if damping > 0.0 {
             kinds.push(FieldKind::Drag { c: damping });
         }
-        // ... sharing that pass with the strand's mass matrix.
-        let fr = SuperHelixField::frames_for(&geom);
+        // ... sharing that pass with the strands' mass matrices.
+        let fr = StrandFields::frames_for(&geom);
         frames.push(fr.clone());
-        forces.push(Box::new(StrandFields::sharing(kinds, geom, o, fr)));
+        forces.push(Box::new(StrandFields::bundle(kinds, geom, members.iter().map(|s| s * n).collect(), fr)));
     }
     let ndof = n * strands;
     let mass = Box::new(SuperHelixMass::sharing(geom, strands, frames));

@@ -26,14 +26,16 @@
 use super::dual::Dual;
 use super::field::{seed_tv, Tv};
 use super::kinematics::{identity, mat_mul, mat_vec, Geometry, Local, M3, QUAD};
+use super::lanes::Lanes;
 use super::local::{self, Partials};
 use super::mass::{mass_from_twists, TwistSums};
 use crate::assembly::DenseBlock;
 use crate::forces::rod_dual::V3;
 
-type V = [f64; 3];
+type V<const W: usize> = [Lanes<W>; 3];
 /// A vector and its first two rates along `q̇`.
-type Jet = [V; 3];
+type Jet<const W: usize> = [V<W>; 3];
+type M<const W: usize> = M3<Lanes<W>>;
 
 /// `[f(0), f(1), f(2)]` (written out: `[0, 1, 2].map(f)` is not always inlined in the hot loops).
 #[inline(always)]
@@ -41,51 +43,60 @@ fn each3<T>(mut f: impl FnMut(usize) -> T) -> [T; 3] {
     [f(0), f(1), f(2)]
 }
 
-fn cross(a: &V, b: &V) -> V {
+#[inline(always)]
+fn cross<const W: usize>(a: &V<W>, b: &V<W>) -> V<W> {
     [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
 /// Length of a downstream row (15 values and a zero, for pairs of lanes).
 const DOWN: usize = 16;
-fn six(a: &V, b: &V) -> [f64; 6] {
+#[inline(always)]
+fn six<const W: usize>(a: &V<W>, b: &V<W>) -> [Lanes<W>; 6] {
     [a[0], a[1], a[2], b[0], b[1], b[2]]
 }
-/// `a·b`, summed in pairs of lanes (the compiler keeps them in vector registers).
+/// `a·b`, summed in two interleaved partial sums.
 #[inline(always)]
-fn dot_n<const K: usize>(a: &[f64; K], b: &[f64; K]) -> f64 {
-    let mut acc = [0.0; 2];
+fn dot_n<const K: usize, const W: usize>(a: &[Lanes<W>; K], b: &[Lanes<W>; K]) -> Lanes<W> {
+    let mut acc = [Lanes::ZERO; 2];
     for (x, y) in a.chunks_exact(2).zip(b.chunks_exact(2)) {
         acc[0] += x[0] * y[0];
         acc[1] += x[1] * y[1];
     }
     acc[0] + acc[1]
 }
-fn dot(a: &V, b: &V) -> f64 {
+#[inline(always)]
+fn dot<const W: usize>(a: &V<W>, b: &V<W>) -> Lanes<W> {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
-fn axpy(y: &mut V, s: f64, x: &V) {
+#[inline(always)]
+fn axpy<const W: usize>(y: &mut V<W>, s: f64, x: &V<W>) {
     for i in 0..3 {
         y[i] += s * x[i];
     }
 }
-fn add(a: &V, b: &V) -> V {
+#[inline(always)]
+fn add<const W: usize>(a: &V<W>, b: &V<W>) -> V<W> {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
-fn jet(v: &V3<Tv>) -> Jet {
-    [v.0.map(|c| c.v.v), v.0.map(|c| c.d[0].v), v.0.map(|c| c.d[0].d[0])]
+fn jet(v: &V3<Tv>) -> Jet<1> {
+    [v.0.map(|c| Lanes([c.v.v])), v.0.map(|c| Lanes([c.d[0].v])), v.0.map(|c| Lanes([c.d[0].d[0]]))]
 }
 // (written out: `[0, 1, 2].map(..)` is not always inlined, and this runs in the inner loops)
-fn rot(r: &[[f64; 3]; 3], x: &V) -> V {
+#[inline(always)]
+fn rot<const W: usize>(r: &M<W>, x: &V<W>) -> V<W> {
     let row = |i: usize| r[i][0] * x[0] + r[i][1] * x[1] + r[i][2] * x[2];
     [row(0), row(1), row(2)]
 }
-fn sub(a: &V, b: &V) -> V {
+#[inline(always)]
+fn sub<const W: usize>(a: &V<W>, b: &V<W>) -> V<W> {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
-fn scale(a: &V, s: f64) -> V {
+#[inline(always)]
+fn scale<const W: usize>(a: &V<W>, s: Lanes<W>) -> V<W> {
     [a[0] * s, a[1] * s, a[2] * s]
 }
 /// `A·x`, or `Aᵀ·x` if `transpose`.
-fn mat_t(a: &[[f64; 3]; 3], x: &V, transpose: bool) -> V {
+#[inline(always)]
+fn mat_t<const W: usize>(a: &M<W>, x: &V<W>, transpose: bool) -> V<W> {
     if transpose {
         each3(|i| a[0][i] * x[0] + a[1][i] * x[1] + a[2][i] * x[2])
     } else {
@@ -97,21 +108,43 @@ const JET_TERMS: [&[(usize, usize, f64)]; 3] = [&[(0, 0, 1.0)], &[(1, 0, 1.0), (
 
 /// Suffix moments of the points (see [`Frames::sums`]).
 #[derive(Debug, Clone, Copy, Default)]
-struct Moments {
+struct Moments<const W: usize> {
     /// `Σf`, `Σx×f`, `Σ x fᵀ`, `Σx·f` (all points, the free end included).
-    f: V,
-    xf: V,
-    xft: [[f64; 3]; 3],
-    xdf: f64,
+    f: V<W>,
+    xf: V<W>,
+    xft: M<W>,
+    xdf: Lanes<W>,
     /// `Σm`, `Σm·x⁽ᵏ⁾`, `Σm·x⁽ᵏ⁾·x`, `Σm·x x⁽ᵏ⁾ᵀ`.
     m: f64,
-    x: [V; 3],
-    s: [f64; 3],
-    t: [[[f64; 3]; 3]; 3],
+    x: Jet<W>,
+    s: V<W>,
+    t: [M<W>; 3],
 }
 
-impl Moments {
-    fn add(&mut self, pt: &Point, f: &V) {
+impl<const W: usize> Moments<W> {
+    /// `Σ m·D^k(w × x + c)` over these points.
+    #[inline(always)]
+    fn rigid(&self, w: &Jet<W>, c: &Jet<W>, k: usize) -> V<W> {
+        let mut out = scale(&c[k], Lanes::splat(self.m));
+        for (a, bb, coef) in JET_TERMS[k] {
+            axpy(&mut out, *coef, &cross(&w[*a], &self.x[*bb]));
+        }
+        out
+    }
+
+    /// `Σ m·x × D^k(w × x + c) = Σ_{a+b=k} coef·(w⁽ᵃ⁾·S_b − T_bᵀ·w⁽ᵃ⁾) + X × c⁽ᵏ⁾` over these points.
+    #[inline(always)]
+    fn moment(&self, w: &Jet<W>, c: &Jet<W>, k: usize) -> V<W> {
+        let mut out = cross(&self.x[0], &c[k]);
+        for (a, bb, coef) in JET_TERMS[k] {
+            let term = sub(&scale(&w[*a], self.s[*bb]), &mat_t(&self.t[*bb], &w[*a], true));
+            axpy(&mut out, *coef, &term);
+        }
+        out
+    }
+
+    #[inline(always)]
+    fn add(&mut self, pt: &Point<W>, f: &V<W>) {
         let x = &pt.x[0];
         self.f = add(&self.f, f);
         self.xf = add(&self.xf, &cross(x, f));
@@ -136,8 +169,9 @@ impl Moments {
 }
 
 /// `∂_a∂_bP` of the three components `p` (in the element's frame).
-fn local_second(p: &[Partials; 3]) -> [[V; 3]; 3] {
-    let mut out = [[[0.0; 3]; 3]; 3];
+#[inline(always)]
+fn local_second<const W: usize>(p: &[Partials<W>; 3]) -> [[V<W>; 3]; 3] {
+    let mut out = [[[Lanes::ZERO; 3]; 3]; 3];
     for (a, row) in out.iter_mut().enumerate() {
         for (b, x) in row.iter_mut().enumerate() {
             *x = [p[0].h[a][b], p[1].h[a][b], p[2].h[a][b]];
@@ -147,17 +181,20 @@ fn local_second(p: &[Partials; 3]) -> [[V; 3]; 3] {
 }
 
 /// The rates of `R·p` from those of a matrix `R` and a vector `p`.
-fn apply(r: &[M3<f64>; 3], p: &Jet) -> Jet {
+#[inline(always)]
+fn apply<const W: usize>(r: &[M<W>; 3], p: &Jet<W>) -> Jet<W> {
     let mut out = [rot(&r[0], &p[0]), add(&rot(&r[1], &p[0]), &rot(&r[0], &p[1])), rot(&r[0], &p[2])];
     axpy(&mut out[2], 1.0, &rot(&r[2], &p[0]));
     axpy(&mut out[2], 2.0, &rot(&r[1], &p[1]));
     out
 }
-fn add_jet(a: &Jet, b: &Jet) -> Jet {
+#[inline(always)]
+fn add_jet<const W: usize>(a: &Jet<W>, b: &Jet<W>) -> Jet<W> {
     [add(&a[0], &b[0]), add(&a[1], &b[1]), add(&a[2], &b[2])]
 }
 /// The rates of `a × b`.
-fn cross_jet(a: &Jet, b: &Jet) -> Jet {
+#[inline(always)]
+fn cross_jet<const W: usize>(a: &Jet<W>, b: &Jet<W>) -> Jet<W> {
     let mut out = [cross(&a[0], &b[0]), add(&cross(&a[1], &b[0]), &cross(&a[0], &b[1])), cross(&a[2], &b[0])];
     axpy(&mut out[2], 2.0, &cross(&a[1], &b[1]));
     axpy(&mut out[2], 1.0, &cross(&a[0], &b[2]));
@@ -165,7 +202,7 @@ fn cross_jet(a: &Jet, b: &Jet) -> Jet {
 }
 #[cfg(test)]
 /// The rates `D^k(u × x + c)` of a rigid field from the jets of `u`, `x`, `c`.
-fn rigid_jet(u: &Jet, x: &Jet, c: &Jet) -> Jet {
+fn rigid_jet<const W: usize>(u: &Jet<W>, x: &Jet<W>, c: &Jet<W>) -> Jet<W> {
     let mut out = [add(&cross(&u[0], &x[0]), &c[0]), add(&add(&cross(&u[1], &x[0]), &cross(&u[0], &x[1])), &c[1]), c[2]];
     axpy(&mut out[2], 1.0, &cross(&u[2], &x[0]));
     axpy(&mut out[2], 2.0, &cross(&u[1], &x[1]));
@@ -173,57 +210,73 @@ fn rigid_jet(u: &Jet, x: &Jet, c: &Jet) -> Jet {
     out
 }
 
+/// Lane `l` of a vector.
+#[inline(always)]
+fn lane<const W: usize>(x: &V<W>, l: usize) -> [f64; 3] {
+    [x[0].0[l], x[1].0[l], x[2].0[l]]
+}
+
+/// Component `i` of the `W` strands' vectors `s[l]` (lanes past `s.len()` repeat strand 0's).
+#[inline(always)]
+fn gather<const W: usize>(s: &[&[f64]], i: usize) -> Lanes<W> {
+    let mut o = Lanes::ZERO;
+    for l in 0..W {
+        o.0[l] = s[if l < s.len() { l } else { 0 }][i];
+    }
+    o
+}
+
 /// A sample point: quadrature points of every element, then the free end (mass 0).
 #[derive(Debug, Clone, Copy, Default)]
-pub struct Point {
+pub struct Point<const W: usize> {
     pub element: usize,
     pub mass: f64,
-    pub x: Jet,
+    pub x: Jet<W>,
     /// `g_b = Rⱼ·∂_bP(u)` for the element's own coordinates, with rates.
-    pub g: [Jet; 3],
+    pub g: [Jet<W>; 3],
     /// `∂_a∂_bP(u)` (values) in the element's frame `Rⱼ`: the Hessian sums take `(Rⱼᵀf)·∂_a∂_bP`,
     /// one rotation per point instead of nine.
-    pub ddp: [[V; 3]; 3],
+    pub ddp: [[V<W>; 3]; 3],
 }
 
 /// Per element: `r_{j+1}`, `Rⱼ·∂_bω_a`, `Rⱼ·∂_a∂_bP(ℓ)` (values), and `Rⱼ`.
 #[derive(Debug, Clone, Copy, Default)]
-struct Element {
-    r_end: V,
-    rot: M3<f64>,
-    dw: [[V; 3]; 3],
-    ddp_end: [[V; 3]; 3],
+struct Element<const W: usize> {
+    r_end: V<W>,
+    rot: M<W>,
+    dw: [[V<W>; 3]; 3],
+    ddp_end: [[V<W>; 3]; 3],
 }
 
 /// Per reduced coordinate: its twist `(w, c)` with rates, and the row/column sums.
 #[derive(Debug, Clone, Copy, Default)]
-struct Dof {
-    w: Jet,
-    c: Jet,
+struct Dof<const W: usize> {
+    w: Jet<W>,
+    c: Jet<W>,
     /// `T_a = Σ_{p ≥ e_a} J_a × fₚ`, `G_a = Σ m·J_a`, `L⁽ˡ⁾_a = Σ m·x⁽ˡ⁾ × J_a`.
-    t: V,
-    g: V,
-    l: Jet,
+    t: V<W>,
+    g: V<W>,
+    l: Jet<W>,
     /// Column sums over the points of later elements (`gt`) and all (`all`): `Σ m·J⁽ᵏ⁾`, `Σ m·x × J⁽ᵏ⁾`.
-    w_gt: Jet,
-    u_gt: Jet,
-    w_all: Jet,
-    u_all: Jet,
+    w_gt: Jet<W>,
+    u_gt: Jet<W>,
+    w_all: Jet<W>,
+    u_all: Jet<W>,
 }
 
 /// Suffix sums over the points of elements after `j` for the same-element Hessian block.
 #[derive(Debug, Clone, Copy, Default)]
-struct After {
-    f: V,
-    s: V,
-    y: [[f64; 3]; 3],
+struct After<const W: usize> {
+    f: V<W>,
+    s: V<W>,
+    y: M<W>,
 }
 
 /// A column's factors outside its own element (see [`Frames::column`]).
 #[derive(Debug, Clone, Copy, Default)]
-struct Column {
-    up: [f64; 6],
-    down: [f64; DOWN],
+struct Column<const W: usize> {
+    up: [Lanes<W>; 6],
+    down: [Lanes<W>; DOWN],
 }
 
 /// Which products a field needs: `∂Q/∂q = H·hess + Σₖ dy[k]·Pᵏ`, `∂Q/∂q̇ = Σₖ dv[k]·Pᵏ`.
@@ -234,36 +287,41 @@ pub struct Terms {
     pub dv: [f64; 3],
 }
 
-/// Buffers and the frames of one strand at one `(q, q̇)` (allocated once).
+/// Buffers and the frames of `W` strands (a bundle, side by side in [`Lanes`]) at one `(q, q̇)`
+/// each (allocated once). The methods take the strands' states as slices, one per lane (at most
+/// `W`; missing lanes compute strand 0 again, and are not written out).
 #[derive(Debug, Clone)]
-pub struct Frames {
+pub struct Frames<const W: usize = 1> {
     geom: Geometry,
-    pub points: Vec<Point>,
-    elements: Vec<Element>,
-    dofs: Vec<Dof>,
-    after: Vec<After>,
+    pub points: Vec<Point<W>>,
+    elements: Vec<Element<W>>,
+    dofs: Vec<Dof<W>>,
+    after: Vec<After<W>>,
     /// The point forces `fₚ` (values), and `Rⱼᵀfₚ` in the frame of the point's element.
-    pub f: Vec<V>,
-    f_local: Vec<V>,
-    /// The `(q, q̇)` of the last [`Frames::update`] (bits), so fields sharing these frames
-    /// at the same state skip the pass.
+    pub f: Vec<V<W>>,
+    f_local: Vec<V<W>>,
+    /// The `(q, q̇)` of the last [`Frames::update`] (bits) and its number of strands, so fields
+    /// sharing these frames at the same states skip the pass.
     key: Vec<u64>,
+    key_lanes: usize,
     valid: bool,
     twist_sums: TwistSums,
     /// Per dof `a`, the rows of the Jacobians' products: `(w_a, c_a)` for columns downstream of
     /// `a`'s element, `(L⁽⁰⁾_a, L⁽¹⁾_a, L⁽²⁾_a, G_a, T_a, 0)` for columns upstream.
-    rows_up: Vec<[f64; 6]>,
-    rows_down: Vec<[f64; DOWN]>,
+    rows_up: Vec<[Lanes<W>; 6]>,
+    rows_down: Vec<[Lanes<W>; DOWN]>,
     /// `M(q)` (column-major) as the product `P⁰` of the last [`Frames::jacobians`] at this state,
     /// if `mass_ready`: [`Frames::mass_matrix`] then copies it instead of its own pass.
-    mass: Vec<f64>,
+    mass: Vec<Lanes<W>>,
     mass_ready: bool,
     /// Per element, `Σ_d xy_d·up_y_d + xv_d·up_v_d` over its columns ([`Frames::system`]'s product; zero between calls).
-    ups: Vec<[f64; 6]>,
+    ups: Vec<[Lanes<W>; 6]>,
+    /// One column of [`Frames::system`]'s combined values, before it is added lane by lane.
+    column_buf: Vec<Lanes<W>>,
 }
 
-impl Frames {
-    pub fn new(geom: &Geometry) -> Frames {
+impl<const W: usize> Frames<W> {
+    pub fn new(geom: &Geometry) -> Self {
         let n = geom.elements;
         Frames {
             geom: *geom,
@@ -271,40 +329,47 @@ impl Frames {
             elements: vec![Element::default(); n],
             dofs: vec![Dof::default(); 3 * n],
             after: vec![After::default(); n],
-            f: vec![[0.0; 3]; n * QUAD + 1],
-            f_local: vec![[0.0; 3]; n * QUAD + 1],
-            key: vec![0; 6 * n],
+            f: vec![[Lanes::ZERO; 3]; n * QUAD + 1],
+            f_local: vec![[Lanes::ZERO; 3]; n * QUAD + 1],
+            key: vec![0; 6 * n * W],
+            key_lanes: 0,
             valid: false,
             twist_sums: TwistSums::new(geom),
-            rows_up: vec![[0.0; 6]; 3 * n],
-            rows_down: vec![[0.0; DOWN]; 3 * n],
-            mass: vec![0.0; 9 * n * n],
+            rows_up: vec![[Lanes::ZERO; 6]; 3 * n],
+            rows_down: vec![[Lanes::ZERO; DOWN]; 3 * n],
+            mass: vec![Lanes::ZERO; 9 * n * n],
             mass_ready: false,
-            ups: vec![[0.0; 6]; n],
+            ups: vec![[Lanes::ZERO; 6]; n],
+            column_buf: vec![Lanes::ZERO; 3 * n],
         }
     }
 
-    /// [`Frames::update`] unless the frames already hold this `(q, q̇)` (same bits).
-    pub fn ensure(&mut self, q: &[f64], v: &[f64]) {
+    /// [`Frames::update`] unless the frames already hold these `(q, q̇)` (same bits).
+    #[inline(always)]
+    pub fn ensure(&mut self, q: &[&[f64]], v: &[&[f64]]) {
         let n = self.geom.ndof();
-        let same = self.valid && q.iter().chain(v).zip(&self.key).all(|(a, k)| a.to_bits() == *k);
+        let bits = || q.iter().chain(v).flat_map(|s| s.iter());
+        let same = self.valid && self.key_lanes == q.len() && bits().zip(&self.key).all(|(a, k)| a.to_bits() == *k);
         if !same {
             self.update(q, v);
-            for (k, a) in self.key.iter_mut().zip(q.iter().chain(v)) {
+            for (k, a) in self.key.iter_mut().zip(bits()) {
                 *k = a.to_bits();
             }
-            self.valid = q.len() == n && v.len() == n;
+            self.key_lanes = q.len();
+            self.valid = (1..=W).contains(&q.len()) && q.len() == v.len() && q.iter().chain(v).all(|s| s.len() == n);
         }
     }
 
-    /// Add the generalised forces `Q_a = Σₚ J_a(xₚ)·fₚ` of `self.f` to `out` (`3N`), in `O(N)`:
-    /// own points `Σ g_a·f`, later points `w_a·Σ x×f + c_a·Σ f` (suffix sums).
-    pub fn add_generalized(&self, out: &mut [f64]) {
+    /// Add the generalised forces `Q_a = Σₚ J_a(xₚ)·fₚ` of `self.f` to `out`, strand `l` at
+    /// `out[at[l]..at[l] + 3N]`, in `O(N)`: own points `Σ g_a·f`, later points
+    /// `w_a·Σ x×f + c_a·Σ f` (suffix sums).
+    #[inline(always)]
+    pub fn add_generalized(&self, at: &[usize], out: &mut [f64]) {
         let ne = self.geom.elements;
-        let (mut fs, mut xf) = ([0.0; 3], [0.0; 3]);
+        let (mut fs, mut xf) = ([Lanes::ZERO; 3], [Lanes::ZERO; 3]);
         for j in (0..ne).rev() {
             let end = if j + 1 == ne { self.points.len() } else { (j + 1) * QUAD };
-            let mut own = [0.0; 3];
+            let mut own = [Lanes::ZERO; 3];
             for (pt, f) in self.points[j * QUAD..end].iter().zip(&self.f[j * QUAD..end]) {
                 for (b, o) in own.iter_mut().enumerate() {
                     *o += dot(&pt.g[b][0], f);
@@ -312,7 +377,10 @@ impl Frames {
             }
             for (b, o) in own.iter().enumerate() {
                 let dof = &self.dofs[3 * j + b];
-                out[3 * j + b] += o + dot(&dof.w[0], &xf) + dot(&dof.c[0], &fs);
+                let q = *o + dot(&dof.w[0], &xf) + dot(&dof.c[0], &fs);
+                for (l, &o) in at.iter().enumerate() {
+                    out[o + 3 * j + b] += q.0[l];
+                }
             }
             for (pt, f) in self.points[j * QUAD..end].iter().zip(&self.f[j * QUAD..end]) {
                 fs = add(&fs, f);
@@ -322,27 +390,29 @@ impl Frames {
     }
 
     /// The one `O(N)` pass: positions, twists and own columns with their rates along `q̇`, and the
-    /// local second derivatives, in plain `f64` from the element functions of [`super::local`]
-    /// (tested equal to [`Frames::update_by_duals`]).
-    pub fn update(&mut self, q: &[f64], v: &[f64]) {
+    /// local second derivatives, in plain arithmetic from the element functions of [`super::local`]
+    /// (tested equal to [`Frames::update_by_duals`]); strand `l`'s `(q, q̇)` is `(q[l], v[l])`.
+    #[inline(always)]
+    pub fn update(&mut self, q: &[&[f64]], v: &[&[f64]]) {
         self.valid = false;
         self.mass_ready = false;
         let geom = self.geom;
-        let eye = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-        let mut rm: [M3<f64>; 3] = [eye, [[0.0; 3]; 3], [[0.0; 3]; 3]];
-        let mut r: Jet = [[0.0; 3]; 3];
+        let (one, zero) = (Lanes::splat(1.0), Lanes::ZERO);
+        let eye = [[one, zero, zero], [zero, one, zero], [zero, zero, one]];
+        let mut rm: [M<W>; 3] = [eye, [[zero; 3]; 3], [[zero; 3]; 3]];
+        let mut r: Jet<W> = [[zero; 3]; 3];
         // (by index: `p.map` would copy the whole numbers)
-        let parts = |p: &[Partials; 3]| -> Jet { [[p[0].v, p[1].v, p[2].v], [p[0].t, p[1].t, p[2].t], [p[0].tt, p[1].tt, p[2].tt]] };
-        let grad = |p: &[Partials; 3], b: usize| -> Jet {
+        let parts = |p: &[Partials<W>; 3]| -> Jet<W> { [[p[0].v, p[1].v, p[2].v], [p[0].t, p[1].t, p[2].t], [p[0].tt, p[1].tt, p[2].tt]] };
+        let grad = |p: &[Partials<W>; 3], b: usize| -> Jet<W> {
             [[p[0].g[b], p[1].g[b], p[2].g[b]], [p[0].gt[b], p[1].gt[b], p[2].gt[b]], [p[0].gtt[b], p[1].gtt[b], p[2].gtt[b]]]
         };
         for j in 0..geom.elements {
-            let qj = [q[3 * j], q[3 * j + 1], q[3 * j + 2]];
-            let vj = [v[3 * j], v[3 * j + 1], v[3 * j + 2]];
+            let qj = [gather(q, 3 * j), gather(q, 3 * j + 1), gather(q, 3 * j + 2)];
+            let vj = [gather(v, 3 * j), gather(v, 3 * j + 1), gather(v, 3 * j + 2)];
             let el = local::Element::new(&qj, &vj);
             let rv = rm[0];
-            let second = |p: &[Partials; 3]| -> [[V; 3]; 3] {
-                let mut out = [[[0.0; 3]; 3]; 3];
+            let second = |p: &[Partials<W>; 3]| -> [[V<W>; 3]; 3] {
+                let mut out = [[[zero; 3]; 3]; 3];
                 for a in 0..3 {
                     for b in 0..3 {
                         out[a][b] = rot(&rv, &[p[0].h[a][b], p[1].h[a][b], p[2].h[a][b]]);
@@ -352,20 +422,17 @@ impl Frames {
             };
             for k in 0..QUAD {
                 let (u, mass) = geom.quadrature(k);
-                let mut pk = [[Partials::default(); 3]];
-                el.v_fn(u, &mut pk, 1);
-                let p = pk[0];
-                self.points[j * QUAD + k] = Point {
-                    element: j,
-                    mass,
-                    x: add_jet(&r, &apply(&rm, &parts(&p))),
-                    g: [apply(&rm, &grad(&p, 0)), apply(&rm, &grad(&p, 1)), apply(&rm, &grad(&p, 2))],
-                    ddp: local_second(&p),
-                };
+                let [p] = el.v_fn::<1>(u, 1);
+                let pt = &mut self.points[j * QUAD + k];
+                (pt.element, pt.mass) = (j, mass);
+                pt.x = add_jet(&r, &apply(&rm, &parts(&p)));
+                for b in 0..3 {
+                    pt.g[b] = apply(&rm, &grad(&p, b));
+                }
+                pt.ddp = local_second(&p);
             }
             // ω_a = V(ℓ, e_a), and P(ℓ) = ω₀
-            let mut omega = [[Partials::default(); 3]; 3];
-            el.v_fn(geom.ell, &mut omega, 1);
+            let omega = el.v_fn::<3>(geom.ell, 1);
             let p_end = &omega[0];
             let o = add_jet(&r, &apply(&rm, &parts(p_end)));
             let dp_end = [apply(&rm, &grad(p_end, 0)), apply(&rm, &grad(p_end, 1)), apply(&rm, &grad(p_end, 2))];
@@ -379,7 +446,7 @@ impl Frames {
                 self.dofs[3 * j + a].w = w;
                 self.dofs[3 * j + a].c = c;
             }
-            let mut dw = [[[0.0; 3]; 3]; 3];
+            let mut dw = [[[zero; 3]; 3]; 3];
             for a in 0..3 {
                 for b in 0..3 {
                     dw[a][b] = rot(&rv, &[omega[a][0].g[b], omega[a][1].g[b], omega[a][2].g[b]]);
@@ -387,8 +454,8 @@ impl Frames {
             }
             self.elements[j] = Element { r_end: o[0], rot: rv, dw, ddp_end };
             let e = el.rotation(geom.ell, &omega);
-            let mm = |a: &M3<f64>, b: &M3<f64>| -> M3<f64> {
-                let mut out = [[0.0; 3]; 3];
+            let mm = |a: &M<W>, b: &M<W>| -> M<W> {
+                let mut out = [[zero; 3]; 3];
                 for i in 0..3 {
                     for c in 0..3 {
                         out[i][c] = a[i][0] * b[0][c] + a[i][1] * b[1][c] + a[i][2] * b[2][c];
@@ -397,12 +464,12 @@ impl Frames {
                 out
             };
             let (r0e0, r1e0, r0e1, r2e0, r1e1, r0e2) = (mm(&rm[0], &e[0]), mm(&rm[1], &e[0]), mm(&rm[0], &e[1]), mm(&rm[2], &e[0]), mm(&rm[1], &e[1]), mm(&rm[0], &e[2]));
-            let comb = |terms: &[(&M3<f64>, f64)]| -> M3<f64> {
-                let mut out = [[0.0; 3]; 3];
+            let comb = |terms: &[(&M<W>, f64)]| -> M<W> {
+                let mut out = [[zero; 3]; 3];
                 for (m, s) in terms {
                     for i in 0..3 {
                         for c in 0..3 {
-                            out[i][c] += s * m[i][c];
+                            out[i][c] += *s * m[i][c];
                         }
                     }
                 }
@@ -413,86 +480,44 @@ impl Frames {
         }
     }
 
-    /// [`Frames::update`] by nested dual numbers ([`Local`] on [`Tv`] and `Dual<f64, 3>`): the
-    /// reference the plain pass is tested against.
-    pub fn update_by_duals(&mut self, q: &[f64], v: &[f64]) {
-        self.valid = false;
-        self.mass_ready = false;
-        let geom = self.geom;
-        let mut rm: M3<Tv> = identity();
-        let mut r = V3([Tv::cst0(); 3]);
-        for j in 0..geom.elements {
-            let qj = [0, 1, 2].map(|a| q[3 * j + a]);
-            let l = Local::new([0, 1, 2].map(|a| seed_tv(qj[a], v[3 * j + a])), &geom);
-            let l2 = Local::new([0, 1, 2].map(|a| Dual::<f64, 3>::var(qj[a], a)), &geom);
-            let rv: [[f64; 3]; 3] = rm.map(|row| row.map(|x| x.v.v));
-            let second = |p: &[V3<Dual<f64, 3>>; 3]| -> [[V; 3]; 3] {
-                [0, 1, 2].map(|a| [0, 1, 2].map(|b| rot(&rv, &p[a].0.map(|c| c.d[b]))))
-            };
-            for k in 0..QUAD {
-                let x = r.add(&mat_vec(&rm, &l.p[k]));
-                self.points[j * QUAD + k] = Point {
-                    element: j,
-                    mass: geom.quadrature(k).1,
-                    x: jet(&x),
-                    g: [0, 1, 2].map(|b| jet(&mat_vec(&rm, &l.dp[k][b]))),
-                    ddp: [0, 1, 2].map(|a| [0, 1, 2].map(|b| l2.dp[k][a].0.map(|c| c.d[b]))),
-                };
-            }
-            let o = r.add(&mat_vec(&rm, &l.p_end));
-            let ddp_end = second(&l2.dp_end);
-            if j + 1 == geom.elements {
-                self.points[geom.elements * QUAD] =
-                    Point { element: j, mass: 0.0, x: jet(&o), g: [0, 1, 2].map(|b| jet(&mat_vec(&rm, &l.dp_end[b]))), ddp: [0, 1, 2].map(|a| [0, 1, 2].map(|b| l2.dp_end[a].0.map(|c| c.d[b]))) };
-            }
-            for a in 0..3 {
-                let w = mat_vec(&rm, &l.omega[a]);
-                let c = mat_vec(&rm, &l.dp_end[a]).add(&o.cross(&w));
-                self.dofs[3 * j + a].w = jet(&w);
-                self.dofs[3 * j + a].c = jet(&c);
-            }
-            let dw = [0, 1, 2].map(|a| [0, 1, 2].map(|b| rot(&rv, &l2.omega[a].0.map(|c| c.d[b]))));
-            self.elements[j] = Element { r_end: o.0.map(|c| c.v.v), rot: rv, dw, ddp_end };
-            rm = mat_mul(&rm, &l.rot);
-            r = o;
-        }
-    }
-
     /// The per-dof rows of the products (see `rows_up`, `rows_down`), after [`Frames::sums`].
+    #[inline(always)]
     fn rows(&mut self) {
         for ((up, down), dof) in self.rows_up.iter_mut().zip(self.rows_down.iter_mut()).zip(&self.dofs) {
             *up = six(&dof.w[0], &dof.c[0]);
             let (l, g, t) = (&dof.l, &dof.g, &dof.t);
-            *down = [l[0][0], l[0][1], l[0][2], l[1][0], l[1][1], l[1][2], l[2][0], l[2][1], l[2][2], g[0], g[1], g[2], t[0], t[1], t[2], 0.0];
+            *down = [l[0][0], l[0][1], l[0][2], l[1][0], l[1][1], l[1][2], l[2][0], l[2][1], l[2][2], g[0], g[1], g[2], t[0], t[1], t[2], Lanes::ZERO];
         }
     }
 
     /// Column `d`'s factors of `hess·H + Σₖ coₖ·Pᵏ` outside its own element: the entry of a row
     /// `a` upstream is `up·rows_up[a]`, of a row downstream `down·rows_down[a]` (see
     /// [`Frames::jacobians`]).
-    fn column(&self, co: &[f64; 3], hess: f64, d: usize) -> Column {
+    #[inline(always)]
+    fn column(&self, co: &[f64; 3], hess: f64, d: usize) -> Column<W> {
         let col = &self.dofs[d];
-        let comb = |x: &Jet| -> V { [co[0] * x[0][0] + co[1] * x[1][0] + co[2] * x[2][0], co[0] * x[0][1] + co[1] * x[1][1] + co[2] * x[2][1], co[0] * x[0][2] + co[1] * x[1][2] + co[2] * x[2][2]] };
+        let comb = |x: &Jet<W>| -> V<W> { [co[0] * x[0][0] + co[1] * x[1][0] + co[2] * x[2][0], co[0] * x[0][1] + co[1] * x[1][1] + co[2] * x[2][1], co[0] * x[0][2] + co[1] * x[1][2] + co[2] * x[2][2]] };
         // Rows a upstream of d's element: Σₖ coₖ·Pᵏ_ad = w_a·(Σₖ coₖ·U⁽ᵏ⁾_d) + c_a·(Σₖ coₖ·W⁽ᵏ⁾_d),
         // with the Hessian's c_a·… w_a·T_d.
-        let up = six(&add(&scale(&col.t, hess), &comb(&col.u_all)), &comb(&col.w_all));
+        let up = six(&add(&scale(&col.t, Lanes::splat(hess)), &comb(&col.u_all)), &comb(&col.w_all));
         // Rows a downstream: Pᵏ_ad = Σ_{a'+b'=k} coef·w_d⁽ᵃ'⁾·L⁽ᵇ'⁾_a + c_d⁽ᵏ⁾·G_a, so
         // Σₖ coₖ·Pᵏ = A₀·L⁽⁰⁾ + A₁·L⁽¹⁾ + A₂·L⁽²⁾ + C·G with per-column A_b, C; with the
         // Hessian's `w_d·T_a`, one dot product with the row `(L⁽⁰⁾, L⁽¹⁾, L⁽²⁾, G, T)` of `a`.
         let (w, c) = (&col.w, &col.c);
-        let mut a0 = [0.0; 3];
-        let mut a1 = [0.0; 3];
+        let mut a0 = [Lanes::ZERO; 3];
+        let mut a1 = [Lanes::ZERO; 3];
         for k in 0..3 {
             axpy(&mut a0, co[k], &w[k]);
         }
         axpy(&mut a1, co[1], &w[0]);
         axpy(&mut a1, 2.0 * co[2], &w[1]);
-        let (a2, cc, t) = (scale(&w[0], co[2]), comb(c), scale(&w[0], hess));
-        let down = [a0[0], a0[1], a0[2], a1[0], a1[1], a1[2], a2[0], a2[1], a2[2], cc[0], cc[1], cc[2], t[0], t[1], t[2], 0.0];
+        let (a2, cc, t) = (scale(&w[0], Lanes::splat(co[2])), comb(c), scale(&w[0], Lanes::splat(hess)));
+        let down = [a0[0], a0[1], a0[2], a1[0], a1[1], a1[2], a2[0], a2[1], a2[2], cc[0], cc[1], cc[2], t[0], t[1], t[2], Lanes::ZERO];
         Column { up, down }
     }
 
     /// `Rⱼᵀfₚ` of every point (after the fields wrote `f`), for the Hessian sums.
+    #[inline(always)]
     fn local_forces(&mut self) {
         for ((fl, f), pt) in self.f_local.iter_mut().zip(&self.f).zip(&self.points) {
             *fl = mat_t(&self.elements[pt.element].rot, f, true);
@@ -502,10 +527,11 @@ impl Frames {
     /// The 3×3 block of element `j` on the diagonal, indexed `[aa][b]` for the row `a = 3j + aa`
     /// and the column `d = 3j + b`: `(P⁰, P¹, P²)_ad` and, if `hess`, `H_ad`. All nine entries
     /// in one pass over the element's points (after [`Frames::local_forces`]).
-    fn element_block(&self, hess: bool, j: usize) -> ([[[f64; 3]; 3]; 3], [[f64; 3]; 3]) {
+    #[inline(always)]
+    fn element_block(&self, hess: bool, j: usize) -> ([[V<W>; 3]; 3], M<W>) {
         let (el, af, dofs) = (&self.elements[j], &self.after[j], &self.dofs[3 * j..3 * j + 3]);
-        let mut p = [[[0.0; 3]; 3]; 3];
-        let mut h = [[0.0; 3]; 3];
+        let mut p = [[[Lanes::ZERO; 3]; 3]; 3];
+        let mut h = [[Lanes::ZERO; 3]; 3];
         for (aa, (pa, ha)) in p.iter_mut().zip(h.iter_mut()).enumerate() {
             let (w, c) = (&dofs[aa].w[0], &dofs[aa].c[0]);
             for (b, pab) in pa.iter_mut().enumerate() {
@@ -538,6 +564,7 @@ impl Frames {
     }
 
     /// The mass matrix above the diagonal by symmetry (after the fill below it).
+    #[inline(always)]
     fn mirror_mass(&mut self) {
         let n = self.geom.ndof();
         for d in 0..n {
@@ -548,49 +575,53 @@ impl Frames {
         self.mass_ready = true;
     }
 
-    /// Overwrite `dfdy`, `dfdv` (column-major `3N × 3N`) with the field's Jacobians; `self.f` holds
-    /// the point forces at the state of the last [`Frames::update`].
+    /// Overwrite `dfdy`, `dfdv` (column-major `3N × 3N`, strand `l` at `l·9N²`; as many strands as
+    /// `dfdy` holds blocks) with the field's Jacobians; `self.f` holds the point forces at the
+    /// state of the last [`Frames::update`].
+    #[inline(always)]
     pub fn jacobians(&mut self, terms: Terms, dfdy: &mut [f64], dfdv: &mut [f64]) {
         let n = self.geom.ndof();
+        let nn = n * n;
+        let strands = (dfdy.len() / nn).min(W);
         self.sums();
         self.rows();
         self.local_forces();
         let with_v = terms.dv.iter().any(|&c| c != 0.0);
         let hs = if terms.hess { 1.0 } else { 0.0 };
+        let put = |buf: &mut [f64], at: usize, x: Lanes<W>| {
+            for l in 0..strands {
+                buf[l * nn + at] = x.0[l];
+            }
+        };
         let mut block = Default::default();
         for d in 0..n {
             let i = d / 3;
             if d % 3 == 0 {
                 block = self.element_block(terms.hess, i);
             }
-            let (ry, rv) = (&mut dfdy[d * n..(d + 1) * n], if with_v { &mut dfdv[d * n..(d + 1) * n] } else { &mut [][..] });
             let cy = self.column(&terms.dy, hs, d);
             let cv = if with_v { self.column(&terms.dv, 0.0, d) } else { Column::default() };
             for (a, row) in self.rows_up[..3 * i].iter().enumerate() {
-                ry[a] = dot_n(&cy.up, row);
-            }
-            if with_v {
-                for (r, row) in rv[..3 * i].iter_mut().zip(&self.rows_up[..3 * i]) {
-                    *r = dot_n(&cv.up, row);
+                put(dfdy, d * n + a, dot_n(&cy.up, row));
+                if with_v {
+                    put(dfdv, d * n + a, dot_n(&cv.up, row));
                 }
             }
             // and the mass matrix below the diagonal, P⁰_ad = w_d·L⁽⁰⁾_a + c_d·G_a
             let (wd, cd) = (&self.dofs[d].w[0], &self.dofs[d].c[0]);
             let mcol = &mut self.mass[d * n..(d + 1) * n];
-            for ((r, m), row) in ry[3 * i + 3..].iter_mut().zip(&mut mcol[3 * i + 3..]).zip(&self.rows_down[3 * i + 3..]) {
-                *r = dot_n(&cy.down, row);
+            for (a, (m, row)) in mcol.iter_mut().zip(&self.rows_down).enumerate().skip(3 * i + 3) {
+                put(dfdy, d * n + a, dot_n(&cy.down, row));
                 *m = wd[0] * row[0] + wd[1] * row[1] + wd[2] * row[2] + cd[0] * row[9] + cd[1] * row[10] + cd[2] * row[11];
-            }
-            if with_v {
-                for (r, row) in rv[3 * i + 3..].iter_mut().zip(&self.rows_down[3 * i + 3..]) {
-                    *r = dot_n(&cv.down, row);
+                if with_v {
+                    put(dfdv, d * n + a, dot_n(&cv.down, row));
                 }
             }
             for a in 3 * i..3 * i + 3 {
                 let (p, h) = (block.0[a % 3][d % 3], block.1[a % 3][d % 3]);
-                ry[a] = hs * h + terms.dy[0] * p[0] + terms.dy[1] * p[1] + terms.dy[2] * p[2];
+                put(dfdy, d * n + a, hs * h + terms.dy[0] * p[0] + terms.dy[1] * p[1] + terms.dy[2] * p[2]);
                 if with_v {
-                    rv[a] = terms.dv[0] * p[0] + terms.dv[1] * p[1] + terms.dv[2] * p[2];
+                    put(dfdv, d * n + a, terms.dv[0] * p[0] + terms.dv[1] * p[1] + terms.dv[2] * p[2]);
                 }
                 if a >= d {
                     self.mass[d * n + a] = p[0];
@@ -601,8 +632,9 @@ impl Frames {
     }
 
     /// [`Frames::jacobians`] straight into the implicit system: `A += scale_y·∂F/∂y +
-    /// scale_v·∂F/∂ẏ` in the strand's dense block of a solver's storage, and the product
-    /// `out += s·(∂F/∂y·xy + ∂F/∂ẏ·xv)` (strand dofs at `offset` of the vectors) when asked for.
+    /// scale_v·∂F/∂ẏ` in each strand's dense block of a solver's storage (`block.layout[l]`), and
+    /// the product `out += s·(∂F/∂y·xy + ∂F/∂ẏ·xv)` (strand `l`'s dofs at `at[l]` of the
+    /// vectors) when asked for.
     ///
     /// **Why it is cheaper.** Outside a column's own element both Jacobians are one dot product
     /// of a per-row vector with a per-column one (`rows_up[a]·up_d`, `rows_down[a]·down_d`), so
@@ -614,17 +646,20 @@ impl Frames {
     /// `xy_d·up_d`; only the 3×3 blocks on the diagonal are multiplied entry by entry. The mass
     /// matrix is left as [`Frames::jacobians`] leaves it. Same sums as the triplet path up to
     /// round-off (tested).
-    pub fn system(&mut self, terms: Terms, offset: usize, block: DenseBlock<'_>) {
+    #[inline(always)]
+    pub fn system(&mut self, terms: Terms, at: &[usize], block: DenseBlock<'_>) {
         let (ne, n) = (self.geom.elements, self.geom.ndof());
         self.sums();
         self.rows();
         self.local_forces();
         let hs = if terms.hess { 1.0 } else { 0.0 };
-        let DenseBlock { target, base, stride, scale_y: sy, scale_v: sv, mut product } = block;
+        let DenseBlock { target, layout, scale_y: sy, scale_v: sv, mut product } = block;
+        let strands = at.len().min(layout.len()).min(W);
         // a zero scale contributes nothing (as in the triplet path)
-        let mix = |y: f64, v: f64| (if sy == 0.0 { 0.0 } else { sy * y }) + (if sv == 0.0 { 0.0 } else { sv * v });
-        let (mut acc_down, mut acc_up) = ([0.0; DOWN], [0.0; 6]);
+        let mix = |y: Lanes<W>, v: Lanes<W>| (if sy == 0.0 { Lanes::ZERO } else { sy * y }) + (if sv == 0.0 { Lanes::ZERO } else { sv * v });
+        let (mut acc_down, mut acc_up) = ([Lanes::ZERO; DOWN], [Lanes::ZERO; 6]);
         let mut eblock = Default::default();
+        let mut tcol = std::mem::take(&mut self.column_buf);
         for d in 0..n {
             let i = d / 3;
             if d % 3 == 0 {
@@ -632,27 +667,35 @@ impl Frames {
             }
             let cy = self.column(&terms.dy, hs, d);
             let cv = self.column(&terms.dv, 0.0, d);
-            let up: [f64; 6] = std::array::from_fn(|k| mix(cy.up[k], cv.up[k]));
-            let down: [f64; DOWN] = std::array::from_fn(|k| mix(cy.down[k], cv.down[k]));
-            let at = base + d * stride;
-            let tcol = &mut target[at..at + n];
+            let up: [Lanes<W>; 6] = std::array::from_fn(|k| mix(cy.up[k], cv.up[k]));
+            let down: [Lanes<W>; DOWN] = std::array::from_fn(|k| mix(cy.down[k], cv.down[k]));
             for (t, row) in tcol[..3 * i].iter_mut().zip(&self.rows_up[..3 * i]) {
-                *t += dot_n(&up, row);
+                *t = dot_n(&up, row);
             }
             let (wd, cd) = (&self.dofs[d].w[0], &self.dofs[d].c[0]);
             let mcol = &mut self.mass[d * n..(d + 1) * n];
             for ((t, m), row) in tcol[3 * i + 3..].iter_mut().zip(&mut mcol[3 * i + 3..]).zip(&self.rows_down[3 * i + 3..]) {
-                *t += dot_n(&down, row);
+                *t = dot_n(&down, row);
                 *m = wd[0] * row[0] + wd[1] * row[1] + wd[2] * row[2] + cd[0] * row[9] + cd[1] * row[10] + cd[2] * row[11];
+            }
+            // the product's inputs of this column, strand by strand
+            let (mut xy, mut xv) = (Lanes::<W>::ZERO, Lanes::<W>::ZERO);
+            if let Some(p) = product.as_ref() {
+                for l in 0..W {
+                    let o = at[if l < strands { l } else { 0 }];
+                    (xy.0[l], xv.0[l]) = (p.xy[o + d], p.xv[o + d]);
+                }
             }
             if let Some(p) = product.as_mut() {
                 if d % 3 == 0 {
                     // rows of element i: the columns of the elements before it are all summed
                     for a in 3 * i..3 * i + 3 {
-                        p.out[offset + a] += p.s * dot_n(&acc_down, &self.rows_down[a]);
+                        let x = p.s * dot_n(&acc_down, &self.rows_down[a]);
+                        for (l, &o) in at[..strands].iter().enumerate() {
+                            p.out[o + a] += x.0[l];
+                        }
                     }
                 }
-                let (xy, xv) = (p.xy[offset + d], p.xv[offset + d]);
                 for k in 0..DOWN {
                     acc_down[k] += xy * cy.down[k] + xv * cv.down[k];
                 }
@@ -665,50 +708,66 @@ impl Frames {
                 let (p, h) = (eblock.0[a % 3][d % 3], eblock.1[a % 3][d % 3]);
                 let ry = hs * h + terms.dy[0] * p[0] + terms.dy[1] * p[1] + terms.dy[2] * p[2];
                 let rv = terms.dv[0] * p[0] + terms.dv[1] * p[1] + terms.dv[2] * p[2];
-                tcol[a] += mix(ry, rv);
+                tcol[a] = mix(ry, rv);
                 if let Some(pr) = product.as_mut() {
-                    pr.out[offset + a] += pr.s * (ry * pr.xy[offset + d] + rv * pr.xv[offset + d]);
+                    let x = pr.s * (ry * xy + rv * xv);
+                    for (l, &o) in at[..strands].iter().enumerate() {
+                        pr.out[o + a] += x.0[l];
+                    }
                 }
                 if a >= d {
                     self.mass[d * n + a] = p[0];
                 }
             }
+            for (l, &(base, stride)) in layout[..strands].iter().enumerate() {
+                let start = base as usize + d * stride as usize;
+                for (t, x) in target[start..start + n].iter_mut().zip(&tcol) {
+                    *t += x.0[l];
+                }
+            }
         }
+        self.column_buf = tcol;
         if let Some(p) = product.as_mut() {
             // rows of element e: the columns of the elements after it (suffix sums)
             for e in (0..ne).rev() {
                 for a in 3 * e..3 * e + 3 {
-                    p.out[offset + a] += p.s * dot_n(&acc_up, &self.rows_up[a]);
+                    let x = p.s * dot_n(&acc_up, &self.rows_up[a]);
+                    for (l, &o) in at[..strands].iter().enumerate() {
+                        p.out[o + a] += x.0[l];
+                    }
                 }
                 for k in 0..6 {
                     acc_up[k] += self.ups[e][k];
                 }
-                self.ups[e] = [0.0; 6];
+                self.ups[e] = [Lanes::ZERO; 6];
             }
         }
         self.mirror_mass();
     }
 
-    /// `M(q)` (column-major `3N × 3N`) from the last [`Frames::update`] (the product `P⁰`): the
-    /// one [`Frames::jacobians`] made at this state if it ran (copied), else the frames'
-    /// positions, own columns and twists through [`super::mass::mass_from_twists`] (tested equal).
-    pub fn mass_matrix(&mut self, m: &mut [f64]) {
+    /// Strand `l`'s `M(q)` (column-major `3N × 3N`) from the last [`Frames::update`] (the
+    /// product `P⁰`): the one [`Frames::jacobians`] made at this state if it ran (copied), else
+    /// the frames' positions, own columns and twists through [`super::mass::mass_from_twists`]
+    /// (tested equal).
+    pub fn mass_matrix(&mut self, l: usize, m: &mut [f64]) {
         if self.mass_ready {
-            m.copy_from_slice(&self.mass);
+            for (x, y) in m.iter_mut().zip(&self.mass) {
+                *x = y.0[l];
+            }
             return;
         }
-        self.mass_matrix_by_twists(m);
+        self.mass_matrix_by_twists(l, m);
     }
 
     /// [`Frames::mass_matrix`] by [`super::mass::mass_from_twists`] (the reference of the product
     /// the Jacobians leave).
-    pub fn mass_matrix_by_twists(&mut self, m: &mut [f64]) {
+    pub fn mass_matrix_by_twists(&mut self, l: usize, m: &mut [f64]) {
         let (points, dofs) = (&self.points, &self.dofs);
         let point = |p: usize| {
             let pt = &points[p];
-            (pt.x[0], [pt.g[0][0], pt.g[1][0], pt.g[2][0]])
+            (lane(&pt.x[0], l), [lane(&pt.g[0][0], l), lane(&pt.g[1][0], l), lane(&pt.g[2][0], l)])
         };
-        mass_from_twists(&self.geom, point, |d| (dofs[d].w[0], dofs[d].c[0]), &mut self.twist_sums, m);
+        mass_from_twists(&self.geom, point, |d| (lane(&dofs[d].w[0], l), lane(&dofs[d].c[0], l)), &mut self.twist_sums, m);
     }
 
     /// The row and column sums of the module docs in `O(N)`: a point downstream of dof `d`
@@ -716,9 +775,10 @@ impl Frames {
     /// applied to the suffix moments of the points ([`Moments`]: `Σf, Σx×f, Σx fᵀ, Σx·f, Σm,
     /// Σm·x⁽ᵏ⁾, Σm·x⁽ᵏ⁾·x, Σm·x x⁽ᵏ⁾ᵀ`) by `a × (w × b) = w·(a·b) − b·(a·w)`; the points of
     /// the dof's own element are summed directly. Tested equal to [`Frames::sums_by_points`].
+    #[inline(always)]
     fn sums(&mut self) {
         let ne = self.geom.elements;
-        let mut mo = Moments::default();
+        let mut mo = Moments::<W>::default();
         for j in (0..ne).rev() {
             let end = if j + 1 == ne { self.points.len() } else { (j + 1) * QUAD };
             for b in 0..3 {
@@ -726,23 +786,8 @@ impl Frames {
                 let (w, c) = (dof.w, dof.c);
                 // downstream of element j
                 let t = add(&sub(&mat_t(&mo.xft, &w[0], false), &scale(&w[0], mo.xdf)), &cross(&c[0], &mo.f));
-                let rigid = |k: usize| -> V {
-                    // Σ m·D^k(w × x + c) over the suffix
-                    let mut out = scale(&c[k], mo.m);
-                    for (a, bb, coef) in JET_TERMS[k] {
-                        axpy(&mut out, *coef, &cross(&w[*a], &mo.x[*bb]));
-                    }
-                    out
-                };
-                let moment = |k: usize| -> V {
-                    // Σ m·x × D^k(w × x + c) = Σ_{a+b=k} coef·(w⁽ᵃ⁾·S_b − T_bᵀ·w⁽ᵃ⁾) + X × c⁽ᵏ⁾
-                    let mut out = cross(&mo.x[0], &c[k]);
-                    for (a, bb, coef) in JET_TERMS[k] {
-                        let term = sub(&scale(&w[*a], mo.s[*bb]), &mat_t(&mo.t[*bb], &w[*a], true));
-                        axpy(&mut out, *coef, &term);
-                    }
-                    out
-                };
+                let rigid = |k: usize| mo.rigid(&w, &c, k);
+                let moment = |k: usize| mo.moment(&w, &c, k);
                 let g = rigid(0);
                 // Σ m·x⁽ᵏ⁾ × (w × x + c) = w·S_k − T_k·w + X⁽ᵏ⁾ × c
                 let l = each3(|k| add(&sub(&scale(&w[0], mo.s[k]), &mat_t(&mo.t[k], &w[0], false)), &cross(&mo.x[k], &c[0])));
@@ -754,7 +799,7 @@ impl Frames {
             }
             // the element's own points, added to the three dofs' sums point by point (each
             // point's x and f read once for the three)
-            let (mut w_own, mut u_own) = ([[[0.0; 3]; 3]; 3], [[[0.0; 3]; 3]; 3]);
+            let (mut w_own, mut u_own) = ([[[Lanes::ZERO; 3]; 3]; 3], [[[Lanes::ZERO; 3]; 3]; 3]);
             let dofs = &mut self.dofs[3 * j..3 * j + 3];
             for (pt, f) in self.points[j * QUAD..end].iter().zip(&self.f[j * QUAD..end]) {
                 for (b, dof) in dofs.iter_mut().enumerate() {
@@ -798,10 +843,11 @@ impl Frames {
     #[cfg(test)]
     fn sums_by_points(&mut self) {
         let ne = self.geom.elements;
+        let z = [Lanes::ZERO; 3];
         for (d, dof) in self.dofs.iter_mut().enumerate() {
             let (i, b) = (d / 3, d % 3);
-            let (mut t, mut g, mut l) = ([0.0; 3], [0.0; 3], [[0.0; 3]; 3]);
-            let (mut w_gt, mut u_gt, mut w_own, mut u_own) = ([[0.0; 3]; 3], [[0.0; 3]; 3], [[0.0; 3]; 3], [[0.0; 3]; 3]);
+            let (mut t, mut g, mut l) = (z, z, [z; 3]);
+            let (mut w_gt, mut u_gt, mut w_own, mut u_own) = ([z; 3], [z; 3], [z; 3], [z; 3]);
             for (pt, f) in self.points.iter().zip(&self.f).skip(i * QUAD) {
                 let own = pt.element == i;
                 let jd = if own { pt.g[b] } else { rigid_jet(&dof.w, &pt.x, &dof.c) };
@@ -827,10 +873,11 @@ impl Frames {
             dof.u_all = [0, 1, 2].map(|k| add(&u_gt[k], &u_own[k]));
         }
         // Suffix sums of f, y × f, y fᵀ over the points after element j (y = x − r_{j+1}).
-        let (mut fs, mut xf, mut xx) = ([0.0; 3], [0.0; 3], [[0.0; 3]; 3]);
+        let (mut fs, mut xf, mut xx) = (z, z, [z; 3]);
         for j in (0..ne).rev() {
             let r = self.elements[j].r_end;
-            let s = [xf[0] - cross(&r, &fs)[0], xf[1] - cross(&r, &fs)[1], xf[2] - cross(&r, &fs)[2]];
+            let rfs = cross(&r, &fs);
+            let s = [xf[0] - rfs[0], xf[1] - rfs[1], xf[2] - rfs[2]];
             let y = [0, 1, 2].map(|p| [0, 1, 2].map(|q| xx[p][q] - r[p] * fs[q]));
             self.after[j] = After { f: fs, s, y };
             let end = if j + 1 == ne { self.points.len() } else { (j + 1) * QUAD };
@@ -844,6 +891,54 @@ impl Frames {
                     }
                 }
             }
+        }
+    }
+}
+
+impl Frames<1> {
+    /// [`Frames::update`] of one strand by nested dual numbers ([`Local`] on [`Tv`] and
+    /// `Dual<f64, 3>`): the reference the plain pass is tested against.
+    pub fn update_by_duals(&mut self, q: &[f64], v: &[f64]) {
+        self.valid = false;
+        self.mass_ready = false;
+        let geom = self.geom;
+        let mut rm: M3<Tv> = identity();
+        let mut r = V3([Tv::cst0(); 3]);
+        let one = |x: [f64; 3]| x.map(|c| Lanes([c]));
+        for j in 0..geom.elements {
+            let qj = [0, 1, 2].map(|a| q[3 * j + a]);
+            let l = Local::new([0, 1, 2].map(|a| seed_tv(qj[a], v[3 * j + a])), &geom);
+            let l2 = Local::new([0, 1, 2].map(|a| Dual::<f64, 3>::var(qj[a], a)), &geom);
+            let rv: M<1> = rm.map(|row| row.map(|x| Lanes([x.v.v])));
+            let second = |p: &[V3<Dual<f64, 3>>; 3]| -> [[V<1>; 3]; 3] {
+                [0, 1, 2].map(|a| [0, 1, 2].map(|b| rot(&rv, &one(p[a].0.map(|c| c.d[b])))))
+            };
+            for k in 0..QUAD {
+                let x = r.add(&mat_vec(&rm, &l.p[k]));
+                self.points[j * QUAD + k] = Point {
+                    element: j,
+                    mass: geom.quadrature(k).1,
+                    x: jet(&x),
+                    g: [0, 1, 2].map(|b| jet(&mat_vec(&rm, &l.dp[k][b]))),
+                    ddp: [0, 1, 2].map(|a| [0, 1, 2].map(|b| one(l2.dp[k][a].0.map(|c| c.d[b])))),
+                };
+            }
+            let o = r.add(&mat_vec(&rm, &l.p_end));
+            let ddp_end = second(&l2.dp_end);
+            if j + 1 == geom.elements {
+                self.points[geom.elements * QUAD] =
+                    Point { element: j, mass: 0.0, x: jet(&o), g: [0, 1, 2].map(|b| jet(&mat_vec(&rm, &l.dp_end[b]))), ddp: [0, 1, 2].map(|a| [0, 1, 2].map(|b| one(l2.dp_end[a].0.map(|c| c.d[b])))) };
+            }
+            for a in 0..3 {
+                let w = mat_vec(&rm, &l.omega[a]);
+                let c = mat_vec(&rm, &l.dp_end[a]).add(&o.cross(&w));
+                self.dofs[3 * j + a].w = jet(&w);
+                self.dofs[3 * j + a].c = jet(&c);
+            }
+            let dw = [0, 1, 2].map(|a| [0, 1, 2].map(|b| rot(&rv, &one(l2.omega[a].0.map(|c| c.d[b])))));
+            self.elements[j] = Element { r_end: one(o.0.map(|c| c.v.v)), rot: rv, dw, ddp_end };
+            rm = mat_mul(&rm, &l.rot);
+            r = o;
         }
     }
 }
@@ -872,10 +967,10 @@ mod tests {
     }
 
     /// Every vector the frames hold, each with its kind (which field of which record).
-    fn flatten(fr: &Frames) -> Vec<(usize, V)> {
+    fn flatten(fr: &Frames<1>) -> Vec<(usize, [f64; 3])> {
         let mut out = Vec::new();
-        let mut push = |kind: &mut usize, v: &V| {
-            out.push((*kind, *v));
+        let mut push = |kind: &mut usize, v: &V<1>| {
+            out.push((*kind, lane(v, 0)));
             *kind += 1;
         };
         for p in &fr.points {
@@ -907,11 +1002,11 @@ mod tests {
         for (seed, scale) in [(1u64, 0.0), (2, 1e-6), (3, 1.0), (4, 30.0), (5, 80.0), (6, 300.0)] {
             let q = random(seed, n, scale);
             let v = random(seed + 100, n, 50.0);
-            let (mut a, mut b) = (Frames::new(&geom), Frames::new(&geom));
-            a.update(&q, &v);
+            let (mut a, mut b) = (Frames::<1>::new(&geom), Frames::<1>::new(&geom));
+            a.update(&[&q], &[&v]);
             b.update_by_duals(&q, &v);
             let (fa, fb) = (flatten(&a), flatten(&b));
-            let norm = |v: &V| dot(v, v).sqrt();
+            let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
             let scale_of = |kind: usize| fb.iter().filter(|(k, _)| *k == kind).map(|(_, v)| norm(v)).fold(0.0, f64::max);
             for ((kind, x), (_, y)) in fa.iter().zip(&fb) {
                 let s = scale_of(*kind);
@@ -939,13 +1034,13 @@ mod tests {
         let mut worst = 0.0f64;
         for (seed, scale) in [(1u64, 0.0), (2, 1e-6), (3, 1.0), (4, 30.0), (5, 80.0), (6, 300.0)] {
             let (q, v) = (random(seed, n, scale), random(seed + 50, n, 40.0));
-            let mut fr = Frames::new(&geom);
-            fr.update(&q, &v);
+            let mut fr = Frames::<1>::new(&geom);
+            fr.update(&[&q], &[&v]);
             let (mut dy, mut dv) = (vec![0.0; n * n], vec![0.0; n * n]);
             fr.jacobians(terms, &mut dy, &mut dv);
             let (mut a, mut b) = (vec![0.0; n * n], vec![0.0; n * n]);
-            fr.mass_matrix(&mut a);
-            fr.mass_matrix_by_twists(&mut b);
+            fr.mass_matrix(0, &mut a);
+            fr.mass_matrix_by_twists(0, &mut b);
             let top = b.iter().fold(0.0f64, |m, x| m.max(x.abs()));
             let err = a.iter().zip(&b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
             worst = worst.max(err / top);
@@ -953,9 +1048,9 @@ mod tests {
             assert!((0..n).all(|d| (0..n).all(|r| a[d * n + r].to_bits() == a[r * n + d].to_bits())), "scale {scale}: not symmetric");
             // another state: the product of the old one is not reused
             let q2 = random(seed + 9, n, 30.0);
-            fr.update(&q2, &v);
-            fr.mass_matrix(&mut a);
-            fr.mass_matrix_by_twists(&mut b);
+            fr.update(&[&q2], &[&v]);
+            fr.mass_matrix(0, &mut a);
+            fr.mass_matrix_by_twists(0, &mut b);
             assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()), "scale {scale}: stale mass");
         }
         println!("mass left by the Jacobians vs the twists pass: worst relative difference {worst:.1e}");
@@ -971,18 +1066,18 @@ mod tests {
         let mut worst = 0.0f64;
         for seed in 0..4u64 {
             let (q, v) = (random(seed, n, 80.0), random(seed + 50, n, 40.0));
-            let mut a = Frames::new(&geom);
-            a.update(&q, &v);
+            let mut a = Frames::<1>::new(&geom);
+            a.update(&[&q], &[&v]);
             let fr = random(seed + 7, 3 * a.f.len(), 1e-4);
             for (i, f) in a.f.iter_mut().enumerate() {
-                *f = [fr[3 * i], fr[3 * i + 1], fr[3 * i + 2]];
+                *f = [fr[3 * i], fr[3 * i + 1], fr[3 * i + 2]].map(|x| Lanes([x]));
             }
             let mut b = a.clone();
             a.sums();
             b.sums_by_points();
-            let rec = |d: &Dof| -> Vec<V> { [d.t, d.g].into_iter().chain(d.l).chain(d.w_gt).chain(d.u_gt).chain(d.w_all).chain(d.u_all).collect() };
-            let norm = |v: &V| dot(v, v).sqrt();
-            let (ra, rb): (Vec<Vec<V>>, Vec<Vec<V>>) = (a.dofs.iter().map(rec).collect(), b.dofs.iter().map(rec).collect());
+            let rec = |d: &Dof<1>| -> Vec<V<1>> { [d.t, d.g].into_iter().chain(d.l).chain(d.w_gt).chain(d.u_gt).chain(d.w_all).chain(d.u_all).collect() };
+            let norm = |v: &V<1>| dot(v, v).sqrt().0[0];
+            let (ra, rb): (Vec<Vec<V<1>>>, Vec<Vec<V<1>>>) = (a.dofs.iter().map(rec).collect(), b.dofs.iter().map(rec).collect());
             for kind in 0..ra[0].len() {
                 let s = rb.iter().map(|r| norm(&r[kind])).fold(0.0, f64::max);
                 for (x, y) in ra.iter().zip(&rb) {

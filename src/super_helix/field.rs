@@ -22,6 +22,7 @@
 //! (3N passes of `O(N)` on 8-component numbers).
 
 use super::analytic::{Frames, Terms};
+use super::lanes::{with_wide_registers, Lanes, BUNDLE};
 use super::dual::Dual;
 use super::kinematics::{chain, for_each_point, tip, At, ChainBuf, Geometry, Local};
 use crate::forces::rod_dual::{Scalar, V3};
@@ -99,7 +100,7 @@ pub struct SuperHelixField {
     pub kind: FieldKind,
     pub geom: Geometry,
     pub offset: usize,
-    frames: Arc<Mutex<Frames>>,
+    frames: Arc<Mutex<Frames<1>>>,
 }
 
 impl SuperHelixField {
@@ -108,35 +109,36 @@ impl SuperHelixField {
     }
 
     /// Frames to share between the fields of one strand.
-    pub fn frames_for(geom: &Geometry) -> Arc<Mutex<Frames>> {
+    pub fn frames_for(geom: &Geometry) -> Arc<Mutex<Frames<1>>> {
         Arc::new(Mutex::new(Frames::new(geom)))
     }
 
     /// A field using the shared `frames` (built for the same `geom`).
-    pub fn sharing(kind: FieldKind, geom: Geometry, offset: usize, frames: Arc<Mutex<Frames>>) -> Self {
+    pub fn sharing(kind: FieldKind, geom: Geometry, offset: usize, frames: Arc<Mutex<Frames<1>>>) -> Self {
         SuperHelixField { kind, geom, offset, frames }
     }
 
     /// Write this field's point forces into `fr.f` (at the state of `fr`) and say which
     /// products its Jacobians need.
-    fn fill(kind: FieldKind, fr: &mut Frames) -> Terms {
-        fr.f.iter_mut().for_each(|f| *f = [0.0; 3]);
+    fn fill(kind: FieldKind, fr: &mut Frames<1>) -> Terms {
+        fr.f.iter_mut().for_each(|f| *f = [Lanes::ZERO; 3]);
         Self::add_fill(kind, fr)
     }
 
     /// [`Self::fill`], adding to the point forces already in `fr.f`.
-    fn add_fill(kind: FieldKind, fr: &mut Frames) -> Terms {
-        let addv = |f: &mut [f64; 3], x: [f64; 3]| *f = [f[0] + x[0], f[1] + x[1], f[2] + x[2]];
+    #[inline(always)]
+    fn add_fill<const W: usize>(kind: FieldKind, fr: &mut Frames<W>) -> Terms {
+        let addv = |f: &mut [Lanes<W>; 3], x: [Lanes<W>; 3]| *f = [f[0] + x[0], f[1] + x[1], f[2] + x[2]];
         match kind {
             FieldKind::Gravity { g } => {
                 for (f, p) in fr.f.iter_mut().zip(&fr.points) {
-                    addv(f, [0.0, 0.0, -g * p.mass]);
+                    addv(f, [0.0, 0.0, -g * p.mass].map(Lanes::splat));
                 }
                 Terms { hess: true, dy: [0.0; 3], dv: [0.0; 3] }
             }
             FieldKind::TipLoad { force } => {
                 if let Some(f) = fr.f.last_mut() {
-                    addv(f, force);
+                    addv(f, force.map(Lanes::splat));
                 }
                 Terms { hess: true, dy: [0.0; 3], dv: [0.0; 3] }
             }
@@ -222,33 +224,43 @@ impl SuperHelixField {
     }
 }
 
-/// All the point-force fields of one strand summed as one force: one [`Frames`] pass and one
-/// Jacobian fill for all of them (the Hessian part `H` is linear in the point forces and the
-/// products `Pᵏ` do not depend on them, so the sum of the fields' Jacobians is one fill with the
-/// summed forces and coefficients). Equal to the sum of the separate [`SuperHelixField`]s to
-/// round-off (tested); the model uses it.
+/// All the point-force fields of a bundle of up to [`BUNDLE`] strands summed as one force: one
+/// [`Frames`] pass (the strands side by side in [`Lanes`]) and one Jacobian fill for all of
+/// them (the Hessian part `H` is linear in the point forces and the products `Pᵏ` do not depend
+/// on them, so the sum of the fields' Jacobians is one fill with the summed forces and
+/// coefficients). Equal to the sum of the separate [`SuperHelixField`]s to round-off, and each
+/// strand to the same strand alone bit for bit (tested); the model uses it.
 pub struct StrandFields {
     pub kinds: Vec<FieldKind>,
     pub geom: Geometry,
-    pub offset: usize,
-    frames: Arc<Mutex<Frames>>,
+    /// The first dof of each strand of the bundle (at most [`BUNDLE`]).
+    pub offsets: Vec<usize>,
+    frames: Arc<Mutex<Frames<BUNDLE>>>,
 }
 
 impl StrandFields {
+    /// The fields of the one strand whose coordinates start at dof `offset`.
     pub fn new(kinds: Vec<FieldKind>, geom: Geometry, offset: usize) -> Self {
-        Self::sharing(kinds, geom, offset, SuperHelixField::frames_for(&geom))
+        Self::bundle(kinds, geom, vec![offset], Self::frames_for(&geom))
     }
 
-    /// The fields using the shared `frames` (built for the same `geom`; the strand's
-    /// [`super::mass::SuperHelixMass`] may share them too).
-    pub fn sharing(kinds: Vec<FieldKind>, geom: Geometry, offset: usize, frames: Arc<Mutex<Frames>>) -> Self {
-        StrandFields { kinds, geom, offset, frames }
+    /// Frames for a bundle (to share with the strands' [`super::mass::SuperHelixMass`]).
+    pub fn frames_for(geom: &Geometry) -> Arc<Mutex<Frames<BUNDLE>>> {
+        Arc::new(Mutex::new(Frames::new(geom)))
+    }
+
+    /// The fields of the strands starting at `offsets` (1 to [`BUNDLE`] of them) using the shared
+    /// `frames` (built for the same `geom`).
+    pub fn bundle(kinds: Vec<FieldKind>, geom: Geometry, offsets: Vec<usize>, frames: Arc<Mutex<Frames<BUNDLE>>>) -> Self {
+        assert!((1..=BUNDLE).contains(&offsets.len()), "a bundle holds 1 to {BUNDLE} strands");
+        StrandFields { kinds, geom, offsets, frames }
     }
 
     /// The summed point forces into `fr.f` and the summed coefficients of the products.
-    fn fill(kinds: &[FieldKind], fr: &mut Frames) -> Terms {
+    #[inline(always)]
+    fn fill(kinds: &[FieldKind], fr: &mut Frames<BUNDLE>) -> Terms {
         let mut total = Terms { hess: false, dy: [0.0; 3], dv: [0.0; 3] };
-        fr.f.iter_mut().for_each(|f| *f = [0.0; 3]);
+        fr.f.iter_mut().for_each(|f| *f = [Lanes::ZERO; 3]);
         for &kind in kinds {
             let t = SuperHelixField::add_fill(kind, fr);
             total.hess |= t.hess;
@@ -262,6 +274,26 @@ impl StrandFields {
 
     fn has_dfdv(&self) -> bool {
         self.kinds.iter().any(|k| matches!(k, FieldKind::Inertia | FieldKind::Drag { .. }))
+    }
+
+    /// The strands' frames at `(y, v)`, their point forces filled: `run(frames, terms, states)`
+    /// in the wide registers ([`with_wide_registers`]).
+    fn with_frames<R>(&self, y: &[f64], v: &[f64], run: impl FnOnce(&mut Frames<BUNDLE>, Terms) -> R) -> R {
+        let n = self.geom.ndof();
+        let mut fr = self.frames.lock().unwrap_or_else(|e| e.into_inner());
+        let (mut qs, mut vs) = ([&y[..0]; BUNDLE], [&v[..0]; BUNDLE]);
+        for (l, &o) in self.offsets.iter().enumerate() {
+            (qs[l], vs[l]) = (&y[o..o + n], &v[o..o + n]);
+        }
+        let k = self.offsets.len();
+        with_wide_registers(
+            #[inline(always)]
+            || {
+                fr.ensure(&qs[..k], &vs[..k]);
+                let terms = Self::fill(&self.kinds, &mut fr);
+                run(&mut fr, terms)
+            },
+        )
     }
 }
 
@@ -284,75 +316,82 @@ impl Force for StrandFields {
     }
 
     fn jacobian_pattern(&self, dfdy: &mut Vec<(usize, usize)>, dfdv: &mut Vec<(usize, usize)>) {
-        push_dense_pattern(self.offset, self.geom.ndof(), self.has_dfdv(), dfdy, dfdv);
+        for &o in &self.offsets {
+            push_dense_pattern(o, self.geom.ndof(), self.has_dfdv(), dfdy, dfdv);
+        }
     }
 
     fn add_force(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64]) {
-        let (o, n) = (self.offset, self.geom.ndof());
-        let mut fr = self.frames.lock().unwrap_or_else(|e| e.into_inner());
-        fr.ensure(&y[o..o + n], &v[o..o + n]);
-        Self::fill(&self.kinds, &mut fr);
-        fr.add_generalized(&mut f[o..o + n]);
+        self.with_frames(y, v, #[inline(always)] |fr, _| fr.add_generalized(&self.offsets, f));
     }
 
     fn jacobians(&self, y: &[f64], v: &[f64], _t: f64, dfdy: &mut [f64], dfdv: &mut [f64]) {
-        let (o, n) = (self.offset, self.geom.ndof());
-        let mut fr = self.frames.lock().unwrap_or_else(|e| e.into_inner());
-        fr.ensure(&y[o..o + n], &v[o..o + n]);
-        let terms = Self::fill(&self.kinds, &mut fr);
-        fr.jacobians(terms, dfdy, dfdv);
+        self.with_frames(y, v, #[inline(always)] |fr, terms| fr.jacobians(terms, dfdy, dfdv));
     }
 
     fn add_force_and_jacobians(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64], dfdy: &mut [f64], dfdv: &mut [f64]) {
-        let (o, n) = (self.offset, self.geom.ndof());
-        let mut fr = self.frames.lock().unwrap_or_else(|e| e.into_inner());
-        fr.ensure(&y[o..o + n], &v[o..o + n]);
-        let terms = Self::fill(&self.kinds, &mut fr);
-        fr.add_generalized(&mut f[o..o + n]);
-        fr.jacobians(terms, dfdy, dfdv);
+        self.with_frames(y, v, #[inline(always)] |fr, terms| {
+            fr.add_generalized(&self.offsets, f);
+            fr.jacobians(terms, dfdy, dfdv);
+        });
     }
 
-    /// The fast path of the implicit step when the solver stores the strand's block densely
     /// (block LU): [`Frames::system`] adds `A`'s part and the product without the triplets.
     fn add_force_and_system(&self, y: &[f64], v: &[f64], _t: f64, f: Option<&mut [f64]>, part: &mut SystemPart<'_>) -> bool {
-        let (o, n) = (self.offset, self.geom.ndof());
+        let n = self.geom.ndof();
         let Some(block) = part.dense_block(n, self.has_dfdv()) else { return false };
-        let mut fr = self.frames.lock().unwrap_or_else(|e| e.into_inner());
-        fr.ensure(&y[o..o + n], &v[o..o + n]);
-        let terms = Self::fill(&self.kinds, &mut fr);
-        if let Some(f) = f {
-            fr.add_generalized(&mut f[o..o + n]);
-        }
-        fr.system(terms, o, block);
+        self.with_frames(y, v, #[inline(always)] |fr, terms| {
+            if let Some(f) = f {
+                fr.add_generalized(&self.offsets, f);
+            }
+            fr.system(terms, &self.offsets, block);
+        });
         true
     }
 
     /// The dense column-major blocks times `xy`, `xv` (one pass per column).
     fn add_jacobian_product(&self, dfdy: TripletsRef<'_>, dfdv: TripletsRef<'_>, s: f64, xy: &[f64], xv: &[f64], out: &mut [f64]) {
-        let (o, n) = (self.offset, self.geom.ndof());
-        let out = &mut out[o..o + n];
-        for (d, col) in dfdy.values.chunks_exact(n).enumerate() {
-            let x = s * xy[o + d];
-            for (r, &a) in out.iter_mut().zip(col) {
-                *r += a * x;
-            }
-        }
-        for (d, col) in dfdv.values.chunks_exact(n).enumerate() {
-            let x = s * xv[o + d];
-            for (r, &a) in out.iter_mut().zip(col) {
-                *r += a * x;
+        let n = self.geom.ndof();
+        for (l, &o) in self.offsets.iter().enumerate() {
+            let out = &mut out[o..o + n];
+            let blocks = [&dfdy.values[l * n * n..(l + 1) * n * n], dfdv.values.get(l * n * n..(l + 1) * n * n).unwrap_or(&[])];
+            for (values, x) in blocks.into_iter().zip([xy, xv]) {
+                for (d, col) in values.chunks_exact(n).enumerate() {
+                    let x = s * x[o + d];
+                    for (r, &a) in out.iter_mut().zip(col) {
+                        *r += a * x;
+                    }
+                }
             }
         }
     }
 
     fn potential(&self, y: &[f64]) -> Option<f64> {
         // at rest the fields without a potential (drag) exert no force
-        let fields = self.kinds.iter().map(|&k| SuperHelixField { kind: k, geom: self.geom, offset: self.offset, frames: self.frames.clone() });
-        Some(fields.filter_map(|f| f.potential(y)).sum())
+        let n = self.geom.ndof();
+        Some(self.offsets.iter().map(|&o| self.kinds.iter().filter_map(|&k| potential(k, &self.geom, &y[o..o + n])).sum::<f64>()).sum())
     }
 
     fn symmetric(&self) -> bool {
         self.kinds.iter().all(|k| matches!(k, FieldKind::Gravity { .. } | FieldKind::TipLoad { .. }))
+    }
+}
+
+/// The potential of a field on one strand at `q` (`None` for drag, which has none).
+fn potential(kind: FieldKind, geom: &Geometry, q: &[f64]) -> Option<f64> {
+    match kind {
+        FieldKind::Gravity { g } => {
+            let mut u = 0.0;
+            for_each_point(geom, q, |_, x, m| u += m * g * x[2]);
+            Some(u)
+        }
+        FieldKind::TipLoad { force } => {
+            let x = tip(geom, q);
+            Some(-(force[0] * x[0] + force[1] * x[1] + force[2] * x[2]))
+        }
+        // Quadratic in q̇: zero at rest, so F(q, 0) = −∇0 (lets statics use the energy merit).
+        FieldKind::Inertia => Some(0.0),
+        FieldKind::Drag { .. } => None,
     }
 }
 
@@ -373,35 +412,21 @@ impl Force for SuperHelixField {
     fn add_force(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64]) {
         let (o, n) = (self.offset, self.geom.ndof());
         let mut fr = self.frames.lock().unwrap_or_else(|e| e.into_inner());
-        fr.ensure(&y[o..o + n], &v[o..o + n]);
+        fr.ensure(&[&y[o..o + n]], &[&v[o..o + n]]);
         Self::fill(self.kind, &mut fr);
-        fr.add_generalized(&mut f[o..o + n]);
+        fr.add_generalized(&[o], f);
     }
 
     fn jacobians(&self, y: &[f64], v: &[f64], _t: f64, dfdy: &mut [f64], dfdv: &mut [f64]) {
         let (o, n) = (self.offset, self.geom.ndof());
         let mut fr = self.frames.lock().unwrap_or_else(|e| e.into_inner());
-        fr.ensure(&y[o..o + n], &v[o..o + n]);
+        fr.ensure(&[&y[o..o + n]], &[&v[o..o + n]]);
         let terms = Self::fill(self.kind, &mut fr);
         fr.jacobians(terms, dfdy, dfdv);
     }
 
     fn potential(&self, y: &[f64]) -> Option<f64> {
-        let q = &y[self.offset..self.offset + self.geom.ndof()];
-        match self.kind {
-            FieldKind::Gravity { g } => {
-                let mut u = 0.0;
-                for_each_point(&self.geom, q, |_, x, m| u += m * g * x[2]);
-                Some(u)
-            }
-            FieldKind::TipLoad { force } => {
-                let x = tip(&self.geom, q);
-                Some(-(force[0] * x[0] + force[1] * x[1] + force[2] * x[2]))
-            }
-            // Quadratic in q̇: zero at rest, so F(q, 0) = −∇0 (lets statics use the energy merit).
-            FieldKind::Inertia => Some(0.0),
-            FieldKind::Drag { .. } => None,
-        }
+        potential(self.kind, &self.geom, &y[self.offset..self.offset + self.geom.ndof()])
     }
 
     fn symmetric(&self) -> bool {

@@ -15,50 +15,50 @@
 //! of scalar functions of `s` times polynomials of degree ≤ 2 in `q`; the scalar functions are
 //! differentiated by the chain rule from `fₘ′ = (m·fₘ₊₂ − fₘ₊₁)/2` and the products by Leibniz's
 //! rule ([`Partials`]). The nested-dual [`super::kinematics::Local`] is the tested reference.
+//! Every number is [`Lanes`]`<W>`: the same functions of `W` strands' elements side by side.
 
 use super::kinematics::{helix_values, M3};
+use super::lanes::Lanes;
 
-type V = [f64; 3];
+type V<const W: usize> = [Lanes<W>; 3];
 
 /// A scalar function of the element's `q` with the partials the frames need: value `v`,
 /// gradient `g_b = ∂_b`, Hessian `h_ab = ∂_a∂_b`, and along the velocity `v`: `t = D_v`,
-/// `tt = D_v²`, `gt_b = ∂_b D_v`, `gtt_b = ∂_b D_v²`.
+/// `tt = D_v²`, `gt_b = ∂_b D_v`, `gtt_b = ∂_b D_v²` (each for `W` strands side by side).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Partials {
-    pub v: f64,
-    pub g: V,
-    pub h: M3<f64>,
-    pub t: f64,
-    pub tt: f64,
-    pub gt: V,
-    pub gtt: V,
+pub struct Partials<const W: usize> {
+    pub v: Lanes<W>,
+    pub g: V<W>,
+    pub h: M3<Lanes<W>>,
+    pub t: Lanes<W>,
+    pub tt: Lanes<W>,
+    pub gt: V<W>,
+    pub gtt: V<W>,
 }
 
-impl Partials {
-    /// The constant `c`.
-    pub fn cst(c: f64) -> Partials {
-        Partials { v: c, ..Partials::default() }
-    }
-
+impl<const W: usize> Partials<W> {
     /// The coordinate `q_b` (value `q`, moving at `v`).
-    pub fn coordinate(q: f64, b: usize, v: f64) -> Partials {
+    #[inline(always)]
+    pub fn coordinate(q: Lanes<W>, b: usize, v: Lanes<W>) -> Self {
         let mut p = Partials { v: q, t: v, ..Partials::default() };
-        p.g[b] = 1.0;
+        p.g[b] = Lanes::splat(1.0);
         p
     }
 
     /// `s = |q|²` from the coordinates `q` and velocity `v`.
-    pub fn norm2(q: &V, v: &V) -> Partials {
-        let dot = |a: &V, b: &V| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-        let mut h = [[0.0; 3]; 3];
+    #[inline(always)]
+    pub fn norm2(q: &V<W>, v: &V<W>) -> Self {
+        let dot = |a: &V<W>, b: &V<W>| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+        let mut h = [[Lanes::ZERO; 3]; 3];
         for (a, row) in h.iter_mut().enumerate() {
-            row[a] = 2.0;
+            row[a] = Lanes::splat(2.0);
         }
-        Partials { v: dot(q, q), g: q.map(|x| 2.0 * x), h, t: 2.0 * dot(q, v), tt: 2.0 * dot(v, v), gt: v.map(|x| 2.0 * x), gtt: [0.0; 3] }
+        Partials { v: dot(q, q), g: q.map(|x| 2.0 * x), h, t: 2.0 * dot(q, v), tt: 2.0 * dot(v, v), gt: v.map(|x| 2.0 * x), gtt: [Lanes::ZERO; 3] }
     }
 
     /// `φ(self)` from `φ, φ′, φ″, φ‴` at the value (chain rule).
-    pub fn compose(&self, phi: [f64; 4]) -> Partials {
+    #[inline(always)]
+    pub fn compose(&self, phi: [Lanes<W>; 4]) -> Self {
         let [p0, p1, p2, p3] = phi;
         let s = self;
         let mut out = Partials { v: p0, t: p1 * s.t, tt: p2 * s.t * s.t + p1 * s.tt, ..Partials::default() };
@@ -75,7 +75,8 @@ impl Partials {
     }
 
     /// `self·o` (Leibniz).
-    pub fn mul(&self, o: &Partials) -> Partials {
+    #[inline(always)]
+    pub fn mul(&self, o: &Self) -> Self {
         let (x, y) = (self, o);
         let mut out = Partials { v: x.v * y.v, t: x.t * y.v + x.v * y.t, tt: x.tt * y.v + 2.0 * x.t * y.t + x.v * y.tt, ..Partials::default() };
         for b in 0..3 {
@@ -96,7 +97,8 @@ impl Partials {
 
     /// [`Partials::mul`] of the value, gradient and rates only (`v`, `g`, `t`, `tt`; the rest
     /// zero): what the angular derivatives `ω₁`, `ω₂` of an element are needed to.
-    pub fn mul_first(&self, o: &Partials) -> Partials {
+    #[inline(always)]
+    pub fn mul_first(&self, o: &Self) -> Self {
         let (x, y) = (self, o);
         let mut out = Partials { v: x.v * y.v, t: x.t * y.v + x.v * y.t, tt: x.tt * y.v + 2.0 * x.t * y.t + x.v * y.tt, ..Partials::default() };
         for b in 0..3 {
@@ -108,8 +110,8 @@ impl Partials {
     /// `out += s·self·q_m` for the coordinate `q_m` moving at `v_m` (Leibniz with its partials
     /// `∂_b q_m = δ_bm`, `D_v q_m = v_m`, the rest zero): `∂_a∂_b(C·q_m) = C_ab·q_m + C_a·δ_bm +
     /// C_b·δ_am`, `∂_b D_v²(C·q_m) = C_ttb·q_m + C_tt·δ_bm + 2C_tb·v_m`, and so on.
-    #[inline]
-    pub fn add_times_coordinate(&self, s: f64, qm: f64, vm: f64, m: usize, out: &mut Partials) {
+    #[inline(always)]
+    pub fn add_times_coordinate(&self, s: f64, qm: Lanes<W>, vm: Lanes<W>, m: usize, out: &mut Self) {
         // v, t, tt, g (each field's terms in the same order as written out in full)
         self.add_times_coordinate_first(s, qm, vm, m, out);
         let (sq, sv) = (s * qm, s * vm);
@@ -127,8 +129,8 @@ impl Partials {
     }
 
     /// [`Partials::add_times_coordinate`] of `v`, `g`, `t`, `tt` only (see [`Partials::mul_first`]).
-    #[inline]
-    pub fn add_times_coordinate_first(&self, s: f64, qm: f64, vm: f64, m: usize, out: &mut Partials) {
+    #[inline(always)]
+    pub fn add_times_coordinate_first(&self, s: f64, qm: Lanes<W>, vm: Lanes<W>, m: usize, out: &mut Self) {
         let (sq, sv) = (s * qm, s * vm);
         out.v += sq * self.v;
         out.t += sq * self.t + sv * self.v;
@@ -143,8 +145,8 @@ impl Partials {
 /// `Q_ia = q_i·q_a − s·δ_ia` (`s = |q|²`) with its partials, for `q` moving at `v`: degree 2,
 /// so `∂_b Q = δ_bi·q_a + q_i·δ_ba − 2q_b·δ_ia`, `∂_b∂_c Q = δ_bi·δ_ca + δ_ci·δ_ba − 2δ_bc·δ_ia`,
 /// `D_v Q = v_i·q_a + q_i·v_a − 2q·v·δ_ia`, `D_v² Q = 2v_i·v_a − 2v·v·δ_ia`, `∂_b D_v² Q = 0`.
-#[inline]
-pub fn quadratic(q: &V, v: &V, i: usize, a: usize) -> Partials {
+#[inline(always)]
+pub fn quadratic<const W: usize>(q: &V<W>, v: &V<W>, i: usize, a: usize) -> Partials<W> {
     let mut p = Partials { v: q[i] * q[a], t: v[i] * q[a] + q[i] * v[a], tt: 2.0 * v[i] * v[a], ..Partials::default() };
     p.g[i] += q[a];
     p.g[a] += q[i];
@@ -153,7 +155,7 @@ pub fn quadratic(q: &V, v: &V, i: usize, a: usize) -> Partials {
     p.h[i][a] += 1.0;
     p.h[a][i] += 1.0;
     if i == a {
-        let dot = |x: &V, y: &V| x[0] * y[0] + x[1] * y[1] + x[2] * y[2];
+        let dot = |x: &V<W>, y: &V<W>| x[0] * y[0] + x[1] * y[1] + x[2] * y[2];
         p.v -= dot(q, q);
         p.t -= 2.0 * dot(q, v);
         p.tt -= 2.0 * dot(v, v);
@@ -180,17 +182,34 @@ pub fn helix_derivatives(x: f64) -> [[f64; 4]; 3] {
     [[d[0][0], d[1][0], d[2][0], d[3][0]], [d[0][1], d[1][1], d[2][1], d[3][1]], [d[0][2], d[1][2], d[2][2], d[3][2]]]
 }
 
-/// One element `q` moving at `v`: the coordinates, `s = |q|²`, and what `V` needs of them.
-pub struct Element {
-    pub q: [Partials; 3],
-    pub s: Partials,
-    /// `quad[a][i]` = [`quadratic`]`(q, v, i, a)`: independent of `u`, so built once per element
-    /// for all its quadrature points.
-    quad: [[Partials; 3]; 3],
+/// [`helix_derivatives`] lane by lane.
+#[inline(always)]
+fn helix_derivatives_lanes<const W: usize>(x: Lanes<W>) -> [[Lanes<W>; 4]; 3] {
+    let mut out = [[Lanes::ZERO; 4]; 3];
+    for (l, &xl) in x.0.iter().enumerate() {
+        let d = helix_derivatives(xl);
+        for m in 0..3 {
+            for k in 0..4 {
+                out[m][k].0[l] = d[m][k];
+            }
+        }
+    }
+    out
 }
 
-impl Element {
-    pub fn new(q: &V, v: &V) -> Element {
+/// One element `q` moving at `v` (of `W` strands): the coordinates, `s = |q|²`, and what `V`
+/// needs of them.
+pub struct Element<const W: usize> {
+    pub q: [Partials<W>; 3],
+    pub s: Partials<W>,
+    /// `quad[a][i]` = [`quadratic`]`(q, v, i, a)`: independent of `u`, so built once per element
+    /// for all its quadrature points.
+    quad: [[Partials<W>; 3]; 3],
+}
+
+impl<const W: usize> Element<W> {
+    #[inline(always)]
+    pub fn new(q: &V<W>, v: &V<W>) -> Self {
         let quad = [
             [quadratic(q, v, 0, 0), quadratic(q, v, 1, 0), quadratic(q, v, 2, 0)],
             [quadratic(q, v, 0, 1), quadratic(q, v, 1, 1), quadratic(q, v, 2, 1)],
@@ -200,8 +219,9 @@ impl Element {
     }
 
     /// `u²·f₂(u²s)` and `u³·f₃(u²s)` as functions of `q`.
-    fn coefficients(&self, u: f64) -> (Partials, Partials) {
-        let f = helix_derivatives(u * u * self.s.v);
+    #[inline(always)]
+    fn coefficients(&self, u: f64) -> (Partials<W>, Partials<W>) {
+        let f = helix_derivatives_lanes(u * u * self.s.v);
         let u2 = u * u;
         let scaled = |m: usize, k: i32| {
             let p = u.powi(k);
@@ -216,15 +236,18 @@ impl Element {
     /// ([`Partials::add_times_coordinate`]), so one general product per component. The
     /// directions `a ≥ full` get their value, gradient and rates only ([`Partials::mul_first`]:
     /// the frames need no more of `ω₁`, `ω₂`).
-    pub fn v_fn(&self, u: f64, out: &mut [[Partials; 3]], full: usize) {
+    #[inline(always)]
+    pub fn v_fn<const A: usize>(&self, u: f64, full: usize) -> [[Partials<W>; 3]; A] {
         let (c2, c3) = self.coefficients(u);
         let (q, v) = (self.q.map(|c| c.v), self.q.map(|c| c.t));
+        // (every entry is written below: no zeroing of the output first)
+        let mut out = [[std::mem::MaybeUninit::<Partials<W>>::uninit(); 3]; A];
         for (a, va) in out.iter_mut().enumerate() {
             // (q × e_a)_i = q_j·δ_ka − q_k·δ_ja (i, j, k cyclic)
-            for (i, o) in va.iter_mut().enumerate() {
+            for (i, slot) in va.iter_mut().enumerate() {
+                let o = slot.write(if a < full { c3.mul(&self.quad[a][i]) } else { c3.mul_first(&self.quad[a][i]) });
                 let (j, k) = ((i + 1) % 3, (i + 2) % 3);
                 if a < full {
-                    *o = c3.mul(&self.quad[a][i]);
                     if k == a {
                         c2.add_times_coordinate(1.0, q[j], v[j], j, o);
                     }
@@ -232,7 +255,6 @@ impl Element {
                         c2.add_times_coordinate(-1.0, q[k], v[k], k, o);
                     }
                 } else {
-                    *o = c3.mul_first(&self.quad[a][i]);
                     if k == a {
                         c2.add_times_coordinate_first(1.0, q[j], v[j], j, o);
                     }
@@ -245,27 +267,33 @@ impl Element {
                 }
             }
         }
+        // SAFETY: every entry was written in the loops above.
+        out.map(|va| va.map(|p| unsafe { p.assume_init() }))
     }
 
     /// `E = exp(ℓ·K)` with its first two rates along `v`, `[E, D_vE, D_v²E]`, from the
     /// angular derivatives `omega` (`V(ℓ, e_a)` of this element): `∂_aE = [ω_a]×·E` gives
     /// `D_vE = [W]×·E` and `D_v²E = [Ẇ]×·E + [W]×·D_vE` with `W = Σ_a v_a·ω_a`, `Ẇ = Σ_a v_a·D_vω_a`.
-    pub fn rotation(&self, ell: f64, omega: &[[Partials; 3]; 3]) -> [M3<f64>; 3] {
+    #[inline(always)]
+    pub fn rotation(&self, ell: f64, omega: &[[Partials<W>; 3]; 3]) -> [M3<Lanes<W>>; 3] {
         let s = self.s.v;
-        let mut f = [0.0; 2];
-        helix_values(ell * ell * s, &mut f);
-        let (a, b) = (ell * f[0], ell * ell * f[1]);
+        let (mut a, mut b) = (Lanes::ZERO, Lanes::ZERO);
+        for (l, &sl) in s.0.iter().enumerate() {
+            let mut f = [0.0; 2];
+            helix_values(ell * ell * sl, &mut f);
+            (a.0[l], b.0[l]) = (ell * f[0], ell * ell * f[1]);
+        }
         let q = self.q.map(|c| c.v);
         let v = self.q.map(|c| c.t);
         let k = skew(&q);
-        let mut e = [[0.0; 3]; 3];
+        let mut e = [[Lanes::ZERO; 3]; 3];
         for r in 0..3 {
             for c in 0..3 {
-                let k2 = q[r] * q[c] - if r == c { s } else { 0.0 };
+                let k2 = q[r] * q[c] - if r == c { s } else { Lanes::ZERO };
                 e[r][c] = a * k[r][c] + b * k2 + if r == c { 1.0 } else { 0.0 };
             }
         }
-        let (mut w, mut wd) = ([0.0; 3], [0.0; 3]);
+        let (mut w, mut wd) = ([Lanes::ZERO; 3], [Lanes::ZERO; 3]);
         for (ax, om) in omega.iter().enumerate() {
             for i in 0..3 {
                 w[i] += v[ax] * om[i].v;
@@ -285,12 +313,15 @@ impl Element {
 }
 
 /// `[x]×`.
-fn skew(x: &V) -> M3<f64> {
-    [[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]]
+#[inline(always)]
+fn skew<const W: usize>(x: &V<W>) -> M3<Lanes<W>> {
+    let z = Lanes::ZERO;
+    [[z, -x[2], x[1]], [x[2], z, -x[0]], [-x[1], x[0], z]]
 }
 
-fn mat_mul(a: &M3<f64>, b: &M3<f64>) -> M3<f64> {
-    let mut out = [[0.0; 3]; 3];
+#[inline(always)]
+fn mat_mul<const W: usize>(a: &M3<Lanes<W>>, b: &M3<Lanes<W>>) -> M3<Lanes<W>> {
+    let mut out = [[Lanes::ZERO; 3]; 3];
     for i in 0..3 {
         for c in 0..3 {
             out[i][c] = a[i][0] * b[0][c] + a[i][1] * b[1][c] + a[i][2] * b[2][c];

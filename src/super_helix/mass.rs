@@ -19,6 +19,7 @@ use super::kinematics::{helix_values, Geometry, M3, QUAD};
 #[cfg(test)]
 use super::kinematics::{mass_matrix, MassBuf};
 use super::analytic::Frames;
+use super::lanes::{with_wide_registers, BUNDLE};
 use crate::mass::Mass;
 use std::sync::{Arc, Mutex};
 
@@ -252,14 +253,14 @@ struct Cache {
 }
 
 /// Identical strands, strand `s` on the dofs `s·3N .. (s+1)·3N`. Built [`SuperHelixMass::sharing`]
-/// the strands' [`Frames`] with their fields, `M` at a state `(q, q̇)` whose forces come next
+/// the strands' [`Frames`] with their fields (strand `s` in lane `s % BUNDLE` of bundle `s / BUNDLE`), `M` at a state `(q, q̇)` whose forces come next
 /// ([`Mass::fill_at`]) is read off that state's frames pass ([`Frames::mass_matrix`]), so the
 /// pass runs once for mass, forces and Jacobians; otherwise it is [`mass_matrix_by_twists`].
 pub struct SuperHelixMass {
     pub geom: Geometry,
     pub strands: usize,
     cache: Mutex<Vec<Cache>>,
-    frames: Vec<Arc<Mutex<Frames>>>,
+    frames: Vec<Arc<Mutex<Frames<BUNDLE>>>>,
 }
 
 impl SuperHelixMass {
@@ -267,8 +268,9 @@ impl SuperHelixMass {
         Self::sharing(geom, strands, Vec::new())
     }
 
-    /// The mass of `strands` strands sharing `frames` (one per strand, or none) with their fields.
-    pub fn sharing(geom: Geometry, strands: usize, frames: Vec<Arc<Mutex<Frames>>>) -> Self {
+    /// The mass of `strands` strands sharing `frames` (one per bundle of [`BUNDLE`] strands, or
+    /// none) with their fields.
+    pub fn sharing(geom: Geometry, strands: usize, frames: Vec<Arc<Mutex<Frames<BUNDLE>>>>) -> Self {
         let n = geom.ndof();
         let cache = (0..strands).map(|_| Cache { buf: TwistBuf::new(&geom), q: vec![0.0; n], m: vec![0.0; n * n], valid: false }).collect();
         SuperHelixMass { geom, strands, cache: Mutex::new(cache), frames }
@@ -279,14 +281,26 @@ impl SuperHelixMass {
     fn with_blocks_at(&self, y: &[f64], v: Option<&[f64]>, mut visit: impl FnMut(usize, &[f64])) {
         let n = self.geom.ndof();
         let mut guard = self.cache.lock().unwrap_or_else(|e| e.into_inner());
+        let strands = self.strands;
         for (s, c) in guard.iter_mut().enumerate() {
             let q = &y[s * n..(s + 1) * n];
             if !c.valid || c.q.iter().zip(q).any(|(a, b)| a.to_bits() != b.to_bits()) {
-                match (v, self.frames.get(s)) {
+                let (bundle, lane) = (s / BUNDLE, s % BUNDLE);
+                match (v, self.frames.get(bundle)) {
                     (Some(v), Some(fr)) => {
                         let mut fr = fr.lock().unwrap_or_else(|e| e.into_inner());
-                        fr.ensure(q, &v[s * n..(s + 1) * n]);
-                        fr.mass_matrix(&mut c.m);
+                        let first = bundle * BUNDLE;
+                        let (mut qs, mut vs) = ([&y[..0]; BUNDLE], [&v[..0]; BUNDLE]);
+                        let k = (strands - first).min(BUNDLE);
+                        for l in 0..k {
+                            let o = (first + l) * n;
+                            (qs[l], vs[l]) = (&y[o..o + n], &v[o..o + n]);
+                        }
+                        with_wide_registers(
+                            #[inline(always)]
+                            || fr.ensure(&qs[..k], &vs[..k]),
+                        );
+                        fr.mass_matrix(lane, &mut c.m);
                     }
                     _ => mass_matrix_by_twists(&self.geom, q, &mut c.buf, &mut c.m),
                 }
@@ -402,15 +416,15 @@ mod tests {
         let mut worst = 0.0f64;
         for scale in [0.0, 1e-6, 1.0, 30.0, 80.0, 300.0] {
             let (y, v) = (random(scale, 2 * n), random(40.0, 2 * n));
-            let frames: Vec<_> = (0..2).map(|_| Arc::new(Mutex::new(Frames::new(&geom)))).collect();
-            let model = SuperHelixMass::sharing(geom, 2, frames.clone());
+            let frames = vec![Arc::new(Mutex::new(Frames::new(&geom)))];
+            let model = SuperHelixMass::sharing(geom, 2, frames);
             let mut values = vec![0.0; 2 * n * n];
             model.fill_at(&y, &v, &mut values);
             for s in 0..2 {
                 let (mut a, mut b) = (vec![0.0; n * n], vec![0.0; n * n]);
-                let mut fr = Frames::new(&geom);
-                fr.update(&y[s * n..(s + 1) * n], &v[s * n..(s + 1) * n]);
-                fr.mass_matrix(&mut a);
+                let mut fr = Frames::<1>::new(&geom);
+                fr.update(&[&y[s * n..(s + 1) * n]], &[&v[s * n..(s + 1) * n]]);
+                fr.mass_matrix(0, &mut a);
                 mass_matrix_by_twists(&geom, &y[s * n..(s + 1) * n], &mut TwistBuf::new(&geom), &mut b);
                 assert!(a.iter().zip(&values[s * n * n..(s + 1) * n * n]).all(|(x, y)| x.to_bits() == y.to_bits()), "scale {scale}: not the frames' mass");
                 let top = b.iter().fold(0.0f64, |m, x| m.max(x.abs()));

@@ -20,5 +20,6 @@ pub mod analytic;
 pub mod dual;
 pub mod field;
 pub mod kinematics;
+pub mod lanes;
 pub mod local;
 pub mod mass;
