@@ -318,6 +318,8 @@ pub struct Frames<const W: usize = 1> {
     ups: Vec<[Lanes<W>; 6]>,
     /// One column of [`Frames::system`]'s combined values, before it is added lane by lane.
     column_buf: Vec<Lanes<W>>,
+    /// The element functions at one `u` ([`local::Element::v_fn`]'s output).
+    scratch: Box<[[Partials<W>; 3]; 3]>,
 }
 
 impl<const W: usize> Frames<W> {
@@ -341,6 +343,7 @@ impl<const W: usize> Frames<W> {
             mass_ready: false,
             ups: vec![[Lanes::ZERO; 6]; n],
             column_buf: vec![Lanes::ZERO; 3 * n],
+            scratch: Box::default(),
         }
     }
 
@@ -409,7 +412,7 @@ impl<const W: usize> Frames<W> {
         for j in 0..geom.elements {
             let qj = [gather(q, 3 * j), gather(q, 3 * j + 1), gather(q, 3 * j + 2)];
             let vj = [gather(v, 3 * j), gather(v, 3 * j + 1), gather(v, 3 * j + 2)];
-            let el = local::Element::new(&qj, &vj);
+            let mut el = local::Element::new(&qj, &vj);
             let rv = rm[0];
             let second = |p: &[Partials<W>; 3]| -> [[V<W>; 3]; 3] {
                 let mut out = [[[zero; 3]; 3]; 3];
@@ -422,17 +425,19 @@ impl<const W: usize> Frames<W> {
             };
             for k in 0..QUAD {
                 let (u, mass) = geom.quadrature(k);
-                let [p] = el.v_fn::<1>(u, 1);
+                el.v_fn(u, &mut self.scratch[..1], 1);
+                let p = &self.scratch[0];
                 let pt = &mut self.points[j * QUAD + k];
                 (pt.element, pt.mass) = (j, mass);
-                pt.x = add_jet(&r, &apply(&rm, &parts(&p)));
+                pt.x = add_jet(&r, &apply(&rm, &parts(p)));
                 for b in 0..3 {
-                    pt.g[b] = apply(&rm, &grad(&p, b));
+                    pt.g[b] = apply(&rm, &grad(p, b));
                 }
-                pt.ddp = local_second(&p);
+                pt.ddp = local_second(p);
             }
             // ω_a = V(ℓ, e_a), and P(ℓ) = ω₀
-            let omega = el.v_fn::<3>(geom.ell, 1);
+            el.v_fn(geom.ell, &mut self.scratch[..], 1);
+            let omega = &self.scratch;
             let p_end = &omega[0];
             let o = add_jet(&r, &apply(&rm, &parts(p_end)));
             let dp_end = [apply(&rm, &grad(p_end, 0)), apply(&rm, &grad(p_end, 1)), apply(&rm, &grad(p_end, 2))];
@@ -453,7 +458,7 @@ impl<const W: usize> Frames<W> {
                 }
             }
             self.elements[j] = Element { r_end: o[0], rot: rv, dw, ddp_end };
-            let e = el.rotation(geom.ell, &omega);
+            let e = el.rotation(geom.ell, omega);
             let mm = |a: &M<W>, b: &M<W>| -> M<W> {
                 let mut out = [[zero; 3]; 3];
                 for i in 0..3 {

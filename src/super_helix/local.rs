@@ -56,12 +56,13 @@ impl<const W: usize> Partials<W> {
         Partials { v: dot(q, q), g: q.map(|x| 2.0 * x), h, t: 2.0 * dot(q, v), tt: 2.0 * dot(v, v), gt: v.map(|x| 2.0 * x), gtt: [Lanes::ZERO; 3] }
     }
 
-    /// `φ(self)` from `φ, φ′, φ″, φ‴` at the value (chain rule).
+    /// `out = φ(self)` from `φ, φ′, φ″, φ‴` at the value (chain rule; results are written into
+    /// `out`, not returned: a `Partials` of four lanes is 672 bytes).
     #[inline(always)]
-    pub fn compose(&self, phi: [Lanes<W>; 4]) -> Self {
+    pub fn compose(&self, phi: [Lanes<W>; 4], out: &mut Self) {
         let [p0, p1, p2, p3] = phi;
         let s = self;
-        let mut out = Partials { v: p0, t: p1 * s.t, tt: p2 * s.t * s.t + p1 * s.tt, ..Partials::default() };
+        (out.v, out.t, out.tt) = (p0, p1 * s.t, p2 * s.t * s.t + p1 * s.tt);
         for a in 0..3 {
             out.g[a] = p1 * s.g[a];
             out.gt[a] = p2 * s.g[a] * s.t + p1 * s.gt[a];
@@ -71,14 +72,13 @@ impl<const W: usize> Partials<W> {
                 out.h[b][a] = out.h[a][b];
             }
         }
-        out
     }
 
-    /// `self·o` (Leibniz).
+    /// `out = self·o` (Leibniz).
     #[inline(always)]
-    pub fn mul(&self, o: &Self) -> Self {
+    pub fn mul(&self, o: &Self, out: &mut Self) {
         let (x, y) = (self, o);
-        let mut out = Partials { v: x.v * y.v, t: x.t * y.v + x.v * y.t, tt: x.tt * y.v + 2.0 * x.t * y.t + x.v * y.tt, ..Partials::default() };
+        (out.v, out.t, out.tt) = (x.v * y.v, x.t * y.v + x.v * y.t, x.tt * y.v + 2.0 * x.t * y.t + x.v * y.tt);
         for b in 0..3 {
             out.g[b] = x.g[b] * y.v + x.v * y.g[b];
             out.gt[b] = x.gt[b] * y.v + x.t * y.g[b] + x.g[b] * y.t + x.v * y.gt[b];
@@ -92,19 +92,18 @@ impl<const W: usize> Partials<W> {
                 out.h[b][a] = h;
             }
         }
-        out
     }
 
     /// [`Partials::mul`] of the value, gradient and rates only (`v`, `g`, `t`, `tt`; the rest
     /// zero): what the angular derivatives `ω₁`, `ω₂` of an element are needed to.
     #[inline(always)]
-    pub fn mul_first(&self, o: &Self) -> Self {
+    pub fn mul_first(&self, o: &Self, out: &mut Self) {
         let (x, y) = (self, o);
-        let mut out = Partials { v: x.v * y.v, t: x.t * y.v + x.v * y.t, tt: x.tt * y.v + 2.0 * x.t * y.t + x.v * y.tt, ..Partials::default() };
+        (out.v, out.t, out.tt) = (x.v * y.v, x.t * y.v + x.v * y.t, x.tt * y.v + 2.0 * x.t * y.t + x.v * y.tt);
         for b in 0..3 {
             out.g[b] = x.g[b] * y.v + x.v * y.g[b];
         }
-        out
+        (out.gt, out.gtt, out.h) = ([Lanes::ZERO; 3], [Lanes::ZERO; 3], [[Lanes::ZERO; 3]; 3]);
     }
 
     /// `out += s·self·q_m` for the coordinate `q_m` moving at `v_m` (Leibniz with its partials
@@ -205,6 +204,9 @@ pub struct Element<const W: usize> {
     /// `quad[a][i]` = [`quadratic`]`(q, v, i, a)`: independent of `u`, so built once per element
     /// for all its quadrature points.
     quad: [[Partials<W>; 3]; 3],
+    /// `u²·f₂(u²s)` and `u³·f₃(u²s)` at the last `u` ([`Element::v_fn`]'s scratch).
+    c2: Partials<W>,
+    c3: Partials<W>,
 }
 
 impl<const W: usize> Element<W> {
@@ -215,19 +217,21 @@ impl<const W: usize> Element<W> {
             [quadratic(q, v, 0, 1), quadratic(q, v, 1, 1), quadratic(q, v, 2, 1)],
             [quadratic(q, v, 0, 2), quadratic(q, v, 1, 2), quadratic(q, v, 2, 2)],
         ];
-        Element { q: [Partials::coordinate(q[0], 0, v[0]), Partials::coordinate(q[1], 1, v[1]), Partials::coordinate(q[2], 2, v[2])], s: Partials::norm2(q, v), quad }
+        let coordinates = [Partials::coordinate(q[0], 0, v[0]), Partials::coordinate(q[1], 1, v[1]), Partials::coordinate(q[2], 2, v[2])];
+        Element { q: coordinates, s: Partials::norm2(q, v), quad, c2: Partials::default(), c3: Partials::default() }
     }
 
-    /// `u²·f₂(u²s)` and `u³·f₃(u²s)` as functions of `q`.
+    /// `u²·f₂(u²s)` and `u³·f₃(u²s)` as functions of `q`, into `c2`, `c3`.
     #[inline(always)]
-    fn coefficients(&self, u: f64) -> (Partials<W>, Partials<W>) {
+    fn coefficients(&mut self, u: f64) {
         let f = helix_derivatives_lanes(u * u * self.s.v);
         let u2 = u * u;
         let scaled = |m: usize, k: i32| {
             let p = u.powi(k);
             [f[m][0] * p, f[m][1] * p * u2, f[m][2] * p * u2 * u2, f[m][3] * p * u2 * u2 * u2]
         };
-        (self.s.compose(scaled(1, 2)), self.s.compose(scaled(2, 3)))
+        self.s.compose(scaled(1, 2), &mut self.c2);
+        self.s.compose(scaled(2, 3), &mut self.c3);
     }
 
     /// `V(u, e_a)` for `a = 0 .. A` (same `u`, one evaluation of the helix functions), into `out`:
@@ -237,15 +241,18 @@ impl<const W: usize> Element<W> {
     /// directions `a ≥ full` get their value, gradient and rates only ([`Partials::mul_first`]:
     /// the frames need no more of `ω₁`, `ω₂`).
     #[inline(always)]
-    pub fn v_fn<const A: usize>(&self, u: f64, full: usize) -> [[Partials<W>; 3]; A] {
-        let (c2, c3) = self.coefficients(u);
+    pub fn v_fn(&mut self, u: f64, out: &mut [[Partials<W>; 3]], full: usize) {
+        self.coefficients(u);
+        let (c2, c3) = (&self.c2, &self.c3);
         let (q, v) = (self.q.map(|c| c.v), self.q.map(|c| c.t));
-        // (every entry is written below: no zeroing of the output first)
-        let mut out = [[std::mem::MaybeUninit::<Partials<W>>::uninit(); 3]; A];
         for (a, va) in out.iter_mut().enumerate() {
             // (q × e_a)_i = q_j·δ_ka − q_k·δ_ja (i, j, k cyclic)
-            for (i, slot) in va.iter_mut().enumerate() {
-                let o = slot.write(if a < full { c3.mul(&self.quad[a][i]) } else { c3.mul_first(&self.quad[a][i]) });
+            for (i, o) in va.iter_mut().enumerate() {
+                if a < full {
+                    c3.mul(&self.quad[a][i], o);
+                } else {
+                    c3.mul_first(&self.quad[a][i], o);
+                }
                 let (j, k) = ((i + 1) % 3, (i + 2) % 3);
                 if a < full {
                     if k == a {
@@ -267,8 +274,6 @@ impl<const W: usize> Element<W> {
                 }
             }
         }
-        // SAFETY: every entry was written in the loops above.
-        out.map(|va| va.map(|p| unsafe { p.assume_init() }))
     }
 
     /// `E = exp(ℓ·K)` with its first two rates along `v`, `[E, D_vE, D_v²E]`, from the
