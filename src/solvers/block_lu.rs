@@ -60,6 +60,7 @@ impl BlockLu {
 
     fn factor_in_place(&mut self) -> Result<()> {
         self.factored = false;
+        let wide = wide_registers();
         for k in 0..self.starts.len() - 1 {
             let (s, b) = (self.starts[k], self.starts[k + 1] - self.starts[k]);
             let m = &mut self.values[self.offsets[k]..self.offsets[k] + b * b];
@@ -87,7 +88,7 @@ impl BlockLu {
                 let mut cols = right.chunks_exact_mut(b);
                 while let Some(c0) = cols.next() {
                     match (cols.next(), cols.next(), cols.next()) {
-                        (Some(c1), Some(c2), Some(c3)) => update4x2(l0, l1, l10, j, c0, c1, c2, c3),
+                        (Some(c1), Some(c2), Some(c3)) => update4x2(wide, l0, l1, l10, j, c0, c1, c2, c3),
                         (c1, c2, _) => {
                             for col in [Some(c0), c1, c2].into_iter().flatten() {
                                 update1x2(l0, l1, l10, j, col);
@@ -162,9 +163,46 @@ fn update1x2(l0: &[f64], l1: &[f64], l10: f64, j: usize, col: &mut [f64]) {
 /// [`update1x2`] of four columns in one pass over the rows (each pair of multipliers loaded once
 /// for four columns). Not inlined: as separate `&mut` arguments the columns are known not to
 /// overlap, so the compiler vectorises the pass over the rows.
+///
+/// With `wide` the pass runs in the 256-bit registers (AVX; the same operations on each entry,
+/// so the same bits, see [`crate::super_helix::lanes`]).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn update4x2(wide: bool, l0: &[f64], l1: &[f64], l10: f64, j: usize, c0: &mut [f64], c1: &mut [f64], c2: &mut [f64], c3: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if wide {
+        // SAFETY: `wide` is only true when the processor has AVX (`wide_registers`).
+        return unsafe { update4x2_avx(l0, l1, l10, j, c0, c1, c2, c3) };
+    }
+    let _ = wide;
+    update4x2_base(l0, l1, l10, j, c0, c1, c2, c3)
+}
+
+/// Whether [`update4x2`] may use AVX.
+fn wide_registers() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::arch::is_x86_feature_detected!("avx");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
+#[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
+#[target_feature(enable = "avx")]
+#[inline(never)]
+unsafe fn update4x2_avx(l0: &[f64], l1: &[f64], l10: f64, j: usize, c0: &mut [f64], c1: &mut [f64], c2: &mut [f64], c3: &mut [f64]) {
+    update4x2_body(l0, l1, l10, j, c0, c1, c2, c3)
+}
+
 #[allow(clippy::too_many_arguments)]
 #[inline(never)]
-fn update4x2(l0: &[f64], l1: &[f64], l10: f64, j: usize, c0: &mut [f64], c1: &mut [f64], c2: &mut [f64], c3: &mut [f64]) {
+fn update4x2_base(l0: &[f64], l1: &[f64], l10: f64, j: usize, c0: &mut [f64], c1: &mut [f64], c2: &mut [f64], c3: &mut [f64]) {
+    update4x2_body(l0, l1, l10, j, c0, c1, c2, c3)
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn update4x2_body(l0: &[f64], l1: &[f64], l10: f64, j: usize, c0: &mut [f64], c1: &mut [f64], c2: &mut [f64], c3: &mut [f64]) {
     if [c0[j], c1[j], c2[j], c3[j]].iter().any(|&x| x == 0.0) {
         // keep the skips of zero multipliers exactly as step by step
         for col in [c0, c1, c2, c3] {

@@ -210,6 +210,44 @@ fn rigid_jet<const W: usize>(u: &Jet<W>, x: &Jet<W>, c: &Jet<W>) -> Jet<W> {
     out
 }
 
+/// `a·b` of 3×3 matrices.
+#[inline(always)]
+fn mat3<const W: usize>(a: &M<W>, b: &M<W>) -> M<W> {
+    let mut out = [[Lanes::ZERO; 3]; 3];
+    for i in 0..3 {
+        for c in 0..3 {
+            out[i][c] = a[i][0] * b[0][c] + a[i][1] * b[1][c] + a[i][2] * b[2][c];
+        }
+    }
+    out
+}
+
+/// `Σ s·m` of 3×3 matrices, in the order given.
+#[inline(always)]
+fn combination<const W: usize>(terms: &[(&M<W>, f64)]) -> M<W> {
+    let mut out = [[Lanes::ZERO; 3]; 3];
+    for (m, s) in terms {
+        for i in 0..3 {
+            for c in 0..3 {
+                out[i][c] += *s * m[i][c];
+            }
+        }
+    }
+    out
+}
+
+/// `R·∂_a∂_bP` of the three components `p`.
+#[inline(always)]
+fn rotated_second<const W: usize>(r: &M<W>, p: &[Partials<W>; 3]) -> [[V<W>; 3]; 3] {
+    let mut out = [[[Lanes::ZERO; 3]; 3]; 3];
+    for a in 0..3 {
+        for b in 0..3 {
+            out[a][b] = rot(r, &[p[0].h[a][b], p[1].h[a][b], p[2].h[a][b]]);
+        }
+    }
+    out
+}
+
 /// Lane `l` of a vector.
 #[inline(always)]
 fn lane<const W: usize>(x: &V<W>, l: usize) -> [f64; 3] {
@@ -414,15 +452,6 @@ impl<const W: usize> Frames<W> {
             let vj = [gather(v, 3 * j), gather(v, 3 * j + 1), gather(v, 3 * j + 2)];
             let mut el = local::Element::new(&qj, &vj);
             let rv = rm[0];
-            let second = |p: &[Partials<W>; 3]| -> [[V<W>; 3]; 3] {
-                let mut out = [[[zero; 3]; 3]; 3];
-                for a in 0..3 {
-                    for b in 0..3 {
-                        out[a][b] = rot(&rv, &[p[0].h[a][b], p[1].h[a][b], p[2].h[a][b]]);
-                    }
-                }
-                out
-            };
             for k in 0..QUAD {
                 let (u, mass) = geom.quadrature(k);
                 el.v_fn(u, &mut self.scratch[..1], 1);
@@ -441,7 +470,7 @@ impl<const W: usize> Frames<W> {
             let p_end = &omega[0];
             let o = add_jet(&r, &apply(&rm, &parts(p_end)));
             let dp_end = [apply(&rm, &grad(p_end, 0)), apply(&rm, &grad(p_end, 1)), apply(&rm, &grad(p_end, 2))];
-            let ddp_end = second(p_end);
+            let ddp_end = rotated_second(&rv, p_end);
             if j + 1 == geom.elements {
                 self.points[geom.elements * QUAD] = Point { element: j, mass: 0.0, x: o, g: dp_end, ddp: local_second(p_end) };
             }
@@ -459,28 +488,9 @@ impl<const W: usize> Frames<W> {
             }
             self.elements[j] = Element { r_end: o[0], rot: rv, dw, ddp_end };
             let e = el.rotation(geom.ell, omega);
-            let mm = |a: &M<W>, b: &M<W>| -> M<W> {
-                let mut out = [[zero; 3]; 3];
-                for i in 0..3 {
-                    for c in 0..3 {
-                        out[i][c] = a[i][0] * b[0][c] + a[i][1] * b[1][c] + a[i][2] * b[2][c];
-                    }
-                }
-                out
-            };
+            let mm = mat3::<W>;
             let (r0e0, r1e0, r0e1, r2e0, r1e1, r0e2) = (mm(&rm[0], &e[0]), mm(&rm[1], &e[0]), mm(&rm[0], &e[1]), mm(&rm[2], &e[0]), mm(&rm[1], &e[1]), mm(&rm[0], &e[2]));
-            let comb = |terms: &[(&M<W>, f64)]| -> M<W> {
-                let mut out = [[zero; 3]; 3];
-                for (m, s) in terms {
-                    for i in 0..3 {
-                        for c in 0..3 {
-                            out[i][c] += *s * m[i][c];
-                        }
-                    }
-                }
-                out
-            };
-            rm = [r0e0, comb(&[(&r1e0, 1.0), (&r0e1, 1.0)]), comb(&[(&r2e0, 1.0), (&r1e1, 2.0), (&r0e2, 1.0)])];
+            rm = [r0e0, combination(&[(&r1e0, 1.0), (&r0e1, 1.0)]), combination(&[(&r2e0, 1.0), (&r1e1, 2.0), (&r0e2, 1.0)])];
             r = o;
         }
     }
@@ -499,12 +509,12 @@ impl<const W: usize> Frames<W> {
     /// `a` upstream is `up·rows_up[a]`, of a row downstream `down·rows_down[a]` (see
     /// [`Frames::jacobians`]).
     #[inline(always)]
-    fn column(&self, co: &[f64; 3], hess: f64, d: usize) -> Column<W> {
+    fn column(&self, co: &[f64; 3], hess: f64, d: usize, out: &mut Column<W>) {
         let col = &self.dofs[d];
         let comb = |x: &Jet<W>| -> V<W> { [co[0] * x[0][0] + co[1] * x[1][0] + co[2] * x[2][0], co[0] * x[0][1] + co[1] * x[1][1] + co[2] * x[2][1], co[0] * x[0][2] + co[1] * x[1][2] + co[2] * x[2][2]] };
         // Rows a upstream of d's element: Σₖ coₖ·Pᵏ_ad = w_a·(Σₖ coₖ·U⁽ᵏ⁾_d) + c_a·(Σₖ coₖ·W⁽ᵏ⁾_d),
         // with the Hessian's c_a·… w_a·T_d.
-        let up = six(&add(&scale(&col.t, Lanes::splat(hess)), &comb(&col.u_all)), &comb(&col.w_all));
+        out.up = six(&add(&scale(&col.t, Lanes::splat(hess)), &comb(&col.u_all)), &comb(&col.w_all));
         // Rows a downstream: Pᵏ_ad = Σ_{a'+b'=k} coef·w_d⁽ᵃ'⁾·L⁽ᵇ'⁾_a + c_d⁽ᵏ⁾·G_a, so
         // Σₖ coₖ·Pᵏ = A₀·L⁽⁰⁾ + A₁·L⁽¹⁾ + A₂·L⁽²⁾ + C·G with per-column A_b, C; with the
         // Hessian's `w_d·T_a`, one dot product with the row `(L⁽⁰⁾, L⁽¹⁾, L⁽²⁾, G, T)` of `a`.
@@ -517,8 +527,7 @@ impl<const W: usize> Frames<W> {
         axpy(&mut a1, co[1], &w[0]);
         axpy(&mut a1, 2.0 * co[2], &w[1]);
         let (a2, cc, t) = (scale(&w[0], Lanes::splat(co[2])), comb(c), scale(&w[0], Lanes::splat(hess)));
-        let down = [a0[0], a0[1], a0[2], a1[0], a1[1], a1[2], a2[0], a2[1], a2[2], cc[0], cc[1], cc[2], t[0], t[1], t[2], Lanes::ZERO];
-        Column { up, down }
+        out.down = [a0[0], a0[1], a0[2], a1[0], a1[1], a1[2], a2[0], a2[1], a2[2], cc[0], cc[1], cc[2], t[0], t[1], t[2], Lanes::ZERO];
     }
 
     /// `Rⱼᵀfₚ` of every point (after the fields wrote `f`), for the Hessian sums.
@@ -533,15 +542,17 @@ impl<const W: usize> Frames<W> {
     /// and the column `d = 3j + b`: `(P⁰, P¹, P²)_ad` and, if `hess`, `H_ad`. All nine entries
     /// in one pass over the element's points (after [`Frames::local_forces`]).
     #[inline(always)]
-    fn element_block(&self, hess: bool, j: usize) -> ([[V<W>; 3]; 3], M<W>) {
+    fn element_block(&self, hess: bool, j: usize, out: &mut ([[V<W>; 3]; 3], M<W>)) {
         let (el, af, dofs) = (&self.elements[j], &self.after[j], &self.dofs[3 * j..3 * j + 3]);
-        let mut p = [[[Lanes::ZERO; 3]; 3]; 3];
-        let mut h = [[Lanes::ZERO; 3]; 3];
+        let (p, h) = out;
+        *h = [[Lanes::ZERO; 3]; 3];
         for (aa, (pa, ha)) in p.iter_mut().zip(h.iter_mut()).enumerate() {
             let (w, c) = (&dofs[aa].w[0], &dofs[aa].c[0]);
             for (b, pab) in pa.iter_mut().enumerate() {
                 let col = &dofs[b];
-                *pab = each3(|k| dot(w, &col.u_gt[k]) + dot(c, &col.w_gt[k]));
+                for k in 0..3 {
+                    pab[k] = dot(w, &col.u_gt[k]) + dot(c, &col.w_gt[k]);
+                }
                 if hess {
                     let wd = &col.w[0];
                     let yw = rot(&af.y, wd);
@@ -565,7 +576,6 @@ impl<const W: usize> Frames<W> {
                 }
             }
         }
-        (p, h)
     }
 
     /// The mass matrix above the diagonal by symmetry (after the fill below it).
@@ -598,14 +608,17 @@ impl<const W: usize> Frames<W> {
                 buf[l * nn + at] = x.0[l];
             }
         };
-        let mut block = Default::default();
+        let mut block: ([[V<W>; 3]; 3], M<W>) = Default::default();
+        let (mut cy, mut cv) = (Column::default(), Column::default());
         for d in 0..n {
             let i = d / 3;
             if d % 3 == 0 {
-                block = self.element_block(terms.hess, i);
+                self.element_block(terms.hess, i, &mut block);
             }
-            let cy = self.column(&terms.dy, hs, d);
-            let cv = if with_v { self.column(&terms.dv, 0.0, d) } else { Column::default() };
+            self.column(&terms.dy, hs, d, &mut cy);
+            if with_v {
+                self.column(&terms.dv, 0.0, d, &mut cv);
+            }
             for (a, row) in self.rows_up[..3 * i].iter().enumerate() {
                 put(dfdy, d * n + a, dot_n(&cy.up, row));
                 if with_v {
@@ -663,15 +676,16 @@ impl<const W: usize> Frames<W> {
         // a zero scale contributes nothing (as in the triplet path)
         let mix = |y: Lanes<W>, v: Lanes<W>| (if sy == 0.0 { Lanes::ZERO } else { sy * y }) + (if sv == 0.0 { Lanes::ZERO } else { sv * v });
         let (mut acc_down, mut acc_up) = ([Lanes::ZERO; DOWN], [Lanes::ZERO; 6]);
-        let mut eblock = Default::default();
+        let mut eblock: ([[V<W>; 3]; 3], M<W>) = Default::default();
+        let (mut cy, mut cv) = (Column::default(), Column::default());
         let mut tcol = std::mem::take(&mut self.column_buf);
         for d in 0..n {
             let i = d / 3;
             if d % 3 == 0 {
-                eblock = self.element_block(terms.hess, i);
+                self.element_block(terms.hess, i, &mut eblock);
             }
-            let cy = self.column(&terms.dy, hs, d);
-            let cv = self.column(&terms.dv, 0.0, d);
+            self.column(&terms.dy, hs, d, &mut cy);
+            self.column(&terms.dv, 0.0, d, &mut cv);
             let up: [Lanes<W>; 6] = std::array::from_fn(|k| mix(cy.up[k], cv.up[k]));
             let down: [Lanes<W>; DOWN] = std::array::from_fn(|k| mix(cy.down[k], cv.down[k]));
             for (t, row) in tcol[..3 * i].iter_mut().zip(&self.rows_up[..3 * i]) {
@@ -787,20 +801,19 @@ impl<const W: usize> Frames<W> {
         for j in (0..ne).rev() {
             let end = if j + 1 == ne { self.points.len() } else { (j + 1) * QUAD };
             for b in 0..3 {
-                let dof = &mut self.dofs[3 * j + b];
-                let (w, c) = (dof.w, dof.c);
+                let (w, c) = (&self.dofs[3 * j + b].w, &self.dofs[3 * j + b].c);
                 // downstream of element j
                 let t = add(&sub(&mat_t(&mo.xft, &w[0], false), &scale(&w[0], mo.xdf)), &cross(&c[0], &mo.f));
-                let rigid = |k: usize| mo.rigid(&w, &c, k);
-                let moment = |k: usize| mo.moment(&w, &c, k);
-                let g = rigid(0);
+                let g = mo.rigid(w, c, 0);
                 // Σ m·x⁽ᵏ⁾ × (w × x + c) = w·S_k − T_k·w + X⁽ᵏ⁾ × c
-                let l = each3(|k| add(&sub(&scale(&w[0], mo.s[k]), &mat_t(&mo.t[k], &w[0], false)), &cross(&mo.x[k], &c[0])));
-                dof.t = t;
-                dof.g = g;
-                dof.l = l;
-                dof.w_gt = [g, rigid(1), rigid(2)];
-                dof.u_gt = [moment(0), moment(1), moment(2)];
+                let mut l = [[Lanes::ZERO; 3]; 3];
+                for (k, lk) in l.iter_mut().enumerate() {
+                    *lk = add(&sub(&scale(&w[0], mo.s[k]), &mat_t(&mo.t[k], &w[0], false)), &cross(&mo.x[k], &c[0]));
+                }
+                let w_gt = [g, mo.rigid(w, c, 1), mo.rigid(w, c, 2)];
+                let u_gt = [mo.moment(w, c, 0), mo.moment(w, c, 1), mo.moment(w, c, 2)];
+                let dof = &mut self.dofs[3 * j + b];
+                (dof.t, dof.g, dof.l, dof.w_gt, dof.u_gt) = (t, g, l, w_gt, u_gt);
             }
             // the element's own points, added to the three dofs' sums point by point (each
             // point's x and f read once for the three)
@@ -828,14 +841,21 @@ impl<const W: usize> Frames<W> {
                 }
             }
             for (b, dof) in dofs.iter_mut().enumerate() {
-                dof.w_all = each3(|k| add(&dof.w_gt[k], &w_own[b][k]));
-                dof.u_all = each3(|k| add(&dof.u_gt[k], &u_own[b][k]));
+                for k in 0..3 {
+                    dof.w_all[k] = add(&dof.w_gt[k], &w_own[b][k]);
+                    dof.u_all[k] = add(&dof.u_gt[k], &u_own[b][k]);
+                }
             }
             // the same-element Hessian's suffix sums (y = x − r_{j+1})
             let r = self.elements[j].r_end;
             let rf = cross(&r, &mo.f);
             let s = sub(&mo.xf, &rf);
-            let y = each3(|p| each3(|q| mo.xft[p][q] - r[p] * mo.f[q]));
+            let mut y = [[Lanes::ZERO; 3]; 3];
+            for p in 0..3 {
+                for q in 0..3 {
+                    y[p][q] = mo.xft[p][q] - r[p] * mo.f[q];
+                }
+            }
             self.after[j] = After { f: mo.f, s, y };
             for (pt, f) in self.points[j * QUAD..end].iter().zip(&self.f[j * QUAD..end]) {
                 mo.add(pt, f);

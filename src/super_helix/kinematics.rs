@@ -23,6 +23,7 @@
 //! Integrals over an element use `QUAD`-point Gauss–Legendre quadrature.
 
 use super::dual::Dual;
+use super::lanes::Lanes;
 use crate::forces::rod_dual::{Scalar, V3};
 
 /// Gauss–Legendre points per element (exact for polynomials of degree 7 in `u`).
@@ -118,20 +119,10 @@ pub fn helix_values(x: f64, out: &mut [f64]) {
         return;
     }
     if x < SERIES_BELOW {
-        let top = if n >= 2 { n - 1 } else { n };
-        // below x = 1 ten terms do (truncation `x¹⁰·m!/(20 + m)! ≤ 1/21! = 2e-20` relative)
-        let terms = if x < 1.0 { 10 } else { SERIES_TERMS };
-        for m in top..=n {
-            // Horner from the highest term.
-            let mut acc = 0.0;
-            // 1/(2k + m)! for k = terms − 1 down to 0
-            for &c in INV_FACTORIAL[m..=m + 2 * (terms - 1)].iter().rev().step_by(2) {
-                acc = c - x * acc;
-            }
-            out[m - 1] = acc;
-        }
-        for m in (1..top).rev() {
-            out[m - 1] = inv_factorial(m) - x * out[m + 1];
+        let mut lanes = [Lanes::<1>::ZERO; HELIX_MAX];
+        series(Lanes([x]), series_terms(x), &mut lanes[..n]);
+        for (o, l) in out.iter_mut().zip(&lanes) {
+            *o = l.0[0];
         }
     } else {
         let th = x.sqrt();
@@ -143,6 +134,56 @@ pub fn helix_values(x: f64, out: &mut [f64]) {
         for m in 3..=n {
             out[m - 1] = (inv_factorial(m - 2) - out[m - 3]) / x;
         }
+    }
+}
+
+/// [`helix_values`] of `W` numbers side by side: one pass of lane arithmetic when all of them
+/// take the series with the same number of terms (the operations of one at a time, so the same
+/// bits), else one at a time.
+#[inline(always)]
+pub fn helix_values_lanes<const W: usize>(x: Lanes<W>, out: &mut [Lanes<W>]) {
+    let n = out.len();
+    let terms = series_terms(x.0[0]);
+    if n > 0 && x.0.iter().all(|&v| v < SERIES_BELOW && series_terms(v) == terms) {
+        series(x, terms, out);
+        return;
+    }
+    for l in 0..W {
+        let mut one = [0.0; HELIX_MAX];
+        helix_values(x.0[l], &mut one[..n]);
+        for (o, v) in out.iter_mut().zip(one) {
+            o.0[l] = v;
+        }
+    }
+}
+
+/// Horner terms of the series at `x < SERIES_BELOW`: below `x = 1` ten terms do (truncation
+/// `x¹⁰·m!/(20 + m)! ≤ 1/21! = 2e-20` relative).
+fn series_terms(x: f64) -> usize {
+    if x < 1.0 {
+        10
+    } else {
+        SERIES_TERMS
+    }
+}
+
+/// The series branch of [`helix_values`]: the top two functions by Horner's rule over `terms`
+/// terms, the rest by the downward recurrence.
+#[inline(always)]
+fn series<const W: usize>(x: Lanes<W>, terms: usize, out: &mut [Lanes<W>]) {
+    let n = out.len();
+    let top = if n >= 2 { n - 1 } else { n };
+    for m in top..=n {
+        // Horner from the highest term.
+        let mut acc = Lanes::ZERO;
+        // 1/(2k + m)! for k = terms − 1 down to 0
+        for &c in INV_FACTORIAL[m..=m + 2 * (terms - 1)].iter().rev().step_by(2) {
+            acc = c - x * acc;
+        }
+        out[m - 1] = acc;
+    }
+    for m in (1..top).rev() {
+        out[m - 1] = inv_factorial(m) - x * out[m + 1];
     }
 }
 

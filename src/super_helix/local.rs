@@ -17,7 +17,7 @@
 //! rule ([`Partials`]). The nested-dual [`super::kinematics::Local`] is the tested reference.
 //! Every number is [`Lanes`]`<W>`: the same functions of `W` strands' elements side by side.
 
-use super::kinematics::{helix_values, M3};
+use super::kinematics::{helix_values_lanes, M3};
 use super::lanes::Lanes;
 
 type V<const W: usize> = [Lanes<W>; 3];
@@ -168,32 +168,18 @@ pub fn quadratic<const W: usize>(q: &V<W>, v: &V<W>, i: usize, a: usize) -> Part
 }
 
 /// `[fₘ, fₘ′, fₘ″, fₘ‴](x)` for `m = 1, 2, 3` (derivatives in `x`), by `fₘ′ = (m·fₘ₊₂ − fₘ₊₁)/2`
-/// applied three times to `f₁ … f₉`.
-pub fn helix_derivatives(x: f64) -> [[f64; 4]; 3] {
+/// applied three times to `f₁ … f₉` (of `W` numbers side by side).
+#[inline(always)]
+pub fn helix_derivatives<const W: usize>(x: Lanes<W>) -> [[Lanes<W>; 4]; 3] {
     // d[k][m−1] = fₘ⁽ᵏ⁾ for m = 1 ..= 9 − 2k
-    let mut d = [[0.0f64; 9]; 4];
-    helix_values(x, &mut d[0]);
+    let mut d = [[Lanes::ZERO; 9]; 4];
+    helix_values_lanes(x, &mut d[0]);
     for k in 1..4 {
         for m in 1..=9 - 2 * k {
             d[k][m - 1] = 0.5 * (m as f64 * d[k - 1][m + 1] - d[k - 1][m]);
         }
     }
     [[d[0][0], d[1][0], d[2][0], d[3][0]], [d[0][1], d[1][1], d[2][1], d[3][1]], [d[0][2], d[1][2], d[2][2], d[3][2]]]
-}
-
-/// [`helix_derivatives`] lane by lane.
-#[inline(always)]
-fn helix_derivatives_lanes<const W: usize>(x: Lanes<W>) -> [[Lanes<W>; 4]; 3] {
-    let mut out = [[Lanes::ZERO; 4]; 3];
-    for (l, &xl) in x.0.iter().enumerate() {
-        let d = helix_derivatives(xl);
-        for m in 0..3 {
-            for k in 0..4 {
-                out[m][k].0[l] = d[m][k];
-            }
-        }
-    }
-    out
 }
 
 /// One element `q` moving at `v` (of `W` strands): the coordinates, `s = |q|²`, and what `V`
@@ -224,7 +210,7 @@ impl<const W: usize> Element<W> {
     /// `u²·f₂(u²s)` and `u³·f₃(u²s)` as functions of `q`, into `c2`, `c3`.
     #[inline(always)]
     fn coefficients(&mut self, u: f64) {
-        let f = helix_derivatives_lanes(u * u * self.s.v);
+        let f = helix_derivatives(u * u * self.s.v);
         let u2 = u * u;
         let scaled = |m: usize, k: i32| {
             let p = u.powi(k);
@@ -282,12 +268,9 @@ impl<const W: usize> Element<W> {
     #[inline(always)]
     pub fn rotation(&self, ell: f64, omega: &[[Partials<W>; 3]; 3]) -> [M3<Lanes<W>>; 3] {
         let s = self.s.v;
-        let (mut a, mut b) = (Lanes::ZERO, Lanes::ZERO);
-        for (l, &sl) in s.0.iter().enumerate() {
-            let mut f = [0.0; 2];
-            helix_values(ell * ell * sl, &mut f);
-            (a.0[l], b.0[l]) = (ell * f[0], ell * ell * f[1]);
-        }
+        let mut f = [Lanes::ZERO; 2];
+        helix_values_lanes(ell * ell * s, &mut f);
+        let (a, b) = (ell * f[0], ell * ell * f[1]);
         let q = self.q.map(|c| c.v);
         let v = self.q.map(|c| c.t);
         let k = skew(&q);
