@@ -18,7 +18,8 @@ use crate::forces::linear::LinearSpring;
 use crate::forces::Force;
 use crate::model::Model;
 use crate::params::Params;
-use crate::super_helix::field::{FieldKind, StrandFields};
+use crate::super_helix::field::{Bundle, BundleMass, FieldKind, StrandFields};
+use std::sync::Arc;
 use crate::super_helix::lanes::BUNDLE;
 use crate::super_helix::kinematics::Geometry;
 use crate::super_helix::mass::SuperHelixMass;
@@ -40,28 +41,36 @@ pub fn build(p: &Params) -> Result<Model> {
     let rest = [p.real("torsion"), 0.0, p.real("curvature")];
     let stiffness = [c.twist * geom.ell, c.bend * geom.ell, c.bend * geom.ell];
     let mut forces: Vec<Box<dyn Force>> = Vec::new();
-    let mut frames = Vec::new();
-    // Bundles of `BUNDLE` strands: their springs, then their fields as one force computed side
-    // by side ([`crate::super_helix::lanes`]), so each entry of a strand's system sums its
-    // mass, springs and fields in the same order as for a strand alone.
-    for first in (0..strands).step_by(BUNDLE) {
-        let members: Vec<usize> = (first..strands.min(first + BUNDLE)).collect();
-        for &s in &members {
-            let o = s * n;
+    let mut frames: Vec<(Arc<dyn BundleMass>, usize)> = Vec::new();
+    let mut kinds = vec![FieldKind::Gravity { g }, FieldKind::Inertia];
+    if damping > 0.0 {
+        kinds.push(FieldKind::Drag { c: damping });
+    }
+    // Bundles of `BUNDLE` strands computed side by side ([`crate::super_helix::lanes`]), the
+    // strands left over one by one. Per bundle its springs, then its fields as one force (one
+    // O(N) frames pass and one Jacobian fill per state, shared with the strands' mass), so
+    // each entry of a strand's system sums its mass, springs and fields in the same order as
+    // for a strand alone.
+    let mut first = 0;
+    while first < strands {
+        let size = if strands - first >= BUNDLE { BUNDLE } else { 1 };
+        let offsets: Vec<usize> = (first..first + size).map(|s| s * n).collect();
+        for &o in &offsets {
             for i in 0..n {
                 let k = stiffness[i % 3];
                 forces.push(Box::new(LinearSpring { dof: o + i, k, c: eta * k, rest: rest[i % 3] }));
             }
         }
-        // The strands' fields as one force: one O(N) frames pass and one Jacobian fill per state.
-        let mut kinds = vec![FieldKind::Gravity { g }, FieldKind::Inertia];
-        if damping > 0.0 {
-            kinds.push(FieldKind::Drag { c: damping });
+        if size == BUNDLE {
+            let bundle = Bundle::<BUNDLE>::new(geom, offsets);
+            frames.extend((0..size).map(|l| (bundle.clone() as Arc<dyn BundleMass>, l)));
+            forces.push(Box::new(StrandFields::bundle(kinds.clone(), bundle)));
+        } else {
+            let bundle = Bundle::<1>::new(geom, offsets);
+            frames.push((bundle.clone() as Arc<dyn BundleMass>, 0));
+            forces.push(Box::new(StrandFields::bundle(kinds.clone(), bundle)));
         }
-        // ... sharing that pass with the strands' mass matrices.
-        let fr = StrandFields::frames_for(&geom);
-        frames.push(fr.clone());
-        forces.push(Box::new(StrandFields::bundle(kinds, geom, members.iter().map(|s| s * n).collect(), fr)));
+        first += size;
     }
     let ndof = n * strands;
     let mass = Box::new(SuperHelixMass::sharing(geom, strands, frames));

@@ -22,7 +22,7 @@
 //! (3N passes of `O(N)` on 8-component numbers).
 
 use super::analytic::{Frames, Terms};
-use super::lanes::{with_wide_registers, Lanes, BUNDLE};
+use super::lanes::{with_wide_registers, Lanes};
 use super::dual::Dual;
 use super::kinematics::{chain, for_each_point, tip, At, ChainBuf, Geometry, Local};
 use crate::forces::rod_dual::{Scalar, V3};
@@ -224,41 +224,84 @@ impl SuperHelixField {
     }
 }
 
-/// All the point-force fields of a bundle of up to [`BUNDLE`] strands summed as one force: one
-/// [`Frames`] pass (the strands side by side in [`Lanes`]) and one Jacobian fill for all of
-/// them (the Hessian part `H` is linear in the point forces and the products `Pᵏ` do not depend
-/// on them, so the sum of the fields' Jacobians is one fill with the summed forces and
-/// coefficients). Equal to the sum of the separate [`SuperHelixField`]s to round-off, and each
-/// strand to the same strand alone bit for bit (tested); the model uses it.
-pub struct StrandFields {
-    pub kinds: Vec<FieldKind>,
+/// The shared [`Frames`] of a bundle of `W` strands (their first dofs at `offsets`), updated
+/// once per state for their fields ([`StrandFields`]) and their mass matrices
+/// ([`super::mass::SuperHelixMass`]).
+pub struct Bundle<const W: usize> {
     pub geom: Geometry,
-    /// The first dof of each strand of the bundle (at most [`BUNDLE`]).
     pub offsets: Vec<usize>,
-    frames: Arc<Mutex<Frames<BUNDLE>>>,
+    frames: Mutex<Frames<W>>,
 }
 
-impl StrandFields {
+impl<const W: usize> Bundle<W> {
+    /// The bundle of the strands starting at `offsets` (1 to `W` of them).
+    pub fn new(geom: Geometry, offsets: Vec<usize>) -> Arc<Self> {
+        assert!((1..=W).contains(&offsets.len()), "a bundle holds 1 to {W} strands");
+        Arc::new(Bundle { geom, frames: Mutex::new(Frames::new(&geom)), offsets })
+    }
+
+    /// `run(frames)` with the frames at the strands' states in `(y, v)`, in the wide registers
+    /// ([`with_wide_registers`]; `run` is inlined there).
+    #[inline(always)]
+    fn with_frames<R>(&self, y: &[f64], v: &[f64], run: impl FnOnce(&mut Frames<W>) -> R) -> R {
+        let n = self.geom.ndof();
+        let mut fr = self.frames.lock().unwrap_or_else(|e| e.into_inner());
+        let (mut qs, mut vs) = ([&y[..0]; W], [&v[..0]; W]);
+        for (l, &o) in self.offsets.iter().enumerate() {
+            (qs[l], vs[l]) = (&y[o..o + n], &v[o..o + n]);
+        }
+        let k = self.offsets.len();
+        with_wide_registers(
+            #[inline(always)]
+            || {
+                fr.ensure(&qs[..k], &vs[..k]);
+                run(&mut fr)
+            },
+        )
+    }
+}
+
+/// What a strand's mass matrix needs of the bundle it belongs to.
+pub trait BundleMass: Send + Sync {
+    /// `M(q)` of strand `lane` of the bundle at the states `(y, v)` of the whole model
+    /// (column-major `3N × 3N`), off the bundle's frames pass at those states.
+    fn mass_at(&self, y: &[f64], v: &[f64], lane: usize, m: &mut [f64]);
+}
+
+impl<const W: usize> BundleMass for Bundle<W> {
+    fn mass_at(&self, y: &[f64], v: &[f64], lane: usize, m: &mut [f64]) {
+        self.with_frames(y, v, |fr| fr.mass_matrix(lane, m));
+    }
+}
+
+/// All the point-force fields of a bundle of `W` strands summed as one force: one [`Frames`]
+/// pass (the strands side by side in [`Lanes`]) and one Jacobian fill for all of them (the
+/// Hessian part `H` is linear in the point forces and the products `Pᵏ` do not depend on them,
+/// so the sum of the fields' Jacobians is one fill with the summed forces and coefficients).
+/// Equal to the sum of the separate [`SuperHelixField`]s to round-off, and each strand to the
+/// same strand alone bit for bit (tested); the model uses it, with `W = BUNDLE` and `W = 1` for
+/// strands left over.
+pub struct StrandFields<const W: usize = 1> {
+    pub kinds: Vec<FieldKind>,
+    pub bundle: Arc<Bundle<W>>,
+}
+
+impl StrandFields<1> {
     /// The fields of the one strand whose coordinates start at dof `offset`.
     pub fn new(kinds: Vec<FieldKind>, geom: Geometry, offset: usize) -> Self {
-        Self::bundle(kinds, geom, vec![offset], Self::frames_for(&geom))
+        StrandFields { kinds, bundle: Bundle::new(geom, vec![offset]) }
     }
+}
 
-    /// Frames for a bundle (to share with the strands' [`super::mass::SuperHelixMass`]).
-    pub fn frames_for(geom: &Geometry) -> Arc<Mutex<Frames<BUNDLE>>> {
-        Arc::new(Mutex::new(Frames::new(geom)))
-    }
-
-    /// The fields of the strands starting at `offsets` (1 to [`BUNDLE`] of them) using the shared
-    /// `frames` (built for the same `geom`).
-    pub fn bundle(kinds: Vec<FieldKind>, geom: Geometry, offsets: Vec<usize>, frames: Arc<Mutex<Frames<BUNDLE>>>) -> Self {
-        assert!((1..=BUNDLE).contains(&offsets.len()), "a bundle holds 1 to {BUNDLE} strands");
-        StrandFields { kinds, geom, offsets, frames }
+impl<const W: usize> StrandFields<W> {
+    /// The fields of the strands of `bundle` (its frames shared with their mass).
+    pub fn bundle(kinds: Vec<FieldKind>, bundle: Arc<Bundle<W>>) -> Self {
+        StrandFields { kinds, bundle }
     }
 
     /// The summed point forces into `fr.f` and the summed coefficients of the products.
     #[inline(always)]
-    fn fill(kinds: &[FieldKind], fr: &mut Frames<BUNDLE>) -> Terms {
+    fn fill(kinds: &[FieldKind], fr: &mut Frames<W>) -> Terms {
         let mut total = Terms { hess: false, dy: [0.0; 3], dv: [0.0; 3] };
         fr.f.iter_mut().for_each(|f| *f = [Lanes::ZERO; 3]);
         for &kind in kinds {
@@ -276,22 +319,16 @@ impl StrandFields {
         self.kinds.iter().any(|k| matches!(k, FieldKind::Inertia | FieldKind::Drag { .. }))
     }
 
-    /// The strands' frames at `(y, v)`, their point forces filled: `run(frames, terms, states)`
-    /// in the wide registers ([`with_wide_registers`]).
-    fn with_frames<R>(&self, y: &[f64], v: &[f64], run: impl FnOnce(&mut Frames<BUNDLE>, Terms) -> R) -> R {
-        let n = self.geom.ndof();
-        let mut fr = self.frames.lock().unwrap_or_else(|e| e.into_inner());
-        let (mut qs, mut vs) = ([&y[..0]; BUNDLE], [&v[..0]; BUNDLE]);
-        for (l, &o) in self.offsets.iter().enumerate() {
-            (qs[l], vs[l]) = (&y[o..o + n], &v[o..o + n]);
-        }
-        let k = self.offsets.len();
-        with_wide_registers(
+    /// `run(frames, terms)` with the bundle's frames at `(y, v)` and their point forces filled.
+    #[inline(always)]
+    fn with_frames<R>(&self, y: &[f64], v: &[f64], run: impl FnOnce(&mut Frames<W>, Terms) -> R) -> R {
+        self.bundle.with_frames(
+            y,
+            v,
             #[inline(always)]
-            || {
-                fr.ensure(&qs[..k], &vs[..k]);
-                let terms = Self::fill(&self.kinds, &mut fr);
-                run(&mut fr, terms)
+            |fr| {
+                let terms = Self::fill(&self.kinds, fr);
+                run(fr, terms)
             },
         )
     }
@@ -310,19 +347,19 @@ fn push_dense_pattern(offset: usize, n: usize, with_dfdv: bool, dfdy: &mut Vec<(
     }
 }
 
-impl Force for StrandFields {
+impl<const W: usize> Force for StrandFields<W> {
     fn name(&self) -> &str {
         "super-helix fields"
     }
 
     fn jacobian_pattern(&self, dfdy: &mut Vec<(usize, usize)>, dfdv: &mut Vec<(usize, usize)>) {
-        for &o in &self.offsets {
-            push_dense_pattern(o, self.geom.ndof(), self.has_dfdv(), dfdy, dfdv);
+        for &o in &self.bundle.offsets {
+            push_dense_pattern(o, self.bundle.geom.ndof(), self.has_dfdv(), dfdy, dfdv);
         }
     }
 
     fn add_force(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64]) {
-        self.with_frames(y, v, #[inline(always)] |fr, _| fr.add_generalized(&self.offsets, f));
+        self.with_frames(y, v, #[inline(always)] |fr, _| fr.add_generalized(&self.bundle.offsets, f));
     }
 
     fn jacobians(&self, y: &[f64], v: &[f64], _t: f64, dfdy: &mut [f64], dfdv: &mut [f64]) {
@@ -331,28 +368,28 @@ impl Force for StrandFields {
 
     fn add_force_and_jacobians(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64], dfdy: &mut [f64], dfdv: &mut [f64]) {
         self.with_frames(y, v, #[inline(always)] |fr, terms| {
-            fr.add_generalized(&self.offsets, f);
+            fr.add_generalized(&self.bundle.offsets, f);
             fr.jacobians(terms, dfdy, dfdv);
         });
     }
 
     /// (block LU): [`Frames::system`] adds `A`'s part and the product without the triplets.
     fn add_force_and_system(&self, y: &[f64], v: &[f64], _t: f64, f: Option<&mut [f64]>, part: &mut SystemPart<'_>) -> bool {
-        let n = self.geom.ndof();
+        let n = self.bundle.geom.ndof();
         let Some(block) = part.dense_block(n, self.has_dfdv()) else { return false };
         self.with_frames(y, v, #[inline(always)] |fr, terms| {
             if let Some(f) = f {
-                fr.add_generalized(&self.offsets, f);
+                fr.add_generalized(&self.bundle.offsets, f);
             }
-            fr.system(terms, &self.offsets, block);
+            fr.system(terms, &self.bundle.offsets, block);
         });
         true
     }
 
     /// The dense column-major blocks times `xy`, `xv` (one pass per column).
     fn add_jacobian_product(&self, dfdy: TripletsRef<'_>, dfdv: TripletsRef<'_>, s: f64, xy: &[f64], xv: &[f64], out: &mut [f64]) {
-        let n = self.geom.ndof();
-        for (l, &o) in self.offsets.iter().enumerate() {
+        let n = self.bundle.geom.ndof();
+        for (l, &o) in self.bundle.offsets.iter().enumerate() {
             let out = &mut out[o..o + n];
             let blocks = [&dfdy.values[l * n * n..(l + 1) * n * n], dfdv.values.get(l * n * n..(l + 1) * n * n).unwrap_or(&[])];
             for (values, x) in blocks.into_iter().zip([xy, xv]) {
@@ -368,8 +405,8 @@ impl Force for StrandFields {
 
     fn potential(&self, y: &[f64]) -> Option<f64> {
         // at rest the fields without a potential (drag) exert no force
-        let n = self.geom.ndof();
-        Some(self.offsets.iter().map(|&o| self.kinds.iter().filter_map(|&k| potential(k, &self.geom, &y[o..o + n])).sum::<f64>()).sum())
+        let (geom, n) = (&self.bundle.geom, self.bundle.geom.ndof());
+        Some(self.bundle.offsets.iter().map(|&o| self.kinds.iter().filter_map(|&k| potential(k, geom, &y[o..o + n])).sum::<f64>()).sum())
     }
 
     fn symmetric(&self) -> bool {

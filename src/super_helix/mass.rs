@@ -12,14 +12,13 @@
 //! one element it is the own points' `Σ m·g_a·g_d` plus `w_a·U_d + c_a·W_d` over the later points
 //! (`W_d = Σ m·J_d = w_d × X + c_d·Σm`, `U_d = Σ m·x × J_d = w_d·S − T·w_d + X × c_d` from the
 //! suffix moments `X = Σm·x`, `S = Σm·|x|²`, `T = Σm·x xᵀ`): [`mass_from_twists`], from the
-//! twists' own pass or from the frames' ([`Frames::mass_matrix`]). The per-point quadrature
+//! twists' own pass or from the frames' ([`super::analytic::Frames::mass_matrix`]). The per-point quadrature
 //! [`super::kinematics::mass_matrix`] (`O(N³)`) is the reference it is tested against.
 
 use super::kinematics::{helix_values, Geometry, M3, QUAD};
 #[cfg(test)]
 use super::kinematics::{mass_matrix, MassBuf};
-use super::analytic::Frames;
-use super::lanes::{with_wide_registers, BUNDLE};
+use super::field::BundleMass;
 use crate::mass::Mass;
 use std::sync::{Arc, Mutex};
 
@@ -253,14 +252,14 @@ struct Cache {
 }
 
 /// Identical strands, strand `s` on the dofs `s·3N .. (s+1)·3N`. Built [`SuperHelixMass::sharing`]
-/// the strands' [`Frames`] with their fields (strand `s` in lane `s % BUNDLE` of bundle `s / BUNDLE`), `M` at a state `(q, q̇)` whose forces come next
-/// ([`Mass::fill_at`]) is read off that state's frames pass ([`Frames::mass_matrix`]), so the
+/// the strands' [`super::analytic::Frames`] with their fields (strand `s` as a lane of a [`super::field::Bundle`]), `M` at a state `(q, q̇)` whose forces come next
+/// ([`Mass::fill_at`]) is read off that state's frames pass ([`super::analytic::Frames::mass_matrix`]), so the
 /// pass runs once for mass, forces and Jacobians; otherwise it is [`mass_matrix_by_twists`].
 pub struct SuperHelixMass {
     pub geom: Geometry,
     pub strands: usize,
     cache: Mutex<Vec<Cache>>,
-    frames: Vec<Arc<Mutex<Frames<BUNDLE>>>>,
+    frames: Vec<(Arc<dyn BundleMass>, usize)>,
 }
 
 impl SuperHelixMass {
@@ -268,9 +267,9 @@ impl SuperHelixMass {
         Self::sharing(geom, strands, Vec::new())
     }
 
-    /// The mass of `strands` strands sharing `frames` (one per bundle of [`BUNDLE`] strands, or
-    /// none) with their fields.
-    pub fn sharing(geom: Geometry, strands: usize, frames: Vec<Arc<Mutex<Frames<BUNDLE>>>>) -> Self {
+    /// The mass of `strands` strands sharing their frames with their fields: per strand its
+    /// bundle and lane in it (or none at all).
+    pub fn sharing(geom: Geometry, strands: usize, frames: Vec<(Arc<dyn BundleMass>, usize)>) -> Self {
         let n = geom.ndof();
         let cache = (0..strands).map(|_| Cache { buf: TwistBuf::new(&geom), q: vec![0.0; n], m: vec![0.0; n * n], valid: false }).collect();
         SuperHelixMass { geom, strands, cache: Mutex::new(cache), frames }
@@ -281,27 +280,11 @@ impl SuperHelixMass {
     fn with_blocks_at(&self, y: &[f64], v: Option<&[f64]>, mut visit: impl FnMut(usize, &[f64])) {
         let n = self.geom.ndof();
         let mut guard = self.cache.lock().unwrap_or_else(|e| e.into_inner());
-        let strands = self.strands;
         for (s, c) in guard.iter_mut().enumerate() {
             let q = &y[s * n..(s + 1) * n];
             if !c.valid || c.q.iter().zip(q).any(|(a, b)| a.to_bits() != b.to_bits()) {
-                let (bundle, lane) = (s / BUNDLE, s % BUNDLE);
-                match (v, self.frames.get(bundle)) {
-                    (Some(v), Some(fr)) => {
-                        let mut fr = fr.lock().unwrap_or_else(|e| e.into_inner());
-                        let first = bundle * BUNDLE;
-                        let (mut qs, mut vs) = ([&y[..0]; BUNDLE], [&v[..0]; BUNDLE]);
-                        let k = (strands - first).min(BUNDLE);
-                        for l in 0..k {
-                            let o = (first + l) * n;
-                            (qs[l], vs[l]) = (&y[o..o + n], &v[o..o + n]);
-                        }
-                        with_wide_registers(
-                            #[inline(always)]
-                            || fr.ensure(&qs[..k], &vs[..k]),
-                        );
-                        fr.mass_matrix(lane, &mut c.m);
-                    }
+                match (v, self.frames.get(s)) {
+                    (Some(v), Some((bundle, lane))) => bundle.mass_at(y, v, *lane, &mut c.m),
                     _ => mass_matrix_by_twists(&self.geom, q, &mut c.buf, &mut c.m),
                 }
                 c.q.copy_from_slice(q);
@@ -369,6 +352,8 @@ impl Mass for SuperHelixMass {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::super_helix::analytic::Frames;
+    use crate::super_helix::field::Bundle;
 
     #[test]
     fn mass_by_twists_equals_the_quadrature_reference() {
@@ -416,8 +401,8 @@ mod tests {
         let mut worst = 0.0f64;
         for scale in [0.0, 1e-6, 1.0, 30.0, 80.0, 300.0] {
             let (y, v) = (random(scale, 2 * n), random(40.0, 2 * n));
-            let frames = vec![Arc::new(Mutex::new(Frames::new(&geom)))];
-            let model = SuperHelixMass::sharing(geom, 2, frames);
+            let bundle = Bundle::<4>::new(geom, vec![0, n]);
+            let model = SuperHelixMass::sharing(geom, 2, (0..2).map(|l| (bundle.clone() as Arc<dyn BundleMass>, l)).collect());
             let mut values = vec![0.0; 2 * n * n];
             model.fill_at(&y, &v, &mut values);
             for s in 0..2 {
