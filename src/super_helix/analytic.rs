@@ -993,24 +993,7 @@ mod tests {
 
     /// Every vector the frames hold, each with its kind (which field of which record).
     fn flatten(fr: &Frames<1>) -> Vec<(usize, [f64; 3])> {
-        let mut out = Vec::new();
-        let mut push = |kind: &mut usize, v: &V<1>| {
-            out.push((*kind, lane(v, 0)));
-            *kind += 1;
-        };
-        for p in &fr.points {
-            let mut k = 0;
-            p.x.iter().chain(p.g.iter().flatten()).chain(p.ddp.iter().flatten()).for_each(|v| push(&mut k, v));
-        }
-        for e in &fr.elements {
-            let mut k = 100;
-            std::iter::once(&e.r_end).chain(e.dw.iter().flatten()).chain(e.ddp_end.iter().flatten()).for_each(|v| push(&mut k, v));
-        }
-        for d in &fr.dofs {
-            let mut k = 200;
-            d.w.iter().chain(&d.c).for_each(|v| push(&mut k, v));
-        }
-        out
+        flatten_lane(fr, 0)
     }
 
     #[test]
@@ -1045,6 +1028,101 @@ mod tests {
             }
         }
         println!("plain vs nested-dual frames: worst relative difference {worst:.1e}");
+    }
+
+    #[test]
+    fn a_strand_in_a_bundle_of_four_gets_the_bits_it_gets_alone() {
+        // Each lane runs one strand's operations in the same order as the scalar pass, so four
+        // different strands side by side get exactly the numbers each gets alone: the frames,
+        // the generalised forces, the Jacobians, the implicit system's blocks with the product,
+        // and the mass matrix, compared bit for bit. Curvatures from 0 to 300/m put the lanes in
+        // different branches of the helix functions (series with 10 or 18 terms, closed form).
+        use crate::assembly::{DenseBlock, Product};
+        let geom = Geometry { elements: 6, ell: 0.02, line_mass: 1.3e-5 };
+        let (n, nn) = (geom.ndof(), geom.ndof() * geom.ndof());
+        let scales = [0.0, 1.0, 80.0, 300.0];
+        let qs: Vec<Vec<f64>> = (0..4).map(|l| random(l as u64 + 1, n, scales[l])).collect();
+        let vs: Vec<Vec<f64>> = (0..4).map(|l| random(l as u64 + 20, n, 40.0)).collect();
+        let (xy, xv) = (random(60, 4 * n, 1.0), random(61, 4 * n, 1.0));
+        let terms = Terms { hess: true, dy: [0.0, -0.7, -1.0], dv: [-0.7, -2.0, 0.0] };
+        let at = [0, n, 2 * n, 3 * n];
+        let forces = |fr: &mut Frames<4>, lanes: &[usize]| {
+            for (l, &lane) in lanes.iter().enumerate() {
+                let f = random(lane as u64 + 40, 3 * fr.f.len(), 1e-4);
+                for (i, p) in fr.f.iter_mut().enumerate() {
+                    for c in 0..3 {
+                        p[c].0[l] = f[3 * i + c];
+                    }
+                }
+            }
+        };
+        let system = |fr: &mut Frames<4>, at: &[usize], target: &mut [f64], out: &mut [f64]| {
+            let layout: Vec<(u32, u32)> = (0..at.len()).map(|l| ((l * nn) as u32, n as u32)).collect();
+            let product = Some(Product { s: 0.3, xy: &xy, xv: &xv, out });
+            fr.system(terms, at, DenseBlock { target, layout: &layout, scale_y: -1e-6, scale_v: -1e-3, product });
+        };
+        let mut four = Frames::<4>::new(&geom);
+        let (qr, vr): (Vec<&[f64]>, Vec<&[f64]>) = (qs.iter().map(|v| v.as_slice()).collect(), vs.iter().map(|v| v.as_slice()).collect());
+        four.update(&qr, &vr);
+        forces(&mut four, &[0, 1, 2, 3]);
+        let (mut dy4, mut dv4, mut q4) = (vec![0.0; 4 * nn], vec![0.0; 4 * nn], vec![0.0; 4 * n]);
+        four.add_generalized(&at, &mut q4);
+        four.jacobians(terms, &mut dy4, &mut dv4);
+        let (mut a4, mut p4) = (vec![1.0; 4 * nn], vec![0.5; 4 * n]);
+        system(&mut four, &at, &mut a4, &mut p4);
+        let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        for l in 0..4 {
+            // the same strand alone: lane 0 of a bundle of one strand (the other lanes idle)
+            let mut one = Frames::<4>::new(&geom);
+            one.update(&[&qs[l]], &[&vs[l]]);
+            forces(&mut one, &[l]);
+            let lane_of = |fr: &Frames<4>, k: usize| flatten_lane(fr, k);
+            assert_eq!(bits_of(&lane_of(&four, l)), bits_of(&lane_of(&one, 0)), "strand {l}: frames");
+            let (mut dy, mut dv, mut q1) = (vec![0.0; nn], vec![0.0; nn], vec![0.0; 4 * n]);
+            one.add_generalized(&[at[l]], &mut q1);
+            one.jacobians(terms, &mut dy, &mut dv);
+            assert_eq!(bits(&q4[at[l]..at[l] + n]), bits(&q1[at[l]..at[l] + n]), "strand {l}: forces");
+            assert_eq!(bits(&dy4[l * nn..(l + 1) * nn]), bits(&dy), "strand {l}: dF/dy");
+            assert_eq!(bits(&dv4[l * nn..(l + 1) * nn]), bits(&dv), "strand {l}: dF/dv");
+            let (mut a1, mut p1) = (vec![1.0; nn], vec![0.5; 4 * n]);
+            system(&mut one, &[at[l]], &mut a1, &mut p1);
+            assert_eq!(bits(&a4[l * nn..(l + 1) * nn]), bits(&a1), "strand {l}: system");
+            assert_eq!(bits(&p4[at[l]..at[l] + n]), bits(&p1[at[l]..at[l] + n]), "strand {l}: product");
+            let (mut m4, mut m1) = (vec![0.0; nn], vec![0.0; nn]);
+            four.mass_matrix(l, &mut m4);
+            one.mass_matrix(0, &mut m1);
+            assert_eq!(bits(&m4), bits(&m1), "strand {l}: mass");
+            // and the scalar pass (W = 1) agrees too
+            let mut scalar = Frames::<1>::new(&geom);
+            scalar.update(&[&qs[l]], &[&vs[l]]);
+            assert_eq!(bits_of(&flatten(&scalar)), bits_of(&lane_of(&one, 0)), "strand {l}: scalar frames");
+        }
+    }
+
+    /// [`flatten`] of lane `l` of a bundle's frames.
+    fn flatten_lane<const W: usize>(fr: &Frames<W>, l: usize) -> Vec<(usize, [f64; 3])> {
+        let mut out = Vec::new();
+        let mut push = |kind: &mut usize, v: &V<W>| {
+            out.push((*kind, lane(v, l)));
+            *kind += 1;
+        };
+        for p in &fr.points {
+            let mut k = 0;
+            p.x.iter().chain(p.g.iter().flatten()).chain(p.ddp.iter().flatten()).for_each(|v| push(&mut k, v));
+        }
+        for e in &fr.elements {
+            let mut k = 100;
+            std::iter::once(&e.r_end).chain(e.dw.iter().flatten()).chain(e.ddp_end.iter().flatten()).for_each(|v| push(&mut k, v));
+        }
+        for d in &fr.dofs {
+            let mut k = 200;
+            d.w.iter().chain(&d.c).for_each(|v| push(&mut k, v));
+        }
+        out
+    }
+
+    fn bits_of(x: &[(usize, [f64; 3])]) -> Vec<(usize, [u64; 3])> {
+        x.iter().map(|(k, v)| (*k, v.map(f64::to_bits))).collect()
     }
 
     #[test]
