@@ -2,7 +2,8 @@
 //! 10 elements (semi-implicit and backward Euler), the cost of one strand against the element count
 //! (5, 10, 20, 40), and the split of one strand's step into frames pass, mass matrix (read off the
 //! frames), Jacobians and factorisation at each count (the tested reference paths at 10 elements,
-//! and sparse LU against `auto`'s block-lu). Run: `cargo bench --bench strands`. The fields of a strand share one
+//! and sparse LU against `auto`'s block-lu, and the pass for a bundle of four strands side by
+//! side). Run: `cargo bench --bench strands`. The fields of a strand share one
 //! [`Frames`] pass per state `(q, q̇)`, so "forces" and "jacobians" repeat at one state measure
 //! the sums and products after that pass; "frames-update" is the pass itself (once per state).
 //! The step benches alternate between two states so that these per-state caches miss as in a run.
@@ -107,6 +108,13 @@ fn split(c: &mut Criterion, elements: usize, references: bool) {
     let mut tw = TwistBuf::new(&geom);
     g.bench_function("mass-matrix-by-twists", |b| b.iter(|| mass_matrix_by_twists(&geom, black_box(&s.y), &mut tw, &mut values)));
     if references {
+        // The same pass for a bundle of four strands side by side (lanes, wide registers when
+        // the processor has them): per strand a quarter of this.
+        let mut bundle = Frames::<4>::new(&geom);
+        let (q4, v4) = ([&s.y[..]; 4], [&s.v[..]; 4]);
+        g.bench_function("frames-update-bundle-of-4", |b| {
+            b.iter(|| pbm_testbed::super_helix::lanes::with_wide_registers(|| bundle.update(black_box(&q4), &v4)))
+        });
         // The O(N³) quadrature per point, the frames on nested dual numbers.
         let mut buf = MassBuf::new(&geom);
         g.bench_function("mass-matrix", |b| b.iter(|| mass_matrix(&geom, black_box(&s.y), &mut buf, &mut values)));

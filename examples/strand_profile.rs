@@ -9,7 +9,7 @@
 //! ```
 //!
 //! Arguments: strands (100), elements (10), steps (4). Instructions per step = total / steps.
-//! Outside callgrind the fastest step's wall-clock time is a quick A/B check (criterion's
+//! Outside callgrind the steps' fastest and median wall-clock times are a quick A/B check (criterion's
 //! `benches/strands.rs` is the measurement).
 
 use pbm_testbed::integrators::{self, NewtonSettings, State, Workspace};
@@ -35,15 +35,17 @@ fn main() {
     let mut ws = Workspace::new(&m, "auto").unwrap();
     si.prepare(&m, &mut ws).unwrap();
     let mut sum = 0.0;
-    let mut fastest = f64::INFINITY;
+    let mut times = Vec::with_capacity(steps);
     for k in 0..steps {
         let mut st = starts[k % 2].clone();
         let clock = std::time::Instant::now();
         measured(si.as_ref(), &m, &mut st, &mut ws);
-        fastest = fastest.min(clock.elapsed().as_secs_f64());
+        times.push(clock.elapsed().as_secs_f64());
         sum += st.y.iter().sum::<f64>();
     }
-    println!("{strands} strands x {elements} elements, {steps} steps: checksum {sum:.17e}, fastest step {:.3} ms", 1e3 * fastest);
+    times.sort_by(f64::total_cmp);
+    let (fastest, median) = (times[0], times[times.len() / 2]);
+    println!("{strands} strands x {elements} elements, {steps} steps: checksum {sum:.17e}, step fastest {:.3} ms, median {:.3} ms", 1e3 * fastest, 1e3 * median);
 }
 
 /// The measured step (callgrind collects inside this function only).
