@@ -241,7 +241,7 @@ impl<const W: usize> Bundle<W> {
     }
 
     /// `run(frames)` with the frames at the strands' states in `(y, v)`, in the wide registers
-    /// ([`with_wide_registers`]; `run` is inlined there).
+    /// ([`with_wide_registers`]; `run` is inlined there) for more than one lane.
     #[inline(always)]
     fn with_frames<R>(&self, y: &[f64], v: &[f64], run: impl FnOnce(&mut Frames<W>) -> R) -> R {
         let n = self.geom.ndof();
@@ -251,6 +251,11 @@ impl<const W: usize> Bundle<W> {
             (qs[l], vs[l]) = (&y[o..o + n], &v[o..o + n]);
         }
         let k = self.offsets.len();
+        if W == 1 {
+            // (one lane gains nothing from the wide registers)
+            fr.ensure(&qs[..k], &vs[..k]);
+            return run(&mut fr);
+        }
         with_wide_registers(
             #[inline(always)]
             || {
