@@ -18,10 +18,14 @@
 //! per-row sums (`T_a = Σ J_a × f`, `G_a = Σ m·J_a`, `L_a⁽ˡ⁾ = Σ m·x⁽ˡ⁾ × J_a`) or per-column sums
 //! (`Σ m·J_d⁽ᵏ⁾`, `Σ m·x × J_d⁽ᵏ⁾`) with the twist `(w, c)` of the other index.
 //! The positions, columns and their rates along `q̇`, and the local second derivatives
-//! `∂_a∂_dP`, `∂_dω_a`, come from one plain-`f64` pass ([`Frames::update`], element functions of
+//! `∂_a∂_dP`, `∂_dω_a`, come from one plain pass ([`Frames::update`], element functions of
 //! [`super::local`]); the same pass on nested dual numbers ([`Frames::update_by_duals`]: [`Tv`]
 //! and [`Local`]`<Dual<f64, 3>>`) is the reference it is tested against. The row and column sums
 //! are `O(N)` suffix moments (`Frames::sums`).
+//!
+//! **Bundles.** Every number is a [`Lanes`]`<W>`: `Frames<4>` runs four strands side by side
+//! (each lane the operations of one strand in the same order, so the same bits as alone; tested),
+//! `Frames<1>` one strand.
 
 use super::dual::Dual;
 use super::field::{seed_tv, Tv};

@@ -1,4 +1,4 @@
-//! The local functions of one Super-Helix element in plain `f64`, with exactly the derivatives
+//! The local functions of one Super-Helix element in plain arithmetic, with exactly the derivatives
 //! the frames need ([`super::analytic::Frames::update`]): in the element's own `q = (τ, κ₁, κ₂)`
 //! up to the third order, the higher ones only along its velocity `v = q̇`.
 //!

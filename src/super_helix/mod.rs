@@ -7,7 +7,9 @@
 //! `K = ℓ·diag(GJ, EI₁, EI₂)` per element ([`crate::forces::linear::LinearSpring`] per
 //! coordinate), `M(q)` from [`mass`], the point-force fields and the velocity-quadratic inertia
 //! terms from [`field`], the geometry from [`kinematics`], the element functions and their
-//! derivatives in plain `f64` from [`local`] (nested [`dual`] numbers are the tested reference).
+//! derivatives in plain arithmetic from [`local`] (nested [`dual`] numbers are the tested
+//! reference), on [`lanes`]`::Lanes<W>`: the strands of a bundle side by side (`W = 4`), or one
+//! strand (`W = 1`).
 //!
 //! **How integrators treat `M(q)`.** Explicit and symplectic Euler solve `M(qₙ)·a = F` every step
 //! (the mass is re-factorised since `depends_on_state()`). Backward Euler, semi-implicit,
