@@ -10,7 +10,9 @@
 //! Forces: elastic `−K·(q − q̄)` with `K = ℓ·diag(GJ, EI, EI)` (`EI = E·π·r⁴/4`, `GJ = G·π·r⁴/2`,
 //! `G = E/(2(1+ν))`) and Kelvin–Voigt internal damping `−η·K·q̇` (`internal_damping = η`, s);
 //! gravity; air drag `−c·ρS·ẋ` per unit length (`damping = c`, so `Q = −c·M(q)·q̇`, the
-//! contract's `F = −c·M·ẏ`); the velocity-quadratic inertia terms.
+//! contract's `F = −c·M·ẏ`); the velocity-quadratic inertia terms. The fields of four strands
+//! at a time are one force computed side by side (`StrandFields<4>`, see
+//! [`crate::super_helix::lanes`]); each strand's numbers are those it gets alone.
 
 use super::strand::constants;
 use crate::error::Result;
@@ -19,11 +21,11 @@ use crate::forces::Force;
 use crate::model::Model;
 use crate::params::Params;
 use crate::super_helix::field::{Bundle, BundleMass, FieldKind, StrandFields};
-use std::sync::Arc;
-use crate::super_helix::lanes::BUNDLE;
 use crate::super_helix::kinematics::Geometry;
+use crate::super_helix::lanes::BUNDLE;
 use crate::super_helix::mass::SuperHelixMass;
 use std::f64::consts::PI;
+use std::sync::Arc;
 
 /// The geometry of one strand from the parameters.
 pub fn geometry(p: &Params) -> Geometry {
