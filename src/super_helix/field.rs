@@ -93,29 +93,18 @@ pub enum FieldKind {
     TipLoad { force: [f64; 3] },
 }
 
-/// One field on one strand whose coordinates start at dof `offset`. The fields of one strand
-/// may share their [`Frames`] ([`SuperHelixField::sharing`]): the `O(N)` pass then runs once per
-/// state `(q, q̇)` for all of them, forces and Jacobians alike.
+/// One field on one strand whose coordinates start at dof `offset`, with its own [`Frames`]
+/// (the model sums its fields as one force instead, [`StrandFields`]).
 pub struct SuperHelixField {
     pub kind: FieldKind,
     pub geom: Geometry,
     pub offset: usize,
-    frames: Arc<Mutex<Frames<1>>>,
+    frames: Mutex<Frames<1>>,
 }
 
 impl SuperHelixField {
     pub fn new(kind: FieldKind, geom: Geometry, offset: usize) -> Self {
-        Self::sharing(kind, geom, offset, Self::frames_for(&geom))
-    }
-
-    /// Frames to share between the fields of one strand.
-    pub fn frames_for(geom: &Geometry) -> Arc<Mutex<Frames<1>>> {
-        Arc::new(Mutex::new(Frames::new(geom)))
-    }
-
-    /// A field using the shared `frames` (built for the same `geom`).
-    pub fn sharing(kind: FieldKind, geom: Geometry, offset: usize, frames: Arc<Mutex<Frames<1>>>) -> Self {
-        SuperHelixField { kind, geom, offset, frames }
+        SuperHelixField { kind, geom, offset, frames: Mutex::new(Frames::new(&geom)) }
     }
 
     /// Write this field's point forces into `fr.f` (at the state of `fr`) and say which
