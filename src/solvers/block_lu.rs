@@ -60,7 +60,7 @@ impl BlockLu {
 
     fn factor_in_place(&mut self) -> Result<()> {
         self.factored = false;
-        let wide = wide_registers();
+        let wide = crate::super_helix::lanes::wide_registers();
         for k in 0..self.starts.len() - 1 {
             let (s, b) = (self.starts[k], self.starts[k + 1] - self.starts[k]);
             let m = &mut self.values[self.offsets[k]..self.offsets[k] + b * b];
@@ -171,19 +171,11 @@ fn update1x2(l0: &[f64], l1: &[f64], l10: f64, j: usize, col: &mut [f64]) {
 fn update4x2(wide: bool, l0: &[f64], l1: &[f64], l10: f64, j: usize, c0: &mut [f64], c1: &mut [f64], c2: &mut [f64], c3: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     if wide {
-        // SAFETY: `wide` is only true when the processor has AVX (`wide_registers`).
+        // SAFETY: `wide` is only true when the processor has AVX (`lanes::wide_registers`).
         return unsafe { update4x2_avx(l0, l1, l10, j, c0, c1, c2, c3) };
     }
     let _ = wide;
     update4x2_base(l0, l1, l10, j, c0, c1, c2, c3)
-}
-
-/// Whether [`update4x2`] may use AVX.
-fn wide_registers() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    return std::arch::is_x86_feature_detected!("avx");
-    #[cfg(not(target_arch = "x86_64"))]
-    false
 }
 
 #[cfg(target_arch = "x86_64")]

@@ -121,13 +121,21 @@ impl<const W: usize> Neg for Lanes<W> {
 #[inline(always)]
 pub fn with_wide_registers<R>(f: impl FnOnce() -> R) -> R {
     #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: the processor has AVX (checked just above), all that `wide` enables.
-            return unsafe { wide(f) };
-        }
+    if wide_registers() {
+        // SAFETY: the processor has AVX (checked just above), all that `wide` enables.
+        return unsafe { wide(f) };
     }
     f()
+}
+
+/// Whether the processor has the 256-bit registers (AVX) that [`with_wide_registers`] and block
+/// LU's update (`solvers::block_lu`) use.
+#[inline(always)]
+pub fn wide_registers() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::arch::is_x86_feature_detected!("avx");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
 }
 
 #[cfg(target_arch = "x86_64")]
