@@ -64,19 +64,23 @@ pub fn build(p: &Params) -> Result<Model> {
             }
         }
         if size == BUNDLE {
-            let bundle = Bundle::<BUNDLE>::new(geom, offsets);
-            frames.extend((0..size).map(|l| (bundle.clone() as Arc<dyn BundleMass>, l)));
-            forces.push(Box::new(StrandFields::bundle(kinds.clone(), bundle)));
+            push_bundle::<BUNDLE>(&kinds, geom, offsets, &mut forces, &mut frames);
         } else {
-            let bundle = Bundle::<1>::new(geom, offsets);
-            frames.push((bundle.clone() as Arc<dyn BundleMass>, 0));
-            forces.push(Box::new(StrandFields::bundle(kinds.clone(), bundle)));
+            push_bundle::<1>(&kinds, geom, offsets, &mut forces, &mut frames);
         }
         first += size;
     }
     let ndof = n * strands;
     let mass = Box::new(SuperHelixMass::sharing(geom, strands, frames));
     Model::new("strand", p.pairs(), vec![0.0; ndof], vec![0.0; ndof], mass, forces, vec![false; ndof], 3)
+}
+
+/// The fields of the strands at `offsets` as one force over a bundle of `W` lanes, and each
+/// strand's lane for the mass.
+fn push_bundle<const W: usize>(kinds: &[FieldKind], geom: Geometry, offsets: Vec<usize>, forces: &mut Vec<Box<dyn Force>>, frames: &mut Vec<(Arc<dyn BundleMass>, usize)>) {
+    let bundle = Bundle::<W>::new(geom, offsets);
+    frames.extend((0..bundle.offsets.len()).map(|l| (bundle.clone() as Arc<dyn BundleMass>, l)));
+    forces.push(Box::new(StrandFields::bundle(kinds.to_vec(), bundle)));
 }
 
 /// The geometry of a built strand model of kind `super-helix` (`None` otherwise).
