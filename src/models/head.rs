@@ -251,7 +251,7 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
     }
     let impacts = (p.choice("hair_impacts") == "on").then(|| {
         let inv_mass = parts.diagonal.iter().zip(&parts.fixed).map(|(&m, &f)| if f || m <= 0.0 { 0.0 } else { 1.0 / m }).collect();
-        ImpactFilter::new(segments.clone(), strand.clone(), inv_mass, 0.2 * wisp, parts.y0.len()).with_head(head, free_nodes.clone())
+        ImpactFilter::new(segments.clone(), strand.clone(), inv_mass, 0.2 * wisp, parts.y0.len()).with_head(head, free_nodes)
     });
     let contact = StrandContact::new(segments, strand, 2.0 * wisp, wisp, p.real("k_hair"), p.real("mu_hair"), p.real("epsilon"), 8)
         .majorized(p.choice("hair_jacobian") == "majorized")
