@@ -16,7 +16,7 @@
 
 use super::strand::constants;
 use crate::error::Result;
-use crate::forces::linear::LinearSpring;
+use crate::forces::linear::LinearSprings;
 use crate::forces::Force;
 use crate::model::Model;
 use crate::params::Params;
@@ -49,7 +49,8 @@ pub fn build(p: &Params) -> Result<Model> {
         kinds.push(FieldKind::Drag { c: damping });
     }
     // Bundles of `BUNDLE` strands computed side by side ([`crate::super_helix::lanes`]), the
-    // strands left over one by one. Per bundle its springs, then its fields as one force (one
+    // strands left over one by one. Per bundle its springs (one force per strand), then its
+    // fields as one force (one
     // O(N) frames pass and one Jacobian fill per state, shared with the strands' mass), so
     // each entry of a strand's system sums its mass, springs and fields in the same order as
     // for a strand alone.
@@ -58,10 +59,9 @@ pub fn build(p: &Params) -> Result<Model> {
         let size = if strands - first >= BUNDLE { BUNDLE } else { 1 };
         let offsets: Vec<usize> = (first..first + size).map(|s| s * n).collect();
         for &o in &offsets {
-            for i in 0..n {
-                let k = stiffness[i % 3];
-                forces.push(Box::new(LinearSpring { dof: o + i, k, c: eta * k, rest: rest[i % 3] }));
-            }
+            let k: Vec<f64> = (0..n).map(|i| stiffness[i % 3]).collect();
+            let (c, rest) = (k.iter().map(|&k| eta * k).collect(), (0..n).map(|i| rest[i % 3]).collect());
+            forces.push(Box::new(LinearSprings { first: o, k, c, rest }));
         }
         if size == BUNDLE {
             push_bundle::<BUNDLE>(&kinds, geom, offsets, &mut forces, &mut frames);

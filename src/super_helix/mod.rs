@@ -4,8 +4,8 @@
 //! element chained from a clamped root.
 //!
 //! `M(q)·q̈ = −K·(q − q̄) − η·K·q̇ + Q_gravity + Q_drag + Q_inertia`, with
-//! `K = ℓ·diag(GJ, EI₁, EI₂)` per element ([`crate::forces::linear::LinearSpring`] per
-//! coordinate), `M(q)` from [`mass`], the point-force fields and the velocity-quadratic inertia
+//! `K = ℓ·diag(GJ, EI₁, EI₂)` per element ([`crate::forces::linear::LinearSprings`], one per
+//! strand), `M(q)` from [`mass`], the point-force fields and the velocity-quadratic inertia
 //! terms from [`field`], the geometry from [`kinematics`], the element functions and their
 //! derivatives in plain arithmetic from [`local`] (nested [`dual`] numbers are the tested
 //! reference), on [`lanes`]`::Lanes<W>`: the strands of a bundle side by side (`W = 4`), or one
