@@ -219,6 +219,9 @@ pub struct SystemPart<'a> {
     /// `(base, stride)` of each block if this force's `∂F/∂y` pattern is one dense column-major
     /// block or several equal ones, stored with consecutive rows (see [`SystemPart::dense_block`]).
     dense: &'a [DenseLayout],
+    /// `α` when the forces that share their pass with the mass add `α·M` themselves (see
+    /// [`Assembly::assemble_fused_with_mass`], [`DenseBlock::scale_m`]), else 0.
+    scale_m: f64,
     /// The right-hand-side product to add in the same pass, when the stage asks for one.
     pub product: Option<Product<'a>>,
     /// The solver reads only entries `(row, col)` with `row ≥ col`: a force whose blocks are
@@ -296,6 +299,9 @@ pub struct DenseBlock<'b> {
     /// `−γ` and `−β`: `A += scale_y·∂F/∂y + scale_v·∂F/∂ẏ`.
     pub scale_y: f64,
     pub scale_v: f64,
+    /// `α`: a force that adds its strands' mass ([`Force::mass_block`](crate::forces::Force::mass_block))
+    /// adds `scale_m·M` too (0: the assembly adds the mass).
+    pub scale_m: f64,
     pub product: Option<Product<'b>>,
 }
 
@@ -306,18 +312,26 @@ impl SystemPart<'_> {
     /// either declared on the same entries (`with_v`) or not at all; `None` otherwise (the force
     /// then takes the general path). (The layout is found once per run, in `connect_direct`.)
     pub fn dense_block(&mut self, n: usize, with_v: bool) -> Option<DenseBlock<'_>> {
-        let layout = self.dense.iter().find(|d| d.n == n)?;
-        if (with_v && !self.same_yv) || (!with_v && !self.slots_v.is_empty()) {
-            return None;
-        }
+        let layout = dense_fit(self.dense, self.same_yv, !self.slots_v.is_empty(), n, with_v)?;
         Some(DenseBlock {
             target: &mut *self.target,
             layout: &layout.blocks,
             scale_y: self.scale_y,
             scale_v: self.scale_v,
+            scale_m: self.scale_m,
             product: self.product.as_mut().map(|p| p.reborrow()),
         })
     }
+}
+
+/// The layout of a force's pattern as dense `n × n` blocks, if it has one and `∂F/∂ẏ` is either
+/// on the same entries (`with_v`) or absent (see [`SystemPart::dense_block`]).
+fn dense_fit(dense: &[DenseLayout], same_yv: bool, has_v: bool, n: usize, with_v: bool) -> Option<&DenseLayout> {
+    let layout = dense.iter().find(|d| d.n == n)?;
+    if (with_v && !same_yv) || (!with_v && has_v) {
+        return None;
+    }
+    Some(layout)
 }
 
 /// `add_entries` for block `b` (entries `9b..9b + 9`), through the block's slot structure.
@@ -533,13 +547,60 @@ impl Assembly {
     /// the next [`eval_jacobians`](Self::eval_jacobians); the others go through them. `target` is
     /// zeroed first (the solver keeps zeros in the slots no entry reaches). The mass must have
     /// been evaluated. Does nothing unless connected.
-    #[allow(clippy::too_many_arguments)]
     pub fn assemble_fused(
+        &mut self,
+        model: &Model,
+        state: (&[f64], &[f64], f64),
+        f: Option<&mut [f64]>,
+        coeffs: (f64, f64, f64),
+        product: Option<Product<'_>>,
+        target: &mut [f64],
+    ) {
+        self.fused(model, state, f, coeffs, 0.0, product, target);
+    }
+
+    /// [`assemble_fused`](Self::assemble_fused) with `α·M` at the state `(y, ẏ)` itself,
+    /// not evaluated before: added by the forces that share their pass with the mass
+    /// ([`Mass::added_by_forces`](crate::mass::Mass::added_by_forces)) when each of them reaches
+    /// the solver's storage as dense blocks, so the mass matrix is neither copied out nor added
+    /// again; otherwise evaluated after the forces ([`eval_mass_at`](Self::eval_mass_at), which
+    /// then reads a shared pass) and added. Returns whether `M` was evaluated (else the
+    /// assembly's mass values are not those of this state). Does nothing unless connected.
+    #[allow(clippy::too_many_arguments)]
+    pub fn assemble_fused_with_mass(
+        &mut self,
+        model: &Model,
+        state: (&[f64], &[f64], f64),
+        f: Option<&mut [f64]>,
+        (alpha, beta, gamma): (f64, f64, f64),
+        product: Option<Product<'_>>,
+        target: &mut [f64],
+    ) -> bool {
+        let Some(d) = &self.direct else { return false };
+        let by_forces = alpha != 0.0
+            && model.mass.added_by_forces()
+            && model.forces.iter().enumerate().all(|(i, force)| match force.mass_block() {
+                None => true,
+                Some((n, with_v)) => dense_fit(&d.dense[i], d.same_yv[i], !self.force_ranges[i].1.is_empty(), n, with_v).is_some(),
+            });
+        if by_forces {
+            self.fused(model, state, f, (0.0, beta, gamma), alpha, product, target);
+            return false;
+        }
+        self.fused(model, state, f, (0.0, beta, gamma), 0.0, product, target);
+        self.eval_mass_at(model, state.0, state.1);
+        self.add_mass_direct(alpha, target);
+        true
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn fused(
         &mut self,
         model: &Model,
         (y, v, t): (&[f64], &[f64], f64),
         mut f: Option<&mut [f64]>,
         (alpha, beta, gamma): (f64, f64, f64),
+        scale_m: f64,
         mut product: Option<Product<'_>>,
         target: &mut [f64],
     ) {
@@ -560,6 +621,7 @@ impl Assembly {
                 blocks_v: &d.blocks_v[i],
                 scale_y: -gamma,
                 scale_v: -beta,
+                scale_m,
                 same_yv: d.same_yv[i],
                 dense: &d.dense[i],
                 product: product.as_mut().map(|p| p.reborrow()),
@@ -796,6 +858,18 @@ mod tests {
                     assert!((f[i] - f_ref[i]).abs() <= 1e-14 * fs, "{}: force dof {i}: {} vs {}", info.name, f[i], f_ref[i]);
                     assert!((p[i] - p_ref[i]).abs() <= 1e-14 * ps, "{}: product dof {i}: {} vs {}", info.name, p[i], p_ref[i]);
                 }
+                // and with the mass of the state itself (evaluated after the forces here: no
+                // model adds it through these solvers' storage), the same matrix
+                target.iter_mut().for_each(|x| *x = f64::NAN);
+                let mut p = vec![0.25; n];
+                let product = Product { s: 0.7, xy: &xy, xv: &xv, out: &mut p };
+                asm.assemble_fused_with_mass(&model, (&y, &v, 0.0), None, (alpha, beta, gamma), Some(product), target);
+                for (k, &t) in slots.iter().enumerate() {
+                    if t != NO_SLOT {
+                        let (csc, fused) = (asm.system.values[k], target[t]);
+                        assert!((csc - fused).abs() <= 1e-14 * scale, "{}: with its mass: slot {k}: {csc} vs {fused}", info.name);
+                    }
+                }
             }
         }
     }
@@ -814,7 +888,8 @@ mod tests {
             let y: Vec<f64> = (0..n).map(|i| [10.0, 0.0, 30.0][i % 3] + 5.0 * (i as f64 * 1.7).sin()).collect();
             let v: Vec<f64> = (0..n).map(|i| 3.0 * (i as f64 * 0.3).cos()).collect();
             let mut asm = Assembly::new(&model);
-            asm.eval_mass(&model, &y);
+            // (the mass off the fields' frames pass at (y, ẏ): the one they add themselves below)
+            asm.eval_mass_at(&model, &y, &v);
             asm.eval_jacobians(&model, &y, &v, 0.0);
             let mut lu = BlockLu::default();
             lu.analyze(&asm.system).unwrap();
@@ -854,8 +929,24 @@ mod tests {
                     assert!((f[i] - f_ref[i]).abs() <= 1e-14 * fs, "damping {damping}: force dof {i}: {} vs {}", f[i], f_ref[i]);
                     assert!((p[i] - p_ref[i]).abs() <= 1e-14 * p_abs[i], "damping {damping}: product dof {i}: {} vs {} (terms {:.2e})", p[i], p_ref[i], p_abs[i]);
                 }
-                // the strands' triplets are still poisoned: the fast path ran
-                assert!(asm.dfdy.values.iter().filter(|x| x.is_nan()).count() == 2 * 15 * 15);
+                // the strands' triplets (fields and springs) are still poisoned: the fast paths ran
+                assert!(asm.dfdy.values.iter().filter(|x| x.is_nan()).count() == 2 * 15 * 15 + 2 * 15);
+                if alpha != 0.0 {
+                    // the fields add α·M at their own state: the assembly's mass values poisoned
+                    // too, neither read nor evaluated; the same matrix (the same M, bit for bit,
+                    // added in another order)
+                    let mass = std::mem::replace(&mut asm.mass.values, vec![f64::NAN; 2 * 15 * 15]);
+                    let target = lu.direct_values();
+                    target.iter_mut().for_each(|x| *x = f64::NAN);
+                    let evaluated = asm.assemble_fused_with_mass(&model, (&y, &v, 0.0), None, (alpha, beta, gamma), None, target);
+                    assert!(!evaluated, "damping {damping}: the mass was evaluated, not added by the fields");
+                    for (k, &t) in slots.iter().enumerate() {
+                        let (csc, fused) = (asm.system.values[k], target[t]);
+                        assert!((csc - fused).abs() <= 1e-14 * scale, "damping {damping}: with the fields' mass: slot {k}: {csc} vs {fused}");
+                    }
+                    assert!(asm.mass.values.iter().all(|x| x.is_nan()));
+                    asm.mass.values = mass;
+                }
                 asm.eval_jacobians(&model, &y, &v, 0.0);
             }
         }

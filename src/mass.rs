@@ -23,6 +23,13 @@ pub trait Mass: Send + Sync {
     fn depends_on_state(&self) -> bool {
         false
     }
+    /// Whether the forces that share their pass with this mass add `α·M` of their strands
+    /// themselves when the system is assembled into dense blocks ([`crate::forces::Force::mass_block`],
+    /// [`crate::assembly::Assembly::assemble_fused_with_mass`]): every entry of `M` is then
+    /// covered by exactly one such force.
+    fn added_by_forces(&self) -> bool {
+        false
+    }
 }
 
 /// Diagonal mass matrix: one mass per degree of freedom.

@@ -100,6 +100,14 @@ pub trait Force: Send + Sync {
     fn add_force_and_system(&self, _y: &[f64], _v: &[f64], _t: f64, _f: Option<&mut [f64]>, _part: &mut SystemPart<'_>) -> bool {
         false
     }
+
+    /// `Some((n, with_v))` for a force that adds its strands' `α·M` in its
+    /// `add_force_and_system` through `part.dense_block(n, with_v)` (the scale `DenseBlock::scale_m`),
+    /// sharing its pass with a mass whose `Mass::added_by_forces` holds; `None` (the default) for
+    /// all others.
+    fn mass_block(&self) -> Option<(usize, bool)> {
+        None
+    }
 }
 
 /// Declare one 3×3 block on the diagonal of both Jacobians for each particle (given by the index

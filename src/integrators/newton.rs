@@ -123,9 +123,9 @@ pub fn solve_stage(
     // Iteration 1: linearise at (y_lin, w_lin):
     // rhs = a·F₀ − M·(v − v̂) + a·(∂F/∂y·(ŷ + c_y·v − y_lin) + ∂F/∂ẏ·(ŵ + c_w·v − w_lin))
     let fused = ws.asm.has_direct() && ws.solver.direct_active();
-    // From the start state the fused pass needs `M` only to add it: it is evaluated after the
-    // forces there, so a mass that shares their pass (Super-Helices) reads it while the forces'
-    // Jacobians have just used it, strand by strand.
+    // From the start state the fused pass needs `M` only to add it: the forces that share their
+    // pass with the mass (Super-Helices) add it themselves, else it is evaluated after the forces
+    // (`assemble_fused_with_mass`); the one-step method then never copies `M` out at all.
     // (A constant mass is already filled: the fused pass adds it, no extra pass.)
     let mass_last = fused && st.at_start && model.mass.depends_on_state();
     if !mass_last {
@@ -158,12 +158,20 @@ pub fn solve_stage(
         model.mass.apply(y_lin, &ws.r, &mut ws.rhs);
     }
     let product = Product { s: st.a, xy: &ws.e, xv: &ws.a, out: &mut ws.rhs };
+    // whether M(y_lin) is still to be evaluated (the forces added it to the system themselves)
+    let mut mass_pending = false;
     if fused {
-        let coeffs = (if mass_last { 0.0 } else { 1.0 }, st.a * st.c_w, st.a * st.c_y);
-        ws.asm.assemble_fused(model, (y_lin, w_lin, st.t_lin), Some(&mut ws.f), coeffs, Some(product), ws.solver.direct_values());
+        let coeffs = (1.0, st.a * st.c_w, st.a * st.c_y);
+        let state = (y_lin, w_lin, st.t_lin);
         if mass_last {
+            mass_pending = !ws.asm.assemble_fused_with_mass(model, state, Some(&mut ws.f), coeffs, Some(product), ws.solver.direct_values());
+        } else {
+            ws.asm.assemble_fused(model, state, Some(&mut ws.f), coeffs, Some(product), ws.solver.direct_values());
+        }
+        // the later iterations' residuals take M(y_lin)
+        if mass_pending && !one_step {
             ws.asm.eval_mass_at(model, y_lin, w_lin);
-            ws.asm.add_mass_direct(1.0, ws.solver.direct_values());
+            mass_pending = false;
         }
     } else {
         ws.asm.eval_force_and_jacobians(model, y_lin, w_lin, st.t_lin, &mut ws.f);
@@ -176,7 +184,7 @@ pub fn solve_stage(
     // the tolerance is relative to the first right-hand side (not needed by the one-step method)
     let tol = if one_step { 0.0 } else { settings.abs_tol + settings.rel_tol * norm(&ws.rhs) };
     if fused {
-        factor_assembled(model, ws, st, (y_lin, w_lin, st.t_lin))?;
+        factor_assembled(model, ws, st, (y_lin, w_lin, st.t_lin), mass_pending)?;
         stats.factorizations += 1;
         solve_factored(ws, &mut stats, true)?;
     } else {
@@ -236,7 +244,7 @@ pub fn solve_stage(
             ws.asm.assemble_fused(model, (&ws.e, &ws.a, st.t), None, coeffs, None, target);
             // the fallback re-evaluates at this state: keep it out of ws for the call
             let (e, a) = (std::mem::take(&mut ws.e), std::mem::take(&mut ws.a));
-            let res = factor_assembled(model, ws, st, (&e, &a, st.t));
+            let res = factor_assembled(model, ws, st, (&e, &a, st.t), false);
             (ws.e, ws.a) = (e, a);
             res?;
             stats.factorizations += 1;
@@ -302,11 +310,15 @@ fn damped_update(
 
 /// Factorise the system `assemble_fused` wrote into the solver's storage. If the solver cannot
 /// (its fallback took over, once per run), evaluate the Jacobians at the same state `(y, ẏ, t)`
-/// into the triplet buffers (the fused pass skipped them), assemble the CSC matrix and factor that.
-fn factor_assembled(model: &Model, ws: &mut Workspace, st: &Stage, (y, v, t): (&[f64], &[f64], f64)) -> Result<()> {
+/// into the triplet buffers (the fused pass skipped them), assemble the CSC matrix and factor that
+/// (evaluating `M` there first if `mass_pending`: the forces had added it).
+fn factor_assembled(model: &Model, ws: &mut Workspace, st: &Stage, (y, v, t): (&[f64], &[f64], f64), mass_pending: bool) -> Result<()> {
     ws.mass_factored = false;
     if ws.solver.factor_direct()? {
         return Ok(());
+    }
+    if mass_pending {
+        ws.asm.eval_mass_at(model, y, v);
     }
     ws.asm.eval_jacobians(model, y, v, t);
     ws.asm.assemble(1.0, st.a * st.c_w, st.a * st.c_y);

@@ -80,7 +80,7 @@ pub fn build(p: &Params) -> Result<Model> {
 fn push_bundle<const W: usize>(kinds: &[FieldKind], geom: Geometry, offsets: Vec<usize>, forces: &mut Vec<Box<dyn Force>>, frames: &mut Vec<(Arc<dyn BundleMass>, usize)>) {
     let bundle = Bundle::<W>::new(geom, offsets);
     frames.extend((0..bundle.offsets.len()).map(|l| (bundle.clone() as Arc<dyn BundleMass>, l)));
-    forces.push(Box::new(StrandFields::bundle(kinds.to_vec(), bundle)));
+    forces.push(Box::new(StrandFields::with_mass(kinds.to_vec(), bundle)));
 }
 
 /// The geometry of a built strand model of kind `super-helix` (`None` otherwise).

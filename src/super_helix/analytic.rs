@@ -352,8 +352,9 @@ pub struct Frames<const W: usize = 1> {
     /// `a`'s element, `(L⁽⁰⁾_a, L⁽¹⁾_a, L⁽²⁾_a, G_a, T_a, 0)` for columns upstream.
     rows_up: Vec<[Lanes<W>; 6]>,
     rows_down: Vec<[Lanes<W>; DOWN]>,
-    /// `M(q)` (column-major) as the product `P⁰` of the last [`Frames::jacobians`] at this state,
-    /// if `mass_ready`: [`Frames::mass_matrix`] then copies it instead of its own pass.
+    /// `M(q)` (column-major, below the diagonal) as the product `P⁰` of the last
+    /// [`Frames::jacobians`] at this state, if `mass_ready`: [`Frames::mass_matrix`] then copies
+    /// it instead of its own pass.
     mass: Vec<Lanes<W>>,
     mass_ready: bool,
     /// Per element, `Σ_d xy_d·up_y_d + xv_d·up_v_d` over its columns ([`Frames::system`]'s product; zero between calls).
@@ -499,16 +500,6 @@ impl<const W: usize> Frames<W> {
         }
     }
 
-    /// The per-dof rows of the products (see `rows_up`, `rows_down`), after [`Frames::sums`].
-    #[inline(always)]
-    fn rows(&mut self) {
-        for ((up, down), dof) in self.rows_up.iter_mut().zip(self.rows_down.iter_mut()).zip(&self.dofs) {
-            *up = six(&dof.w[0], &dof.c[0]);
-            let (l, g, t) = (&dof.l, &dof.g, &dof.t);
-            *down = [l[0][0], l[0][1], l[0][2], l[1][0], l[1][1], l[1][2], l[2][0], l[2][1], l[2][2], g[0], g[1], g[2], t[0], t[1], t[2], Lanes::ZERO];
-        }
-    }
-
     /// Column `d`'s factors of `hess·H + Σₖ coₖ·Pᵏ` outside its own element: the entry of a row
     /// `a` upstream is `up·rows_up[a]`, of a row downstream `down·rows_down[a]` (see
     /// [`Frames::jacobians`]).
@@ -582,18 +573,6 @@ impl<const W: usize> Frames<W> {
         }
     }
 
-    /// The mass matrix above the diagonal by symmetry (after the fill below it).
-    #[inline(always)]
-    fn mirror_mass(&mut self) {
-        let n = self.geom.ndof();
-        for d in 0..n {
-            for a in d + 1..n {
-                self.mass[a * n + d] = self.mass[d * n + a];
-            }
-        }
-        self.mass_ready = true;
-    }
-
     /// Overwrite `dfdy`, `dfdv` (column-major `3N × 3N`, strand `l` at `l·9N²`; as many strands as
     /// `dfdy` holds blocks) with the field's Jacobians; `self.f` holds the point forces at the
     /// state of the last [`Frames::update`].
@@ -603,7 +582,6 @@ impl<const W: usize> Frames<W> {
         let nn = n * n;
         let strands = (dfdy.len() / nn).min(W);
         self.sums();
-        self.rows();
         self.local_forces();
         let with_v = terms.dv.iter().any(|&c| c != 0.0);
         let hs = if terms.hess { 1.0 } else { 0.0 };
@@ -650,11 +628,12 @@ impl<const W: usize> Frames<W> {
                 }
             }
         }
-        self.mirror_mass();
+        // (below the diagonal: `mass_matrix` reads the rest by symmetry)
+        self.mass_ready = true;
     }
 
     /// [`Frames::jacobians`] straight into the implicit system: `A += scale_y·∂F/∂y +
-    /// scale_v·∂F/∂ẏ` in each strand's dense block of a solver's storage (`block.layout[l]`), and
+    /// scale_v·∂F/∂ẏ + scale_m·M` in each strand's dense block of a solver's storage (`block.layout[l]`), and
     /// the product `out += s·(∂F/∂y·xy + ∂F/∂ẏ·xv)` (strand `l`'s dofs at `at[l]` of the
     /// vectors) when asked for.
     ///
@@ -672,10 +651,9 @@ impl<const W: usize> Frames<W> {
     pub fn system(&mut self, terms: Terms, at: &[usize], block: DenseBlock<'_>) {
         let (ne, n) = (self.geom.elements, self.geom.ndof());
         self.sums();
-        self.rows();
         self.local_forces();
         let hs = if terms.hess { 1.0 } else { 0.0 };
-        let DenseBlock { target, layout, scale_y: sy, scale_v: sv, mut product } = block;
+        let DenseBlock { target, layout, scale_y: sy, scale_v: sv, scale_m: sm, mut product } = block;
         let strands = at.len().min(layout.len()).min(W);
         // a zero scale contributes nothing (as in the triplet path)
         let mix = |y: Lanes<W>, v: Lanes<W>| (if sy == 0.0 { Lanes::ZERO } else { sy * y }) + (if sv == 0.0 { Lanes::ZERO } else { sv * v });
@@ -742,6 +720,14 @@ impl<const W: usize> Frames<W> {
                     self.mass[d * n + a] = p[0];
                 }
             }
+            if sm != 0.0 {
+                // column d of M: below the diagonal as just written, above it by symmetry (the
+                // rows a < d of earlier columns)
+                for (a, t) in tcol.iter_mut().enumerate() {
+                    let m = if a >= d { self.mass[d * n + a] } else { self.mass[a * n + d] };
+                    *t += sm * m;
+                }
+            }
             for (l, &(base, stride)) in layout[..strands].iter().enumerate() {
                 let start = base as usize + d * stride as usize;
                 for (t, x) in target[start..start + n].iter_mut().zip(&tcol) {
@@ -765,7 +751,8 @@ impl<const W: usize> Frames<W> {
                 self.ups[e] = [Lanes::ZERO; 6];
             }
         }
-        self.mirror_mass();
+        // (below the diagonal: `mass_matrix` reads the rest by symmetry)
+        self.mass_ready = true;
     }
 
     /// Strand `l`'s `M(q)` (column-major `3N × 3N`) from the last [`Frames::update`] (the
@@ -774,8 +761,12 @@ impl<const W: usize> Frames<W> {
     /// (tested equal).
     pub fn mass_matrix(&mut self, l: usize, m: &mut [f64]) {
         if self.mass_ready {
-            for (x, y) in m.iter_mut().zip(&self.mass) {
-                *x = y.0[l];
+            // (the lower triangle, and the upper one by symmetry)
+            let n = self.geom.ndof();
+            for (d, col) in m.chunks_exact_mut(n).enumerate() {
+                for (a, x) in col.iter_mut().enumerate() {
+                    *x = if a >= d { self.mass[d * n + a] } else { self.mass[a * n + d] }.0[l];
+                }
             }
             return;
         }
@@ -798,6 +789,7 @@ impl<const W: usize> Frames<W> {
     /// applied to the suffix moments of the points ([`Moments`]: `Σf, Σx×f, Σx fᵀ, Σx·f, Σm,
     /// Σm·x⁽ᵏ⁾, Σm·x⁽ᵏ⁾·x, Σm·x x⁽ᵏ⁾ᵀ`) by `a × (w × b) = w·(a·b) − b·(a·w)`; the points of
     /// the dof's own element are summed directly. Tested equal to [`Frames::sums_by_points`].
+    /// Each dof's rows of the products (`rows_up`, `rows_down`) are written as its sums are done.
     #[inline(always)]
     fn sums(&mut self) {
         let ne = self.geom.elements;
@@ -849,6 +841,10 @@ impl<const W: usize> Frames<W> {
                     dof.w_all[k] = add(&dof.w_gt[k], &w_own[b][k]);
                     dof.u_all[k] = add(&dof.u_gt[k], &u_own[b][k]);
                 }
+                // the dof's rows of the products (see `rows_up`, `rows_down`)
+                self.rows_up[3 * j + b] = six(&dof.w[0], &dof.c[0]);
+                let (l, g, t) = (&dof.l, &dof.g, &dof.t);
+                self.rows_down[3 * j + b] = [l[0][0], l[0][1], l[0][2], l[1][0], l[1][1], l[1][2], l[2][0], l[2][1], l[2][2], g[0], g[1], g[2], t[0], t[1], t[2], Lanes::ZERO];
             }
             // the same-element Hessian's suffix sums (y = x − r_{j+1})
             let r = self.elements[j].r_end;
@@ -1063,7 +1059,7 @@ mod tests {
         let system = |fr: &mut Frames<4>, at: &[usize], target: &mut [f64], out: &mut [f64]| {
             let layout: Vec<(u32, u32)> = (0..at.len()).map(|l| ((l * nn) as u32, n as u32)).collect();
             let product = Some(Product { s: 0.3, xy: &xy, xv: &xv, out });
-            fr.system(terms, at, DenseBlock { target, layout: &layout, scale_y: -1e-6, scale_v: -1e-3, product });
+            fr.system(terms, at, DenseBlock { target, layout: &layout, scale_y: -1e-6, scale_v: -1e-3, scale_m: 0.9, product });
         };
         let mut four = Frames::<4>::new(&geom);
         let (qr, vr): (Vec<&[f64]>, Vec<&[f64]>) = (qs.iter().map(|v| v.as_slice()).collect(), vs.iter().map(|v| v.as_slice()).collect());

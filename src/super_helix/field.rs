@@ -278,19 +278,28 @@ impl<const W: usize> BundleMass for Bundle<W> {
 pub struct StrandFields<const W: usize = 1> {
     pub kinds: Vec<FieldKind>,
     pub bundle: Arc<Bundle<W>>,
+    /// The strands' mass shares the bundle's frames ([`super::mass::SuperHelixMass::sharing`]) and this force
+    /// adds it into the system ([`Force::mass_block`]).
+    pub mass: bool,
 }
 
 impl StrandFields<1> {
     /// The fields of the one strand whose coordinates start at dof `offset`.
     pub fn new(kinds: Vec<FieldKind>, geom: Geometry, offset: usize) -> Self {
-        StrandFields { kinds, bundle: Bundle::new(geom, vec![offset]) }
+        StrandFields { kinds, bundle: Bundle::new(geom, vec![offset]), mass: false }
     }
 }
 
 impl<const W: usize> StrandFields<W> {
     /// The fields of the strands of `bundle` (its frames shared with their mass).
     pub fn bundle(kinds: Vec<FieldKind>, bundle: Arc<Bundle<W>>) -> Self {
-        StrandFields { kinds, bundle }
+        StrandFields { kinds, bundle, mass: false }
+    }
+
+    /// [`StrandFields::bundle`] that also adds the strands' mass into the implicit system, for a
+    /// model whose [`super::mass::SuperHelixMass::sharing`] shares every strand's frames with such a force.
+    pub fn with_mass(kinds: Vec<FieldKind>, bundle: Arc<Bundle<W>>) -> Self {
+        StrandFields { kinds, bundle, mass: true }
     }
 
     /// The summed point forces into `fr.f` and the summed coefficients of the products.
@@ -370,7 +379,10 @@ impl<const W: usize> Force for StrandFields<W> {
     /// (block LU): [`Frames::system`] adds `A`'s part and the product without the triplets.
     fn add_force_and_system(&self, y: &[f64], v: &[f64], _t: f64, f: Option<&mut [f64]>, part: &mut SystemPart<'_>) -> bool {
         let n = self.bundle.geom.ndof();
-        let Some(block) = part.dense_block(n, self.has_dfdv()) else { return false };
+        let Some(mut block) = part.dense_block(n, self.has_dfdv()) else { return false };
+        if !self.mass {
+            block.scale_m = 0.0;
+        }
         self.with_frames(y, v, #[inline(always)] |fr, terms| {
             if let Some(f) = f {
                 fr.add_generalized(&self.bundle.offsets, f);
@@ -378,6 +390,10 @@ impl<const W: usize> Force for StrandFields<W> {
             fr.system(terms, &self.bundle.offsets, block);
         });
         true
+    }
+
+    fn mass_block(&self) -> Option<(usize, bool)> {
+        self.mass.then(|| (self.bundle.geom.ndof(), self.has_dfdv()))
     }
 
     /// The dense column-major blocks times `xy`, `xv` (one pass per column).

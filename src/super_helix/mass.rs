@@ -347,6 +347,10 @@ impl Mass for SuperHelixMass {
     fn depends_on_state(&self) -> bool {
         true
     }
+    /// Every strand shares its frames with its fields' force ([`super::field::StrandFields::with_mass`]).
+    fn added_by_forces(&self) -> bool {
+        self.strands > 0 && self.frames.len() == self.strands
+    }
 }
 
 #[cfg(test)]
