@@ -222,6 +222,9 @@ pub struct SystemPart<'a> {
     /// `α` when the forces that share their pass with the mass add `α·M` themselves (see
     /// [`Assembly::assemble_fused_with_mass`], [`DenseBlock::scale_m`]), else 0.
     scale_m: f64,
+    /// The mass is read again at this state after the pass (the later iterations' residuals):
+    /// a force that adds it keeps it at hand (see [`Assembly::assemble_fused_with_mass`]).
+    pub keep_mass: bool,
     /// The right-hand-side product to add in the same pass, when the stage asks for one.
     pub product: Option<Product<'a>>,
     /// The solver reads only entries `(row, col)` with `row ≥ col`: a force whose blocks are
@@ -556,7 +559,7 @@ impl Assembly {
         product: Option<Product<'_>>,
         target: &mut [f64],
     ) {
-        self.fused(model, state, f, coeffs, 0.0, product, target);
+        self.fused(model, state, f, coeffs, (0.0, false), product, target);
     }
 
     /// [`assemble_fused`](Self::assemble_fused) with `α·M` at the state `(y, ẏ)` itself,
@@ -564,8 +567,9 @@ impl Assembly {
     /// ([`Mass::added_by_forces`](crate::mass::Mass::added_by_forces)) when each of them reaches
     /// the solver's storage as dense blocks, so the mass matrix is neither copied out nor added
     /// again; otherwise evaluated after the forces ([`eval_mass_at`](Self::eval_mass_at), which
-    /// then reads a shared pass) and added. Returns whether `M` was evaluated (else the
-    /// assembly's mass values are not those of this state). Does nothing unless connected.
+    /// then reads a shared pass) and added. With `evaluate`, `M` is evaluated into the
+    /// assembly's mass values in either case (the forces keep it at hand for that); returns
+    /// whether it was (else those values are not this state's). Does nothing unless connected.
     #[allow(clippy::too_many_arguments)]
     pub fn assemble_fused_with_mass(
         &mut self,
@@ -575,6 +579,7 @@ impl Assembly {
         (alpha, beta, gamma): (f64, f64, f64),
         product: Option<Product<'_>>,
         target: &mut [f64],
+        evaluate: bool,
     ) -> bool {
         let Some(d) = &self.direct else { return false };
         let by_forces = alpha != 0.0
@@ -584,10 +589,13 @@ impl Assembly {
                 Some((n, with_v)) => dense_fit(&d.dense[i], d.same_yv[i], !self.force_ranges[i].1.is_empty(), n, with_v).is_some(),
             });
         if by_forces {
-            self.fused(model, state, f, (0.0, beta, gamma), alpha, product, target);
-            return false;
+            self.fused(model, state, f, (0.0, beta, gamma), (alpha, evaluate), product, target);
+            if evaluate {
+                self.eval_mass_at(model, state.0, state.1);
+            }
+            return evaluate;
         }
-        self.fused(model, state, f, (0.0, beta, gamma), 0.0, product, target);
+        self.fused(model, state, f, (0.0, beta, gamma), (0.0, false), product, target);
         self.eval_mass_at(model, state.0, state.1);
         self.add_mass_direct(alpha, target);
         true
@@ -600,7 +608,7 @@ impl Assembly {
         (y, v, t): (&[f64], &[f64], f64),
         mut f: Option<&mut [f64]>,
         (alpha, beta, gamma): (f64, f64, f64),
-        scale_m: f64,
+        (scale_m, keep_mass): (f64, bool),
         mut product: Option<Product<'_>>,
         target: &mut [f64],
     ) {
@@ -622,6 +630,7 @@ impl Assembly {
                 scale_y: -gamma,
                 scale_v: -beta,
                 scale_m,
+                keep_mass,
                 same_yv: d.same_yv[i],
                 dense: &d.dense[i],
                 product: product.as_mut().map(|p| p.reborrow()),
@@ -863,7 +872,7 @@ mod tests {
                 target.iter_mut().for_each(|x| *x = f64::NAN);
                 let mut p = vec![0.25; n];
                 let product = Product { s: 0.7, xy: &xy, xv: &xv, out: &mut p };
-                asm.assemble_fused_with_mass(&model, (&y, &v, 0.0), None, (alpha, beta, gamma), Some(product), target);
+                asm.assemble_fused_with_mass(&model, (&y, &v, 0.0), None, (alpha, beta, gamma), Some(product), target, true);
                 for (k, &t) in slots.iter().enumerate() {
                     if t != NO_SLOT {
                         let (csc, fused) = (asm.system.values[k], target[t]);
@@ -882,8 +891,8 @@ mod tests {
         // without air drag, two strands so the offsets matter.
         use crate::solvers::block_lu::BlockLu;
         for damping in ["0", "0.4"] {
-            let p = [("kind", "super-helix"), ("elements", "5"), ("strands", "2"), ("damping", damping)];
-            let model = crate::models::build("strand", &p.map(|(k, v)| (k.to_string(), v.to_string()))).unwrap();
+            let set = [("kind", "super-helix"), ("elements", "5"), ("strands", "2"), ("damping", damping)].map(|(k, v)| (k.to_string(), v.to_string()));
+            let model = crate::models::build("strand", &set).unwrap();
             let n = model.ndof();
             let y: Vec<f64> = (0..n).map(|i| [10.0, 0.0, 30.0][i % 3] + 5.0 * (i as f64 * 1.7).sin()).collect();
             let v: Vec<f64> = (0..n).map(|i| 3.0 * (i as f64 * 0.3).cos()).collect();
@@ -938,7 +947,7 @@ mod tests {
                     let mass = std::mem::replace(&mut asm.mass.values, vec![f64::NAN; 2 * 15 * 15]);
                     let target = lu.direct_values();
                     target.iter_mut().for_each(|x| *x = f64::NAN);
-                    let evaluated = asm.assemble_fused_with_mass(&model, (&y, &v, 0.0), None, (alpha, beta, gamma), None, target);
+                    let evaluated = asm.assemble_fused_with_mass(&model, (&y, &v, 0.0), None, (alpha, beta, gamma), None, target, false);
                     assert!(!evaluated, "damping {damping}: the mass was evaluated, not added by the fields");
                     for (k, &t) in slots.iter().enumerate() {
                         let (csc, fused) = (asm.system.values[k], target[t]);
@@ -946,6 +955,30 @@ mod tests {
                     }
                     assert!(asm.mass.values.iter().all(|x| x.is_nan()));
                     asm.mass.values = mass;
+                    // and asked to evaluate it too (backward Euler's later residuals): a fresh
+                    // model's mass (no cached matrix) is the one the fields' pass kept, the
+                    // product P⁰ bit for bit (as the frames' Jacobian fill leaves it), not a
+                    // second pass by twists; equal to that one to round-off
+                    let fresh = crate::models::build("strand", &set).unwrap();
+                    let mut asm2 = Assembly::new(&fresh);
+                    assert!(asm2.connect_direct(&slots));
+                    let target = lu.direct_values();
+                    assert!(asm2.assemble_fused_with_mass(&fresh, (&y, &v, 0.0), None, (alpha, beta, gamma), None, target, true));
+                    let geom = crate::models::strand_super_helix::geometry_of(&fresh).unwrap();
+                    let m = geom.ndof();
+                    let top = asm.mass.values.iter().fold(0.0f64, |t, x| t.max(x.abs()));
+                    for s in 0..2 {
+                        let mut fr = crate::super_helix::analytic::Frames::<1>::new(&geom);
+                        fr.update(&[&y[s * m..(s + 1) * m]], &[&v[s * m..(s + 1) * m]]);
+                        let terms = crate::super_helix::analytic::Terms { hess: false, dy: [0.0; 3], dv: [0.0; 3] };
+                        fr.jacobians(terms, &mut vec![0.0; m * m], &mut vec![0.0; m * m]);
+                        let mut p0 = vec![0.0; m * m];
+                        fr.mass_matrix(0, &mut p0);
+                        let block = &asm2.mass.values[s * m * m..(s + 1) * m * m];
+                        assert!(block.iter().zip(&p0).all(|(a, b)| a.to_bits() == b.to_bits()), "damping {damping}: strand {s}: not the kept P⁰");
+                        let by_twists = &asm.mass.values[s * m * m..(s + 1) * m * m];
+                        assert!(block.iter().zip(by_twists).all(|(a, b)| (a - b).abs() <= 1e-13 * top), "damping {damping}: strand {s}");
+                    }
                 }
                 asm.eval_jacobians(&model, &y, &v, 0.0);
             }

@@ -543,3 +543,44 @@ fn one_strand_fields_force_equals_the_sum_of_the_separate_fields() {
         assert!(err <= 1e-14 * max(&p2), "product seed {seed}: {err:.2e}");
     }
 }
+
+#[test]
+fn every_strand_of_nine_steps_bit_for_bit_as_it_does_alone() {
+    // Nine strands: two bundles of four side by side sharing one frames scratch, and one left
+    // over; curved strands (up to 120/m), strand k + 4 in the shape of strand k but moving
+    // otherwise, so the bundles differ by their velocities only. Five semi-implicit steps (the
+    // fields add the mass to the system) must give every strand exactly the bits of the same
+    // strand stepped alone: the frames' state keys never mix the bundles up, and each lane is
+    // the plain pass. (Only the one-step method separates by strand: Newton's global
+    // residual norm and line search couple the strands of backward Euler.)
+    use pbm_testbed::integrators::{self, NewtonSettings, State, Workspace};
+    let (strands, elements) = (9, 6);
+    let set = |s: usize| [("elements", elements.to_string()), ("strands", s.to_string()), ("damping", "0.2".to_string())];
+    let (many, one) = (build(&set(strands)), build(&set(1)));
+    let n = 3 * elements;
+    let si = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
+    let mut s = State::initial(&many);
+    for k in 0..strands {
+        s.y[k * n..(k + 1) * n].copy_from_slice(&random((k % 4) as u64 + 1, n, 40.0 * (k % 4) as f64));
+        s.v[k * n..(k + 1) * n].copy_from_slice(&random(k as u64 + 30, n, 3.0));
+    }
+    let mut alone: Vec<State> = (0..strands)
+        .map(|k| {
+            let mut a = State::initial(&one);
+            a.y.copy_from_slice(&s.y[k * n..(k + 1) * n]);
+            a.v.copy_from_slice(&s.v[k * n..(k + 1) * n]);
+            a
+        })
+        .collect();
+    let (mut ws, mut ws1) = (Workspace::new(&many, "auto").unwrap(), Workspace::new(&one, "auto").unwrap());
+    for _ in 0..5 {
+        si.step(&many, &mut s, 1e-3, &mut ws).unwrap();
+        for a in alone.iter_mut() {
+            si.step(&one, a, 1e-3, &mut ws1).unwrap();
+        }
+    }
+    let same = |x: &[f64], y: &[f64]| x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits());
+    for (k, a) in alone.iter().enumerate() {
+        assert!(same(&s.y[k * n..(k + 1) * n], &a.y) && same(&s.v[k * n..(k + 1) * n], &a.v), "strand {k} differs from itself alone");
+    }
+}

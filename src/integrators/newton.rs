@@ -164,14 +164,11 @@ pub fn solve_stage(
         let coeffs = (1.0, st.a * st.c_w, st.a * st.c_y);
         let state = (y_lin, w_lin, st.t_lin);
         if mass_last {
-            mass_pending = !ws.asm.assemble_fused_with_mass(model, state, Some(&mut ws.f), coeffs, Some(product), ws.solver.direct_values());
+            // (the later iterations' residuals take M(y_lin): evaluated unless one step)
+            let target = ws.solver.direct_values();
+            mass_pending = !ws.asm.assemble_fused_with_mass(model, state, Some(&mut ws.f), coeffs, Some(product), target, !one_step);
         } else {
             ws.asm.assemble_fused(model, state, Some(&mut ws.f), coeffs, Some(product), ws.solver.direct_values());
-        }
-        // the later iterations' residuals take M(y_lin)
-        if mass_pending && !one_step {
-            ws.asm.eval_mass_at(model, y_lin, w_lin);
-            mass_pending = false;
         }
     } else {
         ws.asm.eval_force_and_jacobians(model, y_lin, w_lin, st.t_lin, &mut ws.f);

@@ -20,12 +20,13 @@ use crate::forces::linear::LinearSprings;
 use crate::forces::Force;
 use crate::model::Model;
 use crate::params::Params;
+use crate::super_helix::analytic::Frames;
 use crate::super_helix::field::{Bundle, BundleMass, FieldKind, StrandFields};
 use crate::super_helix::kinematics::Geometry;
 use crate::super_helix::lanes::BUNDLE;
 use crate::super_helix::mass::SuperHelixMass;
 use std::f64::consts::PI;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 /// The geometry of one strand from the parameters.
 pub fn geometry(p: &Params) -> Geometry {
@@ -54,6 +55,9 @@ pub fn build(p: &Params) -> Result<Model> {
     // O(N) frames pass and one Jacobian fill per state, shared with the strands' mass), so
     // each entry of a strand's system sums its mass, springs and fields in the same order as
     // for a strand alone.
+    // one frames scratch for all the bundles of four, one for the strands left over (see
+    // `field::Bundle`: it stays in the core's cache)
+    let (four, one) = (Arc::new(Mutex::new(Frames::<BUNDLE>::new(&geom))), Arc::new(Mutex::new(Frames::<1>::new(&geom))));
     let mut first = 0;
     while first < strands {
         let size = if strands - first >= BUNDLE { BUNDLE } else { 1 };
@@ -64,9 +68,9 @@ pub fn build(p: &Params) -> Result<Model> {
             forces.push(Box::new(LinearSprings { first: o, k, c, rest }));
         }
         if size == BUNDLE {
-            push_bundle::<BUNDLE>(&kinds, geom, offsets, &mut forces, &mut frames);
+            push_bundle::<BUNDLE>(&kinds, geom, offsets, &four, &mut forces, &mut frames);
         } else {
-            push_bundle::<1>(&kinds, geom, offsets, &mut forces, &mut frames);
+            push_bundle::<1>(&kinds, geom, offsets, &one, &mut forces, &mut frames);
         }
         first += size;
     }
@@ -75,10 +79,17 @@ pub fn build(p: &Params) -> Result<Model> {
     Model::new("strand", p.pairs(), vec![0.0; ndof], vec![0.0; ndof], mass, forces, vec![false; ndof], 3)
 }
 
-/// The fields of the strands at `offsets` as one force over a bundle of `W` lanes, and each
-/// strand's lane for the mass.
-fn push_bundle<const W: usize>(kinds: &[FieldKind], geom: Geometry, offsets: Vec<usize>, forces: &mut Vec<Box<dyn Force>>, frames: &mut Vec<(Arc<dyn BundleMass>, usize)>) {
-    let bundle = Bundle::<W>::new(geom, offsets);
+/// The fields of the strands at `offsets` as one force over a bundle of `W` lanes (its frames
+/// `shared` with the model's other bundles of `W`), and each strand's lane for the mass.
+fn push_bundle<const W: usize>(
+    kinds: &[FieldKind],
+    geom: Geometry,
+    offsets: Vec<usize>,
+    shared: &Arc<Mutex<Frames<W>>>,
+    forces: &mut Vec<Box<dyn Force>>,
+    frames: &mut Vec<(Arc<dyn BundleMass>, usize)>,
+) {
+    let bundle = Bundle::<W>::sharing(geom, offsets, shared);
     frames.extend((0..bundle.offsets.len()).map(|l| (bundle.clone() as Arc<dyn BundleMass>, l)));
     forces.push(Box::new(StrandFields::with_mass(kinds.to_vec(), bundle)));
 }

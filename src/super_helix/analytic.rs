@@ -365,6 +365,49 @@ pub struct Frames<const W: usize = 1> {
     scratch: Box<[[Partials<W>; 3]; 3]>,
 }
 
+/// Whether `key` (bits of `q` then `q̇`, of `lanes` strands) holds these states.
+#[inline(always)]
+fn same_state(key: &[u64], lanes: usize, q: &[&[f64]], v: &[&[f64]]) -> bool {
+    lanes == q.len() && q.iter().chain(v).flat_map(|s| s.iter()).zip(key).all(|(a, k)| a.to_bits() == *k)
+}
+
+/// Lane `l` of a mass matrix stored below the diagonal (column-major `n × n`), with the upper
+/// triangle by symmetry.
+fn copy_lane<const W: usize>(mass: &[Lanes<W>], n: usize, l: usize, m: &mut [f64]) {
+    for (d, col) in m.chunks_exact_mut(n).enumerate() {
+        for (a, x) in col.iter_mut().enumerate() {
+            *x = if a >= d { mass[d * n + a] } else { mass[a * n + d] }.0[l];
+        }
+    }
+}
+
+/// A bundle's mass matrix handed over by a frames pass ([`Frames::keep_mass`]) with the states
+/// it belongs to, for frames shared by several bundles (allocated once).
+#[derive(Debug, Clone)]
+pub struct KeptMass<const W: usize = 1> {
+    n: usize,
+    mass: Vec<Lanes<W>>,
+    key: Vec<u64>,
+    key_lanes: usize,
+    valid: bool,
+}
+
+impl<const W: usize> KeptMass<W> {
+    pub fn new(geom: &Geometry) -> Self {
+        let n = geom.ndof();
+        KeptMass { n, mass: vec![Lanes::ZERO; n * n], key: vec![0; 2 * n * W], key_lanes: 0, valid: false }
+    }
+
+    /// Strand `l`'s `M(q)` (column-major) into `m` if kept at these states; false otherwise.
+    pub fn read(&self, q: &[&[f64]], v: &[&[f64]], l: usize, m: &mut [f64]) -> bool {
+        if !(self.valid && same_state(&self.key, self.key_lanes, q, v)) {
+            return false;
+        }
+        copy_lane(&self.mass, self.n, l, m);
+        true
+    }
+}
+
 impl<const W: usize> Frames<W> {
     pub fn new(geom: &Geometry) -> Self {
         let n = geom.elements;
@@ -394,16 +437,28 @@ impl<const W: usize> Frames<W> {
     #[inline(always)]
     pub fn ensure(&mut self, q: &[&[f64]], v: &[&[f64]]) {
         let n = self.geom.ndof();
-        let bits = || q.iter().chain(v).flat_map(|s| s.iter());
-        let same = self.valid && self.key_lanes == q.len() && bits().zip(&self.key).all(|(a, k)| a.to_bits() == *k);
+        let same = self.valid && same_state(&self.key, self.key_lanes, q, v);
         if !same {
             self.update(q, v);
-            for (k, a) in self.key.iter_mut().zip(bits()) {
+            for (k, a) in self.key.iter_mut().zip(q.iter().chain(v).flat_map(|s| s.iter())) {
                 *k = a.to_bits();
             }
             self.key_lanes = q.len();
             self.valid = (1..=W).contains(&q.len()) && q.len() == v.len() && q.iter().chain(v).all(|s| s.len() == n);
         }
+    }
+
+    /// Hand the mass matrix of the last [`Frames::jacobians`] or [`Frames::system`] (if one ran at
+    /// the current states) to `kept`, with those states (the buffers are exchanged, not copied):
+    /// frames shared by several bundles are overwritten by the next bundle's pass.
+    pub fn keep_mass(&mut self, kept: &mut KeptMass<W>) {
+        if !(self.mass_ready && self.valid) {
+            return;
+        }
+        std::mem::swap(&mut self.mass, &mut kept.mass);
+        kept.key.copy_from_slice(&self.key);
+        (kept.key_lanes, kept.valid) = (self.key_lanes, true);
+        self.mass_ready = false;
     }
 
     /// Add the generalised forces `Q_a = Σₚ J_a(xₚ)·fₚ` of `self.f` to `out`, strand `l` at
@@ -761,13 +816,7 @@ impl<const W: usize> Frames<W> {
     /// (tested equal).
     pub fn mass_matrix(&mut self, l: usize, m: &mut [f64]) {
         if self.mass_ready {
-            // (the lower triangle, and the upper one by symmetry)
-            let n = self.geom.ndof();
-            for (d, col) in m.chunks_exact_mut(n).enumerate() {
-                for (a, x) in col.iter_mut().enumerate() {
-                    *x = if a >= d { self.mass[d * n + a] } else { self.mass[a * n + d] }.0[l];
-                }
-            }
+            copy_lane(&self.mass, self.geom.ndof(), l, m);
             return;
         }
         self.mass_matrix_by_twists(l, m);

@@ -21,7 +21,7 @@
 //! through the second field, `∂Q/∂q̇_d = Σ Jᵀ·∂f/∂q̇_d` with `∂ẍ_q/∂q̇_d = 2·D_{q̇}J_d`, `∂ẋ/∂q̇_d = J_d`
 //! (3N passes of `O(N)` on 8-component numbers).
 
-use super::analytic::{Frames, Terms};
+use super::analytic::{Frames, KeptMass, Terms};
 use super::lanes::{with_wide_registers, Lanes};
 use super::dual::Dual;
 use super::kinematics::{chain, for_each_point, tip, At, ChainBuf, Geometry, Local};
@@ -213,32 +213,56 @@ impl SuperHelixField {
     }
 }
 
-/// The shared [`Frames`] of a bundle of `W` strands (their first dofs at `offsets`), updated
-/// once per state for their fields ([`StrandFields`]) and their mass matrices
-/// ([`super::mass::SuperHelixMass`]).
+/// A bundle of `W` strands (their first dofs at `offsets`): the [`Frames`] its fields
+/// ([`StrandFields`]) and mass matrices ([`super::mass::SuperHelixMass`]) share, updated once
+/// per state, and the mass matrix its last implicit-system pass kept ([`KeptMass`]).
+///
+/// **Frames shared across bundles.** The frames are scratch of about 240 kB for four strands of
+/// ten elements: a model's bundles share one ([`Bundle::sharing`]), which stays in the core's L2
+/// cache, instead of 25 of them (6 MB for 100 strands) streaming through the shared L3 every
+/// step. The frames' key (the states' bits) says whose states they hold; a pass that must be
+/// read again later at the same states keeps its mass matrix (`SystemPart::keep_mass`).
 pub struct Bundle<const W: usize> {
     pub geom: Geometry,
     pub offsets: Vec<usize>,
-    frames: Mutex<Frames<W>>,
+    frames: Arc<Mutex<Frames<W>>>,
+    kept: Mutex<KeptMass<W>>,
 }
 
 impl<const W: usize> Bundle<W> {
-    /// The bundle of the strands starting at `offsets` (1 to `W` of them).
+    /// The bundle of the strands starting at `offsets` (1 to `W` of them), frames of its own.
     pub fn new(geom: Geometry, offsets: Vec<usize>) -> Arc<Self> {
+        Self::sharing(geom, offsets, &Arc::new(Mutex::new(Frames::new(&geom))))
+    }
+
+    /// The bundle of the strands starting at `offsets`, with `frames` shared with other bundles
+    /// of the same geometry.
+    pub fn sharing(geom: Geometry, offsets: Vec<usize>, frames: &Arc<Mutex<Frames<W>>>) -> Arc<Self> {
         assert!((1..=W).contains(&offsets.len()), "a bundle holds 1 to {W} strands");
-        Arc::new(Bundle { geom, frames: Mutex::new(Frames::new(&geom)), offsets })
+        Arc::new(Bundle { geom, frames: frames.clone(), kept: Mutex::new(KeptMass::new(&geom)), offsets })
+    }
+
+    /// The strands' `(q, q̇)` in `(y, v)`, one slice per lane (the first `offsets.len()` of them).
+    fn states<'a>(&self, y: &'a [f64], v: &'a [f64]) -> ([&'a [f64]; W], [&'a [f64]; W]) {
+        let n = self.geom.ndof();
+        let (mut qs, mut vs) = ([&y[..0]; W], [&v[..0]; W]);
+        for (l, &o) in self.offsets.iter().enumerate() {
+            (qs[l], vs[l]) = (&y[o..o + n], &v[o..o + n]);
+        }
+        (qs, vs)
+    }
+
+    /// Hand the mass matrix of the frames' last pass to this bundle's [`KeptMass`].
+    fn keep_mass(&self, fr: &mut Frames<W>) {
+        fr.keep_mass(&mut self.kept.lock().unwrap_or_else(|e| e.into_inner()));
     }
 
     /// `run(frames)` with the frames at the strands' states in `(y, v)`, in the wide registers
     /// ([`with_wide_registers`]; `run` is inlined there) for more than one lane.
     #[inline(always)]
     fn with_frames<R>(&self, y: &[f64], v: &[f64], run: impl FnOnce(&mut Frames<W>) -> R) -> R {
-        let n = self.geom.ndof();
         let mut fr = self.frames.lock().unwrap_or_else(|e| e.into_inner());
-        let (mut qs, mut vs) = ([&y[..0]; W], [&v[..0]; W]);
-        for (l, &o) in self.offsets.iter().enumerate() {
-            (qs[l], vs[l]) = (&y[o..o + n], &v[o..o + n]);
-        }
+        let (qs, vs) = self.states(y, v);
         let k = self.offsets.len();
         if W == 1 {
             // (one lane gains nothing from the wide registers)
@@ -264,6 +288,12 @@ pub trait BundleMass: Send + Sync {
 
 impl<const W: usize> BundleMass for Bundle<W> {
     fn mass_at(&self, y: &[f64], v: &[f64], lane: usize, m: &mut [f64]) {
+        let (qs, vs) = self.states(y, v);
+        let k = self.offsets.len();
+        // (the kept matrix's lock released before the frames' one is taken)
+        if self.kept.lock().unwrap_or_else(|e| e.into_inner()).read(&qs[..k], &vs[..k], lane, m) {
+            return;
+        }
         self.with_frames(y, v, |fr| fr.mass_matrix(lane, m));
     }
 }
@@ -379,6 +409,8 @@ impl<const W: usize> Force for StrandFields<W> {
     /// (block LU): [`Frames::system`] adds `A`'s part and the product without the triplets.
     fn add_force_and_system(&self, y: &[f64], v: &[f64], _t: f64, f: Option<&mut [f64]>, part: &mut SystemPart<'_>) -> bool {
         let n = self.bundle.geom.ndof();
+        // (its mass kept for later reads at this state when the stage asks for it)
+        let keep = self.mass && part.keep_mass;
         let Some(mut block) = part.dense_block(n, self.has_dfdv()) else { return false };
         if !self.mass {
             block.scale_m = 0.0;
@@ -388,6 +420,9 @@ impl<const W: usize> Force for StrandFields<W> {
                 fr.add_generalized(&self.bundle.offsets, f);
             }
             fr.system(terms, &self.bundle.offsets, block);
+            if keep {
+                self.bundle.keep_mass(fr);
+            }
         });
         true
     }
