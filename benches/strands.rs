@@ -26,16 +26,19 @@ fn strand(elements: usize, strands: usize) -> pbm_testbed::Model {
 }
 
 /// A state in motion: the natural helix (the rest shape without gravity) released under gravity,
-/// after 20 semi-implicit steps of 1 ms. (Released from the straight start instead, the twist
-/// springs act on coordinates with almost no inertia — a straight strand's centreline does not
-/// move when it twists — and the linearised steps run away to |q| ~ 1e9: backward Euler's Newton
-/// then cannot converge from that state.)
+/// after 20 semi-implicit steps of 1 ms, each strand from its own shape (the natural helix's
+/// curvature and torsion within ±5 %, its own per coordinate): no two strands share a state, as
+/// on a head, so no strand's frames pass can be skipped for another's (they are cached by the
+/// bits of the state). (Released from the straight start instead, the twist springs act on
+/// coordinates with almost no inertia — a straight strand's centreline does not move when it
+/// twists — and the linearised steps run away to |q| ~ 1e9: backward Euler's Newton then cannot
+/// converge from that state.)
 fn moving(m: &pbm_testbed::Model) -> State {
     let si = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
     let mut ws = Workspace::new(m, "auto").unwrap();
     let mut s = State::initial(m);
     for (i, y) in s.y.iter_mut().enumerate() {
-        *y = [TORSION, 0.0, CURVATURE][i % 3];
+        *y = [TORSION, 0.0, CURVATURE][i % 3] * (1.0 + 0.05 * (1.7 * i as f64).sin());
     }
     for _ in 0..20 {
         si.step(m, &mut s, 1e-3, &mut ws).unwrap();

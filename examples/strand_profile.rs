@@ -23,8 +23,10 @@ fn main() {
     let si = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
     let mut ws = Workspace::new(&m, "auto").unwrap();
     let mut s = State::initial(&m);
+    // (each strand its own shape, as in `benches/strands.rs`: no frames pass is skipped for
+    // another strand's)
     for (i, y) in s.y.iter_mut().enumerate() {
-        *y = [10.0, 0.0, 30.0][i % 3];
+        *y = [10.0, 0.0, 30.0][i % 3] * (1.0 + 0.05 * (1.7 * i as f64).sin());
     }
     for _ in 0..20 {
         si.step(&m, &mut s, 1e-3, &mut ws).unwrap();

@@ -108,7 +108,8 @@ impl BlockLu {
 /// largest |entry| of column `j` at or below the diagonal, the first of equal magnitudes), the
 /// exchange of rows `j` and `p` in every column, and the multipliers `l = col_j[j+1..]/pivot`.
 fn pivot_and_scale(m: &mut [f64], b: usize, j: usize, s: usize, piv: &mut [usize]) -> Result<()> {
-    let (p, pivot) = m[j * b + j..(j + 1) * b].iter().enumerate().fold((j, 0.0f64), |(p, best), (i, &x)| if i == 0 || x.abs() > best.abs() { (j + i, x) } else { (p, best) });
+    let (p, pivot) = pivot(&m[j * b + j..(j + 1) * b]);
+    let p = j + p;
     if pivot == 0.0 || !pivot.is_finite() {
         return Err(PbmError::LinearSolveFailed { solver: NAME, reason: format!("matrix is singular (pivot {} is {pivot})", s + j) });
     }
@@ -123,6 +124,37 @@ fn pivot_and_scale(m: &mut [f64], b: usize, j: usize, s: usize, piv: &mut [usize
         *x *= inv;
     }
     Ok(())
+}
+
+/// The entry of largest magnitude of `col` and its index, the first of equal magnitudes, NaNs
+/// passed over (a NaN in `col[0]` is the pivot, so the factorisation stops there). In two passes
+/// without a branch on the data in the first: the largest magnitude in four running maxima (the
+/// maximum of any grouping is the same number), then the first entry of that magnitude.
+#[inline(always)]
+fn pivot(col: &[f64]) -> (usize, f64) {
+    let first = col[0];
+    if first.is_nan() {
+        return (0, first);
+    }
+    // (`if y > a { y } else { a }` keeps `a` for a NaN `y`)
+    let big = |a: f64, x: f64| {
+        let y = x.abs();
+        if y > a {
+            y
+        } else {
+            a
+        }
+    };
+    let mut acc = [first.abs(); 4];
+    let mut quads = col[1..].chunks_exact(4);
+    for q in quads.by_ref() {
+        for (a, &x) in acc.iter_mut().zip(q) {
+            *a = big(*a, x);
+        }
+    }
+    let top = quads.remainder().iter().fold(big(big(acc[0], acc[1]), big(acc[2], acc[3])), |a, &x| big(a, x));
+    let p = col.iter().position(|x| x.abs() == top).unwrap_or(0);
+    (p, col[p])
 }
 
 /// `col[j + 1 + r] −= l[r]·col[j]` (step `j` on one column; nothing if `col[j] = 0`).
