@@ -488,4 +488,26 @@ mod tests {
         let chain: Vec<(usize, usize)> = (0..5).flat_map(|i| [(i, i), (i + 1, i), (i, i + 1)]).filter(|&(r, c)| r < 6 && c < 6).collect();
         assert_eq!(BlockLu::blocks(&CscMatrix::from_pattern(6, &chain)), vec![0, 6]);
     }
+
+    #[test]
+    fn the_pivot_is_the_first_entry_of_largest_magnitude_passing_over_nans() {
+        // the rule of the one-pass search it replaced: `i == 0 || |x| > |best|`
+        let reference = |col: &[f64]| col.iter().enumerate().fold((0, 0.0f64), |(p, best), (i, &x)| if i == 0 || x.abs() > best.abs() { (i, x) } else { (p, best) });
+        let nan = f64::NAN;
+        let cases: [&[f64]; 9] = [
+            &[1.0],
+            &[-2.0, 2.0, 1.0],
+            &[0.5, -3.0, 3.0, 2.0, -3.0, 1.0, 0.0],
+            &[0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            &[1.0, nan, 4.0, nan, -4.0, 0.5, 2.0, 3.0, 1.0, -0.25],
+            &[nan, 5.0, 1.0],
+            &[1.0, f64::INFINITY, 2.0, 3.0, 4.0, 5.0],
+            &[-0.0, 0.0, -1e-300, 1e-300, 7.0, 6.0, 7.0, -7.0, 1.0, 2.0, 3.0, 7.5, -7.5],
+            &[3.0, 1.0, 2.0, 3.0, 2.0, 1.0, 3.0, 2.0, 1.0],
+        ];
+        for col in cases {
+            let ((p, x), (q, y)) = (pivot(col), reference(col));
+            assert!(p == q && x.to_bits() == y.to_bits(), "{col:?}: ({p}, {x}) against ({q}, {y})");
+        }
+    }
 }
