@@ -359,7 +359,8 @@ pub struct Frames<const W: usize = 1> {
     mass_ready: bool,
     /// Per element, `Σ_d xy_d·up_y_d + xv_d·up_v_d` over its columns ([`Frames::system`]'s product; zero between calls).
     ups: Vec<[Lanes<W>; 6]>,
-    /// One column of [`Frames::system`]'s combined values, before it is added lane by lane.
+    /// The three columns of one element of [`Frames::system`]'s combined values, before they
+    /// are added lane by lane.
     column_buf: Vec<Lanes<W>>,
     /// The element functions at one `u` ([`local::Element::v_fn`]'s output).
     scratch: Box<[[Partials<W>; 3]; 3]>,
@@ -428,7 +429,7 @@ impl<const W: usize> Frames<W> {
             mass: vec![Lanes::ZERO; 9 * n * n],
             mass_ready: false,
             ups: vec![[Lanes::ZERO; 6]; n],
-            column_buf: vec![Lanes::ZERO; 3 * n],
+            column_buf: vec![Lanes::ZERO; 9 * n],
             scratch: Box::default(),
         }
     }
@@ -687,6 +688,41 @@ impl<const W: usize> Frames<W> {
         self.mass_ready = true;
     }
 
+    /// For [`Frames::system`]: the three columns `d = 3i + b` of element `i` (their factors
+    /// into `cys`, `cvs`), their combined values off the element's diagonal block into
+    /// `buf[b·3N..]` (rows upstream `up·rows_up[a]`, downstream `down·rows_down[a]`, each row
+    /// read once for the three columns) and their mass below it.
+    #[inline(always)]
+    fn element_columns(&mut self, terms: &Terms, hs: f64, mix: &impl Fn(Lanes<W>, Lanes<W>) -> Lanes<W>, i: usize, (cys, cvs): (&mut [Column<W>; 3], &mut [Column<W>; 3]), buf: &mut [Lanes<W>]) {
+        let n = self.geom.ndof();
+        let (mut up, mut down) = ([[Lanes::ZERO; 6]; 3], [[Lanes::ZERO; DOWN]; 3]);
+        for b in 0..3 {
+            let (mut cy, mut cv) = (Column::default(), Column::default());
+            self.column(&terms.dy, hs, 3 * i + b, &mut cy);
+            self.column(&terms.dv, 0.0, 3 * i + b, &mut cv);
+            up[b] = std::array::from_fn(|k| mix(cy.up[k], cv.up[k]));
+            down[b] = std::array::from_fn(|k| mix(cy.down[k], cv.down[k]));
+            (cys[b], cvs[b]) = (cy, cv);
+        }
+        let (t0, rest) = buf.split_at_mut(n);
+        let (t1, t2) = rest.split_at_mut(n);
+        for (a, row) in self.rows_up[..3 * i].iter().enumerate() {
+            (t0[a], t1[a], t2[a]) = (dot_n(&up[0], row), dot_n(&up[1], row), dot_n(&up[2], row));
+        }
+        // and the mass matrix below the diagonal, P⁰_ad = w_d·L⁽⁰⁾_a + c_d·G_a
+        let dofs = &self.dofs[3 * i..3 * i + 3];
+        let m = |b: usize, row: &[Lanes<W>; DOWN]| {
+            let (wd, cd) = (&dofs[b].w[0], &dofs[b].c[0]);
+            wd[0] * row[0] + wd[1] * row[1] + wd[2] * row[2] + cd[0] * row[9] + cd[1] * row[10] + cd[2] * row[11]
+        };
+        for (a, row) in self.rows_down.iter().enumerate().skip(3 * i + 3) {
+            (t0[a], t1[a], t2[a]) = (dot_n(&down[0], row), dot_n(&down[1], row), dot_n(&down[2], row));
+            for b in 0..3 {
+                self.mass[(3 * i + b) * n + a] = m(b, row);
+            }
+        }
+    }
+
     /// [`Frames::jacobians`] straight into the implicit system: `A += scale_y·∂F/∂y +
     /// scale_v·∂F/∂ẏ + scale_m·M` in each strand's dense block of a solver's storage (`block.layout[l]`), and
     /// the product `out += s·(∂F/∂y·xy + ∂F/∂ẏ·xv)` (strand `l`'s dofs at `at[l]` of the
@@ -714,26 +750,16 @@ impl<const W: usize> Frames<W> {
         let mix = |y: Lanes<W>, v: Lanes<W>| (if sy == 0.0 { Lanes::ZERO } else { sy * y }) + (if sv == 0.0 { Lanes::ZERO } else { sv * v });
         let (mut acc_down, mut acc_up) = ([Lanes::ZERO; DOWN], [Lanes::ZERO; 6]);
         let mut eblock: ([[V<W>; 3]; 3], M<W>) = Default::default();
-        let (mut cy, mut cv) = (Column::default(), Column::default());
-        let mut tcol = std::mem::take(&mut self.column_buf);
+        let mut buf = std::mem::take(&mut self.column_buf);
+        let (mut cys, mut cvs) = ([Column::default(); 3], [Column::default(); 3]);
         for d in 0..n {
-            let i = d / 3;
-            if d % 3 == 0 {
+            let (i, bb) = (d / 3, d % 3);
+            if bb == 0 {
                 self.element_block(terms.hess, i, &mut eblock);
+                self.element_columns(&terms, hs, &mix, i, (&mut cys, &mut cvs), &mut buf);
             }
-            self.column(&terms.dy, hs, d, &mut cy);
-            self.column(&terms.dv, 0.0, d, &mut cv);
-            let up: [Lanes<W>; 6] = std::array::from_fn(|k| mix(cy.up[k], cv.up[k]));
-            let down: [Lanes<W>; DOWN] = std::array::from_fn(|k| mix(cy.down[k], cv.down[k]));
-            for (t, row) in tcol[..3 * i].iter_mut().zip(&self.rows_up[..3 * i]) {
-                *t = dot_n(&up, row);
-            }
-            let (wd, cd) = (&self.dofs[d].w[0], &self.dofs[d].c[0]);
-            let mcol = &mut self.mass[d * n..(d + 1) * n];
-            for ((t, m), row) in tcol[3 * i + 3..].iter_mut().zip(&mut mcol[3 * i + 3..]).zip(&self.rows_down[3 * i + 3..]) {
-                *t = dot_n(&down, row);
-                *m = wd[0] * row[0] + wd[1] * row[1] + wd[2] * row[2] + cd[0] * row[9] + cd[1] * row[10] + cd[2] * row[11];
-            }
+            let (cy, cv) = (&cys[bb], &cvs[bb]);
+            let tcol = &mut buf[bb * n..(bb + 1) * n];
             // the product's inputs of this column, strand by strand
             let (mut xy, mut xv) = (Lanes::<W>::ZERO, Lanes::<W>::ZERO);
             if let Some(p) = product.as_ref() {
@@ -785,12 +811,12 @@ impl<const W: usize> Frames<W> {
             }
             for (l, &(base, stride)) in layout[..strands].iter().enumerate() {
                 let start = base as usize + d * stride as usize;
-                for (t, x) in target[start..start + n].iter_mut().zip(&tcol) {
+                for (t, x) in target[start..start + n].iter_mut().zip(tcol.iter()) {
                     *t += x.0[l];
                 }
             }
         }
-        self.column_buf = tcol;
+        self.column_buf = buf;
         if let Some(p) = product.as_mut() {
             // rows of element e: the columns of the elements after it (suffix sums)
             for e in (0..ne).rev() {
