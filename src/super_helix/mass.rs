@@ -1,9 +1,11 @@
 //! The Super-Helix mass matrix `M(q)_ab = ∫ρS (∂r/∂q_a)·(∂r/∂q_b) ds` (Bertails et al. 2006,
 //! eq. 9): dense per strand, block-diagonal over independent strands, and configuration dependent.
 //! The last evaluation is cached by the exact bits of `q`, so the implicit stage's repeated
-//! `M(y_lin)·x` products (M frozen at the step's start state) cost one build per step; the stage
-//! asks for it at its linearisation state `(q, q̇)` ([`Mass::fill_at`]), and the model's mass reads
-//! it off that state's frames pass, shared with the strand's fields ([`SuperHelixMass::sharing`]).
+//! `M(y_lin)·x` products (M frozen at the step's start state) cost one build per step. Shared
+//! with the strands' fields ([`SuperHelixMass::sharing`]), `M` at the stage's linearisation state
+//! is the product `P⁰` of their Jacobian pass: the fields add it into the implicit system
+//! themselves ([`Mass::added_by_forces`]; the one-step method never copies it out), and keep it
+//! for [`Mass::fill_at`] at that state when the stage reads it again (backward Euler's residuals).
 //!
 //! **`O(N²)` by twists** ([`mass_matrix_by_twists`]). With the columns of the chain
 //! ([`super::kinematics`]: `J_d(x) = w_d × x + c_d` downstream of `d`'s element, `g_d = Rᵢ·∂_dP(u)`
@@ -252,9 +254,11 @@ struct Cache {
 }
 
 /// Identical strands, strand `s` on the dofs `s·3N .. (s+1)·3N`. Built [`SuperHelixMass::sharing`]
-/// the strands' [`super::analytic::Frames`] with their fields (strand `s` as a lane of a [`super::field::Bundle`]), `M` at a state `(q, q̇)` whose forces come next
-/// ([`Mass::fill_at`]) is read off that state's frames pass ([`super::analytic::Frames::mass_matrix`]), so the
-/// pass runs once for mass, forces and Jacobians; otherwise it is [`mass_matrix_by_twists`].
+/// the strands' [`super::analytic::Frames`] with their fields (strand `s` as a lane of a
+/// [`super::field::Bundle`]), `M` at a state `(q, q̇)` ([`Mass::fill_at`]) is the one the fields'
+/// pass at that state kept, or read off the frames at that state
+/// ([`super::analytic::Frames::mass_matrix`]), so the pass runs once for mass, forces and
+/// Jacobians; otherwise it is [`mass_matrix_by_twists`].
 pub struct SuperHelixMass {
     pub geom: Geometry,
     pub strands: usize,
