@@ -252,6 +252,14 @@ fn rotated_second<const W: usize>(r: &M<W>, p: &[Partials<W>; 3]) -> [[V<W>; 3];
     out
 }
 
+/// The mass matrix's entry `P⁰_ad = w_d·L⁽⁰⁾_a + c_d·G_a` of the column `d` (its dof `col`) at a
+/// row `a` downstream of `d`'s element (its product row `rows_down[a]`).
+#[inline(always)]
+fn mass_below<const W: usize>(col: &Dof<W>, row: &[Lanes<W>; DOWN]) -> Lanes<W> {
+    let (wd, cd) = (&col.w[0], &col.c[0]);
+    wd[0] * row[0] + wd[1] * row[1] + wd[2] * row[2] + cd[0] * row[9] + cd[1] * row[10] + cd[2] * row[11]
+}
+
 /// Lane `l` of a vector.
 #[inline(always)]
 fn lane<const W: usize>(x: &V<W>, l: usize) -> [f64; 3] {
@@ -663,12 +671,12 @@ impl<const W: usize> Frames<W> {
                     put(dfdv, d * n + a, dot_n(&cv.up, row));
                 }
             }
-            // and the mass matrix below the diagonal, P⁰_ad = w_d·L⁽⁰⁾_a + c_d·G_a
-            let (wd, cd) = (&self.dofs[d].w[0], &self.dofs[d].c[0]);
+            // and the mass matrix below the diagonal
+            let col = &self.dofs[d];
             let mcol = &mut self.mass[d * n..(d + 1) * n];
             for (a, (m, row)) in mcol.iter_mut().zip(&self.rows_down).enumerate().skip(3 * i + 3) {
                 put(dfdy, d * n + a, dot_n(&cy.down, row));
-                *m = wd[0] * row[0] + wd[1] * row[1] + wd[2] * row[2] + cd[0] * row[9] + cd[1] * row[10] + cd[2] * row[11];
+                *m = mass_below(col, row);
                 if with_v {
                     put(dfdv, d * n + a, dot_n(&cv.down, row));
                 }
@@ -709,16 +717,12 @@ impl<const W: usize> Frames<W> {
         for (a, row) in self.rows_up[..3 * i].iter().enumerate() {
             (t0[a], t1[a], t2[a]) = (dot_n(&up[0], row), dot_n(&up[1], row), dot_n(&up[2], row));
         }
-        // and the mass matrix below the diagonal, P⁰_ad = w_d·L⁽⁰⁾_a + c_d·G_a
+        // and the mass matrix below the diagonal
         let dofs = &self.dofs[3 * i..3 * i + 3];
-        let m = |b: usize, row: &[Lanes<W>; DOWN]| {
-            let (wd, cd) = (&dofs[b].w[0], &dofs[b].c[0]);
-            wd[0] * row[0] + wd[1] * row[1] + wd[2] * row[2] + cd[0] * row[9] + cd[1] * row[10] + cd[2] * row[11]
-        };
         for (a, row) in self.rows_down.iter().enumerate().skip(3 * i + 3) {
             (t0[a], t1[a], t2[a]) = (dot_n(&down[0], row), dot_n(&down[1], row), dot_n(&down[2], row));
-            for b in 0..3 {
-                self.mass[(3 * i + b) * n + a] = m(b, row);
+            for (b, col) in dofs.iter().enumerate() {
+                self.mass[(3 * i + b) * n + a] = mass_below(col, row);
             }
         }
     }
