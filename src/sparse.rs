@@ -146,9 +146,6 @@ pub struct TripletsRef<'a> {
 }
 
 impl TripletsRef<'_> {
-    /// No entries.
-    pub const EMPTY: TripletsRef<'static> = TripletsRef { pattern: &[], values: &[] };
-
     /// Add `scale·(this matrix)·x` into `out`.
     pub fn mul_vec_add(&self, scale: f64, x: &[f64], out: &mut [f64]) {
         for (&(r, c), &v) in self.pattern.iter().zip(self.values) {

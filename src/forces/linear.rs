@@ -51,6 +51,16 @@ impl LinearSprings {
     fn dofs(&self) -> std::ops::Range<usize> {
         self.first..self.first + self.k.len()
     }
+
+    /// `out += s·(∂F/∂y·xy + ∂F/∂ẏ·xv)`, per entry as the triplets' `out += s·value·x` (value
+    /// `−k`, then `−c`).
+    fn add_product(&self, s: f64, xy: &[f64], xv: &[f64], out: &mut [f64]) {
+        let r = self.dofs();
+        for ((((o, &xy), &xv), &k), &c) in out[r.clone()].iter_mut().zip(&xy[r.clone()]).zip(&xv[r]).zip(&self.k).zip(&self.c) {
+            *o += s * -k * xy;
+            *o += s * -c * xv;
+        }
+    }
 }
 
 impl Force for LinearSprings {
@@ -79,12 +89,7 @@ impl Force for LinearSprings {
         Some(y[self.dofs()].iter().zip(&self.k).zip(&self.rest).map(|((&y, &k), &rest)| 0.5 * k * (y - rest) * (y - rest)).sum())
     }
     fn add_jacobian_product(&self, _dfdy: TripletsRef<'_>, _dfdv: TripletsRef<'_>, s: f64, xy: &[f64], xv: &[f64], out: &mut [f64]) {
-        let r = self.dofs();
-        // (per entry as the triplets' `out += s·value·x`, value = −k then −c)
-        for ((((o, &xy), &xv), &k), &c) in out[r.clone()].iter_mut().zip(&xy[r.clone()]).zip(&xv[r]).zip(&self.k).zip(&self.c) {
-            *o += s * -k * xy;
-            *o += s * -c * xv;
-        }
+        self.add_product(s, xy, xv, out);
     }
     /// The diagonal entries straight into the solver's storage, one pass for all the springs.
     fn add_force_and_system(&self, y: &[f64], v: &[f64], t: f64, f: Option<&mut [f64]>, part: &mut SystemPart<'_>) -> bool {
@@ -92,7 +97,7 @@ impl Force for LinearSprings {
             self.add_force(y, v, t, f);
         }
         if let Some(p) = part.product.as_mut() {
-            self.add_jacobian_product(TripletsRef::EMPTY, TripletsRef::EMPTY, p.s, p.xy, p.xv, p.out);
+            self.add_product(p.s, p.xy, p.xv, p.out);
         }
         part.add_y(0, &self.k, -1.0);
         part.add_v(0, &self.c, -1.0);
