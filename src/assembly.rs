@@ -219,11 +219,12 @@ pub struct SystemPart<'a> {
     /// `(base, stride)` of each block if this force's `∂F/∂y` pattern is one dense column-major
     /// block or several equal ones, stored with consecutive rows (see [`SystemPart::dense_block`]).
     dense: &'a [DenseLayout],
-    /// `α` when the forces that share their pass with the mass add `α·M` themselves (see
-    /// [`Assembly::assemble_fused_with_mass`], [`DenseBlock::scale_m`]), else 0.
+    /// `α` for a force that adds its strands' `α·M` itself ([`Force::mass_block`](crate::forces::Force::mass_block),
+    /// when [`Assembly::assemble_fused_with_mass`] lets the forces add the mass; see
+    /// [`DenseBlock::scale_m`]), else 0.
     scale_m: f64,
-    /// The mass is read again at this state after the pass (the later iterations' residuals):
-    /// a force that adds it keeps it at hand (see [`Assembly::assemble_fused_with_mass`]).
+    /// For such a force: the mass is read again at this state after the pass (the later
+    /// iterations' residuals), so it keeps it at hand. False for all other forces.
     pub keep_mass: bool,
     /// The right-hand-side product to add in the same pass, when the stage asks for one.
     pub product: Option<Product<'a>>,
@@ -621,6 +622,8 @@ impl Assembly {
             d.add_mass(alpha, &self.mass.values, target);
         }
         for (i, (force, (ry, rv))) in model.forces.iter().zip(&self.force_ranges).enumerate() {
+            // (the mass's scale only for the forces that add it)
+            let adds_mass = scale_m != 0.0 && force.mass_block().is_some();
             let mut part = SystemPart {
                 target: &mut *target,
                 slots_y: &d.entry_y[ry.clone()],
@@ -629,8 +632,8 @@ impl Assembly {
                 blocks_v: &d.blocks_v[i],
                 scale_y: -gamma,
                 scale_v: -beta,
-                scale_m,
-                keep_mass,
+                scale_m: if adds_mass { scale_m } else { 0.0 },
+                keep_mass: adds_mass && keep_mass,
                 same_yv: d.same_yv[i],
                 dense: &d.dense[i],
                 product: product.as_mut().map(|p| p.reborrow()),

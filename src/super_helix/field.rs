@@ -409,12 +409,9 @@ impl<const W: usize> Force for StrandFields<W> {
     /// (block LU): [`Frames::system`] adds `A`'s part and the product without the triplets.
     fn add_force_and_system(&self, y: &[f64], v: &[f64], _t: f64, f: Option<&mut [f64]>, part: &mut SystemPart<'_>) -> bool {
         let n = self.bundle.geom.ndof();
-        // (its mass kept for later reads at this state when the stage asks for it)
-        let keep = self.mass && part.keep_mass;
-        let Some(mut block) = part.dense_block(n, self.has_dfdv()) else { return false };
-        if !self.mass {
-            block.scale_m = 0.0;
-        }
+        // (the mass, when this force adds it, kept for later reads at this state if asked)
+        let keep = part.keep_mass;
+        let Some(block) = part.dense_block(n, self.has_dfdv()) else { return false };
         self.with_frames(y, v, #[inline(always)] |fr, terms| {
             if let Some(f) = f {
                 fr.add_generalized(&self.bundle.offsets, f);
