@@ -8,6 +8,7 @@ pub mod frenet;
 pub mod hair;
 pub mod mass;
 pub mod model;
+pub mod modes;
 pub mod models;
 pub mod params;
 pub mod solvers;
