@@ -23,7 +23,7 @@ struct Cli {
 
 type Runner = fn(&std::path::Path) -> pbm_testbed::Result<Report>;
 
-const EXPERIMENTS: [(&str, Runner); 10] = [
+const EXPERIMENTS: [(&str, Runner); 11] = [
     ("stability", |d| experiments::stability::run(&Default::default(), d)),
     ("energy-drift", |d| experiments::energy_drift::run(&Default::default(), d)),
     ("convergence", |d| experiments::convergence::run(&Default::default(), d)),
@@ -31,6 +31,7 @@ const EXPERIMENTS: [(&str, Runner); 10] = [
     ("blowup", |d| experiments::blowup::run(&Default::default(), d)),
     ("scaling", |d| experiments::scaling::run(&Default::default(), d)),
     ("strand", |d| experiments::strand::run(&Default::default(), d)),
+    ("space-convergence", |d| experiments::space_convergence::run(&Default::default(), d)),
     // cloth-perf (reports/cloth-perf/, about 8 minutes) is run on its own: `--bin cloth-perf`
     ("cloth", |d| experiments::cloth_render::run(&Default::default(), d)),
     // the head experiment writes into the folder it is given (17 s on a quiet machine)

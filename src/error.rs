@@ -30,8 +30,8 @@ pub enum PbmError {
     #[error("Newton did not converge at t = {t}: {iterations} iterations, residual {residual:.3e} (tolerance {tolerance:.3e}); try a smaller --h or a larger iteration cap")]
     NewtonDidNotConverge { t: f64, iterations: usize, residual: f64, tolerance: f64 },
 
-    #[error("static equilibrium not found after {iterations} Newton iterations (residual {residual:.3e}); the model may have no equilibrium (a free body under gravity) or need pins")]
-    NoEquilibrium { iterations: usize, residual: f64 },
+    #[error("static equilibrium not found after {iterations} Newton iterations (residual {residual:.3e}, tolerance {tolerance:.3e}); the model may have no equilibrium (a free body under gravity) or need pins, or try a larger --newton-max-iterations")]
+    NoEquilibrium { iterations: usize, residual: f64, tolerance: f64 },
 
     #[error("linear solver '{solver}' failed: {reason}; try a smaller --h, or another --solver (sparse-lu takes indefinite systems, dense-lu small ones)")]
     LinearSolveFailed { solver: &'static str, reason: String },

@@ -20,6 +20,7 @@ pub mod assembly;
 pub mod integrators;
 pub mod driver;
 pub mod statics;
+pub mod convergence;
 pub mod stability;
 pub mod super_helix;
 pub mod output;

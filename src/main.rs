@@ -36,15 +36,16 @@ impl ModelArgs {
 
 #[derive(Args, Clone)]
 struct NewtonArgs {
-    /// Newton absolute tolerance on ‖r‖₂.
-    #[arg(long, default_value_t = NewtonSettings::default().abs_tol)]
-    newton_abs_tol: f64,
-    /// Newton tolerance relative to the step's first right-hand side.
-    #[arg(long, default_value_t = NewtonSettings::default().rel_tol)]
-    newton_rel_tol: f64,
-    /// Most Newton iterations per step.
-    #[arg(long, default_value_t = NewtonSettings::default().max_iterations)]
-    newton_max_iterations: usize,
+    /// Newton absolute tolerance on ‖r‖₂, in the model's units [default: 0: the test is relative].
+    #[arg(long, allow_negative_numbers = true)]
+    newton_abs_tol: Option<f64>,
+    /// Newton tolerance relative to the problem's force (or impulse) scale
+    /// [default: 1e-9 for time steps, 1e-10 for `static`].
+    #[arg(long, allow_negative_numbers = true)]
+    newton_rel_tol: Option<f64>,
+    /// Most Newton iterations per step [default: 25; 500 for `static`].
+    #[arg(long)]
+    newton_max_iterations: Option<usize>,
     /// Turn the Newton line search off.
     #[arg(long)]
     no_line_search: bool,
@@ -56,23 +57,39 @@ struct NewtonArgs {
 }
 
 impl NewtonArgs {
-    fn settings(&self) -> anyhow::Result<NewtonSettings> {
-        for (what, v) in [("--newton-abs-tol", self.newton_abs_tol), ("--newton-rel-tol", self.newton_rel_tol)] {
+    /// The tolerances and iteration cap given, each defaulting to `(abs, rel, max)`.
+    fn tolerances(&self, (abs, rel, max): (f64, f64, usize)) -> anyhow::Result<(f64, f64, usize)> {
+        let (abs, rel) = (self.newton_abs_tol.unwrap_or(abs), self.newton_rel_tol.unwrap_or(rel));
+        for (what, v) in [("--newton-abs-tol", abs), ("--newton-rel-tol", rel)] {
             if !(v >= 0.0 && v.is_finite()) {
                 anyhow::bail!("{what} must be a finite number ≥ 0 (got {v})");
             }
         }
-        if self.newton_max_iterations == 0 {
+        let max = self.newton_max_iterations.unwrap_or(max);
+        if max == 0 {
             anyhow::bail!("--newton-max-iterations must be at least 1");
         }
+        Ok((abs, rel, max))
+    }
+
+    fn settings(&self) -> anyhow::Result<NewtonSettings> {
+        let d = NewtonSettings::default();
+        let (abs_tol, rel_tol, max_iterations) = self.tolerances((d.abs_tol, d.rel_tol, d.max_iterations))?;
         Ok(NewtonSettings {
-            abs_tol: self.newton_abs_tol,
-            rel_tol: self.newton_rel_tol,
-            max_iterations: self.newton_max_iterations,
+            abs_tol,
+            rel_tol,
+            max_iterations,
             line_search: !self.no_line_search,
             merit: Merit::parse(&self.newton_merit)?,
-            ..NewtonSettings::default()
+            ..d
         })
+    }
+
+    /// The static solve's settings (its own defaults; the line-search options do not apply).
+    fn static_settings(&self) -> anyhow::Result<statics::StaticSettings> {
+        let d = statics::StaticSettings::default();
+        let (abs_tol, rel_tol, max_iterations) = self.tolerances((d.abs_tol, d.rel_tol, d.max_iterations))?;
+        Ok(statics::StaticSettings { abs_tol, rel_tol, max_iterations })
     }
 }
 
@@ -163,6 +180,8 @@ enum Command {
         model: ModelArgs,
         #[arg(long)]
         json: bool,
+        #[command(flatten)]
+        newton: NewtonArgs,
     },
 }
 
@@ -221,12 +240,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             Ok(())
         }
-        Command::Static { model, json } => {
+        Command::Static { model, json, newton } => {
             let m = model.build()?;
-            let eq = statics::solve(&m, &statics::StaticSettings::default())?;
+            let settings = newton.static_settings()?;
+            let eq = statics::attempt(&m, &m.y0, &settings)?;
             let mut value = json!({
                 "model": m.name, "params": params_json(&m), "x": eq.x, "residual": eq.residual,
+                "residual_scale": eq.residual_scale, "tolerance": eq.tolerance, "converged": eq.converged,
                 "iterations": eq.iterations, "potential_energy": eq.potential_energy,
+                "newton": {"abs_tol": settings.abs_tol, "rel_tol": settings.rel_tol, "max_iterations": settings.max_iterations},
             });
             if let Some(tip) = models::strand::tip(&m, &eq.x) {
                 value["tip"] = json!(tip);
@@ -235,6 +257,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 println!("{}", serde_json::to_string(&value)?);
             } else {
                 println!("{}", serde_json::to_string_pretty(&value)?);
+            }
+            if !eq.converged {
+                return Err(PbmError::NoEquilibrium { iterations: eq.iterations, residual: eq.residual, tolerance: eq.tolerance }.into());
             }
             Ok(())
         }

@@ -48,6 +48,7 @@ pub mod stability;
 pub mod energy_drift;
 pub mod convergence;
 pub mod strand;
+pub mod space_convergence;
 pub mod head;
 
 /// Drive one experiment from its binary: run it, print each figure's file and caption on stdout,

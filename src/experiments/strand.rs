@@ -132,10 +132,8 @@ pub fn run(o: &Options, out: &Path) -> Result<Report> {
             let set = [("kind", kind.to_string()), ("elements", n.to_string()), ("length", "0.01".into())];
             let m = models::build("strand", &pairs(&set))?;
             let c = strand::constants(&Params::resolve("strand", models::info("strand")?.params, &pairs(&set))?)?;
-            // The rod's stiff stretch puts its residual floor near 1e-13 N (tests/strand.rs); the
-            // Super-Helix's generalised forces are ~1e-12 N·m², so it is judged relatively.
-            let abs_tol = if kind == "rod" { 1e-12 } else { 1e-20 };
-            let eq = statics::solve(&m, &StaticSettings { abs_tol, rel_tol: 1e-10, max_iterations: 200 })?;
+            // the default stopping test is relative to the forces' scale (and the rod's round-off)
+            let eq = statics::solve(&m, &StaticSettings { max_iterations: 200, ..StaticSettings::default() })?;
             let drop = -strand::tip(&m, &eq.x).expect("strand tip")[2];
             let exact = c.weight * c.length.powi(4) / (8.0 * c.bend);
             row.push((drop - exact).abs() / exact);

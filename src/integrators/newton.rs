@@ -10,7 +10,18 @@
 //! h·(F₀ + h·∂F/∂y·v₀)`, i.e. the first Newton iterate of the first-order form `(I − h·∂G/∂x)·Δx =
 //! h·G(xₙ)`. The semi-implicit integrator stops there; the others continue with full Newton on
 //! `r(v)` with a backtracking line search (on `‖r‖` or on the stage's incremental potential, see
-//! [`Merit`]) until `‖r‖ ≤ abs_tol + rel_tol·‖r_lin‖`.
+//! [`Merit`]) until
+//!
+//! ```text
+//! ‖r‖ ≤ abs_tol + max(rel_tol·S, floor),   S = ‖r_lin‖ + a·‖Σᵢ|Fᵢ(y_lin, ẏ_lin)|‖
+//! ```
+//!
+//! `S` is the stage's impulse scale: the first right-hand side and the summed magnitudes of the
+//! forces' contributions at the start ([`crate::convergence`]), so a balanced hair at rest keeps
+//! the scale of its weight. `floor` is the residual's round-off level, `a·‖F(y + δ) − F(y)‖` for a
+//! few ulps `δ` of the configuration plus `8ε·‖M·|v|‖`, computed only when Newton stalls (the
+//! residual falls by less than half in an iteration) or runs out of iterations. Both scale with
+//! the forces, so the test does not depend on units; `abs_tol` is 0 by default.
 
 use super::merit::{self, Merit};
 use super::stats::StepStats;
@@ -22,9 +33,9 @@ use crate::model::Model;
 /// Newton settings (tolerances on the residual `‖r‖₂`, in N·s for particle models).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NewtonSettings {
-    /// Absolute tolerance on `‖r‖₂`.
+    /// Absolute tolerance on `‖r‖₂`, in the model's impulse units; 0 by default (unit-free).
     pub abs_tol: f64,
-    /// Tolerance relative to the norm of the first linearised right-hand side (the step's impulse).
+    /// Tolerance relative to the stage's impulse scale `S` (see the module docs).
     pub rel_tol: f64,
     /// Most Newton iterations per step, the linearised first one included.
     pub max_iterations: usize,
@@ -38,7 +49,7 @@ pub struct NewtonSettings {
 
 impl Default for NewtonSettings {
     fn default() -> Self {
-        NewtonSettings { abs_tol: 1e-12, rel_tol: 1e-9, max_iterations: 25, line_search: true, max_backtracks: 12, merit: Merit::Auto }
+        NewtonSettings { abs_tol: 0.0, rel_tol: 1e-9, max_iterations: 25, line_search: true, max_backtracks: 12, merit: Merit::Auto }
     }
 }
 
@@ -178,8 +189,9 @@ pub fn solve_stage(
         *rhs += st.a * f;
     }
     model.zero_fixed(&mut ws.rhs);
-    // the tolerance is relative to the first right-hand side (not needed by the one-step method)
-    let tol = if one_step { 0.0 } else { settings.abs_tol + settings.rel_tol * norm(&ws.rhs) };
+    // the impulse scale of the stopping test (not needed by the one-step method)
+    let scale = if one_step { 0.0 } else { norm(&ws.rhs) + st.a * ws.scales.scale(model, y_lin, w_lin, st.t_lin) };
+    let mut tol = settings.abs_tol + settings.rel_tol * scale;
     if fused {
         factor_assembled(model, ws, st, (y_lin, w_lin, st.t_lin), mass_pending)?;
         stats.factorizations += 1;
@@ -212,11 +224,19 @@ pub fn solve_stage(
         (&mut ws.e, &mut ws.a, &mut ws.f, &mut ws.rhs),
         &mut ws.r,
     );
-    stats.force_evals += 1;
+    stats.force_evals += 2;
+    let mut previous = f64::INFINITY;
     loop {
         if ws.residual_history.len() < ws.residual_history.capacity() {
             ws.residual_history.push(rnorm);
         }
+        let stalled = rnorm > 0.5 * previous || stats.newton_iterations >= settings.max_iterations;
+        if rnorm.is_finite() && rnorm > tol && stalled {
+            // ws.e, ws.a, ws.f hold ŷ + c_y·v, ŵ + c_w·v and F there (from `residual`)
+            tol = tol.max(settings.abs_tol + round_off_floor(model, ws, st, y_lin));
+            stats.force_evals += 2;
+        }
+        previous = rnorm;
         if rnorm.is_finite() && rnorm <= tol {
             stats.residual = Some(rnorm);
             return Ok(stats);
@@ -253,6 +273,21 @@ pub fn solve_stage(
         stats.newton_iterations += 1;
         rnorm = damped_update(model, ws, st, y_lin, settings, merit, &mut stats, rnorm)?;
     }
+}
+
+/// The residual's round-off floor at the current iterate: `a·‖F(y + δ) − F(y)‖ + 8ε·a·S_F`
+/// ([`ForceScale::floor`](crate::convergence::ForceScale::floor), `δ` a few ulps of `y`) plus
+/// `8ε·‖M·|v|‖` (the momentum's rounding). Reads `ws.e`, `ws.a`, `ws.f` as `residual` left them;
+/// uses `ws.vt` and `ws.rhs` as scratch.
+fn round_off_floor(model: &Model, ws: &mut Workspace, st: &Stage, y_mass: &[f64]) -> f64 {
+    let force_scale = ws.scales.scale(model, &ws.e, &ws.a, st.t);
+    let force = st.a * ws.scales.floor(model, &ws.e, &ws.a, st.t, &ws.f, force_scale);
+    for (a, &v) in ws.vt.iter_mut().zip(&ws.vn) {
+        *a = v.abs();
+    }
+    model.mass.apply(y_mass, &ws.vt, &mut ws.rhs);
+    model.zero_fixed(&mut ws.rhs);
+    force + 8.0 * f64::EPSILON * norm(&ws.rhs)
 }
 
 /// Move `v` (in `ws.vn`) along the Newton correction `Δv` (in `ws.dx`) by a damping factor `α`,

@@ -2,6 +2,7 @@
 //! Everything is allocated by [`Workspace::new`]; a step allocates nothing.
 
 use crate::assembly::Assembly;
+use crate::convergence::ForceScale;
 use crate::error::{PbmError, Result};
 use crate::model::Model;
 use crate::solvers::{self, LinearSolver};
@@ -98,6 +99,8 @@ pub struct Workspace {
     /// Whether the system matrix currently holds just `M` (factorised), for explicit steps with
     /// a non-diagonal constant mass.
     pub mass_factored: bool,
+    /// The force scale and round-off floor of Newton's stopping test ([`crate::convergence`]).
+    pub scales: ForceScale,
 }
 
 impl Workspace {
@@ -130,6 +133,7 @@ impl Workspace {
             first_order: None,
             residual_history: Vec::with_capacity(256),
             mass_factored: false,
+            scales: ForceScale::new(model),
         })
     }
 
