@@ -257,7 +257,7 @@ fn identical_curly_guides_in_one_model_evolve_like_a_single_guide() {
     let exact = bt3.clone().with_hessian(RodHessian::Exact);
     let rep = pbm_testbed::verify::check_force(&exact, b.y.len(), &b.y, &b.v, 0.0, &pbm_testbed::verify::JacobianCheckOptions::default());
     assert!(rep.pass, "{rep:#?}");
-    assert_eq!(p3.vertices.len(), 3 * 7);
+    assert_eq!(p3.vertices.len(), 3 * 8); // vertex 0 at the clamp's ghost edge and 1 … 7
 }
 
 /// Largest node speed during the scripted motion (`t ≥ t_start`) over `steps` steps of `h`

@@ -67,9 +67,12 @@ fn super_helix_only_parameters_are_refused_for_the_rod() {
 #[test]
 fn state_layout_clamp_and_tip() {
     let m = build(&[("elements", "5".into())]);
-    assert_eq!(m.ndof(), 3 * 6 + 5);
+    assert_eq!(m.ndof(), 3 * 6 + 5 + 4);
+    assert_eq!((strand::twist_offset(5), strand::ghost_offset(5)), (18, 23));
+    // the clamp: the root node, the ghost node one edge behind it along −x, the ghost's twist
     let fixed: Vec<usize> = (0..m.ndof()).filter(|&i| m.fixed[i]).collect();
-    assert_eq!(fixed, vec![0, 1, 2, 3, 4, 5, strand::twist_offset(5)]);
+    assert_eq!(fixed, vec![0, 1, 2, 23, 24, 25, 26]);
+    assert_eq!(&m.y0[23..27], &[-0.02, 0.0, 0.0, 0.0]);
     assert_eq!(strand::tip(&m, &m.y0), Some([0.1, 0.0, 0.0]));
     let chain = models::build("chain", &[]).unwrap();
     assert_eq!(strand::tip(&chain, &chain.y0), None);
@@ -188,13 +191,56 @@ fn natural_helix_is_the_rest_shape_and_converges_to_the_closed_form() {
     assert!((r - r20).abs() < 1e-8 * r20 && (p + p20).abs() < 1e-8 * p20, "mirror image: {r} {r20}, {p} {p20}");
 }
 
+/// The helix of curvature `κ` and torsion `τ` through the origin with tangent `x̂`, principal
+/// normal `ŷ` and binormal `ẑ` at `s = 0`, by arc length: the screw motion of its constant
+/// Darboux vector `Ω = τ·T₀ + κ·B₀`,
+/// `r(s) = (t₀·ω)ω·s + t₀⊥·sin(|Ω|s)/|Ω| + ω×t₀⊥·(1 − cos(|Ω|s))/|Ω|`, `ω = Ω/|Ω|`.
+fn root_helix(kappa: f64, tau: f64, s: f64) -> Vector3<f64> {
+    let om = Vector3::new(tau, 0.0, kappa);
+    let (w, a) = (om.normalize(), om.norm());
+    let t0 = Vector3::x();
+    let par = t0.dot(&w) * w;
+    let perp = t0 - par;
+    par * s + perp * (a * s).sin() / a + w.cross(&perp) * (1.0 - (a * s).cos()) / a
+}
+
+#[test]
+fn natural_helix_nodes_lie_on_the_helix_through_the_clamp_at_second_order() {
+    // the clamp imposes x₀ = 0, t₀ = x̂ and the material frame m₁ = ŷ (the principal normal of
+    // the natural shape) at s = 0: the rest shape is the one helix through that frame
+    let (kappa, tau, length) = (40.0, 30.0, 0.1);
+    let (mut hs, mut errs) = (Vec::new(), Vec::new());
+    for n in [10usize, 20, 40, 80] {
+        let set = [("elements", n.to_string()), ("g", "0".into()), ("length", length.to_string()), ("curvature", kappa.to_string()), ("torsion", tau.to_string())];
+        let m = build(&set);
+        // absolute tolerance above the round-off floor ε·k_s·N ≈ 4e-13 N at N = 80; a residual
+        // of 1e-11 N moves the nodes by ~1e-11 N/(B/Δl³) ≈ 1e-12 m, far below the errors measured
+        let settings = StaticSettings { abs_tol: 1e-11, rel_tol: 0.0, max_iterations: 2000 };
+        let eq = statics::solve(&m, &settings).expect("the helix is found");
+        let dl = length / n as f64;
+        let err = (0..=n).map(|j| (node(&eq.x, j) - root_helix(kappa, tau, j as f64 * dl)).norm()).fold(0.0f64, f64::max) / length;
+        let e0 = m.potential_energy(&m.y0);
+        println!("helix through the clamp N={n:3}: max node distance to the closed form {err:.3e}·L, U_eq/U_straight {:.1e}, {} iterations", eq.potential_energy / e0, eq.iterations);
+        assert!(eq.potential_energy.abs() < 1e-9 * e0, "the rest shape has zero energy");
+        hs.push(dl);
+        errs.push(err);
+    }
+    let p = fitted_order(&hs, &errs);
+    println!("helix through the clamp: observed order {p:.2}");
+    // the old rigid first edge turned the whole helix by O(Δl): 9 % of L at N = 10, order 1
+    assert!(errs.windows(2).all(|w| w[1] < w[0]), "{errs:?}");
+    assert!(p >= 1.9, "order {p:.2}, errors {errs:?}");
+    assert!(errs[3] < 1e-3, "{errs:?}");
+}
+
 // ---------------------------------------------------------------------------------------------
 // Cantilever under self-weight.
 
 #[test]
-fn cantilever_tip_drop_converges_to_the_beam_formula() {
-    // A short strand (L = 1 cm): w·L³/(8·EI) ≈ 1e-3 rad, well inside small deflection.
-    let (mut hs, mut e_plain, mut e_eff) = (Vec::new(), Vec::new(), Vec::new());
+fn cantilever_tip_drop_converges_to_the_beam_formula_at_second_order() {
+    // A short strand (L = 1 cm): w·L³/(8·EI) ≈ 1e-3 rad, well inside small deflection (the
+    // elastica differs from the linear formula by ~1e-6 relative here).
+    let (mut hs, mut errs) = (Vec::new(), Vec::new());
     for n in [5usize, 10, 20, 40, 80] {
         let set = [("elements", n.to_string()), ("length", "0.01".into())];
         let c = constants(&set);
@@ -202,23 +248,139 @@ fn cantilever_tip_drop_converges_to_the_beam_formula() {
         let (eq, tol) = solve_tightest(&m, &m.y0, 60);
         let drop = -strand::tip(&m, &eq.x).unwrap()[2];
         let exact = c.weight * c.length.powi(4) / (8.0 * c.bend);
-        let l_eff = c.length - 0.5 * c.dl;
-        let effective = c.weight * l_eff.powi(4) / (8.0 * c.bend);
-        let (a, b) = ((drop - exact).abs() / exact, (drop - effective).abs() / effective);
-        println!(
-            "cantilever N={n:3}: tip drop {drop:.6e}, wL⁴/8EI {exact:.6e} (rel err {a:.3e}), with L−Δl/2 {effective:.6e} (rel err {b:.3e}); residual ≤ {tol:.0e} N, {} iterations",
-            eq.iterations
-        );
+        let e = (drop - exact).abs() / exact;
+        println!("cantilever N={n:3}: tip drop {drop:.6e}, wL⁴/8EI {exact:.6e} (rel err {e:.3e}); residual ≤ {tol:.0e} N, {} iterations", eq.iterations);
         hs.push(c.dl / c.length);
-        e_plain.push(a);
-        e_eff.push(b);
+        errs.push(e);
     }
-    let (p1, p2) = (fitted_order(&hs, &e_plain), fitted_order(&hs, &e_eff));
-    println!("cantilever: observed order vs wL⁴/8EI {p1:.2}, vs the effective length L−Δl/2 {p2:.2}");
-    assert!(e_plain.windows(2).all(|w| w[1] < w[0]), "{e_plain:?}");
-    assert!(p1 > 0.9, "order {p1:.2}");
-    assert!(e_plain[4] < 3e-2, "{e_plain:?}");
-    assert!(e_eff.iter().zip(&e_plain).skip(1).all(|(a, b)| a < b), "effective length is the better reference");
+    let p = fitted_order(&hs, &errs);
+    println!("cantilever: observed order vs wL⁴/8EI {p:.2}");
+    assert!(errs.windows(2).all(|w| w[1] < w[0]), "{errs:?}");
+    // the old rigid first edge: order 0.94 and 2.5 % at N = 80
+    assert!(p > 1.9, "order {p:.2}, errors {errs:?}");
+    assert!(errs[4] < 1e-3, "{errs:?}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Self-weight sag against the inextensible elastica.
+
+/// The inextensible elastica of a horizontal cantilever under its weight `w` (N/m):
+/// `EI·θ'' = −w·(L − s)·cos θ`, `θ(0) = 0`, `θ'(L) = 0` (θ the slope below the horizontal), by
+/// shooting on `θ'(0)` (bisection, RK4 with `steps` steps). Returns the tip `(x, drop)` =
+/// `(∫cos θ ds, ∫sin θ ds)`.
+fn elastica_tip(w: f64, ei: f64, l: f64, steps: usize) -> (f64, f64) {
+    // state (θ, θ', x, drop) against s
+    let rhs = |s: f64, q: [f64; 4]| [q[1], -w / ei * (l - s) * q[0].cos(), q[0].cos(), q[0].sin()];
+    let shoot = |c: f64| -> [f64; 4] {
+        let h = l / steps as f64;
+        let mut q = [0.0, c, 0.0, 0.0];
+        for k in 0..steps {
+            let s = k as f64 * h;
+            let k1 = rhs(s, q);
+            let k2 = rhs(s + 0.5 * h, std::array::from_fn(|i| q[i] + 0.5 * h * k1[i]));
+            let k3 = rhs(s + 0.5 * h, std::array::from_fn(|i| q[i] + 0.5 * h * k2[i]));
+            let k4 = rhs(s + h, std::array::from_fn(|i| q[i] + h * k3[i]));
+            q = std::array::from_fn(|i| q[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+        }
+        q
+    };
+    // θ'(L) grows with θ'(0); the linear beam's root curvature w·L²/(2·EI) is an upper bound
+    let (mut lo, mut hi) = (0.0, w * l * l / ei);
+    assert!(shoot(lo)[1] < 0.0 && shoot(hi)[1] > 0.0, "bracket");
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if shoot(mid)[1] < 0.0 {
+            lo = mid
+        } else {
+            hi = mid
+        }
+    }
+    let q = shoot(0.5 * (lo + hi));
+    (q[2], q[3])
+}
+
+#[test]
+fn rod_self_weight_sag_converges_to_the_elastica_at_second_order() {
+    // Real hair, L = 5 cm: w·L³/EI = 0.85, where the linear formula w·L⁴/8EI overestimates the
+    // drop by 0.9 %: the reference must be the elastica.
+    let set0 = [("length", "0.05".to_string()), ("radius", "50e-6".into()), ("E", "3e9".into()), ("rho", "1300".into())];
+    let c = constants(&set0);
+    let (x_ref, drop_ref) = elastica_tip(c.weight, c.bend, c.length, 20_000);
+    // the reference against itself at half the steps: RK4 converged far below the rod's errors
+    let (x_half, drop_half) = elastica_tip(c.weight, c.bend, c.length, 10_000);
+    assert!((drop_half - drop_ref).abs() < 1e-10 * drop_ref && (x_half - x_ref).abs() < 1e-10 * c.length);
+    let linear = c.weight * c.length.powi(4) / (8.0 * c.bend);
+    println!("elastica L = {} m, wL³/EI = {:.3}: tip ({x_ref:.6e}, −{drop_ref:.6e}) m, linear drop {linear:.6e} (+{:.2} %)", c.length, c.weight * c.length.powi(3) / c.bend, 100.0 * (linear / drop_ref - 1.0));
+    assert!(linear / drop_ref - 1.0 > 5e-3, "the load is in the nonlinear range");
+    let (mut hs, mut ed, mut ex) = (Vec::new(), Vec::new(), Vec::new());
+    for n in [5usize, 10, 20, 40, 80] {
+        let mut set = set0.to_vec();
+        set.push(("elements", n.to_string()));
+        let m = build(&set);
+        // explicit, tight settings (absolute, no relative part): see solve_tightest
+        let (eq, _) = solve_tightest(&m, &m.y0, 200);
+        let tip = strand::tip(&m, &eq.x).unwrap();
+        let (e_drop, e_x) = ((-tip[2] - drop_ref).abs() / drop_ref, (tip[0] - x_ref).abs() / c.length);
+        println!(
+            "sag N={n:3}: tip ({:.6e}, {:.6e}) m, rel err drop {e_drop:.3e}, tip x err {e_x:.3e}·L; residual {:.1e} N, {} iterations",
+            tip[0], tip[2], eq.residual, eq.iterations
+        );
+        hs.push(1.0 / n as f64);
+        ed.push(e_drop);
+        ex.push(e_x);
+    }
+    let (pd, px) = (fitted_order(&hs, &ed), fitted_order(&hs, &ex));
+    println!("sag: observed order drop {pd:.2}, tip x {px:.2}");
+    // the old rigid first edge: −2/N + 1/N², order ≈ 1 (19 % at N = 10)
+    assert!(ed.windows(2).all(|w| w[1] < w[0]), "{ed:?}");
+    assert!(pd >= 1.9, "order {pd:.2}, errors {ed:?}");
+    assert!(ed[4] < 1e-3, "{ed:?}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// First bending frequency.
+
+/// The lowest natural frequency (Hz) of `m` linearised at `y`: the generalised symmetric
+/// eigenproblem `K·φ = ω²·M·φ` on the free dofs, `K = −∂F/∂y`, `M` the lumped mass (solved as
+/// `M^{-1/2}·K·M^{-1/2}`).
+fn lowest_frequency(m: &Model, y: &[f64]) -> f64 {
+    let free: Vec<usize> = (0..m.ndof()).filter(|&i| !m.fixed[i]).collect();
+    let k = stiffness(m, y);
+    let mass = m.mass.lumped().expect("lumped mass");
+    let a = DMatrix::from_fn(free.len(), free.len(), |r, c| {
+        let (i, j) = (free[r], free[c]);
+        0.5 * (k[(i, j)] + k[(j, i)]) / (mass[i] * mass[j]).sqrt()
+    });
+    let lambda = a.symmetric_eigen().eigenvalues.min();
+    assert!(lambda > 0.0, "the clamped rod is stable: {lambda}");
+    lambda.sqrt() / (2.0 * PI)
+}
+
+#[test]
+fn rod_first_bending_frequency_converges_to_euler_bernoulli_at_second_order() {
+    // L = 2 cm of real hair, g = 0, straight: f₁ = 1.8751²/(2π)·√(EI/(ρA·L⁴)) = 53.13 Hz.
+    let set0 = [("length", "0.02".to_string()), ("g", "0".into())];
+    let c = constants(&set0);
+    let (rho, r) = (1300.0, 50e-6);
+    let exact = 1.875_104_068_711_961f64.powi(2) / (2.0 * PI) * (c.bend / (rho * PI * r * r * c.length.powi(4))).sqrt();
+    assert!((exact - 53.13).abs() < 0.01, "{exact}");
+    let (mut hs, mut errs) = (Vec::new(), Vec::new());
+    for n in [5usize, 10, 20, 40, 80] {
+        let mut set = set0.to_vec();
+        set.push(("elements", n.to_string()));
+        let m = build(&set);
+        let f = lowest_frequency(&m, &m.y0);
+        let e = (f - exact).abs() / exact;
+        println!("first bending mode N={n:3}: f₁ {f:.6} Hz (Euler–Bernoulli {exact:.6} Hz), rel err {e:.3e}");
+        hs.push(1.0 / n as f64);
+        errs.push(e);
+    }
+    let p = fitted_order(&hs, &errs);
+    println!("first bending mode: observed order {p:.2}");
+    // the old rigid first edge: +10.6 % at N = 10, +5.2 % at N = 20, order ≈ 1
+    assert!(errs.windows(2).all(|w| w[1] < w[0]), "{errs:?}");
+    assert!(p >= 1.9, "order {p:.2}, errors {errs:?}");
+    assert!(errs[4] < 1e-3, "{errs:?}");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -243,8 +405,8 @@ fn straight_is_stable(n: usize, p: f64, ks: f64) -> bool {
     let m = column(n, p);
     let mut y = m.y0.clone();
     let dl = 0.1 / n as f64;
-    for j in 2..=n {
-        y[3 * j] = dl + (j - 1) as f64 * dl * (1.0 - p / ks); // edges 1.. shortened by P/k_s
+    for j in 1..=n {
+        y[3 * j] = j as f64 * dl * (1.0 - p / ks); // every edge shortened by P/k_s
     }
     let free: Vec<usize> = (0..m.ndof()).filter(|&i| !m.fixed[i]).collect();
     let k = stiffness(&m, &y);
@@ -257,7 +419,7 @@ fn clamped_column_buckles_at_the_euler_load() {
     let c = constants(&[]);
     let euler = PI * PI * c.bend / (4.0 * c.length * c.length);
     // The discrete critical load: where the straight column loses stability (bisection).
-    let (mut hs, mut errs, mut errs_eff) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut hs, mut errs) = (Vec::new(), Vec::new());
     for n in [10usize, 20, 40] {
         let (mut lo, mut hi) = (0.5 * euler, 2.0 * euler);
         assert!(straight_is_stable(n, lo, c.ks) && !straight_is_stable(n, hi, c.ks));
@@ -270,24 +432,24 @@ fn clamped_column_buckles_at_the_euler_load() {
             }
         }
         let dl = c.length / n as f64;
-        let eff = PI * PI * c.bend / (4.0 * (c.length - 0.5 * dl).powi(2));
-        let (a, b) = ((lo - euler).abs() / euler, (lo - eff).abs() / eff);
-        println!("buckling N={n:3}: discrete P_cr {lo:.6e} N, Euler {euler:.6e} (rel err {a:.3e}), with L−Δl/2 {eff:.6e} (rel err {b:.3e})");
+        let a = (lo - euler).abs() / euler;
+        println!("buckling N={n:3}: discrete P_cr {lo:.6e} N, Euler {euler:.6e} (rel err {a:.3e})");
         hs.push(dl);
         errs.push(a);
-        errs_eff.push(b);
     }
-    println!("buckling: observed order vs Euler {:.2}, vs L−Δl/2 {:.2}", fitted_order(&hs, &errs), fitted_order(&hs, &errs_eff));
-    assert!(errs.windows(2).all(|w| w[1] < w[0]) && errs[2] < 3e-2, "{errs:?}");
-    assert!(fitted_order(&hs, &errs) > 0.9 && fitted_order(&hs, &errs_eff) > 1.8 && errs_eff[2] < 1e-3, "{errs_eff:?}");
+    let p = fitted_order(&hs, &errs);
+    println!("buckling: observed order vs Euler {p:.2}");
+    // the old rigid first edge: order 0.9 against Euler (second order only against L − Δl/2)
+    assert!(errs.windows(2).all(|w| w[1] < w[0]) && errs[2] < 1e-3, "{errs:?}");
+    assert!(p > 1.8, "order {p:.2}, errors {errs:?}");
 
     // Static solves from a slightly bent start: straight below P_cr, buckled above.
     let n = 20;
     for (factor, buckles) in [(0.9, false), (1.2, true)] {
         let m = column(n, factor * euler);
         let mut y = m.y0.clone();
-        for j in 2..=n {
-            y[3 * j + 1] = 1e-3 * c.length * ((j as f64 - 1.0) / (n as f64 - 1.0)).powi(2);
+        for j in 1..=n {
+            y[3 * j + 1] = 1e-3 * c.length * (j as f64 / n as f64).powi(2);
         }
         let s = StaticSettings { abs_tol: 1e-12, rel_tol: 0.0, max_iterations: 1500 };
         let eq = statics::solve_from(&m, &y, &s).expect("column equilibrium");
@@ -299,14 +461,13 @@ fn clamped_column_buckles_at_the_euler_load() {
             eq.iterations
         );
         if buckles {
-            // The elastica of the effective column (clamp at Δl/2): k·L_eff = K(p), tip angle
-            // α = 2·asin p, lateral tip deflection 2p/k (Timoshenko & Gere §2.7).
-            let l_eff = c.length - 0.5 * c.length / n as f64;
+            // The elastica of the clamped column: k·L = K(p), tip angle α = 2·asin p, lateral
+            // tip deflection 2p/k (Timoshenko & Gere §2.7).
             let k = (factor * euler / c.bend).sqrt();
             let (mut lo, mut hi) = (0.0, 1.0 - 1e-12);
             for _ in 0..100 {
                 let mid = 0.5 * (lo + hi);
-                if elliptic_k(mid) < k * l_eff {
+                if elliptic_k(mid) < k * c.length {
                     lo = mid
                 } else {
                     hi = mid

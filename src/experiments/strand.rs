@@ -164,7 +164,7 @@ pub fn run(o: &Options, out: &Path) -> Result<Report> {
                 file: "strand/frenet_frames".into(),
                 title: "Frenet frames along a Super-Helix".into(),
                 caption: format!(
-                    "Tangent (blue), normal (orange, towards the axis) and binormal (green) from frenet.rs along the Super-Helix at rest (L = {length} m, axis vertical). Cantilever tip drop against w·L⁴/8EI (strand/cantilever.csv): at N = {} the rod is off by {:.2e} (order {:.2}, its clamped first edge shortens the beam by Δl/2), the Super-Helix by {:.2e} (order {:.2}).",
+                    "Tangent (blue), normal (orange, towards the axis) and binormal (green) from frenet.rs along the Super-Helix at rest (L = {length} m, axis vertical). Cantilever tip drop against w·L⁴/8EI (strand/cantilever.csv): at N = {} the rod is off by {:.2e} (order {:.2}; its clamp at the root node with a ghost edge is second order, see the strand model's docs), the Super-Helix by {:.2e} (order {:.2}).",
                     last[0], last[1], order(1), last[2], order(2), length = length
                 ),
             },

@@ -3,13 +3,19 @@
 //! initial centreline.
 //!
 //! **Layout of one guide** (`N` elements) at offset `o`: nodes `x_j` at dofs `o + 3j`
-//! (`j = 0..=N`), twist angles `θ_j` at `o + 3(N+1) + j`; `4N + 3` dofs. The same energies as the
-//! strand: stretch springs `k_s/ℓ̄` per free edge, bending `B` and twist `k_t` per interior vertex
+//! (`j = 0..=N`), twist angles `θ_j` at `o + 3(N+1) + j`; `4N + 3` dofs, and a clamped guide's
+//! ghost node `x₋₁` and ghost twist `θ₋₁` after them at `o + 4N + 3 .. o + 4N + 7` (`4N + 7` dofs).
+//! The same energies as the
+//! strand: stretch springs `k_s/ℓ̄` per edge, bending `B` and twist `k_t` per vertex
 //! ([`RodBendTwist`], the strand's two `RodElastic` terms in one), lumped masses `ρπr²` times the Voronoi length and `ρJΔl` per twist, gravity on
 //! the nodes, mass-proportional damping `−c·M·ẏ`. The reference frame of each edge is anchored at
 //! its initial tangent, with directors parallel-transported along the initial centreline (so the
 //! initial reference twist is 0); the natural helix `(κ, τ)` is given in the material frame as for
-//! the strand. A clamped guide fixes `x₀`, `x₁` and `θ₀` (the root edge).
+//! the strand. A clamped guide has the strand's second-order clamp ([`crate::models::strand`]):
+//! it fixes `x₀`, the ghost node `x₋₁ = x₀ − Δl·t₀` (`t₀` the first edge's initial tangent) and
+//! the ghost edge's twist `θ₋₁` (its director the first edge's), and vertex 0 between the ghost
+//! edge and edge 0 bends and twists with the Voronoi length `Δl/2` and the half natural turn;
+//! `x₁` and `θ₀` are free. A free guide has no ghost and vertices `1 … N−1` only.
 
 use crate::forces::gravity::Gravity;
 use crate::forces::rod_damping::RodDamping;
@@ -18,7 +24,7 @@ use crate::forces::rod_bend_twist::{RodBendTwist, RodHessian};
 use crate::forces::rod_elastic::{transport, RodVertex};
 use crate::forces::spring::{End, Spring, Springs};
 use crate::forces::Force;
-use crate::models::strand::StrandConstants;
+use crate::models::strand::{rest_curvature, StrandConstants};
 use std::f64::consts::PI;
 
 /// Material and shape of the guides.
@@ -40,6 +46,8 @@ pub struct RodMaterial {
 pub struct GuideDofs {
     pub offset: usize,
     pub elements: usize,
+    /// Whether the guide is clamped at its root (and has the ghost node and twist).
+    pub clamped: bool,
     /// Tangent and reference director of the root edge at rest.
     pub root_tangent: [f64; 3],
     pub root_director: [f64; 3],
@@ -54,9 +62,17 @@ impl GuideDofs {
     pub fn twist(&self, j: usize) -> usize {
         self.offset + 3 * (self.elements + 1) + j
     }
-    /// Dofs per guide, `4N + 3`.
+    /// Dof of the `x` coordinate of the clamp's ghost node `x₋₁` (a clamped guide's).
+    pub fn ghost_node(&self) -> usize {
+        self.offset + 4 * self.elements + 3
+    }
+    /// Dof of the ghost edge's twist angle `θ₋₁` (a clamped guide's).
+    pub fn ghost_twist(&self) -> usize {
+        self.offset + 4 * self.elements + 6
+    }
+    /// Dofs per guide, `4N + 3`, and `4N + 7` with the clamp's ghost.
     pub fn len(&self) -> usize {
-        4 * self.elements + 3
+        4 * self.elements + if self.clamped { 7 } else { 3 }
     }
     pub fn is_empty(&self) -> bool {
         false
@@ -102,41 +118,52 @@ impl RodParts {
             let u = transport(&V3(directors[j - 1]), &V3(tangents[j - 1]), &V3(tangents[j])).0;
             directors.push(unit(u));
         }
-        let g = GuideDofs { offset, elements: n, root_tangent: tangents[0], root_director: directors[0] };
+        let g = GuideDofs { offset, elements: n, clamped: clamp, root_tangent: tangents[0], root_director: directors[0] };
         for p in nodes {
             self.y0.extend_from_slice(p);
         }
         self.y0.extend(std::iter::repeat_n(0.0, n));
         let area = PI * m.radius * m.radius;
+        let twist_mass = m.rho * PI * m.radius.powi(4) / 2.0 * dl;
         for j in 0..=n {
             let mass = m.rho * area * dl * if j == 0 || j == n { 0.5 } else { 1.0 };
             self.node_dofs.push(g.node(j));
             self.node_mass.push(mass);
             self.diagonal.extend([mass; 3]);
         }
-        self.diagonal.extend(std::iter::repeat_n(m.rho * PI * m.radius.powi(4) / 2.0 * dl, n));
-        for j in usize::from(clamp)..n {
+        self.diagonal.extend(std::iter::repeat_n(twist_mass, n));
+        for j in 0..n {
             self.springs.push(Spring { a: End::Particle(g.node(j + 1)), b: End::Particle(g.node(j)), k: m.c.ks / dl, rest: dl, damping: 0.0 });
         }
-        let twist_bar = m.tau * dl;
-        let (hs, hc) = (0.5 * twist_bar).sin_cos();
-        let w = m.kappa * dl;
-        for i in 1..n {
+        if clamp {
+            // the ghost node one edge behind the root along the root tangent, its twist 0
+            let t = tangents[0];
+            self.y0.extend([nodes[0][0] - dl * t[0], nodes[0][1] - dl * t[1], nodes[0][2] - dl * t[2], 0.0]);
+            self.diagonal.extend([0.5 * m.rho * area * dl; 3]);
+            self.diagonal.push(0.5 * twist_mass);
+        }
+        for i in usize::from(!clamp)..n {
+            let (voronoi, twist_bar, omega_bar) = rest_curvature(i, dl, m.kappa, m.tau);
+            let (nodes, twists, prev) = if i == 0 {
+                ([g.ghost_node(), g.node(0), g.node(1)], [g.ghost_twist(), g.twist(0)], 0)
+            } else {
+                ([g.node(i - 1), g.node(i), g.node(i + 1)], [g.twist(i - 1), g.twist(i)], i - 1)
+            };
             self.vertices.push(RodVertex {
-                nodes: [g.node(i - 1), g.node(i), g.node(i + 1)],
-                twists: [g.twist(i - 1), g.twist(i)],
-                anchor_tangent: [tangents[i - 1], tangents[i]],
-                anchor_director: [directors[i - 1], directors[i]],
-                omega_bar: [[w * hc, w * hs], [w * hc, -w * hs]],
+                nodes,
+                twists,
+                anchor_tangent: [tangents[prev], tangents[i]],
+                anchor_director: [directors[prev], directors[i]],
+                omega_bar,
                 twist_bar,
                 ref_twist: 0.0,
-                voronoi: dl,
+                voronoi,
             });
         }
         let mut fixed = vec![false; g.len()];
         if clamp {
-            fixed[0..6].fill(true);
-            fixed[3 * (n + 1)] = true;
+            fixed[0..3].fill(true);
+            fixed[4 * n + 3..4 * n + 7].fill(true);
         }
         self.fixed.extend(fixed);
         self.guides.push(g);

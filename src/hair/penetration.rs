@@ -29,7 +29,7 @@ fn point_segment(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> f64 {
     (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()
 }
 
-/// Measures a state at time `t`. The root edges (clamped, starting on the scalp) are left out
+/// Measures a state at time `t`. The root segments (clamped at the scalp, so touching it) are left out
 /// of the head check; every segment takes part in the hair check. `grid` is reused between calls.
 pub fn measure(scene: &HeadScene, y: &[f64], t: f64, grid: &mut SegmentGrid) -> Penetration {
     let c = scene.head.centre(t);

@@ -3,18 +3,20 @@
 //! normal, with natural curl, under gravity and air drag, touching the head and each other with
 //! penalty contact and friction, while the head turns, nods or shakes.
 //!
-//! - **Roots**: a Fibonacci lattice on the scalp; guide `k` is dofs `k·(4N+3) ..` in the guide
-//!   layout. The initial centrelines leave along the normal and drape down and outwards around the
+//! - **Roots**: a Fibonacci lattice on the scalp; guide `k` is dofs `k·(4N+7) ..` in the guide
+//!   layout (with the clamp's ghost node and twist). The initial centrelines leave along the normal and drape down and outwards around the
 //!   head ([`crate::hair::guide::drape`]), then are pulled apart where they overlap
 //!   ([`crate::hair::separate`]: no two guides start within the contact distance); the head
 //!   stays still for `t_start` seconds while they settle.
 //! - **Curl** (`curl`): the natural helix of the strand, `straight` `κ = τ = 0`, `wavy`
 //!   `κ = 20, τ = 10` (helix radius 4 cm, pitch 12.6 cm), `curly` `κ = 50, τ = 20` (radius 1.7 cm,
 //!   pitch 4.3 cm) in 1/m.
-//! - **Motion** (`motion`): the root edges (fixed dofs: `x₀, x₁, θ₀` of every guide) follow the
-//!   head's rigid motion through the model's [`Kinematics`] hook, which the driver applies at the
-//!   start of each step (`y = p(t)`, `ẏ = (p(t+h) − p(t))/h`); `θ₀` is set so the root's material
-//!   frame turns with the head. The same hook refreshes the hair–hair contact candidates.
+//! - **Motion** (`motion`): the clamps (fixed dofs: the root `x₀`, the ghost node
+//!   `x₋₁ = x₀ − Δl·t₀` and the ghost edge's twist `θ₋₁` of every guide, see
+//!   [`crate::hair::guide`]) follow the head's rigid motion through the model's [`Kinematics`]
+//!   hook, which the driver applies at the start of each step (`y = p(t)`,
+//!   `ẏ = (p(t+h) − p(t))/h`); `θ₋₁` is set so the root's material frame turns with the head
+//!   (`x₁` and `θ₀` are free). The same hook refreshes the hair–hair contact candidates.
 //! - **Contact**: nodes against the head sphere of radius `head_radius + wisp_radius`
 //!   ([`HeadContact`], friction `mu_head` against the moving scalp); segments of different guides
 //!   against each other at distance `2·wisp_radius` ([`StrandContact`], friction `mu_hair`, grid
@@ -117,21 +119,22 @@ pub struct HeadScene {
     pub impacts: Option<ImpactFilter>,
 }
 
-/// Drives the root edges with the head and refreshes the contact candidates.
+/// Drives the clamps (root and ghost nodes, ghost twist) with the head and refreshes the
+/// contact candidates.
 struct HeadScript {
     head: Head,
-    /// Per guide: dofs, rest positions of the root nodes.
+    /// Per guide: dofs, rest positions of the root node `x₀` and the ghost node `x₋₁`.
     roots: Vec<(GuideDofs, [f64; 3], [f64; 3])>,
     contact: StrandContact,
     rods: RodBendTwist,
-    /// Index of each guide's first interior vertex (whose edge 0 is the root edge).
+    /// Index of each guide's first vertex (vertex 0, whose edge slot 0 is the ghost edge).
     first_vertex: Vec<usize>,
     impacts: Option<ImpactFilter>,
 }
 
 impl HeadScript {
-    /// Positions of `x₀`, `x₁` and the twist `θ₀` of guide `k` at time `t`.
-    /// (`θ₀` against the root edge's current anchor, see [`RodBendTwist::update_anchors`]).
+    /// Positions of `x₀`, `x₋₁` and the ghost twist `θ₋₁` of guide `k` at time `t`
+    /// (`θ₋₁` against the ghost edge's current anchor, see [`RodBendTwist::update_anchors`]).
     fn root_pose(&self, k: usize, t: f64) -> ([f64; 3], [f64; 3], f64) {
         let (g, x0, x1) = &self.roots[k];
         let rot = self.head.rotation(t);
@@ -155,11 +158,11 @@ impl Kinematics for HeadScript {
             for r in 0..3 {
                 y[g.node(0) + r] = a0[r];
                 v[g.node(0) + r] = (b0[r] - a0[r]) / h;
-                y[g.node(1) + r] = a1[r];
-                v[g.node(1) + r] = (b1[r] - a1[r]) / h;
+                y[g.ghost_node() + r] = a1[r];
+                v[g.ghost_node() + r] = (b1[r] - a1[r]) / h;
             }
-            y[g.twist(0)] = ta;
-            v[g.twist(0)] = (tb - ta) / h;
+            y[g.ghost_twist()] = ta;
+            v[g.ghost_twist()] = (tb - ta) / h;
         }
         self.contact.refresh_for_step(y, v, h);
         if let Some(f) = &self.impacts {
@@ -211,9 +214,12 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
     let separation = separate(&mut polylines, head.radius, 2.0 * wisp, 2.0 * wisp, c.dl, SEPARATION_SWEEPS);
     let mut parts = RodParts::default();
     let mut script_roots = Vec::new();
+    let mut first_vertex = Vec::with_capacity(polylines.len());
     for nodes in &polylines {
+        first_vertex.push(parts.vertices.len());
         let g = parts.append(nodes, &m, true);
-        script_roots.push((g, nodes[0], nodes[1]));
+        let ghost = std::array::from_fn(|d| parts.y0[g.ghost_node() + d]);
+        script_roots.push((g, nodes[0], ghost));
     }
     let hessian = match p.choice("rod_hessian") {
         "exact" => RodHessian::Exact,
@@ -222,8 +228,7 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
         _ => RodHessian::GaussNewton,
     };
     let (mut forces, rods) = parts.forces(&m, hessian);
-    let first_vertex: Vec<usize> = (0..parts.guides.len()).map(|k| k * (c.elements - 1)).collect();
-    let free_nodes: Vec<usize> = parts.guides.iter().flat_map(|g| (2..=g.elements).map(move |j| g.node(j))).collect();
+    let free_nodes: Vec<usize> = parts.guides.iter().flat_map(|g| (1..=g.elements).map(move |j| g.node(j))).collect();
     forces.push(Box::new(HeadContact {
         particles: free_nodes.clone(),
         head,
@@ -241,12 +246,8 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
         for j in 0..g.elements {
             segments.push([g.node(j), g.node(j + 1)]);
             strand.push(k);
-            // nodes 0 and 1 are driven with the head
-            mobility.push(match j {
-                0 => 0.0,
-                1 => 0.5,
-                _ => 1.0,
-            });
+            // node 0 is driven with the head
+            mobility.push(if j == 0 { 0.5 } else { 1.0 });
         }
     }
     let impacts = (p.choice("hair_impacts") == "on").then(|| {

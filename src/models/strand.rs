@@ -2,20 +2,53 @@
 //! `(0, 0, −g)`. `kind=super-helix` is a Super-Helix (Bertails et al. 2006, built by
 //! [`super::strand_super_helix`]); `kind=rod` is a discrete elastic rod (Bergou et al. 2008).
 //!
-//! **State layout (`kind=rod`, `N = elements`):** `y = [x₀, …, x_N, θ₀, …, θ_{N−1}]`: the `N+1`
-//! nodes as `x, y, z` (dofs `3j..3j+3`), then one twist angle per edge (dof `3(N+1) + j`), the
-//! material frame's angle from the edge's reference director. It starts straight, `x_j = (j·Δl, 0, 0)`,
-//! `Δl = length/N`, at rest. The clamp fixes `x₀`, `x₁` and `θ₀` (fixed dofs kept in the state),
-//! so the root vertex bends about `s = Δl/2`: a cantilever's effective length is `L − Δl/2`.
+//! **State layout (`kind=rod`, `N = elements`):**
+//! `y = [x₀, …, x_N, θ₀, …, θ_{N−1}, x₋₁, θ₋₁]` (`4N + 7` dofs): the `N+1` nodes as `x, y, z`
+//! (dofs `3j..3j+3`), one twist angle per edge (dof [`twist_offset`]`(N) + j`, the material
+//! frame's angle from the edge's reference director), then the clamp's ghost node `x₋₁` and the
+//! ghost edge's twist `θ₋₁` (dofs [`ghost_offset`]`(N) ..+4`). It starts straight,
+//! `x_j = (j·Δl, 0, 0)`, `Δl = length/N`, at rest, with `x₋₁ = (−Δl, 0, 0)`. The clamp fixes
+//! `x₀`, `x₋₁` and `θ₋₁` (fixed dofs kept in the state); `x₁ … x_N` and every `θ_j` are free.
 //!
-//! Energies: stretch `½·k_s·(|e|/ℓ̄ − 1)²·ℓ̄` per edge, `k_s = E·π·r²` (springs `k_s/ℓ̄`); bending
-//! and twist per interior vertex with `B = E·π·r⁴/4`, `k_t = G·π·r⁴/2`, `G = E/(2(1+ν))`
-//! ([`RodElastic`], reference frames by time-parallel transport from the straight start). The
-//! natural shape is the helix of curvature `κ` and torsion `τ`: `m̄ = τ·ℓ̄ᵢ`, `|ω̄| = κ·ℓ̄ᵢ` with the
-//! material normal `m₁` on the principal normal, `ω̄ᵢʲ = κℓ̄ᵢ·(cos(m̄/2), ±sin(m̄/2))` (`+` for edge
-//! `i−1`, `−` for edge `i`, so the rest shape has zero energy). Lumped masses: `ρ·π·r²` times the
-//! node's Voronoi length, `ρ·J·Δl` per twist angle (`J = π·r⁴/2`). `damping` `c` (1/s) adds
-//! `−c·M·ẏ` (air drag on nodes, internal damping on twists).
+//! **The clamp: a ghost edge, second order.** The root `s = 0` is node 0 with position `x₀` and
+//! tangent `t₀` imposed; the ghost edge `e₋₁ = x₀ − x₋₁ = Δl·t₀` carries the imposed tangent and,
+//! through `θ₋₁`, the imposed material frame `(m₁, m₂)` at `s = 0`. Vertex 0 (between `e₋₁` and
+//! `e₀`) is an ordinary bend–twist vertex with the Voronoi length of the rod it stands for,
+//! `ℓ̄₀ = Δl/2` (the cell `[0, Δl/2]`; the ghost edge is outside the rod). Why this is second
+//! order (small deflections; the nonlinear case has the same structure): the discrete rod is a
+//! chain of rigid edges with rotational springs `B/ℓ̄ᵢ` at the vertices, so at equilibrium the
+//! turning angle is `φᵢ = ℓ̄ᵢ·M(sᵢ)/B` with `M(sᵢ)` the moment of the lumped loads beyond node `i`
+//! (their trapezoidal rule: `O(Δl²)`). The slope of edge `j` is `ψ_j = Σ_{i≤j} φᵢ` (the ghost's
+//! slope is the clamp's, 0), and the continuous slope at the edge's midpoint is
+//! `ψ((j+½)Δl) = ∫₀^{(j+½)Δl} M/B ds`: the sum is that integral by the midpoint rule on the cells
+//! `[(i−½)Δl, (i+½)Δl]`, `i ≥ 1` (`O(Δl³)` each) plus the half cell `[0, Δl/2]` taken as
+//! `(Δl/2)·M(0)` (`O(Δl²)`), so `ψ_j = ψ((j+½)Δl) + O(Δl²)`, and the node positions, edge sums
+//! `x_j = Σ_{k<j} Δl·(cos ψ_k, sin ψ_k)` of midpoint slopes, are the centreline to `O(Δl²)`.
+//! (`ℓ̄₀ = Δl` would add `(Δl/2)·M(0)/B` to every slope: first order. Fixing `x₁` instead, the
+//! old rigid first edge, clamps the rod at `Δl/2`: the effective length `L − Δl/2`, first order.)
+//! The twist clamp is the same construction: `θ₋₁` holds the material frame at `s = 0`, `θ₀` is
+//! the frame at the edge midpoint `Δl/2`, and vertex 0's twist spring `k_t/ℓ̄₀` is exactly a
+//! torsion spring of length `Δl/2` between them.
+//!
+//! **Natural shape at the root.** Vertex `i ≥ 1` has `m̄ᵢ = τ·Δl`, `|ω̄ᵢ| = κ·Δl`; vertex 0 has the
+//! same formulas with `ℓ̄₀ = Δl/2`: `m̄₀ = τΔl/2`, `|ω̄₀| = κΔl/2`. The material frame of edge `j`
+//! at rest is then the frame of the helix at `(j+½)Δl` and the ghost's is the root frame (each
+//! vertex turns the frame by a symmetric half-twist, bend, half-twist splitting of the helix's
+//! constant Darboux vector `Ω = τ·t + κ·b` over its Voronoi cell: `O(ℓ³)` per vertex), so the rest
+//! shape has zero energy and its nodes lie on the helix through `x₀` with tangent `t₀` and
+//! principal normal `m₁(0)` to `O(Δl²)` (tests/strand.rs).
+//!
+//! Energies: stretch `½·k_s·(|e|/ℓ̄ − 1)²·ℓ̄` per edge (all `N`; the ghost edge is rigid),
+//! `k_s = E·π·r²` (springs `k_s/ℓ̄`); bending and twist per vertex `0 … N−1` with
+//! `B = E·π·r⁴/4`, `k_t = G·π·r⁴/2`, `G = E/(2(1+ν))` ([`RodElastic`], reference frames by
+//! time-parallel transport from the straight start). The natural shape is the helix of curvature
+//! `κ` and torsion `τ`: `m̄ = τ·ℓ̄ᵢ`, `|ω̄| = κ·ℓ̄ᵢ` with the material normal `m₁` on the principal
+//! normal, `ω̄ᵢʲ = κℓ̄ᵢ·(cos(m̄/2), ±sin(m̄/2))` (`+` for edge `i−1`, `−` for edge `i`, so the rest
+//! shape has zero energy). Lumped masses: `ρ·π·r²` times the node's Voronoi length (`Δl/2` at
+//! both ends), `ρ·J·Δl` per twist angle (`J = π·r⁴/2`); the fixed ghost carries the root node's
+//! `ρ·π·r²·Δl/2` and `ρ·J·Δl/2` (a fixed dof's mass never enters the motion; a positive one
+//! keeps `M` invertible for the integrators that divide by it before zeroing fixed dofs).
+//! `damping` `c` (1/s) adds `−c·M·ẏ` (air drag on nodes, internal damping on twists).
 
 use crate::error::{PbmError, Result};
 use crate::forces::gravity::Gravity;
@@ -94,6 +127,23 @@ pub fn twist_offset(n: usize) -> usize {
     3 * (n + 1)
 }
 
+/// Dof index of the clamp's ghost node `x₋₁` for `n` elements (`4n + 3`); the ghost edge's
+/// twist `θ₋₁` follows at `4n + 6`.
+pub fn ghost_offset(n: usize) -> usize {
+    4 * n + 3
+}
+
+/// The rest data of vertex `i` (`0 ≤ i < N`) of a rod with `N` elements, edge length `dl` and
+/// natural curvature `kappa` and torsion `tau`: its Voronoi length (`Δl/2` at the clamp's vertex
+/// 0, `Δl` inside), natural twist `m̄ = τ·ℓ̄` and curvatures `ω̄ʲ = κℓ̄·(cos(m̄/2), ±sin(m̄/2))`.
+pub fn rest_curvature(i: usize, dl: f64, kappa: f64, tau: f64) -> (f64, f64, [[f64; 2]; 2]) {
+    let voronoi = if i == 0 { 0.5 * dl } else { dl };
+    let twist_bar = tau * voronoi;
+    let (hs, hc) = (0.5 * twist_bar).sin_cos();
+    let w = kappa * voronoi;
+    (voronoi, twist_bar, [[w * hc, w * hs], [w * hc, -w * hs]])
+}
+
 /// Build the strand.
 pub fn build(p: &Params) -> Result<Model> {
     if p.choice("kind") == "super-helix" {
@@ -114,34 +164,39 @@ pub fn build(p: &Params) -> Result<Model> {
     let (r, rho, g) = (p.real("radius"), p.real("rho"), p.real("g"));
     let (kappa, tau, damping) = (p.real("curvature"), p.real("torsion"), p.real("damping"));
     let tw = twist_offset(n);
-    let ndof = tw + n;
+    let ghost = ghost_offset(n);
+    let ndof = ghost + 4;
     let mut y0 = vec![0.0; ndof];
     for j in 0..=n {
         y0[3 * j] = j as f64 * dl;
     }
-    // Lumped masses: nodes by Voronoi length, twists by ρ·J·Δl.
+    y0[ghost] = -dl;
+    // Lumped masses: nodes by Voronoi length, twists by ρ·J·Δl; the fixed ghost as the root node.
     let area = PI * r * r;
+    let twist_mass = rho * PI * r.powi(4) / 2.0 * dl;
     let node_mass: Vec<f64> =
         (0..=n).map(|j| rho * area * dl * if j == 0 || j == n { 0.5 } else { 1.0 }).collect();
     let mut diagonal: Vec<f64> = node_mass.iter().flat_map(|&m| [m, m, m]).collect();
-    diagonal.extend(std::iter::repeat_n(rho * PI * r.powi(4) / 2.0 * dl, n));
+    diagonal.extend(std::iter::repeat_n(twist_mass, n));
+    diagonal.extend([node_mass[0]; 3]);
+    diagonal.push(0.5 * twist_mass);
 
-    let springs = (1..n)
+    let springs = (0..n)
         .map(|j| Spring { a: End::Particle(3 * (j + 1)), b: End::Particle(3 * j), k: c.ks / dl, rest: dl, damping: 0.0 })
         .collect();
-    let twist_bar = tau * dl;
-    let (hs, hc) = (0.5 * twist_bar).sin_cos();
-    let w = kappa * dl;
-    let vertices: Vec<RodVertex> = (1..n)
-        .map(|i| RodVertex {
-            nodes: [3 * (i - 1), 3 * i, 3 * (i + 1)],
-            twists: [tw + i - 1, tw + i],
-            anchor_tangent: [[1.0, 0.0, 0.0]; 2],
-            anchor_director: [[0.0, 1.0, 0.0]; 2],
-            omega_bar: [[w * hc, w * hs], [w * hc, -w * hs]],
-            twist_bar,
-            ref_twist: 0.0,
-            voronoi: dl,
+    let vertices: Vec<RodVertex> = (0..n)
+        .map(|i| {
+            let (voronoi, twist_bar, omega_bar) = rest_curvature(i, dl, kappa, tau);
+            RodVertex {
+                nodes: if i == 0 { [ghost, 0, 3] } else { [3 * (i - 1), 3 * i, 3 * (i + 1)] },
+                twists: if i == 0 { [ghost + 3, tw] } else { [tw + i - 1, tw + i] },
+                anchor_tangent: [[1.0, 0.0, 0.0]; 2],
+                anchor_director: [[0.0, 1.0, 0.0]; 2],
+                omega_bar,
+                twist_bar,
+                ref_twist: 0.0,
+                voronoi,
+            }
         })
         .collect();
     let node_dofs: Vec<usize> = (0..=n).map(|j| 3 * j).collect();
@@ -155,8 +210,8 @@ pub fn build(p: &Params) -> Result<Model> {
         forces.push(Box::new(RodDamping { dofs: diagonal.iter().enumerate().map(|(k, &m)| (k, damping * m)).collect() }));
     }
     let mut fixed = vec![false; ndof];
-    fixed[0..6].fill(true);
-    fixed[tw] = true;
+    fixed[0..3].fill(true);
+    fixed[ghost..ghost + 4].fill(true);
     Model::new("strand", p.pairs(), y0, vec![0.0; ndof], Box::new(LumpedMass { diagonal }), forces, fixed, 3)
 }
 
@@ -166,9 +221,9 @@ pub fn tip(model: &Model, y: &[f64]) -> Option<[f64; 3]> {
     if let Some(geom) = super::strand_super_helix::geometry_of(model) {
         return (y.len() == model.ndof()).then(|| crate::super_helix::kinematics::tip(&geom, &y[..geom.ndof()]));
     }
-    if model.name != "strand" || y.len() < 7 || (y.len() - 3) % 4 != 0 || y.len() != model.ndof() {
+    if model.name != "strand" || y.len() < 15 || (y.len() - 7) % 4 != 0 || y.len() != model.ndof() {
         return None;
     }
-    let n = (y.len() - 3) / 4;
+    let n = (y.len() - 7) / 4;
     Some([y[3 * n], y[3 * n + 1], y[3 * n + 2]])
 }
