@@ -43,14 +43,6 @@ pub struct AdaptiveStats {
     pub min_h: f64,
 }
 
-fn copy_state(dst: &mut State, src: &State) {
-    dst.t = src.t;
-    dst.steps = src.steps;
-    dst.y.copy_from_slice(&src.y);
-    dst.v.copy_from_slice(&src.v);
-    dst.y_prev.copy_from_slice(&src.y_prev);
-    dst.v_prev.copy_from_slice(&src.v_prev);
-}
 
 /// Mesh edges (pairs of `x` dof indices) of a model: its triangles' edges (the cloth), else none.
 fn edges(model: &Model) -> Vec<(usize, usize)> {
@@ -88,7 +80,7 @@ struct Ctx<'a> {
 /// Advance `s` by `h`, halving on rejection; `backups[0]` is this level's copy of the start.
 fn advance(c: &mut Ctx, s: &mut State, h: f64, depth: usize, backups: &mut [State]) -> Result<()> {
     let (mine, deeper) = backups.split_first_mut().expect("one backup per level");
-    copy_state(mine, s);
+    mine.clone_from(s);
     // scripted motion and per-step refreshes for this (sub)step, as the plain driver does
     c.model.begin_step(s.t, h, &mut s.y, &mut s.v);
     let outcome = c.integ.step(c.model, s, h, c.ws);
@@ -112,7 +104,8 @@ fn advance(c: &mut Ctx, s: &mut State, h: f64, depth: usize, backups: &mut [Stat
     if depth >= c.settings.max_halvings {
         return Err(verdict.expect("stretch rejections are accepted at the deepest level"));
     }
-    copy_state(s, mine);
+    // every field, `h_prev` included (variable-step BDF2 reads it): no allocation, same sizes
+    s.clone_from(mine);
     c.adaptive.rejected_steps += 1;
     advance(c, s, 0.5 * h, depth + 1, deeper)?;
     advance(c, s, 0.5 * h, depth + 1, deeper)
@@ -180,6 +173,71 @@ mod tests {
         assert!((out.state.t - 0.5).abs() < 1e-12 && out.state.is_finite());
         // every accepted substep kept each edge's stretch change within the limit
         assert!(a.rejected_for_stretch <= a.rejected_steps);
+    }
+
+    /// BDF2 that "blows up" (its state turns non-finite) on every try of a step longer than
+    /// `h_ok` once it has started: the adaptive driver must reject each full step and take two
+    /// halves. The rejected try has advanced the state (`h_prev = h`), as a real blow-up does.
+    struct Bdf2BlowingUpAbove {
+        inner: crate::integrators::bdf2::Bdf2,
+        h_ok: f64,
+    }
+
+    impl Integrator for Bdf2BlowingUpAbove {
+        fn name(&self) -> &'static str {
+            "bdf2 blowing up above h_ok"
+        }
+        fn order(&self) -> u32 {
+            2
+        }
+        fn implicit(&self) -> bool {
+            true
+        }
+        fn history(&self) -> usize {
+            1
+        }
+        fn step(&self, model: &Model, s: &mut State, h: f64, ws: &mut Workspace) -> Result<StepStats> {
+            let started = s.steps > 0;
+            let st = self.inner.step(model, s, h, ws)?;
+            if started && h > self.h_ok {
+                s.y[0] = f64::NAN;
+            }
+            Ok(st)
+        }
+    }
+
+    #[test]
+    fn bdf2_after_a_rejection_continues_from_the_restored_step_size() {
+        // Accepted steps: h (the backward-Euler start), then h/2 throughout (every later full step
+        // is rejected). After the first rejection the last accepted step is h/2, so each retried
+        // half step is variable-step BDF2 with ω = (h/2)/(h/2) = 1; restoring the state without
+        // its h_prev leaves the rejected try's h there and takes ω = 1/2 instead, an
+        // inconsistent formula (its local error is O(h), not O(h³)).
+        let m = crate::models::build("oscillator", &[]).unwrap();
+        let newton = NewtonSettings::default();
+        let (h, steps) = (0.01, 40);
+        let integ = Bdf2BlowingUpAbove { inner: crate::integrators::bdf2::Bdf2 { newton }, h_ok: 0.75 * h };
+        let cfg = RunConfig::new(h, steps);
+        let (out, a) = run(&m, &integ, &cfg, AdaptiveSettings::default(), &mut []).unwrap();
+        assert_eq!(a.rejected_steps, steps - 1, "{a:?}");
+        assert_eq!(a.accepted_substeps, 1 + 2 * (steps - 1), "{a:?}");
+        // the reference: plain BDF2 over the same accepted steps
+        let bdf2 = crate::integrators::bdf2::Bdf2 { newton };
+        let mut ws = Workspace::new(&m, &cfg.solver).unwrap();
+        bdf2.prepare(&m, &mut ws).unwrap();
+        let mut s = State::initial(&m);
+        bdf2.step(&m, &mut s, h, &mut ws).unwrap();
+        for _ in 0..2 * (steps - 1) {
+            bdf2.step(&m, &mut s, 0.5 * h, &mut ws).unwrap();
+        }
+        let scale = 1.0; // the oscillator's amplitude (x0 = 1 m)
+        assert!((out.state.y[0] - s.y[0]).abs() < 1e-10 * scale, "adaptive {} against plain variable-step BDF2 {}", out.state.y[0], s.y[0]);
+        assert!((out.state.v[0] - s.v[0]).abs() < 1e-10 * scale * 10.0, "ω = 10 rad/s: {} against {}", out.state.v[0], s.v[0]);
+        // and second-order accurate against x(t) = cos(10 t): BDF2's phase error after ωt = 4 at
+        // ωh = 0.05 is about (ωh)²·ωt/3 = 3.3e-3 (measured 1.3e-3; without h_prev restored, 0.18)
+        let t = out.state.t;
+        assert!((t - steps as f64 * h).abs() < 1e-12);
+        assert!((out.state.y[0] - (10.0 * t).cos()).abs() < 4e-3, "x({t}) = {} against cos(10 t) = {}", out.state.y[0], (10.0 * t).cos());
     }
 
     #[test]

@@ -57,3 +57,52 @@ pub fn build(name: &str, overrides: &[(String, String)]) -> Result<Model> {
     let params = Params::resolve(name, info.params, overrides)?;
     (info.build)(&params)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn model(name: &str, p: &[(&str, &str)]) -> Model {
+        build(name, &p.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect::<Vec<_>>()).unwrap()
+    }
+
+    /// `Model::symmetric()` picks the solver `auto` uses (Cholesky or LU) and lets the
+    /// lower-triangle solvers run at all. These are the catalogue configurations and their flags
+    /// as they were while `Force::symmetric()` defaulted to `true`; every force now says so
+    /// itself (the default is `false`), and none of these choices may change.
+    #[test]
+    fn catalogue_models_keep_their_symmetry_flags() {
+        let cases: &[(&str, &[(&str, &str)], bool)] = &[
+            ("oscillator", &[], true),
+            ("oscillator", &[("c", "0.5")], true),
+            ("chain", &[("n", "4")], true),
+            ("chain", &[("n", "4"), ("c", "0.3")], false),
+            ("cube", &[("n", "2")], false),
+            ("cube", &[("n", "2"), ("c", "0"), ("mu", "0")], true),
+            ("cloth", &[("n", "4")], false),
+            ("cloth", &[("n", "4"), ("definite", "true"), ("damping_jacobian", "bw")], true),
+            ("cloth", &[("n", "4"), ("definite", "true")], false),
+            ("cloth", &[("n", "4"), ("damping", "0")], true),
+            ("cloth", &[("n", "4"), ("damping", "0"), ("drag", "0")], true),
+            ("cloth", &[("n", "4"), ("forces", "springs")], false),
+            ("cloth", &[("n", "4"), ("forces", "springs"), ("damping", "0")], true),
+            ("cloth", &[("n", "4"), ("scene", "drape"), ("definite", "true"), ("damping_jacobian", "bw"), ("mu", "0")], true),
+            ("cloth", &[("n", "4"), ("scene", "drape"), ("definite", "true"), ("damping_jacobian", "bw")], false),
+            ("strand", &[("elements", "4")], true),
+            ("strand", &[("elements", "4"), ("damping", "0.3"), ("curvature", "30")], true),
+            ("strand", &[("kind", "super-helix"), ("elements", "3")], false),
+            ("head", &[("guides", "4"), ("elements", "4")], true),
+            ("head", &[("guides", "4"), ("elements", "4"), ("rod_hessian", "exact"), ("head_jacobian", "exact")], true),
+            ("head", &[("guides", "4"), ("elements", "4"), ("friction_jacobian", "exact")], false),
+        ];
+        let mut wrong = Vec::new();
+        for (name, p, symmetric) in cases {
+            let m = model(name, p);
+            if m.symmetric() != *symmetric {
+                let forces: Vec<String> = m.forces.iter().map(|f| format!("{}: {}", f.name(), f.symmetric())).collect();
+                wrong.push(format!("{name} {p:?}: symmetric() = {}, was {symmetric} ({})", m.symmetric(), forces.join(", ")));
+            }
+        }
+        assert!(wrong.is_empty(), "{wrong:#?}");
+    }
+}
