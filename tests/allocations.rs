@@ -39,11 +39,32 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// Model × integrator × solver combinations whose steps fail at the test's step sizes (each
+/// with the reason): their allocations cannot be counted. Every other combination that is not
+/// refused up front (a lower-triangle solver on non-symmetric Jacobians, the first-order form on a
+/// non-diagonal mass) must run all its steps, and an entry here whose steps do run fails the test,
+/// so the list stays exact.
+const STEP_FAILS: &[(&str, &str, &str, &str)] = &[
+    // the Super-Helix system (dense M(q), damped fields that are not symmetric) is not SPD: CG
+    // stalls at relative residuals of 1e2 after 1000 iterations, the filtered PCG's block
+    // preconditioner meets a diagonal block that is not positive definite
+    ("strand kind=super-helix", "backward-euler", "cg", "CG does not converge"),
+    ("strand kind=super-helix", "backward-euler", "filtered-pcg", "CG does not converge"),
+    ("strand kind=super-helix", "semi-implicit", "cg", "CG does not converge"),
+    ("strand kind=super-helix", "semi-implicit", "filtered-pcg", "a diagonal block is not positive definite"),
+    ("strand kind=super-helix", "implicit-midpoint", "cg", "CG does not converge"),
+    ("strand kind=super-helix", "implicit-midpoint", "filtered-pcg", "CG does not converge"),
+    ("strand kind=super-helix", "bdf2", "cg", "CG does not converge"),
+    ("strand kind=super-helix", "bdf2", "filtered-pcg", "CG does not converge"),
+];
+
 #[test]
 fn steps_allocate_nothing_after_the_first() {
     COUNTED.with(|c| c.set(true));
     // one test function: the counter is global, so no other test may run concurrently
     let mut failures = Vec::new();
+    // combinations whose 13 steps ran (and whose allocations were counted), and listed failures
+    let (mut ran, mut failed_as_listed) = (0usize, 0usize);
     // Every catalogue model's small instance, plus the Super-Helix strand (not the default kind),
     // started curved so that its mass matrix is regular (a straight strand's twist moves nothing).
     let mut cases: Vec<(String, pbm_testbed::Model)> =
@@ -85,21 +106,33 @@ fn steps_allocate_nothing_after_the_first() {
                 let mut s = State::initial(&m);
                 let h = if integ.implicit() { 1e-3 } else { 1e-4 };
                 // the first steps may build lazily (e.g. a Cholesky → LU fallback); then none
-                let mut ok = true;
+                let mut error = None;
                 for _ in 0..3 {
-                    ok &= integ.step(&m, &mut s, h, &mut ws).is_ok();
+                    if let Err(e) = integ.step(&m, &mut s, h, &mut ws) {
+                        error.get_or_insert(e.to_string());
+                    }
                 }
                 let before = ALLOCATIONS.load(Ordering::Relaxed);
                 for _ in 0..10 {
-                    ok &= integ.step(&m, &mut s, h, &mut ws).is_ok();
+                    if let Err(e) = integ.step(&m, &mut s, h, &mut ws) {
+                        error.get_or_insert(e.to_string());
+                    }
                 }
                 let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
-                if ok && allocated > 0 {
-                    failures.push(format!("{label}/{name}/{solver}: {allocated} allocations in 10 steps"));
+                let listed = STEP_FAILS.iter().any(|&(l, n, so, _)| l == label && n == name && so == solver);
+                match error {
+                    None if allocated > 0 => failures.push(format!("{label}/{name}/{solver}: {allocated} allocations in 10 steps")),
+                    None if listed => failures.push(format!("{label}/{name}/{solver}: listed in STEP_FAILS but its steps ran: take it off the list")),
+                    None => ran += 1,
+                    // a step that fails returns early, so its allocations were not counted
+                    Some(e) if !listed => failures.push(format!("{label}/{name}/{solver}: a step failed, so its allocations went unchecked: {e}")),
+                    Some(_) => failed_as_listed += 1,
                 }
             }
         }
     }
+    assert_eq!(failed_as_listed + failures.iter().filter(|f| f.contains("listed in STEP_FAILS")).count(), STEP_FAILS.len(), "every STEP_FAILS entry names a combination that is tried");
+    eprintln!("allocations: {ran} model × integrator × solver combinations ran and were counted, {failed_as_listed} failed their steps as listed");
     // the filter path: sliding constraints through filtered PCG (symmetric, definite cloth), and
     // the multigrid-preconditioned CG on a cloth grid (17² nodes: two levels below the finest)
     let cases = [
