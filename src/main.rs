@@ -144,7 +144,8 @@ enum Command {
         #[command(flatten)]
         newton: NewtonArgs,
     },
-    /// Check every force's ∂F/∂y and ∂F/∂ẏ against central finite differences.
+    /// Check every force's ∂F/∂y and ∂F/∂ẏ against central finite differences (deliberately
+    /// inexact ones against their definition; above the dense limit, on the model's small counts).
     CheckJacobian {
         #[command(flatten)]
         model: ModelArgs,
@@ -209,8 +210,21 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::CheckJacobian { model, samples, seed, json } => {
-            let m = model.build()?;
-            let report = verify::check_model_samples(&m, samples, seed, &verify::JacobianCheckOptions::default())?;
+            let opts = verify::JacobianCheckOptions::default();
+            let (m, shrunk) = models::build_within(&model.model, &params::parse_assignments(&model.params)?, opts.max_dofs)?;
+            let mut report = verify::check_model_samples(&m, samples, seed, &opts)?;
+            if !shrunk.is_empty() {
+                let counts: Vec<String> = shrunk.iter().map(|(k, v)| format!("{k}={v}")).collect();
+                report.notes.insert(
+                    0,
+                    format!(
+                        "the given parameters exceed the dense check's max_dofs = {} degrees of freedom: checked with {} ({} dofs; the physics per element is the same)",
+                        opts.max_dofs,
+                        counts.join(" "),
+                        m.ndof()
+                    ),
+                );
+            }
             if json {
                 println!("{}", serde_json::to_string(&report)?);
             } else {

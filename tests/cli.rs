@@ -96,6 +96,65 @@ fn check_jacobian_passes_on_the_chain_and_reports_per_force() {
     assert!(v["forces"].as_array().unwrap().len() >= 2);
 }
 
+/// The default head and the definite cloth have Jacobians that are inexact by design (definite
+/// clamps, viscous friction, Gauss–Newton bending): `check-jacobian` names each of them per
+/// force, with the reason and the checks of its own definition, and passes; their default sizes
+/// exceed the dense limit, so it checks their small counts and says so.
+#[test]
+fn check_jacobian_passes_on_inexact_jacobians_by_design_and_names_each_in_notes() {
+    let cases: [(&[&str], &[&str]); 2] = [
+        (&["--model", "head"], &["rod stretch", "rod bending and twist", "head contact", "strand contact"]),
+        (&["--model", "cloth", "--param", "definite=true"], &["cloth stretch", "cloth shear", "cloth bend"]),
+    ];
+    for (args, inexact) in cases {
+        let out = pbm(&[&["check-jacobian"], args].concat());
+        let v = json(&out); // exit status 0, else this fails with its stderr
+        assert_eq!(v["pass"], true, "{args:?}");
+        let notes: Vec<&str> = v["notes"].as_array().unwrap().iter().map(|n| n.as_str().unwrap()).collect();
+        assert!(notes[0].contains("max_dofs"), "{args:?}: {notes:?}");
+        for name in inexact {
+            assert!(notes.iter().any(|n| n.starts_with(name) && n.contains("deliberately inexact") && n.ends_with("pass")), "{args:?}: no note on {name}: {notes:#?}");
+            let force = v["forces"].as_array().unwrap().iter().find(|f| f["name"] == *name).expect("the force is reported");
+            let checks = force["inexact"].as_array().unwrap();
+            assert!(!checks.is_empty(), "{name}");
+            for c in checks {
+                assert!(!c["reason"].as_str().unwrap().is_empty() && c["pass"] == true, "{name}: {c}");
+                assert!(c["checks"].as_array().unwrap().iter().any(|x| x == "finite differences where exact"), "{name}: {c}");
+            }
+        }
+    }
+    // the exact modes: no inexact Jacobian, every entry compared with finite differences
+    let v = json(&pbm(&["check-jacobian", "--model", "cloth", "--param", "n=4", "--samples", "2", "--json"]));
+    assert_eq!(v["pass"], true);
+    assert!(v["forces"].as_array().unwrap().iter().all(|f| f["inexact"].as_array().unwrap().is_empty()));
+    assert!(v["notes"].as_array().unwrap().is_empty(), "{}", v["notes"]);
+}
+
+/// `auto` picks Cholesky for symmetric Jacobians and LU otherwise; each force declares its
+/// symmetry (the default is `false`), and these are the choices from before that default changed.
+#[test]
+fn the_automatic_solver_choice_is_what_it_was_before_forces_declared_symmetry() {
+    let cases: [(&[&str], &str); 8] = [
+        (&["--model", "chain"], "block-tridiagonal"),
+        (&["--model", "chain", "--param", "c=0.3"], "sparse-lu"),
+        (&["--model", "cube", "--param", "c=0", "--param", "mu=0"], "sparse-cholesky"),
+        (&["--model", "cloth", "--param", "n=8", "--param", "definite=true", "--param", "damping_jacobian=bw"], "banded-cholesky"),
+        (&["--model", "cloth", "--param", "n=8", "--param", "definite=true"], "sparse-lu"),
+        (&["--model", "strand"], "sparse-cholesky"),
+        (&["--model", "strand", "--param", "kind=super-helix"], "block-lu"),
+        (&["--model", "head", "--param", "guides=4", "--param", "elements=4"], "banded-cholesky"),
+    ];
+    for (k, (args, solver)) in cases.iter().enumerate() {
+        let dir = temp_dir(&format!("auto-{k}"));
+        let run = [&["simulate"], *args, &["--integrator", "semi-implicit", "--h", "0.001", "--steps", "1", "--solver", "auto", "--out", dir.to_str().unwrap()]].concat();
+        let out = pbm(&run);
+        assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(s["solver"], *solver, "{args:?}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
 #[test]
 fn static_finds_the_hanging_chain() {
     let v = json(&pbm(&["static", "--model", "chain", "--param", "n=4", "--json"]));

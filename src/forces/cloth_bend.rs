@@ -28,7 +28,7 @@
 //! `−w·k_d·∇θ∇θᵀ`): nested dissection then needs separators one node thick instead of two.
 
 use super::cloth_triangle::{mix, node, push_element_pattern, BlockSink, DampingJacobian};
-use super::Force;
+use super::{Exactness, Force, Inexact, JacobianExactness};
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 /// One hinge: dof indices of `[x₀, x₁, x₂, x₃]` (`x₁x₂` the shared edge) and its weight `w` (m⁰).
@@ -252,6 +252,17 @@ impl BwBend {
         std::array::from_fn(|m| node(y, h.nodes[m]))
     }
 
+    /// `(flat, moving)` of a hinge: `k_b·θ + k_d·θ̇ = 0` (within `1e-9·k_b`: the dropped
+    /// `∇²θ` term is then far below any check's tolerance), and some node velocity nonzero;
+    /// `None` for a degenerate hinge.
+    fn hinge_state(&self, h: &ClothHinge, y: &[f64], v: &[f64]) -> Option<(bool, bool)> {
+        let (theta, g) = dihedral_angle_gradient(&Self::positions(h, y))?;
+        let vel = Self::positions(h, v);
+        let rate: f64 = (0..4).map(|m| g.fixed_rows::<3>(3 * m).dot(&vel[m])).sum();
+        let flat = (self.k * theta + self.kd * rate).abs() <= 1e-9 * self.k;
+        Some((flat, self.kd != 0.0 && vel.iter().any(|x| x.norm() > 0.0)))
+    }
+
     /// Force (if `f` is given) and Jacobian blocks (into `sink`) of every hinge, one pass.
     fn eval(&self, y: &[f64], v: &[f64], mut f: Option<&mut [f64]>, mut sink: BlockSink<'_, '_>) {
         let want_jac = sink.wants_blocks();
@@ -396,6 +407,68 @@ impl Force for BwBend {
 
     fn symmetric(&self) -> bool {
         self.kd == 0.0 || self.damping_jacobian == DampingJacobian::BaraffWitkin || self.jacobian != BendJacobian::Exact
+    }
+
+    /// Gauss–Newton and majorized bend stiffnesses are inexact (and `−∂F/∂y` PSD); the
+    /// majorized damping too; the exact stiffness with Baraff–Witkin damping drops a term.
+    fn jacobian_exactness(&self) -> JacobianExactness {
+        let dfdy = match self.jacobian {
+            BendJacobian::GaussNewton => Inexact::exactness(
+                "bend_jacobian=gauss-newton: only −w·k_b·∇θ∇θᵀ kept (the (k_b·θ + k_d·θ̇)·∇²θ and −w·k_d·∇θ·(∇²θ·ẋ)ᵀ terms dropped)",
+                true,
+                "flat hinges at rest (k_b·θ + k_d·θ̇ = 0, ẋ = 0)",
+            ),
+            BendJacobian::Majorized => Inexact::exactness(
+                "bend_jacobian=majorized: −w·k_b·[∇θ∇θᵀ + (g₀ − g₃)(g₀ − g₃)ᵀ], the Gauss–Newton part with the opposite nodes' coupling moved onto their diagonal blocks (one-ring pattern)",
+                true,
+                "flat hinges at rest, all blocks but the opposite nodes' diagonal ones (x₀, x₀), (x₃, x₃) (the (x₀, x₃) coupling is outside the pattern)",
+            ),
+            BendJacobian::Exact if self.kd != 0.0 && self.damping_jacobian == DampingJacobian::BaraffWitkin => Inexact::exactness(
+                "damping_jacobian=bw: the non-symmetric damping term −w·k_d·∇θ·(∇²θ·ẋ)ᵀ dropped (Baraff & Witkin 1998 §5)",
+                false,
+                "hinges at rest (ẋ = 0)",
+            ),
+            BendJacobian::Exact => Exactness::Exact,
+        };
+        let dfdv = if self.jacobian == BendJacobian::Majorized {
+            Inexact::exactness(
+                "bend_jacobian=majorized: −w·k_d·[∇θ∇θᵀ + (g₀ − g₃)(g₀ − g₃)ᵀ], dominating the exact −w·k_d·∇θ∇θᵀ",
+                true,
+                "all blocks but the opposite nodes' diagonal ones (x₀, x₀), (x₃, x₃)",
+            )
+        } else {
+            Exactness::Exact
+        };
+        JacobianExactness { dfdy, dfdv }
+    }
+
+    fn exact_slots(&self, y: &[f64], v: &[f64], _t: f64, dfdy: &mut [bool], dfdv: &mut [bool]) {
+        let majorized = self.jacobian == BendJacobian::Majorized;
+        let per_hinge = if majorized { 162 } else { 144 };
+        for (e, h) in self.hinges.iter().enumerate() {
+            let first = per_hinge * e;
+            let slots = first..first + per_hinge;
+            let Some((flat, moving)) = self.hinge_state(h, y, v) else {
+                dfdy[slots.clone()].fill(false);
+                dfdv[slots].fill(false);
+                continue;
+            };
+            let exact = match self.jacobian {
+                BendJacobian::Exact => !moving || self.damping_jacobian == DampingJacobian::Exact,
+                _ => flat && !moving,
+            };
+            if !exact {
+                dfdy[slots].fill(false);
+            } else if majorized {
+                // block (0, 0) of each triangle (x₀x₁x₂, x₃x₁x₂): the doubled diagonal
+                dfdy[first..first + 9].fill(false);
+                dfdy[first + 81..first + 90].fill(false);
+            }
+            if majorized && self.kd != 0.0 {
+                dfdv[first..first + 9].fill(false);
+                dfdv[first + 81..first + 90].fill(false);
+            }
+        }
     }
 }
 

@@ -15,7 +15,7 @@
 //! stiffness `−∂F/∂x` is positive semi-definite.
 
 use super::cloth_triangle::{combine, mix, node, push_element_pattern, BlockSink, ClothTriangle, DampingJacobian};
-use super::Force;
+use super::{Exactness, Force, Inexact, JacobianExactness};
 use nalgebra::Vector3;
 
 /// Shear (`w_u·w_v = 0` at rest) of a set of triangles.
@@ -32,6 +32,24 @@ pub struct BwShear {
 }
 
 impl BwShear {
+    /// Whether a triangle's blocks differ from the exact ones: `definite` with
+    /// `k·s + k_d·ṡ ≠ 0` (beyond `1e-9·k·|w_u||w_v|`, where the dropped term is far below any
+    /// check's tolerance), or Baraff–Witkin damping with `ẇ_u` or `ẇ_v ≠ 0`.
+    fn triangle_inexact(&self, t: &ClothTriangle, y: &[f64], v: &[f64]) -> bool {
+        let (mut wu, mut wv, mut wud, mut wvd) = (Vector3::zeros(), Vector3::zeros(), Vector3::zeros(), Vector3::zeros());
+        for m in 0..3 {
+            let (x, xd) = (node(y, t.nodes[m]), node(v, t.nodes[m]));
+            wu += t.alpha[m] * x;
+            wv += t.beta[m] * x;
+            wud += t.alpha[m] * xd;
+            wvd += t.beta[m] * xd;
+        }
+        let coef = self.k * wu.dot(&wv) + self.kd * (wud.dot(&wv) + wu.dot(&wvd));
+        let dropped_curvature = self.definite && coef.abs() > 1e-9 * self.k * wu.norm() * wv.norm();
+        let dropped_damping = self.kd != 0.0 && self.damping_jacobian == DampingJacobian::BaraffWitkin && (wud.norm() > 0.0 || wvd.norm() > 0.0);
+        dropped_curvature || dropped_damping
+    }
+
     /// Force (if `f` is given) and Jacobian blocks (into `sink`) of every triangle, one pass.
     fn eval(&self, y: &[f64], v: &[f64], mut f: Option<&mut [f64]>, mut sink: BlockSink<'_, '_>) {
         for (e, t) in self.triangles.iter().enumerate() {
@@ -146,5 +164,39 @@ impl Force for BwShear {
 
     fn symmetric(&self) -> bool {
         self.kd == 0.0 || self.damping_jacobian == DampingJacobian::BaraffWitkin
+    }
+
+    /// `∂F/∂y` is inexact with `definite` (the curvature term dropped) or with Baraff–Witkin
+    /// damping (the non-symmetric term dropped); `−∂F/∂y = A·k·gₘgₙᵀ` (symmetric PSD) when both
+    /// hold (or `definite` without damping).
+    fn jacobian_exactness(&self) -> JacobianExactness {
+        let bw = self.kd != 0.0 && self.damping_jacobian == DampingJacobian::BaraffWitkin;
+        let dfdy = match (self.definite, bw) {
+            (false, false) => Exactness::Exact,
+            (true, false) => Inexact::exactness(
+                "definite: the indefinite term −A·(k·s + k_d·ṡ)·Sₘₙ·I dropped (the Gauss–Newton part −A·k·gₘgₙᵀ and the damping terms kept)",
+                self.kd == 0.0,
+                "triangles with k·s + k_d·ṡ = 0 (unsheared, not shearing)",
+            ),
+            (false, true) => Inexact::exactness(
+                "damping_jacobian=bw: the non-symmetric damping term −A·k_d·gₘ·(αₙẇ_v + βₙẇ_u)ᵀ dropped (Baraff & Witkin 1998 §5)",
+                false,
+                "triangles at rest (ẇ_u = ẇ_v = 0)",
+            ),
+            (true, true) => Inexact::exactness(
+                "definite, damping_jacobian=bw: −A·(k·s + k_d·ṡ)·Sₘₙ·I and the damping term −A·k_d·gₘ·(αₙẇ_v + βₙẇ_u)ᵀ dropped",
+                true,
+                "unsheared triangles at rest (s = 0, ẇ_u = ẇ_v = 0)",
+            ),
+        };
+        JacobianExactness { dfdy, dfdv: Exactness::Exact }
+    }
+
+    fn exact_slots(&self, y: &[f64], v: &[f64], _t: f64, dfdy: &mut [bool], _dfdv: &mut [bool]) {
+        for (e, t) in self.triangles.iter().enumerate() {
+            if self.triangle_inexact(t, y, v) {
+                dfdy[81 * e..81 * (e + 1)].fill(false);
+            }
+        }
     }
 }

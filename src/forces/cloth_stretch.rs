@@ -16,7 +16,7 @@
 //! stiffness `−∂F/∂x` is positive semi-definite.
 
 use super::cloth_triangle::{combine, mix3, node, push_element_pattern, scatter_scaled, BlockSink, ClothTriangle, DampingJacobian};
-use super::Force;
+use super::{Exactness, Force, Inexact, JacobianExactness};
 use nalgebra::{Matrix3, Vector3};
 
 /// Stretch (`|w_u| = |w_v| = 1` at rest) of a set of triangles.
@@ -73,6 +73,26 @@ impl BwStretch {
         }
         let mv = -t.area * self.kd * nn;
         Condition { fw, mx, mv }
+    }
+
+    /// Whether one condition's blocks differ from the exact ones: the transverse coefficient
+    /// clamped (`definite`, negative) or the dropped damping term nonzero (`P·ẇ ≠ 0` with
+    /// [`DampingJacobian::BaraffWitkin`]); a condition with `|w| = 0` has no direction (no force).
+    fn condition_inexact(&self, t: &ClothTriangle, c: &[f64; 3], y: &[f64], v: &[f64]) -> bool {
+        let (mut w, mut wd) = (Vector3::zeros(), Vector3::zeros());
+        for (&cm, &i) in c.iter().zip(&t.nodes) {
+            w += cm * node(y, i);
+            wd += cm * node(v, i);
+        }
+        let l = w.norm();
+        if l <= f64::MIN_POSITIVE {
+            return true;
+        }
+        let n = w / l;
+        let rate = n.dot(&wd);
+        let clamped = self.definite && self.k * (1.0 - 1.0 / l) + self.kd * rate / l < 0.0;
+        let dropped = self.kd != 0.0 && self.damping_jacobian == DampingJacobian::BaraffWitkin && (wd - rate * n).norm() > 0.0;
+        clamped || dropped
     }
 
     /// Force (if `f` is given) and Jacobian blocks (into `sink`) of every triangle, one pass.
@@ -156,5 +176,38 @@ impl Force for BwStretch {
 
     fn symmetric(&self) -> bool {
         self.kd == 0.0 || self.damping_jacobian == DampingJacobian::BaraffWitkin
+    }
+
+    /// `∂F/∂y` is inexact with `definite` (the clamp) or with Baraff–Witkin damping (the dropped
+    /// term); `−∂F/∂y` is then symmetric PSD when both hold (or `definite` without damping).
+    fn jacobian_exactness(&self) -> JacobianExactness {
+        let bw = self.kd != 0.0 && self.damping_jacobian == DampingJacobian::BaraffWitkin;
+        let dfdy = match (self.definite, bw) {
+            (false, false) => Exactness::Exact,
+            (true, false) => Inexact::exactness(
+                "definite: each condition's transverse coefficient k·(1 − 1/ℓ) + k_d·(ŵ·ẇ)/ℓ clamped at 0 (negative under compression or fast shrinking)",
+                self.kd == 0.0,
+                "triangles whose two conditions have a non-negative transverse coefficient",
+            ),
+            (false, true) => Inexact::exactness(
+                "damping_jacobian=bw: the non-symmetric damping term −A·k_d·ŵ·(Pẇ)ᵀ/ℓ dropped (Baraff & Witkin 1998 §5)",
+                false,
+                "triangles whose conditions change only in length (Pẇ = 0, e.g. at rest)",
+            ),
+            (true, true) => Inexact::exactness(
+                "definite, damping_jacobian=bw: the transverse coefficient clamped at 0 and the damping term −A·k_d·ŵ·(Pẇ)ᵀ/ℓ dropped",
+                true,
+                "triangles with non-negative transverse coefficients whose conditions change only in length (Pẇ = 0)",
+            ),
+        };
+        JacobianExactness { dfdy, dfdv: Exactness::Exact }
+    }
+
+    fn exact_slots(&self, y: &[f64], v: &[f64], _t: f64, dfdy: &mut [bool], _dfdv: &mut [bool]) {
+        for (e, t) in self.triangles.iter().enumerate() {
+            if self.condition_inexact(t, &t.alpha, y, v) || self.condition_inexact(t, &t.beta, y, v) {
+                dfdy[81 * e..81 * (e + 1)].fill(false);
+            }
+        }
     }
 }

@@ -32,4 +32,9 @@ impl Force for LinearDrag {
     fn potential(&self, _y: &[f64]) -> Option<f64> {
         None
     }
+
+    /// `∂F/∂ẏ` is diagonal, `∂F/∂y` zero.
+    fn symmetric(&self) -> bool {
+        true
+    }
 }

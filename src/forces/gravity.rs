@@ -34,4 +34,9 @@ impl Force for Gravity {
     fn potential(&self, y: &[f64]) -> Option<f64> {
         Some(-self.loads.iter().map(|&(i, w)| w * y[i]).sum::<f64>())
     }
+
+    /// Both Jacobians are zero.
+    fn symmetric(&self) -> bool {
+        true
+    }
 }

@@ -16,7 +16,7 @@
 //! head at rest this is exactly [`super::sphere_contact::SphereContact`]; the same penalty and
 //! friction law as the ground contact (Wriggers, Computational Contact Mechanics, 2006).
 
-use super::Force;
+use super::{Exactness, Force, Inexact, JacobianExactness};
 use crate::hair::head::Head;
 use nalgebra::{Matrix3, Vector3};
 
@@ -125,6 +125,57 @@ impl Force for HeadContact {
 
     fn symmetric(&self) -> bool {
         self.friction == 0.0 || self.viscous_friction
+    }
+
+    /// `definite` drops `f_n·P/r`; viscous friction drops the friction terms of `∂F/∂x` and
+    /// freezes `∂F/∂ẋ = −μ·f_n·P/s`: both only on the nodes touching the head.
+    fn jacobian_exactness(&self) -> JacobianExactness {
+        let viscous = self.viscous_friction && self.friction != 0.0;
+        let dfdy = match (self.definite, viscous) {
+            (false, false) => Exactness::Exact,
+            (true, false) => Inexact::exactness(
+                "head_jacobian=definite: the turning normal force's negative tangential stiffness f_n·P/r dropped",
+                self.friction == 0.0,
+                "nodes not touching the head",
+            ),
+            (false, true) => Inexact::exactness(
+                "friction_jacobian=viscous: the friction terms of ∂F/∂x dropped (friction linearised as a viscous damping frozen at the state)",
+                false,
+                "nodes not touching the head",
+            ),
+            (true, true) => Inexact::exactness(
+                "head_jacobian=definite, friction_jacobian=viscous: f_n·P/r and the friction terms of ∂F/∂x dropped, leaving the penalty's −k_c·n̂n̂ᵀ",
+                true,
+                "nodes not touching the head",
+            ),
+        };
+        let dfdv = if viscous {
+            Inexact::exactness(
+                "friction_jacobian=viscous: −μ·f_n·P/s, a viscous damping frozen at the current slip, instead of −μ·f_n·T·P (P/s ⪰ T·P)",
+                true,
+                "nodes not touching the head, or sticking (u = 0)",
+            )
+        } else {
+            Exactness::Exact
+        };
+        JacobianExactness { dfdy, dfdv }
+    }
+
+    fn exact_slots(&self, y: &[f64], v: &[f64], t: f64, dfdy: &mut [bool], dfdv: &mut [bool]) {
+        let (c, om, o) = (Vector3::from(self.head.centre(t)), Vector3::from(self.head.omega(t)), Vector3::from(self.head.pivot()));
+        for (k, &i) in self.particles.iter().enumerate() {
+            let x = Vector3::new(y[i], y[i + 1], y[i + 2]);
+            let d = x - c;
+            if d.norm() >= self.radius {
+                continue;
+            }
+            dfdy[9 * k..9 * k + 9].fill(false);
+            let n = d / d.norm();
+            let w = Vector3::new(v[i], v[i + 1], v[i + 2]) - om.cross(&(x - o));
+            if (w - n.dot(&w) * n).norm() > 0.0 {
+                dfdv[9 * k..9 * k + 9].fill(false);
+            }
+        }
     }
 
     /// The exact friction Jacobian is not symmetric only through friction's dependence on the

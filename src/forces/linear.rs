@@ -33,6 +33,11 @@ impl Force for LinearSpring {
         let s = y[self.dof] - self.rest;
         Some(0.5 * self.k * s * s)
     }
+
+    /// One degree of freedom: 1×1 Jacobians.
+    fn symmetric(&self) -> bool {
+        true
+    }
 }
 
 /// [`LinearSpring`]s on the consecutive dofs `first..first + k.len()` as one force, spring `i`
@@ -101,6 +106,11 @@ impl Force for LinearSprings {
         }
         part.add_y(0, &self.k, -1.0);
         part.add_v(0, &self.c, -1.0);
+        true
+    }
+
+    /// Diagonal Jacobians `−k[i]`, `−c[i]` (one spring per dof).
+    fn symmetric(&self) -> bool {
         true
     }
 }

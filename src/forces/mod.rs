@@ -30,6 +30,58 @@ pub mod strand_contact;
 
 use crate::assembly::SystemPart;
 use crate::sparse::TripletsRef;
+use serde::Serialize;
+
+/// How one of a force's analytic Jacobians relates to the derivative of its force.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Exactness {
+    /// The derivative of `add_force` (checked against central finite differences).
+    Exact,
+    /// Deliberately not the derivative (a definiteness clamp, a Gauss–Newton part, a frozen
+    /// friction coefficient): checked against its own definition instead.
+    Inexact(Inexact),
+}
+
+/// What a deliberately inexact Jacobian `J` is, in the terms the Jacobian check verifies
+/// ([`crate::verify::check_force`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Inexact {
+    /// What is dropped or clamped, and why.
+    pub reason: String,
+    /// `−J` (the stiffness `−∂F/∂y`, the damping `−∂F/∂ẏ`) is symmetric positive semi-definite
+    /// at every state: checked through the eigenvalues of `J`'s symmetric part.
+    pub negative_semidefinite: bool,
+    /// Where `J` equals the exact derivative (its clamp inactive), in words; the entries there
+    /// are the ones [`Force::exact_slots`] marks, and they are compared with finite differences.
+    pub exact_where: String,
+}
+
+/// [`Exactness`] of both Jacobians of a force.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct JacobianExactness {
+    pub dfdy: Exactness,
+    pub dfdv: Exactness,
+}
+
+impl JacobianExactness {
+    /// Both Jacobians exact.
+    pub fn exact() -> JacobianExactness {
+        JacobianExactness { dfdy: Exactness::Exact, dfdv: Exactness::Exact }
+    }
+
+    /// Whether both are exact.
+    pub fn is_exact(&self) -> bool {
+        self.dfdy == Exactness::Exact && self.dfdv == Exactness::Exact
+    }
+}
+
+impl Inexact {
+    /// `Exactness::Inexact` with these fields.
+    pub fn exactness(reason: &str, negative_semidefinite: bool, exact_where: &str) -> Exactness {
+        Exactness::Inexact(Inexact { reason: reason.to_string(), negative_semidefinite, exact_where: exact_where.to_string() })
+    }
+}
 
 /// One force term of a model. Works on the global vectors `y`, `ẏ` (its own dof indices inside).
 pub trait Force: Send + Sync {
@@ -51,10 +103,29 @@ pub trait Force: Send + Sync {
     /// `None` for forces that have none (drag, driving forces). Energy reports sum these.
     fn potential(&self, y: &[f64]) -> Option<f64>;
 
-    /// Whether `∂F/∂y` and `∂F/∂ẏ` are symmetric (lets the solvers use Cholesky or CG).
+    /// Whether `∂F/∂y` and `∂F/∂ẏ` are symmetric (lets the solvers use Cholesky or CG, and
+    /// `auto` pick them). `false` unless the force says so: a lower-triangle solver reads half of
+    /// the matrix, so a force must not reach one by default (the Jacobian check verifies the
+    /// claim: `declared_symmetry_error`).
     fn symmetric(&self) -> bool {
-        true
+        false
     }
+
+    /// Whether `∂F/∂y` and `∂F/∂ẏ` are the derivatives of the force (the default) or, for options
+    /// that trade exactness for a definite or symmetric system, deliberately not: then which
+    /// one, why, and what it is instead. The Jacobian check compares an exact Jacobian with
+    /// finite differences everywhere; an inexact one against its definition (see [`Inexact`]).
+    fn jacobian_exactness(&self) -> JacobianExactness {
+        JacobianExactness::exact()
+    }
+
+    /// For a force with an inexact Jacobian ([`Force::jacobian_exactness`]): clear the slots (in
+    /// the order of the declared patterns) whose values at `(y, ẏ, t)` differ from the exact
+    /// derivative, the elements whose clamp is active; both masks arrive all `true`. The check
+    /// compares the remaining slots' positions with finite differences. The default clears
+    /// nothing, so a force that declares an inexact Jacobian without saying where fails there.
+    /// Slots of an exact Jacobian are compared whatever this says.
+    fn exact_slots(&self, _y: &[f64], _v: &[f64], _t: f64, _dfdy: &mut [bool], _dfdv: &mut [bool]) {}
 
     /// Whether Newton's `auto` merit may treat this force as the gradient of a potential (plus a
     /// dissipation potential) and backtrack on the stage's incremental potential (see

@@ -210,6 +210,27 @@ impl Force for RodBendTwist {
                 .sum(),
         )
     }
+
+    /// `∂F/∂y = −∇²E` or a symmetric (projected, Gauss–Newton) part of it.
+    fn symmetric(&self) -> bool {
+        true
+    }
+
+    /// The definite Hessians are PSD per vertex (so `−∂F/∂y` is), and exact only where the
+    /// energy is convex or at the natural shape: no entry is marked exact.
+    fn jacobian_exactness(&self) -> super::JacobianExactness {
+        let (reason, exact_where) = match self.hessian {
+            RodHessian::Exact => return super::JacobianExactness::exact(),
+            RodHessian::Projected => ("rod_hessian=projected: each vertex's 11×11 Hessian clamped to its PSD part", "vertices whose Hessian is PSD (not marked)"),
+            RodHessian::GaussNewton => ("rod_hessian=gauss-newton: each vertex's Gauss–Newton part Jᵀ·(E_κκ·Σ∇κ∇κᵀ + E_mm·∇m∇mᵀ)·J", "the natural shape (not marked)"),
+            RodHessian::FrameProjected => ("rod_hessian=frame-projected: each vertex's Hessian PSD in the material-frame coordinates", "the natural shape (not marked)"),
+        };
+        super::JacobianExactness { dfdy: super::Inexact::exactness(reason, true, exact_where), dfdv: super::Exactness::Exact }
+    }
+
+    fn exact_slots(&self, _y: &[f64], _v: &[f64], _t: f64, dfdy: &mut [bool], _dfdv: &mut [bool]) {
+        dfdy.fill(false);
+    }
 }
 
 #[cfg(test)]

@@ -29,4 +29,9 @@ impl Force for RodDamping {
     fn potential(&self, _y: &[f64]) -> Option<f64> {
         None
     }
+
+    /// `∂F/∂ẏ = −c·M` (diagonal), `∂F/∂y` zero.
+    fn symmetric(&self) -> bool {
+        true
+    }
 }

@@ -201,6 +201,11 @@ impl Force for RodElastic {
     fn potential(&self, y: &[f64]) -> Option<f64> {
         Some(self.vertices.iter().map(|v| vertex_energy(&Self::local(v, y, |x, _| x), v, self.term)).sum())
     }
+
+    /// `∂F/∂y = −∇²E`, the Hessian of an energy.
+    fn symmetric(&self) -> bool {
+        true
+    }
 }
 
 #[cfg(test)]

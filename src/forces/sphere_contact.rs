@@ -12,7 +12,7 @@
 //! drops `f_n·P/r` from `∂F/∂x` (see the field). The same penalty and
 //! friction law as [`super::contact::GroundContact`] (Wriggers, Computational Contact Mechanics, 2006).
 
-use super::Force;
+use super::{Exactness, Force, Inexact, JacobianExactness};
 use nalgebra::{Matrix3, Vector3};
 
 /// Penalty contact of particles (indices of their `x` dof) with the sphere `|x − centre| = radius`.
@@ -112,5 +112,28 @@ impl Force for SphereContact {
 
     fn symmetric(&self) -> bool {
         self.friction == 0.0
+    }
+
+    /// With `definite`, `∂F/∂x` lacks `f_n·P/r` on the particles in contact.
+    fn jacobian_exactness(&self) -> JacobianExactness {
+        let dfdy = if self.definite {
+            Inexact::exactness(
+                "definite: the turning normal force's negative tangential stiffness f_n·P/r dropped",
+                self.friction == 0.0,
+                "particles not in contact",
+            )
+        } else {
+            Exactness::Exact
+        };
+        JacobianExactness { dfdy, dfdv: Exactness::Exact }
+    }
+
+    fn exact_slots(&self, y: &[f64], _v: &[f64], _t: f64, dfdy: &mut [bool], _dfdv: &mut [bool]) {
+        for (k, &i) in self.particles.iter().enumerate() {
+            let d = Vector3::new(y[i], y[i + 1], y[i + 2]) - Vector3::from(self.centre);
+            if d.norm() < self.radius {
+                dfdy[9 * k..9 * k + 9].fill(false);
+            }
+        }
     }
 }

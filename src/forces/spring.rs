@@ -11,7 +11,7 @@
 //! `∂F/∂x` is exact (it is not symmetric, so a damped spring set reports `symmetric() == false`;
 //! Baraff & Witkin 1998 §5 drop it to keep the system symmetric).
 
-use super::Force;
+use super::{Exactness, Force, Inexact, JacobianExactness};
 use crate::assembly::SystemPart;
 use crate::sparse::TripletsRef;
 use nalgebra::{Matrix3, Vector3};
@@ -410,6 +410,47 @@ impl Force for Springs {
 
     fn symmetric(&self) -> bool {
         self.definite || self.springs.iter().all(|s| s.damping == 0.0)
+    }
+
+    /// With `definite`, `∂F/∂x` is the PSD clamp of the exact one (see [`Springs::definite`]).
+    fn jacobian_exactness(&self) -> JacobianExactness {
+        let dfdy = match (self.definite, self.damped) {
+            (false, _) => Exactness::Exact,
+            (true, false) => Inexact::exactness(
+                "definite: the negative transverse stiffness −k·(1 − L/ℓ)·(I − d̂d̂ᵀ) of compressed springs (ℓ < L) dropped",
+                true,
+                "springs in tension (ℓ ≥ L)",
+            ),
+            (true, true) => Inexact::exactness(
+                "definite: the transverse coefficient k·(1 − L/ℓ) + c·(u·d̂)/ℓ clamped at 0 and the rotation term −(c/ℓ)·d̂·(Pu)ᵀ dropped",
+                true,
+                "springs with a non-negative transverse coefficient whose ends move only along the spring (Pu = 0)",
+            ),
+        };
+        JacobianExactness { dfdy, dfdv: Exactness::Exact }
+    }
+
+    fn exact_slots(&self, y: &[f64], v: &[f64], _t: f64, dfdy: &mut [bool], _dfdv: &mut [bool]) {
+        let mut k = 0;
+        for s in &self.springs {
+            let slots = 9 * block_count(s);
+            let d = position(s.a, y) - position(s.b, y);
+            let l = d.norm();
+            let inexact = if l <= f64::MIN_POSITIVE {
+                true
+            } else if s.damping == 0.0 {
+                l < s.rest
+            } else {
+                let n = d / l;
+                let u = velocity(s.a, v) - velocity(s.b, v);
+                let un = u.dot(&n);
+                s.k * (1.0 - s.rest / l) + s.damping * un / l < 0.0 || (u - un * n).norm() > 0.0
+            };
+            if inexact {
+                dfdy[k..k + slots].fill(false);
+            }
+            k += slots;
+        }
     }
 }
 

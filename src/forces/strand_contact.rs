@@ -51,7 +51,7 @@
 //! head report's curly guides at h = 1/240: 0.15 → 4.0 mm into the head, 3.7 mm with `k_hair`
 //! doubled; the crowded turn of the penetration test: 2.8 → 3.6 mm between wisps).
 
-use super::Force;
+use super::{Exactness, Force, Inexact, JacobianExactness};
 use crate::hair::broad_phase::{at, closest_points, dot, lerp, overlapping_boxes, sub};
 use std::sync::{Arc, RwLock};
 
@@ -393,6 +393,44 @@ impl Force for StrandContact {
 
     fn symmetric(&self) -> bool {
         self.inner.friction == 0.0 || self.inner.viscous_friction
+    }
+
+    /// Viscous friction and the majorized blocks change the Jacobians of the segments in contact.
+    fn jacobian_exactness(&self) -> JacobianExactness {
+        let me = &*self.inner;
+        let viscous = me.viscous_friction && me.friction != 0.0;
+        let majorized = me.jacobian_factor != 1.0;
+        let why = |viscous_part: &str| match (viscous, majorized) {
+            (true, true) => format!("{viscous_part}; hair_jacobian=majorized: each segment's blocks doubled (dominating the pair's exact stiffness)"),
+            (true, false) => viscous_part.to_string(),
+            _ => "hair_jacobian=majorized: each segment's blocks doubled (dominating the pair's exact stiffness)".to_string(),
+        };
+        let exact_where = "segments without a contact";
+        let (dfdy, dfdv) = if viscous || majorized {
+            (
+                Inexact::exactness(&why("friction_jacobian=viscous: friction's μ·k·(w/s)·nᵀ dropped from ∂F/∂x"), viscous || me.friction == 0.0, exact_where),
+                Inexact::exactness(&why("friction_jacobian=viscous: −μ·f_n·P/s, a viscous damping frozen at the current slip, instead of −μ·f_n·T·P"), true, exact_where),
+            )
+        } else {
+            (Exactness::Exact, Exactness::Exact)
+        };
+        JacobianExactness { dfdy, dfdv }
+    }
+
+    fn exact_slots(&self, y: &[f64], v: &[f64], _t: f64, dfdy: &mut [bool], dfdv: &mut [bool]) {
+        let me = &*self.inner;
+        let cand = me.cand.read().expect("not poisoned");
+        for (i, s) in me.segments.iter().enumerate() {
+            let touching = cand.slots[i * me.slots..i * me.slots + cand.count[i]].iter().any(|c| {
+                let p = lerp(at(y, s[0]), at(y, s[1]), c.u);
+                let pv = lerp(at(v, s[0]), at(v, s[1]), c.u);
+                self.terms(c, p, pv).is_some()
+            });
+            if touching {
+                dfdy[36 * i..36 * i + 36].fill(false);
+                dfdv[36 * i..36 * i + 36].fill(false);
+            }
+        }
     }
 
     /// The exact friction Jacobian is not symmetric only through `f_n`'s dependence on the

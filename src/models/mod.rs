@@ -51,6 +51,31 @@ pub fn build_small(info: &ModelInfo) -> Result<Model> {
     build(info.name, &p)
 }
 
+/// Build model `name` with `overrides`, and, if it has more than `max_dofs` degrees of freedom,
+/// again with every count parameter that `overrides` does not set taken from the model's small
+/// instance (`ModelInfo::small`: the same physics per element, fewer elements); the counts so
+/// set are returned. What the dense Jacobian check (`pbm check-jacobian`) runs on.
+pub fn build_within(name: &str, overrides: &[(String, String)], max_dofs: usize) -> Result<(Model, Vec<(String, String)>)> {
+    let model = build(name, overrides)?;
+    if model.ndof() <= max_dofs {
+        return Ok((model, Vec::new()));
+    }
+    let info = info(name)?;
+    let counts: Vec<(String, String)> = info
+        .small
+        .iter()
+        .filter(|(k, _)| info.params.iter().any(|p| p.name == *k && matches!(p.kind, crate::params::ParamKind::Count { .. })))
+        .filter(|(k, _)| !overrides.iter().any(|(o, _)| o == k))
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
+    if counts.is_empty() {
+        return Ok((model, counts));
+    }
+    let mut shrunk = overrides.to_vec();
+    shrunk.extend(counts.iter().cloned());
+    Ok((build(name, &shrunk)?, counts))
+}
+
 /// Build model `name` with parameter overrides `key=value`.
 pub fn build(name: &str, overrides: &[(String, String)]) -> Result<Model> {
     let info = info(name)?;

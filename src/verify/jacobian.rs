@@ -19,6 +19,14 @@
 //! * contract violations: `jacobians` must overwrite every slot (slots are pre-filled with NaN),
 //!   `add_force` must add, not overwrite.
 //!
+//! **Deliberately inexact Jacobians** ([`Force::jacobian_exactness`]: a definiteness clamp, a
+//! Gauss–Newton part, friction frozen as a viscous damping) are checked against their own
+//! definition instead ([`InexactCheck`]): with finite differences only at the entries the force
+//! marks exact at the state ([`Force::exact_slots`]: the elements whose clamp is inactive), and,
+//! where the definition says `−J` is symmetric positive semi-definite, the asymmetry and the
+//! largest eigenvalue of `J`'s symmetric part. The report names each such Jacobian, the reason
+//! and the checks run; `pass` holds when they pass. Exact Jacobians are compared everywhere.
+//!
 //! [`check_model`] does this for every force of a model and for their sum (the model's total,
 //! with the concatenated patterns the assembly uses); [`check_model_samples`] repeats it over the
 //! initial state and random states from [`random_state`] and keeps the worst case of each number.
@@ -30,7 +38,7 @@
 //! truncation error is `O(ε)`, not `O(ε²)`); such entries are counted in `nonsmooth_entries`.
 
 use crate::error::{PbmError, Result};
-use crate::forces::Force;
+use crate::forces::{Exactness, Force, Inexact, JacobianExactness};
 use crate::model::Model;
 use serde::Serialize;
 use std::collections::HashMap;
@@ -151,6 +159,9 @@ pub enum Check {
     Symmetry,
     /// The force declares `symmetric()` but its Jacobians are not.
     DeclaredSymmetry,
+    /// A deliberately inexact Jacobian breaks its own definition (`−J` not symmetric positive
+    /// semi-definite although declared so).
+    Definition,
     /// The force or its Jacobians are not finite at (or next to) the state.
     NotFinite,
     /// A `Force` contract is broken (`jacobians` left a slot unwritten, `add_force` overwrote).
@@ -193,6 +204,62 @@ pub struct WorstEntry {
     pub state: usize,
 }
 
+/// The check of one deliberately inexact Jacobian against its own definition ([`Inexact`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct InexactCheck {
+    pub matrix: JacobianKind,
+    /// What the force drops or clamps, and why.
+    pub reason: String,
+    /// Where it equals the exact derivative.
+    pub exact_where: String,
+    /// The checks run: `finite differences where exact`, and `negative semidefinite` when the
+    /// definition says so.
+    pub checks: Vec<&'static str>,
+    /// Entries compared with finite differences (the force marked them exact at the state),
+    /// summed over the states checked; their errors are in the report's `max_*_error_*`.
+    pub compared_entries: usize,
+    /// Entries not compared: a clamp active there, or a position outside the declared pattern
+    /// (summed over the states checked).
+    pub skipped_entries: usize,
+    /// Compared entries beyond tolerance (the most at any one state).
+    pub failing_entries: usize,
+    /// For a negative semi-definite definition: `max |J − Jᵀ|` relative to the largest `|J|`.
+    pub asymmetry: Option<f64>,
+    /// For a negative semi-definite definition: the largest eigenvalue of `(J + Jᵀ)/2` (`≤ 0`
+    /// when `−J` is PSD) relative to the Gershgorin bound `max_i Σ_j |J_ij|` of its spectrum.
+    pub max_eigenvalue: Option<f64>,
+    pub pass: bool,
+}
+
+impl InexactCheck {
+    fn merge(&mut self, other: &InexactCheck) {
+        self.compared_entries += other.compared_entries;
+        self.skipped_entries += other.skipped_entries;
+        self.failing_entries = self.failing_entries.max(other.failing_entries);
+        self.asymmetry = opt_max(self.asymmetry, other.asymmetry);
+        self.max_eigenvalue = opt_max(self.max_eigenvalue, other.max_eigenvalue);
+        self.pass &= other.pass;
+    }
+
+    /// One line: the Jacobian, the reason, the checks and their outcome.
+    pub fn summary(&self, force: &str) -> String {
+        let mut parts = vec![format!(
+            "finite differences where exact ({}): {} entries compared ({} beyond tolerance), {} skipped",
+            self.exact_where, self.compared_entries, self.failing_entries, self.skipped_entries
+        )];
+        if let (Some(a), Some(e)) = (self.asymmetry, self.max_eigenvalue) {
+            parts.push(format!("−J symmetric positive semi-definite: asymmetry {a:.1e}, largest eigenvalue of J {e:.1e} (relative)"));
+        }
+        format!(
+            "{force}: {} is deliberately inexact ({}); checked against its definition: {}: {}",
+            self.matrix.label(),
+            self.reason,
+            parts.join("; "),
+            if self.pass { "pass" } else { "FAIL" }
+        )
+    }
+}
+
 /// The result of checking one force (or a model's total) at one state or over several.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ForceReport {
@@ -218,6 +285,8 @@ pub struct ForceReport {
     /// For forces that declare `symmetric()`: asymmetry of `∂F/∂y` and `∂F/∂ẏ` at the state, relative.
     pub declared_symmetry_error: Option<f64>,
     pub worst_entry: Option<WorstEntry>,
+    /// The deliberately inexact Jacobians of the force and their checks (empty: both exact).
+    pub inexact: Vec<InexactCheck>,
     /// The parts that failed; empty iff `pass`.
     pub failed: Vec<Check>,
     /// Details: unwritten slots, kinks, skipped checks, ...
@@ -241,6 +310,7 @@ impl ForceReport {
             symmetry_error: None,
             declared_symmetry_error: None,
             worst_entry: None,
+            inexact: Vec::new(),
             failed: Vec::new(),
             notes: Vec::new(),
             pass: true,
@@ -285,6 +355,9 @@ impl ForceReport {
             if self.worst_entry.is_none_or(|s| rank(w.ratio) > rank(s.ratio)) {
                 self.worst_entry = Some(w);
             }
+        }
+        for (a, b) in self.inexact.iter_mut().zip(&other.inexact) {
+            a.merge(b);
         }
         for c in other.failed {
             self.fail(c);
@@ -383,6 +456,9 @@ impl fmt::Display for ForceReport {
         for e in &self.outside_pattern {
             write!(f, "\n    outside pattern: {} ({}, {}) = {:.6e}", e.matrix.label(), e.row, e.col, e.value)?;
         }
+        for c in &self.inexact {
+            write!(f, "\n    inexact: {}", c.summary(&self.name))?;
+        }
         for n in &self.notes {
             write!(f, "\n    note: {n}")?;
         }
@@ -470,17 +546,19 @@ fn steps(x: f64, rel_step: f64) -> (f64, f64, f64) {
     (xp, xm, xp - xm)
 }
 
-/// Analytic Jacobian as sorted columns `(row, value)`, duplicate positions summed.
-fn analytic_columns(n: usize, pattern: &[(usize, usize)], values: &[f64]) -> Vec<Vec<(usize, f64)>> {
-    let mut cols: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
-    for (&(r, c), &x) in pattern.iter().zip(values) {
-        cols[c].push((r, x));
+/// Analytic Jacobian as sorted columns `(row, value, exact)`, duplicate positions summed (and
+/// their `exact` flags, from the slots' mask, combined: exact only if every slot is).
+fn analytic_columns(n: usize, pattern: &[(usize, usize)], values: &[f64], exact: &[bool]) -> Vec<Vec<(usize, f64, bool)>> {
+    let mut cols: Vec<Vec<(usize, f64, bool)>> = vec![Vec::new(); n];
+    for ((&(r, c), &x), &e) in pattern.iter().zip(values).zip(exact) {
+        cols[c].push((r, x, e));
     }
     for col in &mut cols {
         col.sort_by_key(|e| e.0);
         col.dedup_by(|later, first| {
             if later.0 == first.0 {
                 first.1 += later.1;
+                first.2 &= later.2;
                 true
             } else {
                 false
@@ -488,6 +566,35 @@ fn analytic_columns(n: usize, pattern: &[(usize, usize)], values: &[f64]) -> Vec
         });
     }
     cols
+}
+
+/// For a Jacobian whose definition says `−J` is symmetric positive semi-definite: its
+/// asymmetry relative to its largest entry, and the largest eigenvalue of `(J + Jᵀ)/2` over the
+/// rows and columns the pattern touches, relative to the Gershgorin bound `max_i Σ_j |J_ij|`.
+fn semidefinite_check(pattern: &[(usize, usize)], values: &[f64]) -> (f64, f64) {
+    let (asym, scale) = asymmetry(pattern, values);
+    let mut index: HashMap<usize, usize> = HashMap::new();
+    for &(r, c) in pattern {
+        let k = index.len();
+        index.entry(r).or_insert(k);
+        let k = index.len();
+        index.entry(c).or_insert(k);
+    }
+    let m = index.len();
+    if m == 0 {
+        return (0.0, 0.0);
+    }
+    let mut a = nalgebra::DMatrix::<f64>::zeros(m, m);
+    for (&(r, c), &x) in pattern.iter().zip(values) {
+        a[(index[&r], index[&c])] += x;
+    }
+    let bound = (0..m).map(|i| a.row(i).iter().map(|x| x.abs()).sum::<f64>()).fold(0.0, nanmax);
+    if !bound.is_finite() {
+        return (f64::NAN, f64::NAN);
+    }
+    let sym = 0.5 * (&a + a.transpose());
+    let largest = nalgebra::SymmetricEigen::new(sym).eigenvalues.iter().fold(f64::NEG_INFINITY, |m, &l| nanmax(m, l));
+    (relative(asym, scale), relative(largest, bound))
 }
 
 /// Largest `|A_rc − A_cr|` and largest `|A_rc|` of a pattern with values (duplicates summed).
@@ -595,18 +702,24 @@ fn fd_jacobian(
 struct MatrixCheck {
     max_abs: f64,
     max_rel: f64,
+    /// Entries compared, and entries skipped (an inexact Jacobian: not exact there).
+    compared: usize,
+    skipped: usize,
     failing: usize,
     nonsmooth: usize,
     outside: Vec<Entry>,
     worst: Option<WorstEntry>,
 }
 
+/// Compare an analytic Jacobian with its finite differences entry by entry; for a deliberately
+/// inexact one (`inexact`), only at the positions marked exact (outside its pattern: skipped).
 fn compare(
     kind: JacobianKind,
-    analytic: &[Vec<(usize, f64)>],
+    analytic: &[Vec<(usize, f64, bool)>],
     fd: &[FdColumn],
     scale: f64,
     opts: &JacobianCheckOptions,
+    inexact: bool,
 ) -> MatrixCheck {
     let mut mc = MatrixCheck::default();
     for (col, (acol, fcol)) in analytic.iter().zip(fd).enumerate() {
@@ -615,11 +728,11 @@ fn compare(
             let ra = acol.get(a).map_or(usize::MAX, |e| e.0);
             let rb = fcol.entries.get(b).map_or(usize::MAX, |e| e.row);
             let row = ra.min(rb);
-            let (j, in_pattern) = if ra == row {
+            let (j, in_pattern, exact) = if ra == row {
                 a += 1;
-                (acol[a - 1].1, true)
+                (acol[a - 1].1, true, acol[a - 1].2)
             } else {
-                (0.0, false)
+                (0.0, false, !inexact)
             };
             let (c, fw, bw) = if rb == row {
                 b += 1;
@@ -628,6 +741,11 @@ fn compare(
             } else {
                 (0.0, 0.0, 0.0)
             };
+            if !exact {
+                mc.skipped += 1;
+                continue;
+            }
+            mc.compared += 1;
 
             let err = (j - c).abs();
             let tol = opts.abs_tol * scale + opts.rel_tol * j.abs().max(c.abs()) + fcol.noise;
@@ -730,6 +848,13 @@ fn gradient_check(
 // ---------------------------------------------------------------------------------------------
 // the checks
 
+fn inexact_part(e: &Exactness) -> Option<&Inexact> {
+    match e {
+        Exactness::Exact => None,
+        Exactness::Inexact(d) => Some(d),
+    }
+}
+
 /// Check one force's Jacobians (and potential, and symmetry) at `(y, ẏ, t)` in a system of `n`
 /// degrees of freedom. Never panics on a wrong force: every problem is in the report.
 pub fn check_force(
@@ -808,8 +933,21 @@ pub fn check_force(
         r.note("the force is not finite at or next to the state".to_string());
     }
 
-    let ay = analytic_columns(n, &py, &jy);
-    let av = analytic_columns(n, &pv, &jv);
+    // deliberately inexact Jacobians: compared only where the force marks them exact
+    let exactness = force.jacobian_exactness();
+    let (mut my, mut mv) = (vec![true; py.len()], vec![true; pv.len()]);
+    if !exactness.is_exact() {
+        force.exact_slots(y, v, t, &mut my, &mut mv);
+    }
+    let (iy, iv) = (inexact_part(&exactness.dfdy), inexact_part(&exactness.dfdv));
+    if iy.is_none() {
+        my.fill(true);
+    }
+    if iv.is_none() {
+        mv.fill(true);
+    }
+    let ay = analytic_columns(n, &py, &jy, &my);
+    let av = analytic_columns(n, &pv, &jv, &mv);
     let mut scale = 0.0f64;
     for col in ay.iter().chain(&av) {
         scale = col.iter().fold(scale, |s, e| s.max(e.1.abs()));
@@ -822,8 +960,34 @@ pub fn check_force(
     }
     r.jacobian_scale = scale;
 
-    let cy = compare(JacobianKind::Dfdy, &ay, &fdy, scale, opts);
-    let cv = compare(JacobianKind::Dfdv, &av, &fdv, scale, opts);
+    let cy = compare(JacobianKind::Dfdy, &ay, &fdy, scale, opts, iy.is_some());
+    let cv = compare(JacobianKind::Dfdv, &av, &fdv, scale, opts, iv.is_some());
+    for (kind, def, mc, p, vals) in [(JacobianKind::Dfdy, iy, &cy, &py, &jy), (JacobianKind::Dfdv, iv, &cv, &pv, &jv)] {
+        let Some(def) = def else { continue };
+        let mut check = InexactCheck {
+            matrix: kind,
+            reason: def.reason.clone(),
+            exact_where: def.exact_where.clone(),
+            checks: vec!["finite differences where exact"],
+            compared_entries: mc.compared,
+            skipped_entries: mc.skipped,
+            failing_entries: mc.failing,
+            asymmetry: None,
+            max_eigenvalue: None,
+            pass: mc.failing == 0,
+        };
+        if def.negative_semidefinite {
+            check.checks.push("negative semidefinite");
+            let (asym, largest) = semidefinite_check(p, vals);
+            check.asymmetry = Some(asym);
+            check.max_eigenvalue = Some(largest);
+            if !(within(asym, opts.sym_tol) && within(largest, opts.sym_tol)) {
+                check.pass = false;
+                r.fail(Check::Definition);
+            }
+        }
+        r.inexact.push(check);
+    }
     r.max_abs_error_dfdy = cy.max_abs;
     r.max_rel_error_dfdy = cy.max_rel;
     r.max_abs_error_dfdv = cv.max_abs;
@@ -951,10 +1115,57 @@ impl Force for Total<'_> {
     fn symmetric(&self) -> bool {
         self.forces.iter().all(|f| f.symmetric())
     }
+    /// Inexact where some force's is (no definiteness claimed for the sum); exact where every
+    /// force's entries are.
+    fn jacobian_exactness(&self) -> JacobianExactness {
+        let sum = |pick: fn(&JacobianExactness) -> &Exactness| {
+            let names: Vec<&str> = self.forces.iter().filter(|f| *pick(&f.jacobian_exactness()) != Exactness::Exact).map(|f| f.name()).collect();
+            if names.is_empty() {
+                Exactness::Exact
+            } else {
+                Inexact::exactness(&format!("the sum holds the inexact Jacobians of: {}", names.join(", ")), false, "where every force's is")
+            }
+        };
+        JacobianExactness { dfdy: sum(|e| &e.dfdy), dfdv: sum(|e| &e.dfdv) }
+    }
+    fn exact_slots(&self, y: &[f64], v: &[f64], t: f64, dfdy: &mut [bool], dfdv: &mut [bool]) {
+        let (mut oy, mut ov) = (0, 0);
+        for (force, &(ly, lv)) in self.forces.iter().zip(&self.lens) {
+            let e = force.jacobian_exactness();
+            let (my, mv) = (&mut dfdy[oy..oy + ly], &mut dfdv[ov..ov + lv]);
+            if !e.is_exact() {
+                force.exact_slots(y, v, t, my, mv);
+            }
+            if e.dfdy == Exactness::Exact {
+                my.fill(true);
+            }
+            if e.dfdv == Exactness::Exact {
+                mv.fill(true);
+            }
+            oy += ly;
+            ov += lv;
+        }
+    }
+}
+
+/// One note per deliberately inexact Jacobian of the model's forces: which, why, and how its
+/// definition was checked.
+fn add_inexact_notes(report: &mut JacobianReport) {
+    for f in &report.forces {
+        for c in &f.inexact {
+            push_note(&mut report.notes, c.summary(&f.name));
+        }
+    }
 }
 
 /// Check every force of `model` and their total at `(y, ẏ, t)`.
 pub fn check_model(model: &Model, y: &[f64], v: &[f64], t: f64, opts: &JacobianCheckOptions) -> JacobianReport {
+    let mut report = check_model_at(model, y, v, t, opts);
+    add_inexact_notes(&mut report);
+    report
+}
+
+fn check_model_at(model: &Model, y: &[f64], v: &[f64], t: f64, opts: &JacobianCheckOptions) -> JacobianReport {
     let n = model.ndof();
     let mut notes = Vec::new();
     if n > opts.max_dofs {
@@ -1091,7 +1302,7 @@ pub fn check_model_samples(
     let mut merged: Option<JacobianReport> = None;
     for k in 0..=samples {
         let (y, v, t) = sample_state(model, seed, k, opts.sample_scale);
-        let mut rep = check_model(model, &y, &v, t, opts);
+        let mut rep = check_model_at(model, &y, &v, t, opts);
         rep.forces.iter_mut().for_each(|r| r.set_state(k));
         rep.total.set_state(k);
         match &mut merged {
@@ -1101,6 +1312,7 @@ pub fn check_model_samples(
     }
     let mut rep = merged.expect("at least the initial state is checked");
     rep.seed = Some(seed);
+    add_inexact_notes(&mut rep);
     Ok(rep)
 }
 
@@ -1613,6 +1825,136 @@ mod tests {
         assert_eq!(length_scale(&osc), 1.0);
         assert_eq!(sample_state(&m, 3, 0, 0.2), (m.y0.clone(), m.v0.clone(), 0.0));
         assert_eq!(sample_state(&m, 3, 2, 0.2), sample_state(&m, 3, 2, 0.2));
+    }
+
+    /// A force with the Jacobians of `inner` and the declared exactness `exactness`; with `clear`,
+    /// it marks no slot exact.
+    struct Declared<F: Force> {
+        inner: F,
+        exactness: JacobianExactness,
+        clear: bool,
+    }
+
+    impl<F: Force> Force for Declared<F> {
+        fn name(&self) -> &str {
+            "declared"
+        }
+        fn jacobian_pattern(&self, dfdy: &mut Vec<(usize, usize)>, dfdv: &mut Vec<(usize, usize)>) {
+            self.inner.jacobian_pattern(dfdy, dfdv)
+        }
+        fn add_force(&self, y: &[f64], v: &[f64], t: f64, f: &mut [f64]) {
+            self.inner.add_force(y, v, t, f)
+        }
+        fn jacobians(&self, y: &[f64], v: &[f64], t: f64, dfdy: &mut [f64], dfdv: &mut [f64]) {
+            self.inner.jacobians(y, v, t, dfdy, dfdv)
+        }
+        fn potential(&self, y: &[f64]) -> Option<f64> {
+            self.inner.potential(y)
+        }
+        fn jacobian_exactness(&self) -> JacobianExactness {
+            self.exactness.clone()
+        }
+        fn exact_slots(&self, y: &[f64], v: &[f64], t: f64, dfdy: &mut [bool], dfdv: &mut [bool]) {
+            if self.clear {
+                dfdy.fill(false);
+                dfdv.fill(false);
+            } else {
+                self.inner.exact_slots(y, v, t, dfdy, dfdv);
+            }
+        }
+    }
+
+    /// Spring 0 compressed to 37 % of its rest length (its transverse stiffness −k·(1 − L/ℓ)
+    /// = +1.7·k: indefinite), spring 1 stretched to 1.8 times its rest length.
+    fn one_compressed_one_stretched() -> (Vec<f64>, Vec<f64>) {
+        (vec![0.08, 0.0, 0.02, 0.28, 0.05, -0.01], vec![0.0; 6])
+    }
+
+    fn inexact_nsd(negative_semidefinite: bool) -> JacobianExactness {
+        JacobianExactness { dfdy: Inexact::exactness("a test", negative_semidefinite, "nowhere"), dfdv: Exactness::Exact }
+    }
+
+    #[test]
+    fn definite_springs_pass_their_definition_compared_with_differences_only_in_tension() {
+        let (y, v) = one_compressed_one_stretched();
+        let f = two_springs(100.0, 0.0).definite(true);
+        let r = check_force(&f, 6, &y, &v, 0.0, &opts());
+        assert!(r.pass, "{r}");
+        assert_eq!(r.inexact.len(), 1, "{r}");
+        let c = &r.inexact[0];
+        assert_eq!(c.matrix, JacobianKind::Dfdy);
+        assert_eq!(c.checks, vec!["finite differences where exact", "negative semidefinite"]);
+        // spring 1 (4 blocks, 36 entries) in tension is compared, spring 0 (1 block) skipped;
+        // where they share node 0 the position is skipped
+        assert_eq!((c.compared_entries, c.skipped_entries), (27, 9), "{r}");
+        assert!(c.max_eigenvalue.unwrap() <= 1e-12 && c.asymmetry.unwrap() <= 1e-12, "{r}");
+        // the clamp is active: declared exact, the same Jacobian fails at the compressed spring
+        let liar = Declared { inner: two_springs(100.0, 0.0).definite(true), exactness: JacobianExactness::exact(), clear: false };
+        let r = check_force(&liar, 6, &y, &v, 0.0, &opts());
+        assert!(r.failed.contains(&Check::Dfdy) && r.inexact.is_empty(), "{r}");
+        // and the exact springs pass as exact, every entry compared
+        let r = check_force(&two_springs(100.0, 0.0), 6, &y, &v, 0.0, &opts());
+        assert!(r.pass && r.inexact.is_empty(), "{r}");
+    }
+
+    #[test]
+    fn an_inexact_jacobian_that_is_not_negative_semidefinite_as_declared_fails_its_definition() {
+        let (y, v) = one_compressed_one_stretched();
+        // the exact springs' compressed block is indefinite: declared NSD, it must fail
+        let f = Declared { inner: two_springs(100.0, 0.0), exactness: inexact_nsd(true), clear: true };
+        let r = check_force(&f, 6, &y, &v, 0.0, &opts());
+        assert!(!r.pass && r.failed.contains(&Check::Definition), "{r}");
+        let c = &r.inexact[0];
+        assert!(c.max_eigenvalue.unwrap() > 0.1, "{r}");
+        assert_eq!(c.compared_entries, 0);
+        // without the claim, nothing is checked against differences (all slots cleared): it passes
+        let f = Declared { inner: two_springs(100.0, 0.0), exactness: inexact_nsd(false), clear: true };
+        assert!(check_force(&f, 6, &y, &v, 0.0, &opts()).pass);
+        // a damped exact spring set is not symmetric: declared NSD, it fails on the asymmetry
+        let (y2, v2) = generic_state(4);
+        let f = Declared { inner: two_springs(100.0, 2.0), exactness: inexact_nsd(true), clear: true };
+        let r = check_force(&f, 6, &y2, &v2, 0.0, &opts());
+        assert!(r.failed.contains(&Check::Definition) && r.inexact[0].asymmetry.unwrap() > 1e-3, "{r}");
+    }
+
+    #[test]
+    fn an_inexact_jacobian_is_compared_with_differences_where_it_marks_itself_exact() {
+        // a wrong Jacobian (no geometric stiffness) declared inexact but marking every slot exact
+        let (y, v) = generic_state(7);
+        let f = Declared { inner: NoGeometricStiffness(two_springs(100.0, 0.0)), exactness: inexact_nsd(false), clear: false };
+        let r = check_force(&f, 6, &y, &v, 0.0, &opts());
+        assert!(!r.pass && r.failed.contains(&Check::Dfdy), "{r}");
+        assert!(!r.inexact[0].pass && r.inexact[0].failing_entries > 0, "{r}");
+    }
+
+    #[test]
+    fn an_exact_jacobian_is_compared_everywhere_whatever_its_slots_say() {
+        // a deliberately wrong exact Jacobian (off by 0.1 %) that clears all its slots still fails
+        let f = Declared { inner: Faulty { jacobian_factor: 1.001, ..Faulty::correct(50.0) }, exactness: JacobianExactness::exact(), clear: true };
+        let r = check_force(&f, 1, &[0.2], &[0.0], 0.0, &opts());
+        assert!(r.failed.contains(&Check::Dfdy) && r.inexact.is_empty(), "{r}");
+        let f = Declared { inner: NoGeometricStiffness(two_springs(100.0, 0.0)), exactness: JacobianExactness::exact(), clear: true };
+        let (y, v) = generic_state(7);
+        assert!(check_force(&f, 6, &y, &v, 0.0, &opts()).failed.contains(&Check::Dfdy));
+    }
+
+    #[test]
+    fn a_model_report_notes_each_inexact_jacobian_and_the_total_compares_only_exact_entries() {
+        let (y, v) = one_compressed_one_stretched();
+        let m = model_with(vec![Box::new(two_springs(100.0, 0.0).definite(true)), Box::new(Gravity::loads(vec![(2, -0.981), (5, -0.981)]))], y.clone());
+        let rep = check_model(&m, &y, &v, 0.0, &opts());
+        assert!(rep.pass, "{rep}");
+        assert_eq!(rep.notes.len(), 1, "{rep}");
+        assert!(rep.notes[0].starts_with("springs: dF/dy is deliberately inexact (definite: ") && rep.notes[0].ends_with(": pass"), "{rep}");
+        assert_eq!(rep.total.inexact.len(), 1, "{rep}");
+        assert!(rep.total.inexact[0].skipped_entries > 0 && rep.total.inexact[0].compared_entries > 0, "{rep}");
+        let json = serde_json::to_value(&rep).unwrap();
+        assert_eq!(json["forces"][0]["inexact"][0]["matrix"], "dfdy");
+        assert!(json["forces"][0]["inexact"][0]["reason"].as_str().unwrap().contains("compressed"));
+        // merged over states: the counts add up, and one note per Jacobian
+        let rep = check_model_samples(&m, 3, 5, &opts()).unwrap();
+        assert!(rep.pass, "{rep}");
+        assert_eq!(rep.notes.len(), 1, "{rep}");
     }
 
     #[test]
