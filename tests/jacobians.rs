@@ -4,6 +4,10 @@
 //! physics on (damping, contact, natural curvature); the true defaults are checked too where they
 //! fit. Conservative forces are the negative gradient of their potential with a symmetric
 //! stiffness at rest, and forces that let the solvers assume symmetric Jacobians have them.
+//! Jacobians that are inexact by design (cloth's `definite=true`, the head's default definite
+//! and viscous-friction Jacobians, ...) are checked against their own definition: compared with
+//! the differences where their force marks them exact, and negative semi-definite where so
+//! declared (`Check::Definition`).
 //!
 //! A new model is covered by adding it to `models::CATALOGUE`; list parameter variations that
 //! switch its physics on in `variations` below (parameters it does not declare are ignored).
@@ -34,8 +38,8 @@ const SHRUNK_COUNT: usize = 4;
 
 /// Parameter sets each model is checked with, each applied on top of `ModelInfo::small`: the
 /// small instance itself and the hand-picked sets below (or, for a model without any, every
-/// parameter that defaults to 0 switched on to 0.3). Only exact-Jacobian configurations belong
-/// here (not cloth's `definite=true` or `damping_jacobian=bw`, which approximate on purpose).
+/// parameter that defaults to 0 switched on to 0.3). Configurations with deliberately inexact
+/// Jacobians belong here too: their forces declare which Jacobian, and where it is exact.
 fn variations(info: &ModelInfo) -> Vec<Vec<(String, String)>> {
     let specific: &[&[(&str, &str)]] = match info.name {
         "oscillator" => &[&[("c", "0.7")], &[("k", "1e4"), ("c", "3"), ("x0", "-0.2"), ("v0", "2")]],
@@ -56,12 +60,24 @@ fn variations(info: &ModelInfo) -> Vec<Vec<(String, String)>> {
             &[("n", "3"), ("scene", "drape"), ("pins", "top-edge"), ("mu", "0")],
             // undamped, no drag, no pins: the continuum forces declare symmetric Jacobians
             &[("n", "3"), ("pins", "none"), ("damping", "0"), ("drag", "0")],
+            // inexact by design: definite clamps (majorized bend), Baraff–Witkin damping,
+            // Gauss–Newton bend, the definite sphere contact
+            &[("n", "3"), ("definite", "true")],
+            &[("n", "3"), ("definite", "true"), ("damping_jacobian", "bw")],
+            &[("n", "3"), ("bend_jacobian", "gauss-newton"), ("damping_jacobian", "bw")],
+            &[("n", "3"), ("scene", "drape"), ("definite", "true"), ("mu", "0")],
         ],
         // a damped rod and damped Super-Helices with a natural helix (two strands: block structure)
         "strand" => &[
             &[("kind", "rod"), ("elements", "3"), ("curvature", "30"), ("torsion", "10"), ("damping", "0.3")],
             &[("kind", "super-helix")],
             &[("kind", "super-helix"), ("elements", "3"), ("strands", "2"), ("curvature", "30"), ("torsion", "10"), ("damping", "0.3"), ("internal_damping", "0.01")],
+        ],
+        // the small instance has the exact Jacobians; these are the default (definite) ones
+        "head" => &[
+            &[("head_jacobian", "definite"), ("rod_hessian", "gauss-newton"), ("friction_jacobian", "viscous")],
+            &[("head_jacobian", "definite"), ("rod_hessian", "projected"), ("friction_jacobian", "viscous"), ("hair_jacobian", "majorized")],
+            &[("rod_hessian", "frame-projected")],
         ],
         _ => &[],
     };
@@ -211,7 +227,7 @@ proptest! {
     ) {
         let bad = complaints(seed, scale, t, |r| failing(
             r,
-            &[Check::Dfdy, Check::Dfdv, Check::OutsidePattern, Check::NotFinite, Check::Contract, Check::Invalid, Check::Skipped],
+            &[Check::Dfdy, Check::Dfdv, Check::OutsidePattern, Check::NotFinite, Check::Contract, Check::Invalid, Check::Skipped, Check::Definition],
             false,
         ));
         prop_assert!(bad.is_empty(), "\n{}", bad.join("\n"));
@@ -245,6 +261,31 @@ proptest! {
         let bad = complaints(seed, scale, t, |r| if r.total.pass { vec![] } else { vec![r.total.to_string()] });
         prop_assert!(bad.is_empty(), "\n{}", bad.join("\n"));
     }
+}
+
+/// The checks of the inexact Jacobians are not vacuous: at the cloth's flat rest state every
+/// clamp is inactive, so each inexact Jacobian has entries compared with the differences (and
+/// the PSD ones their eigenvalues checked), and at random states some clamps are active.
+#[test]
+fn inexact_cloth_jacobians_are_compared_where_their_clamps_are_inactive() {
+    let p: Vec<(String, String)> = [("n", "4"), ("definite", "true"), ("damping_jacobian", "bw")].iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+    let model = models::build("cloth", &p).unwrap();
+    let opts = JacobianCheckOptions::default();
+    let at_rest = verify::check_model(&model, &model.y0, &model.v0, 0.0, &opts);
+    assert!(at_rest.pass, "{at_rest}");
+    for name in ["cloth stretch", "cloth shear", "cloth bend"] {
+        let r = at_rest.forces.iter().find(|r| r.name == name).unwrap();
+        assert!(!r.inexact.is_empty(), "{name} declares an inexact Jacobian");
+        for c in &r.inexact {
+            assert!(c.compared_entries > 0, "{name}: {c:?}");
+            assert!(c.max_eigenvalue.is_some_and(|e| e <= opts.sym_tol), "{name}: {c:?}");
+        }
+    }
+    let report = verify::check_model_samples(&model, 4, 11, &opts).unwrap();
+    assert!(report.pass, "{report}");
+    let skipped: usize = report.forces.iter().flat_map(|r| &r.inexact).map(|c| c.skipped_entries).sum();
+    assert!(skipped > 0, "random states activate some clamps: {report}");
+    assert!(report.notes.iter().filter(|n| n.contains("deliberately inexact")).count() >= 4, "{:#?}", report.notes);
 }
 
 #[test]
