@@ -157,10 +157,16 @@ fn definite_option_clamps_the_indefinite_stiffness_and_is_not_the_exact_jacobian
     let (e_exact, e_clamped) = (min_eig(&exact), min_eig(&clamped));
     assert!(e_exact < -1.0, "exact stiffness is indefinite under compression: λ_min = {e_exact}");
     assert!(e_clamped > -1e-9 * 500.0, "clamped stiffness is positive semidefinite: λ_min = {e_clamped}");
-    // the clamped option is deliberately not the derivative of the force
+    // the clamped option is deliberately not the derivative of the force: it says so, and the
+    // check compares it with the differences only on the triangles whose clamp is inactive
+    // (the compressed ones are skipped), so it passes against its own definition
     let report = verify::check_model(&clamped, &y, &v, 0.0, &JacobianCheckOptions::default());
     let stretch = report.forces.iter().find(|f| f.name == "cloth stretch").unwrap();
-    assert!(stretch.failed.contains(&Check::Dfdy), "{stretch}");
+    assert!(!stretch.failed.contains(&Check::Dfdy) && stretch.pass, "{stretch}");
+    assert_eq!(stretch.inexact.len(), 1, "{stretch}");
+    assert!(stretch.inexact[0].skipped_entries > 0 && stretch.inexact[0].reason.starts_with("definite"), "{stretch}");
+    let exact_stretch = verify::check_model(&exact, &y, &v, 0.0, &JacobianCheckOptions::default());
+    assert!(exact_stretch.forces.iter().all(|f| f.inexact.is_empty() && f.pass), "{exact_stretch}");
     assert!(clamped.forces.iter().all(|f| f.name() == "gravity" || f.name() == "air drag" || f.symmetric()));
 }
 
