@@ -64,7 +64,12 @@ fn max_diff(a: &[f64], b: &[f64]) -> f64 {
 
 #[test]
 fn semi_implicit_equals_backward_euler_on_linear_models() {
-    // the oscillator (damped) and the linearisations of every model are linear: one Newton step is exact
+    // The oscillator (damped) and the linearisations of every model are linear: one Newton step
+    // solves backward Euler's stage exactly, up to the linear solve's round-off. So (a) backward
+    // Euler stopped after its first iterate is the semi-implicit step, and (b) converged backward
+    // Euler needs at most one more iteration per step, a polish of that round-off: it moves the
+    // state by ‖A⁻¹·r₁‖ ≲ ε·cond(A)·|v|, measured 3.7e-9 of the state on the linearised head at
+    // h = 0.02 (stiff rod stretch beside soft bending), below 1e-9 elsewhere; bound 1e-7.
     let mut linear: Vec<Model> = vec![model("oscillator", &[("c", "3")])];
     for info in models::CATALOGUE {
         let m = models::build_small(info).unwrap();
@@ -74,11 +79,21 @@ fn semi_implicit_equals_backward_euler_on_linear_models() {
             linear.push(lin);
         }
     }
+    let (h, steps) = (0.02, 20);
+    let first_iterate = NewtonSettings { rel_tol: 1e300, ..NewtonSettings::default() };
     for m in &linear {
-        let a = final_state(m, "semi-implicit", 0.02, 20);
-        let b = final_state(m, "backward-euler", 0.02, 20);
+        let a = final_state(m, "semi-implicit", h, steps);
         let scale = a.y.iter().chain(&a.v).fold(1e-300f64, |s, x| s.max(x.abs()));
-        assert!(max_diff(&a.y, &b.y) <= 1e-9 * scale && max_diff(&a.v, &b.v) <= 1e-9 * scale, "{}", m.name);
+        let be1 = integrators::by_name("backward-euler", first_iterate).unwrap();
+        let b1 = driver::run(m, be1.as_ref(), &RunConfig { newton: first_iterate, ..RunConfig::new(h, steps) }, &mut []).unwrap();
+        let (dy1, dv1) = (max_diff(&a.y, &b1.state.y), max_diff(&a.v, &b1.state.v));
+        assert!(dy1 <= 1e-12 * scale && dv1 <= 1e-12 * scale, "{}: first iterate differs by {dy1:e}, {dv1:e}", m.name);
+        assert_eq!(b1.stats.newton_iterations, steps, "{}", m.name);
+        let b = driver::run(m, integrator("backward-euler").as_ref(), &RunConfig::new(h, steps), &mut []).unwrap();
+        let (dy, dv) = (max_diff(&a.y, &b.state.y), max_diff(&a.v, &b.state.v));
+        println!("{}: converged backward Euler {} iterations in {steps} steps, {:.1e} of the state from semi-implicit", m.name, b.stats.newton_iterations, dy.max(dv) / scale);
+        assert!(b.stats.newton_iterations <= 2 * steps, "{}: {} Newton iterations", m.name, b.stats.newton_iterations);
+        assert!(dy <= 1e-7 * scale && dv <= 1e-7 * scale, "{}: y differs by {dy:e}, v by {dv:e}, scale {scale:e}", m.name);
     }
 }
 
