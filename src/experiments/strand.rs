@@ -110,7 +110,7 @@ pub fn run(o: &Options, out: &Path) -> Result<Report> {
     // Natural helix for several element counts: tip against the screw motion of the closed form.
     let mut helix_rows = Vec::new();
     for n in [1usize, 2, 5, 10, 40] {
-        let g = Geometry { elements: n, ell: length / n as f64, line_mass: 1.0 };
+        let g = Geometry { elements: n, ell: length / n as f64, line_mass: 1.0, section: 0.0 };
         let q: Vec<f64> = (0..n).flat_map(|_| [tau, 0.0, kappa]).collect();
         let radius = kappa / om2;
         let w = [tau / om2.sqrt(), 0.0, kappa / om2.sqrt()];

@@ -4,8 +4,9 @@
 //!
 //! **State layout (`kind=rod`, `N = elements`):** `y = [x₀, …, x_N, θ₀, …, θ_{N−1}]`: the `N+1`
 //! nodes as `x, y, z` (dofs `3j..3j+3`), then one twist angle per edge (dof `3(N+1) + j`), the
-//! material frame's angle from the edge's reference director. It starts straight, `x_j = (j·Δl, 0, 0)`,
-//! `Δl = length/N`, at rest. The clamp fixes `x₀`, `x₁` and `θ₀` (fixed dofs kept in the state),
+//! material frame's angle from the edge's reference director. It starts at rest in its natural
+//! shape (`start=rest`, the discrete helix of [`rod_rest_state`]) or straight (`start=straight`,
+//! `x_j = (j·Δl, 0, 0)`, `θ = 0`), `Δl = length/N`. The clamp fixes `x₀`, `x₁` and `θ₀` (fixed dofs kept in the state),
 //! so the root vertex bends about `s = Δl/2`: a cantilever's effective length is `L − Δl/2`.
 //!
 //! Energies: stretch `½·k_s·(|e|/ℓ̄ − 1)²·ℓ̄` per edge, `k_s = E·π·r²` (springs `k_s/ℓ̄`); bending
@@ -30,7 +31,7 @@ use std::f64::consts::PI;
 
 pub const SUMMARY: &str = "hair strand clamped at the root: Super-Helix (kind=super-helix) or discrete elastic rod (kind=rod), natural helix";
 
-pub const SPECS: [ParamSpec; 13] = [
+pub const SPECS: [ParamSpec; 14] = [
     ParamSpec::choice("kind", "rod", &["super-helix", "rod"], "strand model: Super-Helix (reduced coordinates) or discrete elastic rod"),
     ParamSpec::count("elements", "10", 2, "elements (edges) along the strand"),
     ParamSpec::positive("length", "0.1", "strand length L (m)"),
@@ -44,6 +45,7 @@ pub const SPECS: [ParamSpec; 13] = [
     ParamSpec::real("torsion", "0", "natural torsion τ (1/m)"),
     ParamSpec::count("strands", "1", 1, "independent identical strands sharing the root (kind=super-helix)"),
     ParamSpec::nonneg("internal_damping", "0", "Kelvin–Voigt rate η (s): −η·K·q̇ on the curvatures (kind=super-helix)"),
+    ParamSpec::choice("start", "rest", &["rest", "straight"], "initial shape, at rest: the natural helix (rest) or the straight strand (straight)"),
 ];
 
 /// Material constants of a strand built from `p`.
@@ -115,10 +117,7 @@ pub fn build(p: &Params) -> Result<Model> {
     let (kappa, tau, damping) = (p.real("curvature"), p.real("torsion"), p.real("damping"));
     let tw = twist_offset(n);
     let ndof = tw + n;
-    let mut y0 = vec![0.0; ndof];
-    for j in 0..=n {
-        y0[3 * j] = j as f64 * dl;
-    }
+    let y0 = if p.choice("start") == "rest" { rod_rest_state(n, dl, kappa, tau) } else { rod_straight_state(n, dl) };
     // Lumped masses: nodes by Voronoi length, twists by ρ·J·Δl.
     let area = PI * r * r;
     let node_mass: Vec<f64> =
@@ -158,6 +157,69 @@ pub fn build(p: &Params) -> Result<Model> {
     fixed[0..6].fill(true);
     fixed[tw] = true;
     Model::new("strand", p.pairs(), y0, vec![0.0; ndof], Box::new(LumpedMass { diagonal }), forces, fixed, 3)
+}
+
+/// The straight rod `x_j = (j·Δl, 0, 0)`, `θ = 0` (layout of the module docs).
+fn rod_straight_state(n: usize, dl: f64) -> Vec<f64> {
+    let mut y0 = vec![0.0; twist_offset(n) + n];
+    for j in 0..=n {
+        y0[3 * j] = j as f64 * dl;
+    }
+    y0
+}
+
+/// The rod's natural shape, where its bending and twist energies vanish: the discrete helix of
+/// constant material curvature and twist. The material frame `Fⱼ = [tʲ m₁ʲ m₂ʲ]` of edge `j`
+/// is `Fⱼ = Fⱼ₋₁·Rot(b̂, φ)·Rot(e₀, m̄)` in body axes: parallel transport across vertex `j`
+/// (a turn by `φ = 2·atan(κΔl/2)`, so `|(κb)ⱼ| = 2·tan(φ/2) = κΔl = |ω̄ⱼ|`, about the binormal
+/// at `b̂ = (0, −sin(m̄/2), cos(m̄/2))` in the frame of edge `j−1`, which gives `ω̄ⱼʲ⁻¹` and, after
+/// the twist, `ω̄ⱼʲ`), then the natural twist `m̄ = τ·Δl` about the tangent. The clamped root
+/// edge is `F₀ = I` (`+x`, `m₁ = +y`); nodes `x_{j+1} = xⱼ + Δl·tʲ`; the twist angles are the
+/// material frames' angles from the reference directors, accumulated as
+/// `θⱼ = θⱼ₋₁ + m̄ − m_refⱼ` so that `mⱼ = θⱼ − θⱼ₋₁ + m_refⱼ = m̄` with no 2π jump
+/// ([`crate::forces::rod_elastic`]: Bergou et al. 2008, §4–5).
+fn rod_rest_state(n: usize, dl: f64, kappa: f64, tau: f64) -> Vec<f64> {
+    use crate::forces::rod_dual::V3;
+    use crate::forces::rod_elastic::transport;
+    type R = [[f64; 3]; 3];
+    let mul = |a: &R, b: &R| -> R { std::array::from_fn(|i| std::array::from_fn(|c| a[i][0] * b[0][c] + a[i][1] * b[1][c] + a[i][2] * b[2][c])) };
+    // Rodrigues: rotation by `angle` about the unit `k`
+    let rot = |k: [f64; 3], angle: f64| -> R {
+        let (sn, cs) = angle.sin_cos();
+        let kx = [[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]];
+        std::array::from_fn(|i| std::array::from_fn(|c| {
+            let k2 = k[i] * k[c] - if i == c { 1.0 } else { 0.0 };
+            (if i == c { 1.0 } else { 0.0 }) + sn * kx[i][c] + (1.0 - cs) * k2
+        }))
+    };
+    let m_bar = tau * dl;
+    let phi = 2.0 * (0.5 * kappa * dl).atan();
+    let (hs, hc) = (0.5 * m_bar).sin_cos();
+    let step = mul(&rot([0.0, -hs, hc], phi), &rot([1.0, 0.0, 0.0], m_bar));
+    let col = |f: &R, c: usize| V3([f[0][c], f[1][c], f[2][c]]);
+    let tw = twist_offset(n);
+    let mut y0 = vec![0.0; tw + n];
+    let mut frame: R = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let (anchor_t, anchor_u) = (V3([1.0, 0.0, 0.0]), V3([0.0, 1.0, 0.0]));
+    let mut x = V3([0.0; 3]);
+    let (mut prev_t, mut prev_u) = (anchor_t, anchor_u);
+    for j in 0..n {
+        if j > 0 {
+            frame = mul(&frame, &step);
+        }
+        let t = col(&frame, 0);
+        x = x.add(&t.mul(dl));
+        y0[3 * (j + 1)..3 * (j + 2)].copy_from_slice(&x.0);
+        let u = transport(&anchor_u, &anchor_t, &t);
+        if j > 0 {
+            // m_ref = ∠(P(t_{j−1} → t_j)·u^{j−1}, u^j) about t_j, as the rod force takes it
+            let pu = transport(&prev_u, &prev_t, &t);
+            let m_ref = pu.cross(&u).dot(&t).atan2(pu.dot(&u));
+            y0[tw + j] = y0[tw + j - 1] + m_bar - m_ref;
+        }
+        (prev_t, prev_u) = (t, u);
+    }
+    y0
 }
 
 /// The free end's position `[x, y, z]` of a strand state `y` (`None` for other models or a state

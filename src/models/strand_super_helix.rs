@@ -4,8 +4,14 @@
 //! **State layout (`N = elements`, `S = strands`):** `y = [q⁽⁰⁾, …, q⁽ˢ⁻¹⁾]`, per strand the `3N`
 //! reduced coordinates `(τ, κ₁, κ₂)` of each element (1/m); no fixed dofs (the root clamp is
 //! built into the kinematics: `r(0) = 0`, tangent `+x`). Strands are identical, independent and
-//! share the root. It starts straight (`q = 0`) at rest. Natural shape `q̄ = (torsion, 0,
-//! curvature)` on every element: a helix whose principal normal is `n₁`.
+//! share the root. Natural shape `q̄ = (torsion, 0, curvature)` on every element: a helix whose
+//! principal normal is `n₁`. It starts at rest in its natural shape (`start=rest`, `q = q̄`) or
+//! straight (`start=straight`, `q = 0`).
+//!
+//! Mass: `½·q̇ᵀM(q)q̇ = ½∫(ρA·|ṙ|² + ρ·ωᵀdiag(J, I, I)ω) ds`, the centreline's and the
+//! cross-section's rotary kinetic energy (`ω` the material frame's angular velocity in its own
+//! axes `n₀, n₁, n₂`; [`Geometry::disc`], [`crate::super_helix::kinematics::Geometry`]), so
+//! `M(q)` is positive definite at every `q`, the straight strand included.
 //!
 //! Forces: elastic `−K·(q − q̄)` with `K = ℓ·diag(GJ, EI, EI)` (`EI = E·π·r⁴/4`, `GJ = G·π·r⁴/2`,
 //! `G = E/(2(1+ν))`) and Kelvin–Voigt internal damping `−η·K·q̇` (`internal_damping = η`, s);
@@ -25,13 +31,13 @@ use crate::super_helix::field::{Bundle, BundleMass, FieldKind, StrandFields};
 use crate::super_helix::kinematics::Geometry;
 use crate::super_helix::lanes::BUNDLE;
 use crate::super_helix::mass::SuperHelixMass;
-use std::f64::consts::PI;
 use std::sync::{Arc, Mutex};
 
-/// The geometry of one strand from the parameters.
+/// The geometry of one strand from the parameters, with the cross-section's rotary inertia
+/// ([`Geometry::disc`]).
 pub fn geometry(p: &Params) -> Geometry {
-    let r = p.real("radius");
-    Geometry { elements: p.count("elements"), ell: p.real("length") / p.count("elements") as f64, line_mass: p.real("rho") * PI * r * r }
+    let n = p.count("elements");
+    Geometry::disc(n, p.real("length") / n as f64, p.real("rho"), p.real("radius"), true)
 }
 
 /// Build the Super-Helix strand(s).
@@ -76,7 +82,8 @@ pub fn build(p: &Params) -> Result<Model> {
     }
     let ndof = n * strands;
     let mass = Box::new(SuperHelixMass::sharing(geom, strands, frames));
-    Model::new("strand", p.pairs(), vec![0.0; ndof], vec![0.0; ndof], mass, forces, vec![false; ndof], 3)
+    let y0 = if p.choice("start") == "rest" { (0..ndof).map(|i| rest[i % 3]).collect() } else { vec![0.0; ndof] };
+    Model::new("strand", p.pairs(), y0, vec![0.0; ndof], mass, forces, vec![false; ndof], 3)
 }
 
 /// The fields of the strands at `offsets` as one force over a bundle of `W` lanes (its frames
@@ -102,5 +109,5 @@ pub fn geometry_of(model: &Model) -> Option<Geometry> {
     }
     let num = |k: &str| get(k).and_then(|v| v.parse::<f64>().ok());
     let (n, l, r, rho) = (num("elements")?, num("length")?, num("radius")?, num("rho")?);
-    Some(Geometry { elements: n as usize, ell: l / n, line_mass: rho * PI * r * r })
+    Some(Geometry::disc(n as usize, l / n, rho, r, true))
 }

@@ -372,6 +372,8 @@ pub struct Frames<const W: usize = 1> {
     column_buf: Vec<Lanes<W>>,
     /// The element functions at one `u` ([`local::Element::v_fn`]'s output).
     scratch: Box<[[Partials<W>; 3]; 3]>,
+    /// The columns `E(u)·e₁`, `E(u)·e₂` at one `u` ([`local::Element::e_fn`]'s output).
+    columns: Box<[[Partials<W>; 3]; 2]>,
 }
 
 /// Whether `key` (bits of `q` then `q̇`, of `lanes` strands) holds these states.
@@ -420,14 +422,15 @@ impl<const W: usize> KeptMass<W> {
 impl<const W: usize> Frames<W> {
     pub fn new(geom: &Geometry) -> Self {
         let n = geom.elements;
+        let pe = geom.points_per_element();
         Frames {
             geom: *geom,
-            points: vec![Point::default(); n * QUAD + 1],
+            points: vec![Point::default(); n * pe + 1],
             elements: vec![Element::default(); n],
             dofs: vec![Dof::default(); 3 * n],
             after: vec![After::default(); n],
-            f: vec![[Lanes::ZERO; 3]; n * QUAD + 1],
-            f_local: vec![[Lanes::ZERO; 3]; n * QUAD + 1],
+            f: vec![[Lanes::ZERO; 3]; n * pe + 1],
+            f_local: vec![[Lanes::ZERO; 3]; n * pe + 1],
             key: vec![0; 6 * n * W],
             key_lanes: 0,
             valid: false,
@@ -439,6 +442,7 @@ impl<const W: usize> Frames<W> {
             ups: vec![[Lanes::ZERO; 6]; n],
             column_buf: vec![Lanes::ZERO; 9 * n],
             scratch: Box::default(),
+            columns: Box::default(),
         }
     }
 
@@ -476,11 +480,12 @@ impl<const W: usize> Frames<W> {
     #[inline(always)]
     pub fn add_generalized(&self, at: &[usize], out: &mut [f64]) {
         let ne = self.geom.elements;
+        let pe = self.geom.points_per_element();
         let (mut fs, mut xf) = ([Lanes::ZERO; 3], [Lanes::ZERO; 3]);
         for j in (0..ne).rev() {
-            let end = if j + 1 == ne { self.points.len() } else { (j + 1) * QUAD };
+            let end = if j + 1 == ne { self.points.len() } else { (j + 1) * pe };
             let mut own = [Lanes::ZERO; 3];
-            for (pt, f) in self.points[j * QUAD..end].iter().zip(&self.f[j * QUAD..end]) {
+            for (pt, f) in self.points[j * pe..end].iter().zip(&self.f[j * pe..end]) {
                 for (b, o) in own.iter_mut().enumerate() {
                     *o += dot(&pt.g[b][0], f);
                 }
@@ -492,7 +497,7 @@ impl<const W: usize> Frames<W> {
                     out[o + 3 * j + b] += q.0[l];
                 }
             }
-            for (pt, f) in self.points[j * QUAD..end].iter().zip(&self.f[j * QUAD..end]) {
+            for (pt, f) in self.points[j * pe..end].iter().zip(&self.f[j * pe..end]) {
                 fs = add(&fs, f);
                 xf = add(&xf, &cross(&pt.x[0], f));
             }
@@ -521,17 +526,32 @@ impl<const W: usize> Frames<W> {
             let vj = [gather(v, 3 * j), gather(v, 3 * j + 1), gather(v, 3 * j + 2)];
             let mut el = local::Element::new(&qj, &vj);
             let rv = rm[0];
+            let (sp, pe) = (geom.per_section(), geom.points_per_element());
             for k in 0..QUAD {
-                let (u, mass) = geom.quadrature(k);
+                let u = geom.quadrature(k).0;
                 el.v_fn(u, &mut self.scratch[..1], 1);
-                let p = &self.scratch[0];
-                let pt = &mut self.points[j * QUAD + k];
-                (pt.element, pt.mass) = (j, mass);
-                pt.x = add_jet(&r, &apply(&rm, &parts(p)));
-                for b in 0..3 {
-                    pt.g[b] = apply(&rm, &grad(p, b));
+                if sp > 1 {
+                    el.e_fn(u, &mut self.columns);
                 }
-                pt.ddp = local_second(p);
+                for i in 0..sp {
+                    let (_, mass, d) = geom.sample(k * sp + i);
+                    let mut y = self.scratch[0];
+                    if sp > 1 {
+                        // the material point P(u) + E(u)·(0, d₁, d₂) off the centreline
+                        for (c, yc) in y.iter_mut().enumerate() {
+                            yc.add_scaled(d[0], &self.columns[0][c]);
+                            yc.add_scaled(d[1], &self.columns[1][c]);
+                        }
+                    }
+                    let p = &y;
+                    let pt = &mut self.points[j * pe + k * sp + i];
+                    (pt.element, pt.mass) = (j, mass);
+                    pt.x = add_jet(&r, &apply(&rm, &parts(p)));
+                    for b in 0..3 {
+                        pt.g[b] = apply(&rm, &grad(p, b));
+                    }
+                    pt.ddp = local_second(p);
+                }
             }
             // ω_a = V(ℓ, e_a), and P(ℓ) = ω₀
             el.v_fn(geom.ell, &mut self.scratch[..], 1);
@@ -541,7 +561,7 @@ impl<const W: usize> Frames<W> {
             let dp_end = [apply(&rm, &grad(p_end, 0)), apply(&rm, &grad(p_end, 1)), apply(&rm, &grad(p_end, 2))];
             let ddp_end = rotated_second(&rv, p_end);
             if j + 1 == geom.elements {
-                self.points[geom.elements * QUAD] = Point { element: j, mass: 0.0, x: o, g: dp_end, ddp: local_second(p_end) };
+                self.points[geom.elements * pe] = Point { element: j, mass: 0.0, x: o, g: dp_end, ddp: local_second(p_end) };
             }
             for a in 0..3 {
                 let w = apply(&rm, &parts(&omega[a]));
@@ -622,7 +642,8 @@ impl<const W: usize> Frames<W> {
             }
         }
         let last = usize::from(j + 1 == self.geom.elements);
-        let range = j * QUAD..(j + 1) * QUAD + last;
+        let pe = self.geom.points_per_element();
+        let range = j * pe..(j + 1) * pe + last;
         for (pt, fl) in self.points[range.clone()].iter().zip(&self.f_local[range]) {
             for aa in 0..3 {
                 for b in 0..3 {
@@ -872,9 +893,10 @@ impl<const W: usize> Frames<W> {
     #[inline(always)]
     fn sums(&mut self) {
         let ne = self.geom.elements;
+        let pe = self.geom.points_per_element();
         let mut mo = Moments::<W>::default();
         for j in (0..ne).rev() {
-            let end = if j + 1 == ne { self.points.len() } else { (j + 1) * QUAD };
+            let end = if j + 1 == ne { self.points.len() } else { (j + 1) * pe };
             for b in 0..3 {
                 let (w, c) = (&self.dofs[3 * j + b].w, &self.dofs[3 * j + b].c);
                 // downstream of element j
@@ -894,7 +916,7 @@ impl<const W: usize> Frames<W> {
             // point's x and f read once for the three)
             let (mut w_own, mut u_own) = ([[[Lanes::ZERO; 3]; 3]; 3], [[[Lanes::ZERO; 3]; 3]; 3]);
             let dofs = &mut self.dofs[3 * j..3 * j + 3];
-            for (pt, f) in self.points[j * QUAD..end].iter().zip(&self.f[j * QUAD..end]) {
+            for (pt, f) in self.points[j * pe..end].iter().zip(&self.f[j * pe..end]) {
                 for (b, dof) in dofs.iter_mut().enumerate() {
                     let jd = &pt.g[b];
                     dof.t = add(&dof.t, &cross(&jd[0], f));
@@ -936,7 +958,7 @@ impl<const W: usize> Frames<W> {
                 }
             }
             self.after[j] = After { f: mo.f, s, y };
-            for (pt, f) in self.points[j * QUAD..end].iter().zip(&self.f[j * QUAD..end]) {
+            for (pt, f) in self.points[j * pe..end].iter().zip(&self.f[j * pe..end]) {
                 mo.add(pt, f);
             }
         }
@@ -947,12 +969,13 @@ impl<const W: usize> Frames<W> {
     #[cfg(test)]
     fn sums_by_points(&mut self) {
         let ne = self.geom.elements;
+        let pe = self.geom.points_per_element();
         let z = [Lanes::ZERO; 3];
         for (d, dof) in self.dofs.iter_mut().enumerate() {
             let (i, b) = (d / 3, d % 3);
             let (mut t, mut g, mut l) = (z, z, [z; 3]);
             let (mut w_gt, mut u_gt, mut w_own, mut u_own) = ([z; 3], [z; 3], [z; 3], [z; 3]);
-            for (pt, f) in self.points.iter().zip(&self.f).skip(i * QUAD) {
+            for (pt, f) in self.points.iter().zip(&self.f).skip(i * pe) {
                 let own = pt.element == i;
                 let jd = if own { pt.g[b] } else { rigid_jet(&dof.w, &pt.x, &dof.c) };
                 t = add(&t, &cross(&jd[0], f));
@@ -984,8 +1007,8 @@ impl<const W: usize> Frames<W> {
             let s = [xf[0] - rfs[0], xf[1] - rfs[1], xf[2] - rfs[2]];
             let y = [0, 1, 2].map(|p| [0, 1, 2].map(|q| xx[p][q] - r[p] * fs[q]));
             self.after[j] = After { f: fs, s, y };
-            let end = if j + 1 == ne { self.points.len() } else { (j + 1) * QUAD };
-            for (pt, f) in self.points[j * QUAD..end].iter().zip(&self.f[j * QUAD..end]) {
+            let end = if j + 1 == ne { self.points.len() } else { (j + 1) * pe };
+            for (pt, f) in self.points[j * pe..end].iter().zip(&self.f[j * pe..end]) {
                 let x = pt.x[0];
                 fs = add(&fs, f);
                 xf = add(&xf, &cross(&x, f));
@@ -1017,11 +1040,12 @@ impl Frames<1> {
             let second = |p: &[V3<Dual<f64, 3>>; 3]| -> [[V<1>; 3]; 3] {
                 [0, 1, 2].map(|a| [0, 1, 2].map(|b| rot(&rv, &one(p[a].0.map(|c| c.d[b])))))
             };
-            for k in 0..QUAD {
+            let pe = geom.points_per_element();
+            for k in 0..pe {
                 let x = r.add(&mat_vec(&rm, &l.p[k]));
-                self.points[j * QUAD + k] = Point {
+                self.points[j * pe + k] = Point {
                     element: j,
-                    mass: geom.quadrature(k).1,
+                    mass: geom.sample(k).1,
                     x: jet(&x),
                     g: [0, 1, 2].map(|b| jet(&mat_vec(&rm, &l.dp[k][b]))),
                     ddp: [0, 1, 2].map(|a| [0, 1, 2].map(|b| one(l2.dp[k][a].0.map(|c| c.d[b])))),
@@ -1030,7 +1054,7 @@ impl Frames<1> {
             let o = r.add(&mat_vec(&rm, &l.p_end));
             let ddp_end = second(&l2.dp_end);
             if j + 1 == geom.elements {
-                self.points[geom.elements * QUAD] =
+                self.points[geom.elements * pe] =
                     Point { element: j, mass: 0.0, x: jet(&o), g: [0, 1, 2].map(|b| jet(&mat_vec(&rm, &l.dp_end[b]))), ddp: [0, 1, 2].map(|a| [0, 1, 2].map(|b| one(l2.dp_end[a].0.map(|c| c.d[b])))) };
             }
             for a in 0..3 {
@@ -1083,7 +1107,7 @@ mod tests {
         // to the largest vector of the same kind over the strand (a few tens of ε: 1e-13);
         // curvatures from 0 (|Ω| → 0: the series branch) and 1e-6 to 300/m (x = ℓ²|q|² up to ~40:
         // the closed-form branch), velocities up to 50/m/s.
-        let geom = Geometry { elements: 6, ell: 0.02, line_mass: 1.3e-5 };
+        let geom = Geometry { elements: 6, ell: 0.02, line_mass: 1.3e-5, section: 2e-3 };
         let n = geom.ndof();
         let mut worst = 0.0f64;
         for (seed, scale) in [(1u64, 0.0), (2, 1e-6), (3, 1.0), (4, 30.0), (5, 80.0), (6, 300.0)] {
@@ -1117,7 +1141,7 @@ mod tests {
         // and the mass matrix, compared bit for bit. Curvatures from 0 to 300/m put the lanes in
         // different branches of the helix functions (series with 10 or 18 terms, closed form).
         use crate::assembly::{DenseBlock, Product};
-        let geom = Geometry { elements: 6, ell: 0.02, line_mass: 1.3e-5 };
+        let geom = Geometry { elements: 6, ell: 0.02, line_mass: 1.3e-5, section: 2e-3 };
         let (n, nn) = (geom.ndof(), geom.ndof() * geom.ndof());
         let scales = [0.0, 1.0, 80.0, 300.0];
         let qs: Vec<Vec<f64>> = (0..4).map(|l| random(l as u64 + 1, n, scales[l])).collect();
@@ -1210,7 +1234,7 @@ mod tests {
         // same sums grouped differently (row sums against column sums above the own element), so
         // round-off of the largest entry (1e-13 of it), curvatures from 0 to 300/m; symmetric bit
         // for bit, and not reused after the frames move to another state.
-        let geom = Geometry { elements: 7, ell: 0.015, line_mass: 1.3e-5 };
+        let geom = Geometry { elements: 7, ell: 0.015, line_mass: 1.3e-5, section: 2e-3 };
         let n = geom.ndof();
         let terms = Terms { hess: true, dy: [0.0, -0.7, -1.0], dv: [-0.7, -2.0, 0.0] };
         let mut worst = 0.0f64;
@@ -1243,7 +1267,7 @@ mod tests {
         // The O(N) sums against the direct O(N²) loops: the same sums regrouped (moments of
         // absolute positions, |x| ≤ L), so round-off of the largest term of each kind (1e-13 of
         // it); random point forces, the free end loaded, curvatures up to 80/m.
-        let geom = Geometry { elements: 7, ell: 0.015, line_mass: 1.3e-5 };
+        let geom = Geometry { elements: 7, ell: 0.015, line_mass: 1.3e-5, section: 2e-3 };
         let n = geom.ndof();
         let mut worst = 0.0f64;
         for seed in 0..4u64 {

@@ -34,15 +34,45 @@ const GAUSS_W: [f64; QUAD] = [0.347_854_845_137_453_9, 0.652_145_154_862_546_1, 
 /// A 3×3 matrix, row-major.
 pub type M3<S> = [[S; 3]; 3];
 
-/// One strand's discretisation: `elements` of length `ell`, line density `line_mass = ρ·π·r²`.
+/// Material points per cross-section when the section's rotary inertia is on ([`Geometry::section`]).
+pub const SECTION_POINTS: usize = 3;
+/// Most sample points per element (`QUAD·SECTION_POINTS`).
+pub const MAX_POINTS: usize = QUAD * SECTION_POINTS;
+/// `(cos φᵢ, sin φᵢ)`, `φᵢ = 2πi/3`: the three material points of a cross-section.
+const SECTION_DIRS: [[f64; 2]; SECTION_POINTS] = [[1.0, 0.0], [-0.5, 0.866_025_403_784_438_6], [-0.5, -0.866_025_403_784_438_6]];
+
+/// One strand's discretisation: `elements` of length `ell`, line density `line_mass = ρ·π·r²`,
+/// and the cross-section's rotary inertia through `section`.
+///
+/// **Rotary inertia as three material points per section.** With `section = b > 0` each
+/// quadrature point of mass `m` is three points of mass `m/3` fixed in the material frame at
+/// `x + b·(cos φᵢ·n₁ + sin φᵢ·n₂)`, `φᵢ = 2πi/3`. Their offsets `dᵢ` sum to zero, so
+/// `Σᵢ (m/3)·|ẋ + ω × dᵢ|² = m·|ẋ|² + ωᵀ·Θ·ω` with `Θ = Σᵢ (m/3)·(|dᵢ|²·𝟙 − dᵢdᵢᵀ) =
+/// m·b²·(n₀n₀ᵀ + ½·(n₁n₁ᵀ + n₂n₂ᵀ))`: with `b² = r²/2` (`b = r/√2`) that is exactly
+/// `m/(ρA)·ρ·diag(J, I, I)` in the frame `[n₀ n₁ n₂]` (`I = πr⁴/4`, `J = πr⁴/2`), the disc's
+/// rotary inertia (Rayleigh; e.g. Antman, *Nonlinear Problems of Elasticity*, 2nd ed. 2005, ch. 8), and
+/// `½·q̇ᵀM(q)q̇ = ½∫(ρA·|ṙ|² + ρ·ωᵀdiag(J, I, I)ω) ds` by the same Gauss rule. Every path (the
+/// mass, the point-force fields, the inertia force and their Jacobians) sums over these points,
+/// so the rotary terms need no code of their own; the first moment `Σ dᵢ = 0` also leaves the
+/// weight's generalised force that of the centreline (to round-off). `section = 0` keeps one point
+/// on the centreline per quadrature point: no rotary inertia (a singular `M` on a straight strand).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Geometry {
     pub elements: usize,
     pub ell: f64,
     pub line_mass: f64,
+    /// `b`, the distance of a section's material points from the centreline (m); `r/√2` for the
+    /// rotary inertia of a disc of radius `r`, `0` for none.
+    pub section: f64,
 }
 
 impl Geometry {
+    /// The geometry of a disc-section strand of radius `r` and density `ρ`, with its rotary
+    /// inertia (`section = r/√2`) if `rotary`.
+    pub fn disc(elements: usize, ell: f64, rho: f64, radius: f64, rotary: bool) -> Self {
+        let line_mass = rho * std::f64::consts::PI * radius * radius;
+        Geometry { elements, ell, line_mass, section: if rotary { radius * std::f64::consts::FRAC_1_SQRT_2 } else { 0.0 } }
+    }
     /// Number of reduced coordinates `3N`.
     pub fn ndof(&self) -> usize {
         3 * self.elements
@@ -50,6 +80,29 @@ impl Geometry {
     /// Arc length into the element and mass weight `ρS·wₖ·ℓ/2` of quadrature point `k`.
     pub fn quadrature(&self, k: usize) -> (f64, f64) {
         (0.5 * self.ell * (1.0 + GAUSS_X[k]), 0.5 * self.ell * GAUSS_W[k] * self.line_mass)
+    }
+    /// Material points of a cross-section: [`SECTION_POINTS`] with rotary inertia, else 1.
+    pub fn per_section(&self) -> usize {
+        if self.section > 0.0 {
+            SECTION_POINTS
+        } else {
+            1
+        }
+    }
+    /// Sample points per element (`QUAD` sections of [`Geometry::per_section`] points).
+    pub fn points_per_element(&self) -> usize {
+        QUAD * self.per_section()
+    }
+    /// Sample point `i` of an element (section `i / per_section`): arc length `u` into it, mass,
+    /// and offset `(d₁, d₂)` from the centreline along `(n₁, n₂)` at `u`.
+    pub fn sample(&self, i: usize) -> (f64, f64, [f64; 2]) {
+        let s = self.per_section();
+        let (u, m) = self.quadrature(i / s);
+        if s == 1 {
+            return (u, m, [0.0, 0.0]);
+        }
+        let [c, sn] = SECTION_DIRS[i % s];
+        (u, m / s as f64, [self.section * c, self.section * sn])
     }
 }
 
@@ -245,6 +298,18 @@ pub fn local_position<S: Helix>(q: &[S; 3], u: f64) -> V3<S> {
     V3([S::cst(u), S::cst(0.0), S::cst(0.0)]).add(&qe.mul(f2.scale(u * u))).add(&qqe.mul(f3.scale(u * u * u)))
 }
 
+/// Sample point `k` of an element in its frame: `P(u) + E(u)·(0, d₁, d₂)` at `(u, _, d) =`
+/// [`Geometry::sample`]`(k)` (the centreline point when `d = 0`).
+pub fn sample_position<S: Helix>(q: &[S; 3], geom: &Geometry, k: usize) -> V3<S> {
+    let (u, _, d) = geom.sample(k);
+    let p = local_position(q, u);
+    if d == [0.0, 0.0] {
+        return p;
+    }
+    let e = local_rotation(q, u);
+    p.add(&V3([0, 1, 2].map(|i| e[i][1].scale(d[0]) + e[i][2].scale(d[1]))))
+}
+
 /// `A·b`.
 pub fn mat_vec<S: Scalar>(a: &M3<S>, b: &V3<S>) -> V3<S> {
     V3([0, 1, 2].map(|r| a[r][0] * b.0[0] + a[r][1] * b.0[1] + a[r][2] * b.0[2]))
@@ -270,9 +335,10 @@ pub struct Local<S> {
     /// `P(ℓ)` and `∂P(ℓ)/∂q_a`.
     pub p_end: V3<S>,
     pub dp_end: [V3<S>; 3],
-    /// `P(uₖ)` and `∂P(uₖ)/∂q_a` at the quadrature points.
-    pub p: [V3<S>; QUAD],
-    pub dp: [[V3<S>; 3]; QUAD],
+    /// `P(uₖ) + E(uₖ)·dₖ` and its `∂/∂q_a` at the element's sample points
+    /// ([`Geometry::sample`]; the first [`Geometry::points_per_element`] entries).
+    pub p: [V3<S>; MAX_POINTS],
+    pub dp: [[V3<S>; 3]; MAX_POINTS],
 }
 
 fn split<S: Scalar>(p: V3<Dual<S, 3>>) -> (V3<S>, [V3<S>; 3]) {
@@ -291,10 +357,10 @@ impl<S: Helix> Local<S> {
             V3([m(2, 1), m(0, 2), m(1, 0)])
         });
         let (p_end, dp_end) = split(local_position(&qd, geom.ell));
-        let mut p = [V3([S::cst(0.0); 3]); QUAD];
-        let mut dp = [[V3([S::cst(0.0); 3]); 3]; QUAD];
-        for k in 0..QUAD {
-            (p[k], dp[k]) = split(local_position(&qd, geom.quadrature(k).0));
+        let mut p = [V3([S::cst(0.0); 3]); MAX_POINTS];
+        let mut dp = [[V3([S::cst(0.0); 3]); 3]; MAX_POINTS];
+        for k in 0..geom.points_per_element() {
+            (p[k], dp[k]) = split(sample_position(&qd, geom, k));
         }
         Local { rot, omega, p_end, dp_end, p, dp }
     }
@@ -359,9 +425,9 @@ pub fn chain<S: Scalar>(
             acc[2] = acc[2].add(&f[1]);
             acc[3] = acc[3].add(&x.cross(&f[1]));
         };
-        for k in 0..QUAD {
+        for k in 0..geom.points_per_element() {
             let x = r.add(&mat_vec(&rm, &l.p[k]));
-            let f = field(At::Quadrature { element: j, k, mass: geom.quadrature(k).1 }, &x);
+            let f = field(At::Quadrature { element: j, k, mass: geom.sample(k).1 }, &x);
             let g = [0, 1, 2].map(|b| mat_vec(&rm, &l.dp[k][b]));
             visit(x, g, f, &mut acc);
         }
@@ -397,9 +463,9 @@ pub fn for_each_point(geom: &Geometry, q: &[f64], mut visit: impl FnMut(usize, [
     let mut r = V3([0.0; 3]);
     for j in 0..geom.elements {
         let qj = [q[3 * j], q[3 * j + 1], q[3 * j + 2]];
-        for k in 0..QUAD {
-            let (u, m) = geom.quadrature(k);
-            visit(j, r.add(&mat_vec(&rm, &local_position(&qj, u))).0, m);
+        for k in 0..geom.points_per_element() {
+            let m = geom.sample(k).1;
+            visit(j, r.add(&mat_vec(&rm, &sample_position(&qj, geom, k))).0, m);
         }
         r = r.add(&mat_vec(&rm, &local_position(&qj, geom.ell)));
         rm = mat_mul(&rm, &local_rotation(&qj, geom.ell));
@@ -447,7 +513,9 @@ impl MassBuf {
     }
 }
 
-/// `M(q)_ab = ∫ρS (∂r/∂q_a)·(∂r/∂q_b) ds` by quadrature, into `m` (`3N × 3N`, column-major).
+/// `M(q)_ab = Σₚ mₚ·(∂xₚ/∂q_a)·(∂xₚ/∂q_b)` over the sample points ([`Geometry::sample`]: `∫ρS
+/// (∂r/∂q_a)·(∂r/∂q_b) ds` by quadrature, plus the rotary inertia when `section > 0`), into `m`
+/// (`3N × 3N`, column-major).
 pub fn mass_matrix(geom: &Geometry, q: &[f64], buf: &mut MassBuf, m: &mut [f64]) {
     let n = geom.ndof();
     m.iter_mut().for_each(|x| *x = 0.0);
@@ -456,9 +524,9 @@ pub fn mass_matrix(geom: &Geometry, q: &[f64], buf: &mut MassBuf, m: &mut [f64])
     for j in 0..geom.elements {
         let l = Local::new([q[3 * j], q[3 * j + 1], q[3 * j + 2]], geom);
         let active = 3 * j + 3;
-        for k in 0..QUAD {
+        for k in 0..geom.points_per_element() {
             let x = r.add(&mat_vec(&rm, &l.p[k]));
-            let mass = geom.quadrature(k).1;
+            let mass = geom.sample(k).1;
             for d in 0..3 * j {
                 buf.jac[d] = buf.w[d].cross(&x).add(&buf.c[d]);
             }

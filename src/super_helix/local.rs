@@ -94,6 +94,22 @@ impl<const W: usize> Partials<W> {
         }
     }
 
+    /// `self += s·o`, every partial.
+    #[inline(always)]
+    pub fn add_scaled(&mut self, s: f64, o: &Self) {
+        self.v += s * o.v;
+        self.t += s * o.t;
+        self.tt += s * o.tt;
+        for b in 0..3 {
+            self.g[b] += s * o.g[b];
+            self.gt[b] += s * o.gt[b];
+            self.gtt[b] += s * o.gtt[b];
+            for a in 0..3 {
+                self.h[a][b] += s * o.h[a][b];
+            }
+        }
+    }
+
     /// [`Partials::mul`] of the value, gradient and rates only (`v`, `g`, `t`, `tt`; the rest
     /// zero): what the angular derivatives `ω₁`, `ω₂` of an element are needed to.
     #[inline(always)]
@@ -257,6 +273,37 @@ impl<const W: usize> Element<W> {
                 }
                 if i == a {
                     o.v += u;
+                }
+            }
+        }
+    }
+
+    /// The columns `E(u)·e_a`, `a = 1, 2`, of `E(u) = exp(u·K)` with all their partials, into
+    /// `out[a − 1]`: per component `E_ia = δ_ia + u·f₁(x)·(q × e_a)_i + u²·f₂(x)·Q_ia` (the
+    /// structure of [`Element::v_fn`] with `(u²f₂, u³f₃, u)` replaced by `(u·f₁, u²f₂, 1)`), for
+    /// the material points off the centreline (`P(u) + E(u)·d`, [`super::kinematics::Geometry::sample`]).
+    #[inline(always)]
+    pub fn e_fn(&mut self, u: f64, out: &mut [[Partials<W>; 3]; 2]) {
+        let f = helix_derivatives(u * u * self.s.v);
+        let u2 = u * u;
+        let scaled = |m: usize, p: f64| [f[m][0] * p, f[m][1] * p * u2, f[m][2] * p * u2 * u2, f[m][3] * p * u2 * u2 * u2];
+        let (mut c1, mut c2) = (Partials::default(), Partials::default());
+        self.s.compose(scaled(0, u), &mut c1);
+        self.s.compose(scaled(1, u2), &mut c2);
+        let (q, v) = (self.q.map(|c| c.v), self.q.map(|c| c.t));
+        for (ax, va) in out.iter_mut().enumerate() {
+            let a = ax + 1;
+            for (i, o) in va.iter_mut().enumerate() {
+                c2.mul(&self.quad[a][i], o);
+                let (j, k) = ((i + 1) % 3, (i + 2) % 3);
+                if k == a {
+                    c1.add_times_coordinate(1.0, q[j], v[j], j, o);
+                }
+                if j == a {
+                    c1.add_times_coordinate(-1.0, q[k], v[k], k, o);
+                }
+                if i == a {
+                    o.v += 1.0;
                 }
             }
         }

@@ -17,7 +17,7 @@
 //! twists' own pass or from the frames' ([`super::analytic::Frames::mass_matrix`]). The per-point quadrature
 //! [`super::kinematics::mass_matrix`] (`O(N³)`) is the reference it is tested against.
 
-use super::kinematics::{helix_values, Geometry, M3, QUAD};
+use super::kinematics::{helix_values, Geometry, M3};
 #[cfg(test)]
 use super::kinematics::{mass_matrix, MassBuf};
 use super::field::BundleMass;
@@ -84,6 +84,43 @@ fn v_axis(u: f64, q: &V, s: f64, (c, d, c1, d1): (f64, f64, f64, f64), a: usize)
     (value, grad)
 }
 
+/// `E(u) = exp(u·[q]×) = I + u·f₁·[q]× + u²·f₂·(q qᵀ − s·I)` (`s = |q|²`, helix functions at `u²s`).
+fn rotation(u: f64, q: &V) -> M3<f64> {
+    let s = dot(q, q);
+    let mut f = [0.0; 2];
+    helix_values(u * u * s, &mut f);
+    let (a1, b1) = (u * f[0], u * u * f[1]);
+    let kq = [[0.0, -q[2], q[1]], [q[2], 0.0, -q[0]], [-q[1], q[0], 0.0]];
+    let mut e = [[0.0; 3]; 3];
+    for (i, row) in e.iter_mut().enumerate() {
+        for (c, x) in row.iter_mut().enumerate() {
+            *x = a1 * kq[i][c] + b1 * (q[i] * q[c] - if i == c { s } else { 0.0 }) + if i == c { 1.0 } else { 0.0 };
+        }
+    }
+    e
+}
+
+/// Sample point `k` of an element `q` in its frame ([`Geometry::sample`]: `y = P(u) + E(u)·d`,
+/// `d = (0, d₁, d₂)`) and its gradient `∂_b y = ∂_bP(u) + V(u, e_b) × E(u)·d` (`[V(u, e_b)]× =
+/// ∂_bE(u)·E(u)ᵀ`, see [`super::local`]).
+fn sample_first(geom: &Geometry, q: &V, k: usize) -> (V, [V; 3]) {
+    let (u, _, d) = geom.sample(k);
+    if d == [0.0, 0.0] {
+        return v_first(u, q, 0);
+    }
+    let [(p, dp), (o1, _), (o2, _)] = v_first_axes(u, q, [0, 1, 2]);
+    let e = rotation(u, q);
+    let ed = [e[0][1] * d[0] + e[0][2] * d[1], e[1][1] * d[0] + e[1][2] * d[1], e[2][1] * d[0] + e[2][2] * d[1]];
+    let mut g = dp;
+    for (gb, om) in g.iter_mut().zip([p, o1, o2]) {
+        let c = cross(&om, &ed);
+        for i in 0..3 {
+            gb[i] += c[i];
+        }
+    }
+    ([p[0] + ed[0], p[1] + ed[1], p[2] + ed[2]], g)
+}
+
 /// Per dof: the row sums `(L, G)` and the later points' `(U, W)` of [`mass_from_twists`]; per
 /// element the own points' `Σ m·g_a·g_b` (allocated once).
 #[derive(Debug, Clone)]
@@ -114,7 +151,7 @@ pub struct TwistBuf {
 
 impl TwistBuf {
     pub fn new(geom: &Geometry) -> Self {
-        let (p, n) = (geom.elements * QUAD, geom.ndof());
+        let (p, n) = (geom.elements * geom.points_per_element(), geom.ndof());
         TwistBuf { x: vec![[0.0; 3]; p], g: vec![[[0.0; 3]; 3]; p], w: vec![[0.0; 3]; n], c: vec![[0.0; 3]; n], sums: TwistSums::new(geom) }
     }
 }
@@ -127,11 +164,12 @@ pub fn mass_matrix_by_twists(geom: &Geometry, q: &[f64], buf: &mut TwistBuf, m: 
     let mut r = [0.0; 3];
     for j in 0..ne {
         let qj = [q[3 * j], q[3 * j + 1], q[3 * j + 2]];
-        for k in 0..QUAD {
-            let (p, dp) = v_first(geom.quadrature(k).0, &qj, 0);
+        let pe = geom.points_per_element();
+        for k in 0..pe {
+            let (p, dp) = sample_first(geom, &qj, k);
             let rp = rot(&rm, &p);
-            buf.x[j * QUAD + k] = [r[0] + rp[0], r[1] + rp[1], r[2] + rp[2]];
-            buf.g[j * QUAD + k] = [rot(&rm, &dp[0]), rot(&rm, &dp[1]), rot(&rm, &dp[2])];
+            buf.x[j * pe + k] = [r[0] + rp[0], r[1] + rp[1], r[2] + rp[2]];
+            buf.g[j * pe + k] = [rot(&rm, &dp[0]), rot(&rm, &dp[1]), rot(&rm, &dp[2])];
         }
         let ell = geom.ell;
         let [(p_end, dp_end), (om1, _), (om2, _)] = v_first_axes(ell, &qj, [0, 1, 2]);
@@ -145,18 +183,7 @@ pub fn mass_matrix_by_twists(geom: &Geometry, q: &[f64], buf: &mut TwistBuf, m: 
             buf.w[3 * j + a] = w;
             buf.c[3 * j + a] = [dpa[0] + ow[0], dpa[1] + ow[1], dpa[2] + ow[2]];
         }
-        // E = I + ℓf₁·K + ℓ²f₂·(q qᵀ − s·I)
-        let s = dot(&qj, &qj);
-        let mut f = [0.0; 2];
-        helix_values(ell * ell * s, &mut f);
-        let (a1, b1) = (ell * f[0], ell * ell * f[1]);
-        let kq = [[0.0, -qj[2], qj[1]], [qj[2], 0.0, -qj[0]], [-qj[1], qj[0], 0.0]];
-        let mut e = [[0.0; 3]; 3];
-        for (i, row) in e.iter_mut().enumerate() {
-            for (c, x) in row.iter_mut().enumerate() {
-                *x = a1 * kq[i][c] + b1 * (qj[i] * qj[c] - if i == c { s } else { 0.0 }) + if i == c { 1.0 } else { 0.0 };
-            }
-        }
+        let e = rotation(ell, &qj);
         let mut next = [[0.0; 3]; 3];
         for i in 0..3 {
             for c in 0..3 {
@@ -171,8 +198,8 @@ pub fn mass_matrix_by_twists(geom: &Geometry, q: &[f64], buf: &mut TwistBuf, m: 
 }
 
 /// The `O(N²)` part of the module docs' `M(q)` (column-major `3N × 3N`) from the quadrature
-/// points `p = j·QUAD + k` (`point(p)`: position and own columns `g_b`, weight
-/// `geom.quadrature(k).1`) and the twists `(w_d, c_d)` (`twist(d)`): shared by
+/// sample points `p = j·P + k` (`P` = [`Geometry::points_per_element`]; `point(p)`: position and
+/// own columns `g_b`, weight `geom.sample(k).1`) and the twists `(w_d, c_d)` (`twist(d)`): shared by
 /// [`mass_matrix_by_twists`] and [`super::analytic::Frames::mass_matrix`].
 pub fn mass_from_twists(
     geom: &Geometry,
@@ -187,7 +214,9 @@ pub fn mass_from_twists(
     // suffix moments over the points of later elements: Σm, Σm·x, Σm·|x|², Σm·x xᵀ
     let (mut sm, mut sx, mut ss, mut st) = (0.0, [0.0; 3], 0.0, [[0.0; 3]; 3]);
     for j in (0..ne).rev() {
-        let pts: [((V, [V; 3]), f64); QUAD] = std::array::from_fn(|k| (point(j * QUAD + k), geom.quadrature(k).1));
+        let pe = geom.points_per_element();
+        let all: [((V, [V; 3]), f64); super::kinematics::MAX_POINTS] = std::array::from_fn(|k| if k < pe { (point(j * pe + k), geom.sample(k).1) } else { (([0.0; 3], [[0.0; 3]; 3]), 0.0) });
+        let pts = &all[..pe];
         for b in 0..3 {
             let d = 3 * j + b;
             let (w, c) = twist(d);
@@ -197,7 +226,7 @@ pub fn mass_from_twists(
             let xc = cross(&sx, &c);
             let ul = [w[0] * ss - tw[0] + xc[0], w[1] * ss - tw[1] + xc[1], w[2] * ss - tw[2] + xc[2]];
             let (mut gs, mut ls) = (wl, ul);
-            for ((x, g), mass) in &pts {
+            for ((x, g), mass) in pts {
                 let g = &g[b];
                 let xg = cross(x, g);
                 for i in 0..3 {
@@ -208,7 +237,7 @@ pub fn mass_from_twists(
             (buf.uw[d], buf.lg[d]) = (six(&ul, &wl), six(&ls, &gs));
         }
         let mut gram = [[0.0; 3]; 3];
-        for ((x, g), mass) in &pts {
+        for ((x, g), mass) in pts {
             for (a, row) in gram.iter_mut().enumerate() {
                 for (b, e) in row.iter_mut().enumerate() {
                     *e += mass * dot(&g[a], &g[b]);
@@ -368,7 +397,7 @@ mod tests {
         // The same quadrature sums regrouped (moments of absolute positions, |x| ≤ L): round-off
         // of the largest entry (1e-13 of it); straight (q = 0: the series branch, a singular M),
         // barely curved and curved up to 300/m (both helix-function branches).
-        let geom = Geometry { elements: 6, ell: 0.02, line_mass: 1.3e-5 };
+        let geom = Geometry { elements: 6, ell: 0.02, line_mass: 1.3e-5, section: 2e-3 };
         let n = geom.ndof();
         let mut seed = 7u64;
         let mut worst = 0.0f64;
@@ -395,7 +424,7 @@ mod tests {
         // Two evaluations of the same sums (the frames' plain pass with rates, the twists' pass of
         // values only): round-off of the largest entry (1e-13 of it), curvatures from 0 to 300/m;
         // and the model's mass at a state (q, q̇) is the frames' one, bit for bit (the pass shared).
-        let geom = Geometry { elements: 7, ell: 0.015, line_mass: 1.3e-5 };
+        let geom = Geometry { elements: 7, ell: 0.015, line_mass: 1.3e-5, section: 2e-3 };
         let n = geom.ndof();
         let mut seed = 11u64;
         let mut random = |scale: f64, len: usize| -> Vec<f64> {
