@@ -153,7 +153,7 @@ fn natural_helix_is_the_rest_shape_and_converges_to_the_closed_form() {
     let (mut hs, mut er, mut ep) = (Vec::new(), Vec::new(), Vec::new());
     let mut mirror = None;
     for n in [10usize, 20, 40] {
-        let set = [("elements", n.to_string()), ("g", "0".into()), ("curvature", kappa.to_string()), ("torsion", tau.to_string())];
+        let set = [("elements", n.to_string()), ("g", "0".into()), ("curvature", kappa.to_string()), ("torsion", tau.to_string()), ("start", "straight".into())];
         let m = build(&set);
         let eq = statics::solve(&m, &tight()).expect("the helix is found");
         let (r, p, spread) = discrete_helix(&eq.x, n);
@@ -180,12 +180,39 @@ fn natural_helix_is_the_rest_shape_and_converges_to_the_closed_form() {
     assert!(pr > 1.8 && pp > 1.8, "orders {pr:.2} {pp:.2}");
     assert!(er[2] < 2e-2 && ep[2] < 2e-2);
     // Negative torsion: the mirror image, a left-handed helix of the same radius.
-    let set = [("elements", "20".to_string()), ("g", "0".into()), ("curvature", kappa.to_string()), ("torsion", (-tau).to_string())];
+    let set = [("elements", "20".to_string()), ("g", "0".into()), ("curvature", kappa.to_string()), ("torsion", (-tau).to_string()), ("start", "straight".into())];
     let m = build(&set);
     let (r, p, _) = discrete_helix(&statics::solve(&m, &tight()).expect("left-handed helix").x, 20);
     println!("helix N= 20, τ = −{tau}: radius {r:.6e}, pitch {p:.6e}");
     let (r20, p20) = mirror.expect("N = 20 was solved");
     assert!((r - r20).abs() < 1e-8 * r20 && (p + p20).abs() < 1e-8 * p20, "mirror image: {r} {r20}, {p} {p20}");
+}
+
+#[test]
+fn the_rods_rest_start_is_the_natural_helix_with_zero_elastic_energy() {
+    // start=rest builds the discrete helix of constant material curvature and twist: every
+    // vertex's bending and twist energy vanishes (round-off of the frames: 1e-12 of the
+    // straight start's energy) and, without gravity, it is a static equilibrium (forces within
+    // 1e-9 of the straight start's largest force); a left-handed helix too, with edges of
+    // length Δl. The rest state is the one the statics finds from the straight start.
+    for (kappa, tau) in [(40.0, 30.0), (20.0, -10.0), (50.0, 20.0)] {
+        let set = |start: &str| [("elements", "20".to_string()), ("g", "0".into()), ("curvature", kappa.to_string()), ("torsion", tau.to_string()), ("start", start.to_string())];
+        let (rest, straight) = (build(&set("rest")), build(&set("straight")));
+        let (u_rest, u_straight) = (rest.potential_energy(&rest.y0), straight.potential_energy(&straight.y0));
+        let n = rest.ndof();
+        let (mut f_rest, mut f_straight) = (vec![0.0; n], vec![0.0; n]);
+        rest.force(&rest.y0, &vec![0.0; n], 0.0, &mut f_rest);
+        straight.force(&straight.y0, &vec![0.0; n], 0.0, &mut f_straight);
+        rest.zero_fixed(&mut f_rest);
+        straight.zero_fixed(&mut f_straight);
+        let max = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let eq = statics::solve(&straight, &tight()).expect("the helix is found");
+        let dist = eq.x.iter().zip(&rest.y0).take(3 * 21).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        println!("rod rest κ={kappa} τ={tau}: U_rest/U_straight {:.1e}, |F_rest|/|F_straight| {:.1e}, statics from straight lands {dist:.1e} m from it", u_rest / u_straight, max(&f_rest) / max(&f_straight));
+        assert!(u_rest.abs() < 1e-12 * u_straight, "rest energy {u_rest:.3e} of {u_straight:.3e}");
+        assert!(max(&f_rest) < 1e-9 * max(&f_straight));
+        assert!(dist < 1e-9, "statics from straight ends {dist:.2e} m away");
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
