@@ -6,7 +6,10 @@
 //! **Inertia (Coriolis and centrifugal).** With `T = ½·Σₚ mₚ·|ẋₚ|²`, `ẋₚ = J(q)·q̇`,
 //! `d/dt ∂T/∂q̇ − ∂T/∂q = M(q)·q̈ + Jᵀ·(Σ_bc ∂²x/∂q_b∂q_c·q̇_b·q̇_c)`, so the model's `F` contains
 //! `Q = −Σₚ mₚ·Jₚᵀ·ẍ_q` with `ẍ_q = D²_{q̇}x`, and `M(q)·q̈ = F` is exactly Lagrange's equation
-//! (the energy `T + U` is conserved by the continuous dynamics when undamped).
+//! (the energy `T + U` is conserved by the continuous dynamics when undamped). The points are the
+//! sections' material points ([`super::kinematics::Geometry::sample`]), so `T` includes the
+//! rotary `½ρ∫ωᵀdiag(J, I, I)ω ds` and this force its gyroscopic part (`Θω̇_q + ω × Θω` of
+//! each section, as `Σᵢ (m/3)·ẍ_q` of its three points), with the same exact Jacobians.
 //!
 //! **Forces.** [`Force::add_force`] sums `Jᵀf` over the points of the strand's [`Frames`] (plain
 //! numbers, `O(N)` suffix sums); the frames are shared by the strand's fields and updated once

@@ -20,7 +20,9 @@
 //! `Q_{ja} = Σₚ ∂xₚ/∂q_{ja}·fₚ = own_{ja} + w_{ja}·Σ_{down} xₚ×fₚ + c_{ja}·Σ_{down} fₚ`: one pass
 //! with prefix sums ([`chain`]), `O(N)` for all `3N` components. Run on dual numbers it gives the
 //! exact derivatives of `Q` (the local functions are differentiated by [`Dual`]`<S, 3>`).
-//! Integrals over an element use `QUAD`-point Gauss–Legendre quadrature.
+//! Integrals over an element use `QUAD`-point Gauss–Legendre quadrature; with the cross-section's
+//! rotary inertia each quadrature point is three material points off the centreline, `P(u) +
+//! E(u)·d` in the element's frame ([`Geometry`], [`Geometry::sample`]).
 
 use super::dual::Dual;
 use super::lanes::Lanes;

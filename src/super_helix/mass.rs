@@ -1,5 +1,10 @@
 //! The Super-Helix mass matrix `M(q)_ab = ∫ρS (∂r/∂q_a)·(∂r/∂q_b) ds` (Bertails et al. 2006,
-//! eq. 9): dense per strand, block-diagonal over independent strands, and configuration dependent.
+//! eq. 9) plus the cross-section's rotary inertia `ρ∫[J·c⁰_a c⁰_b + I·(c¹_a c¹_b + c²_a c²_b)] ds`
+//! (`cᵏ_a = ω_a·nₖ`, the material frame's angular velocity along `q_a`: `c⁰ = ∂n₁·n₂`,
+//! `c¹ = ∂n₂·n₀`, `c² = ∂n₀·n₁`), both as `Σₚ mₚ·(∂xₚ/∂q_a)·(∂xₚ/∂q_b)` over the sample points of
+//! [`Geometry::sample`] (three material points per section, whose kinetic energy is exactly the
+//! centreline's plus the section's rotary one): dense per strand, block-diagonal over independent
+//! strands, configuration dependent, and positive definite at every `q` when `section > 0`.
 //! The last evaluation is cached by the exact bits of `q`, so the implicit stage's repeated
 //! `M(y_lin)·x` products (M frozen at the step's start state) cost one build per step. Shared
 //! with the strands' fields ([`SuperHelixMass::sharing`]), `M` at the stage's linearisation state
@@ -395,7 +400,7 @@ mod tests {
     #[test]
     fn mass_by_twists_equals_the_quadrature_reference() {
         // The same quadrature sums regrouped (moments of absolute positions, |x| ≤ L): round-off
-        // of the largest entry (1e-13 of it); straight (q = 0: the series branch, a singular M),
+        // of the largest entry (1e-13 of it); straight (q = 0: the series branch; regular only by the sections' rotary inertia),
         // barely curved and curved up to 300/m (both helix-function branches).
         let geom = Geometry { elements: 6, ell: 0.02, line_mass: 1.3e-5, section: 2e-3 };
         let n = geom.ndof();

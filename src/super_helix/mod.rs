@@ -5,7 +5,8 @@
 //!
 //! `M(q)·q̈ = −K·(q − q̄) − η·K·q̇ + Q_gravity + Q_drag + Q_inertia`, with
 //! `K = ℓ·diag(GJ, EI₁, EI₂)` per element ([`crate::forces::linear::LinearSprings`], one per
-//! strand), `M(q)` from [`mass`], the point-force fields and the velocity-quadratic inertia
+//! strand), `M(q)` from [`mass`] (the centreline's and the cross-section's rotary kinetic energy, so
+//! positive definite at every `q`), the point-force fields and the velocity-quadratic inertia
 //! terms from [`field`], the geometry from [`kinematics`], the element functions and their
 //! derivatives in plain arithmetic from [`local`] (nested [`dual`] numbers are the tested
 //! reference), on [`lanes`]`::Lanes<W>`: the strands of a bundle side by side (`W = 4`), or one
