@@ -67,9 +67,11 @@ fn semi_implicit_equals_backward_euler_on_linear_models() {
     // The oscillator (damped) and the linearisations of every model are linear: one Newton step
     // solves backward Euler's stage exactly, up to the linear solve's round-off. So (a) backward
     // Euler stopped after its first iterate is the semi-implicit step, and (b) converged backward
-    // Euler needs at most one more iteration per step, a polish of that round-off: it moves the
-    // state by ‖A⁻¹·r₁‖ ≲ ε·cond(A)·|v|, measured 3.7e-9 of the state on the linearised head at
-    // h = 0.02 (stiff rod stretch beside soft bending), below 1e-9 elsewhere; bound 1e-7.
+    // Euler only polishes that round-off: at most three iterations a step (the exact one, a
+    // polish, and one that finds the residual at its round-off floor, which is looked for only
+    // once Newton stalls), moving the state by ‖A⁻¹·r₁‖ ≲ ε·cond(A)·|v|: measured 3.7e-9 of the
+    // state on the linearised head at h = 0.02 (stiff rod stretch beside soft bending), below
+    // 1e-12 elsewhere; bound 1e-7.
     let mut linear: Vec<Model> = vec![model("oscillator", &[("c", "3")])];
     for info in models::CATALOGUE {
         let m = models::build_small(info).unwrap();
@@ -92,7 +94,7 @@ fn semi_implicit_equals_backward_euler_on_linear_models() {
         let b = driver::run(m, integrator("backward-euler").as_ref(), &RunConfig::new(h, steps), &mut []).unwrap();
         let (dy, dv) = (max_diff(&a.y, &b.state.y), max_diff(&a.v, &b.state.v));
         println!("{}: converged backward Euler {} iterations in {steps} steps, {:.1e} of the state from semi-implicit", m.name, b.stats.newton_iterations, dy.max(dv) / scale);
-        assert!(b.stats.newton_iterations <= 2 * steps, "{}: {} Newton iterations", m.name, b.stats.newton_iterations);
+        assert!(b.stats.max_newton_iterations <= 3, "{}: {} Newton iterations in a step", m.name, b.stats.max_newton_iterations);
         assert!(dy <= 1e-7 * scale && dv <= 1e-7 * scale, "{}: y differs by {dy:e}, v by {dv:e}, scale {scale:e}", m.name);
     }
 }

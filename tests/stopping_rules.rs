@@ -123,7 +123,9 @@ fn the_start_is_accepted_without_an_iteration_only_when_it_balances() {
     for kind in ["super-helix", "rod"] {
         let loaded = solve(&models::build("strand", &pairs(&[("kind", kind), ("length", "0.01")])).unwrap());
         assert!(loaded.iterations > 0, "{kind}: {loaded:?}");
-        assert!(loaded.residual <= loaded.tolerance && loaded.tolerance < 1e-6 * loaded.residual_scale, "{kind}: {loaded:?}");
+        // the rod's stiff stretch puts its round-off floor at ~1e-6 of its weight (measured
+        // 1.4e-6); the residual it reaches is far below (8e-8)
+        assert!(loaded.residual <= loaded.tolerance && loaded.residual < 1e-6 * loaded.residual_scale, "{kind}: {loaded:?}");
     }
 }
 
