@@ -24,7 +24,7 @@ pub enum PbmError {
     #[error("{what} must be {requirement} (got {value})")]
     InvalidSetting { what: &'static str, requirement: &'static str, value: String },
 
-    #[error("the state became non-finite at t = {t} (step {step}); the step h is probably beyond the integrator's stability limit: try a smaller --h or an implicit integrator")]
+    #[error("the state became non-finite at step {step}, t = {t:.6e}; the step h is probably beyond the integrator's stability limit: try a smaller --h or an implicit integrator")]
     NonFiniteState { t: f64, step: usize },
 
     #[error("Newton did not converge at t = {t}: {iterations} iterations, residual {residual:.3e} (tolerance {tolerance:.3e}); try a smaller --h or a larger iteration cap")]
@@ -44,6 +44,15 @@ pub enum PbmError {
 
     #[error("{what}: expected length {expected}, got {got}")]
     DimensionMismatch { what: &'static str, expected: usize, got: usize },
+
+    #[error("the run blew up at step {step}, t = {t:.6e}: the energy changed by {growth:.3e} times its initial scale (limit --max-energy-growth {limit:.3e}); try a smaller --h or an implicit integrator")]
+    BlewUp { step: usize, t: f64, growth: f64, limit: f64 },
+
+    #[error("interrupted at step {step}, t = {t:.6e}; nothing was written")]
+    Interrupted { step: usize, t: f64 },
+
+    #[error("output folder '{path}' already holds files; pass --force to replace it whole, or choose another --out")]
+    OutputNotEmpty { path: String },
 
     #[error("i/o on '{path}': {reason}")]
     Io { path: String, reason: String },

@@ -29,4 +29,5 @@ pub mod verify;
 pub mod experiments;
 pub mod obj;
 pub mod adaptive;
+pub mod run_output;
 pub mod render;

@@ -1,11 +1,10 @@
 //! `pbm`: the testbed's command line. It only wires models, integrators, solvers and the driver
 //! together; every number it prints comes from the library.
 
-use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
-use pbm_testbed::driver::{self, EnergyRecorder, RunConfig};
+use pbm_testbed::driver::{self, RunConfig};
 use pbm_testbed::integrators::{self, Merit, NewtonSettings};
-use pbm_testbed::{models, output, params, solvers, stability, statics, verify, Model, PbmError};
+use pbm_testbed::{models, params, run_output, solvers, stability, statics, verify, Model, PbmError};
 use serde_json::json;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -93,6 +92,48 @@ impl NewtonArgs {
     }
 }
 
+#[derive(Args)]
+struct SimulateArgs {
+    #[command(flatten)]
+    model: ModelArgs,
+    /// Integrator name (see `pbm list`).
+    #[arg(long)]
+    integrator: String,
+    /// Time step (s).
+    #[arg(long, allow_negative_numbers = true)]
+    h: f64,
+    /// Number of steps.
+    #[arg(long)]
+    steps: usize,
+    /// Linear solver (see `pbm list`).
+    #[arg(long, default_value = "auto")]
+    solver: String,
+    /// Output folder: created if missing, refused if it already holds files (unless --force).
+    /// The run writes into a temporary folder beside it and renames that into place when done.
+    #[arg(long)]
+    out: PathBuf,
+    /// Replace an --out that already holds files, whole (its old contents are removed).
+    #[arg(long)]
+    force: bool,
+    /// Also write every K-th frame (the start included) as DIR/frames/frame_00000.obj, ...
+    #[arg(long)]
+    obj_every: Option<usize>,
+    /// Reject a step that fails (Newton, linear solver, non-finite) or changes a cloth
+    /// edge's length by more than 10 % and retry it as two half steps (up to 8 halvings;
+    /// BDF2 in its variable-step form); summary.json then has an "adaptive" object with the counts.
+    #[arg(long)]
+    adaptive: bool,
+    /// Stop (exit 3) once |E(t) − E(0)| exceeds G times the initial energy scale
+    /// K₀ + Σ|Uᵢ(y₀)| + ‖F(y₀)‖·size (see `pbm_testbed::run_output`).
+    #[arg(long, default_value_t = 1e6, allow_negative_numbers = true)]
+    max_energy_growth: f64,
+    /// On a blow-up or a Newton failure, write what was computed, with its "status" in summary.json.
+    #[arg(long)]
+    keep_partial: bool,
+    #[command(flatten)]
+    newton: NewtonArgs,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// List models (with parameters and defaults), integrators and solvers.
@@ -102,35 +143,7 @@ enum Command {
         json: bool,
     },
     /// Run a simulation and write DIR/energy.csv and DIR/summary.json.
-    Simulate {
-        #[command(flatten)]
-        model: ModelArgs,
-        /// Integrator name (see `pbm list`).
-        #[arg(long)]
-        integrator: String,
-        /// Time step (s).
-        #[arg(long)]
-        h: f64,
-        /// Number of steps.
-        #[arg(long)]
-        steps: usize,
-        /// Linear solver (see `pbm list`).
-        #[arg(long, default_value = "auto")]
-        solver: String,
-        /// Output directory (created if missing).
-        #[arg(long)]
-        out: PathBuf,
-        /// Also write every K-th frame (the start included) as DIR/frames/frame_00000.obj, ...
-        #[arg(long)]
-        obj_every: Option<usize>,
-        /// Reject a step that fails (Newton, linear solver, non-finite) or changes a cloth
-        /// edge's length by more than 10 % and retry it as two half steps (up to 8 halvings;
-        /// BDF2 in its variable-step form); summary.json then has an "adaptive" object with the counts.
-        #[arg(long)]
-        adaptive: bool,
-        #[command(flatten)]
-        newton: NewtonArgs,
-    },
+    Simulate(SimulateArgs),
     /// Find the largest stable step by bisection and compare with linear stability analysis.
     Stability {
         #[command(flatten)]
@@ -186,13 +199,26 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() => e.exit(),
+        Err(e) => {
+            let text = e.render().to_string();
+            let line = text.lines().map(str::trim).find(|l| !l.is_empty()).unwrap_or("invalid arguments");
+            eprintln!("error: {}; see --help", line.trim_start_matches("error: "));
+            return ExitCode::from(2);
+        }
+    };
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             let msg = format!("{e:#}").replace('\n', " ");
             eprintln!("error: {msg}");
-            ExitCode::from(2)
+            ExitCode::from(match e.downcast_ref::<PbmError>() {
+                Some(PbmError::BlewUp { .. } | PbmError::NonFiniteState { .. }) => 3,
+                Some(PbmError::Interrupted { .. }) => 130,
+                _ => 2,
+            })
         }
     }
 }
@@ -200,9 +226,7 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::List { json } => list(json),
-        Command::Simulate { model, integrator, h, steps, solver, out, obj_every, adaptive, newton } => {
-            simulate(&model, &integrator, h, steps, &solver, &out, obj_every, adaptive, &newton)
-        }
+        Command::Simulate(args) => simulate(&args),
         Command::Stability { model, integrator, t_end, growth, h_min, h_max, solver, max_dense, json, newton } => {
             let m = model.build()?;
             solvers::validate_name(&solver)?;
@@ -304,70 +328,91 @@ fn list(as_json: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
-#[allow(clippy::too_many_arguments)]
-fn simulate(
-    model: &ModelArgs,
-    integrator: &str,
-    h: f64,
-    steps: usize,
-    solver: &str,
-    out: &PathBuf,
-    obj_every: Option<usize>,
-    adaptive: bool,
-    newton: &NewtonArgs,
-) -> anyhow::Result<()> {
-    let m = model.build()?;
-    if obj_every == Some(0) {
+/// Validate everything cheap, check `--out`, build, run streaming into a temporary folder beside
+/// `--out`, and move it into place only when complete (or, with `--keep-partial`, after a blow-up
+/// or a Newton failure, with that status).
+fn simulate(a: &SimulateArgs) -> anyhow::Result<()> {
+    if a.obj_every == Some(0) {
         anyhow::bail!("--obj-every must be at least 1 (write every K-th frame)");
     }
-    let mut frames = pbm_testbed::obj::ObjFrames::new(&m, obj_every.unwrap_or(1));
-    let newton = newton.settings()?;
-    let integ = integrators::by_name(integrator, newton)?;
-    integrators::check_step(h)?;
-    solvers::validate_name(solver)?;
-    let cfg = RunConfig { h, steps, solver: solver.to_string(), newton, progress: true };
-    let mut energy = EnergyRecorder::with_capacity(steps);
-    let mut observers: Vec<&mut dyn driver::Observer> = vec![&mut energy];
-    if obj_every.is_some() {
+    if !(a.max_energy_growth > 0.0 && a.max_energy_growth.is_finite()) {
+        anyhow::bail!("--max-energy-growth must be a finite number > 0 (got {:.3e})", a.max_energy_growth);
+    }
+    integrators::check_step(a.h)?;
+    let newton = a.newton.settings()?;
+    let integ = integrators::by_name(&a.integrator, newton.clone())?;
+    solvers::validate_name(&a.solver)?;
+    run_output::check_out(&a.out, a.force)?;
+    let m = a.model.build()?;
+    let staging = run_output::Staging::begin(&a.out, a.force)?;
+    let _ = ctrlc::set_handler(run_output::request_interrupt);
+    let cfg = RunConfig { h: a.h, steps: a.steps, solver: a.solver.clone(), newton: newton.clone(), progress: true };
+    let mut recorder = run_output::RunRecorder::new(&staging, &m, a.max_energy_growth)?;
+    let mut frames = pbm_testbed::obj::ObjStream::new(&staging, &m, a.obj_every.unwrap_or(1));
+    let mut observers: Vec<&mut dyn driver::Observer> = vec![&mut recorder];
+    if a.obj_every.is_some() {
         observers.push(&mut frames);
     }
-    let run = if adaptive {
+    let run = if a.adaptive {
         pbm_testbed::adaptive::run(&m, integ.as_ref(), &cfg, Default::default(), &mut observers).map(|(o, a)| (o, Some(a)))
     } else {
         driver::run(&m, integ.as_ref(), &cfg, &mut observers).map(|o| (o, None))
     };
-    let (outcome, adaptive_stats) = match (run, m.newton_hint) {
-        (Err(e @ PbmError::NewtonDidNotConverge { .. }), Some(hint)) => anyhow::bail!("{e}; {hint}"),
-        (r, _) => r?,
-    };
     drop(observers);
-    output::ensure_dir(out)?;
-    if obj_every.is_some() {
-        frames.write(out).context("writing OBJ frames")?;
-    }
-    let csv = output::csv_string(&["t", "kinetic", "potential", "total"], energy.rows.iter().map(|r| r.to_vec()));
-    output::write_atomic(&out.join("energy.csv"), csv.as_bytes()).context("writing energy.csv")?;
-    let e0 = energy.rows.first().map_or(f64::NAN, |r| r[3]);
-    let e1 = energy.rows.last().map_or(f64::NAN, |r| r[3]);
+    recorder.finish()?;
     let mut summary = json!({
         "model": m.name,
         "params": params_json(&m),
         "ndof": m.ndof(),
         "integrator": integ.name(),
-        "solver": outcome.solver,
-        "h": h,
-        "steps": steps,
-        "t_end": outcome.state.t,
-        "x_end": outcome.state.y,
-        "v_end": outcome.state.v,
-        "energy0": e0,
-        "energy_end": e1,
-        "newton_iterations": outcome.stats.newton_iterations,
-        "counters": outcome.stats,
-        "wall_s": outcome.wall_s,
+        "h": a.h,
+        "steps": a.steps,
+        "newton": {
+            "abs_tol": newton.abs_tol, "rel_tol": newton.rel_tol, "max_iterations": newton.max_iterations,
+            "line_search": newton.line_search, "merit": a.newton.newton_merit,
+        },
+        "flags": {
+            "adaptive": a.adaptive, "obj_every": a.obj_every, "max_energy_growth": a.max_energy_growth,
+            "keep_partial": a.keep_partial, "force": a.force,
+        },
+        "version": env!("CARGO_PKG_VERSION"),
+        "git_commit": option_env!("PBM_GIT_COMMIT").filter(|c| !c.is_empty()),
+        "energy0": recorder.first[3],
+        "energy_end": recorder.last[3],
+        "energy_growth": recorder.growth(),
+        "frames": frames.written,
     });
-    if let Some(a) = adaptive_stats {
-        summary["adaptive"] = json!(a);
+    let (outcome, adaptive_stats) = match run {
+        Ok(r) => r,
+        Err(e) => {
+            let status = run_output::status_of(&e);
+            if a.keep_partial && matches!(status, "blew_up" | "newton_failed") {
+                summary["status"] = json!(status);
+                summary["error"] = json!(e.to_string());
+                summary["steps_completed"] = json!(recorder.steps);
+                summary["t_end"] = json!(recorder.t);
+                summary["x_end"] = json!(recorder.y);
+                summary["v_end"] = json!(recorder.v);
+                write_summary(&staging, &summary)?;
+                staging.commit()?;
+            }
+            return Err(match (e, m.newton_hint) {
+                (e @ PbmError::NewtonDidNotConverge { .. }, Some(hint)) => anyhow::anyhow!("{e}; {hint}"),
+                (e, _) => e.into(),
+            });
+        }
+    };
+    summary["status"] = json!("ok");
+    summary["solver"] = json!(outcome.solver);
+    summary["steps_completed"] = json!(recorder.steps);
+    summary["t_end"] = json!(outcome.state.t);
+    summary["x_end"] = json!(outcome.state.y);
+    summary["v_end"] = json!(outcome.state.v);
+    summary["newton_iterations"] = json!(outcome.stats.newton_iterations);
+    summary["counters"] = json!(outcome.stats);
+    summary["wall_s"] = json!(outcome.wall_s);
+    if let Some(s) = adaptive_stats {
+        summary["adaptive"] = json!(s);
     }
     if let Some(c) = m.kinematics.as_ref().and_then(|k| k.counters()) {
         summary["model_counters"] = c;
@@ -375,6 +420,22 @@ fn simulate(
     if let Some(tip) = models::strand::tip(&m, &outcome.state.y) {
         summary["tip"] = json!(tip);
     }
-    output::write_json(&out.join("summary.json"), &summary).context("writing summary.json")?;
+    write_summary(&staging, &summary)?;
+    staging.commit()?;
+    eprintln!(
+        "wrote {}: {} steps in {:.1} s, energy {:.3e} → {:.3e} J",
+        a.out.display(),
+        recorder.steps,
+        outcome.wall_s,
+        recorder.first[3],
+        recorder.last[3]
+    );
+    Ok(())
+}
+
+fn write_summary(staging: &run_output::Staging, summary: &serde_json::Value) -> anyhow::Result<()> {
+    let mut text = serde_json::to_string_pretty(summary)?;
+    text.push('\n');
+    staging.write("summary.json", text.as_bytes())?;
     Ok(())
 }

@@ -72,6 +72,44 @@ impl Observer for ObjFrames {
     }
 }
 
+/// An observer that writes every `every`-th frame (the start included) straight to
+/// `frames/frame_00000.obj`, … inside a [`crate::run_output::Staging`] folder as the run goes:
+/// nothing is kept in memory.
+pub struct ObjStream<'a> {
+    staging: &'a crate::run_output::Staging,
+    every: usize,
+    faces: Vec<[usize; 3]>,
+    seen: usize,
+    /// Frames written so far.
+    pub written: usize,
+}
+
+impl<'a> ObjStream<'a> {
+    /// Write every `every`-th observation (`every ≥ 1`) of `model` into `staging`.
+    pub fn new(staging: &'a crate::run_output::Staging, model: &Model, every: usize) -> ObjStream<'a> {
+        ObjStream { staging, every: every.max(1), faces: faces_of(model), seen: 0, written: 0 }
+    }
+}
+
+impl Observer for ObjStream<'_> {
+    fn observe(&mut self, model: &Model, state: &State, _stats: &StepStats) -> Result<()> {
+        if self.seen % self.every == 0 && model.dofs_per_node == 3 {
+            let mut f = self.staging.create(&format!("frames/frame_{:05}.obj", self.written))?;
+            write!(f, "# {} t = {}\n", model.name, state.t)?;
+            for p in state.y.chunks_exact(3) {
+                write!(f, "v {} {} {}\n", p[0], p[1], p[2])?;
+            }
+            for t in &self.faces {
+                write!(f, "f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1)?;
+            }
+            f.finish()?;
+            self.written += 1;
+        }
+        self.seen += 1;
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

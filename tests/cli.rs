@@ -146,9 +146,12 @@ fn bad_input_exits_nonzero_with_one_clear_line() {
         &["simulate", "--model", "head", "--param", "guides=12", "--integrator", "implicit-midpoint", "--h", "0.016667", "--steps", "10", "--out", o],
         "implicit midpoint cannot run the guides' stiff rods at h = 1/60",
     );
-    // explicit Euler far beyond its limit: a non-finite state is reported, not written
-    assert_clear_error(&["simulate", "--model", "chain", "--param", "k=10000", "--integrator", "explicit-euler", "--h", "0.05", "--steps", "2000", "--out", o], "non-finite");
-    assert!(!d.join("energy.csv").exists());
+    // explicit Euler far beyond its limit: the blow-up is caught (growth past 1e6) and nothing written
+    assert_clear_error_mentioning_all(
+        &["simulate", "--model", "chain", "--param", "k=10000", "--integrator", "explicit-euler", "--h", "0.05", "--steps", "2000", "--out", o],
+        &["blew up at step", "t = "],
+    );
+    assert!(!d.exists());
 }
 
 #[test]
@@ -199,5 +202,154 @@ fn simulate_adaptive_reports_its_rejections() {
     assert!(s["adaptive"]["rejected_steps"].as_u64().unwrap() > 0, "{}", s["adaptive"]);
     assert!(s["adaptive"]["min_h"].as_f64().unwrap() < 0.0166);
     assert!((s["t_end"].as_f64().unwrap() - 0.2).abs() < 1e-12);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn sim(args: &[&str], out: &std::path::Path, extra: &[&str]) -> Output {
+    let mut a: Vec<&str> = args.to_vec();
+    a.extend_from_slice(&["--out", out.to_str().unwrap()]);
+    a.extend_from_slice(extra);
+    pbm(&a)
+}
+
+const CHAIN5: [&str; 10] = ["simulate", "--model", "chain", "--param", "n=5", "--integrator", "backward-euler", "--h", "0.01", "--obj-every=5"];
+
+fn no_partial_folders(parent: &std::path::Path) -> bool {
+    std::fs::read_dir(parent).map_or(true, |d| d.filter_map(|e| e.ok()).all(|e| !e.file_name().to_string_lossy().contains("pbm-partial")))
+}
+
+#[test]
+fn out_is_checked_before_the_first_step() {
+    let dir = temp_dir("out-check");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("a-file");
+    std::fs::write(&file, "keep").unwrap();
+    // a 64² cloth for 10⁶ steps would run for hours: the refusal comes at once
+    let big = ["simulate", "--model", "cloth", "--param", "n=64", "--integrator", "backward-euler", "--h", "0.01", "--steps", "1000000"];
+    for out in [file.clone(), file.join("below"), PathBuf::from("/proc/pbm-cannot-be-here")] {
+        let start = std::time::Instant::now();
+        let o = sim(&big, &out, &[]);
+        assert!(!o.status.success());
+        assert!(start.elapsed().as_secs_f64() < 1.0, "{out:?} refused after {:?}", start.elapsed());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    }
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "keep");
+    // an earlier run's folder is refused without --force, replaced whole with it
+    let out = dir.join("run");
+    assert!(sim(&CHAIN5, &out, &["--steps", "10"]).status.success());
+    assert_eq!(std::fs::read_dir(out.join("frames")).unwrap().count(), 3);
+    let o = sim(&CHAIN5, &out, &["--steps", "3"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--force"));
+    let o = sim(&CHAIN5, &out, &["--steps", "3", "--force"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(std::fs::read_dir(out.join("frames")).unwrap().count(), 1, "no frame of the 10-step run is left");
+    assert_eq!(std::fs::read_to_string(out.join("energy.csv")).unwrap().lines().count(), 1 + 4);
+    assert!(no_partial_folders(&dir));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn an_io_failure_at_any_write_leaves_out_as_it_was() {
+    let dir = temp_dir("inject");
+    let out = dir.join("run");
+    assert!(sim(&CHAIN5, &out, &["--steps", "10"]).status.success());
+    let before = std::fs::read_to_string(out.join("energy.csv")).unwrap();
+    for target in ["energy.csv", "frames/frame_00000.obj", "frames/frame_00002.obj", "summary.json", "commit"] {
+        let mut a: Vec<&str> = CHAIN5.to_vec();
+        a.extend_from_slice(&["--steps", "10", "--param", "c=0.5", "--force", "--out", out.to_str().unwrap()]);
+        let o = Command::new(env!("CARGO_BIN_EXE_pbm")).args(&a).env("PBM_INJECT_IO_FAILURE", target).output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "{target}: {}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(String::from_utf8_lossy(&o.stderr).trim_end().lines().count(), 1);
+        assert_eq!(std::fs::read_to_string(out.join("energy.csv")).unwrap(), before, "{target}");
+        assert_eq!(std::fs::read_dir(out.join("frames")).unwrap().count(), 3, "{target}");
+        assert!(no_partial_folders(&dir), "{target}: a temporary folder is left");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[cfg(unix)]
+#[test]
+fn an_interrupted_run_leaves_out_untouched_and_no_temporary_folder() {
+    let dir = temp_dir("interrupt");
+    std::fs::create_dir_all(&dir).unwrap();
+    for (signal, wait_ms) in [("-INT", 300u64), ("-TERM", 800)] {
+        let out = dir.join("run");
+        let child = Command::new(env!("CARGO_BIN_EXE_pbm"))
+            .args(["simulate", "--model", "chain", "--param", "n=20", "--integrator", "backward-euler", "--h", "0.001", "--steps", "100000000", "--obj-every", "1000", "--out"])
+            .arg(&out)
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // wait until it has started writing into its temporary folder
+        let start = std::time::Instant::now();
+        while no_partial_folders(&dir) && start.elapsed().as_secs() < 20 {
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(wait_ms));
+        assert!(!no_partial_folders(&dir), "the run never started writing");
+        let st = Command::new("kill").args([signal, &child.id().to_string()]).status().unwrap();
+        assert!(st.success());
+        let o = child.wait_with_output().unwrap();
+        assert_eq!(o.status.code(), Some(130), "{signal}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(String::from_utf8_lossy(&o.stderr).contains("interrupted at step"));
+        assert!(!out.exists(), "{signal}: --out was created");
+        assert!(no_partial_folders(&dir), "{signal}: a temporary folder is left");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_blow_up_exits_3_and_writes_nothing_unless_kept() {
+    // the undamped oscillator (m = 1, k = 100, x₀ = 1) under explicit Euler: E_n = E₀·(1 + h²ω²)ⁿ
+    // = 50·2ⁿ J at h = 0.1; scale S = K₀ + U₀ + ‖F₀‖·ℓ = 0 + 50 + 100·1 = 150 J, so the growth
+    // (E_n − E₀)/S first exceeds 10⁶ at 2ⁿ > 3·10⁶ + 1: step n = 22 of the 10⁶ asked
+    let dir = temp_dir("blowup");
+    let out = dir.join("run");
+    let args = ["simulate", "--model", "oscillator", "--integrator", "explicit-euler", "--h", "0.1", "--steps", "1000000"];
+    let o = sim(&args, &out, &[]);
+    assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1);
+    assert!(err.contains("blew up at step") && err.contains("t = "), "{err}");
+    assert!(!out.exists());
+    let o = sim(&args, &out, &["--keep-partial"]);
+    assert_eq!(o.status.code(), Some(3));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["status"], "blew_up");
+    let steps = s["steps_completed"].as_u64().unwrap();
+    assert_eq!(steps, 22);
+    let rows = std::fs::read_to_string(out.join("energy.csv")).unwrap().lines().count();
+    assert_eq!(rows as u64, 1 + 1 + steps, "header, t = 0 and every step up to the one that stopped");
+    assert!(s["energy_growth"].as_f64().unwrap() > 1e6);
+    // a Newton failure kept
+    let out2 = dir.join("newton");
+    let o = sim(
+        &["simulate", "--model", "chain", "--param", "k=100000", "--integrator", "backward-euler", "--h", "0.05", "--steps", "5", "--newton-max-iterations", "2", "--keep-partial"],
+        &out2,
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out2.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["status"], "newton_failed");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_successful_run_says_ok_and_records_its_settings() {
+    let dir = temp_dir("ok");
+    let out = dir.join("run");
+    let o = sim(&CHAIN5, &out, &["--steps", "10", "--newton-rel-tol", "1e-8"]);
+    assert!(o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.starts_with("wrote ") && err.contains("10 steps in") && err.contains(" J"), "{err}");
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["status"], "ok");
+    assert_eq!(s["newton"]["rel_tol"], 1e-8);
+    assert_eq!(s["flags"]["obj_every"], 5);
+    assert_eq!(s["flags"]["max_energy_growth"], 1e6);
+    assert_eq!(s["flags"]["adaptive"], false);
+    assert_eq!(s["version"], env!("CARGO_PKG_VERSION"));
     let _ = std::fs::remove_dir_all(&dir);
 }
