@@ -62,6 +62,20 @@ impl Observer for EnergyRecorder {
     }
 }
 
+/// Runs predicted to take longer than this (s) get a progress bar (when stderr is a terminal).
+pub const PROGRESS_MIN_S: f64 = 2.0;
+
+fn progress_bar(steps: usize, msg: &str) -> indicatif::ProgressBar {
+    let b = indicatif::ProgressBar::with_draw_target(Some(steps as u64), indicatif::ProgressDrawTarget::stderr());
+    b.set_style(
+        indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} steps ({eta})")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    b.set_message(msg.to_string());
+    b
+}
+
 /// Run `integrator` over `model` from `state`, calling every observer at the start and after each step.
 pub fn run_from(
     model: &Model,
@@ -79,18 +93,9 @@ pub fn run_from(
     for o in observers.iter_mut() {
         o.observe(model, &state, &StepStats::default())?;
     }
-    let bar = if cfg.progress && cfg.steps >= 10_000 {
-        let b = indicatif::ProgressBar::with_draw_target(Some(cfg.steps as u64), indicatif::ProgressDrawTarget::stderr());
-        b.set_style(
-            indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} steps ({eta})")
-                .expect("valid template")
-                .progress_chars("=> "),
-        );
-        b.set_message(format!("{} / {}", model.name, integrator.name()));
-        Some(b)
-    } else {
-        None
-    };
+    // the bar is drawn once the first steps' pace predicts a run longer than PROGRESS_MIN_S
+    let mut bar: Option<indicatif::ProgressBar> = None;
+    let mut bar_decided = !cfg.progress;
     let mut stats = RunStats::default();
     let start = Instant::now();
     for k in 0..cfg.steps {
@@ -104,8 +109,17 @@ pub fn run_from(
         for o in observers.iter_mut() {
             o.observe(model, &state, &s)?;
         }
+        if !bar_decided {
+            let elapsed = start.elapsed().as_secs_f64();
+            if elapsed >= 0.1 || k + 1 >= 64 {
+                bar_decided = true;
+                if elapsed / (k + 1) as f64 * cfg.steps as f64 > PROGRESS_MIN_S {
+                    bar = Some(progress_bar(cfg.steps, &format!("{} / {}", model.name, integrator.name())));
+                }
+            }
+        }
         if let Some(b) = &bar {
-            if k % 1024 == 0 {
+            if k % 64 == 0 {
                 b.set_position(k as u64);
             }
         }

@@ -18,16 +18,16 @@ pub enum PbmError {
     #[error("malformed --param '{given}': write it as key=value, e.g. k=100")]
     MalformedParameter { given: String },
 
-    #[error("time step h must be positive and finite (got {h}); pass e.g. --h 0.001")]
+    #[error("time step h must be positive and finite (got {}); pass e.g. --h 0.001", Short(*h))]
     NonPositiveStep { h: f64 },
 
     #[error("{what} must be {requirement} (got {value})")]
     InvalidSetting { what: &'static str, requirement: &'static str, value: String },
 
-    #[error("the state became non-finite at step {step}, t = {t:.6e}; the step h is probably beyond the integrator's stability limit: try a smaller --h or an implicit integrator")]
+    #[error("the state became non-finite at step {step}, t = {}; the step h is probably beyond the integrator's stability limit: try a smaller --h or an implicit integrator", Short(*t))]
     NonFiniteState { t: f64, step: usize },
 
-    #[error("Newton did not converge at t = {t}: {iterations} iterations, residual {residual:.3e} (tolerance {tolerance:.3e}); try a smaller --h or a larger iteration cap")]
+    #[error("Newton did not converge at t = {}: {iterations} iterations, residual {residual:.3e} (tolerance {tolerance:.3e}); try a smaller --h or a larger iteration cap", Short(*t))]
     NewtonDidNotConverge { t: f64, iterations: usize, residual: f64, tolerance: f64 },
 
     #[error("static equilibrium not found after {iterations} Newton iterations (residual {residual:.3e}, tolerance {tolerance:.3e}); the model may have no equilibrium (a free body under gravity) or need pins, or try a larger --newton-max-iterations")]
@@ -45,10 +45,10 @@ pub enum PbmError {
     #[error("{what}: expected length {expected}, got {got}")]
     DimensionMismatch { what: &'static str, expected: usize, got: usize },
 
-    #[error("the run blew up at step {step}, t = {t:.6e}: the energy changed by {growth:.3e} times its initial scale (limit --max-energy-growth {limit:.3e}); try a smaller --h or an implicit integrator")]
+    #[error("the run blew up at step {step}, t = {}: the energy changed by {growth:.3e} times its initial scale (limit --max-energy-growth {limit:.3e}); try a smaller --h or an implicit integrator", Short(*t))]
     BlewUp { step: usize, t: f64, growth: f64, limit: f64 },
 
-    #[error("interrupted at step {step}, t = {t:.6e}; nothing was written")]
+    #[error("interrupted at step {step}, t = {}; nothing was written", Short(*t))]
     Interrupted { step: usize, t: f64 },
 
     #[error("output folder '{path}' already holds files; pass --force to replace it whole, or choose another --out")]
@@ -58,5 +58,36 @@ pub enum PbmError {
     Io { path: String, reason: String },
 }
 
+/// A number in short form for messages: plain decimals for `10⁻⁴ ≤ |x| < 10⁶` (shortest
+/// round-trip), else the exponent form `1.234e300` (never hundreds of digits).
+#[derive(Debug, Clone, Copy)]
+pub struct Short(pub f64);
+
+impl std::fmt::Display for Short {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let a = self.0.abs();
+        if a == 0.0 || !a.is_finite() || (1e-4..1e6).contains(&a) {
+            write!(f, "{}", self.0)
+        } else {
+            write!(f, "{:.4e}", self.0)
+        }
+    }
+}
+
 /// The library's result type.
 pub type Result<T> = std::result::Result<T, PbmError>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn messages_write_huge_and_tiny_numbers_in_exponent_form() {
+        let e = PbmError::NonPositiveStep { h: -1e300 };
+        assert!(e.to_string().contains("(got -1.0000e300)"), "{e}");
+        assert_eq!(Short(0.016667).to_string(), "0.016667");
+        assert_eq!(Short(1e-300).to_string(), "1.0000e-300");
+        let e = PbmError::NewtonDidNotConverge { t: 1e300, iterations: 2, residual: 1.0, tolerance: 1e-9 };
+        assert!(e.to_string().len() < 200, "{e}");
+    }
+}

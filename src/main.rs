@@ -9,6 +9,19 @@ use serde_json::json;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+/// `println!` that ends the program quietly when stdout is a closed pipe (`pbm list | head -1`).
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = writeln!(std::io::stdout().lock(), $($arg)*) {
+            if e.kind() == std::io::ErrorKind::BrokenPipe {
+                std::process::exit(0);
+            }
+            anyhow::bail!("writing to stdout: {e}");
+        }
+    }};
+}
+
 #[derive(Parser)]
 #[command(name = "pbm", version, about = "Verification-focused testbed for time integrators of physically based animation")]
 struct Cli {
@@ -43,7 +56,7 @@ struct NewtonArgs {
     #[arg(long, allow_negative_numbers = true)]
     newton_rel_tol: Option<f64>,
     /// Most Newton iterations per step [default: 25; 500 for `static`].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     newton_max_iterations: Option<usize>,
     /// Turn the Newton line search off.
     #[arg(long)]
@@ -103,7 +116,7 @@ struct SimulateArgs {
     #[arg(long, allow_negative_numbers = true)]
     h: f64,
     /// Number of steps.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     steps: usize,
     /// Linear solver (see `pbm list`).
     #[arg(long, default_value = "auto")]
@@ -116,7 +129,7 @@ struct SimulateArgs {
     #[arg(long)]
     force: bool,
     /// Also write every K-th frame (the start included) as DIR/frames/frame_00000.obj, ...
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     obj_every: Option<usize>,
     /// Reject a step that fails (Newton, linear solver, non-finite) or changes a cloth
     /// edge's length by more than 10 % and retry it as two half steps (up to 8 halvings;
@@ -151,22 +164,22 @@ enum Command {
         #[arg(long)]
         integrator: String,
         /// Horizon of each trial run (s).
-        #[arg(long, default_value_t = stability::StabilityOptions::default().t_end)]
+        #[arg(long, default_value_t = stability::StabilityOptions::default().t_end, allow_negative_numbers = true)]
         t_end: f64,
         /// Unstable once the energy above rest exceeds G times its initial value.
-        #[arg(long, default_value_t = stability::StabilityOptions::default().growth)]
+        #[arg(long, default_value_t = stability::StabilityOptions::default().growth, allow_negative_numbers = true)]
         growth: f64,
         /// Smallest step searched (s).
-        #[arg(long, default_value_t = stability::StabilityOptions::default().h_min)]
+        #[arg(long, default_value_t = stability::StabilityOptions::default().h_min, allow_negative_numbers = true)]
         h_min: f64,
         /// Largest step searched (s).
-        #[arg(long, default_value_t = stability::StabilityOptions::default().h_max)]
+        #[arg(long, default_value_t = stability::StabilityOptions::default().h_max, allow_negative_numbers = true)]
         h_max: f64,
         #[arg(long, default_value = "auto")]
         solver: String,
         /// Largest first-order dimension 2n·(1 + history) for the dense eigen-analysis behind
         /// `predicted_h_max` (larger models report it as not computed).
-        #[arg(long, default_value_t = stability::StabilityOptions::default().max_dense)]
+        #[arg(long, default_value_t = stability::StabilityOptions::default().max_dense, allow_negative_numbers = true)]
         max_dense: usize,
         /// Print one JSON object.
         #[arg(long)]
@@ -179,10 +192,10 @@ enum Command {
         #[command(flatten)]
         model: ModelArgs,
         /// Random states to check (the initial state is always checked too).
-        #[arg(long, default_value_t = 8)]
+        #[arg(long, default_value_t = 8, allow_negative_numbers = true)]
         samples: usize,
         /// Seed of the random states.
-        #[arg(long, default_value_t = 1)]
+        #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
         seed: u64,
         #[arg(long)]
         json: bool,
@@ -204,8 +217,14 @@ fn main() -> ExitCode {
         Err(e) if !e.use_stderr() => e.exit(),
         Err(e) => {
             let text = e.render().to_string();
-            let line = text.lines().map(str::trim).find(|l| !l.is_empty()).unwrap_or("invalid arguments");
-            eprintln!("error: {}; see --help", line.trim_start_matches("error: "));
+            // clap's message without its usage block and hints, on one line
+            let line: Vec<&str> = text
+                .lines()
+                .map(str::trim)
+                .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
+                .filter(|l| !l.is_empty() && !l.starts_with("tip:"))
+                .collect();
+            eprintln!("error: {}; see --help", line.join(" ").trim_start_matches("error: "));
             return ExitCode::from(2);
         }
     };
@@ -238,9 +257,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             let report = stability::search(&m, integ.as_ref(), &opts)?;
             if json {
-                println!("{}", serde_json::to_string(&report)?);
+                say!("{}", serde_json::to_string(&report)?);
             } else {
-                println!(
+                say!(
                     "{} on {}: measured h_max = {:.6e} s{}; predicted {}",
                     report.integrator,
                     report.model,
@@ -255,9 +274,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let m = model.build()?;
             let report = verify::check_model_samples(&m, samples, seed, &verify::JacobianCheckOptions::default())?;
             if json {
-                println!("{}", serde_json::to_string(&report)?);
+                say!("{}", serde_json::to_string(&report)?);
             } else {
-                println!("{}", serde_json::to_string_pretty(&report)?);
+                say!("{}", serde_json::to_string_pretty(&report)?);
             }
             if !report.pass {
                 anyhow::bail!("Jacobian check failed for model '{}': see the report above", m.name);
@@ -278,9 +297,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 value["tip"] = json!(tip);
             }
             if json {
-                println!("{}", serde_json::to_string(&value)?);
+                say!("{}", serde_json::to_string(&value)?);
             } else {
-                println!("{}", serde_json::to_string_pretty(&value)?);
+                say!("{}", serde_json::to_string_pretty(&value)?);
             }
             if !eq.converged {
                 return Err(PbmError::NoEquilibrium { iterations: eq.iterations, residual: eq.residual, tolerance: eq.tolerance }.into());
@@ -307,23 +326,23 @@ fn list(as_json: bool) -> anyhow::Result<()> {
     let integ: Vec<_> = integrators::descriptions().iter().map(|(n, d)| json!({"name": n, "summary": d})).collect();
     let solv: Vec<_> = solvers::descriptions().iter().map(|(n, d)| json!({"name": n, "summary": d})).collect();
     if as_json {
-        println!("{}", serde_json::to_string_pretty(&json!({"models": model_list, "integrators": integ, "solvers": solv}))?);
+        say!("{}", serde_json::to_string_pretty(&json!({"models": model_list, "integrators": integ, "solvers": solv}))?);
         return Ok(());
     }
-    println!("models:");
+    say!("models:");
     for m in models::CATALOGUE {
-        println!("  {:<12} {}", m.name, m.summary);
+        say!("  {:<12} {}", m.name, m.summary);
         for p in m.params {
-            println!("      {:<10} = {:<10} {}", p.name, p.default, p.help);
+            say!("      {:<10} = {:<10} {}", p.name, p.default, p.help);
         }
     }
-    println!("integrators:");
+    say!("integrators:");
     for (n, d) in integrators::descriptions() {
-        println!("  {n:<26} {d}");
+        say!("  {n:<26} {d}");
     }
-    println!("solvers:");
+    say!("solvers:");
     for (n, d) in solvers::descriptions() {
-        println!("  {n:<16} {d}");
+        say!("  {n:<16} {d}");
     }
     Ok(())
 }

@@ -117,6 +117,12 @@ fn bad_input_exits_nonzero_with_one_clear_line() {
     assert_clear_error(&["simulate", "--model", "chain", "--param", "k=inf", "--integrator", "bdf2", "--h", "0.01", "--steps", "1", "--out", o], "finite");
     assert_clear_error(&["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "0", "--steps", "1", "--out", o], "h must be positive");
     assert_clear_error(&["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "NaN", "--steps", "1", "--out", o], "h must be positive");
+    // negative values reach the range checks (not clap's "unexpected argument '-1'")
+    assert_clear_error(&["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "-1", "--steps", "1", "--out", o], "h must be positive");
+    assert_clear_error(&["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "-0.01", "--steps", "1", "--out", o], "h must be positive");
+    assert_clear_error(&["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "0.01", "--steps", "-3", "--out", o], "--steps");
+    // clap's own errors are one line too
+    assert_clear_error(&["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "0.01", "--out", o], "--steps");
     assert_clear_error(&["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "0.01", "--steps", "1", "--solver", "magic", "--out", o], "unknown solver");
     assert_clear_error(&["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "0.01", "--steps", "1", "--newton-merit", "armijo", "--out", o], "unknown Newton merit 'armijo'");
     // a solver whose pattern the model does not have says which ones fit
@@ -128,8 +134,20 @@ fn bad_input_exits_nonzero_with_one_clear_line() {
     // and damped springs) would solve another system: refused, with the solvers that fit
     assert_clear_error(
         &["simulate", "--model", "cube", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "1", "--solver", "sparse-cholesky", "--out", o],
-        "sparse-lu, dense-lu, block-lu, cg or auto",
+        "pass --solver auto, sparse-lu or dense-lu",
     );
+    // every solver the refusals suggest runs the cube; none they name is refused
+    for refused in ["sparse-cholesky", "block-tridiagonal", "banded-cholesky"] {
+        let out = pbm(&["simulate", "--model", "cube", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "1", "--solver", refused, "--out", o]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!err.contains("cholesky,") && !err.contains("cholesky or") && !err.contains(" cg"), "{refused}: {err}");
+    }
+    for fits in ["auto", "sparse-lu", "dense-lu"] {
+        let dd = temp_dir(&format!("cube-{fits}"));
+        let out = pbm(&["simulate", "--model", "cube", "--param", "n=3", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "2", "--solver", fits, "--out", dd.to_str().unwrap()]);
+        assert!(out.status.success(), "{fits}: {}", String::from_utf8_lossy(&out.stderr));
+        let _ = std::fs::remove_dir_all(&dd);
+    }
     // a Newton failure: no files are written
     assert_clear_error(
         &["simulate", "--model", "chain", "--param", "k=100000", "--integrator", "backward-euler", "--h", "0.05", "--steps", "5", "--newton-max-iterations", "2", "--out", o],
@@ -352,4 +370,22 @@ fn a_successful_run_says_ok_and_records_its_settings() {
     assert_eq!(s["flags"]["adaptive"], false);
     assert_eq!(s["version"], env!("CARGO_PKG_VERSION"));
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_closed_stdout_ends_quietly() {
+    // `pbm list | head -0`: the reader is gone before pbm writes
+    for _ in 0..3 {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_pbm"))
+            .args(["list"])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(o.status.success(), "{:?}: {err}", o.status);
+    }
 }

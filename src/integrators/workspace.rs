@@ -109,6 +109,9 @@ impl Workspace {
         let n = model.ndof();
         let mut asm = Assembly::new(model);
         let mut solver = solvers::by_name(solver, model.symmetric())?;
+        // refused on symmetry before the pattern is analysed, so that a solver refused for both
+        // reasons gets the message whose suggestions run this model
+        solvers::check_symmetry(solver.name(), model.symmetric())?;
         solver.set_filter(&model.fixed, &model.sliding)?;
         solver.analyze(&asm.system)?;
         solvers::check_symmetry(solver.name(), model.symmetric())?;

@@ -117,7 +117,7 @@ pub fn check_symmetry(name: &str, symmetric: bool) -> Result<()> {
     }
     Err(PbmError::InvalidSetting {
         what: "solver for a model whose force Jacobians are not symmetric (friction, exact damping)",
-        requirement: "sparse-lu, dense-lu, block-lu, cg or auto (this solver reads only the lower triangle, so it would solve another system)",
+        requirement: "one that takes a non-symmetric system: pass --solver auto, sparse-lu or dense-lu (this solver reads only the lower triangle, so it would solve another system; the CG family needs a symmetric positive definite one)",
         value: name.to_string(),
     })
 }
