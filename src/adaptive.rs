@@ -154,7 +154,8 @@ pub fn run(
     let wall_s = start.elapsed().as_secs_f64();
     let (stats, adaptive) = (c.stats, c.adaptive);
     let solver = ws.solver.name().to_string();
-    Ok((RunOutcome { state, stats, wall_s, solver }, adaptive))
+    let solver_reason = crate::driver::solver_reason(&ws);
+    Ok((RunOutcome { state, stats, wall_s, solver, solver_reason }, adaptive))
 }
 
 #[cfg(test)]

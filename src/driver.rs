@@ -38,6 +38,8 @@ pub struct RunOutcome {
     pub wall_s: f64,
     /// The linear solver actually used (after `auto` and any fallback).
     pub solver: String,
+    /// Why that solver: `auto`'s reason, or "given by --solver".
+    pub solver_reason: String,
 }
 
 /// Records `t, kinetic, potential, total` at every observation.
@@ -128,7 +130,12 @@ pub fn run_from(
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    Ok(RunOutcome { state, stats, wall_s, solver: ws.solver.name().to_string() })
+    Ok(RunOutcome { state, stats, wall_s, solver: ws.solver.name().to_string(), solver_reason: solver_reason(&ws) })
+}
+
+/// Why the workspace's solver runs: `auto`'s reason, or "given by --solver".
+pub fn solver_reason(ws: &Workspace) -> String {
+    ws.solver.choice_reason().unwrap_or("given by --solver").to_string()
 }
 
 /// Run from the model's initial state.

@@ -407,6 +407,7 @@ fn simulate(a: &SimulateArgs) -> anyhow::Result<()> {
             let status = run_output::status_of(&e);
             if a.keep_partial && matches!(status, "blew_up" | "newton_failed") {
                 summary["status"] = json!(status);
+                summary["solver"] = json!(a.solver);
                 summary["error"] = json!(e.to_string());
                 summary["steps_completed"] = json!(recorder.steps);
                 summary["t_end"] = json!(recorder.t);
@@ -423,6 +424,7 @@ fn simulate(a: &SimulateArgs) -> anyhow::Result<()> {
     };
     summary["status"] = json!("ok");
     summary["solver"] = json!(outcome.solver);
+    summary["solver_reason"] = json!(outcome.solver_reason);
     summary["steps_completed"] = json!(recorder.steps);
     summary["t_end"] = json!(outcome.state.t);
     summary["x_end"] = json!(outcome.state.y);

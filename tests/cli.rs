@@ -369,6 +369,13 @@ fn a_successful_run_says_ok_and_records_its_settings() {
     assert_eq!(s["flags"]["max_energy_growth"], 1e6);
     assert_eq!(s["flags"]["adaptive"], false);
     assert_eq!(s["version"], env!("CARGO_PKG_VERSION"));
+    // built from a checkout: the commit is recorded (7+ hex digits)
+    if std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(".git").exists() {
+        assert!(s["git_commit"].as_str().is_some_and(|c| c.len() >= 7 && c.chars().all(|x| x.is_ascii_hexdigit())), "{}", s["git_commit"]);
+    }
+    // a chain's system is symmetric and block-tridiagonal: auto says so
+    assert_eq!(s["solver"], "block-tridiagonal");
+    assert!(s["solver_reason"].as_str().unwrap().contains("block-tridiagonal"), "{}", s["solver_reason"]);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

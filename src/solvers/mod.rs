@@ -32,6 +32,10 @@ pub struct SolveInfo {
 pub trait LinearSolver: Send {
     /// The name it is selected by (`dense-lu`, `sparse-cholesky`, ...).
     fn name(&self) -> &'static str;
+    /// Why this solver runs, when it was chosen automatically ([`Auto`]); `None` when named.
+    fn choice_reason(&self) -> Option<&'static str> {
+        None
+    }
     /// Analyse the pattern of `a` (its values may be anything). Called once per run.
     fn analyze(&mut self, a: &CscMatrix) -> Result<()>;
     /// Factorise (or set up the preconditioner for) the current values of `a`.
@@ -166,30 +170,35 @@ pub const ND_MIN_UNKNOWNS: usize = 5000;
 pub struct Auto {
     symmetric: bool,
     inner: Option<Box<dyn LinearSolver>>,
+    reason: Option<&'static str>,
 }
 
 impl LinearSolver for Auto {
     fn name(&self) -> &'static str {
         self.inner.as_ref().map_or("auto", |s| s.name())
     }
+    fn choice_reason(&self) -> Option<&'static str> {
+        self.reason
+    }
     fn analyze(&mut self, a: &CscMatrix) -> Result<()> {
         let b = banded_cholesky::bandwidth(a);
-        let mut inner: Box<dyn LinearSolver> = if a.n <= 8 {
-            Box::new(dense_lu::DenseLu::default())
+        let (mut inner, reason): (Box<dyn LinearSolver>, &'static str) = if a.n <= 8 {
+            (Box::new(dense_lu::DenseLu::default()), "auto: at most 8 unknowns, dense LU")
         } else if self.symmetric && block_tridiagonal::fits(a) {
-            Box::new(CholeskyOrLu::new(Box::new(block_tridiagonal::BlockTridiagonal::default())))
+            (Box::new(CholeskyOrLu::new(Box::new(block_tridiagonal::BlockTridiagonal::default()))), "auto: symmetric and block-tridiagonal (a chain), sparse LU if not positive definite")
         } else if self.symmetric && a.n * b * b < 50 * a.nnz() {
-            Box::new(CholeskyOrLu::new(Box::new(banded_cholesky::BandedCholesky::default())))
+            (Box::new(CholeskyOrLu::new(Box::new(banded_cholesky::BandedCholesky::default()))), "auto: symmetric with a narrow band (n·b² < 50·nnz), sparse LU if not positive definite")
         } else if self.symmetric && a.n >= ND_MIN_UNKNOWNS {
             use sparse_cholesky::{Ordering, SparseCholesky, Variant};
-            Box::new(CholeskyOrLu::new(Box::new(SparseCholesky::with(Ordering::Cheaper, Variant::Supernodal))))
+            (Box::new(CholeskyOrLu::new(Box::new(SparseCholesky::with(Ordering::Cheaper, Variant::Supernodal)))), "auto: symmetric, at least 5000 unknowns (nested dissection considered), sparse LU if not positive definite")
         } else if self.symmetric {
-            Box::new(CholeskyOrLu::new(Box::new(sparse_cholesky::SparseCholesky::default())))
+            (Box::new(CholeskyOrLu::new(Box::new(sparse_cholesky::SparseCholesky::default()))), "auto: symmetric, wide band, sparse LU if not positive definite")
         } else if dense_blocks(a) {
-            Box::new(block_lu::BlockLu::default())
+            (Box::new(block_lu::BlockLu::default()), "auto: not symmetric, block-diagonal with dense blocks")
         } else {
-            Box::new(sparse_lu::SparseLu::default())
+            (Box::new(sparse_lu::SparseLu::default()), "auto: not symmetric (friction or exact damping Jacobians)")
         };
+        self.reason = Some(reason);
         inner.analyze(a)?;
         self.inner = Some(inner);
         Ok(())
