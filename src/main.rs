@@ -151,6 +151,8 @@ struct SimulateArgs {
 enum Command {
     /// List models (with parameters and defaults), integrators and solvers.
     List {
+        /// Show only this model, in full.
+        model: Option<String>,
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
@@ -244,7 +246,7 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::List { json } => list(json),
+        Command::List { model, json } => list(model.as_deref(), json),
         Command::Simulate(args) => simulate(&args),
         Command::Stability { model, integrator, t_end, growth, h_min, h_max, solver, max_dense, json, newton } => {
             let m = model.build()?;
@@ -313,28 +315,44 @@ fn params_json(m: &Model) -> serde_json::Value {
     serde_json::Value::Object(m.params.iter().map(|(k, v)| (k.clone(), json!(v))).collect())
 }
 
-fn list(as_json: bool) -> anyhow::Result<()> {
-    let model_list: Vec<_> = models::CATALOGUE
+fn param_json(p: &params::ParamSpec) -> serde_json::Value {
+    json!({
+        "name": p.name, "default": p.default, "help": p.help, "type": p.type_name(), "unit": p.unit(),
+        "min": p.min().map(|(m, _)| m), "min_exclusive": p.min().map(|(_, s)| s), "choices": p.choices(),
+    })
+}
+
+fn list(only: Option<&str>, as_json: bool) -> anyhow::Result<()> {
+    let chosen: Vec<&models::ModelInfo> = match only {
+        Some(name) => vec![models::info(name)?],
+        None => models::CATALOGUE.iter().collect(),
+    };
+    let model_list: Vec<_> = chosen
         .iter()
-        .map(|m| {
-            json!({
-                "name": m.name, "summary": m.summary,
-                "params": m.params.iter().map(|p| json!({"name": p.name, "default": p.default, "help": p.help})).collect::<Vec<_>>(),
-            })
-        })
+        .map(|m| json!({"name": m.name, "summary": m.summary, "params": m.params.iter().map(param_json).collect::<Vec<_>>()}))
         .collect();
     let integ: Vec<_> = integrators::descriptions().iter().map(|(n, d)| json!({"name": n, "summary": d})).collect();
     let solv: Vec<_> = solvers::descriptions().iter().map(|(n, d)| json!({"name": n, "summary": d})).collect();
     if as_json {
-        say!("{}", serde_json::to_string_pretty(&json!({"models": model_list, "integrators": integ, "solvers": solv}))?);
+        let v = match only {
+            Some(_) => model_list[0].clone(),
+            None => json!({"models": model_list, "integrators": integ, "solvers": solv}),
+        };
+        say!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
-    say!("models:");
-    for m in models::CATALOGUE {
+    if only.is_none() {
+        say!("models (NAME = DEFAULT  TYPE RANGE [UNIT]  HELP):");
+    }
+    for m in &chosen {
         say!("  {:<12} {}", m.name, m.summary);
         for p in m.params {
-            say!("      {:<10} = {:<10} {}", p.name, p.default, p.help);
+            let unit = p.unit().map_or(String::new(), |u| format!(" [{u}]"));
+            say!("      {:<18} = {:<10} {} {}{}  {}", p.name, p.default, p.type_name(), p.range_text(), unit, p.help);
         }
+    }
+    if only.is_some() {
+        return Ok(());
     }
     say!("integrators:");
     for (n, d) in integrators::descriptions() {

@@ -51,6 +51,59 @@ impl ParamSpec {
     }
 }
 
+impl ParamSpec {
+    /// The kind's name for catalogues: `real`, `count` or `choice`.
+    pub fn type_name(&self) -> &'static str {
+        match self.kind {
+            ParamKind::Real { .. } => "real",
+            ParamKind::Count { .. } => "count",
+            ParamKind::Choice(_) => "choice",
+        }
+    }
+
+    /// The lower bound, if any, and whether it is excluded.
+    pub fn min(&self) -> Option<(f64, bool)> {
+        match self.kind {
+            ParamKind::Real { min, strict } => min.map(|m| (m, strict)),
+            ParamKind::Count { min } => Some((min as f64, false)),
+            ParamKind::Choice(_) => None,
+        }
+    }
+
+    /// The words a choice parameter takes.
+    pub fn choices(&self) -> Option<&'static [&'static str]> {
+        match self.kind {
+            ParamKind::Choice(c) => Some(c),
+            _ => None,
+        }
+    }
+
+    /// The unit, read from the help text's last parenthesis when it is one (`(N/m)`, `(kg)`,
+    /// `(s)`, `(1/s)`): short, no spaces, and for a real parameter. `None` for dimensionless or
+    /// undocumented ones.
+    pub fn unit(&self) -> Option<&'static str> {
+        if !matches!(self.kind, ParamKind::Real { .. }) {
+            return None;
+        }
+        let h = self.help.trim_end();
+        let open = h.rfind('(')?;
+        let close = h[open..].find(')')? + open;
+        let u = &h[open + 1..close];
+        let unitish = !u.is_empty() && u.chars().count() <= 12 && !u.contains(' ') && !u.contains('=') && !u.contains(',');
+        unitish.then_some(u)
+    }
+
+    /// The range as text: `> 0`, `≥ 0`, `≥ 2`, `a|b|c`, or `any`.
+    pub fn range_text(&self) -> String {
+        match (self.choices(), self.min()) {
+            (Some(c), _) => c.join("|"),
+            (None, Some((m, true))) => format!("> {m}"),
+            (None, Some((m, false))) => format!("≥ {m}"),
+            (None, None) => "any".into(),
+        }
+    }
+}
+
 /// Resolved parameter values of one model (defaults overridden by the user's `key=value`s).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Params {
@@ -75,6 +128,15 @@ impl Params {
     /// Validate `overrides` against `specs` and fill in defaults.
     pub fn resolve(model: &str, specs: &[ParamSpec], overrides: &[(String, String)]) -> Result<Params> {
         let mut values: Vec<(&'static str, String)> = specs.iter().map(|s| (s.name, s.default.to_string())).collect();
+        for (n, (k, _)) in overrides.iter().enumerate() {
+            if overrides[..n].iter().any(|(j, _)| j == k) {
+                return Err(PbmError::InvalidSetting {
+                    what: "--param",
+                    requirement: "given once per key (a repeated key would silently keep the last)",
+                    value: k.clone(),
+                });
+            }
+        }
         for (k, v) in overrides {
             let Some(i) = specs.iter().position(|s| s.name == k) else {
                 return Err(PbmError::UnknownParameter {

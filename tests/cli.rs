@@ -396,3 +396,34 @@ fn a_closed_stdout_ends_quietly() {
         assert!(o.status.success(), "{:?}: {err}", o.status);
     }
 }
+
+#[test]
+fn the_catalogue_describes_every_parameter() {
+    let v = json(&pbm(&["list", "--json"]));
+    let chain = v["models"].as_array().unwrap().iter().find(|m| m["name"] == "chain").unwrap();
+    let k = chain["params"].as_array().unwrap().iter().find(|p| p["name"] == "k").unwrap();
+    assert_eq!(k["type"], "real");
+    assert_eq!(k["unit"], "N/m");
+    assert_eq!(k["min"], 0.0);
+    let n = chain["params"].as_array().unwrap().iter().find(|p| p["name"] == "n").unwrap();
+    assert_eq!(n["type"], "count");
+    let cloth = v["models"].as_array().unwrap().iter().find(|m| m["name"] == "cloth").unwrap();
+    let pins = cloth["params"].as_array().unwrap().iter().find(|p| p["name"] == "pins").unwrap();
+    assert_eq!(pins["type"], "choice");
+    assert!(pins["choices"].as_array().unwrap().len() >= 2, "{pins}");
+    // one model in full, as text and JSON
+    let out = pbm(&["list", "cloth"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("damping_jacobian") && !text.contains("oscillator") && !text.contains("integrators:"), "{text}");
+    let first_choice = pins["choices"][0].as_str().unwrap();
+    assert!(text.lines().any(|l| l.contains("pins") && l.contains(first_choice) && l.contains("choice")), "{text}");
+    let one = json(&pbm(&["list", "chain", "--json"]));
+    assert_eq!(one["name"], "chain");
+    assert_clear_error(&["list", "nope"], "unknown model 'nope'");
+    // a repeated --param is refused, not silently the last
+    assert_clear_error(
+        &["simulate", "--model", "chain", "--param", "k=1", "--param", "k=2", "--integrator", "bdf2", "--h", "0.01", "--steps", "1", "--out", "/tmp/pbm-never-written"],
+        "given once per key",
+    );
+}
