@@ -1,14 +1,26 @@
 //! `pbm`: the testbed's command line. It only wires models, integrators, solvers and the driver
 //! together; every number it prints comes from the library.
 
-use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
-use pbm_testbed::driver::{self, EnergyRecorder, RunConfig};
+use pbm_testbed::driver::{self, RunConfig};
 use pbm_testbed::integrators::{self, Merit, NewtonSettings};
-use pbm_testbed::{models, output, params, solvers, stability, statics, verify, Model, PbmError};
+use pbm_testbed::{models, params, run_output, solvers, stability, statics, verify, Model, PbmError};
 use serde_json::json;
 use std::path::PathBuf;
 use std::process::ExitCode;
+
+/// `println!` that ends the program quietly when stdout is a closed pipe (`pbm list | head -1`).
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = writeln!(std::io::stdout().lock(), $($arg)*) {
+            if e.kind() == std::io::ErrorKind::BrokenPipe {
+                std::process::exit(0);
+            }
+            anyhow::bail!("writing to stdout: {e}");
+        }
+    }};
+}
 
 #[derive(Parser)]
 #[command(name = "pbm", version, about = "Verification-focused testbed for time integrators of physically based animation")]
@@ -44,7 +56,7 @@ struct NewtonArgs {
     #[arg(long, allow_negative_numbers = true)]
     newton_rel_tol: Option<f64>,
     /// Most Newton iterations per step [default: 25; 500 for `static`].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     newton_max_iterations: Option<usize>,
     /// Turn the Newton line search off.
     #[arg(long)]
@@ -93,44 +105,60 @@ impl NewtonArgs {
     }
 }
 
+#[derive(Args)]
+struct SimulateArgs {
+    #[command(flatten)]
+    model: ModelArgs,
+    /// Integrator name (see `pbm list`).
+    #[arg(long)]
+    integrator: String,
+    /// Time step (s).
+    #[arg(long, allow_negative_numbers = true)]
+    h: f64,
+    /// Number of steps.
+    #[arg(long, allow_negative_numbers = true)]
+    steps: usize,
+    /// Linear solver (see `pbm list`).
+    #[arg(long, default_value = "auto")]
+    solver: String,
+    /// Output folder: created if missing, refused if it already holds files (unless --force).
+    /// The run writes into a temporary folder beside it and renames that into place when done.
+    #[arg(long)]
+    out: PathBuf,
+    /// Replace an --out that already holds files, whole (its old contents are removed).
+    #[arg(long)]
+    force: bool,
+    /// Also write every K-th frame (the start included) as DIR/frames/frame_00000.obj, ...
+    #[arg(long, allow_negative_numbers = true)]
+    obj_every: Option<usize>,
+    /// Reject a step that fails (Newton, linear solver, non-finite) or changes a cloth
+    /// edge's length by more than 10 % and retry it as two half steps (up to 8 halvings;
+    /// BDF2 in its variable-step form); summary.json then has an "adaptive" object with the counts.
+    #[arg(long)]
+    adaptive: bool,
+    /// Stop (exit 3) once |E(t) − E(0)| exceeds G times the initial energy scale
+    /// K₀ + Σ|Uᵢ(y₀)| + ‖F(y₀)‖·size (see `pbm_testbed::run_output`).
+    #[arg(long, default_value_t = 1e6, allow_negative_numbers = true)]
+    max_energy_growth: f64,
+    /// On a blow-up or a Newton failure, write what was computed, with its "status" in summary.json.
+    #[arg(long)]
+    keep_partial: bool,
+    #[command(flatten)]
+    newton: NewtonArgs,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// List models (with parameters and defaults), integrators and solvers.
     List {
+        /// Show only this model, in full.
+        model: Option<String>,
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
     },
     /// Run a simulation and write DIR/energy.csv and DIR/summary.json.
-    Simulate {
-        #[command(flatten)]
-        model: ModelArgs,
-        /// Integrator name (see `pbm list`).
-        #[arg(long)]
-        integrator: String,
-        /// Time step (s).
-        #[arg(long)]
-        h: f64,
-        /// Number of steps.
-        #[arg(long)]
-        steps: usize,
-        /// Linear solver (see `pbm list`).
-        #[arg(long, default_value = "auto")]
-        solver: String,
-        /// Output directory (created if missing).
-        #[arg(long)]
-        out: PathBuf,
-        /// Also write every K-th frame (the start included) as DIR/frames/frame_00000.obj, ...
-        #[arg(long)]
-        obj_every: Option<usize>,
-        /// Reject a step that fails (Newton, linear solver, non-finite) or changes a cloth
-        /// edge's length by more than 10 % and retry it as two half steps (up to 8 halvings;
-        /// BDF2 in its variable-step form); summary.json then has an "adaptive" object with the counts.
-        #[arg(long)]
-        adaptive: bool,
-        #[command(flatten)]
-        newton: NewtonArgs,
-    },
+    Simulate(SimulateArgs),
     /// Find the largest stable step by bisection and compare with linear stability analysis.
     Stability {
         #[command(flatten)]
@@ -138,22 +166,22 @@ enum Command {
         #[arg(long)]
         integrator: String,
         /// Horizon of each trial run (s).
-        #[arg(long, default_value_t = stability::StabilityOptions::default().t_end)]
+        #[arg(long, default_value_t = stability::StabilityOptions::default().t_end, allow_negative_numbers = true)]
         t_end: f64,
         /// Unstable once the energy above rest exceeds G times its initial value.
-        #[arg(long, default_value_t = stability::StabilityOptions::default().growth)]
+        #[arg(long, default_value_t = stability::StabilityOptions::default().growth, allow_negative_numbers = true)]
         growth: f64,
         /// Smallest step searched (s).
-        #[arg(long, default_value_t = stability::StabilityOptions::default().h_min)]
+        #[arg(long, default_value_t = stability::StabilityOptions::default().h_min, allow_negative_numbers = true)]
         h_min: f64,
         /// Largest step searched (s).
-        #[arg(long, default_value_t = stability::StabilityOptions::default().h_max)]
+        #[arg(long, default_value_t = stability::StabilityOptions::default().h_max, allow_negative_numbers = true)]
         h_max: f64,
         #[arg(long, default_value = "auto")]
         solver: String,
         /// Largest first-order dimension 2n·(1 + history) for the dense eigen-analysis behind
         /// `predicted_h_max` (larger models report it as not computed).
-        #[arg(long, default_value_t = stability::StabilityOptions::default().max_dense)]
+        #[arg(long, default_value_t = stability::StabilityOptions::default().max_dense, allow_negative_numbers = true)]
         max_dense: usize,
         /// Print one JSON object.
         #[arg(long)]
@@ -167,10 +195,10 @@ enum Command {
         #[command(flatten)]
         model: ModelArgs,
         /// Random states to check (the initial state is always checked too).
-        #[arg(long, default_value_t = 8)]
+        #[arg(long, default_value_t = 8, allow_negative_numbers = true)]
         samples: usize,
         /// Seed of the random states.
-        #[arg(long, default_value_t = 1)]
+        #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
         seed: u64,
         #[arg(long)]
         json: bool,
@@ -187,23 +215,40 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() => e.exit(),
+        Err(e) => {
+            let text = e.render().to_string();
+            // clap's message without its usage block and hints, on one line
+            let line: Vec<&str> = text
+                .lines()
+                .map(str::trim)
+                .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
+                .filter(|l| !l.is_empty() && !l.starts_with("tip:"))
+                .collect();
+            eprintln!("error: {}; see --help", line.join(" ").trim_start_matches("error: "));
+            return ExitCode::from(2);
+        }
+    };
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             let msg = format!("{e:#}").replace('\n', " ");
             eprintln!("error: {msg}");
-            ExitCode::from(2)
+            ExitCode::from(match e.downcast_ref::<PbmError>() {
+                Some(PbmError::BlewUp { .. } | PbmError::NonFiniteState { .. }) => 3,
+                Some(PbmError::Interrupted { .. }) => 130,
+                _ => 2,
+            })
         }
     }
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::List { json } => list(json),
-        Command::Simulate { model, integrator, h, steps, solver, out, obj_every, adaptive, newton } => {
-            simulate(&model, &integrator, h, steps, &solver, &out, obj_every, adaptive, &newton)
-        }
+        Command::List { model, json } => list(model.as_deref(), json),
+        Command::Simulate(args) => simulate(&args),
         Command::Stability { model, integrator, t_end, growth, h_min, h_max, solver, max_dense, json, newton } => {
             let m = model.build()?;
             solvers::validate_name(&solver)?;
@@ -215,9 +260,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             let report = stability::search(&m, integ.as_ref(), &opts)?;
             if json {
-                println!("{}", serde_json::to_string(&report)?);
+                say!("{}", serde_json::to_string(&report)?);
             } else {
-                println!(
+                say!(
                     "{} on {}: measured h_max = {:.6e} s{}; predicted {}",
                     report.integrator,
                     report.model,
@@ -245,9 +290,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 );
             }
             if json {
-                println!("{}", serde_json::to_string(&report)?);
+                say!("{}", serde_json::to_string(&report)?);
             } else {
-                println!("{}", serde_json::to_string_pretty(&report)?);
+                say!("{}", serde_json::to_string_pretty(&report)?);
             }
             if !report.pass {
                 anyhow::bail!("Jacobian check failed for model '{}': see the report above", m.name);
@@ -268,9 +313,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 value["tip"] = json!(tip);
             }
             if json {
-                println!("{}", serde_json::to_string(&value)?);
+                say!("{}", serde_json::to_string(&value)?);
             } else {
-                println!("{}", serde_json::to_string_pretty(&value)?);
+                say!("{}", serde_json::to_string_pretty(&value)?);
             }
             if !eq.converged {
                 return Err(PbmError::NoEquilibrium { iterations: eq.iterations, residual: eq.residual, tolerance: eq.tolerance }.into());
@@ -284,104 +329,143 @@ fn params_json(m: &Model) -> serde_json::Value {
     serde_json::Value::Object(m.params.iter().map(|(k, v)| (k.clone(), json!(v))).collect())
 }
 
-fn list(as_json: bool) -> anyhow::Result<()> {
-    let model_list: Vec<_> = models::CATALOGUE
+fn param_json(p: &params::ParamSpec) -> serde_json::Value {
+    json!({
+        "name": p.name, "default": p.default, "help": p.help, "type": p.type_name(), "unit": p.unit(),
+        "min": p.min().map(|(m, _)| m), "min_exclusive": p.min().map(|(_, s)| s), "choices": p.choices(),
+    })
+}
+
+fn list(only: Option<&str>, as_json: bool) -> anyhow::Result<()> {
+    let chosen: Vec<&models::ModelInfo> = match only {
+        Some(name) => vec![models::info(name)?],
+        None => models::CATALOGUE.iter().collect(),
+    };
+    let model_list: Vec<_> = chosen
         .iter()
-        .map(|m| {
-            json!({
-                "name": m.name, "summary": m.summary,
-                "params": m.params.iter().map(|p| json!({"name": p.name, "default": p.default, "help": p.help})).collect::<Vec<_>>(),
-            })
-        })
+        .map(|m| json!({"name": m.name, "summary": m.summary, "params": m.params.iter().map(param_json).collect::<Vec<_>>()}))
         .collect();
     let integ: Vec<_> = integrators::descriptions().iter().map(|(n, d)| json!({"name": n, "summary": d})).collect();
     let solv: Vec<_> = solvers::descriptions().iter().map(|(n, d)| json!({"name": n, "summary": d})).collect();
     if as_json {
-        println!("{}", serde_json::to_string_pretty(&json!({"models": model_list, "integrators": integ, "solvers": solv}))?);
+        let v = match only {
+            Some(_) => model_list[0].clone(),
+            None => json!({"models": model_list, "integrators": integ, "solvers": solv}),
+        };
+        say!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
-    println!("models:");
-    for m in models::CATALOGUE {
-        println!("  {:<12} {}", m.name, m.summary);
+    if only.is_none() {
+        say!("models (NAME = DEFAULT  TYPE RANGE [UNIT]  HELP):");
+    }
+    for m in &chosen {
+        say!("  {:<12} {}", m.name, m.summary);
         for p in m.params {
-            println!("      {:<10} = {:<10} {}", p.name, p.default, p.help);
+            let unit = p.unit().map_or(String::new(), |u| format!(" [{u}]"));
+            say!("      {:<18} = {:<10} {} {}{}  {}", p.name, p.default, p.type_name(), p.range_text(), unit, p.help);
         }
     }
-    println!("integrators:");
-    for (n, d) in integrators::descriptions() {
-        println!("  {n:<26} {d}");
+    if only.is_some() {
+        return Ok(());
     }
-    println!("solvers:");
+    say!("integrators:");
+    for (n, d) in integrators::descriptions() {
+        say!("  {n:<26} {d}");
+    }
+    say!("solvers:");
     for (n, d) in solvers::descriptions() {
-        println!("  {n:<16} {d}");
+        say!("  {n:<16} {d}");
     }
     Ok(())
 }
 
-#[allow(clippy::too_many_arguments)]
-fn simulate(
-    model: &ModelArgs,
-    integrator: &str,
-    h: f64,
-    steps: usize,
-    solver: &str,
-    out: &PathBuf,
-    obj_every: Option<usize>,
-    adaptive: bool,
-    newton: &NewtonArgs,
-) -> anyhow::Result<()> {
-    let m = model.build()?;
-    if obj_every == Some(0) {
+/// Validate everything cheap, check `--out`, build, run streaming into a temporary folder beside
+/// `--out`, and move it into place only when complete (or, with `--keep-partial`, after a blow-up
+/// or a Newton failure, with that status).
+fn simulate(a: &SimulateArgs) -> anyhow::Result<()> {
+    if a.obj_every == Some(0) {
         anyhow::bail!("--obj-every must be at least 1 (write every K-th frame)");
     }
-    let mut frames = pbm_testbed::obj::ObjFrames::new(&m, obj_every.unwrap_or(1));
-    let newton = newton.settings()?;
-    let integ = integrators::by_name(integrator, newton)?;
-    integrators::check_step(h)?;
-    solvers::validate_name(solver)?;
-    let cfg = RunConfig { h, steps, solver: solver.to_string(), newton, progress: true };
-    let mut energy = EnergyRecorder::with_capacity(steps);
-    let mut observers: Vec<&mut dyn driver::Observer> = vec![&mut energy];
-    if obj_every.is_some() {
+    if !(a.max_energy_growth > 0.0 && a.max_energy_growth.is_finite()) {
+        anyhow::bail!("--max-energy-growth must be a finite number > 0 (got {:.3e})", a.max_energy_growth);
+    }
+    integrators::check_step(a.h)?;
+    let newton = a.newton.settings()?;
+    let integ = integrators::by_name(&a.integrator, newton.clone())?;
+    solvers::validate_name(&a.solver)?;
+    run_output::check_out(&a.out, a.force)?;
+    let m = a.model.build()?;
+    let staging = run_output::Staging::begin(&a.out, a.force)?;
+    let _ = ctrlc::set_handler(run_output::request_interrupt);
+    let cfg = RunConfig { h: a.h, steps: a.steps, solver: a.solver.clone(), newton: newton.clone(), progress: true };
+    let mut recorder = run_output::RunRecorder::new(&staging, &m, a.max_energy_growth)?;
+    let mut frames = pbm_testbed::obj::ObjStream::new(&staging, &m, a.obj_every.unwrap_or(1));
+    let mut observers: Vec<&mut dyn driver::Observer> = vec![&mut recorder];
+    if a.obj_every.is_some() {
         observers.push(&mut frames);
     }
-    let run = if adaptive {
+    let run = if a.adaptive {
         pbm_testbed::adaptive::run(&m, integ.as_ref(), &cfg, Default::default(), &mut observers).map(|(o, a)| (o, Some(a)))
     } else {
         driver::run(&m, integ.as_ref(), &cfg, &mut observers).map(|o| (o, None))
     };
-    let (outcome, adaptive_stats) = match (run, m.newton_hint) {
-        (Err(e @ PbmError::NewtonDidNotConverge { .. }), Some(hint)) => anyhow::bail!("{e}; {hint}"),
-        (r, _) => r?,
-    };
     drop(observers);
-    output::ensure_dir(out)?;
-    if obj_every.is_some() {
-        frames.write(out).context("writing OBJ frames")?;
-    }
-    let csv = output::csv_string(&["t", "kinetic", "potential", "total"], energy.rows.iter().map(|r| r.to_vec()));
-    output::write_atomic(&out.join("energy.csv"), csv.as_bytes()).context("writing energy.csv")?;
-    let e0 = energy.rows.first().map_or(f64::NAN, |r| r[3]);
-    let e1 = energy.rows.last().map_or(f64::NAN, |r| r[3]);
+    recorder.finish()?;
     let mut summary = json!({
         "model": m.name,
         "params": params_json(&m),
         "ndof": m.ndof(),
         "integrator": integ.name(),
-        "solver": outcome.solver,
-        "h": h,
-        "steps": steps,
-        "t_end": outcome.state.t,
-        "x_end": outcome.state.y,
-        "v_end": outcome.state.v,
-        "energy0": e0,
-        "energy_end": e1,
-        "newton_iterations": outcome.stats.newton_iterations,
-        "counters": outcome.stats,
-        "wall_s": outcome.wall_s,
+        "h": a.h,
+        "steps": a.steps,
+        "newton": {
+            "abs_tol": newton.abs_tol, "rel_tol": newton.rel_tol, "max_iterations": newton.max_iterations,
+            "line_search": newton.line_search, "merit": a.newton.newton_merit,
+        },
+        "flags": {
+            "adaptive": a.adaptive, "obj_every": a.obj_every, "max_energy_growth": a.max_energy_growth,
+            "keep_partial": a.keep_partial, "force": a.force,
+        },
+        "version": env!("CARGO_PKG_VERSION"),
+        "git_commit": option_env!("PBM_GIT_COMMIT").filter(|c| !c.is_empty()),
+        "energy0": recorder.first[3],
+        "energy_end": recorder.last[3],
+        "energy_growth": recorder.growth(),
+        "frames": frames.written,
     });
-    if let Some(a) = adaptive_stats {
-        summary["adaptive"] = json!(a);
+    let (outcome, adaptive_stats) = match run {
+        Ok(r) => r,
+        Err(e) => {
+            let status = run_output::status_of(&e);
+            if a.keep_partial && matches!(status, "blew_up" | "newton_failed") {
+                summary["status"] = json!(status);
+                summary["solver"] = json!(a.solver);
+                summary["error"] = json!(e.to_string());
+                summary["steps_completed"] = json!(recorder.steps);
+                summary["t_end"] = json!(recorder.t);
+                summary["x_end"] = json!(recorder.y);
+                summary["v_end"] = json!(recorder.v);
+                write_summary(&staging, &summary)?;
+                staging.commit()?;
+            }
+            return Err(match (e, m.newton_hint) {
+                (e @ PbmError::NewtonDidNotConverge { .. }, Some(hint)) => anyhow::anyhow!("{e}; {hint}"),
+                (e, _) => e.into(),
+            });
+        }
+    };
+    summary["status"] = json!("ok");
+    summary["solver"] = json!(outcome.solver);
+    summary["solver_reason"] = json!(outcome.solver_reason);
+    summary["steps_completed"] = json!(recorder.steps);
+    summary["t_end"] = json!(outcome.state.t);
+    summary["x_end"] = json!(outcome.state.y);
+    summary["v_end"] = json!(outcome.state.v);
+    summary["newton_iterations"] = json!(outcome.stats.newton_iterations);
+    summary["counters"] = json!(outcome.stats);
+    summary["wall_s"] = json!(outcome.wall_s);
+    if let Some(s) = adaptive_stats {
+        summary["adaptive"] = json!(s);
     }
     if let Some(c) = m.kinematics.as_ref().and_then(|k| k.counters()) {
         summary["model_counters"] = c;
@@ -389,6 +473,22 @@ fn simulate(
     if let Some(tip) = models::strand::tip(&m, &outcome.state.y) {
         summary["tip"] = json!(tip);
     }
-    output::write_json(&out.join("summary.json"), &summary).context("writing summary.json")?;
+    write_summary(&staging, &summary)?;
+    staging.commit()?;
+    eprintln!(
+        "wrote {}: {} steps in {:.1} s, energy {:.3e} → {:.3e} J",
+        a.out.display(),
+        recorder.steps,
+        outcome.wall_s,
+        recorder.first[3],
+        recorder.last[3]
+    );
+    Ok(())
+}
+
+fn write_summary(staging: &run_output::Staging, summary: &serde_json::Value) -> anyhow::Result<()> {
+    let mut text = serde_json::to_string_pretty(summary)?;
+    text.push('\n');
+    staging.write("summary.json", text.as_bytes())?;
     Ok(())
 }
