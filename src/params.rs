@@ -113,7 +113,7 @@ pub struct Params {
 
 /// Split `key=value` strings (as given to `--param`).
 pub fn parse_assignments(given: &[String]) -> Result<Vec<(String, String)>> {
-    given
+    let pairs: Vec<(String, String)> = given
         .iter()
         .map(|g| match g.split_once('=') {
             Some((k, v)) if !k.trim().is_empty() && !v.trim().is_empty() => {
@@ -121,22 +121,24 @@ pub fn parse_assignments(given: &[String]) -> Result<Vec<(String, String)>> {
             }
             _ => Err(PbmError::MalformedParameter { given: g.clone() }),
         })
-        .collect()
+        .collect::<Result<_>>()?;
+    // a user's repeated key is refused (library callers layer overrides: there the last wins)
+    for (n, (k, _)) in pairs.iter().enumerate() {
+        if pairs[..n].iter().any(|(j, _)| j == k) {
+            return Err(PbmError::InvalidSetting {
+                what: "--param",
+                requirement: "given once per key (a repeated key would silently keep the last)",
+                value: k.clone(),
+            });
+        }
+    }
+    Ok(pairs)
 }
 
 impl Params {
     /// Validate `overrides` against `specs` and fill in defaults.
     pub fn resolve(model: &str, specs: &[ParamSpec], overrides: &[(String, String)]) -> Result<Params> {
         let mut values: Vec<(&'static str, String)> = specs.iter().map(|s| (s.name, s.default.to_string())).collect();
-        for (n, (k, _)) in overrides.iter().enumerate() {
-            if overrides[..n].iter().any(|(j, _)| j == k) {
-                return Err(PbmError::InvalidSetting {
-                    what: "--param",
-                    requirement: "given once per key (a repeated key would silently keep the last)",
-                    value: k.clone(),
-                });
-            }
-        }
         for (k, v) in overrides {
             let Some(i) = specs.iter().position(|s| s.name == k) else {
                 return Err(PbmError::UnknownParameter {
