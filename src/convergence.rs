@@ -6,7 +6,7 @@
 //!
 //! ```text
 //! S(y, ẏ)     = ‖ Σᵢ |Fᵢ(y, ẏ, t)| ‖₂                      the force scale (free dofs)
-//! floor(y, ẏ) = ‖ F(y + δ, ẏ, t) − F(y, ẏ, t) ‖₂ + 8ε·S,   δⱼ = ±8ε·|yⱼ| (fixed pseudo-random signs)
+//! floor(y, ẏ) = ‖ F(y + δ, ẏ, t) − F(y, ẏ, t) ‖₂ + 32ε·S,   δⱼ = ±32ε·|yⱼ| (fixed pseudo-random signs)
 //! ```
 //!
 //! `S` sums the magnitudes of the forces' separate contributions, so a balanced state (gravity
@@ -18,8 +18,11 @@
 
 use crate::model::Model;
 
-/// Relative size of the configuration perturbation that estimates the round-off floor.
-const ULPS: f64 = 8.0 * f64::EPSILON;
+/// Relative size of the configuration perturbation that estimates the round-off floor: 32 ulps,
+/// since a force's own rounding can exceed what a few ulps of `y` do (a spring's `k·(|d| − L)`
+/// loses the digits `|d|` shares with `L`; a 10 cm rod of 80 elements stalls at 1.7× the
+/// 8-ulp estimate).
+const ULPS: f64 = 32.0 * f64::EPSILON;
 
 /// Buffers and per-force row lists for [`Self::scale`] and [`Self::floor`]; built once per run,
 /// allocation-free after.
@@ -79,7 +82,7 @@ impl ForceScale {
         self.sum.iter().map(|x| x * x).sum::<f64>().sqrt()
     }
 
-    /// `‖F(y + δ) − F(y)‖₂ + 8ε·scale`, `δⱼ = ±8ε·|yⱼ|`: the force's round-off floor at `(y, ẏ, t)`
+    /// `‖F(y + δ) − F(y)‖₂ + 32ε·scale`, `δⱼ = ±32ε·|yⱼ|`: the force's round-off floor at `(y, ẏ, t)`
     /// (free dofs), given `f = F(y, ẏ, t)` and the force scale `scale`.
     pub fn floor(&mut self, model: &Model, y: &[f64], v: &[f64], t: f64, f: &[f64], scale: f64) -> f64 {
         for (j, (p, &x)) in self.perturbed.iter_mut().zip(y).enumerate() {
@@ -135,10 +138,10 @@ mod tests {
         }
     }
 
-    /// Scaling every force by `s` scales the floor by `s` (to round-off), and a spring of
-    /// stiffness `k` at position `x` has a floor of order `k·ε·|x|`.
+    /// A spring of stiffness `k` at position `x` has the floor `64·k·ε·|x|` (the perturbation's
+    /// `32ε·|x|` times `k`, plus `32ε` of the force scale `k·|x|`).
     #[test]
-    fn floor_is_of_the_order_of_stiffness_times_a_few_ulps_of_the_position() {
+    fn floor_of_a_linear_spring_is_64_k_epsilon_x() {
         let over = [("k".to_string(), "1e6".to_string()), ("x0".to_string(), "0.5".to_string())];
         let model = models::build("oscillator", &over).unwrap();
         let mut fs = ForceScale::new(&model);
@@ -147,7 +150,9 @@ mod tests {
         model.force(&y, &v, 0.0, &mut f);
         let s = fs.scale(&model, &y, &v, 0.0);
         let floor = fs.floor(&model, &y, &v, 0.0, &f, s);
+        // linear: F(y + δ) − F(y) = −k·δ exactly, |δ| = 32ε·|x|, plus 32ε·S with S = k·|x|
         let kex = 1e6 * f64::EPSILON * 0.5;
-        assert!(floor >= kex && floor <= 32.0 * kex, "floor {floor:e} against k·ε·|x| = {kex:e}");
+        let want = 64.0 * kex;
+        assert!((floor - want).abs() <= 1e-6 * want, "floor {floor:e} against 64·k·ε·|x| = {want:e}");
     }
 }

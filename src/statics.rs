@@ -5,7 +5,8 @@
 //!
 //! Converged when `‖F(y)‖₂ ≤ abs_tol + rel_tol·S(y)` with the force scale `S` of
 //! [`crate::convergence`], or, once Newton stalls (the residual falls by less than half in an
-//! iteration), when `‖F(y)‖₂ ≤ abs_tol + floor(y)`, the round-off floor: both scale with the
+//! iteration), when `‖F(y)‖₂ ≤ abs_tol + floor(y)`, the round-off floor (an estimate: after five
+//! stalled iterations in a row, within ten times it): both scale with the
 //! forces, so a hair weighing nanonewtons and the same hair with every force ×10⁸ stop at the
 //! same shape, and a stiff rod whose round-off is above `rel_tol·S` stops at its floor and not
 //! before. The start is accepted without an iteration only if `‖F‖ ≤ abs_tol + rel_tol·S`.
@@ -102,6 +103,7 @@ pub fn attempt(model: &Model, y0: &[f64], settings: &StaticSettings) -> Result<E
     let size = if size > 0.0 { size } else { f64::INFINITY };
     let mut last = (f64::NAN, f64::NAN);
     let mut previous = f64::INFINITY;
+    let mut stalls = 0usize;
     let stop = |y: &[f64], residual: f64, (scale, tolerance): (f64, f64), converged: bool, iterations: usize| Equilibrium {
         x: y.to_vec(),
         residual,
@@ -118,9 +120,12 @@ pub fn attempt(model: &Model, y0: &[f64], settings: &StaticSettings) -> Result<E
         }
         let scale = scales.scale(model, &y, &zero, 0.0);
         last = (scale, settings.abs_tol + settings.rel_tol * scale);
-        if fnorm > last.1 && fnorm > 0.5 * previous {
-            // stalled: is it at the round-off floor?
-            last.1 = last.1.max(settings.abs_tol + scales.floor(model, &y, &zero, 0.0, &f, scale));
+        stalls = if fnorm > 0.5 * previous { stalls + 1 } else { 0 };
+        if fnorm > last.1 && stalls > 0 {
+            // stalled: is it at the round-off floor? After five stalled iterations in a row the
+            // residual has shown it cannot go lower: within 10× of the floor's estimate is enough
+            let floor = scales.floor(model, &y, &zero, 0.0, &f, scale);
+            last.1 = last.1.max(settings.abs_tol + if stalls >= 5 { 10.0 * floor } else { floor });
         }
         previous = fnorm;
         if fnorm <= last.1 {
@@ -144,9 +149,20 @@ pub fn attempt(model: &Model, y0: &[f64], settings: &StaticSettings) -> Result<E
                     for i in 0..n {
                         yt[i] = y[i] + alpha * dy[i];
                     }
-                    let phi = merit(&yt, &mut ft);
-                    let decrease = if conservative { 1e-4 * alpha * slope } else { 1e-4 * alpha * phi0 };
-                    if phi.is_finite() && phi <= phi0 - decrease.max(0.0) {
+                    // near the solution the energy's decrease (~ slope) falls below its own
+                    // round-off (~ ε·|U|): the energy cannot judge the step, the residual can
+                    let resolvable = !conservative || alpha * slope > 1e3 * f64::EPSILON * phi0.abs();
+                    let sufficient = if resolvable {
+                        let phi = merit(&yt, &mut ft);
+                        let decrease = if conservative { 1e-4 * alpha * slope } else { 1e-4 * alpha * phi0 };
+                        phi.is_finite() && phi <= phi0 - decrease.max(0.0)
+                    } else {
+                        model.force(&yt, &zero, 0.0, &mut ft);
+                        model.zero_fixed(&mut ft);
+                        let r = free_norm(model, &ft);
+                        r.is_finite() && r <= (1.0 - 1e-4 * alpha) * fnorm
+                    };
+                    if sufficient {
                         accepted = true;
                         break;
                     }

@@ -10,6 +10,9 @@
 //! - the natural helix at rest against the closed-form helix through the root;
 //! - the hanging cloth (stretch only) against [`cloth::hanging_heights`], `n = 5…33`.
 //!
+//! A level whose static solve does not converge is recorded as NaN (CSV and `summary.json`), so a
+//! failure shows in the tables instead of ending the main job.
+//!
 //! GCI with refinement ratio `r`, fine/medium/coarse values `f₁, f₂, f₃`:
 //! `p = ln|(f₃ − f₂)/(f₂ − f₁)| / ln r`, `GCI = 1.25·|(f₂ − f₁)/f₁| / (rᵖ − 1)` (Roache 1994).
 
@@ -289,7 +292,7 @@ pub fn run(o: &Options, out: &Path) -> Result<Report> {
         // RK4 at 20000 steps: the reference's own error is below 1e-12 (checked in the tests)
         let reference = -elastica_tip(w, ei, l, 20_000)[1];
         for kind in kinds {
-            let values: Vec<f64> = o.elements.iter().map(|&n| sag(kind, n, l)).collect::<Result<_>>()?;
+            let values: Vec<f64> = o.elements.iter().map(|&n| sag(kind, n, l).unwrap_or(f64::NAN)).collect();
             let errors: Vec<f64> = values.iter().map(|v| (v - reference).abs() / reference).collect();
             for (k, &n) in o.elements.iter().enumerate() {
                 rows.push(vec![if kind == "rod" { 0.0 } else { 1.0 }, l, n as f64, values[k], reference, errors[k]]);
@@ -318,7 +321,7 @@ pub fn run(o: &Options, out: &Path) -> Result<Report> {
     let mut helix_studies = Vec::new();
     let mut rows = Vec::new();
     for kind in kinds {
-        let errors: Vec<f64> = o.elements.iter().map(|&n| helix_error(kind, n, o.helix)).collect::<Result<_>>()?;
+        let errors: Vec<f64> = o.elements.iter().map(|&n| helix_error(kind, n, o.helix).unwrap_or(f64::NAN)).collect();
         for (k, &n) in o.elements.iter().enumerate() {
             rows.push(vec![if kind == "rod" { 0.0 } else { 1.0 }, n as f64, errors[k]]);
         }
@@ -329,7 +332,7 @@ pub fn run(o: &Options, out: &Path) -> Result<Report> {
     output::write_atomic(&dir.join("helix.csv"), output::csv_string(&["super_helix", "elements", "max_distance_over_L"], rows).as_bytes())?;
 
     // Hanging cloth.
-    let measured: Vec<(f64, f64)> = o.cloth.iter().map(|&n| cloth_hanging(n)).collect::<Result<_>>()?;
+    let measured: Vec<(f64, f64)> = o.cloth.iter().map(|&n| cloth_hanging(n).unwrap_or((f64::NAN, f64::NAN))).collect();
     let bottom_exact = {
         let (size, rho, g, k) = (1.0, 0.1, 9.81, 2.0);
         rho * g * size * size / (2.0 * k)
