@@ -153,6 +153,7 @@ mod tests {
         // linear: F(y + δ) − F(y) = −k·δ exactly, |δ| = 32ε·|x|, plus 32ε·S with S = k·|x|
         let kex = 1e6 * f64::EPSILON * 0.5;
         let want = 64.0 * kex;
-        assert!((floor - want).abs() <= 1e-6 * want, "floor {floor:e} against 64·k·ε·|x| = {want:e}");
+        // F(y + δ) − F(y) is a difference of two forces of size k·|x|, each rounded to its ulp
+        assert!((floor - want).abs() <= 2.0 * kex, "floor {floor:e} against 64·k·ε·|x| = {want:e}");
     }
 }
