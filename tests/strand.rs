@@ -296,34 +296,9 @@ fn cantilever_tip_drop_converges_to_the_beam_formula_at_second_order() {
 /// shooting on `θ'(0)` (bisection, RK4 with `steps` steps). Returns the tip `(x, drop)` =
 /// `(∫cos θ ds, ∫sin θ ds)`.
 fn elastica_tip(w: f64, ei: f64, l: f64, steps: usize) -> (f64, f64) {
-    // state (θ, θ', x, drop) against s
-    let rhs = |s: f64, q: [f64; 4]| [q[1], -w / ei * (l - s) * q[0].cos(), q[0].cos(), q[0].sin()];
-    let shoot = |c: f64| -> [f64; 4] {
-        let h = l / steps as f64;
-        let mut q = [0.0, c, 0.0, 0.0];
-        for k in 0..steps {
-            let s = k as f64 * h;
-            let k1 = rhs(s, q);
-            let k2 = rhs(s + 0.5 * h, std::array::from_fn(|i| q[i] + 0.5 * h * k1[i]));
-            let k3 = rhs(s + 0.5 * h, std::array::from_fn(|i| q[i] + 0.5 * h * k2[i]));
-            let k4 = rhs(s + h, std::array::from_fn(|i| q[i] + h * k3[i]));
-            q = std::array::from_fn(|i| q[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
-        }
-        q
-    };
-    // θ'(L) grows with θ'(0); the linear beam's root curvature w·L²/(2·EI) is an upper bound
-    let (mut lo, mut hi) = (0.0, w * l * l / ei);
-    assert!(shoot(lo)[1] < 0.0 && shoot(hi)[1] > 0.0, "bracket");
-    for _ in 0..60 {
-        let mid = 0.5 * (lo + hi);
-        if shoot(mid)[1] < 0.0 {
-            lo = mid
-        } else {
-            hi = mid
-        }
-    }
-    let q = shoot(0.5 * (lo + hi));
-    (q[2], q[3])
+    // the space-convergence experiment's reference (the same shooting, shared)
+    let [x, z] = pbm_testbed::experiments::space_convergence::elastica_tip(w, ei, l, steps);
+    (x, -z)
 }
 
 #[test]
