@@ -17,6 +17,7 @@ use crate::driver::Observer;
 use crate::error::{PbmError, Result};
 use crate::integrators::{State, StepStats};
 use crate::model::Model;
+use crate::output::Num;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -321,7 +322,7 @@ impl Observer for RunRecorder {
         self.y.copy_from_slice(&s.y);
         self.v.copy_from_slice(&s.v);
         if let Some(csv) = self.csv.as_mut() {
-            writeln!(csv, "{},{},{},{}", row[0], row[1], row[2], row[3])?;
+            writeln!(csv, "{},{},{},{}", Num(row[0]), Num(row[1]), Num(row[2]), Num(row[3]))?;
         }
         if !row.iter().all(|x| x.is_finite()) {
             return Err(PbmError::NonFiniteState { t: s.t, step: self.steps });

@@ -107,7 +107,7 @@ fn check_jacobian_passes_on_inexact_jacobians_by_design_and_names_each_in_notes(
         (&["--model", "cloth", "--param", "definite=true"], &["cloth stretch", "cloth shear", "cloth bend"]),
     ];
     for (args, inexact) in cases {
-        let out = pbm(&[&["check-jacobian"], args].concat());
+        let out = pbm(&[&["check-jacobian", "--json"], args].concat());
         let v = json(&out); // exit status 0, else this fails with its stderr
         assert_eq!(v["pass"], true, "{args:?}");
         let notes: Vec<&str> = v["notes"].as_array().unwrap().iter().map(|n| n.as_str().unwrap()).collect();
@@ -485,4 +485,43 @@ fn the_catalogue_describes_every_parameter() {
         &["simulate", "--model", "chain", "--param", "k=1", "--param", "k=2", "--integrator", "bdf2", "--h", "0.01", "--steps", "1", "--out", "/tmp/pbm-never-written"],
         "given once per key",
     );
+}
+
+/// Without `--json`, `check-jacobian` prints a table a person reads: a header naming the model,
+/// one row per force and one for the total, and `pass` as the last line.
+#[test]
+fn check_jacobian_prints_one_row_per_force_and_a_verdict() {
+    let out = pbm(&["check-jacobian", "--model", "chain", "--param", "c=0.2", "--samples", "2"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines[0].starts_with("check-jacobian chain: 30 dofs, 3 states"), "{text}");
+    let v = json(&pbm(&["check-jacobian", "--model", "chain", "--param", "c=0.2", "--samples", "2", "--json"]));
+    for f in v["forces"].as_array().unwrap() {
+        let name = f["name"].as_str().unwrap();
+        assert!(lines.iter().any(|l| l.trim_start().starts_with(name) && l.ends_with("pass")), "no row for {name}: {text}");
+    }
+    assert!(lines.iter().any(|l| l.trim_start().starts_with("total")), "{text}");
+    assert_eq!(*lines.last().unwrap(), "pass");
+}
+
+/// The energy CSV writes the shortest digits that read back exactly, in exponent form for tiny
+/// numbers: the chain's rest energy 6.16e-31 J is one short field, not 46 characters.
+#[test]
+fn energy_csv_numbers_are_short_and_round_trip() {
+    let dir = std::env::temp_dir().join(format!("pbm-cli-short-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = pbm(&["simulate", "--model", "chain", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "3", "--out", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let csv = std::fs::read_to_string(dir.join("energy.csv")).unwrap();
+    for field in csv.lines().skip(1).flat_map(|l| l.split(',')) {
+        assert!(field.len() <= 24, "{field}");
+        let x: f64 = field.parse().unwrap();
+        assert!(x.is_finite());
+        if x != 0.0 && x.abs() < 1e-4 {
+            assert!(field.contains('e'), "{field}");
+        }
+    }
+    assert!(csv.lines().nth(1).unwrap().contains("e-31"), "{csv}");
+    let _ = std::fs::remove_dir_all(&dir);
 }
