@@ -292,7 +292,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             if json {
                 say!("{}", serde_json::to_string(&report)?);
             } else {
-                say!("{}", serde_json::to_string_pretty(&report)?);
+                say!("{}", jacobian_table(&report));
             }
             if !report.pass {
                 anyhow::bail!("Jacobian check failed for model '{}': see the report above", m.name);
@@ -492,3 +492,38 @@ fn write_summary(staging: &run_output::Staging, summary: &serde_json::Value) -> 
     staging.write("summary.json", text.as_bytes())?;
     Ok(())
 }
+
+/// The human form of a Jacobian check: one row per force (worst relative errors of `∂F/∂y` and
+/// `∂F/∂ẏ`, entries outside the declared pattern, `F = −∇U` and symmetry errors), then the notes.
+fn jacobian_table(r: &verify::JacobianReport) -> String {
+    use std::fmt::Write as _;
+    let num = |x: f64| if x == 0.0 { "0".to_string() } else { format!("{x:.1e}") };
+    let opt = |x: Option<f64>| x.map_or("-".to_string(), num);
+    let mut s = String::new();
+    let seed = r.seed.map_or(String::new(), |s| format!(", seed {s}"));
+    let _ = writeln!(s, "check-jacobian {}: {} dofs, {} states{seed}", r.model, r.ndof, r.states_checked);
+    let _ = writeln!(s, "  {:<26} {:>10} {:>10} {:>8} {:>10} {:>10}  result", "force", "∂F/∂y rel", "∂F/∂ẏ rel", "outside", "F+∇U", "asymmetry");
+    for f in r.forces.iter().chain(std::iter::once(&r.total)) {
+        let result = match (f.pass, f.inexact.is_empty()) {
+            (true, true) => "pass".to_string(),
+            (true, false) => "pass (inexact by design: see notes)".to_string(),
+            (false, _) => format!("FAIL {:?}", f.failed),
+        };
+        let _ = writeln!(
+            s,
+            "  {:<26} {:>10} {:>10} {:>8} {:>10} {:>10}  {result}",
+            f.name,
+            num(f.max_rel_error_dfdy),
+            num(f.max_rel_error_dfdv),
+            f.outside_pattern.len(),
+            opt(f.gradient_error),
+            opt(f.symmetry_error),
+        );
+    }
+    for n in &r.notes {
+        let _ = writeln!(s, "note: {n}");
+    }
+    let _ = write!(s, "{}", if r.pass { "pass" } else { "FAIL" });
+    s
+}
+
