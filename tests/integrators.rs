@@ -136,14 +136,9 @@ fn damped_oscillator_to_one_second() -> (Model, f64, (f64, f64)) {
 #[test]
 fn fitted_convergence_orders_are_one_for_the_euler_family_and_two_for_midpoint_and_bdf2() {
     let (m, t_end, (xe, ve)) = damped_oscillator_to_one_second();
-    for (name, order) in [
-        ("explicit-euler", 1.0),
-        ("symplectic-euler", 1.0),
-        ("backward-euler", 1.0),
-        ("semi-implicit", 1.0),
-        ("implicit-midpoint", 2.0),
-        ("bdf2", 2.0),
-    ] {
+    for info in pbm_testbed::integrators::CATALOGUE {
+        let name = info.name;
+        let order = f64::from((info.build)(Default::default()).order());
         let hs: Vec<f64> = (0..5).map(|i| 1e-3 / 2f64.powi(i)).collect();
         let errs: Vec<f64> = hs
             .iter()
@@ -309,4 +304,31 @@ fn an_indefinite_chain_system_falls_back_to_lu_inside_the_fused_step_and_matches
         integ.step(&m, &mut reference, h, &mut ws_lu).unwrap();
         assert!(max_diff(&s.v, &reference.v) <= 1e-10 * scale, "{name}, step 2: {:e}", max_diff(&s.v, &reference.v));
     }
+}
+
+/// Each catalogue entry's closed-form stability function is what its own code does: at sample
+/// points `z = hλ` of the left half-plane, `|R(z)|` (BDF2: the largest characteristic root)
+/// equals the spectral radius of the integrator's one-step map on the oscillator whose
+/// eigenvalues are `λ, λ̄` (h = 1, m = 1, k = |z|², c = −2·Re z), to 1e-12 of its size. Every
+/// `z` has an imaginary part: a real `z` is a double eigenvalue, which the eigen-solver resolves
+/// only to √ε.
+#[test]
+fn catalogue_stability_functions_equal_the_spectral_radius_of_each_step_map() {
+    let zs = [(-0.5, 0.2), (-0.1, 1.0), (-1.0, 2.0), (-3.0, 0.5), (-0.01, 0.3), (-2.0, -1.5)];
+    let mut checked = 0;
+    for info in integrators::CATALOGUE {
+        let Some(r) = info.amplification else { continue };
+        let integ = (info.build)(NewtonSettings::default());
+        for (re, im) in zs {
+            let k = (re * re + im * im).to_string();
+            let c = (-2.0 * re).to_string();
+            let m = model("oscillator", &[("k", &k), ("c", &c)]);
+            let map = stability::step_matrix(&m, integ.as_ref(), 1.0, "dense-lu").unwrap();
+            let rho = map.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max);
+            let closed = r(integrators::Complex::new(re, im));
+            assert!((rho - closed).abs() <= 1e-12 * closed.max(1.0), "{} at z = {re}{im:+}i: step map {rho}, closed form {closed}", info.name);
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 6 * 6, "every entry but the partitioned symplectic Euler has a closed form");
 }

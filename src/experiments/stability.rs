@@ -291,25 +291,10 @@ fn amplification(name: &str, re: f64, im: f64) -> f64 {
     map.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max)
 }
 
-/// `|R(z)|` (or the largest root modulus for BDF2) from the textbook closed forms.
+/// `|R(z)|` (or the largest root modulus for BDF2) from the catalogue's closed form.
 fn closed_form(name: &str, re: f64, im: f64) -> Option<f64> {
-    use nalgebra::Complex;
-    let z = Complex::new(re, im);
-    let one = Complex::new(1.0, 0.0);
-    Some(match name {
-        "explicit-euler" => (one + z).norm(),
-        "backward-euler" | "semi-implicit" | "semi-implicit-first-order" => (one / (one - z)).norm(),
-        "implicit-midpoint" => ((one + z / 2.0) / (one - z / 2.0)).norm(),
-        "bdf2" => {
-            // (3/2 − z)ξ² − 2ξ + 1/2 = 0
-            let a = Complex::new(1.5, 0.0) - z;
-            let disc = (Complex::new(4.0, 0.0) - 2.0 * a).sqrt();
-            let r1 = (Complex::new(2.0, 0.0) + disc) / (2.0 * a);
-            let r2 = (Complex::new(2.0, 0.0) - disc) / (2.0 * a);
-            r1.norm().max(r2.norm())
-        }
-        _ => return None,
-    })
+    let f = integrators::info(name).ok()?.amplification?;
+    Some(f(integrators::Complex::new(re, im)))
 }
 
 /// Run the stability experiment, writing into `reports_dir/stability/`.

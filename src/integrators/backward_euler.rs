@@ -52,3 +52,10 @@ impl Integrator for BackwardEuler {
         Ok(stats)
     }
 }
+
+/// `|R(z)| = |1/(1 − z)|` on `ẏ = λy`, `z = hλ`: stable outside the unit disc centred at +1
+/// (A-stable, L-stable). The semi-implicit step has the same function: on a linear problem it is
+/// backward Euler.
+pub fn amplification(z: super::Complex) -> f64 {
+    (1.0 / (1.0 - z)).norm()
+}

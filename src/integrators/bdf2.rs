@@ -58,3 +58,13 @@ impl Integrator for Bdf2 {
         Ok(stats)
     }
 }
+
+/// The largest root modulus of `(3/2 − z)·ξ² − 2ξ + 1/2 = 0`, BDF2's characteristic
+/// polynomial on `ẏ = λy`, `z = hλ` (A-stable: below 1 in the whole left half-plane).
+pub fn amplification(z: super::Complex) -> f64 {
+    let a = 1.5 - z;
+    let disc = (super::Complex::new(4.0, 0.0) - 2.0 * a).sqrt();
+    let r1 = (2.0 + disc) / (2.0 * a);
+    let r2 = (2.0 - disc) / (2.0 * a);
+    r1.norm().max(r2.norm())
+}

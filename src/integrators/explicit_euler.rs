@@ -30,3 +30,8 @@ impl Integrator for ExplicitEuler {
         Ok(StepStats { force_evals: 1, factorizations, ..StepStats::default() })
     }
 }
+
+/// `|R(z)| = |1 + z|` on `ẏ = λy`, `z = hλ`: stable inside the unit disc centred at −1.
+pub fn amplification(z: super::Complex) -> f64 {
+    (1.0 + z).norm()
+}

@@ -40,3 +40,9 @@ impl Integrator for ImplicitMidpoint {
         Ok(stats)
     }
 }
+
+/// `|R(z)| = |(1 + z/2)/(1 − z/2)|` on `ẏ = λy`, `z = hλ`: exactly the left half-plane
+/// (A-stable, `|R| = 1` on the imaginary axis: no numerical damping).
+pub fn amplification(z: super::Complex) -> f64 {
+    ((1.0 + z / 2.0) / (1.0 - z / 2.0)).norm()
+}
