@@ -50,6 +50,7 @@ pub mod convergence;
 pub mod strand;
 pub mod space_convergence;
 pub mod head;
+pub mod peers;
 
 /// Drive one experiment from its binary: run it, print each figure's file and caption on stdout,
 /// and the wall time on stderr.
