@@ -270,6 +270,18 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     if report.bounded { "" } else { " (stable over the whole range)" },
                     report.predicted_h_max.map_or(report.predicted_status.clone(), |p| format!("{p:.6e} s"))
                 );
+                // Where the map turns unstable slowly (ρ − 1 ∝ h², undamped modes under explicit
+                // Euler) the growth budget, not ρ = 1, is what the measurement sees: say so.
+                if let (Some(p), Some(g)) = (report.predicted_h_max, report.predicted_h_max_within_growth) {
+                    if p > 0.0 && (g / p - 1.0).abs() > 0.1 {
+                        say!(
+                            "  the spectral radius first exceeds 1 + {:e} at {p:.6e} s but grows slowly: energy stays within {}× over {} s up to {g:.6e} s (predicted from ρ^(2T/h) ≤ G)",
+                            stability::NEUTRAL_TOLERANCE,
+                            report.growth,
+                            report.t_end
+                        );
+                    }
+                }
             }
             Ok(())
         }

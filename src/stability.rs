@@ -66,6 +66,12 @@ pub struct StabilityReport {
     pub predicted_status: String,
     /// `h_max / predicted_h_max − 1` when both are finite.
     pub relative_difference: Option<f64>,
+    /// The limit the spectral radius predicts for the measured criterion itself: the largest
+    /// `h` whose amplitude growth over the horizon stays within the energy budget,
+    /// `ρ(h)^(2T/h) ≤ G`. It differs from `predicted_h_max` where `ρ` exceeds 1 slowly: an
+    /// undamped oscillator under explicit Euler (`ρ = √(1 + h²ω²) > 1` at every `h`) is
+    /// unstable at every step, but its energy stays within `G` over `T` up to `h ≈ ln G/(ω²T)`.
+    pub predicted_h_max_within_growth: Option<f64>,
     pub t_end: f64,
     pub growth: f64,
     /// The cap on steps per trial, if any (then short steps see a shorter horizon).
@@ -159,6 +165,7 @@ pub fn search(model: &Model, integrator: &dyn Integrator, opts: &StabilityOption
         Ok(None) => (None, "unbounded-in-range".to_string()),
         Err(e) => (None, format!("not-computed: {e}")),
     };
+    let predicted_h_max_within_growth = predicted_limit_within_growth(model, integrator, opts).ok().flatten();
     let relative_difference = match predicted_h_max {
         Some(p) if p > 0.0 && bounded => Some(h_max / p - 1.0),
         _ => None,
@@ -171,6 +178,7 @@ pub fn search(model: &Model, integrator: &dyn Integrator, opts: &StabilityOption
         predicted_h_max,
         predicted_status,
         relative_difference,
+        predicted_h_max_within_growth,
         t_end: opts.t_end,
         growth: opts.growth,
         max_steps: opts.max_steps,
@@ -305,13 +313,29 @@ pub const UNIT_CLUSTER: f64 = 1e-4;
 /// The predicted limit: the first `h` in the range where the spectral radius exceeds 1.
 /// `Ok(None)` if the map stays stable over the whole range.
 pub fn predicted_limit(model: &Model, integrator: &dyn Integrator, opts: &StabilityOptions) -> Result<Option<f64>> {
+    first_unstable_h(model, integrator, opts, |_, rho| rho > 1.0 + NEUTRAL_TOLERANCE)
+}
+
+/// The predicted limit of the measured criterion: the first `h` in the range where the
+/// amplitude growth over the horizon, `ρ(h)^(T/h)`, squared (energy goes as amplitude²), exceeds
+/// the budget `G`; `T` is the horizon a trial run covers (`min(T, max_steps·h)`). Transient
+/// growth of non-normal maps is not counted, so this is a prediction, not a bound.
+pub fn predicted_limit_within_growth(model: &Model, integrator: &dyn Integrator, opts: &StabilityOptions) -> Result<Option<f64>> {
+    let horizon = |h: f64| opts.max_steps.map_or(opts.t_end, |n| opts.t_end.min(n as f64 * h));
+    let budget = opts.growth.ln();
+    first_unstable_h(model, integrator, opts, |h, rho| 2.0 * (horizon(h) / h).ceil() * rho.ln() > budget)
+}
+
+/// The first `h` in the search range at which `unstable(h, ρ(h))` holds, by doubling from
+/// `h_min` and bisecting to 1e-6 relative; `Ok(None)` if it never holds in the range.
+fn first_unstable_h(model: &Model, integrator: &dyn Integrator, opts: &StabilityOptions, unstable_at: impl Fn(f64, f64) -> bool) -> Result<Option<f64>> {
     let free = model.fixed.iter().filter(|&&f| !f).count();
     let dim = 2 * free * (1 + integrator.history());
     if dim > opts.max_dense {
         return Err(PbmError::InvalidSetting { what: "dense eigen-analysis", requirement: "at most max_dense first-order unknowns", value: dim.to_string() });
     }
     let lin = linearize(model)?;
-    let unstable = |h: f64| -> Result<bool> { Ok(spectral_radius(&lin, integrator, h, opts)? > 1.0 + NEUTRAL_TOLERANCE) };
+    let unstable = |h: f64| -> Result<bool> { Ok(unstable_at(h, spectral_radius(&lin, integrator, h, opts)?)) };
     if unstable(opts.h_min)? {
         return Ok(Some(0.0));
     }

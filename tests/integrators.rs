@@ -332,3 +332,28 @@ fn catalogue_stability_functions_equal_the_spectral_radius_of_each_step_map() {
     }
     assert_eq!(checked, 6 * 6, "every entry but the partitioned symplectic Euler has a closed form");
 }
+
+/// Explicit Euler on the undamped oscillator is unstable at every step (`ρ = √(1 + h²ω²)`), yet
+/// its energy, which grows by `1 + h²ω²` a step, stays within the budget `G` over `T` up to the
+/// `h*` solving `(T/h)·ln(1 + h²ω²) = ln G` (≈ ln G/(ω²T)). The measured limit and the
+/// growth-budget prediction both find `h*` (bisection tolerance 1e-3; the step count `⌈T/h⌉`
+/// moves it by at most `h/T` relative), while the first `h` where `ρ > 1 + 1e-8` is 24× smaller.
+#[test]
+fn explicit_euler_on_the_undamped_oscillator_stays_within_the_growth_budget_up_to_ln_g_over_omega2_t() {
+    let m = model("oscillator", &[]);
+    let (omega2, t_end, growth) = (100.0_f64, 20.0_f64, 2.0_f64);
+    let f = |h: f64| (t_end / h) * (1.0 + h * h * omega2).ln() - growth.ln();
+    let (mut lo, mut hi) = (1e-6, 1e-2);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if f(mid) > 0.0 { hi = mid } else { lo = mid }
+    }
+    let h_star = lo;
+    assert!((h_star / (growth.ln() / (omega2 * t_end)) - 1.0).abs() < 1e-3);
+    let opts = stability::StabilityOptions { growth, t_end, ..Default::default() };
+    let r = stability::search(&m, integrator("explicit-euler").as_ref(), &opts).unwrap();
+    let g = r.predicted_h_max_within_growth.expect("a growth-budget prediction");
+    assert!((g / h_star - 1.0).abs() < 2e-3, "growth-budget prediction {g:e} against h* = {h_star:e}");
+    assert!((r.h_max / h_star - 1.0).abs() < 2e-3, "measured {:e} against h* = {h_star:e}", r.h_max);
+    assert!(r.predicted_h_max.unwrap() < 0.1 * h_star, "the ρ = 1 + 1e-8 crossing is far below: {:?}", r.predicted_h_max);
+}
