@@ -42,8 +42,10 @@
 //!
 //! Energies: stretch `½·k_s·(|e|/ℓ̄ − 1)²·ℓ̄` per edge (all `N`; the ghost edge is rigid),
 //! `k_s = E·π·r²` (springs `k_s/ℓ̄`); bending and twist per vertex `0 … N−1` with
-//! `B = E·π·r⁴/4`, `k_t = G·π·r⁴/2`, `G = E/(2(1+ν))` ([`RodElastic`], reference frames by
-//! time-parallel transport from the straight start). The natural shape is the helix of curvature
+//! `B = E·π·r⁴/4`, `k_t = G·π·r⁴/2`, `G = E/(2(1+ν))` ([`RodBendTwist`]: the energies of
+//! [`crate::forces::rod_elastic`] with their closed-form gradient and exact Hessian, tested equal
+//! to that force's dual numbers; reference frames by time-parallel transport from the straight
+//! start). The natural shape is the helix of curvature
 //! `κ` and torsion `τ`: `m̄ = τ·ℓ̄ᵢ`, `|ω̄| = κ·ℓ̄ᵢ` with the material normal `m₁` on the principal
 //! normal, `ω̄ᵢʲ = κℓ̄ᵢ·(cos(m̄/2), ±sin(m̄/2))` (`+` for edge `i−1`, `−` for edge `i`, so the rest
 //! shape has zero energy). Lumped masses: `ρ·π·r²` times the node's Voronoi length (`Δl/2` at
@@ -55,7 +57,8 @@
 use crate::error::{PbmError, Result};
 use crate::forces::gravity::Gravity;
 use crate::forces::rod_damping::RodDamping;
-use crate::forces::rod_elastic::{RodElastic, RodTerm, RodVertex};
+use crate::forces::rod_bend_twist::RodBendTwist;
+use crate::forces::rod_elastic::RodVertex;
 use crate::forces::spring::{End, Spring, Springs};
 use crate::forces::Force;
 use crate::mass::LumpedMass;
@@ -201,8 +204,7 @@ pub fn build(p: &Params) -> Result<Model> {
     let node_dofs: Vec<usize> = (0..=n).map(|j| 3 * j).collect();
     let mut forces: Vec<Box<dyn Force>> = vec![
         Box::new(Springs::new("rod stretch", springs)),
-        Box::new(RodElastic::new("rod bending", RodTerm::Bend { stiffness: c.bend }, vertices.clone())),
-        Box::new(RodElastic::new("rod twist", RodTerm::Twist { stiffness: c.twist }, vertices)),
+        Box::new(RodBendTwist::new(c.bend, c.twist, vertices)),
         Box::new(Gravity::on_particles(&node_dofs, &node_mass, g)),
     ];
     if damping > 0.0 {
