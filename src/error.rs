@@ -12,6 +12,9 @@ pub enum PbmError {
     #[error("model '{model}' has no parameter '{key}'; its parameters are: {known}")]
     UnknownParameter { model: String, key: String, known: String },
 
+    #[error("parameter '{key}' of model '{model}' is now '{now}'")]
+    RenamedParameter { model: String, key: String, now: &'static str },
+
     #[error("parameter '{key}' of model '{model}': {reason} (got '{value}')")]
     InvalidParameter { model: String, key: String, value: String, reason: String },
 

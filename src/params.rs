@@ -104,6 +104,24 @@ impl ParamSpec {
     }
 }
 
+/// Parameters renamed so that one word has one meaning across models: `(model, old, new)`.
+/// `damping` is always a rate (1/s) and `damping_time` a stiffness-proportional damping time (s);
+/// `mu` (or `mu_<contact>`) a friction coefficient, `friction_eps` its regularisation speed (m/s);
+/// `k_<obstacle>` a per-node contact penalty (N/m); `radius` a strand's cross-section. An old name
+/// is refused with one line naming the new one.
+pub const RENAMED: &[(&str, &str, &str)] = &[
+    ("cloth", "damping", "damping_time"),
+    ("cloth", "radius", "sphere_radius"),
+    ("cube", "k_contact", "k_ground"),
+    ("strand", "internal_damping", "damping_time"),
+    ("head", "epsilon", "friction_eps"),
+];
+
+/// The new name of `model`'s renamed parameter `key`, if it is one ([`RENAMED`]).
+pub fn renamed(model: &str, key: &str) -> Option<&'static str> {
+    RENAMED.iter().find(|(m, old, _)| *m == model && *old == key).map(|(_, _, new)| *new)
+}
+
 /// Resolved parameter values of one model (defaults overridden by the user's `key=value`s).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Params {
@@ -141,6 +159,9 @@ impl Params {
         let mut values: Vec<(&'static str, String)> = specs.iter().map(|s| (s.name, s.default.to_string())).collect();
         for (k, v) in overrides {
             let Some(i) = specs.iter().position(|s| s.name == k) else {
+                if let Some(now) = renamed(model, k) {
+                    return Err(PbmError::RenamedParameter { model: model.to_string(), key: k.clone(), now });
+                }
                 return Err(PbmError::UnknownParameter {
                     model: model.to_string(),
                     key: k.clone(),

@@ -486,3 +486,78 @@ fn the_catalogue_describes_every_parameter() {
         "given once per key",
     );
 }
+
+/// Issue 18 item 8: one word, one meaning. Over `list --json`: a parameter name has the same
+/// type and unit in every model that has it; `damping` is always a rate (1/s), `damping_time`
+/// a stiffness-proportional damping time (s), `friction_eps` the friction regularisation speed
+/// (m/s); every friction coefficient is `mu` or `mu_<contact>`; every yes/no parameter is spelled
+/// `false|true`. The renamed parameters are refused (exit 2) with one line naming the new one.
+#[test]
+fn one_word_has_one_meaning_and_old_names_say_their_new_one() {
+    let v = json(&pbm(&["list", "--json"]));
+    let mut seen: std::collections::BTreeMap<String, (String, serde_json::Value, String)> = Default::default();
+    let mut clashes = Vec::new();
+    for m in v["models"].as_array().unwrap() {
+        let model = m["name"].as_str().unwrap();
+        for p in m["params"].as_array().unwrap() {
+            let name = p["name"].as_str().unwrap().to_string();
+            let (ty, unit, help) = (p["type"].as_str().unwrap().to_string(), p["unit"].clone(), p["help"].as_str().unwrap().to_lowercase());
+            match seen.get(&name) {
+                Some((t0, u0, m0)) if *t0 != ty || *u0 != unit => clashes.push(format!("'{name}': {t0} {u0} in {m0}, {ty} {unit} in {model}")),
+                Some(_) => {}
+                None => {
+                    seen.insert(name.clone(), (ty.clone(), unit.clone(), model.to_string()));
+                }
+            }
+            let want_unit = match name.as_str() {
+                "damping" => Some("1/s"),
+                "damping_time" => Some("s"),
+                "friction_eps" => Some("m/s"),
+                _ => None,
+            };
+            if let Some(u) = want_unit {
+                assert_eq!(unit, u, "{model}.{name}: {p}");
+            }
+            if help.contains("friction coefficient") {
+                assert!(name == "mu" || name.starts_with("mu_"), "{model}.{name} is a friction coefficient: call it mu or mu_<contact>");
+            }
+            if help.contains("regularisation") {
+                assert_eq!(name, "friction_eps", "{model}: a friction regularisation is friction_eps");
+            }
+            if unit == "1/s" {
+                assert_eq!(name, "damping", "{model}.{name}: a damping rate (1/s) is called damping");
+            }
+            if let Some(c) = p["choices"].as_array() {
+                let words: Vec<&str> = c.iter().map(|w| w.as_str().unwrap()).collect();
+                for yes_no in ["on", "off", "yes", "no", "0", "1"] {
+                    assert!(!words.contains(&yes_no), "{model}.{name} spells a boolean as {words:?}: use false|true");
+                }
+                if words.contains(&"true") || words.contains(&"false") {
+                    assert_eq!(words, ["false", "true"], "{model}.{name}");
+                }
+            }
+        }
+    }
+    assert!(clashes.is_empty(), "same name, different meaning: {clashes:#?}");
+    assert_eq!(seen["damping"].1, "1/s");
+    for (model, old, new) in [
+        ("cloth", "damping", "damping_time"),
+        ("cloth", "radius", "sphere_radius"),
+        ("cube", "k_contact", "k_ground"),
+        ("strand", "internal_damping", "damping_time"),
+        ("head", "epsilon", "friction_eps"),
+    ] {
+        let args = ["simulate", "--model", model, "--param", &format!("{old}=1"), "--integrator", "semi-implicit", "--h", "0.01", "--steps", "1", "--out", "/tmp/pbm-never-written"];
+        let out = pbm(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.trim_end(), format!("error: parameter '{old}' of model '{model}' is now '{new}'"), "{args:?}");
+        let known = v["models"].as_array().unwrap().iter().find(|m| m["name"] == model).unwrap()["params"].as_array().unwrap().iter().any(|p| p["name"] == new);
+        assert!(known, "{model} has no '{new}'");
+    }
+    // the old boolean spelling gets the choice message
+    assert_clear_error(
+        &["simulate", "--model", "head", "--param", "hair_impacts=on", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "1", "--out", "/tmp/pbm-never-written"],
+        "must be one of false|true",
+    );
+}

@@ -82,13 +82,13 @@ fn assert_exact(m: &Model, label: &str, extra: &[(Vec<f64>, Vec<f64>)]) {
 #[test]
 fn baraff_witkin_forces_have_exact_jacobians_and_are_minus_the_gradient_of_their_energy() {
     // stiff damping so the damping terms are as large as the elastic ones
-    let m = build(&[("n", "5"), ("damping", "0.05"), ("k_bend", "0.5"), ("pins", "top-edge")]);
+    let m = build(&[("n", "5"), ("damping_time", "0.05"), ("k_bend", "0.5"), ("pins", "top-edge")]);
     let names: Vec<&str> = m.forces.iter().map(|f| f.name()).collect();
     assert_eq!(names, ["cloth stretch", "cloth shear", "cloth bend", "gravity", "air drag"]);
     let folded = folded_state(&m, 1.0);
     assert_exact(&m, "bw", &[folded]);
     assert!(!m.symmetric(), "exact damping Jacobians are not symmetric");
-    let undamped = build(&[("n", "4"), ("damping", "0"), ("drag", "0"), ("pins", "none")]);
+    let undamped = build(&[("n", "4"), ("damping_time", "0"), ("drag", "0"), ("pins", "none")]);
     let folded = folded_state(&undamped, 1.0);
     assert_exact(&undamped, "bw undamped", &[folded]);
     assert!(undamped.symmetric());
@@ -96,7 +96,7 @@ fn baraff_witkin_forces_have_exact_jacobians_and_are_minus_the_gradient_of_their
 
 #[test]
 fn mass_spring_cloth_has_exact_jacobians() {
-    let m = build(&[("n", "5"), ("forces", "springs"), ("damping", "0.05"), ("k_bend", "0.5")]);
+    let m = build(&[("n", "5"), ("forces", "springs"), ("damping_time", "0.05"), ("k_bend", "0.5")]);
     let names: Vec<&str> = m.forces.iter().map(|f| f.name()).collect();
     assert_eq!(names, ["structural springs", "shear springs", "bend springs", "gravity", "air drag"]);
     let folded = folded_state(&m, 1.0);
@@ -105,7 +105,7 @@ fn mass_spring_cloth_has_exact_jacobians() {
 
 #[test]
 fn sphere_and_ground_contact_have_exact_jacobians_in_contact() {
-    let m = build(&[("n", "6"), ("scene", "drape"), ("pins", "none"), ("damping", "0.01")]);
+    let m = build(&[("n", "6"), ("scene", "drape"), ("pins", "none"), ("damping_time", "0.01")]);
     let r = 0.25;
     let n = m.ndof();
     // a dome through the sphere's top and below the ground at the corners, sliding sideways
@@ -139,8 +139,8 @@ fn sphere_and_ground_contact_have_exact_jacobians_in_contact() {
 
 #[test]
 fn definite_option_clamps_the_indefinite_stiffness_and_is_not_the_exact_jacobian() {
-    let exact = build(&[("n", "4"), ("pins", "none"), ("damping", "0")]);
-    let clamped = build(&[("n", "4"), ("pins", "none"), ("damping", "0"), ("definite", "true")]);
+    let exact = build(&[("n", "4"), ("pins", "none"), ("damping_time", "0")]);
+    let clamped = build(&[("n", "4"), ("pins", "none"), ("damping_time", "0"), ("definite", "true")]);
     // compress in u by 40 % and shear: stretch and shear stiffness are indefinite there
     let mut y = exact.y0.clone();
     for p in 0..y.len() / 3 {
@@ -178,7 +178,7 @@ fn definite_stiffness_stays_positive_semidefinite_while_damped_conditions_shrink
     // too (before it did, the crumpled start below blew up on some seeds). Tolerance: round-off
     // of entries of size k·A·c² ≈ 1e3.
     for forces_bw in ["exact", "bw"] {
-        let opts = [("n", "5"), ("pins", "none"), ("k_stretch", "5000"), ("k_shear", "500"), ("damping", "1e-3"), ("damping_jacobian", forces_bw)];
+        let opts = [("n", "5"), ("pins", "none"), ("k_stretch", "5000"), ("k_shear", "500"), ("damping_time", "1e-3"), ("damping_jacobian", forces_bw)];
         let exact = build(&opts);
         let clamped = build(&[&opts[..], &[("definite", "true")]].concat());
         let mut y = exact.y0.clone();
@@ -208,7 +208,7 @@ fn definite_stiffness_stays_positive_semidefinite_while_damped_conditions_shrink
 /// damping Jacobian `−w·k_d·∇θ∇θᵀ`.
 #[test]
 fn definite_bend_jacobian_is_the_gauss_newton_part_and_positive_semidefinite() {
-    let p = [("n", "4"), ("pins", "none"), ("damping", "0.05"), ("k_bend", "0.5"), ("damping_jacobian", "bw")];
+    let p = [("n", "4"), ("pins", "none"), ("damping_time", "0.05"), ("k_bend", "0.5"), ("damping_jacobian", "bw")];
     let exact = build(&p);
     let mut q = p.to_vec();
     q.push(("bend_jacobian", "gauss-newton"));
@@ -250,8 +250,8 @@ fn definite_bend_jacobian_is_the_gauss_newton_part_and_positive_semidefinite() {
 
 #[test]
 fn baraff_witkin_damping_jacobian_is_symmetric_and_drops_only_the_nonsymmetric_term() {
-    let exact = build(&[("n", "4"), ("damping", "0.05"), ("k_bend", "0.5")]);
-    let bw = build(&[("n", "4"), ("damping", "0.05"), ("k_bend", "0.5"), ("damping_jacobian", "bw")]);
+    let exact = build(&[("n", "4"), ("damping_time", "0.05"), ("k_bend", "0.5")]);
+    let bw = build(&[("n", "4"), ("damping_time", "0.05"), ("k_bend", "0.5"), ("damping_jacobian", "bw")]);
     assert!(bw.symmetric() && !exact.symmetric());
     let (y, v) = folded_state(&exact, 1.0);
     let names = ["stretch", "shear", "bend"];
@@ -281,7 +281,7 @@ fn hanging_errors(n: usize, k: f64) -> (f64, f64) {
         ("k_shear", &ksh),
         ("k_bend", "0"),
         ("drag", "0"),
-        ("damping", "0"),
+        ("damping_time", "0"),
     ]);
     let eq = statics::solve(&m, &StaticSettings::default()).expect("equilibrium");
     let want = cloth::hanging_heights(n, size, rho, g, k);

@@ -50,7 +50,7 @@ fn variations(info: &ModelInfo) -> Vec<Vec<(String, String)>> {
             // undamped and frictionless: every force declares symmetric Jacobians
             &[("n", "3"), ("height", "0"), ("c", "0"), ("mu", "0")],
             // a whole face on the ground, stiff contact, strong friction
-            &[("n", "2"), ("height", "0"), ("tilt", "0"), ("k_contact", "1e6"), ("mu", "1")],
+            &[("n", "2"), ("height", "0"), ("tilt", "0"), ("k_ground", "1e6"), ("mu", "1")],
         ],
         "cloth" => &[
             &[("n", "4"), ("forces", "springs")],
@@ -59,7 +59,7 @@ fn variations(info: &ModelInfo) -> Vec<Vec<(String, String)>> {
             &[("n", "3"), ("scene", "drape")],
             &[("n", "3"), ("scene", "drape"), ("pins", "top-edge"), ("mu", "0")],
             // undamped, no drag, no pins: the continuum forces declare symmetric Jacobians
-            &[("n", "3"), ("pins", "none"), ("damping", "0"), ("drag", "0")],
+            &[("n", "3"), ("pins", "none"), ("damping_time", "0"), ("drag", "0")],
             // inexact by design: definite clamps (majorized bend), Baraff–Witkin damping,
             // Gauss–Newton bend, the definite sphere contact
             &[("n", "3"), ("definite", "true")],
@@ -71,7 +71,7 @@ fn variations(info: &ModelInfo) -> Vec<Vec<(String, String)>> {
         "strand" => &[
             &[("kind", "rod"), ("elements", "3"), ("curvature", "30"), ("torsion", "10"), ("damping", "0.3")],
             &[("kind", "super-helix")],
-            &[("kind", "super-helix"), ("elements", "3"), ("strands", "2"), ("curvature", "30"), ("torsion", "10"), ("damping", "0.3"), ("internal_damping", "0.01")],
+            &[("kind", "super-helix"), ("elements", "3"), ("strands", "2"), ("curvature", "30"), ("torsion", "10"), ("damping", "0.3"), ("damping_time", "0.01")],
         ],
         // the small instance has the exact Jacobians; these are the default (definite) ones
         "head" => &[

@@ -56,7 +56,7 @@ fn solve_tightest(m: &Model, y0: &[f64], max_iterations: usize) -> (statics::Equ
 
 #[test]
 fn super_helix_only_parameters_are_refused_for_the_rod() {
-    for (key, value) in [("strands", "2"), ("internal_damping", "0.1")] {
+    for (key, value) in [("strands", "2"), ("damping_time", "0.1")] {
         let err = models::build("strand", &params(&[("kind", "rod".into()), (key, value.into())])).err().expect("refused");
         assert!(matches!(err, PbmError::InvalidParameter { .. }), "{err}");
         assert!(err.to_string().contains("kind=super-helix"), "{err}");

@@ -221,7 +221,7 @@ fn mass_matrix_and_inertia_terms_satisfy_lagranges_equations() {
 fn every_super_helix_force_matches_finite_differences_on_strongly_curved_states() {
     // The catalogue property test samples near the straight start (series branch); here up to
     // |Ω|ℓ ≈ 3 rad per element (closed-form branch), with velocities, damping and a tip load.
-    let set = [("elements", "3".to_string()), ("length", "0.06".into()), ("damping", "0.7".into()), ("internal_damping", "0.01".into()), ("curvature", "30".into()), ("torsion", "-20".into())];
+    let set = [("elements", "3".to_string()), ("length", "0.06".into()), ("damping", "0.7".into()), ("damping_time", "0.01".into()), ("curvature", "30".into()), ("torsion", "-20".into())];
     let mut m = build(&set);
     let geom = strand_super_helix::geometry_of(&m).unwrap();
     m.forces.push(Box::new(SuperHelixField::new(FieldKind::TipLoad { force: [-1e-5, 2e-5, 3e-5] }, geom, 0)));

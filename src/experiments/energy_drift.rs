@@ -147,11 +147,12 @@ struct Definitions {
     fits: &'static str,
 }
 
-/// Overrides that make a model conservative: `c`, `mu`, `damping`, `drag` set to 0 where it has them.
+/// Overrides that make a model conservative: `c`, `mu`, `damping`, `damping_time`, `drag` set to 0
+/// where it has them.
 fn undamped(name: &str, overrides: &[(String, String)]) -> Result<Vec<(String, String)>> {
     let info = models::info(name)?;
     let mut p = overrides.to_vec();
-    for key in ["c", "mu", "damping", "drag"] {
+    for key in ["c", "mu", "damping", "damping_time", "drag"] {
         if info.params.iter().any(|s| s.name == key) {
             p = with_param(&p, key, "0".into());
         }

@@ -75,7 +75,7 @@ impl Default for Options {
 
 impl Options {
     /// The real-time report: the default head (100 guides × 10 elements) at h = 1/60. Curly tips
-    /// moving ~2 m/s travel 3 cm a step: the post-step impacts (`hair_impacts=on`) keep them out
+    /// moving ~2 m/s travel 3 cm a step: the post-step impacts (`hair_impacts=true`) keep them out
     /// of the head and from passing through each other (without them the 64-guide report scene
     /// measured 21 mm into the head and 141 crossings at this step).
     pub fn real_time() -> Options {

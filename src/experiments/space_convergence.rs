@@ -251,7 +251,7 @@ fn cloth_hanging(n: usize) -> Result<(f64, f64)> {
         ("k_shear", (0.1 * k).to_string()),
         ("k_bend", "0".into()),
         ("drag", "0".into()),
-        ("damping", "0".into()),
+        ("damping_time", "0".into()),
     ]);
     let m = models::build("cloth", &set)?;
     let eq = statics::solve(&m, &StaticSettings::default())?;

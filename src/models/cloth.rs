@@ -9,7 +9,7 @@
 //!
 //! Scenes: `hang` — in the x–z plane at the rest shape, `x = u − size/2`, `y = 0`, `z = −v`
 //! (top edge at `z = 0`), at rest. `drape` — horizontal, `x = u − size/2`, `y = size/2 − v`,
-//! `z = 2·radius + 0.05·size`, above a sphere of `radius` centred at `(0, 0, radius)` on the
+//! `z = 2·sphere_radius + 0.05·size`, above a sphere of `sphere_radius` centred at `(0, 0, sphere_radius)` on the
 //! ground `z = 0`; contact with both (per node stiffness `k_contact·l²`, friction `mu`).
 //!
 //! `definite=true` clamps the indefinite parts of the stiffness (stretch under compression or
@@ -22,10 +22,10 @@
 //! Energies are per unit rest area (Baraff & Witkin 1998 with `C = √A·(…)`): stretch
 //! `½·k_stretch·((|w_u|−1)² + (|w_v|−1)²)·A`, shear `½·k_shear·(w_u·w_v)²·A`, bend
 //! `½·k_bend·θ²·3|ē|²/(Ā₀+Ā₁)` per interior edge. Damping is stiffness-proportional: each
-//! condition's `k_d = damping·k` (`damping` in s). Drag `−drag·Aᵢ·ẋᵢ` per node (`Aᵢ` its lumped
+//! condition's `k_d = β·k` (`damping_time = β`, in s). Drag `−drag·Aᵢ·ẋᵢ` per node (`Aᵢ` its lumped
 //! area). `forces=springs`: structural springs `k_stretch` (rest `l`), shear springs on both
 //! diagonals `k_shear` (rest `l√2`) and bend springs two nodes apart `k_bend/l²` (rest `2l`),
-//! each damped by `damping·k`; the spring constants give the same small-strain stretch and shear
+//! each damped by `β·k`; the spring constants give the same small-strain stretch and shear
 //! energy densities as the continuum forces.
 //!
 //! Closed form ([`hanging_heights`]): pinned along the top edge, hanging under its weight with
@@ -57,7 +57,7 @@ pub const SPECS: [ParamSpec; 19] = [
     ParamSpec::nonneg("k_stretch", "500", "stretch stiffness per unit area (N/m)"),
     ParamSpec::nonneg("k_shear", "50", "shear stiffness per unit area (N/m)"),
     ParamSpec::nonneg("k_bend", "1e-4", "bending stiffness (N·m)"),
-    ParamSpec::nonneg("damping", "1e-3", "stiffness-proportional damping time: k_d = damping·k (s)"),
+    ParamSpec::nonneg("damping_time", "1e-3", "stiffness-proportional damping time β: k_d = β·k (s)"),
     ParamSpec::choice("forces", "bw", &["bw", "springs"], "Baraff–Witkin continuum forces or mass-spring cloth"),
     ParamSpec::choice("pins", "two-corners", &["two-corners", "top-edge", "four-corners", "none", "top-edge-sliding"], "pinned nodes (top-edge-sliding: top corners pinned, the other top nodes slide along x; needs --solver filtered-pcg)"),
     ParamSpec::choice("scene", "hang", &["hang", "drape"], "hang: vertical at rest; drape: falls onto a sphere and the ground"),
@@ -71,7 +71,7 @@ pub const SPECS: [ParamSpec; 19] = [
     // energy stalls near 3e-5 J: the friction's slope μ·f_n/ε changes by orders of magnitude within
     // one step, and the linearised step overshoots it); see tests/cloth_contact.rs
     ParamSpec::positive("friction_eps", "1e-2", "friction regularisation speed ε (m/s)"),
-    ParamSpec::positive("radius", "0.25", "sphere radius in the drape scene (m)"),
+    ParamSpec::positive("sphere_radius", "0.25", "sphere radius in the drape scene (m)"),
 ];
 
 /// Index of node `(r, c)`.
@@ -181,11 +181,11 @@ fn grid_springs(name: &str, n: usize, offsets: &[(i64, i64)], rest: f64, k: f64,
 /// Build the cloth.
 pub fn build(p: &Params) -> Result<Model> {
     let (n, size, density, g) = (p.count("n"), p.real("size"), p.real("density"), p.real("g"));
-    let (ks, ksh, kb, beta) = (p.real("k_stretch"), p.real("k_shear"), p.real("k_bend"), p.real("damping"));
+    let (ks, ksh, kb, beta) = (p.real("k_stretch"), p.real("k_shear"), p.real("k_bend"), p.real("damping_time"));
     let l = size / (n - 1) as f64;
     let np = n * n;
     let drape = p.choice("scene") == "drape";
-    let radius = p.real("radius");
+    let radius = p.real("sphere_radius");
     let mut y0 = Vec::with_capacity(3 * np);
     for i in 0..np {
         let [u, v] = rest_uv(n, l, i);

@@ -28,7 +28,7 @@ pub const SPECS: [ParamSpec; 11] = [
     ParamSpec::nonneg("g", "9.81", "gravity (m/s²)"),
     ParamSpec::nonneg("height", "0.3", "initial height of the lowest particle above the ground (m)"),
     ParamSpec::real("tilt", "20", "initial rotation about the y axis (degrees)"),
-    ParamSpec::positive("k_contact", "1e4", "ground penalty stiffness per particle (N/m)"),
+    ParamSpec::positive("k_ground", "1e4", "ground penalty stiffness per particle (N/m)"),
     ParamSpec::nonneg("mu", "0.5", "ground friction coefficient"),
     ParamSpec::positive("friction_eps", "1e-3", "friction regularisation speed ε (m/s)"),
 ];
@@ -118,7 +118,7 @@ pub fn build(p: &Params) -> Result<Model> {
         Box::new(springs("shear springs", n, &SHEAR, a, k, c)),
         Box::new(springs("bend springs", n, &BEND, a, k, c)),
         Box::new(Gravity::on_particles(&dofs, &masses, g)),
-        Box::new(GroundContact { epsilon: p.real("friction_eps"), ..GroundContact::new(dofs.clone(), 0.0, p.real("k_contact"), p.real("mu")) }),
+        Box::new(GroundContact { epsilon: p.real("friction_eps"), ..GroundContact::new(dofs.clone(), 0.0, p.real("k_ground"), p.real("mu")) }),
     ];
     Model::new(
         "cube",
@@ -211,7 +211,7 @@ mod tests {
         let m = cube(&[]);
         let air = omega_max(&m, &m.y0);
         // Upper bound with contact: the whole undeformed cube sunk below the ground, so every
-        // particle's contact spring adds k_contact to its z stiffness.
+        // particle's contact spring adds k_ground to its z stiffness.
         let pressed = undeformed_positions(4, 0.5, 0.0, -0.51);
         let ground = omega_max(&m, &pressed);
         println!("cube ω_max = {air:.1} rad/s (2/ω = {:.3e} s); in contact {ground:.1} rad/s (2/ω = {:.3e} s)", 2.0 / air, 2.0 / ground);

@@ -14,7 +14,7 @@
 //! `M(q)` is positive definite at every `q`, the straight strand included.
 //!
 //! Forces: elastic `−K·(q − q̄)` with `K = ℓ·diag(GJ, EI, EI)` (`EI = E·π·r⁴/4`, `GJ = G·π·r⁴/2`,
-//! `G = E/(2(1+ν))`) and Kelvin–Voigt internal damping `−η·K·q̇` (`internal_damping = η`, s);
+//! `G = E/(2(1+ν))`) and Kelvin–Voigt internal damping `−η·K·q̇` (`damping_time = η`, s);
 //! gravity; air drag `−c·ρS·ẋ` per unit length (`damping = c`, so `Q = −c·M(q)·q̇`, the
 //! contract's `F = −c·M·ẏ`); the velocity-quadratic inertia terms. The fields of four strands
 //! at a time are one force computed side by side (`StrandFields<4>`, see
@@ -46,7 +46,7 @@ pub fn build(p: &Params) -> Result<Model> {
     let geom = geometry(p);
     let strands = p.count("strands");
     let n = geom.ndof();
-    let (g, damping, eta) = (p.real("g"), p.real("damping"), p.real("internal_damping"));
+    let (g, damping, eta) = (p.real("g"), p.real("damping"), p.real("damping_time"));
     let rest = [p.real("torsion"), 0.0, p.real("curvature")];
     let stiffness = [c.twist * geom.ell, c.bend * geom.ell, c.bend * geom.ell];
     let mut forces: Vec<Box<dyn Force>> = Vec::new();
