@@ -314,7 +314,7 @@ fn curly_and_straight_guides_with_contact_are_stable_at_h_1_60() {
         assert!(v < 2.0, "{curl}: max node speed {v} m/s at h = 1/60");
     }
     let mut p = base.to_vec();
-    p.extend([("curl", "curly"), ("friction_jacobian", "exact"), ("hair_impacts", "off")]);
+    p.extend([("curl", "curly"), ("friction_jacobian", "exact"), ("hair_impacts", "false")]);
     let v = max_speed_during_motion(&p, h, 90);
     eprintln!("curly with the exact friction Jacobian: max node speed during the motion {v:.3e} m/s");
     assert!(v > 2.0, "the exact friction Jacobian no longer kicks ({v} m/s): the bound above may be vacuous");
@@ -485,8 +485,8 @@ fn implicit_midpoint_pumps_energy_into_a_lone_guide_at_h_1_60_and_not_at_0_1_ms(
 /// ~2 m/s, 3 cm a step, more than the 6-mm contact distance, so the penalty alone lets curly
 /// guides jump through each other: 60 curly guides × 10 elements, 40 steps of the semi-implicit
 /// step, measured 70 crossings ([`penetration::crossings`], between consecutive states) and 7.5 mm
-/// into the head with `hair_impacts=off` (the default head over its 150 steps: 485 crossings, 3,190
-/// with no hair contact at all). The post-step corrections (`hair_impacts=on`, the default;
+/// into the head with `hair_impacts=false` (the default head over its 150 steps: 485 crossings, 3,190
+/// with no hair contact at all). The post-step corrections (`hair_impacts=true`, the default;
 /// [`pbm_testbed::hair::impacts`]) leave none: measured 133 impulses in 39 of the 40 steps, at most
 /// 3 passes a step, none unresolved, 33 nodes put back on the scalp, 0.59 mm into the head (a
 /// chord between nodes on the surface; the bound is the penetration test's 1 mm). Node speeds
@@ -501,16 +501,147 @@ fn impulses_stop_curly_guides_passing_through_each_other_at_h_1_60() {
         let speed = max_node_speed(&sc, &out.state.v);
         (pen.crossings, pen.after_start.head, speed, sc.impacts.as_ref().map(|f| f.stats()))
     };
-    let (crossed, head_off, _, none) = run("off");
+    let (crossed, head_off, _, none) = run("false");
     assert!(none.is_none());
-    eprintln!("60 curly guides, h = 1/60, hair_impacts=off: {crossed} crossings, {head_off:.2e} m into the head");
+    eprintln!("60 curly guides, h = 1/60, hair_impacts=false: {crossed} crossings, {head_off:.2e} m into the head");
     assert!(crossed > 0, "the curly guides no longer cross without impulses: this test shows nothing");
-    let (crossed, head, speed, stats) = run("on");
-    let stats = stats.expect("hair_impacts=on");
-    eprintln!("hair_impacts=on: {crossed} crossings, {stats:?}, {head:.2e} m into the head, end speed {speed:.3} m/s");
+    let (crossed, head, speed, stats) = run("true");
+    let stats = stats.expect("hair_impacts=true");
+    eprintln!("hair_impacts=true: {crossed} crossings, {stats:?}, {head:.2e} m into the head, end speed {speed:.3} m/s");
     assert_eq!(crossed, 0, "guides passed through each other despite the impulses ({stats:?})");
     assert_eq!(stats.unresolved, 0, "{stats:?}");
     assert!(stats.impulses > 0);
     assert!(head <= 1e-3, "{head} m into the head");
     assert!(speed < 2.0, "end speed {speed} m/s");
+}
+
+fn default_head(extra: &[(&str, &str)]) -> (Model, HeadScene) {
+    let o: Vec<(String, String)> = extra.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+    build_scene(&Params::resolve("head", &SPECS, &o).unwrap()).unwrap()
+}
+
+/// The elastic force `F(y₀, 0)` of a head built with gravity, drag and contact off (what is left
+/// is the rods' stretch, bend and twist), on the free dofs.
+fn elastic_force(m: &Model) -> Vec<f64> {
+    let mut f = vec![0.0; m.ndof()];
+    m.force(&m.y0, &vec![0.0; m.ndof()], 0.0, &mut f);
+    m.zero_fixed(&mut f);
+    f
+}
+
+const ELASTIC_ONLY: [(&str, &str); 6] = [("g", "0"), ("damping", "0"), ("k_head", "0"), ("k_hair", "0"), ("mu_head", "0"), ("mu_hair", "0")];
+
+/// The round-off scale of the rods' elastic force at a state of the default head: the stretch
+/// springs `k_s/Δl` (`k_s = E·π·r²`, 4.7e3 N/m) times the rounding of a coordinate of size
+/// `R + L` (0.3 m), with 16 roundings to spare for the helix recursion and the turn into the
+/// root frame: 5e-12 N per dof.
+fn elastic_round_off(sc: &HeadScene) -> f64 {
+    let p = Params::resolve("head", &SPECS, &[]).unwrap();
+    let ks = p.real("E") * std::f64::consts::PI * p.real("radius").powi(2);
+    let dl = sc.length / sc.guides[0].elements as f64;
+    16.0 * f64::EPSILON * ks / dl * (sc.head.radius + sc.length)
+}
+
+fn max_abs(x: &[f64]) -> f64 {
+    x.iter().fold(0.0, |m, a| m.max(a.abs()))
+}
+
+/// Issue 17 item 3: `start=rest` starts every guide in its natural shape, so with zero velocity
+/// and gravity, drag and contact off the rods' elastic forces vanish at t = 0: below the force's
+/// round-off scale ([`elastic_round_off`]), while the same guides from the straight start carry
+/// the natural curl's whole bending and twisting moment (≈ B·κ/Δl² per node; measured, largest
+/// dof: 2.1e-13 (wavy) and 1.8e-13 N (curly) against 2.3e-4 and 5.8e-4 N). And the clamp is the scalp's: each root node on the
+/// head sphere at its root direction, the ghost edge (the imposed root tangent) along the scalp
+/// normal.
+#[test]
+fn rest_start_has_no_elastic_force_and_is_clamped_along_the_scalp_normal() {
+    for curl in ["wavy", "curly"] {
+        let mut p = ELASTIC_ONLY.to_vec();
+        p.push(("curl", curl));
+        let (rest, sc) = default_head(&[p.clone(), vec![("start", "rest")]].concat());
+        let (straight, _) = default_head(&[p, vec![("start", "straight")]].concat());
+        let (fr, fs, bound) = (max_abs(&elastic_force(&rest)), max_abs(&elastic_force(&straight)), elastic_round_off(&sc));
+        eprintln!("{curl}: largest elastic force at t = 0: rest {fr:.3e} N, straight {fs:.3e} N; round-off scale {bound:.2e} N");
+        assert!(fs > 1e6 * bound, "{curl}: the straight start should be stressed ({fs:.3e} N)");
+        assert!(fr <= bound, "{curl}: the rest start is not at rest: {fr:.3e} N against a round-off scale of {bound:.3e} N");
+        let dl = sc.length / sc.guides[0].elements as f64;
+        for (g, u) in sc.guides.iter().zip(&sc.roots) {
+            let x0 = &rest.y0[g.node(0)..g.node(0) + 3];
+            let ghost = &rest.y0[g.ghost_node()..g.ghost_node() + 3];
+            for r in 0..3 {
+                assert!((x0[r] - sc.head.radius * u[r]).abs() <= 1e-15, "{curl}: root off the scalp: {x0:?} vs {u:?}");
+                assert!(((x0[r] - ghost[r]) / dl - u[r]).abs() <= 1e-12, "{curl}: root tangent off the normal");
+                assert!((g.root_tangent[r] - u[r]).abs() <= 1e-12);
+            }
+        }
+    }
+}
+
+/// `start=straight`: every guide is the straight line from its root along the scalp normal, its
+/// twists zero (and for `curl=straight` it is also the rest shape: no elastic force beyond
+/// round-off).
+#[test]
+fn straight_start_lays_each_guide_along_the_scalp_normal() {
+    let (m, sc) = default_head(&[ELASTIC_ONLY.to_vec(), vec![("start", "straight")]].concat());
+    let dl = sc.length / sc.guides[0].elements as f64;
+    for (g, u) in sc.guides.iter().zip(&sc.roots) {
+        for j in 0..=g.elements {
+            for r in 0..3 {
+                let want = (sc.head.radius + j as f64 * dl) * u[r];
+                assert!((m.y0[g.node(j) + r] - want).abs() <= 4.0 * f64::EPSILON * (sc.head.radius + sc.length), "node {j}: {} vs {want}", m.y0[g.node(j) + r]);
+            }
+        }
+        assert!((0..g.elements).all(|j| m.y0[g.twist(j)] == 0.0));
+    }
+    let (f, bound) = (max_abs(&elastic_force(&m)), elastic_round_off(&sc));
+    assert!(f <= bound, "straight guides with no curl are at rest: {f:.3e} N against {bound:.3e} N");
+}
+
+/// The largest tip speed of any guide over a run and the total energy at its start and end.
+struct Tips<'a>(&'a HeadScene, f64);
+
+impl Observer for Tips<'_> {
+    fn observe(&mut self, _m: &Model, s: &State, _st: &StepStats) -> Result<()> {
+        for g in &self.0.guides {
+            let t = g.node(g.elements);
+            self.1 = self.1.max((s.v[t].powi(2) + s.v[t + 1].powi(2) + s.v[t + 2].powi(2)).sqrt());
+        }
+        Ok(())
+    }
+}
+
+/// Why `start=combed` stays the head's default (issue 17 item 3). A wavy or curly guide's
+/// natural shape, built in its root frame, stays outside the head, but neighbouring helices
+/// (curly: 3.4 cm across, wavy: 8 cm, roots about 2.5 cm apart) run through each other: at
+/// t = 0, of the default 100 guides, 693 (wavy) and 975 (curly) segment pairs of different guides
+/// are closer than the contact distance 2·wisp_radius, the closest 8 and 13 µm apart: crossed guides,
+/// which contact cannot uncross. `combed` (draped, then pulled apart) starts every curl with
+/// none, so it is the start that is right for every curl; the default curl's rest shape is the
+/// `straight` start (guides standing out along the normals, no overlap). The default head
+/// (100 guides, 10 elements, the turn from 0.5 s), 1 s at h = 1/60 under semi-implicit Euler,
+/// from each start: the initial overlaps, the energy and the largest tip speed (printed; the
+/// README's head section quotes them). Every run must finish with a finite state.
+#[test]
+fn each_start_runs_the_default_head_and_curled_rest_starts_cross_each_other() {
+    let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
+    for curl in ["straight", "wavy", "curly"] {
+        for start in ["combed", "rest", "straight"] {
+            let (m, sc) = default_head(&[("curl", curl), ("start", start)]);
+            let p = penetration::measure(&sc, &m.y0, 0.0, &mut penetration::grid_for(&sc));
+            let mut tips = Tips(&sc, 0.0);
+            let out = driver::run(&m, integ.as_ref(), &RunConfig::new(1.0 / 60.0, 60), &mut [&mut tips]).unwrap_or_else(|e| panic!("{curl} {start}: {e}"));
+            assert!(out.state.is_finite(), "{curl} {start}");
+            let (e0, e1) = (m.total_energy(&m.y0, &m.v0), m.total_energy(&out.state.y, &out.state.v));
+            eprintln!(
+                "curl={curl} start={start}: at t = 0 {:.2e} m into the head, {} hair pairs closer than 2·wisp (closest {:.2e} m); energy {e0:.3e} → {e1:.3e} J, max tip speed {:.3} m/s",
+                p.head, p.hair_pairs, p.hair_min_dist, tips.1
+            );
+            assert_eq!(p.head, 0.0, "{curl} {start}: {p:?}");
+            if curl != "straight" && start == "rest" {
+                assert!(p.hair_pairs > 0 && p.hair_min_dist < 0.1 * sc.wisp_radius, "the {curl} rest start no longer crosses guides ({p:?}): rest may become the default");
+            } else {
+                assert_eq!(p.hair_pairs, 0, "{curl} {start}: {p:?}");
+            }
+        }
+    }
 }

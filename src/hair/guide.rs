@@ -108,21 +108,45 @@ pub fn perpendicular(t: [f64; 3]) -> [f64; 3] {
 impl RodParts {
     /// Append one rod through `nodes` (`N + 1` points, edges of length `Δl`), clamped at its root or free.
     pub fn append(&mut self, nodes: &[[f64; 3]], m: &RodMaterial, clamp: bool) -> GuideDofs {
+        self.append_shaped(nodes, None, m, clamp)
+    }
+
+    /// [`RodParts::append`] with a given clamp and material frame: `root` = `(t₋₁, θ)`, the ghost
+    /// edge's unit tangent (the imposed root tangent, which the first edge need not follow) and
+    /// the twist angles `θ₀ … θ_{N−1}` against the reference directors, which are
+    /// `perpendicular(t₋₁)` on the ghost edge, parallel-transported along the centreline (so the
+    /// initial reference twists are 0 and `θⱼ − θⱼ₋₁` is vertex `j`'s twist, `θ₋₁ = 0`). `None`:
+    /// the ghost along the first edge, every `θ = 0`.
+    pub fn append_shaped(&mut self, nodes: &[[f64; 3]], root: Option<([f64; 3], &[f64])>, m: &RodMaterial, clamp: bool) -> GuideDofs {
         let n = nodes.len() - 1;
         let dl = m.c.dl;
         let offset = self.y0.len();
         let tangents: Vec<[f64; 3]> =
             (0..n).map(|j| unit([nodes[j + 1][0] - nodes[j][0], nodes[j + 1][1] - nodes[j][1], nodes[j + 1][2] - nodes[j][2]])).collect();
-        let mut directors = vec![perpendicular(tangents[0])];
+        // the ghost edge's tangent and reference director, then edge 0's
+        let (ghost_t, ghost_d, first_d) = match root {
+            None => (tangents[0], perpendicular(tangents[0]), perpendicular(tangents[0])),
+            Some((t, _)) => {
+                let d = perpendicular(t);
+                (t, d, unit(transport(&V3(d), &V3(t), &V3(tangents[0])).0))
+            }
+        };
+        let mut directors = vec![first_d];
         for j in 1..n {
             let u = transport(&V3(directors[j - 1]), &V3(tangents[j - 1]), &V3(tangents[j])).0;
             directors.push(unit(u));
         }
-        let g = GuideDofs { offset, elements: n, clamped: clamp, root_tangent: tangents[0], root_director: directors[0] };
+        let g = GuideDofs { offset, elements: n, clamped: clamp, root_tangent: ghost_t, root_director: ghost_d };
         for p in nodes {
             self.y0.extend_from_slice(p);
         }
-        self.y0.extend(std::iter::repeat_n(0.0, n));
+        match root {
+            Some((_, twists)) => {
+                assert_eq!(twists.len(), n, "one twist angle per edge");
+                self.y0.extend_from_slice(twists);
+            }
+            None => self.y0.extend(std::iter::repeat_n(0.0, n)),
+        }
         let area = PI * m.radius * m.radius;
         let twist_mass = m.rho * PI * m.radius.powi(4) / 2.0 * dl;
         for j in 0..=n {
@@ -137,7 +161,7 @@ impl RodParts {
         }
         if clamp {
             // the ghost node one edge behind the root along the root tangent, its twist 0
-            let t = tangents[0];
+            let t = ghost_t;
             self.y0.extend([nodes[0][0] - dl * t[0], nodes[0][1] - dl * t[1], nodes[0][2] - dl * t[2], 0.0]);
             self.diagonal.extend([0.5 * m.rho * area * dl; 3]);
             self.diagonal.push(0.5 * twist_mass);
@@ -145,15 +169,15 @@ impl RodParts {
         for i in usize::from(!clamp)..n {
             let (voronoi, twist_bar, omega_bar) = rest_curvature(i, dl, m.kappa, m.tau);
             let (nodes, twists, prev) = if i == 0 {
-                ([g.ghost_node(), g.node(0), g.node(1)], [g.ghost_twist(), g.twist(0)], 0)
+                ([g.ghost_node(), g.node(0), g.node(1)], [g.ghost_twist(), g.twist(0)], (ghost_t, ghost_d))
             } else {
-                ([g.node(i - 1), g.node(i), g.node(i + 1)], [g.twist(i - 1), g.twist(i)], i - 1)
+                ([g.node(i - 1), g.node(i), g.node(i + 1)], [g.twist(i - 1), g.twist(i)], (tangents[i - 1], directors[i - 1]))
             };
             self.vertices.push(RodVertex {
                 nodes,
                 twists,
-                anchor_tangent: [tangents[prev], tangents[i]],
-                anchor_director: [directors[prev], directors[i]],
+                anchor_tangent: [prev.0, tangents[i]],
+                anchor_director: [prev.1, directors[i]],
                 omega_bar,
                 twist_bar,
                 ref_twist: 0.0,

@@ -58,7 +58,7 @@ use crate::params::{ParamSpec, Params};
 
 pub const SUMMARY: &str = "a head of hair: guide rod strands on a moving sphere with hair–head and hair–hair contact and friction";
 
-pub const SPECS: [ParamSpec; 26] = [
+pub const SPECS: [ParamSpec; 27] = [
     ParamSpec::count("guides", "100", 1, "guide strands on the scalp"),
     ParamSpec::choice("strand", "rod", &["rod"], "guide strand model: discrete elastic rods (see the model docs for Super-Helix guides)"),
     ParamSpec::choice("curl", "straight", &["straight", "wavy", "curly"], "natural curl of the strands"),
@@ -77,15 +77,19 @@ pub const SPECS: [ParamSpec; 26] = [
     ParamSpec::nonneg("mu_head", "0.3", "hair–head friction coefficient"),
     ParamSpec::nonneg("k_hair", "5", "hair–hair penalty stiffness (N/m)"),
     ParamSpec::nonneg("mu_hair", "0.2", "hair–hair friction coefficient"),
-    ParamSpec::positive("epsilon", "1e-3", "friction regularisation speed ε (m/s)"),
+    ParamSpec::positive("friction_eps", "1e-3", "friction regularisation speed ε (m/s)"),
     ParamSpec::nonneg("t_start", "0.5", "time the head starts moving (s)"),
     ParamSpec::choice("head_jacobian", "definite", &["definite", "exact"], "hair–head contact Jacobian: drop the indefinite f_n·P/r term, or exact"),
     ParamSpec::choice("friction_jacobian", "viscous", &["viscous", "exact"], "friction Jacobian (head and hair): a viscous damping μ·f_n/s frozen at the current slip (stable at h = 1/60), or exact"),
     ParamSpec::choice("hair_obstacle", "partner", &["partner", "midpoint"], "what each segment of a touching pair is pushed from within a step: the frozen partner, each side taking all of the overlap (a resting pair overshoots and chatters, a pressed one acts as 2k), or the pair's frozen midpoint, each side taking its share (half; all against a driven root segment) at stiffness k/share"),
     ParamSpec::choice("hair_jacobian", "lagged", &["lagged", "majorized"], "hair–hair contact Jacobian: exact for the lagged force, or each segment’s own blocks doubled (bounds the lagged cross-strand coupling; for stiff k_hair)"),
-    ParamSpec::choice("hair_impacts", "on", &["on", "off"], "after each step, inelastic impulses stop guide segments that passed through each other within it, and nodes that ended inside the head are put back on its surface (crate::hair::impacts)"),
+    ParamSpec::choice("hair_impacts", "true", &["false", "true"], "after each step, inelastic impulses stop guide segments that passed through each other within it, and nodes that ended inside the head are put back on its surface (crate::hair::impacts)"),
+    ParamSpec::choice("start", "combed", &["combed", "rest", "straight"], START_HELP),
     ParamSpec::choice("rod_hessian", "gauss-newton", &["gauss-newton", "frame-projected", "projected", "exact"], "bend–twist Jacobian (definite ones also drop compressed edges' transverse stiffness): Gauss–Newton part, PSD in the material-frame coordinates (6×6), per-vertex 11×11 PSD projection, or exact"),
 ];
+
+/// What `start` does, and why `combed` is the default.
+pub const START_HELP: &str = "initial shape, at rest: combed (draped around the head and pulled apart; the default, the only start without crossed guides for every curl), rest (each guide's natural helix in its root frame: wavy and curly neighbours start through each other) or straight (along the scalp normal)";
 
 /// The advice for full Newton on the head (measured in the README's head section): the default
 /// rod and friction Jacobians keep the semi-implicit step stable but make Newton's tail linear.
@@ -115,7 +119,7 @@ pub struct HeadScene {
     pub contact: StrandContact,
     /// How the draped guides were pulled apart before the start ([`separate`]).
     pub separation: Separation,
-    /// The post-step impulses between guides (`hair_impacts=on`), whose counts a run can read.
+    /// The post-step impulses between guides (`hair_impacts=true`), whose counts a run can read.
     pub impacts: Option<ImpactFilter>,
 }
 
@@ -185,6 +189,53 @@ fn invalid(key: &str, value: &str, reason: &str) -> PbmError {
     PbmError::InvalidParameter { model: "head".into(), key: key.into(), value: value.into(), reason: reason.into() }
 }
 
+/// The draped start (`start=combed`): each guide leaves its root along the scalp normal and is
+/// combed down and outwards around the head ([`drape`]), then the guides are pulled apart where
+/// they overlap ([`separate`]).
+fn combed(roots: &[[f64; 3]], head: &Head, wisp: f64, elements: usize, dl: f64) -> (Vec<Vec<[f64; 3]>>, Separation) {
+    let mut polylines = Vec::with_capacity(roots.len());
+    for u in roots {
+        let root = [head.radius * u[0], head.radius * u[1], head.radius * u[2]];
+        let horiz = (u[0] * u[0] + u[1] * u[1]).sqrt();
+        let out = if horiz > 0.2 { [u[0] / horiz, u[1] / horiz, 0.0] } else { [-1.0, 0.0, 0.0] };
+        let comb = {
+            let d = [0.6 * out[0], 0.6 * out[1], -1.0];
+            let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            [d[0] / n, d[1] / n, d[2] / n]
+        };
+        polylines.push(drape(root, *u, comb, head.radius, 2.0 * wisp, elements, dl));
+    }
+    let separation = separate(&mut polylines, head.radius, 2.0 * wisp, 2.0 * wisp, dl, SEPARATION_SWEEPS);
+    (polylines, separation)
+}
+
+/// The natural shape of every guide (`start=rest`, or `start=straight` with `κ = τ = 0`): the
+/// strand's discrete helix ([`crate::models::strand::rod_rest_state`], built in the frame `+x`
+/// tangent, `+y` material normal) placed in each guide's root frame, tangent `u` (the scalp
+/// normal), material normal `d = perpendicular(u)` (the ghost edge's reference director in
+/// [`RodParts::append_shaped`]), binormal `u × d`: `x = R·u + X·u + Y·d + Z·(u × d)`. The
+/// twists against the parallel-transported reference directors are `θ₀ = τΔl/2`,
+/// `θⱼ = θⱼ₋₁ + τΔl` (the helix's material frame is the previous one transported across the
+/// vertex and turned by the natural twist `m̄`, half at the clamp's vertex 0).
+fn natural(roots: &[[f64; 3]], head_r: f64, elements: usize, dl: f64, (kappa, tau): (f64, f64)) -> (Vec<Vec<[f64; 3]>>, Vec<f64>) {
+    let local = crate::models::strand::rod_rest_state(elements, dl, kappa, tau);
+    let twists: Vec<f64> = (0..elements).map(|j| tau * dl * (j as f64 + 0.5)).collect();
+    let polylines = roots
+        .iter()
+        .map(|&u| {
+            let d = crate::hair::guide::perpendicular(u);
+            let b = [u[1] * d[2] - u[2] * d[1], u[2] * d[0] - u[0] * d[2], u[0] * d[1] - u[1] * d[0]];
+            (0..=elements)
+                .map(|j| {
+                    let x = &local[3 * j..3 * j + 3];
+                    std::array::from_fn(|r| head_r * u[r] + x[0] * u[r] + x[1] * d[r] + x[2] * b[r])
+                })
+                .collect()
+        })
+        .collect();
+    (polylines, twists)
+}
+
 /// Build the model and its scene description.
 pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
     let c = crate::models::strand::constants(p).map_err(|e| match e {
@@ -199,25 +250,26 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
         return Err(invalid("wisp_radius", p.choice("wisp_radius"), "must be smaller than a segment (length/elements)"));
     }
     let roots = fibonacci_roots(p.count("guides"));
-    let mut polylines = Vec::with_capacity(roots.len());
-    for u in &roots {
-        let root = [head.radius * u[0], head.radius * u[1], head.radius * u[2]];
-        let horiz = (u[0] * u[0] + u[1] * u[1]).sqrt();
-        let out = if horiz > 0.2 { [u[0] / horiz, u[1] / horiz, 0.0] } else { [-1.0, 0.0, 0.0] };
-        let comb = {
-            let d = [0.6 * out[0], 0.6 * out[1], -1.0];
-            let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-            [d[0] / n, d[1] / n, d[2] / n]
-        };
-        polylines.push(drape(root, *u, comb, head.radius, 2.0 * wisp, c.elements, c.dl));
-    }
-    let separation = separate(&mut polylines, head.radius, 2.0 * wisp, 2.0 * wisp, c.dl, SEPARATION_SWEEPS);
+    let start = p.choice("start");
+    let (polylines, shapes, separation) = if start == "combed" {
+        let (polylines, separation) = combed(&roots, &head, wisp, c.elements, c.dl);
+        (polylines, None, separation)
+    } else {
+        let (polylines, shapes) = natural(&roots, head.radius, c.elements, c.dl, if start == "rest" { (kappa, tau) } else { (0.0, 0.0) });
+        // measured, not moved (a moved guide would no longer be at rest): max_sweeps = 0
+        let mut copy = polylines.clone();
+        let separation = separate(&mut copy, head.radius, 2.0 * wisp, 2.0 * wisp, c.dl, 0);
+        (polylines, Some(shapes), separation)
+    };
     let mut parts = RodParts::default();
     let mut script_roots = Vec::new();
     let mut first_vertex = Vec::with_capacity(polylines.len());
-    for nodes in &polylines {
+    for (k, nodes) in polylines.iter().enumerate() {
         first_vertex.push(parts.vertices.len());
-        let g = parts.append(nodes, &m, true);
+        let g = match &shapes {
+            None => parts.append(nodes, &m, true),
+            Some(s) => parts.append_shaped(nodes, Some((roots[k], &s[..])), &m, true),
+        };
         let ghost = std::array::from_fn(|d| parts.y0[g.ghost_node() + d]);
         script_roots.push((g, nodes[0], ghost));
     }
@@ -235,7 +287,7 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
         radius: head.radius + wisp,
         stiffness: p.real("k_head"),
         friction: p.real("mu_head"),
-        epsilon: p.real("epsilon"),
+        epsilon: p.real("friction_eps"),
         definite: p.choice("head_jacobian") == "definite",
         viscous_friction: p.choice("friction_jacobian") == "viscous",
     }));
@@ -250,11 +302,11 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
             mobility.push(if j == 0 { 0.5 } else { 1.0 });
         }
     }
-    let impacts = (p.choice("hair_impacts") == "on").then(|| {
+    let impacts = (p.choice("hair_impacts") == "true").then(|| {
         let inv_mass = parts.diagonal.iter().zip(&parts.fixed).map(|(&m, &f)| if f || m <= 0.0 { 0.0 } else { 1.0 / m }).collect();
         ImpactFilter::new(segments.clone(), strand.clone(), inv_mass, 0.2 * wisp, parts.y0.len()).with_head(head, free_nodes)
     });
-    let contact = StrandContact::new(segments, strand, 2.0 * wisp, wisp, p.real("k_hair"), p.real("mu_hair"), p.real("epsilon"), 8)
+    let contact = StrandContact::new(segments, strand, 2.0 * wisp, wisp, p.real("k_hair"), p.real("mu_hair"), p.real("friction_eps"), 8)
         .majorized(p.choice("hair_jacobian") == "majorized")
         .midpoint(p.choice("hair_obstacle") == "midpoint")
         .mobility(mobility)

@@ -78,7 +78,7 @@ pub const SPECS: [ParamSpec; 14] = [
     ParamSpec::nonneg("curvature", "0", "natural curvature κ (1/m)"),
     ParamSpec::real("torsion", "0", "natural torsion τ (1/m)"),
     ParamSpec::count("strands", "1", 1, "independent identical strands sharing the root (kind=super-helix)"),
-    ParamSpec::nonneg("internal_damping", "0", "Kelvin–Voigt rate η (s): −η·K·q̇ on the curvatures (kind=super-helix)"),
+    ParamSpec::nonneg("damping_time", "0", "Kelvin–Voigt damping time η: −η·K·q̇ on the curvatures, kind=super-helix (s)"),
     ParamSpec::choice("start", "rest", &["rest", "straight"], "initial shape, at rest: the natural helix (rest) or the straight strand (straight)"),
 ];
 
@@ -152,7 +152,7 @@ pub fn build(p: &Params) -> Result<Model> {
     if p.choice("kind") == "super-helix" {
         return super::strand_super_helix::build(p);
     }
-    for key in ["strands", "internal_damping"] {
+    for key in ["strands", "damping_time"] {
         if p.real(key) != if key == "strands" { 1.0 } else { 0.0 } {
             return Err(PbmError::InvalidParameter {
                 model: "strand".into(),
@@ -235,7 +235,7 @@ fn rod_straight_state(n: usize, dl: f64) -> Vec<f64> {
 /// material frames' angles from the reference directors, accumulated as
 /// `θⱼ = θⱼ₋₁ + m̄ − m_refⱼ` so that `mⱼ = θⱼ − θⱼ₋₁ + m_refⱼ = m̄` with no 2π jump
 /// ([`crate::forces::rod_elastic`]: Bergou et al. 2008, §4–5).
-fn rod_rest_state(n: usize, dl: f64, kappa: f64, tau: f64) -> Vec<f64> {
+pub fn rod_rest_state(n: usize, dl: f64, kappa: f64, tau: f64) -> Vec<f64> {
     use crate::forces::rod_dual::V3;
     use crate::forces::rod_elastic::transport;
     type R = [[f64; 3]; 3];
