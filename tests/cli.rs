@@ -524,6 +524,7 @@ fn energy_csv_numbers_are_short_and_round_trip() {
     }
     assert!(csv.lines().nth(1).unwrap().contains("e-31"), "{csv}");
     let _ = std::fs::remove_dir_all(&dir);
+}
 
 /// Issue 18 item 8: one word, one meaning. Over `list --json`: a parameter name has the same
 /// type and unit in every model that has it; `damping` is always a rate (1/s), `damping_time`
