@@ -44,16 +44,10 @@ pub struct AdaptiveStats {
 }
 
 
-/// Mesh edges (pairs of `x` dof indices) of a model: its triangles' edges (the cloth), else none.
+/// Mesh edges (pairs of `x` dof indices) of a model: the edges of its drawing's triangles
+/// (the cloth), else none.
 fn edges(model: &Model) -> Vec<(usize, usize)> {
-    let mut e: Vec<(usize, usize)> = crate::obj::faces_of(model)
-        .iter()
-        .flat_map(|f| [(f[0], f[1]), (f[1], f[2]), (f[2], f[0])])
-        .map(|(a, b)| (3 * a.min(b), 3 * a.max(b)))
-        .collect();
-    e.sort_unstable();
-    e.dedup();
-    e
+    model.drawing.as_ref().map_or_else(Vec::new, |d| d.triangle_edges())
 }
 
 fn largest_stretch_change(edges: &[(usize, usize)], y0: &[f64], y1: &[f64]) -> f64 {

@@ -54,6 +54,9 @@ pub enum PbmError {
     #[error("output folder '{path}' already holds files; pass --force to replace it whole, or choose another --out")]
     OutputNotEmpty { path: String },
 
+    #[error("{what} needs an estimated {} of {resource} but {} is available", crate::memory::Bytes(*need), crate::memory::Bytes(*available))]
+    TooLarge { what: String, resource: String, need: f64, available: f64 },
+
     #[error("i/o on '{path}': {reason}")]
     Io { path: String, reason: String },
 }

@@ -28,6 +28,8 @@ pub mod plot;
 pub mod verify;
 pub mod experiments;
 pub mod obj;
+pub mod drawing;
+pub mod memory;
 pub mod adaptive;
 pub mod run_output;
 pub mod render;

@@ -394,15 +394,24 @@ fn simulate(a: &SimulateArgs) -> anyhow::Result<()> {
     let integ = integrators::by_name(&a.integrator, newton.clone())?;
     solvers::validate_name(&a.solver)?;
     run_output::check_out(&a.out, a.force)?;
+    if a.solver == "dense-lu" {
+        // its n² is known from the footprint: refuse before building the model
+        solvers::dense_lu::ensure_fits(models::footprint(&a.model.model, &params::parse_assignments(&a.model.params)?)?.dofs)?;
+    }
     let m = a.model.build()?;
+    if a.obj_every.is_some() {
+        pbm_testbed::obj::drawing_of(&m)?;
+    }
+    let what = || format!("the output of {} steps{}", a.steps, if a.obj_every.is_some() { " with its frames" } else { "" });
+    pbm_testbed::memory::ensure_disk(what, pbm_testbed::memory::output_bytes(&m, a.steps as f64, a.obj_every), &a.out)?;
     let staging = run_output::Staging::begin(&a.out, a.force)?;
     let _ = ctrlc::set_handler(run_output::request_interrupt);
     let cfg = RunConfig { h: a.h, steps: a.steps, solver: a.solver.clone(), newton: newton.clone(), progress: true };
     let mut recorder = run_output::RunRecorder::new(&staging, &m, a.max_energy_growth)?;
-    let mut frames = pbm_testbed::obj::ObjStream::new(&staging, &m, a.obj_every.unwrap_or(1));
+    let mut frames = a.obj_every.map(|k| pbm_testbed::obj::ObjStream::new(&staging, &m, k)).transpose()?;
     let mut observers: Vec<&mut dyn driver::Observer> = vec![&mut recorder];
-    if a.obj_every.is_some() {
-        observers.push(&mut frames);
+    if let Some(f) = frames.as_mut() {
+        observers.push(f);
     }
     let run = if a.adaptive {
         pbm_testbed::adaptive::run(&m, integ.as_ref(), &cfg, Default::default(), &mut observers).map(|(o, a)| (o, Some(a)))
@@ -431,7 +440,7 @@ fn simulate(a: &SimulateArgs) -> anyhow::Result<()> {
         "energy0": recorder.first[3],
         "energy_end": recorder.last[3],
         "energy_growth": recorder.growth(),
-        "frames": frames.written,
+        "frames": frames.as_ref().map_or(0, |f| f.written),
     });
     let (outcome, adaptive_stats) = match run {
         Ok(r) => r,

@@ -32,6 +32,9 @@ pub struct Model {
     /// What to change when full Newton does not converge on this model, if the generic advice
     /// (a smaller step, a larger iteration cap) is not the best (the CLI adds it to the error).
     pub newton_hint: Option<&'static str>,
+    /// How to draw a state (points, anchors, polylines, triangles) for OBJ frames and mesh
+    /// checks; every catalogue model sets one ([`Model::with_drawing`]).
+    pub drawing: Option<crate::drawing::Drawing>,
 }
 
 /// A particle that may move only perpendicular to `normals` (one normal: on a plane; two: on
@@ -132,12 +135,18 @@ impl Model {
         if p.iter().any(|&(r, c)| r >= n || c >= n) {
             return Err(PbmError::DimensionMismatch { what: "mass matrix pattern", expected: n, got: p.len() });
         }
-        Ok(Model { name: name.to_string(), params, y0, v0, mass, forces, fixed, dofs_per_node, sliding: Vec::new(), kinematics: None, newton_hint: None })
+        Ok(Model { name: name.to_string(), params, y0, v0, mass, forces, fixed, dofs_per_node, sliding: Vec::new(), kinematics: None, newton_hint: None, drawing: None })
     }
 
     /// Attach the advice for a Newton solve that does not converge (see [`Model::newton_hint`]).
     pub fn with_newton_hint(mut self, hint: &'static str) -> Model {
         self.newton_hint = Some(hint);
+        self
+    }
+
+    /// Attach how the model is drawn (see [`crate::drawing`]).
+    pub fn with_drawing(mut self, d: crate::drawing::Drawing) -> Model {
+        self.drawing = Some(d);
         self
     }
 

@@ -1,133 +1,86 @@
-//! Wavefront OBJ export of frames: one `v x y z` line per particle and, for the cloth, one
-//! `f a b c` line per triangle (1-based indices, the orientation of
-//! [`crate::models::cloth::triangle_nodes`]). Other models are written as vertices only.
+//! Wavefront OBJ export of frames, from the model's own [`crate::drawing::Drawing`]: one
+//! `v x y z` line per vertex (the drawing's anchors, then its points at the frame's state), one
+//! `l a b …` line per polyline (a strand's centreline, a spring, a chain) and one `f a b c` line
+//! per triangle (the cloth, in the orientation of [`crate::models::cloth::triangle_nodes`]);
+//! indices 1-based. A model without a drawing has no frames (the CLI refuses `--obj-every`).
 
 use crate::driver::Observer;
-use crate::error::Result;
+use crate::drawing::Drawing;
+use crate::error::{PbmError, Result};
 use crate::integrators::{State, StepStats};
 use crate::model::Model;
-use crate::output;
-use std::fmt::Write;
-use std::path::{Path, PathBuf};
+use crate::run_output::{StagedFile, Staging};
 
-/// The triangles of a model's surface, if it has one (the cloth: from its `n` parameter).
-pub fn faces_of(model: &Model) -> Vec<[usize; 3]> {
-    if model.name != "cloth" {
-        return Vec::new();
+/// Write one frame of `drawing` at state `y` (`points`: a buffer of `drawing.point_count()`).
+pub fn write_frame(f: &mut StagedFile, drawing: &Drawing, y: &[f64], points: &mut [[f64; 3]], comment: std::fmt::Arguments<'_>) -> Result<()> {
+    write!(f, "# {comment}\n")?;
+    drawing.points_into(y, points);
+    for p in drawing.anchors.iter().chain(points.iter()) {
+        write!(f, "v {} {} {}\n", p[0], p[1], p[2])?;
     }
-    let n = model.params.iter().find(|(k, _)| k == "n").and_then(|(_, v)| v.parse::<usize>().ok());
-    match n {
-        Some(n) if n * n * 3 == model.ndof() => crate::models::cloth::triangle_nodes(n),
-        _ => Vec::new(),
-    }
-}
-
-/// The OBJ text of one frame: particles `y` (3 dofs each) and `faces`.
-pub fn obj_string(y: &[f64], faces: &[[usize; 3]], comment: &str) -> String {
-    let mut s = String::with_capacity(40 * y.len() / 3 + 24 * faces.len() + 64);
-    let _ = writeln!(s, "# {comment}");
-    for p in y.chunks_exact(3) {
-        let _ = writeln!(s, "v {} {} {}", p[0], p[1], p[2]);
-    }
-    for f in faces {
-        let _ = writeln!(s, "f {} {} {}", f[0] + 1, f[1] + 1, f[2] + 1);
-    }
-    s
-}
-
-/// An observer that keeps every `every`-th frame (the start included) as OBJ text; `write`
-/// puts them into `DIR/frames/frame_00000.obj`, … once the run has succeeded (a failed run
-/// writes none).
-pub struct ObjFrames {
-    every: usize,
-    faces: Vec<[usize; 3]>,
-    seen: usize,
-    pub frames: Vec<String>,
-}
-
-impl ObjFrames {
-    /// Keep every `every`-th observation (`every ≥ 1`) of `model`.
-    pub fn new(model: &Model, every: usize) -> ObjFrames {
-        ObjFrames { every: every.max(1), faces: faces_of(model), seen: 0, frames: Vec::new() }
-    }
-
-    /// Write the kept frames into `dir/frames/`; returns the directory.
-    pub fn write(&self, dir: &Path) -> Result<PathBuf> {
-        let frames = dir.join("frames");
-        output::ensure_dir(&frames)?;
-        for (k, text) in self.frames.iter().enumerate() {
-            output::write_atomic(&frames.join(format!("frame_{k:05}.obj")), text.as_bytes())?;
+    for line in &drawing.polylines {
+        f.write_all(b"l")?;
+        for &v in line {
+            write!(f, " {}", v + 1)?;
         }
-        Ok(frames)
+        f.write_all(b"\n")?;
     }
+    for t in &drawing.triangles {
+        write!(f, "f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1)?;
+    }
+    Ok(())
 }
 
-impl Observer for ObjFrames {
-    fn observe(&mut self, model: &Model, state: &State, _stats: &StepStats) -> Result<()> {
-        if self.seen % self.every == 0 && model.dofs_per_node == 3 {
-            self.frames.push(obj_string(&state.y, &self.faces, &format!("{} t = {}", model.name, state.t)));
-        }
-        self.seen += 1;
-        Ok(())
-    }
+/// Most bytes of one frame of `drawing`: the comment line (≤ 128), a vertex line per vertex
+/// (three shortest round-trip numbers of ≤ 24 characters: ≤ 77), and per element its tag and
+/// indices of at most as many digits as the vertex count has.
+pub fn frame_bytes(drawing: &Drawing) -> f64 {
+    let nv = drawing.vertex_count() as f64;
+    let digits = (nv.max(1.0).log10().floor() + 1.0) + 1.0; // a space before each index
+    let lines: f64 = drawing.polylines.iter().map(|l| 2.0 + l.len() as f64 * digits).sum();
+    128.0 + 77.0 * nv + lines + drawing.triangles.len() as f64 * (2.0 + 3.0 * digits)
 }
 
 /// An observer that writes every `every`-th frame (the start included) straight to
-/// `frames/frame_00000.obj`, … inside a [`crate::run_output::Staging`] folder as the run goes:
-/// nothing is kept in memory.
+/// `frames/frame_00000.obj`, … inside a [`Staging`] folder as the run goes: nothing is kept in
+/// memory but one frame's points, sized once.
 pub struct ObjStream<'a> {
-    staging: &'a crate::run_output::Staging,
+    staging: &'a Staging,
     every: usize,
-    faces: Vec<[usize; 3]>,
     seen: usize,
+    points: Vec<[f64; 3]>,
     /// Frames written so far.
     pub written: usize,
 }
 
 impl<'a> ObjStream<'a> {
-    /// Write every `every`-th observation (`every ≥ 1`) of `model` into `staging`.
-    pub fn new(staging: &'a crate::run_output::Staging, model: &Model, every: usize) -> ObjStream<'a> {
-        ObjStream { staging, every: every.max(1), faces: faces_of(model), seen: 0, written: 0 }
+    /// Write every `every`-th observation (`every ≥ 1`) of `model` into `staging`; an error if
+    /// the model has no drawing.
+    pub fn new(staging: &'a Staging, model: &Model, every: usize) -> Result<ObjStream<'a>> {
+        let d = drawing_of(model)?;
+        Ok(ObjStream { staging, every: every.max(1), seen: 0, points: vec![[0.0; 3]; d.point_count()], written: 0 })
     }
+}
+
+/// The model's drawing, or the error that it has none.
+pub fn drawing_of(model: &Model) -> Result<&Drawing> {
+    model.drawing.as_ref().ok_or_else(|| PbmError::InvalidSetting {
+        what: "--obj-every",
+        requirement: "a model that says how it is drawn",
+        value: format!("model '{}' has no drawing", model.name),
+    })
 }
 
 impl Observer for ObjStream<'_> {
     fn observe(&mut self, model: &Model, state: &State, _stats: &StepStats) -> Result<()> {
-        if self.seen % self.every == 0 && model.dofs_per_node == 3 {
+        if self.seen % self.every == 0 {
+            let d = drawing_of(model)?;
             let mut f = self.staging.create(&format!("frames/frame_{:05}.obj", self.written))?;
-            write!(f, "# {} t = {}\n", model.name, state.t)?;
-            for p in state.y.chunks_exact(3) {
-                write!(f, "v {} {} {}\n", p[0], p[1], p[2])?;
-            }
-            for t in &self.faces {
-                write!(f, "f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1)?;
-            }
+            write_frame(&mut f, d, &state.y, &mut self.points, format_args!("{} t = {}", model.name, state.t))?;
             f.finish()?;
             self.written += 1;
         }
         self.seen += 1;
         Ok(())
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn cloth_frame_has_every_node_and_triangle() {
-        let p = vec![("n".to_string(), "4".to_string())];
-        let m = crate::models::build("cloth", &p).unwrap();
-        let faces = faces_of(&m);
-        assert_eq!(faces.len(), 18);
-        let text = obj_string(&m.y0, &faces, "test");
-        let v: Vec<&str> = text.lines().filter(|l| l.starts_with("v ")).collect();
-        let f: Vec<&str> = text.lines().filter(|l| l.starts_with("f ")).collect();
-        assert_eq!((v.len(), f.len()), (16, 18));
-        // node 5 = row 1, column 1 at rest in the hang scene: (l − ½, 0, −l) with l = 1/3
-        let xyz: Vec<f64> = v[5][2..].split(' ').map(|x| x.parse().unwrap()).collect();
-        assert!((xyz[0] + 1.0 / 6.0).abs() < 1e-15 && xyz[1] == 0.0 && (xyz[2] + 1.0 / 3.0).abs() < 1e-15);
-        // 1-based and in range
-        assert!(f.iter().all(|l| l[2..].split(' ').all(|i| (1..=16).contains(&i.parse::<usize>().unwrap()))));
     }
 }

@@ -486,3 +486,58 @@ fn the_catalogue_describes_every_parameter() {
         "given once per key",
     );
 }
+
+/// A run the estimates refuse: exit 2 with one line naming the estimate and what is available,
+/// before any work (milliseconds; 10 s only separates "refused up front" from "ran, allocated").
+fn assert_refused_up_front(args: &[&str], mentions: &[&str]) {
+    let start = std::time::Instant::now();
+    let out = pbm(args);
+    let secs = start.elapsed().as_secs_f64();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: not one line: {err}");
+    for m in mentions.iter().chain(&["needs an estimated ", " is available"]) {
+        assert!(err.contains(m), "{args:?}: '{err}' does not mention '{m}'");
+    }
+    assert!(secs < 10.0, "{args:?} took {secs:.1} s to refuse");
+}
+
+#[test]
+fn a_model_too_large_for_memory_is_refused_before_it_is_built() {
+    let dir = temp_dir("too-large");
+    let d = dir.to_str().unwrap();
+    let run = ["simulate", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "1", "--out", d];
+    // 3·5000² = 7.5e7 dofs (it used to abort in models::cloth::build)
+    let cloth: Vec<&str> = ["--model", "cloth", "--param", "n=5000"].iter().chain(&run).copied().collect();
+    assert_refused_up_front(&cloth, &["model 'cloth' (7.50e7 dofs)", "of memory"]);
+    // a billion guides (it used to grow by 50 MB/s with no output)
+    let head: Vec<&str> = ["--model", "head", "--param", "guides=1000000000"].iter().chain(&run).copied().collect();
+    assert_refused_up_front(&head, &["model 'head' (4.70e10 dofs)", "of memory"]);
+    assert_clear_error(&["simulate", "--model", "head", "--param", "guides=1e9", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "1", "--out", d], "guides");
+    // the other commands build through the same check
+    assert_refused_up_front(&["static", "--model", "cloth", "--param", "n=5000"], &["model 'cloth'"]);
+    assert!(!dir.exists());
+}
+
+#[test]
+fn a_solver_too_large_for_memory_is_refused_before_it_allocates() {
+    let dir = temp_dir("solver-too-large");
+    let d = dir.to_str().unwrap();
+    // 120,000 unknowns: a dense factor of 16·n² = 2.3e11 bytes (it used to panic in faer)
+    let args = ["simulate", "--model", "cloth", "--param", "n=200", "--solver", "dense-lu", "--integrator", "backward-euler", "--h", "0.01", "--steps", "1", "--out", d];
+    assert_refused_up_front(&args, &["solver 'dense-lu' (120000 unknowns", "of memory"]);
+    assert!(!dir.exists());
+}
+
+#[test]
+fn an_output_too_large_for_the_disk_is_refused_before_the_first_step() {
+    let dir = temp_dir("disk");
+    let d = dir.to_str().unwrap();
+    // 2⁶⁴ − 1 steps: 1.8e21 bytes of energy rows (it used to wrap and run forever)
+    let args = ["simulate", "--model", "oscillator", "--integrator", "symplectic-euler", "--h", "0.01", "--steps", "18446744073709551615", "--out", d];
+    assert_refused_up_front(&args, &["the output of 18446744073709551615 steps", "of disk space at"]);
+    let frames = ["simulate", "--model", "chain", "--integrator", "symplectic-euler", "--h", "0.01", "--steps", "1000000000000", "--obj-every", "1", "--out", d];
+    assert_refused_up_front(&frames, &["with its frames", "of disk space at"]);
+    assert!(!dir.exists());
+}

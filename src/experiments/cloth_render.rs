@@ -66,7 +66,8 @@ fn cloth(n: usize, extra: &[(&str, &str)]) -> Result<Model> {
 }
 
 fn frame(model: &Model, y: &[f64], extra: &[Tri], cam: &Camera, bx: ([f64; 3], [f64; 3]), opts: &Options, caption: &str) -> Result<Canvas> {
-    let faces = crate::obj::faces_of(model);
+    // the drawing's triangles as particle indices (its corners are read from y)
+    let faces: Vec<[usize; 3]> = model.drawing.as_ref().map_or_else(Vec::new, |d| d.triangle_dofs()).iter().map(|t| t.map(|d| d / 3)).collect();
     let mut tris = mesh_triangles(y, &faces, FRONT, BACK);
     tris.extend_from_slice(extra);
     let mut c = render(&tris, cam, bx, opts.width, opts.height);

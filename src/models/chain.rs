@@ -5,6 +5,7 @@
 //! first spring. Reference solution: hanging at rest, spring `j` counted from the bottom
 //! stretches by `j·m·g/k` (see [`hanging_positions`]).
 
+use crate::drawing::Drawing;
 use crate::error::Result;
 use crate::forces::gravity::Gravity;
 use crate::forces::spring::{End, Spring, Springs};
@@ -22,6 +23,14 @@ pub const SPECS: [ParamSpec; 6] = [
     ParamSpec::nonneg("c", "0", "spring damping along the spring (N·s/m)"),
     ParamSpec::nonneg("g", "9.81", "gravity (m/s²)"),
 ];
+
+/// `3n` dofs; a 3×3 mass diagonal per particle, a 6×6 block per spring (3×3 for the pinned
+/// one) in `∂F/∂y` and, when damped, in `∂F/∂ẏ`.
+pub fn footprint(p: &Params) -> super::Footprint {
+    let n = p.count("n") as f64;
+    let springs = 36.0 * (n - 1.0) + 9.0;
+    super::Footprint { dofs: 3.0 * n, pattern: 3.0 * n + springs * (1.0 + super::one_if(p.real("c") > 0.0)) }
+}
 
 /// Build the chain.
 pub fn build(p: &Params) -> Result<Model> {
@@ -47,6 +56,13 @@ pub fn build(p: &Params) -> Result<Model> {
         vec![false; 3 * n],
         3,
     )
+    .map(|model| {
+        // the pin (anchor 0) and the free particles, in order along the chain
+        let mut d = Drawing::particles(dofs);
+        d.anchors.push([0.0; 3]);
+        d.polylines.push((0..=n).collect());
+        model.with_drawing(d)
+    })
 }
 
 /// Equilibrium of the chain hanging straight down from the pin: `z` of free particle `i`

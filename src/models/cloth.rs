@@ -31,6 +31,7 @@
 //! Closed form ([`hanging_heights`]): pinned along the top edge, hanging under its weight with
 //! stretch only, the vertical stretch at depth `v` is `|w_v| = 1 + ρ·g·(size − v)/k_stretch`.
 
+use crate::drawing::Drawing;
 use crate::error::Result;
 use crate::forces::cloth_bend::{BendJacobian, BwBend, ClothHinge};
 use crate::forces::cloth_shear::BwShear;
@@ -178,6 +179,25 @@ fn grid_springs(name: &str, n: usize, offsets: &[(i64, i64)], rest: f64, k: f64,
     Springs::new(name, list)
 }
 
+/// `3n²` dofs; Baraff–Witkin: a 9×9 block in `∂F/∂y` and `∂F/∂ẏ` per triangle for stretch and
+/// for shear, a 12×12 per interior edge for the bend (two 9×9 when majorized); springs: a 6×6
+/// per spring in both; the mass and drag diagonals; 3×3 blocks per node for each contact.
+pub fn footprint(p: &Params) -> super::Footprint {
+    let n = p.count("n") as f64;
+    let np = n * n;
+    let m = n - 1.0;
+    let pattern = if p.choice("forces") == "bw" {
+        let (triangles, hinges) = (2.0 * m * m, 3.0 * m * m - 2.0 * m);
+        let majorized = p.choice("bend_jacobian") == "majorized" || (p.choice("bend_jacobian") == "auto" && p.choice("definite") == "true");
+        2.0 * 162.0 * triangles + hinges * if majorized { 324.0 } else { 288.0 }
+    } else {
+        let springs = 2.0 * n * m + 2.0 * m * m + 2.0 * n * (n - 2.0).max(0.0);
+        72.0 * springs
+    };
+    let contact = 36.0 * np * super::one_if(p.choice("scene") == "drape");
+    super::Footprint { dofs: 3.0 * np, pattern: pattern + 3.0 * np * (1.0 + super::one_if(p.real("drag") > 0.0)) + contact }
+}
+
 /// Build the cloth.
 pub fn build(p: &Params) -> Result<Model> {
     let (n, size, density, g) = (p.count("n"), p.real("size"), p.real("density"), p.real("g"));
@@ -244,7 +264,8 @@ pub fn build(p: &Params) -> Result<Model> {
     for i in pinned(n, p.choice("pins")) {
         fixed[3 * i..3 * i + 3].fill(true);
     }
-    let mut model = Model::new("cloth", p.pairs(), y0, vec![0.0; 3 * np], Box::new(LumpedMass::particles3(&masses)), forces, fixed, 3)?;
+    let drawing = Drawing { triangles: triangle_nodes(n), ..Drawing::particles(dofs.clone()) };
+    let mut model = Model::new("cloth", p.pairs(), y0, vec![0.0; 3 * np], Box::new(LumpedMass::particles3(&masses)), forces, fixed, 3)?.with_drawing(drawing);
     if p.choice("pins") == "top-edge-sliding" {
         // a curtain rod: the top row between the pinned corners slides along x (in both
         // scenes the top edge starts parallel to x), so its velocity has no y or z part

@@ -8,6 +8,7 @@
 //! with friction ([`GroundContact`]) act on every particle of mass `mass/n³`. The cube starts at
 //! rest, undeformed, rotated by `tilt` degrees about the y axis, lowest particle at `height`.
 
+use crate::drawing::Drawing;
 use crate::error::Result;
 use crate::forces::contact::GroundContact;
 use crate::forces::gravity::Gravity;
@@ -106,6 +107,17 @@ fn springs(name: &str, n: usize, offsets: &[[i64; 3]], a: f64, k: f64, c: f64) -
     Springs::new(name, list)
 }
 
+/// `3n³` dofs; per spring (structural, shear, bend: counted on the lattice) a 6×6 block in
+/// `∂F/∂y` and, when damped, `∂F/∂ẏ`; a 3×3 contact block per particle in both; the mass diagonal.
+pub fn footprint(p: &Params) -> super::Footprint {
+    let n = p.count("n") as f64;
+    let np = n * n * n;
+    let (m1, m2) = (n - 1.0, (n - 2.0).max(0.0));
+    let springs = 3.0 * n * n * m1 + 6.0 * n * m1 * m1 + 4.0 * m1 * m1 * m1 + 3.0 * n * n * m2;
+    let pattern = 3.0 * np + 18.0 * np + 36.0 * springs * (1.0 + super::one_if(p.real("c") > 0.0));
+    super::Footprint { dofs: 3.0 * np, pattern }
+}
+
 /// Build the cube.
 pub fn build(p: &Params) -> Result<Model> {
     let (n, size, mass, k, c, g) = (p.count("n"), p.real("size"), p.real("mass"), p.real("k"), p.real("c"), p.real("g"));
@@ -130,6 +142,12 @@ pub fn build(p: &Params) -> Result<Model> {
         vec![false; 3 * np],
         3,
     )
+    .map(|model| {
+        // every spring (structural, shear, bend) as a 2-point line between its particles
+        let mut d = Drawing::particles(dofs);
+        d.polylines = [&STRUCTURAL[..], &SHEAR[..], &BEND[..]].iter().flat_map(|o| pairs(n, o)).map(|(p, q, _)| vec![p, q]).collect();
+        model.with_drawing(d)
+    })
 }
 
 #[cfg(test)]

@@ -41,6 +41,7 @@
 //! point's force and stiffness mapped through the strand's dense `3 × 3N` Jacobian (hair–hair
 //! pairs then couple whole strands).
 
+use crate::drawing::Drawing;
 use crate::error::{PbmError, Result};
 use crate::forces::head_contact::HeadContact;
 use crate::forces::rod_dual::V3;
@@ -265,9 +266,32 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
     let script = HeadScript { head, roots: script_roots, contact: contact.clone(), rods, first_vertex, impacts: impacts.clone() };
     let model = Model::new("head", p.pairs(), parts.y0.clone(), vec![0.0; n], Box::new(LumpedMass { diagonal: parts.diagonal.clone() }), forces, parts.fixed.clone(), 3)?
         .with_kinematics(Box::new(script))
-        .with_newton_hint(NEWTON_HINT);
+        .with_newton_hint(NEWTON_HINT)
+        .with_drawing(drawing(&parts.guides));
     let scene = HeadScene { head, guides: parts.guides, roots, wisp_radius: wisp, length: c.length, contact, separation, impacts };
     Ok((model, scene))
+}
+
+/// One polyline per guide through its centreline nodes, root `x₀` to tip `x_N` (no twists, no
+/// ghost node).
+fn drawing(guides: &[GuideDofs]) -> Drawing {
+    let mut d = Drawing::particles(guides.iter().flat_map(|g| (0..=g.elements).map(move |j| g.node(j))).collect());
+    let mut first = 0;
+    for g in guides {
+        d.polylines.push((first..=first + g.elements).collect());
+        first += g.elements + 1;
+    }
+    d
+}
+
+/// `guides·(4N + 7)` dofs; per guide the rod's stretch blocks (6×6), its bend–twist stencil
+/// (11×11 per vertex), its mass and drag diagonals, a 3×3 head-contact block per free node and a
+/// 6×6 hair-contact block per segment in `∂F/∂y` and `∂F/∂ẏ`.
+pub fn footprint(p: &Params) -> super::Footprint {
+    let (g, n) = (p.count("guides") as f64, p.count("elements") as f64);
+    let dofs = 4.0 * n + 7.0;
+    let per_guide = 36.0 * n + 121.0 * n + 2.0 * dofs + 18.0 * n + 72.0 * n;
+    super::Footprint { dofs: g * dofs, pattern: g * per_guide }
 }
 
 /// Build the model (catalogue entry).

@@ -16,25 +16,75 @@ use crate::error::{PbmError, Result};
 use crate::model::Model;
 use crate::params::{ParamSpec, Params};
 
+/// `1.0` if `b`, else `0.0` (for pattern counts of optional terms).
+fn one_if(b: bool) -> f64 {
+    if b { 1.0 } else { 0.0 }
+}
+
 /// A model's entry in the registry.
 pub struct ModelInfo {
     pub name: &'static str,
     pub summary: &'static str,
     pub params: &'static [ParamSpec],
     pub build: fn(&Params) -> Result<Model>,
+    /// Its size from the parameters alone, checked against the available memory before
+    /// `build` allocates anything ([`Footprint`]).
+    pub footprint: fn(&Params) -> Footprint,
     /// Overrides that make a small instance, for tests that loop over the catalogue.
     pub small: &'static [(&'static str, &'static str)],
 }
 
 /// Every model the testbed knows.
 pub const CATALOGUE: &[ModelInfo] = &[
-    ModelInfo { name: "oscillator", summary: oscillator::SUMMARY, params: &oscillator::SPECS, build: oscillator::build, small: &[] },
-    ModelInfo { name: "chain", summary: chain::SUMMARY, params: &chain::SPECS, build: chain::build, small: &[("n", "4")] },
-    ModelInfo { name: "cube", summary: cube::SUMMARY, params: &cube::SPECS, build: cube::build, small: &[("n", "3")] },
-    ModelInfo { name: "cloth", summary: cloth::SUMMARY, params: &cloth::SPECS, build: cloth::build, small: &[("n", "4")] },
-    ModelInfo { name: "strand", summary: strand::SUMMARY, params: &strand::SPECS, build: strand::build, small: &[("elements", "4")] },
-    ModelInfo { name: "head", summary: head::SUMMARY, params: &head::SPECS, build: head::build, small: &[("guides", "4"), ("elements", "4"), ("head_jacobian", "exact"), ("rod_hessian", "exact"), ("friction_jacobian", "exact"), ("hair_jacobian", "lagged")] },
+    ModelInfo { name: "oscillator", summary: oscillator::SUMMARY, params: &oscillator::SPECS, build: oscillator::build, footprint: oscillator::footprint, small: &[] },
+    ModelInfo { name: "chain", summary: chain::SUMMARY, params: &chain::SPECS, build: chain::build, footprint: chain::footprint, small: &[("n", "4")] },
+    ModelInfo { name: "cube", summary: cube::SUMMARY, params: &cube::SPECS, build: cube::build, footprint: cube::footprint, small: &[("n", "3")] },
+    ModelInfo { name: "cloth", summary: cloth::SUMMARY, params: &cloth::SPECS, build: cloth::build, footprint: cloth::footprint, small: &[("n", "4")] },
+    ModelInfo { name: "strand", summary: strand::SUMMARY, params: &strand::SPECS, build: strand::build, footprint: strand::footprint, small: &[("elements", "4")] },
+    ModelInfo { name: "head", summary: head::SUMMARY, params: &head::SPECS, build: head::build, footprint: head::footprint, small: &[("guides", "4"), ("elements", "4"), ("head_jacobian", "exact"), ("rod_hessian", "exact"), ("friction_jacobian", "exact"), ("hair_jacobian", "lagged")] },
 ];
+
+/// A model's size computed from its parameters before it is built: what
+/// [`build`] checks against the available memory ([`crate::memory`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Footprint {
+    /// Degrees of freedom (exact).
+    pub dofs: f64,
+    /// Jacobian pattern entries as declared: the mass's and every force's `∂F/∂y` and `∂F/∂ẏ`
+    /// (duplicates counted; [`pattern_entries`] of the built model, within a few per cent).
+    pub pattern: f64,
+}
+
+/// Bytes a run needs per degree of freedom: the state, velocities, forces, masses and the
+/// integrator's and solvers' vectors (about 40 vectors of `f64`).
+pub const BYTES_PER_DOF: f64 = 320.0;
+
+/// Bytes a run needs per declared pattern entry: its `(row, col)` pair when collected (16) and
+/// again in the assembly's union (16), the triplet values of `∂F/∂y` and `∂F/∂ẏ` (8), the scatter
+/// map (8), the solver's direct maps (8), the system matrix and its copies in the solver (under one
+/// entry per declared entry: 16). Measured on the catalogue (peak resident size less the
+/// program's own, over the pattern entries: see the README's "sized up front"), rounded up.
+pub const BYTES_PER_ENTRY: f64 = 100.0;
+
+impl Footprint {
+    /// The estimated bytes of a run of the model (before its solver's factor).
+    pub fn bytes(&self) -> f64 {
+        BYTES_PER_DOF * self.dofs + BYTES_PER_ENTRY * self.pattern
+    }
+}
+
+/// Entries of a built model's Jacobian patterns: the mass's and every force's `∂F/∂y` and `∂F/∂ẏ`.
+pub fn pattern_entries(model: &Model) -> usize {
+    let mut m = Vec::new();
+    model.mass.pattern(&mut m);
+    let mut total = m.len();
+    for f in &model.forces {
+        let (mut py, mut pv) = (Vec::new(), Vec::new());
+        f.jacobian_pattern(&mut py, &mut pv);
+        total += py.len() + pv.len();
+    }
+    total
+}
 
 /// The registry entry called `name`.
 pub fn info(name: &str) -> Result<&'static ModelInfo> {
@@ -56,9 +106,12 @@ pub fn build_small(info: &ModelInfo) -> Result<Model> {
 /// instance (`ModelInfo::small`: the same physics per element, fewer elements); the counts so
 /// set are returned. What the dense Jacobian check (`pbm check-jacobian`) runs on.
 pub fn build_within(name: &str, overrides: &[(String, String)], max_dofs: usize) -> Result<(Model, Vec<(String, String)>)> {
-    let model = build(name, overrides)?;
-    if model.ndof() <= max_dofs {
-        return Ok((model, Vec::new()));
+    // the full model is not built when its footprint already says it is too large
+    if footprint(name, overrides)?.dofs <= max_dofs as f64 {
+        let model = build(name, overrides)?;
+        if model.ndof() <= max_dofs {
+            return Ok((model, Vec::new()));
+        }
     }
     let info = info(name)?;
     let counts: Vec<(String, String)> = info
@@ -69,23 +122,65 @@ pub fn build_within(name: &str, overrides: &[(String, String)], max_dofs: usize)
         .map(|(k, v)| (k.to_string(), v.to_string()))
         .collect();
     if counts.is_empty() {
-        return Ok((model, counts));
+        return Ok((build(name, overrides)?, counts));
     }
     let mut shrunk = overrides.to_vec();
     shrunk.extend(counts.iter().cloned());
     Ok((build(name, &shrunk)?, counts))
 }
 
-/// Build model `name` with parameter overrides `key=value`.
+/// The [`Footprint`] of model `name` with `overrides`, without building it.
+pub fn footprint(name: &str, overrides: &[(String, String)]) -> Result<Footprint> {
+    let info = info(name)?;
+    Ok((info.footprint)(&Params::resolve(name, info.params, overrides)?))
+}
+
+/// Build model `name` with parameter overrides `key=value`, once its [`Footprint`] fits in the
+/// available memory (else the one-line refusal naming both).
 pub fn build(name: &str, overrides: &[(String, String)]) -> Result<Model> {
     let info = info(name)?;
     let params = Params::resolve(name, info.params, overrides)?;
+    let f = (info.footprint)(&params);
+    crate::memory::ensure_memory(|| format!("model '{name}' ({:.2e} dofs)", f.dofs), f.bytes())?;
     (info.build)(&params)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The footprint is computed from the parameters alone: exact dofs, and pattern entries
+    /// within 10 % of the built model's (the memory estimate's only other input).
+    #[test]
+    fn footprints_match_the_built_models() {
+        let cases: &[(&str, &[(&str, &str)])] = &[
+            ("oscillator", &[]),
+            ("chain", &[("n", "7")]),
+            ("chain", &[("n", "7"), ("c", "0.3")]),
+            ("cube", &[("n", "2")]),
+            ("cube", &[("n", "5")]),
+            ("cube", &[("n", "4"), ("c", "0")]),
+            ("cloth", &[("n", "6")]),
+            ("cloth", &[("n", "9"), ("scene", "drape")]),
+            ("cloth", &[("n", "6"), ("definite", "true")]),
+            ("cloth", &[("n", "7"), ("forces", "springs"), ("drag", "0")]),
+            ("strand", &[("elements", "9")]),
+            ("strand", &[("elements", "5"), ("damping", "0.5")]),
+            ("strand", &[("kind", "super-helix"), ("elements", "4"), ("strands", "3")]),
+            ("strand", &[("kind", "super-helix"), ("elements", "7"), ("damping", "1")]),
+            ("head", &[("guides", "5"), ("elements", "4")]),
+            ("head", &[("guides", "12"), ("elements", "6")]),
+        ];
+        for (name, p) in cases {
+            let o: Vec<(String, String)> = p.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+            let f = footprint(name, &o).unwrap();
+            let m = build(name, &o).unwrap();
+            let entries = pattern_entries(&m) as f64;
+            println!("{name} {p:?}: dofs {} / {}, pattern {} / {entries} = {:.3}", f.dofs, m.ndof(), f.pattern, f.pattern / entries);
+            assert_eq!(f.dofs, m.ndof() as f64, "{name} {p:?}");
+            assert!((f.pattern / entries - 1.0).abs() < 0.1, "{name} {p:?}: {} vs {entries}", f.pattern);
+        }
+    }
 
     fn model(name: &str, p: &[(&str, &str)]) -> Model {
         build(name, &p.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect::<Vec<_>>()).unwrap()

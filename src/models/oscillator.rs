@@ -3,6 +3,7 @@
 //! Reference solution (underdamped, `ζ = c/(2√(km)) < 1`): `x(t) = e^{−ζωt}·(A·cos ω_d t + B·sin ω_d t)`
 //! with `ω = √(k/m)`, `ω_d = ω√(1−ζ²)`, `A = x₀`, `B = (v₀ + ζω·x₀)/ω_d` (see [`exact`]).
 
+use crate::drawing::{Drawing, Points};
 use crate::error::Result;
 use crate::forces::linear::LinearSpring;
 use crate::mass::LumpedMass;
@@ -19,6 +20,11 @@ pub const SPECS: [ParamSpec; 5] = [
     ParamSpec::real("v0", "0", "initial velocity (m/s)"),
 ];
 
+/// One dof; the mass, `∂F/∂y` and `∂F/∂ẏ` entries of the spring.
+pub fn footprint(_p: &Params) -> super::Footprint {
+    super::Footprint { dofs: 1.0, pattern: 3.0 }
+}
+
 /// Build the oscillator.
 pub fn build(p: &Params) -> Result<Model> {
     let (m, k, c) = (p.real("m"), p.real("k"), p.real("c"));
@@ -32,6 +38,17 @@ pub fn build(p: &Params) -> Result<Model> {
         vec![false],
         1,
     )
+    .map(|m| m.with_drawing(drawing()))
+}
+
+/// The mass at `(x, 0, 0)` and the spring's anchor at the origin, joined by a line.
+fn drawing() -> Drawing {
+    Drawing {
+        anchors: vec![[0.0; 3]],
+        points: Points::Computed { count: 1, fill: Box::new(|y, out| out[0] = [y[0], 0.0, 0.0]) },
+        polylines: vec![vec![0, 1]],
+        triangles: Vec::new(),
+    }
 }
 
 /// The exact solution `(x(t), ẋ(t))` for any damping (under-, critically or over-damped).

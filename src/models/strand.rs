@@ -52,6 +52,7 @@
 //! keeps `M` invertible for the integrators that divide by it before zeroing fixed dofs).
 //! `damping` `c` (1/s) adds `−c·M·ẏ` (air drag on nodes, internal damping on twists).
 
+use crate::drawing::Drawing;
 use crate::error::{PbmError, Result};
 use crate::forces::gravity::Gravity;
 use crate::forces::rod_damping::RodDamping;
@@ -147,6 +148,20 @@ pub fn rest_curvature(i: usize, dl: f64, kappa: f64, tau: f64) -> (f64, f64, [[f
     (voronoi, twist_bar, [[w * hc, w * hs], [w * hc, -w * hs]])
 }
 
+/// Rod (`4N + 7` dofs): a 6×6 block per stretch spring, an 11×11 per vertex for bending and for
+/// twist, the mass (and damping) diagonal. Super-Helix (`3N` per strand): its dense `3N × 3N`
+/// mass and field Jacobians (`∂F/∂y`, `∂F/∂ẏ`) per strand and the springs' diagonals.
+pub fn footprint(p: &Params) -> super::Footprint {
+    let n = p.count("elements") as f64;
+    let damped = super::one_if(p.real("damping") > 0.0);
+    if p.choice("kind") == "super-helix" {
+        let (s, q) = (p.count("strands") as f64, 3.0 * n);
+        return super::Footprint { dofs: s * q, pattern: s * (3.0 * q * q + 2.0 * q) };
+    }
+    let dofs = 4.0 * n + 7.0;
+    super::Footprint { dofs, pattern: 36.0 * n + 242.0 * n + dofs * (1.0 + damped) }
+}
+
 /// Build the strand.
 pub fn build(p: &Params) -> Result<Model> {
     if p.choice("kind") == "super-helix" {
@@ -211,7 +226,10 @@ pub fn build(p: &Params) -> Result<Model> {
     let mut fixed = vec![false; ndof];
     fixed[0..3].fill(true);
     fixed[ghost..ghost + 4].fill(true);
-    Model::new("strand", p.pairs(), y0, vec![0.0; ndof], Box::new(LumpedMass { diagonal }), forces, fixed, 3)
+    // the centreline: nodes x₀ … x_N (no twists, no ghost node)
+    let mut drawing = Drawing::particles(node_dofs);
+    drawing.polylines.push((0..=n).collect());
+    Model::new("strand", p.pairs(), y0, vec![0.0; ndof], Box::new(LumpedMass { diagonal }), forces, fixed, 3).map(|m| m.with_drawing(drawing))
 }
 
 /// The straight rod `x_j = (j·Δl, 0, 0)`, `θ = 0` (layout of the module docs).

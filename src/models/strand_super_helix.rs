@@ -21,6 +21,7 @@
 //! [`crate::super_helix::lanes`]); each strand's numbers are those it gets alone.
 
 use super::strand::constants;
+use crate::drawing::{Drawing, Points};
 use crate::error::Result;
 use crate::forces::linear::LinearSprings;
 use crate::forces::Force;
@@ -83,7 +84,35 @@ pub fn build(p: &Params) -> Result<Model> {
     let ndof = n * strands;
     let mass = Box::new(SuperHelixMass::sharing(geom, strands, frames));
     let y0 = if p.choice("start") == "rest" { (0..ndof).map(|i| rest[i % 3]).collect() } else { vec![0.0; ndof] };
-    Model::new("strand", p.pairs(), y0, vec![0.0; ndof], mass, forces, vec![false; ndof], 3)
+    Model::new("strand", p.pairs(), y0, vec![0.0; ndof], mass, forces, vec![false; ndof], 3).map(|m| m.with_drawing(drawing(geom, strands)))
+}
+
+/// The centreline of every strand at its element ends `r(0), r(ℓ), …, r(Nℓ)`, chained from the
+/// root as in [`crate::super_helix::kinematics`] (`rⱼ₊₁ = rⱼ + Rⱼ·P(ℓ)`, `Rⱼ₊₁ = Rⱼ·exp(ℓ[qⱼ]×)`),
+/// one polyline per strand.
+pub fn drawing(geom: Geometry, strands: usize) -> Drawing {
+    use crate::forces::rod_dual::V3;
+    use crate::super_helix::kinematics::{identity, local_position, local_rotation, mat_mul, mat_vec};
+    let (ne, n) = (geom.elements, geom.ndof());
+    let fill = move |y: &[f64], out: &mut [[f64; 3]]| {
+        for (q, pts) in y.chunks_exact(n).zip(out.chunks_exact_mut(ne + 1)) {
+            let mut rm = identity::<f64>();
+            let mut r = V3([0.0; 3]);
+            pts[0] = r.0;
+            for j in 0..ne {
+                let qj = [q[3 * j], q[3 * j + 1], q[3 * j + 2]];
+                r = r.add(&mat_vec(&rm, &local_position(&qj, geom.ell)));
+                rm = mat_mul(&rm, &local_rotation(&qj, geom.ell));
+                pts[j + 1] = r.0;
+            }
+        }
+    };
+    Drawing {
+        anchors: Vec::new(),
+        points: Points::Computed { count: strands * (ne + 1), fill: Box::new(fill) },
+        polylines: (0..strands).map(|s| (s * (ne + 1)..(s + 1) * (ne + 1)).collect()).collect(),
+        triangles: Vec::new(),
+    }
 }
 
 /// The fields of the strands at `offsets` as one force over a bundle of `W` lanes (its frames

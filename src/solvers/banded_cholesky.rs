@@ -352,6 +352,8 @@ impl LinearSolver for BandedCholesky {
         self.b = bandwidth(a);
         self.factored = false;
         let w = self.b + 1;
+        // the band and its factor, 8 bytes per entry each (and a third for the two-chain split)
+        crate::memory::ensure_memory(|| format!("solver 'banded-cholesky' ({} unknowns, bandwidth {})", a.n, self.b), 24.0 * ((a.n + w) * w) as f64)?;
         // w columns of padding: the window kernels read up to row n + b
         self.values = vec![0.0; (a.n + w) * w];
         self.factor = vec![0.0; (a.n + w) * w];

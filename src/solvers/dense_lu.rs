@@ -68,6 +68,7 @@ impl LinearSolver for DenseLu {
 
     fn analyze(&mut self, a: &CscMatrix) -> Result<()> {
         let n = a.n;
+        ensure_fits(n as f64)?;
         let req = StackReq::any_of(&[
             lu_factor::lu_in_place_scratch::<usize, f64>(n, n, Par::Seq, Default::default()),
             lu_solve::solve_in_place_scratch::<usize, f64>(n, 1, Par::Seq),
@@ -123,6 +124,12 @@ fn check_finite(x: &[f64]) -> Result<()> {
 
 fn not_factored() -> PbmError {
     PbmError::LinearSolveFailed { solver: NAME, reason: "solve called without a successful factor".into() }
+}
+
+/// An error unless `n` unknowns fit in the available memory: the `n×n` factor (`8·n²` bytes) and
+/// faer's blocked-LU scratch and packing copies, bounded by as much again (`16·n²` in all).
+pub fn ensure_fits(n: f64) -> Result<()> {
+    crate::memory::ensure_memory(|| format!("solver '{NAME}' ({n} unknowns, a dense n×n factor)"), 16.0 * n * n)
 }
 
 fn out_of_memory() -> PbmError {

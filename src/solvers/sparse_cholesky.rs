@@ -281,6 +281,12 @@ impl LinearSolver for SparseCholesky {
             symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
             symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
         ]);
+        // the factor's values (8 bytes per entry of its exact symbolic pattern) and faer's scratch
+        let factor = symbolic.len_val() as f64;
+        crate::memory::ensure_memory(
+            || format!("solver '{NAME}' ({n} unknowns, a factor of {factor:.3e} entries)"),
+            8.0 * factor + req.size_bytes() as f64,
+        )?;
         let mem = MemBuffer::try_new(req).map_err(|_| PbmError::LinearSolveFailed {
             solver: NAME,
             reason: "out of memory for the workspace".into(),

@@ -100,6 +100,9 @@ impl LinearSolver for SparseLu {
         let mut ws = Workspace { n, nnz: a.nnz(), symbolic, numeric: NumericLu::new(), mem };
         if n > 0 {
             let (l_bound, u_bound) = fill_bounds(a, &col_perm);
+            // L and U at their fill bounds: a value and a row index (16 bytes) per entry
+            let fill = (l_bound + u_bound) as f64;
+            crate::memory::ensure_memory(|| format!("solver '{NAME}' ({n} unknowns, fill bound {fill:.3e} entries)"), 16.0 * fill)?;
             for (col_ptr, row_idx, values) in
                 [warm_up_lower(&col_perm, l_bound), warm_up_upper(&col_perm, u_bound)]
             {
