@@ -507,12 +507,12 @@ fn assert_refused_up_front(args: &[&str], mentions: &[&str]) {
 fn a_model_too_large_for_memory_is_refused_before_it_is_built() {
     let dir = temp_dir("too-large");
     let d = dir.to_str().unwrap();
-    let run = ["simulate", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "1", "--out", d];
+    let run = ["--integrator", "semi-implicit", "--h", "0.01", "--steps", "1", "--out", d];
     // 3·5000² = 7.5e7 dofs (it used to abort in models::cloth::build)
-    let cloth: Vec<&str> = ["--model", "cloth", "--param", "n=5000"].iter().chain(&run).copied().collect();
+    let cloth: Vec<&str> = ["simulate", "--model", "cloth", "--param", "n=5000"].iter().chain(&run).copied().collect();
     assert_refused_up_front(&cloth, &["model 'cloth' (7.50e7 dofs)", "of memory"]);
     // a billion guides (it used to grow by 50 MB/s with no output)
-    let head: Vec<&str> = ["--model", "head", "--param", "guides=1000000000"].iter().chain(&run).copied().collect();
+    let head: Vec<&str> = ["simulate", "--model", "head", "--param", "guides=1000000000"].iter().chain(&run).copied().collect();
     assert_refused_up_front(&head, &["model 'head' (4.70e10 dofs)", "of memory"]);
     assert_clear_error(&["simulate", "--model", "head", "--param", "guides=1e9", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "1", "--out", d], "guides");
     // the other commands build through the same check

@@ -59,9 +59,18 @@ fn run(name: &str, args: &[&str], steps: usize, every: usize) -> (Frame, Frame, 
     assert_eq!(summary["frames"].as_u64(), Some(frames as u64));
     let first = read_frame(&dir.join("frames/frame_00000.obj"));
     let last = read_frame(&dir.join(format!("frames/frame_{:05}.obj", frames - 1)));
-    let x_end = summary["x_end"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let x_end = exact_array(&std::fs::read_to_string(dir.join("summary.json")).unwrap(), "x_end");
+    assert_eq!(x_end.len(), summary["x_end"].as_array().unwrap().len());
     let _ = std::fs::remove_dir_all(&dir);
     (first, last, x_end)
+}
+
+/// The numbers of the JSON array `key` in `text`, parsed exactly (`str::parse`; serde_json's
+/// default float parsing may miss the nearest double by an ulp).
+fn exact_array(text: &str, key: &str) -> Vec<f64> {
+    let start = text.find(&format!("\"{key}\": [")).expect("the key") + key.len() + 5;
+    let end = start + text[start..].find(']').expect("the array's end");
+    text[start..end].split(',').map(|s| s.trim()).filter(|s| !s.is_empty()).map(|s| s.parse().unwrap()).collect()
 }
 
 fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {

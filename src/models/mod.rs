@@ -51,7 +51,7 @@ pub struct Footprint {
     /// Degrees of freedom (exact).
     pub dofs: f64,
     /// Jacobian pattern entries as declared: the mass's and every force's `∂F/∂y` and `∂F/∂ẏ`
-    /// (duplicates counted; [`pattern_entries`] of the built model, within a few per cent).
+    /// (duplicates counted; exactly [`pattern_entries`] of the built model).
     pub pattern: f64,
 }
 
@@ -60,10 +60,14 @@ pub struct Footprint {
 pub const BYTES_PER_DOF: f64 = 320.0;
 
 /// Bytes a run needs per declared pattern entry: its `(row, col)` pair when collected (16) and
-/// again in the assembly's union (16), the triplet values of `∂F/∂y` and `∂F/∂ẏ` (8), the scatter
-/// map (8), the solver's direct maps (8), the system matrix and its copies in the solver (under one
-/// entry per declared entry: 16). Measured on the catalogue (peak resident size less the
-/// program's own, over the pattern entries: see the README's "sized up front"), rounded up.
+/// again in the assembly's union (16), the triplet value (8), the scatter map (8), the solver's
+/// direct maps (8), the system matrix and the solver's copy of it (fewer entries than declared:
+/// ≤ 16). Measured as peak resident size (`/usr/bin/time -v pbm simulate … --steps 2`) less the
+/// program's own (4.6 MB, the oscillator), over the pattern entries: cloth 64² with `cg` 48 B
+/// (5.99e6 entries, 283 MB), cloth 128² with `cg` 43 B (2.44e7, 1.02 GB), cube 12³ with `cg` 63 B
+/// (1.70e6, 109 MB), Super-Helix 64 strands × 20 elements 63 B (6.99e5, 49 MB), head 300
+/// guides 94 B (7.69e5, 77 MB, its contact grids included): 100 bounds them all. A solver's
+/// factor is its own check (`crate::solvers`).
 pub const BYTES_PER_ENTRY: f64 = 100.0;
 
 impl Footprint {
@@ -149,8 +153,8 @@ pub fn build(name: &str, overrides: &[(String, String)]) -> Result<Model> {
 mod tests {
     use super::*;
 
-    /// The footprint is computed from the parameters alone: exact dofs, and pattern entries
-    /// within 10 % of the built model's (the memory estimate's only other input).
+    /// The footprint is computed from the parameters alone: exactly the built model's dofs and
+    /// pattern entries (the memory estimate's inputs).
     #[test]
     fn footprints_match_the_built_models() {
         let cases: &[(&str, &[(&str, &str)])] = &[
@@ -178,7 +182,7 @@ mod tests {
             let entries = pattern_entries(&m) as f64;
             println!("{name} {p:?}: dofs {} / {}, pattern {} / {entries} = {:.3}", f.dofs, m.ndof(), f.pattern, f.pattern / entries);
             assert_eq!(f.dofs, m.ndof() as f64, "{name} {p:?}");
-            assert!((f.pattern / entries - 1.0).abs() < 0.1, "{name} {p:?}: {} vs {entries}", f.pattern);
+            assert_eq!(f.pattern, entries, "{name} {p:?}");
         }
     }
 
