@@ -599,6 +599,7 @@ fn one_word_has_one_meaning_and_old_names_say_their_new_one() {
         &["simulate", "--model", "head", "--param", "hair_impacts=on", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "1", "--out", "/tmp/pbm-never-written"],
         "must be one of false|true",
     );
+}
 
 /// A run the estimates refuse: exit 2 with one line naming the estimate and what is available,
 /// before any work (milliseconds; 10 s only separates "refused up front" from "ran, allocated").
