@@ -1,7 +1,8 @@
 //! Mass matrices `M(y)`: lumped (diagonal, constant) for particle models; the trait leaves room
 //! for configuration-dependent mass matrices of reduced-coordinate models (Super-Helices).
 
-/// The mass matrix of a model. Integrators evaluate it at the start of each step.
+/// The mass matrix of a model. Integrators evaluate it at the start of each step (implicit
+/// midpoint and BDF2 also at their stage's configuration).
 pub trait Mass: Send + Sync {
     /// Append the `(row, col)` positions of the stored entries, in the order `fill` writes them.
     fn pattern(&self, out: &mut Vec<(usize, usize)>);
@@ -15,6 +16,16 @@ pub trait Mass: Send + Sync {
     }
     /// `out = M(y)·x`.
     fn apply(&self, y: &[f64], x: &[f64], out: &mut [f64]);
+    /// [`Mass::apply`] at a state `(y, ẏ)` whose forces were just evaluated: a mass that shares
+    /// a pass with its model's forces reads `M(y)` off that pass. The default ignores `ẏ`.
+    fn apply_at(&self, y: &[f64], _v: &[f64], x: &[f64], out: &mut [f64]) {
+        self.apply(y, x, out);
+    }
+    /// `values += s·∂(M(y)·u)/∂y` (`(∂(M·u)/∂y)_ab = Σ_c ∂M_ac/∂y_b·u_c`) on the pattern of
+    /// [`Mass::pattern`]: the tangent of the momentum `M(y)·u` for fixed `u`, which Newton's
+    /// matrix needs when an implicit stage takes `M` at its own configuration. Zero, and the
+    /// default (nothing added), for a mass that does not depend on `y`.
+    fn add_momentum_jacobian(&self, _y: &[f64], _u: &[f64], _s: f64, _values: &mut [f64]) {}
     /// `½·ẏᵀ·M(y)·ẏ`.
     fn kinetic_energy(&self, y: &[f64], v: &[f64]) -> f64;
     /// The diagonal, when `M` is diagonal and does not depend on `y` (enables `M⁻¹` by division).

@@ -218,6 +218,57 @@ fn mass_matrix_and_inertia_terms_satisfy_lagranges_equations() {
 }
 
 #[test]
+fn the_momentum_jacobian_of_the_super_helix_mass_equals_central_differences_of_m_times_u() {
+    // ∂(M(q)·u)/∂q, the tangent implicit midpoint and BDF2 add to Newton's matrix when they take
+    // M at their stage, against central differences of M(q ± δ·e_b)·u. Two strands of one mass
+    // (the block layout), straight (q = 0, the series branch) to 80/m per element (|Ω|ℓ up to
+    // 3.2 rad, the closed-form branch). With δ = 1e-5·(1 + |q|) the difference quotient's
+    // truncation (δ²/6 times the third derivative) and rounding (ε·|M·u|/δ) are each about
+    // 1e-10…1e-8 of the largest entry (measured worst 1.0e-8, at q = 0): 1e-7 allows ten times that,
+    // while a missing term of the tangent (the Hessian part H or the rate product P¹) is O(1).
+    let geom = Geometry { elements: 5, ell: 0.04 / 5.0, line_mass: 1.3e-5, section: 2.5e-3 };
+    let mass = pbm_testbed::super_helix::mass::SuperHelixMass::new(geom, 2);
+    use pbm_testbed::mass::Mass;
+    let n = 2 * geom.ndof();
+    let nb = geom.ndof();
+    let mut worst = 0.0f64;
+    for (seed, scale) in [(1u64, 0.0), (2, 1.0), (3, 30.0), (4, 80.0)] {
+        let q = random(seed, n, scale);
+        let u = random(seed + 50, n, 40.0);
+        let mut values = vec![0.0; 2 * nb * nb];
+        mass.add_momentum_jacobian(&q, &u, 1.0, &mut values);
+        // and adds s times it
+        let mut twice = vec![1.0; 2 * nb * nb];
+        mass.add_momentum_jacobian(&q, &u, -2.0, &mut twice);
+        assert!(twice.iter().zip(&values).all(|(t, v)| (t - (1.0 - 2.0 * v)).abs() <= 1e-12 * (1.0 + v.abs())));
+        let top = values.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        assert!(top > 0.0);
+        let mut err = 0.0f64;
+        for b in 0..n {
+            let d = 1e-5 * (1.0 + q[b].abs());
+            let (mut qp, mut qm) = (q.clone(), q.clone());
+            qp[b] += d;
+            qm[b] -= d;
+            let (mut mp, mut mm) = (vec![0.0; n], vec![0.0; n]);
+            mass.apply(&qp, &u, &mut mp);
+            mass.apply(&qm, &u, &mut mm);
+            for a in 0..n {
+                let fd = (mp[a] - mm[a]) / (2.0 * d);
+                // strand s's block at s·nb², column-major; zero between strands
+                let (sa, sb) = (a / nb, b / nb);
+                let exact = if sa == sb { values[sa * nb * nb + (b % nb) * nb + a % nb] } else { 0.0 };
+                err = err.max((exact - fd).abs());
+            }
+        }
+        let rel = err / top;
+        worst = worst.max(rel);
+        println!("momentum Jacobian, curvatures up to {scale}/m: max |exact − central difference| = {rel:.1e} of its largest entry");
+        assert!(rel < 1e-7, "scale {scale}: momentum Jacobian off central differences by {rel:.2e}");
+    }
+    println!("momentum Jacobian vs central differences: worst {worst:.1e}");
+}
+
+#[test]
 fn every_super_helix_force_matches_finite_differences_on_strongly_curved_states() {
     // The catalogue property test samples near the straight start (series branch); here up to
     // |Ω|ℓ ≈ 3 rad per element (closed-form branch), with velocities, damping and a tip load.
@@ -586,12 +637,16 @@ fn run(m: &Model, integrator: &str, h: f64, t_end: f64) -> Result<(f64, f64, f64
 fn implicit_integrators_run_the_curly_super_helix_from_its_natural_shape_and_the_dissipative_ones_lose_energy() {
     // Issue 17: κ = 20, τ = 10 /m, 10 elements, g = 9.81, released at rest from the natural
     // helix, with and without air drag, at h = 1/60 and 1e-3 s for 1 s. Before the rotary
-    // inertia every h failed within a few steps (block LU singular or non-finite). Energy scale:
-    // the strand's weight times its length, m·g·L (1.0e-5 J); the dissipative methods must
-    // never exceed E₀ by more than 1e-9 of it (round-off of the sums). Implicit midpoint runs
-    // at h = 1/60 (with and without drag) and at 1e-3 with drag; undamped at 1e-3 its Newton
-    // iteration stalls at t ≈ 0.36 s (the stiff twist, ω ≈ 1e5–1e6 rad/s, rings undamped; the
-    // frozen M(qₙ) of the stage is not the midpoint's), as it does from the straight start.
+    // inertia every h failed within a few steps (block LU singular or non-finite); with M(qₙ)
+    // frozen in the stage, undamped implicit midpoint stalled in Newton at t ≈ 0.36 s (h = 1e-3)
+    // and BDF2 rose 1.3e-4·mgL above E₀: both now take M at their stage (and its tangent).
+    // Energy scale: the strand's weight times its length, m·g·L (1.0e-5 J). Every method but
+    // undamped midpoint dissipates: E never exceeds E₀ by more than 1e-9·mgL (Newton stops at
+    // 1e-9 of the stage's impulse scale, so a step's energy is exact to about that fraction;
+    // E's own rounding is ~1e-16·mgL); measured: exactly 0 in every run. Undamped midpoint
+    // (symplectic, no dissipation) oscillates with an O(h²) amplitude: measured max|E − E₀| =
+    // 1.6e-3·mgL at 1/60 and 7.9e-6·mgL at 1e-3 (ratio 200, h² gives 278), bounded at 2.5
+    // times those so that a drift is caught.
     let mut report = Vec::new();
     for damping in ["0", "2"] {
         let m = build(&[("elements", "10".into()), ("curvature", "20".into()), ("torsion", "10".into()), ("damping", damping.into()), ("start", "rest".into())]);
@@ -599,26 +654,84 @@ fn implicit_integrators_run_the_curly_super_helix_from_its_natural_shape_and_the
         let scale = c.weight * c.length * c.length;
         for integrator in ["semi-implicit", "backward-euler", "bdf2", "implicit-midpoint"] {
             for h in [1.0 / 60.0, 1e-3] {
-                if integrator == "implicit-midpoint" && damping == "0" && h < 0.01 {
-                    continue;
-                }
                 let (e0, top, spread) = run(&m, integrator, h, 1.0).unwrap_or_else(|e| panic!("{integrator} damping={damping} h={h:.3e}: {e}"));
                 let rise = (top - e0) / scale;
                 report.push(format!("{integrator:17} c={damping} h={h:.2e}: max(E − E₀) = {rise:+.1e}·mgL, max|E − E₀| = {:.2e}·mgL", spread / scale));
-                if integrator == "semi-implicit" || integrator == "backward-euler" {
+                if integrator == "implicit-midpoint" && damping == "0" {
+                    let bound = if h > 0.01 { 4e-3 } else { 2e-5 };
+                    assert!(spread / scale < bound, "undamped midpoint h={h:.3e}: |E − E₀| reached {:.2e}·mgL", spread / scale);
+                } else {
                     assert!(rise <= 1e-9, "{integrator} damping={damping} h={h:.3e}: energy rose above its start by {rise:.2e}·mgL");
-                }
-                if integrator == "bdf2" {
-                    // BDF2 is not monotonically dissipative here: with Newton converged to the
-                    // relative stopping rule, undamped at h = 1e-3 its energy rises above E₀ by
-                    // 1.3e-4·mgL in transients (the stage's frozen M(qₙ) is not BDF2's own);
-                    // an open defect, bounded here at 1e-3·mgL so that a growth is caught
-                    assert!(rise < 1e-3, "{integrator} damping={damping} h={h:.3e}: rose {rise:.2e}·mgL");
                 }
             }
         }
     }
     println!("{}", report.join("\n"));
+}
+
+#[test]
+fn implicit_midpoint_and_bdf2_keep_second_order_on_the_curly_super_helix_whose_mass_moves() {
+    // A soft curly strand (E = 1e5 Pa, κ = 20, τ = 10 /m, 5 elements, no gravity) released from
+    // straight: it curls up into its helix within the run, so M(q) changes at O(1) (|q| from 0
+    // to 24/m). Every mode is resolved (the stiffest, an element's twist, √(G/ρ)/ℓ ≈ 255 rad/s:
+    // h·ω ≤ 0.05). The configuration at t = 0.05 s against the same method at h/8 of the finest
+    // step (its own error 1/64 of the finest's); observed orders from h = 2e-4 to 5e-5. With
+    // M frozen at the step's start both were first order here (0.97 and 1.1 measured before).
+    let m = build(&[("elements", "5".into()), ("curvature", "20".into()), ("torsion", "10".into()), ("E", "1e5".into()), ("g", "0".into()), ("start", "straight".into())]);
+    let t_end = 0.05;
+    let hs = [2e-4, 1e-4, 5e-5];
+    for integrator in ["implicit-midpoint", "bdf2"] {
+        let reference = final_state(&m, integrator, hs[2] / 8.0, t_end);
+        let top = reference.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        let errs: Vec<f64> = hs
+            .iter()
+            .map(|&h| final_state(&m, integrator, h, t_end).iter().zip(&reference).fold(0.0f64, |a, (x, y)| a.max((x - y).abs())) / top)
+            .collect();
+        let order = fitted_order(&hs, &errs);
+        println!("{integrator}: relative errors {errs:?} at h = {hs:?}: observed order {order:.2}");
+        assert!(order >= 1.9, "{integrator}: observed order {order:.2} (errors {errs:?})");
+    }
+}
+
+/// The configuration `q` after `t_end` at step `h` from the model's initial state.
+fn final_state(m: &Model, integrator: &str, h: f64, t_end: f64) -> Vec<f64> {
+    use pbm_testbed::integrators::{self, NewtonSettings, State, Workspace};
+    let integ = integrators::by_name(integrator, NewtonSettings::default()).unwrap();
+    let mut ws = Workspace::new(m, "auto").unwrap();
+    integ.prepare(m, &mut ws).unwrap();
+    let mut s = State::initial(m);
+    for k in 0..(t_end / h).round() as usize {
+        integ.step(m, &mut s, h, &mut ws).unwrap_or_else(|e| panic!("{integrator} h={h:.2e} step {k}: {e}"));
+    }
+    s.y
+}
+
+#[test]
+fn backward_euler_and_bdf2_at_a_sixtieth_run_the_curly_super_helix_from_straight_and_lose_energy() {
+    // Issue 17's straight start (`start=straight`) of the curly strand (κ = 20, τ = 10 /m, 10
+    // elements, g = 9.81, damping 0 and 2) for 1 s: the natural curvature's whole elastic energy
+    // is released at once, and most of it goes into the elements' twist (ω ≈ √(G/ρ)/ℓ ≈ 9e4
+    // rad/s with the section's rotary inertia; twist rates of 1e5–1e6 rad/s were measured in the
+    // first steps). Backward Euler runs it at h = 1/60 and 1e-3, BDF2 at 1/60 (both damp the
+    // unresolved twist), each with E never above E₀ (1e-9·mgL, as for the rest start; measured
+    // exactly 0). Measured and not asserted here: implicit midpoint (no damping of the ringing
+    // twist) fails in Newton within 1 ms at every h tried from 1/60 down to 3e-5 s (h·ω ≥ 2);
+    // BDF2 at h ≤ 1e-3 fails in Newton within 0.1 s (at 1e-3: t = 0.021 s undamped); the
+    // semi-implicit step (one linearised iteration) grows the energy from the first steps to a
+    // non-finite state or a NaN pivot in the block LU (t = 0.029–0.042 s at 1e-3, 0.003 s at
+    // 3e-5): not a singular M (M is positive definite at q = 0 with the rotary inertia, and the
+    // state stays finite until the energy has grown by orders of magnitude).
+    for damping in ["0", "2"] {
+        let m = build(&[("elements", "10".into()), ("curvature", "20".into()), ("torsion", "10".into()), ("damping", damping.into()), ("start", "straight".into())]);
+        let c = constants(&[]);
+        let scale = c.weight * c.length * c.length;
+        for (integrator, h) in [("backward-euler", 1.0 / 60.0), ("backward-euler", 1e-3), ("bdf2", 1.0 / 60.0)] {
+            let (e0, top, spread) = run(&m, integrator, h, 1.0).unwrap_or_else(|e| panic!("straight {integrator} damping={damping} h={h:.3e}: {e}"));
+            let rise = (top - e0) / scale;
+            println!("straight {integrator:15} c={damping} h={h:.2e}: max(E − E₀) = {rise:+.1e}·mgL, max|E − E₀| = {:.2e}·mgL", spread / scale);
+            assert!(rise <= 1e-9, "straight {integrator} damping={damping} h={h:.3e}: energy rose above its start by {rise:.2e}·mgL");
+        }
+    }
 }
 
 #[test]

@@ -23,7 +23,7 @@ pub(crate) fn load_stage(s: &State, h: f64, ws: &mut Workspace) -> Stage {
 
 /// The backward-Euler stage `M(v − v₀) = h·F(y₀ + h·v, v, t + h)` linearised at its start `(y₀, v₀)`.
 pub(crate) fn start_stage(s: &State, h: f64) -> Stage {
-    Stage { c_y: h, c_w: 1.0, a: h, t: s.t + h, t_lin: s.t, at_start: true }
+    Stage { c_y: h, c_w: 1.0, a: h, t: s.t + h, t_lin: s.t, at_start: true, mass_at_stage: false }
 }
 
 /// Write the solved velocity `ws.vn` and `y₁ = y₀ + h·v₁` into the state.

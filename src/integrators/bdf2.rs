@@ -47,7 +47,7 @@ impl Integrator for Bdf2 {
         }
         ws.vn.copy_from_slice(&s.v);
         let c = (1.0 + omega) * h / den;
-        let st = Stage { c_y: c, c_w: 1.0, a: c, t: s.t + h, t_lin: s.t, at_start: false };
+        let st = Stage { c_y: c, c_w: 1.0, a: c, t: s.t + h, t_lin: s.t, at_start: false, mass_at_stage: true };
         let stats = solve_stage(model, ws, &st, &s.y, &s.v, &self.newton, false)?;
         s.push_history();
         for i in 0..s.y.len() {

@@ -5,6 +5,12 @@
 //! r(v) = M·(v − v̂) − a·F(ŷ + c_y·v, ŵ + c_w·v, t) = 0 ,   ∂r/∂v = M − a·c_w·∂F/∂ẏ − a·c_y·∂F/∂y
 //! ```
 //!
+//! `M` is frozen at the linearisation state (backward Euler, semi-implicit) or, for a
+//! configuration-dependent mass under implicit midpoint and BDF2 ([`Stage::mass_at_stage`]),
+//! taken at the stage's configuration `ŷ + c_y·v` (the midpoint's, BDF2's new one), so that
+//! `∂r/∂v` gains `c_y·∂(M·u)/∂y` with `u = v − v̂`: with `M(qₙ)` frozen both methods fall to
+//! first order on a Super-Helix (a consistent but `O(h)` perturbation of their equations).
+//!
 //! Iteration 1 linearises `F` at the start state `(y_lin, ẏ_lin)` of the step: for backward Euler
 //! this is exactly the Baraff & Witkin (1998, eq. 6) step `(M − h·∂F/∂ẏ − h²·∂F/∂y)·Δv =
 //! h·(F₀ + h·∂F/∂y·v₀)`, i.e. the first Newton iterate of the first-order form `(I − h·∂G/∂x)·Δx =
@@ -69,14 +75,21 @@ pub struct Stage {
     /// `a·(F₀ + c_y·∂F/∂y·ẏ_lin)` (Baraff & Witkin's). The semi-implicit step then needs none of
     /// `ŷ, ŵ, v̂` in `ws.b, ws.c, ws.d`.
     pub at_start: bool,
+    /// The residual takes `M` at the stage's configuration `ŷ + c_y·v` (implicit midpoint,
+    /// BDF2: their own `M`), and Newton's matrix its tangent `c_y·∂(M·u)/∂y`, `u = v − v̂`
+    /// ([`Mass::add_momentum_jacobian`](crate::mass::Mass::add_momentum_jacobian)); else `M` is
+    /// frozen at the linearisation state `y_lin` (backward Euler, semi-implicit: a consistent
+    /// first-order stage). The same for a mass that does not depend on the state.
+    pub mass_at_stage: bool,
 }
 
-/// `r = M(v − v̂) − a·F(ŷ + c_y·v, ŵ + c_w·v, t)` (zero on fixed dofs); returns `‖r‖₂`.
+/// `r = M(v − v̂) − a·F(ŷ + c_y·v, ŵ + c_w·v, t)` (zero on fixed dofs), `M` at `y_mass` or, when
+/// that is `None`, at the stage's own state `ŷ + c_y·v`; returns `‖r‖₂`.
 #[allow(clippy::too_many_arguments)]
 fn residual(
     model: &Model,
     st: &Stage,
-    y_mass: &[f64],
+    y_mass: Option<&[f64]>,
     (y_hat, w_hat, v_hat): (&[f64], &[f64], &[f64]),
     v: &[f64],
     (ya, wa, f, mv): (&mut [f64], &mut [f64], &mut [f64], &mut [f64]),
@@ -90,7 +103,10 @@ fn residual(
         *mv = v - vh;
     }
     model.force(ya, wa, st.t, f);
-    model.mass.apply(y_mass, mv, r);
+    match y_mass {
+        Some(y) => model.mass.apply(y, mv, r),
+        None => model.mass.apply_at(ya, wa, mv, r),
+    }
     for (r, &f) in r.iter_mut().zip(f.iter()) {
         *r -= st.a * f;
     }
@@ -215,10 +231,12 @@ pub fn solve_stage(
 
     // Full Newton on r(v) with a backtracking line search.
     let merit = settings.merit.resolve(model);
+    let stage_mass = st.mass_at_stage && model.mass.depends_on_state();
+    let y_mass = if stage_mass { None } else { Some(y_lin) };
     let mut rnorm = residual(
         model,
         st,
-        y_lin,
+        y_mass,
         (&ws.b, &ws.c, &ws.d),
         &ws.vn,
         (&mut ws.e, &mut ws.a, &mut ws.f, &mut ws.rhs),
@@ -233,7 +251,7 @@ pub fn solve_stage(
         let stalled = rnorm > 0.5 * previous || stats.newton_iterations >= settings.max_iterations;
         if rnorm.is_finite() && rnorm > tol && stalled {
             // ws.e, ws.a, ws.f hold ŷ + c_y·v, ŵ + c_w·v and F there (from `residual`)
-            tol = tol.max(settings.abs_tol + round_off_floor(model, ws, st, y_lin));
+            tol = tol.max(settings.abs_tol + round_off_floor(model, ws, st, y_mass));
             stats.force_evals += 2;
         }
         previous = rnorm;
@@ -255,6 +273,15 @@ pub fn solve_stage(
         for (rhs, &r) in ws.rhs.iter_mut().zip(&ws.r) {
             *rhs = -r;
         }
+        if stage_mass {
+            // the mass entries of ∂r/∂v: M(ŷ + c_y·v) + c_y·∂(M·u)/∂y, u = v − v̂ (in ws.vt,
+            // free until the line search)
+            ws.asm.eval_mass_at(model, &ws.e, &ws.a);
+            for (u, (&v, &d)) in ws.vt.iter_mut().zip(ws.vn.iter().zip(&ws.d)) {
+                *u = v - d;
+            }
+            model.mass.add_momentum_jacobian(&ws.e, &ws.vt, st.c_y, &mut ws.asm.mass.values);
+        }
         if ws.asm.has_direct() && ws.solver.direct_active() {
             let coeffs = (1.0, st.a * st.c_w, st.a * st.c_y);
             let target = ws.solver.direct_values();
@@ -271,21 +298,24 @@ pub fn solve_stage(
             linear_solve(ws, st, &mut stats, false)?;
         }
         stats.newton_iterations += 1;
-        rnorm = damped_update(model, ws, st, y_lin, settings, merit, &mut stats, rnorm)?;
+        rnorm = damped_update(model, ws, st, y_mass, settings, merit, &mut stats, rnorm)?;
     }
 }
 
 /// The residual's round-off floor at the current iterate: `a·‖F(y + δ) − F(y)‖ + 8ε·a·S_F`
 /// ([`ForceScale::floor`](crate::convergence::ForceScale::floor), `δ` a few ulps of `y`) plus
-/// `8ε·‖M·|v|‖` (the momentum's rounding). Reads `ws.e`, `ws.a`, `ws.f` as `residual` left them;
-/// uses `ws.vt` and `ws.rhs` as scratch.
-fn round_off_floor(model: &Model, ws: &mut Workspace, st: &Stage, y_mass: &[f64]) -> f64 {
+/// `8ε·‖M·|v|‖` (the momentum's rounding; `M` as in [`residual`]). Reads `ws.e`, `ws.a`, `ws.f`
+/// as `residual` left them; uses `ws.vt` and `ws.rhs` as scratch.
+fn round_off_floor(model: &Model, ws: &mut Workspace, st: &Stage, y_mass: Option<&[f64]>) -> f64 {
     let force_scale = ws.scales.scale(model, &ws.e, &ws.a, st.t);
     let force = st.a * ws.scales.floor(model, &ws.e, &ws.a, st.t, &ws.f, force_scale);
     for (a, &v) in ws.vt.iter_mut().zip(&ws.vn) {
         *a = v.abs();
     }
-    model.mass.apply(y_mass, &ws.vt, &mut ws.rhs);
+    match y_mass {
+        Some(y) => model.mass.apply(y, &ws.vt, &mut ws.rhs),
+        None => model.mass.apply_at(&ws.e, &ws.a, &ws.vt, &mut ws.rhs),
+    }
     model.zero_fixed(&mut ws.rhs);
     force + 8.0 * f64::EPSILON * norm(&ws.rhs)
 }
@@ -300,7 +330,7 @@ fn damped_update(
     model: &Model,
     ws: &mut Workspace,
     st: &Stage,
-    y_mass: &[f64],
+    y_mass: Option<&[f64]>,
     settings: &NewtonSettings,
     merit: Merit,
     stats: &mut StepStats,

@@ -6,7 +6,11 @@
 //! centreline's plus the section's rotary one): dense per strand, block-diagonal over independent
 //! strands, configuration dependent, and positive definite at every `q` when `section > 0`.
 //! The last evaluation is cached by the exact bits of `q`, so the implicit stage's repeated
-//! `M(y_lin)·x` products (M frozen at the step's start state) cost one build per step. Shared
+//! `M(y_lin)·x` products (backward Euler: M frozen at the step's start state) cost one build per
+//! step. Implicit midpoint and BDF2 take `M` at their stage's configuration and need the tangent
+//! of the momentum, `∂(M(q)·u)/∂q` ([`Mass::add_momentum_jacobian`]): it is minus the exact
+//! Jacobian `∂Q/∂q = H − P¹` of the unit drag field `fₚ = −mₚ·ẋₚ` at `q̇ = u`, whose generalised
+//! force is `Q = −M(q)·u` ([`super::analytic`]; tested against central differences). Shared
 //! with the strands' fields ([`SuperHelixMass::sharing`]), `M` at the stage's linearisation state
 //! is the product `P⁰` of their Jacobian pass: the fields add it into the implicit system
 //! themselves ([`Mass::added_by_forces`]; the one-step method never copies it out), and keep it
@@ -22,6 +26,7 @@
 //! twists' own pass or from the frames' ([`super::analytic::Frames::mass_matrix`]). The per-point quadrature
 //! [`super::kinematics::mass_matrix`] (`O(N³)`) is the reference it is tested against.
 
+use super::analytic::{Frames, Terms};
 use super::kinematics::{helix_values, Geometry, M3};
 #[cfg(test)]
 use super::kinematics::{mass_matrix, MassBuf};
@@ -280,6 +285,16 @@ pub fn mass_from_twists(
     }
 }
 
+/// `os = m·xs` for one strand's column-major `n × n` block.
+fn block_times(n: usize, m: &[f64], xs: &[f64], os: &mut [f64]) {
+    os.iter_mut().for_each(|o| *o = 0.0);
+    for (c, &xc) in xs.iter().enumerate() {
+        for (o, &mrc) in os.iter_mut().zip(&m[c * n..(c + 1) * n]) {
+            *o += mrc * xc;
+        }
+    }
+}
+
 struct Cache {
     buf: TwistBuf,
     q: Vec<f64>,
@@ -298,6 +313,18 @@ pub struct SuperHelixMass {
     pub strands: usize,
     cache: Mutex<Vec<Cache>>,
     frames: Vec<(Arc<dyn BundleMass>, usize)>,
+    /// Scratch of [`Mass::add_momentum_jacobian`]: one strand's frames and its `3N × 3N` block.
+    momentum: Mutex<(Frames<1>, Vec<f64>)>,
+}
+
+/// The drag field `fₚ = −mₚ·ẋₚ` (rate 1/s) of the frames' points, whose generalised force is
+/// `Q = −M(q)·q̇` ([`super::field`]) and whose Jacobian `∂Q/∂q = H − P¹` ([`super::analytic`])
+/// is minus the momentum's tangent `∂(M(q)·u)/∂q` at `q̇ = u`.
+fn unit_drag(fr: &mut Frames<1>) -> Terms {
+    for (f, p) in fr.f.iter_mut().zip(&fr.points) {
+        *f = p.x[1].map(|x| -p.mass * x);
+    }
+    Terms { hess: true, dy: [0.0, -1.0, 0.0], dv: [0.0; 3] }
 }
 
 impl SuperHelixMass {
@@ -310,7 +337,8 @@ impl SuperHelixMass {
     pub fn sharing(geom: Geometry, strands: usize, frames: Vec<(Arc<dyn BundleMass>, usize)>) -> Self {
         let n = geom.ndof();
         let cache = (0..strands).map(|_| Cache { buf: TwistBuf::new(&geom), q: vec![0.0; n], m: vec![0.0; n * n], valid: false }).collect();
-        SuperHelixMass { geom, strands, cache: Mutex::new(cache), frames }
+        let momentum = Mutex::new((Frames::new(&geom), vec![0.0; n * n]));
+        SuperHelixMass { geom, strands, cache: Mutex::new(cache), frames, momentum }
     }
 
     /// Run `visit(strand, M_strand)` with each strand's mass matrix at `y` (column-major), from
@@ -358,15 +386,28 @@ impl Mass for SuperHelixMass {
     }
     fn apply(&self, y: &[f64], x: &[f64], out: &mut [f64]) {
         let n = self.geom.ndof();
-        self.with_blocks(y, |s, m| {
-            let (xs, os) = (&x[s * n..(s + 1) * n], &mut out[s * n..(s + 1) * n]);
-            os.iter_mut().for_each(|o| *o = 0.0);
-            for (c, &xc) in xs.iter().enumerate() {
-                for (o, &mrc) in os.iter_mut().zip(&m[c * n..(c + 1) * n]) {
-                    *o += mrc * xc;
-                }
+        self.with_blocks(y, |s, m| block_times(n, m, &x[s * n..(s + 1) * n], &mut out[s * n..(s + 1) * n]));
+    }
+    fn apply_at(&self, y: &[f64], v: &[f64], x: &[f64], out: &mut [f64]) {
+        let n = self.geom.ndof();
+        self.with_blocks_at(y, Some(v), |s, m| block_times(n, m, &x[s * n..(s + 1) * n], &mut out[s * n..(s + 1) * n]));
+    }
+    /// Per strand, the Jacobian of the unit drag field at `(q, u)` ([`unit_drag`]): one frames
+    /// pass and one Jacobian fill (`O(N²)`).
+    fn add_momentum_jacobian(&self, y: &[f64], u: &[f64], s: f64, values: &mut [f64]) {
+        let n = self.geom.ndof();
+        let nn = n * n;
+        let mut guard = self.momentum.lock().unwrap_or_else(|e| e.into_inner());
+        let (fr, k) = &mut *guard;
+        for st in 0..self.strands {
+            let r = st * n..(st + 1) * n;
+            fr.ensure(&[&y[r.clone()]], &[&u[r]]);
+            let terms = unit_drag(fr);
+            fr.jacobians(terms, k, &mut []);
+            for (x, &d) in values[st * nn..(st + 1) * nn].iter_mut().zip(k.iter()) {
+                *x -= s * d;
             }
-        });
+        }
     }
     fn kinetic_energy(&self, y: &[f64], v: &[f64]) -> f64 {
         let n = self.geom.ndof();
