@@ -46,16 +46,9 @@ static GLOBAL: Counting = Counting;
 /// so the list stays exact.
 const STEP_FAILS: &[(&str, &str, &str, &str)] = &[
     // the Super-Helix system (dense M(q), damped fields that are not symmetric) is not SPD: CG
-    // stalls at relative residuals of 1e2 after 1000 iterations, the filtered PCG's block
-    // preconditioner meets a diagonal block that is not positive definite
+    // stalls (from the natural shape the other CG and filtered-PCG combinations do converge)
     ("strand kind=super-helix", "backward-euler", "cg", "CG does not converge"),
-    ("strand kind=super-helix", "backward-euler", "filtered-pcg", "CG does not converge"),
-    ("strand kind=super-helix", "semi-implicit", "cg", "CG does not converge"),
-    ("strand kind=super-helix", "semi-implicit", "filtered-pcg", "a diagonal block is not positive definite"),
-    ("strand kind=super-helix", "implicit-midpoint", "cg", "CG does not converge"),
-    ("strand kind=super-helix", "implicit-midpoint", "filtered-pcg", "CG does not converge"),
     ("strand kind=super-helix", "bdf2", "cg", "CG does not converge"),
-    ("strand kind=super-helix", "bdf2", "filtered-pcg", "CG does not converge"),
 ];
 
 #[test]
@@ -65,13 +58,15 @@ fn steps_allocate_nothing_after_the_first() {
     let mut failures = Vec::new();
     // combinations whose 13 steps ran (and whose allocations were counted), and listed failures
     let (mut ran, mut failed_as_listed) = (0usize, 0usize);
-    // Every catalogue model's small instance, plus the Super-Helix strand (not the default kind),
-    // started curved so that its mass matrix is regular (a straight strand's twist moves nothing).
+    // Every catalogue model's small instance, plus the Super-Helix strand (not the default kind)
+    // released from its natural curl to sag, so that M(q) moves (implicit midpoint and BDF2 take
+    // it at their stage, with its tangent). Not from the far-from-rest q = (10, 20, 30) per
+    // element used before: from there the stage with M at the stage's configuration does not
+    // converge at h = 1e-3 (the released twist rings at h·ω ≈ 30; tests/super_helix.rs).
     let mut cases: Vec<(String, pbm_testbed::Model)> =
         models::CATALOGUE.iter().map(|info| (info.name.to_string(), models::build_small(info).unwrap())).collect();
     let sh = [("kind", "super-helix"), ("elements", "3"), ("strands", "2"), ("damping", "0.3"), ("curvature", "30")];
-    let mut m = models::build("strand", &sh.map(|(k, v)| (k.to_string(), v.to_string()))).unwrap();
-    m.y0.iter_mut().enumerate().for_each(|(i, q)| *q = [10.0, 20.0, 30.0][i % 3]);
+    let m = models::build("strand", &sh.map(|(k, v)| (k.to_string(), v.to_string()))).unwrap();
     cases.push(("strand kind=super-helix".into(), m));
     // the head with its default (definite, approximate) Jacobians, which the catalogue's small
     // instance replaces by the exact ones for the Jacobian checks

@@ -707,16 +707,18 @@ fn final_state(m: &Model, integrator: &str, h: f64, t_end: f64) -> Vec<f64> {
 }
 
 #[test]
-fn backward_euler_and_bdf2_at_a_sixtieth_run_the_curly_super_helix_from_straight_and_lose_energy() {
+fn backward_euler_and_bdf2_run_the_curly_super_helix_from_straight_and_lose_energy() {
     // Issue 17's straight start (`start=straight`) of the curly strand (κ = 20, τ = 10 /m, 10
     // elements, g = 9.81, damping 0 and 2) for 1 s: the natural curvature's whole elastic energy
     // is released at once, and most of it goes into the elements' twist (ω ≈ √(G/ρ)/ℓ ≈ 9e4
     // rad/s with the section's rotary inertia; twist rates of 1e5–1e6 rad/s were measured in the
-    // first steps). Backward Euler runs it at h = 1/60 and 1e-3, BDF2 at 1/60 (both damp the
-    // unresolved twist), each with E never above E₀ (1e-9·mgL, as for the rest start; measured
-    // exactly 0). Measured and not asserted here: implicit midpoint (no damping of the ringing
-    // twist) fails in Newton within 1 ms at every h tried from 1/60 down to 3e-5 s (h·ω ≥ 2);
-    // BDF2 at h ≤ 1e-3 fails in Newton within 0.1 s (at 1e-3: t = 0.021 s undamped); the
+    // first steps). Backward Euler runs it at h = 1/60 and 1e-3, BDF2 at 1/60 and, with air
+    // drag, at 1e-3 (through Newton's fallback to the frozen mass and back, see
+    // `integrators::newton`), each with E never above E₀ (1e-9·mgL, as for the rest start;
+    // measured exactly 0). Measured and not asserted here: implicit midpoint (no damping of the
+    // ringing twist) fails in Newton within 2 ms at every h tried from 1/60 down to 3e-5 s
+    // (h·ω ≥ 2), with M frozen as well as at the stage; undamped BDF2 at 1e-3 fails in Newton at
+    // t = 0.069 s (0.021 s without the fallback); the
     // semi-implicit step (one linearised iteration) grows the energy from the first steps to a
     // non-finite state or a NaN pivot in the block LU (t = 0.029–0.042 s at 1e-3, 0.003 s at
     // 3e-5): not a singular M (M is positive definite at q = 0 with the rotary inertia, and the
@@ -725,7 +727,11 @@ fn backward_euler_and_bdf2_at_a_sixtieth_run_the_curly_super_helix_from_straight
         let m = build(&[("elements", "10".into()), ("curvature", "20".into()), ("torsion", "10".into()), ("damping", damping.into()), ("start", "straight".into())]);
         let c = constants(&[]);
         let scale = c.weight * c.length * c.length;
-        for (integrator, h) in [("backward-euler", 1.0 / 60.0), ("backward-euler", 1e-3), ("bdf2", 1.0 / 60.0)] {
+        let mut runs = vec![("backward-euler", 1.0 / 60.0), ("backward-euler", 1e-3), ("bdf2", 1.0 / 60.0)];
+        if damping == "2" {
+            runs.push(("bdf2", 1e-3));
+        }
+        for (integrator, h) in runs {
             let (e0, top, spread) = run(&m, integrator, h, 1.0).unwrap_or_else(|e| panic!("straight {integrator} damping={damping} h={h:.3e}: {e}"));
             let rise = (top - e0) / scale;
             println!("straight {integrator:15} c={damping} h={h:.2e}: max(E − E₀) = {rise:+.1e}·mgL, max|E − E₀| = {:.2e}·mgL", spread / scale);

@@ -10,6 +10,11 @@
 //! taken at the stage's configuration `ŷ + c_y·v` (the midpoint's, BDF2's new one), so that
 //! `∂r/∂v` gains `c_y·∂(M·u)/∂y` with `u = v − v̂`: with `M(qₙ)` frozen both methods fall to
 //! first order on a Super-Helix (a consistent but `O(h)` perturbation of their equations).
+//! Far from rest (large rates, so `c_y·Δv` moves `M` at `O(1)` within one Newton step) that
+//! residual is much more nonlinear in `v` than the frozen one and the line search can crawl:
+//! a Newton that fails with `M` at the stage is continued, once, with `M` frozen (whose
+//! solution is `O(h)` away) and, once that converges, again with `M` at the stage from there
+//! (each phase with its own `max_iterations`; the answer is always the stage's own).
 //!
 //! Iteration 1 linearises `F` at the start state `(y_lin, ẏ_lin)` of the step: for backward Euler
 //! this is exactly the Baraff & Witkin (1998, eq. 6) step `(M − h·∂F/∂ẏ − h²·∂F/∂y)·Δv =
@@ -229,14 +234,15 @@ pub fn solve_stage(
         return Ok(stats);
     }
 
-    // Full Newton on r(v) with a backtracking line search.
+    // Full Newton on r(v) with a backtracking line search; with `M` at the stage, the fallback
+    // of the module docs (`frozen`: M(y_lin) in the residual and the matrix).
     let merit = settings.merit.resolve(model);
-    let stage_mass = st.mass_at_stage && model.mass.depends_on_state();
-    let y_mass = if stage_mass { None } else { Some(y_lin) };
+    let at_stage = st.mass_at_stage && model.mass.depends_on_state();
+    let (mut frozen, mut retried, mut phase_iterations) = (!at_stage, false, stats.newton_iterations);
     let mut rnorm = residual(
         model,
         st,
-        y_mass,
+        if frozen { Some(y_lin) } else { None },
         (&ws.b, &ws.c, &ws.d),
         &ws.vn,
         (&mut ws.e, &mut ws.a, &mut ws.f, &mut ws.rhs),
@@ -248,18 +254,35 @@ pub fn solve_stage(
         if ws.residual_history.len() < ws.residual_history.capacity() {
             ws.residual_history.push(rnorm);
         }
-        let stalled = rnorm > 0.5 * previous || stats.newton_iterations >= settings.max_iterations;
+        let y_mass = if frozen { Some(y_lin) } else { None };
+        let stalled = rnorm > 0.5 * previous || phase_iterations >= settings.max_iterations;
         if rnorm.is_finite() && rnorm > tol && stalled {
             // ws.e, ws.a, ws.f hold ŷ + c_y·v, ŵ + c_w·v and F there (from `residual`)
             tol = tol.max(settings.abs_tol + round_off_floor(model, ws, st, y_mass));
             stats.force_evals += 2;
         }
         previous = rnorm;
-        if rnorm.is_finite() && rnorm <= tol {
+        if rnorm.is_finite() && rnorm <= tol && !(at_stage && frozen) {
             stats.residual = Some(rnorm);
             return Ok(stats);
         }
-        if !rnorm.is_finite() || stats.newton_iterations >= settings.max_iterations {
+        let failed = !rnorm.is_finite() || phase_iterations >= settings.max_iterations;
+        if at_stage && (frozen && rnorm.is_finite() && rnorm <= tol || !frozen && failed && !retried) {
+            // switch: from the frozen stage's solution to M at the stage, or (once) from a failed
+            // Newton with M at the stage to the frozen one (from v̂ if the iterate is not finite)
+            (frozen, retried, phase_iterations, previous) = (!frozen, true, 0, f64::INFINITY);
+            if frozen {
+                if !rnorm.is_finite() {
+                    ws.vn.copy_from_slice(&ws.d);
+                }
+                ws.asm.eval_mass_at(model, y_lin, w_lin);
+            }
+            let y_mass = if frozen { Some(y_lin) } else { None };
+            rnorm = residual(model, st, y_mass, (&ws.b, &ws.c, &ws.d), &ws.vn, (&mut ws.e, &mut ws.a, &mut ws.f, &mut ws.rhs), &mut ws.r);
+            stats.force_evals += 1;
+            continue;
+        }
+        if failed {
             return Err(PbmError::NewtonDidNotConverge {
                 t: st.t,
                 iterations: stats.newton_iterations,
@@ -273,7 +296,7 @@ pub fn solve_stage(
         for (rhs, &r) in ws.rhs.iter_mut().zip(&ws.r) {
             *rhs = -r;
         }
-        if stage_mass {
+        if !frozen {
             // the mass entries of ∂r/∂v: M(ŷ + c_y·v) + c_y·∂(M·u)/∂y, u = v − v̂ (in ws.vt,
             // free until the line search)
             ws.asm.eval_mass_at(model, &ws.e, &ws.a);
@@ -298,6 +321,7 @@ pub fn solve_stage(
             linear_solve(ws, st, &mut stats, false)?;
         }
         stats.newton_iterations += 1;
+        phase_iterations += 1;
         rnorm = damped_update(model, ws, st, y_mass, settings, merit, &mut stats, rnorm)?;
     }
 }
