@@ -77,6 +77,14 @@ fn steps_allocate_nothing_after_the_first() {
     // instance replaces by the exact ones for the Jacobian checks
     let hd = [("guides", "4"), ("elements", "4")];
     cases.push(("head (default Jacobians)".into(), models::build("head", &hd.map(|(k, v)| (k.to_string(), v.to_string()))).unwrap()));
+    // the other starts, with the default Jacobians: curly natural helices (crossing their
+    // neighbours, so contact is active from the first step) and straight guides along the normals
+    // (curly straight guides are stressed: there the default Jacobians leave Newton's tail linear,
+    // NEWTON_HINT, and implicit midpoint fails with the exact ones)
+    for (start, curl) in [("rest", "curly"), ("straight", "straight")] {
+        let p = [("guides", "4"), ("elements", "4"), ("start", start), ("curl", curl)];
+        cases.push((format!("head start={start} curl={curl}"), models::build("head", &p.map(|(k, v)| (k.to_string(), v.to_string()))).unwrap()));
+    }
     for rh in ["frame-projected", "projected"] {
         let p = [("guides", "4"), ("elements", "4"), ("rod_hessian", rh)];
         cases.push((format!("head rod_hessian={rh}"), models::build("head", &p.map(|(k, v)| (k.to_string(), v.to_string()))).unwrap()));

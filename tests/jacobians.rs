@@ -78,6 +78,9 @@ fn variations(info: &ModelInfo) -> Vec<Vec<(String, String)>> {
             &[("head_jacobian", "definite"), ("rod_hessian", "gauss-newton"), ("friction_jacobian", "viscous")],
             &[("head_jacobian", "definite"), ("rod_hessian", "projected"), ("friction_jacobian", "viscous"), ("hair_jacobian", "majorized")],
             &[("rod_hessian", "frame-projected")],
+            // the natural-helix and straight starts (exact Jacobians of the small instance)
+            &[("start", "rest"), ("curl", "curly")],
+            &[("start", "straight"), ("curl", "wavy")],
         ],
         _ => &[],
     };
