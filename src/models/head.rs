@@ -4,10 +4,13 @@
 //! penalty contact and friction, while the head turns, nods or shakes.
 //!
 //! - **Roots**: a Fibonacci lattice on the scalp; guide `k` is dofs `k·(4N+7) ..` in the guide
-//!   layout (with the clamp's ghost node and twist). The initial centrelines leave along the normal and drape down and outwards around the
+//!   layout (with the clamp's ghost node and twist). With `start=combed` (the default) the initial centrelines leave along the normal and drape down and outwards around the
 //!   head ([`crate::hair::guide::drape`]), then are pulled apart where they overlap
 //!   ([`crate::hair::separate`]: no two guides start within the contact distance); the head
-//!   stays still for `t_start` seconds while they settle.
+//!   stays still for `t_start` seconds while they settle. `start=rest` starts each guide in its
+//!   natural shape (the curl's helix in its root frame, no elastic force), `start=straight`
+//!   along its normal; neither is pulled apart, and wavy or curly rest helices start through
+//!   their neighbours (measured in tests/head.rs), which is why `combed` is the default.
 //! - **Curl** (`curl`): the natural helix of the strand, `straight` `κ = τ = 0`, `wavy`
 //!   `κ = 20, τ = 10` (helix radius 4 cm, pitch 12.6 cm), `curly` `κ = 50, τ = 20` (radius 1.7 cm,
 //!   pitch 4.3 cm) in 1/m.
