@@ -270,6 +270,18 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     if report.bounded { "" } else { " (stable over the whole range)" },
                     report.predicted_h_max.map_or(report.predicted_status.clone(), |p| format!("{p:.6e} s"))
                 );
+                // Where the map turns unstable slowly (ρ − 1 ∝ h², undamped modes under explicit
+                // Euler) the growth budget, not ρ = 1, is what the measurement sees: say so.
+                if let (Some(p), Some(g)) = (report.predicted_h_max, report.predicted_h_max_within_growth) {
+                    if p > 0.0 && (g / p - 1.0).abs() > 0.1 {
+                        say!(
+                            "  the spectral radius first exceeds 1 + {:e} at {p:.6e} s but grows slowly: energy stays within {}× over {} s up to {g:.6e} s (predicted from ρ^(2T/h) ≤ G)",
+                            stability::NEUTRAL_TOLERANCE,
+                            report.growth,
+                            report.t_end
+                        );
+                    }
+                }
             }
             Ok(())
         }
@@ -292,7 +304,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             if json {
                 say!("{}", serde_json::to_string(&report)?);
             } else {
-                say!("{}", serde_json::to_string_pretty(&report)?);
+                say!("{}", jacobian_table(&report));
             }
             if !report.pass {
                 anyhow::bail!("Jacobian check failed for model '{}': see the report above", m.name);
@@ -492,3 +504,38 @@ fn write_summary(staging: &run_output::Staging, summary: &serde_json::Value) -> 
     staging.write("summary.json", text.as_bytes())?;
     Ok(())
 }
+
+/// The human form of a Jacobian check: one row per force (worst relative errors of `∂F/∂y` and
+/// `∂F/∂ẏ`, entries outside the declared pattern, `F = −∇U` and symmetry errors), then the notes.
+fn jacobian_table(r: &verify::JacobianReport) -> String {
+    use std::fmt::Write as _;
+    let num = |x: f64| if x == 0.0 { "0".to_string() } else { format!("{x:.1e}") };
+    let opt = |x: Option<f64>| x.map_or("-".to_string(), num);
+    let mut s = String::new();
+    let seed = r.seed.map_or(String::new(), |s| format!(", seed {s}"));
+    let _ = writeln!(s, "check-jacobian {}: {} dofs, {} states{seed}", r.model, r.ndof, r.states_checked);
+    let _ = writeln!(s, "  {:<26} {:>10} {:>10} {:>8} {:>10} {:>10}  result", "force", "∂F/∂y rel", "∂F/∂ẏ rel", "outside", "F+∇U", "asymmetry");
+    for f in r.forces.iter().chain(std::iter::once(&r.total)) {
+        let result = match (f.pass, f.inexact.is_empty()) {
+            (true, true) => "pass".to_string(),
+            (true, false) => "pass (inexact by design: see notes)".to_string(),
+            (false, _) => format!("FAIL {:?}", f.failed),
+        };
+        let _ = writeln!(
+            s,
+            "  {:<26} {:>10} {:>10} {:>8} {:>10} {:>10}  {result}",
+            f.name,
+            num(f.max_rel_error_dfdy),
+            num(f.max_rel_error_dfdv),
+            f.outside_pattern.len(),
+            opt(f.gradient_error),
+            opt(f.symmetry_error),
+        );
+    }
+    for n in &r.notes {
+        let _ = writeln!(s, "note: {n}");
+    }
+    let _ = write!(s, "{}", if r.pass { "pass" } else { "FAIL" });
+    s
+}
+
