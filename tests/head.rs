@@ -620,7 +620,7 @@ impl Observer for Tips<'_> {
 /// `straight` start (guides standing out along the normals, no overlap). The default head
 /// (100 guides, 10 elements, the turn from 0.5 s), 1 s at h = 1/60 under semi-implicit Euler,
 /// from each start: the initial overlaps, the energy and the largest tip speed (printed; the
-/// README's head section quotes them). Every run must finish with a finite state.
+/// head section of docs/hair.md quotes them). Every run must finish with a finite state.
 #[test]
 fn each_start_runs_the_default_head_and_curled_rest_starts_cross_each_other() {
     let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
