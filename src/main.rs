@@ -66,6 +66,12 @@ struct NewtonArgs {
     /// every force allows it: symmetric Jacobians, or the head's contacts with exact friction).
     #[arg(long, default_value = "auto")]
     newton_merit: String,
+    /// When Newton's stage Jacobian is evaluated and factorised: `every-iteration` (full Newton),
+    /// `every-step` (at each step's first iteration, then chord iterations while they contract),
+    /// `reuse` (kept with its factor across iterations and steps while the iterations contract
+    /// and h stays the same). The semi-implicit step always takes a fresh one.
+    #[arg(long, default_value = "every-iteration")]
+    newton_jacobian: String,
 }
 
 impl NewtonArgs {
@@ -93,6 +99,7 @@ impl NewtonArgs {
             max_iterations,
             line_search: !self.no_line_search,
             merit: Merit::parse(&self.newton_merit)?,
+            jacobian: integrators::JacobianPolicy::parse(&self.newton_jacobian)?,
             ..d
         })
     }
@@ -421,6 +428,7 @@ fn simulate(a: &SimulateArgs) -> anyhow::Result<()> {
         "newton": {
             "abs_tol": newton.abs_tol, "rel_tol": newton.rel_tol, "max_iterations": newton.max_iterations,
             "line_search": newton.line_search, "merit": a.newton.newton_merit,
+            "jacobian": newton.jacobian.name(),
         },
         "flags": {
             "adaptive": a.adaptive, "obj_every": a.obj_every, "max_energy_growth": a.max_energy_growth,
@@ -462,6 +470,8 @@ fn simulate(a: &SimulateArgs) -> anyhow::Result<()> {
     summary["x_end"] = json!(outcome.state.y);
     summary["v_end"] = json!(outcome.state.v);
     summary["newton_iterations"] = json!(outcome.stats.newton_iterations);
+    summary["newton"]["factorizations"] = json!(outcome.stats.factorizations);
+    summary["newton"]["factorizations_per_step"] = json!(outcome.stats.factorizations as f64 / outcome.stats.steps.max(1) as f64);
     summary["counters"] = json!(outcome.stats);
     summary["wall_s"] = json!(outcome.wall_s);
     if let Some(s) = adaptive_stats {

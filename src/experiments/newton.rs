@@ -2,7 +2,10 @@
 //! stiffness `k`, the residual history of one step (quadratic convergence), and how far the
 //! single-step semi-implicit result departs from the converged backward-Euler result.
 //!
-//! Writes `iterations.csv`, `residuals.csv`, `departure.csv`, `summary.json` and figures into
+//! Also compares backward Euler's `--newton-jacobian` policies with the semi-implicit step
+//! (iterations, factorisations, time and distance from converged backward Euler a step).
+//!
+//! Writes `iterations.csv`, `residuals.csv`, `departure.csv`, `policies.csv`, `summary.json` and figures into
 //! `<reports>/newton/`.
 
 use std::path::Path;
@@ -47,6 +50,10 @@ pub struct Options {
     pub departure_settle: f64,
     /// Simulated time of the run comparison (s).
     pub departure_run: f64,
+    /// Steps of each run of the Jacobian-policy comparison (`policies.csv`).
+    pub policy_steps: usize,
+    /// That comparison on small instances (the tests), else the sizes users run.
+    pub policy_small: bool,
     /// Progress bar on stderr.
     pub progress: bool,
 }
@@ -67,6 +74,8 @@ impl Default for Options {
             departure_hs: log_space(1e-3, 1e-1, 9),
             departure_settle: 0.3,
             departure_run: 1.0,
+            policy_steps: 100,
+            policy_small: false,
             progress: true,
         }
     }
@@ -85,6 +94,8 @@ impl Options {
             departure_hs: log_space(1e-3, 1e-1, 5),
             departure_settle: 0.1,
             departure_run: 0.2,
+            policy_steps: 4,
+            policy_small: true,
             progress: false,
             ..Options::default()
         }
@@ -102,6 +113,81 @@ pub fn log_space(lo: f64, hi: f64, count: usize) -> Vec<f64> {
     }
     let (a, b) = (lo.log10(), hi.log10());
     (0..count).map(|i| 10f64.powf(a + (b - a) * i as f64 / (count - 1) as f64)).collect()
+}
+
+/// One method on one model in the Jacobian-policy comparison (`policies.csv`).
+#[derive(Debug, Clone, Serialize)]
+pub struct PolicyRow {
+    pub model: String,
+    pub h: f64,
+    /// `full-newton`, `every-step`, `reuse` (backward Euler with that `--newton-jacobian`) or
+    /// `semi-implicit`.
+    pub method: String,
+    pub steps: usize,
+    pub iterations_per_step: f64,
+    pub factorizations_per_step: f64,
+    /// Wall time of the method's steps alone (µs a step).
+    pub us_per_step: f64,
+    /// Largest `‖v − v_BE‖ / ‖v_BE‖` over the steps, `v_BE` converged backward Euler (full
+    /// Newton) from the same state.
+    pub max_rel_distance: f64,
+}
+
+/// Backward Euler with each Jacobian policy, and the semi-implicit step, on the damped chain, the
+/// default cloth and a rod strand: each step from converged backward Euler's state (so that the
+/// distance is one step's), the method's workspace kept across steps (as a run keeps it).
+fn policies(opts: &Options) -> Result<Vec<PolicyRow>> {
+    use crate::integrators::JacobianPolicy;
+    let small = opts.policy_small;
+    let cases: [(&str, &str, Vec<(&str, String)>, f64); 3] = [
+        ("chain c=0.1", "chain", vec![("n", if small { "100" } else { "1000" }.into()), ("c", "0.1".into())], 1e-3),
+        ("cloth (default)", "cloth", vec![("n", if small { "8" } else { "32" }.into())], 1.0 / 60.0),
+        ("strand (rod)", "strand", vec![("elements", if small { "6" } else { "20" }.into())], 1e-3),
+    ];
+    let methods = [
+        ("full-newton", "backward-euler", JacobianPolicy::EveryIteration),
+        ("every-step", "backward-euler", JacobianPolicy::EveryStep),
+        ("reuse", "backward-euler", JacobianPolicy::Reuse),
+        ("semi-implicit", "semi-implicit", JacobianPolicy::EveryIteration),
+    ];
+    let mut rows = Vec::new();
+    for (label, name, params, h) in cases {
+        let model = build_model(name, &params)?;
+        let reference = integrators::by_name("backward-euler", NewtonSettings::default())?;
+        for (method, integrator, policy) in methods {
+            let integ = integrators::by_name(integrator, NewtonSettings { jacobian: policy, ..NewtonSettings::default() })?;
+            let mut ws = Workspace::new(&model, "auto")?;
+            let mut ws_ref = Workspace::new(&model, "auto")?;
+            integ.prepare(&model, &mut ws)?;
+            let mut s = State::initial(&model);
+            let (mut iterations, mut factorizations, mut wall, mut dist) = (0usize, 0usize, 0.0f64, 0.0f64);
+            for _ in 0..opts.policy_steps {
+                let mut be = s.clone();
+                reference.step(&model, &mut be, h, &mut ws_ref)?;
+                let mut t = s.clone();
+                let t0 = std::time::Instant::now();
+                let st = integ.step(&model, &mut t, h, &mut ws)?;
+                wall += t0.elapsed().as_secs_f64();
+                iterations += st.newton_iterations;
+                factorizations += st.factorizations;
+                let diff: Vec<f64> = t.v.iter().zip(&be.v).map(|(a, b)| a - b).collect();
+                dist = dist.max(norm(&diff) / norm(&be.v).max(f64::MIN_POSITIVE));
+                s = be;
+            }
+            let per = |x: f64| x / opts.policy_steps.max(1) as f64;
+            rows.push(PolicyRow {
+                model: label.into(),
+                h,
+                method: method.into(),
+                steps: opts.policy_steps,
+                iterations_per_step: per(iterations as f64),
+                factorizations_per_step: per(factorizations as f64),
+                us_per_step: per(wall) * 1e6,
+                max_rel_distance: dist,
+            });
+        }
+    }
+    Ok(rows)
 }
 
 /// Least-squares slope of `log y` against `log x` over the points with both positive and finite.
@@ -349,6 +435,8 @@ struct Summary<'a> {
     min_asymptotic_rate: Option<f64>,
     departure: &'a [DepartureRow],
     departure_slopes: Vec<DepartureSlope>,
+    /// The Jacobian-policy comparison (`policies.csv`).
+    policies: &'a [PolicyRow],
 }
 
 #[derive(Serialize)]
@@ -593,6 +681,33 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         ),
     });
 
+    let policy_rows = match policies(opts) {
+        Ok(rows) => rows,
+        Err(e) => {
+            skipped.push(format!("Jacobian policies: {e}"));
+            Vec::new()
+        }
+    };
+    write_csv(
+        &dir.join("policies.csv"),
+        &["model", "h", "method", "steps", "iterations_per_step", "factorizations_per_step", "us_per_step", "max_rel_distance"],
+        &policy_rows
+            .iter()
+            .map(|r| {
+                vec![
+                    r.model.clone(),
+                    format!("{}", r.h),
+                    r.method.clone(),
+                    r.steps.to_string(),
+                    format!("{:.3}", r.iterations_per_step),
+                    format!("{:.3}", r.factorizations_per_step),
+                    format!("{:.1}", r.us_per_step),
+                    format!("{:.3e}", r.max_rel_distance),
+                ]
+            })
+            .collect::<Vec<_>>(),
+    )?;
+
     let summary = Summary {
         experiment: "newton",
         options: opts,
@@ -602,6 +717,7 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         min_asymptotic_rate: min_rate,
         departure: &dep,
         departure_slopes: slopes,
+        policies: &policy_rows,
     };
     output::write_json(&dir.join("summary.json"), &summary)?;
     for s in &skipped {
@@ -610,6 +726,6 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
     Ok(Report {
         experiment: "newton".into(),
         figures,
-        data: ["iterations.csv", "residuals.csv", "departure.csv", "summary.json"].iter().map(|f| format!("newton/{f}")).collect(),
+        data: ["iterations.csv", "residuals.csv", "departure.csv", "policies.csv", "summary.json"].iter().map(|f| format!("newton/{f}")).collect(),
     })
 }

@@ -6,6 +6,7 @@ pub mod bdf2;
 pub mod explicit_euler;
 pub mod first_order;
 pub mod implicit_midpoint;
+pub mod jacobian_policy;
 pub mod merit;
 pub mod newton;
 pub mod semi_implicit;
@@ -13,6 +14,7 @@ pub mod stats;
 pub mod symplectic_euler;
 pub mod workspace;
 
+pub use jacobian_policy::JacobianPolicy;
 pub use merit::Merit;
 pub use newton::NewtonSettings;
 pub use stats::{RunStats, StepStats};

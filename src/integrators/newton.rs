@@ -23,6 +23,7 @@
 //! residual falls by less than half in an iteration) or runs out of iterations. Both scale with
 //! the forces, so the test does not depend on units; `abs_tol` is 0 by default.
 
+use super::jacobian_policy::{self, JacobianPolicy};
 use super::merit::{self, Merit};
 use super::stats::StepStats;
 use super::workspace::Workspace;
@@ -45,11 +46,13 @@ pub struct NewtonSettings {
     pub max_backtracks: usize,
     /// What the line search decreases (see [`Merit`]).
     pub merit: Merit,
+    /// When the stage Jacobian is evaluated and factorised (see [`JacobianPolicy`]).
+    pub jacobian: JacobianPolicy,
 }
 
 impl Default for NewtonSettings {
     fn default() -> Self {
-        NewtonSettings { abs_tol: 0.0, rel_tol: 1e-9, max_iterations: 25, line_search: true, max_backtracks: 12, merit: Merit::Auto }
+        NewtonSettings { abs_tol: 0.0, rel_tol: 1e-9, max_iterations: 25, line_search: true, max_backtracks: 12, merit: Merit::Auto, jacobian: JacobianPolicy::EveryIteration }
     }
 }
 
@@ -131,86 +134,101 @@ pub fn solve_stage(
     let mut stats = StepStats::default();
     ws.residual_history.clear();
 
-    // Iteration 1: linearise at (y_lin, w_lin):
-    // rhs = a·F₀ − M·(v − v̂) + a·(∂F/∂y·(ŷ + c_y·v − y_lin) + ∂F/∂ẏ·(ŵ + c_w·v − w_lin))
-    let fused = ws.asm.has_direct() && ws.solver.direct_active();
-    // From the start state the fused pass needs `M` only to add it: the forces that share their
-    // pass with the mass (Super-Helices) add it themselves, else it is evaluated after the forces
-    // (`assemble_fused_with_mass`); the one-step method then never copies `M` out at all.
-    // (A constant mass is already filled: the fused pass adds it, no extra pass.)
-    let mass_last = fused && st.at_start && model.mass.depends_on_state();
-    if !mass_last {
+    // the stage Jacobian's coefficients `(a·c_w, a·c_y)`, and whether the solver still holds its
+    // factor from an earlier step ([`JacobianPolicy::Reuse`]): then the linearised first iteration
+    // is skipped and the chord iterations below start from the guess
+    let jac = (st.a * st.c_w, st.a * st.c_y);
+    let policy = if one_step { JacobianPolicy::EveryIteration } else { settings.jacobian };
+    let reuse_start = policy == JacobianPolicy::Reuse && ws.kept.matches(jac);
+    let mut tol = 0.0;
+    // ‖Δv‖ of the last correction (for the contraction test of the next chord iteration)
+    let mut dv_prev = f64::INFINITY;
+    if reuse_start {
+        // (the refresh after a chord iteration that does not contract adds M at the start state)
         ws.asm.eval_mass_at(model, y_lin, w_lin);
-    }
-    stats.force_evals += 1;
-    stats.jacobian_evals += 1;
-    if st.at_start {
-        // ŷ + c_y·v − y_lin = c_y·ẏ_lin, ŵ + c_w·v − ẏ_lin = 0, v̂ − v = 0
-        for (e, &w) in ws.e.iter_mut().zip(w_lin) {
-            *e = st.c_y * w;
-        }
-        ws.a.fill(0.0);
-        ws.rhs.fill(0.0);
     } else {
-        for (((((e, a), r), &v), &b), ((&c, &d), (&y, &w))) in ws
-            .e
-            .iter_mut()
-            .zip(ws.a.iter_mut())
-            .zip(ws.r.iter_mut())
-            .zip(&ws.vn)
-            .zip(&ws.b)
-            .zip(ws.c.iter().zip(&ws.d).zip(y_lin.iter().zip(w_lin)))
-        {
-            *e = (b + st.c_y * v) - y;
-            *a = (c + st.c_w * v) - w;
-            *r = d - v;
+        // Iteration 1: linearise at (y_lin, w_lin):
+        // rhs = a·F₀ − M·(v − v̂) + a·(∂F/∂y·(ŷ + c_y·v − y_lin) + ∂F/∂ẏ·(ŵ + c_w·v − w_lin))
+        let fused = ws.asm.has_direct() && ws.solver.direct_active();
+        // From the start state the fused pass needs `M` only to add it: the forces that share their
+        // pass with the mass (Super-Helices) add it themselves, else it is evaluated after the forces
+        // (`assemble_fused_with_mass`); the one-step method then never copies `M` out at all.
+        // (A constant mass is already filled: the fused pass adds it, no extra pass.)
+        let mass_last = fused && st.at_start && model.mass.depends_on_state();
+        if !mass_last {
+            ws.asm.eval_mass_at(model, y_lin, w_lin);
         }
-        // rhs = M·(v̂ − v), then the product, then a·F₀
-        model.mass.apply(y_lin, &ws.r, &mut ws.rhs);
-    }
-    let product = Product { s: st.a, xy: &ws.e, xv: &ws.a, out: &mut ws.rhs };
-    // whether M(y_lin) is still to be evaluated (the forces added it to the system themselves)
-    let mut mass_pending = false;
-    if fused {
-        let coeffs = (1.0, st.a * st.c_w, st.a * st.c_y);
-        let state = (y_lin, w_lin, st.t_lin);
-        if mass_last {
-            // (the later iterations' residuals take M(y_lin): evaluated unless one step)
-            let target = ws.solver.direct_values();
-            mass_pending = !ws.asm.assemble_fused_with_mass(model, state, Some(&mut ws.f), coeffs, Some(product), target, !one_step);
+        stats.force_evals += 1;
+        stats.jacobian_evals += 1;
+        if st.at_start {
+            // ŷ + c_y·v − y_lin = c_y·ẏ_lin, ŵ + c_w·v − ẏ_lin = 0, v̂ − v = 0
+            for (e, &w) in ws.e.iter_mut().zip(w_lin) {
+                *e = st.c_y * w;
+            }
+            ws.a.fill(0.0);
+            ws.rhs.fill(0.0);
         } else {
-            ws.asm.assemble_fused(model, state, Some(&mut ws.f), coeffs, Some(product), ws.solver.direct_values());
+            for (((((e, a), r), &v), &b), ((&c, &d), (&y, &w))) in ws
+                .e
+                .iter_mut()
+                .zip(ws.a.iter_mut())
+                .zip(ws.r.iter_mut())
+                .zip(&ws.vn)
+                .zip(&ws.b)
+                .zip(ws.c.iter().zip(&ws.d).zip(y_lin.iter().zip(w_lin)))
+            {
+                *e = (b + st.c_y * v) - y;
+                *a = (c + st.c_w * v) - w;
+                *r = d - v;
+            }
+            // rhs = M·(v̂ − v), then the product, then a·F₀
+            model.mass.apply(y_lin, &ws.r, &mut ws.rhs);
         }
-    } else {
-        ws.asm.eval_force_and_jacobians(model, y_lin, w_lin, st.t_lin, &mut ws.f);
-        ws.asm.add_jacobian_product(model, product.s, product.xy, product.xv, product.out);
-    }
-    for (rhs, &f) in ws.rhs.iter_mut().zip(&ws.f) {
-        *rhs += st.a * f;
-    }
-    model.zero_fixed(&mut ws.rhs);
-    // the impulse scale of the stopping test (not needed by the one-step method)
-    let scale = if one_step { 0.0 } else { norm(&ws.rhs) + st.a * ws.scales.scale(model, y_lin, w_lin, st.t_lin) };
-    let mut tol = settings.abs_tol + settings.rel_tol * scale;
-    if fused {
-        factor_assembled(model, ws, st, (y_lin, w_lin, st.t_lin), mass_pending)?;
-        stats.factorizations += 1;
-        solve_factored(ws, &mut stats, true)?;
-    } else {
-        linear_solve(ws, st, &mut stats, true)?;
-    }
-    if st.at_start {
-        for (v, (&w, &dx)) in ws.vn.iter_mut().zip(w_lin.iter().zip(&ws.dx)) {
-            *v = w + dx;
+        let product = Product { s: st.a, xy: &ws.e, xv: &ws.a, out: &mut ws.rhs };
+        // whether M(y_lin) is still to be evaluated (the forces added it to the system themselves)
+        let mut mass_pending = false;
+        if fused {
+            let coeffs = (1.0, st.a * st.c_w, st.a * st.c_y);
+            let state = (y_lin, w_lin, st.t_lin);
+            if mass_last {
+                // (the later iterations' residuals take M(y_lin): evaluated unless one step)
+                let target = ws.solver.direct_values();
+                mass_pending = !ws.asm.assemble_fused_with_mass(model, state, Some(&mut ws.f), coeffs, Some(product), target, !one_step);
+            } else {
+                ws.asm.assemble_fused(model, state, Some(&mut ws.f), coeffs, Some(product), ws.solver.direct_values());
+            }
+        } else {
+            ws.asm.eval_force_and_jacobians(model, y_lin, w_lin, st.t_lin, &mut ws.f);
+            ws.asm.add_jacobian_product(model, product.s, product.xy, product.xv, product.out);
         }
-    } else {
-        for (v, &dx) in ws.vn.iter_mut().zip(&ws.dx) {
-            *v += dx;
+        for (rhs, &f) in ws.rhs.iter_mut().zip(&ws.f) {
+            *rhs += st.a * f;
         }
-    }
-    stats.newton_iterations = 1;
-    if one_step {
-        return Ok(stats);
+        model.zero_fixed(&mut ws.rhs);
+        // the impulse scale of the stopping test (not needed by the one-step method)
+        let scale = if one_step { 0.0 } else { norm(&ws.rhs) + st.a * ws.scales.scale(model, y_lin, w_lin, st.t_lin) };
+        tol = settings.abs_tol + settings.rel_tol * scale;
+        if fused {
+            factor_assembled(model, ws, st, (y_lin, w_lin, st.t_lin), mass_pending)?;
+            stats.factorizations += 1;
+            solve_factored(ws, &mut stats, true)?;
+        } else {
+            linear_solve(ws, st, &mut stats, true)?;
+        }
+        if st.at_start {
+            for (v, (&w, &dx)) in ws.vn.iter_mut().zip(w_lin.iter().zip(&ws.dx)) {
+                *v = w + dx;
+            }
+        } else {
+            for (v, &dx) in ws.vn.iter_mut().zip(&ws.dx) {
+                *v += dx;
+            }
+        }
+        dv_prev = norm(&ws.dx);
+        stats.newton_iterations = 1;
+        if one_step {
+            return Ok(stats);
+        }
     }
 
     // Full Newton on r(v) with a backtracking line search.
@@ -225,6 +243,11 @@ pub fn solve_stage(
         &mut ws.r,
     );
     stats.force_evals += 2;
+    if reuse_start {
+        // the impulse scale with ‖r‖ at the guess in place of the linearised right-hand side
+        // (the same to first order in h)
+        tol = settings.abs_tol + settings.rel_tol * (rnorm + st.a * ws.scales.scale(model, y_lin, w_lin, st.t_lin));
+    }
     let mut previous = f64::INFINITY;
     loop {
         if ws.residual_history.len() < ws.residual_history.capacity() {
@@ -249,6 +272,10 @@ pub fn solve_stage(
                 tolerance: tol,
             });
         }
+        if policy != JacobianPolicy::EveryIteration && ws.kept.matches(jac) {
+            rnorm = chord_update(model, ws, st, y_lin, &mut stats, rnorm, &mut dv_prev)?;
+            continue;
+        }
         // `residual` left ws.e = ŷ + c_y·v and ws.a = ŵ + c_w·v at the current v (the accepted
         // trial was swapped into ws.vn): the state to linearise at
         stats.jacobian_evals += 1;
@@ -271,8 +298,35 @@ pub fn solve_stage(
             linear_solve(ws, st, &mut stats, false)?;
         }
         stats.newton_iterations += 1;
+        dv_prev = norm(&ws.dx);
         rnorm = damped_update(model, ws, st, y_lin, settings, merit, &mut stats, rnorm)?;
     }
+}
+
+/// One chord iteration with the kept factor: `Δv = −J₀⁻¹·r(v)`, accepted whole if it contracts
+/// ([`jacobian_policy::contracts`]), else undone, with the kept factor dropped so that the next
+/// iteration refreshes the Jacobian at `v`. Returns `‖r‖` at the (new or old) `v`, whose residual
+/// and state are in `ws.r`, `ws.e`, `ws.a` as after [`damped_update`].
+fn chord_update(model: &Model, ws: &mut Workspace, st: &Stage, y_mass: &[f64], stats: &mut StepStats, rnorm: f64, dv_prev: &mut f64) -> Result<f64> {
+    for (rhs, &r) in ws.rhs.iter_mut().zip(&ws.r) {
+        *rhs = -r;
+    }
+    solve_factored(ws, stats, false)?;
+    stats.newton_iterations += 1;
+    let dv = norm(&ws.dx);
+    for (vt, (&v, &dx)) in ws.vt.iter_mut().zip(ws.vn.iter().zip(&ws.dx)) {
+        *vt = v + dx;
+    }
+    let trial = residual(model, st, y_mass, (&ws.b, &ws.c, &ws.d), &ws.vt, (&mut ws.e, &mut ws.a, &mut ws.f, &mut ws.rhs), &mut ws.r);
+    stats.force_evals += 1;
+    if jacobian_policy::contracts(trial, rnorm, dv, *dv_prev) {
+        std::mem::swap(&mut ws.vn, &mut ws.vt);
+        *dv_prev = dv;
+        return Ok(trial);
+    }
+    ws.kept.clear();
+    stats.force_evals += 1;
+    Ok(residual(model, st, y_mass, (&ws.b, &ws.c, &ws.d), &ws.vn, (&mut ws.e, &mut ws.a, &mut ws.f, &mut ws.rhs), &mut ws.r))
 }
 
 /// The residual's round-off floor at the current iterate: `a·‖F(y + δ) − F(y)‖ + 8ε·a·S_F`
@@ -346,7 +400,9 @@ fn damped_update(
 /// (evaluating `M` there first if `mass_pending`: the forces had added it).
 fn factor_assembled(model: &Model, ws: &mut Workspace, st: &Stage, (y, v, t): (&[f64], &[f64], f64), mass_pending: bool) -> Result<()> {
     ws.mass_factored = false;
+    ws.kept.clear();
     if ws.solver.factor_direct()? {
+        ws.kept.set((st.a * st.c_w, st.a * st.c_y));
         return Ok(());
     }
     if mass_pending {
@@ -354,13 +410,16 @@ fn factor_assembled(model: &Model, ws: &mut Workspace, st: &Stage, (y, v, t): (&
     }
     ws.asm.eval_jacobians(model, y, v, t);
     ws.asm.assemble(1.0, st.a * st.c_w, st.a * st.c_y);
-    ws.solver.factor(&ws.asm.system)
+    ws.solver.factor(&ws.asm.system)?;
+    ws.kept.set((st.a * st.c_w, st.a * st.c_y));
+    Ok(())
 }
 
 /// Assemble `M − a·c_w·∂F/∂ẏ − a·c_y·∂F/∂y`, factorise, and solve for `ws.dx` from `ws.rhs`.
 fn linear_solve(ws: &mut Workspace, st: &Stage, stats: &mut StepStats, warm: bool) -> Result<()> {
     ws.mass_factored = false;
     ws.factor_system(1.0, st.a * st.c_w, st.a * st.c_y)?;
+    ws.kept.set((st.a * st.c_w, st.a * st.c_y));
     stats.factorizations += 1;
     solve_factored(ws, stats, warm)
 }

@@ -101,6 +101,8 @@ pub struct Workspace {
     pub mass_factored: bool,
     /// The force scale and round-off floor of Newton's stopping test ([`crate::convergence`]).
     pub scales: ForceScale,
+    /// Which stage Jacobian the solver's factor is of, for `--newton-jacobian` ([`super::jacobian_policy`]).
+    pub kept: super::jacobian_policy::KeptFactor,
 }
 
 impl Workspace {
@@ -137,6 +139,7 @@ impl Workspace {
             residual_history: Vec::with_capacity(256),
             mass_factored: false,
             scales: ForceScale::new(model),
+            kept: Default::default(),
         })
     }
 
@@ -153,6 +156,7 @@ impl Workspace {
             None => self.asm.disconnect_direct(),
         }
         self.solver = solver;
+        self.kept.clear();
         Ok(())
     }
 
@@ -160,6 +164,7 @@ impl Workspace {
     /// straight into the solver's own storage when it offers one (`asm.system` then keeps old
     /// values), through `asm.system` otherwise.
     pub fn factor_system(&mut self, alpha: f64, beta: f64, gamma: f64) -> Result<()> {
+        self.kept.clear();
         if self.asm.has_direct() {
             self.asm.assemble_direct(alpha, beta, gamma, self.solver.direct_values());
             if self.solver.factor_direct()? {
