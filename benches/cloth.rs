@@ -93,5 +93,35 @@ fn bench_factor(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_steps, bench_runs, bench_factor);
+/// The default cloth (`definite=false damping_jacobian=exact`: a non-symmetric system), one
+/// semi-implicit step at h = 1/60 as `pbm simulate` runs it, per solver; 64² also with the stiff
+/// `k_stretch=5000 k_shear=500`. Run: `cargo bench --bench cloth -- cloth-default`.
+fn bench_default(c: &mut Criterion) {
+    let mut group = c.benchmark_group("cloth-default-step");
+    group.sample_size(10).warm_up_time(Duration::from_secs(1)).measurement_time(Duration::from_secs(4));
+    for (n, stiff) in [(32, false), (64, false), (64, true)] {
+        let mut p = vec![("n".to_string(), n.to_string())];
+        if stiff {
+            p.extend([("k_stretch".to_string(), "5000".to_string()), ("k_shear".to_string(), "500".to_string())]);
+        }
+        let m = pbm_testbed::models::build("cloth", &p).unwrap();
+        let mut start = pbm_testbed::integrators::State::initial(&m);
+        {
+            let mut ws = Workspace::new(&m, "auto").unwrap();
+            for _ in 0..10 {
+                SemiImplicit.step(&m, &mut start, H, &mut ws).unwrap();
+            }
+        }
+        let solvers: &[&str] = if n <= 32 { &["auto", "gmres-cholesky", "gmres-lagged-cholesky", "sparse-lu-supernodal", "sparse-lu"] } else { &["auto", "gmres-cholesky", "gmres-lagged-cholesky", "sparse-lu-supernodal"] };
+        for &solver in solvers {
+            let mut ws = Workspace::new(&m, solver).unwrap();
+            let mut s = start.clone();
+            let label = if stiff { format!("{n}x{n}-stiff/{solver}") } else { format!("{n}x{n}/{solver}") };
+            group.bench_function(label, |b| b.iter(|| black_box(SemiImplicit.step(&m, &mut s, H, &mut ws).unwrap())));
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_steps, bench_runs, bench_factor, bench_default);
 criterion_main!(benches);

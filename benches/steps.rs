@@ -68,6 +68,57 @@ fn bench_steps(c: &mut Criterion) {
     }
 }
 
+/// One step on the damped chain (n = 1000, k = 100, m = 0.1, L = 0.1, c = 0.1: the exact damping
+/// Jacobian is not symmetric) at h = 1e-3, as `pbm simulate` runs it: `auto` (the
+/// block-tridiagonal LU) against sparse LU, and backward Euler with each `--newton-jacobian`.
+fn bench_damped(c: &mut Criterion) {
+    let p = [("n", "1000"), ("k", "100"), ("m", "0.1"), ("L", "0.1"), ("c", "0.1")];
+    let m = models::build("chain", &p.map(|(k, v)| (k.to_string(), v.to_string()))).unwrap();
+    let h = 1e-3;
+    let mut start = State::initial(&m);
+    {
+        let si = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
+        let mut ws = Workspace::new(&m, "auto").unwrap();
+        for _ in 0..200 {
+            si.step(&m, &mut start, h, &mut ws).unwrap();
+        }
+    }
+    let mut group = c.benchmark_group("chain-1000-damped");
+    for (name, solver, jacobian) in [
+        ("semi-implicit", "auto", "every-iteration"),
+        ("semi-implicit", "sparse-lu", "every-iteration"),
+        ("backward-euler", "auto", "every-iteration"),
+        ("backward-euler", "sparse-lu", "every-iteration"),
+        ("backward-euler", "auto", "every-step"),
+        ("backward-euler", "auto", "reuse"),
+    ] {
+        let settings = NewtonSettings { jacobian: integrators::JacobianPolicy::parse(jacobian).unwrap(), ..NewtonSettings::default() };
+        let integ = integrators::by_name(name, settings).unwrap();
+        let mut ws = Workspace::new(&m, solver).unwrap();
+        integ.prepare(&m, &mut ws).unwrap();
+        let mut s = start.clone();
+        // a running simulation: each timed step continues from the last (reuse keeps its factor
+        // across steps), restarted from the same state every 200 steps (untimed)
+        let mut k = 0;
+        group.bench_function(format!("{name}/{solver}/{jacobian}/h={h}"), |b| {
+            b.iter_custom(|iters| {
+                let mut total = Duration::ZERO;
+                for _ in 0..iters {
+                    if k % 200 == 0 {
+                        s.clone_from(&start);
+                    }
+                    k += 1;
+                    let t0 = Instant::now();
+                    black_box(integ.step(&m, &mut s, h, &mut ws).unwrap());
+                    total += t0.elapsed();
+                }
+                total
+            })
+        });
+    }
+    group.finish();
+}
+
 /// The phases of one semi-implicit step on chain-1000 (`auto` = block-tridiagonal LDLᵀ with the
 /// fused assembly), at the same moving state: force + system + right-hand-side product in one pass,
 /// the factorisation, and the two triangular solves.
@@ -100,5 +151,5 @@ fn bench_phases(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_steps, bench_phases);
+criterion_group!(benches, bench_steps, bench_damped, bench_phases);
 criterion_main!(benches);

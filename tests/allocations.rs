@@ -158,6 +158,58 @@ fn steps_allocate_nothing_after_the_first() {
             }
         }
     }
+    // the non-symmetric paths users take: the damped chain (block-tridiagonal LU, by name and as
+    // `auto` picks it) and the default cloth (exact damping Jacobian) with the GMRES solvers, with
+    // each Newton Jacobian policy
+    let cases = [
+        ("chain", &[("n", "30"), ("c", "0.1")][..], "block-tridiagonal-lu"),
+        ("chain", &[("n", "30"), ("c", "0.1")][..], "auto"),
+        ("cloth", &[("n", "8")][..], "gmres-cholesky"),
+        ("cloth", &[("n", "8")][..], "gmres-lagged-cholesky"),
+        ("cloth", &[("n", "8")][..], "auto"),
+    ];
+    for (label, params, solver) in cases {
+        let params: Vec<(String, String)> = params.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+        let m = models::build(label, &params).unwrap();
+        for name in ["semi-implicit", "backward-euler", "implicit-midpoint", "bdf2"] {
+            for policy in pbm_testbed::integrators::JacobianPolicy::NAMES {
+                let settings = NewtonSettings { jacobian: pbm_testbed::integrators::JacobianPolicy::parse(policy).unwrap(), ..NewtonSettings::default() };
+                let integ = integrators::by_name(name, settings).unwrap();
+                let mut ws = Workspace::new(&m, solver).unwrap();
+                let mut s = State::initial(&m);
+                let h = if label == "cloth" { 1.0 / 60.0 } else { 1e-3 };
+                for _ in 0..3 {
+                    integ.step(&m, &mut s, h, &mut ws).unwrap();
+                }
+                let before = ALLOCATIONS.load(Ordering::Relaxed);
+                for _ in 0..10 {
+                    integ.step(&m, &mut s, h, &mut ws).unwrap();
+                }
+                let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
+                if allocated > 0 {
+                    failures.push(format!("{label} {params:?}/{name}/{solver}/{policy}: {allocated} allocations in 10 steps"));
+                }
+            }
+        }
+    }
+    // solvers that allocate in every factorisation, by design, each with the reason; an entry
+    // whose steps stop allocating fails the test, so the list stays exact
+    const ALLOCATES: &[(&str, &str)] = &[(
+        "sparse-lu-supernodal",
+        "faer's supernodal numeric LU allocates its update blocks on every call (measured cheaper on the cloth than the simplicial LU that does not)",
+    )];
+    for (solver, _why) in ALLOCATES {
+        let m = models::build("cloth", &[("n".to_string(), "8".to_string())]).unwrap();
+        let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
+        let mut ws = Workspace::new(&m, solver).unwrap();
+        let mut s = State::initial(&m);
+        integ.step(&m, &mut s, 1.0 / 60.0, &mut ws).unwrap();
+        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        integ.step(&m, &mut s, 1.0 / 60.0, &mut ws).unwrap();
+        if ALLOCATIONS.load(Ordering::Relaxed) == before {
+            failures.push(format!("{solver}: listed in ALLOCATES but a step allocated nothing: take it off the list"));
+        }
+    }
     // the head's per-step hooks as the driver calls them (scripted motion and contact refresh
     // before the step, the impulses between guides after it), on curly guides that do collide
     let params: Vec<(String, String)> = [("guides", "100"), ("elements", "6"), ("curl", "curly")].iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();

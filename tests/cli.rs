@@ -486,3 +486,28 @@ fn the_catalogue_describes_every_parameter() {
         "given once per key",
     );
 }
+
+#[test]
+fn newton_jacobian_policy_and_the_damped_chains_solver_are_recorded_in_the_summary() {
+    let dir = temp_dir("jacobian");
+    let out = dir.join("run");
+    let args = ["simulate", "--model", "chain", "--param", "n=20", "--param", "c=0.1", "--integrator", "backward-euler", "--h", "0.001", "--steps", "10"];
+    let o = sim(&args, &out, &["--newton-jacobian", "reuse"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["newton"]["jacobian"], "reuse");
+    // one factorisation for the run's single h (unless a chord iteration stalled), counted
+    let per_step = s["newton"]["factorizations_per_step"].as_f64().unwrap();
+    assert!(per_step > 0.0 && per_step < 1.0, "{per_step}");
+    assert_eq!(s["newton"]["factorizations"], s["counters"]["factorizations"]);
+    // damping along the springs: not symmetric, still block tridiagonal
+    assert_eq!(s["solver"], "block-tridiagonal-lu");
+    assert!(s["solver_reason"].as_str().unwrap().contains("not symmetric and block-tridiagonal"), "{}", s["solver_reason"]);
+    // the default is full Newton
+    let out2 = dir.join("default");
+    assert!(sim(&args, &out2, &[]).status.success());
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out2.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["newton"]["jacobian"], "every-iteration");
+    assert_clear_error(&["simulate", "--model", "chain", "--newton-jacobian", "lazy", "--out", dir.join("bad").to_str().unwrap()], "every-iteration, every-step, reuse");
+    let _ = std::fs::remove_dir_all(&dir);
+}

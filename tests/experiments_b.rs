@@ -91,6 +91,23 @@ fn newton_converges_quadratically_and_semi_implicit_departs_only_on_nonlinear_mo
         let mean: f64 = r["mean_iterations"].parse().unwrap();
         assert!(mean >= 1.0, "{r:?}");
     }
+
+    // Jacobian policies: backward Euler's reach converged backward Euler to the Newton tolerance
+    // (1e-9 of the impulse scale; 1e-6 relative in v leaves room for the conditioning), reuse
+    // factors least, and the semi-implicit step departs from it.
+    let pol = csv(&dir.join("policies.csv"));
+    for model in ["chain c=0.1", "cloth (default)", "strand (rod)"] {
+        let get = |method: &str, col: &str| -> f64 {
+            let row = pol.iter().find(|r| r["model"] == model && r["method"] == method).unwrap_or_else(|| panic!("{model} {method} in {pol:?}"));
+            row[col].parse().unwrap()
+        };
+        for method in ["full-newton", "every-step", "reuse"] {
+            let d = get(method, "max_rel_distance");
+            assert!(d <= 1e-6, "{model} {method}: {d:e} from converged backward Euler");
+        }
+        assert!(get("reuse", "factorizations_per_step") <= get("full-newton", "factorizations_per_step"), "{model}: {pol:?}");
+        assert!(get("semi-implicit", "max_rel_distance") > 0.0, "{model}");
+    }
     std::fs::remove_dir_all(&reports).unwrap();
 }
 
@@ -113,6 +130,13 @@ fn sparse_cholesky_cost_is_linear_on_the_banded_chain() {
     // (the median is what the report shows; the property is about the algorithm).
     let e = entry["exponent_from_min"].as_f64().expect("an exponent from the fastest repeats");
     assert!((0.7..=1.5).contains(&e), "sparse-cholesky exponent on the chain: {entry}");
+    // the non-symmetric families are timed beside the symmetric ones, with auto and sparse LU
+    for family in ["chain-damped", "cloth"] {
+        for solver in ["auto", "sparse-lu"] {
+            let ok = s["timings"].as_array().unwrap().iter().any(|t| t["family"] == family && t["solver"] == solver && t["failure"].is_null());
+            assert!(ok, "no timing of {solver} on {family}");
+        }
+    }
     std::fs::remove_dir_all(&reports).unwrap();
 }
 

@@ -1,5 +1,6 @@
 //! Cost of one semi-implicit step against the number of degrees of freedom, per linear solver,
-//! on chains (banded systems) and cubes (3-D lattices). Writes `timings.csv`, `summary.json`
+//! on chains (banded systems) and cubes (3-D lattices), and on the non-symmetric systems of the
+//! damped chain and the default cloth. Writes `timings.csv`, `summary.json`
 //! and log-log figures with fitted exponents into `<reports>/scaling/`. Timings are medians of
 //! repeats after a warm-up, and depend on the machine.
 
@@ -25,6 +26,12 @@ pub struct Options {
     /// Cube sizes (particles per edge; 3n³ dofs). Skipped with a note if the cube does not build.
     pub cube_ns: Vec<usize>,
     pub solvers: Vec<String>,
+    /// Damped chain sizes (c = 0.1 along the springs: a non-symmetric block-tridiagonal system).
+    pub damped_chain_ns: Vec<usize>,
+    /// Default cloth sizes (n × n nodes, exact damping Jacobian: non-symmetric; 3n² dofs).
+    pub cloth_ns: Vec<usize>,
+    /// The solvers of the non-symmetric families.
+    pub nonsymmetric_solvers: Vec<String>,
     /// dense-lu is timed only up to this many dofs.
     pub dense_max_dofs: usize,
     /// Step size (s).
@@ -48,6 +55,9 @@ impl Default for Options {
             chain_ns: vec![100, 250, 630, 1600, 4000, 10000],
             cube_ns: (3..=10).collect(),
             solvers: vec!["dense-lu".into(), "sparse-cholesky".into(), "sparse-lu".into(), "cg".into()],
+            damped_chain_ns: vec![100, 250, 630, 1600, 4000, 10000],
+            cloth_ns: vec![8, 16, 32, 64],
+            nonsymmetric_solvers: vec!["auto".into(), "sparse-lu".into(), "dense-lu".into()],
             dense_max_dofs: 1000,
             h: 1e-2,
             warmup_steps: 3,
@@ -68,6 +78,9 @@ impl Options {
             chain_ns: vec![500, 1500, 5000],
             cube_ns: vec![3, 4],
             solvers: vec!["sparse-cholesky".into(), "cg".into()],
+            damped_chain_ns: vec![500, 1500],
+            cloth_ns: vec![6, 10],
+            nonsymmetric_solvers: vec!["auto".into(), "sparse-lu".into()],
             steps_per_repeat: 100,
             target_repeat_s: 0.02,
             repeats: 5,
@@ -99,6 +112,7 @@ pub struct Timing {
 fn family_model(family: &str, n: usize) -> Result<Model> {
     match family {
         "cube" => build_model("cube", &[("n", n.to_string()), ("height", "1000".into()), ("c", "0".into()), ("mu", "0".into())]),
+        "chain-damped" => build_model("chain", &[("n", n.to_string()), ("c", "0.1".into())]),
         _ => build_model(family, &[("n", n.to_string())]),
     }
 }
@@ -204,18 +218,26 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
     let dir = reports_dir.join("scaling");
     output::ensure_dir(&dir)?;
     let mut skipped = Vec::new();
-    let mut families = vec![("chain", opts.chain_ns.clone())];
+    let mut families = vec![("chain", opts.chain_ns.clone(), &opts.solvers)];
     if !opts.cube_ns.is_empty() {
         match family_model("cube", opts.cube_ns[0]) {
-            Ok(_) => families.push(("cube", opts.cube_ns.clone())),
+            Ok(_) => families.push(("cube", opts.cube_ns.clone(), &opts.solvers)),
             Err(e) => skipped.push(format!("cube: {e}")),
         }
     }
+    // the non-symmetric systems users get by default beside the symmetric ones
+    families.push(("chain-damped", opts.damped_chain_ns.clone(), &opts.nonsymmetric_solvers));
+    families.push(("cloth", opts.cloth_ns.clone(), &opts.nonsymmetric_solvers));
+    families.retain(|f| !f.1.is_empty());
     let mut cases = Vec::new();
-    for (family, ns) in &families {
+    for (family, ns, solvers) in &families {
         for &n in ns {
-            let dofs = if *family == "cube" { 3 * n * n * n } else { 3 * n };
-            for solver in &opts.solvers {
+            let dofs = match *family {
+                "cube" => 3 * n * n * n,
+                "cloth" => 3 * n * n,
+                _ => 3 * n,
+            };
+            for solver in solvers.iter() {
                 if solver == "dense-lu" && dofs > opts.dense_max_dofs {
                     continue;
                 }
@@ -283,7 +305,10 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         });
     }
     // Back in sweep order.
-    let order = |t: &Timing| (t.family != "chain", t.n, opts.solvers.iter().position(|s| *s == t.solver));
+    let order = |t: &Timing| {
+        let f = families.iter().position(|f| f.0 == t.family);
+        (f, t.n, f.and_then(|f| families[f].2.iter().position(|s| *s == t.solver)))
+    };
     timings.sort_by_key(order);
 
     write_csv(
@@ -309,7 +334,7 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
 
     let mut exponents = Vec::new();
     let mut figures = Vec::new();
-    for (family, _) in &families {
+    for (family, _, solvers) in &families {
         let mut fig = Figure::new(
             format!("Time per semi-implicit step, {family} (h = {} s)", opts.h),
             "degrees of freedom [-]",
@@ -318,7 +343,7 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         fig.x_log = true;
         fig.y_log = true;
         let mut parts = Vec::new();
-        for solver in &opts.solvers {
+        for solver in solvers.iter() {
             let sel: Vec<&Timing> = timings.iter().filter(|t| t.family == *family && &t.solver == solver).collect();
             if sel.is_empty() {
                 continue;
@@ -349,10 +374,11 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
             fig.series.push(Series::dashed("slope 1 (linear cost)", vec![(d0, 0.5 * a.median_step_s), (dmax, 0.5 * a.median_step_s * dmax / d0)]));
         }
         fig.save(&dir.join(format!("scaling_{family}")))?;
-        let structure = if *family == "chain" {
-            "A chain's system is banded (block tridiagonal), so sparse solvers should cost O(dofs), while dense LU's factorisation grows like dofs³ (timed up to the dense limit only)."
-        } else {
-            "A cube's 3-D lattice gives fill-in in direct factorisations, so their exponents exceed 1."
+        let structure = match *family {
+            "chain" => "A chain's system is banded (block tridiagonal), so sparse solvers should cost O(dofs), while dense LU's factorisation grows like dofs³ (timed up to the dense limit only).",
+            "chain-damped" => "Damping along the springs (c = 0.1) makes the chain's system non-symmetric but still block tridiagonal: auto's block LU costs O(dofs) like the symmetric block Thomas; sparse LU with pivoting is the general alternative.",
+            "cloth" => "The default cloth's exact damping Jacobian is not symmetric: auto against sparse LU with partial pivoting on a 2-D grid, whose fill grows faster than linearly.",
+            _ => "A cube's 3-D lattice gives fill-in in direct factorisations, so their exponents exceed 1.",
         };
         figures.push(FigureEntry {
             file: format!("scaling/scaling_{family}"),

@@ -10,7 +10,7 @@
 //! (`factor_window`), so the next pivot waits on one division and one multiply-add only.
 
 use super::lanes::{build, Lane, Pair};
-use super::{LinearSolver, SolveInfo, NO_SLOT};
+use super::{LinearSolver, SolveInfo};
 use crate::error::{PbmError, Result};
 use crate::sparse::CscMatrix;
 
@@ -365,15 +365,7 @@ impl LinearSolver for BandedCholesky {
         self.factor_pairs = vec![Pair::ZERO; (m + w) * w];
         self.zp = vec![Pair::ZERO; m + w];
         self.sep = vec![0.0; w * w];
-        self.slots = vec![NO_SLOT; a.nnz()];
-        for j in 0..a.n {
-            for k in a.col_ptr[j]..a.col_ptr[j + 1] {
-                let i = a.row_idx[k];
-                if i >= j {
-                    self.slots[k] = j * w + (i - j);
-                }
-            }
-        }
+        self.slots = super::pattern_slots(a, |i, j| (i >= j).then(|| j * w + (i - j)));
         Ok(())
     }
 

@@ -17,7 +17,7 @@
 //! Positive definiteness is checked on every pivot block by Sylvester's criterion.
 
 use super::lanes::{build, Lane, Pair};
-use super::{LinearSolver, SolveInfo, NO_SLOT};
+use super::{LinearSolver, SolveInfo};
 use crate::error::{PbmError, Result};
 use crate::sparse::CscMatrix;
 
@@ -241,17 +241,10 @@ impl LinearSolver for BlockTridiagonal {
         self.sep = vec![0.0; 36];
         self.factor = vec![Pair::ZERO; self.m * STEP];
         self.z = vec![Pair::ZERO; 3 * self.m];
-        self.slots = vec![NO_SLOT; a.nnz()];
-        for j in 0..a.n {
-            for k in a.col_ptr[j]..a.col_ptr[j + 1] {
-                let i = a.row_idx[k];
-                if i >= j {
-                    let (bi, bj) = (i / 3, j / 3);
-                    let (r, c) = (i % 3, j % 3);
-                    self.slots[k] = bi * ROW + if bi == bj { diag_slot(r, c) } else { SUB + r + 3 * c };
-                }
-            }
-        }
+        self.slots = super::pattern_slots(a, |i, j| {
+            let (bi, bj, r, c) = (i / 3, j / 3, i % 3, j % 3);
+            (i >= j).then(|| bi * ROW + if bi == bj { diag_slot(r, c) } else { SUB + r + 3 * c })
+        });
         Ok(())
     }
 

@@ -7,9 +7,11 @@
 pub mod banded_cholesky;
 pub mod block_lu;
 pub mod block_tridiagonal;
+pub mod block_tridiagonal_lu;
 pub mod cg;
 pub mod dense_lu;
 pub mod filtered_pcg;
+pub mod gmres;
 pub mod lagged_cholesky;
 pub mod multigrid;
 pub(crate) mod lanes;
@@ -88,18 +90,22 @@ pub trait LinearSolver: Send {
 pub const NO_SLOT: usize = usize::MAX;
 
 /// The linear solvers by name; `auto` picks one from the system's size and symmetry.
-pub const NAMES: [&str; 11] = ["auto", "dense-lu", "block-tridiagonal", "block-lu", "banded-cholesky", "sparse-cholesky", "sparse-lu", "cg", "filtered-pcg", "pcg-multigrid", "lagged-cholesky"];
+pub const NAMES: [&str; 15] = ["auto", "dense-lu", "block-tridiagonal", "block-tridiagonal-lu", "block-lu", "banded-cholesky", "sparse-cholesky", "sparse-lu", "sparse-lu-supernodal", "gmres-cholesky", "gmres-lagged-cholesky", "cg", "filtered-pcg", "pcg-multigrid", "lagged-cholesky"];
 
 /// One line per solver for `pbm list`.
 pub fn descriptions() -> Vec<(&'static str, &'static str)> {
     vec![
-        ("auto", "symmetric: block-tridiagonal when the pattern is (a chain), else banded-cholesky when the band is narrow (n·b² < 50·nnz), else sparse-cholesky (nested dissection from 5000 unknowns), either falling back to sparse-lu if not positive definite; otherwise block-lu when block-diagonal with dense blocks (≤ 128 unknowns each, Σb² ≤ 2·nnz), else sparse-lu; dense-lu up to 8 unknowns"),
+        ("auto", "symmetric: block-tridiagonal when the pattern is (a chain), else banded-cholesky when the band is narrow (n·b² < 50·nnz), else sparse-cholesky (nested dissection from 5000 unknowns), either falling back to sparse-lu if not positive definite; otherwise block-tridiagonal-lu when the pattern is (a damped chain), falling back to sparse-lu if a check fails, else block-lu when block-diagonal with dense blocks (≤ 128 unknowns each, Σb² ≤ 2·nnz), else gmres-lagged-cholesky from 1000 unknowns on a structurally symmetric pattern (the default cloth), else sparse-lu; dense-lu up to 8 unknowns"),
         ("dense-lu", "dense LU with partial pivoting (faer); for small systems"),
         ("block-tridiagonal", "block Thomas algorithm LDLᵀ for SPD systems of 3×3 blocks each coupled to its two neighbours (chains), O(n), two chains in SIMD lanes"),
+        ("block-tridiagonal-lu", "block LU without pivoting across blocks for non-symmetric systems of 3×3 blocks each coupled to its two neighbours (damped chains), O(n); each factorisation checks its pivot blocks (|det| ≥ 1e-10·∏ row norms) and multipliers (≤ 1e4)"),
         ("block-lu", "dense LU with partial pivoting of each diagonal block of a block-diagonal system (independent Super-Helix strands), assembled in place"),
         ("banded-cholesky", "square-root-free Cholesky LDLᵀ of the band in the natural ordering, O(n·b²); chains and other narrow-band SPD systems"),
         ("sparse-cholesky", "faer sparse Cholesky LLᵀ, symbolic analysis reused across steps; symmetric positive definite systems"),
         ("sparse-lu", "faer sparse LU with partial pivoting, symbolic analysis reused across steps"),
+        ("sparse-lu-supernodal", "faer sparse LU with partial pivoting, supernodal when faer's flop ratio says so (the cloth); allocates in each factorisation"),
+        ("gmres-cholesky", "GMRES(20) right-preconditioned by the sparse Cholesky factor of the symmetric part (A + Aᵀ)/2, to a true residual of 1e-10·‖b‖; sparse LU if that part is not positive definite or GMRES misses"),
+        ("gmres-lagged-cholesky", "gmres-cholesky with the factor of (A + Aᵀ)/2 kept over steps (renewed after a solve of more than 6 iterations, after 30 steps, or at once if GMRES misses in 100)"),
         ("cg", "Jacobi-preconditioned conjugate gradients, warm-started; symmetric positive definite systems"),
         ("filtered-pcg", "Baraff–Witkin filtered PCG (3×3 block-Jacobi), warm-started; pins and sliding constraints through the filter"),
         ("lagged-cholesky", "sparse Cholesky whose factor is kept over steps as the preconditioner of CG (refactorised when CG needs more than 4 iterations, after 30 steps, or if CG misses 1e-10 in 25), assembled in place; SPD systems that change slowly from step to step (the cloth)"),
@@ -141,10 +147,14 @@ pub fn by_name(name: &str, symmetric: bool) -> Result<Box<dyn LinearSolver>> {
     Ok(match name {
         "dense-lu" => Box::new(dense_lu::DenseLu::default()),
         "block-tridiagonal" => Box::new(block_tridiagonal::BlockTridiagonal::default()),
+        "block-tridiagonal-lu" => Box::new(block_tridiagonal_lu::BlockTridiagonalLu::default()),
         "block-lu" => Box::new(block_lu::BlockLu::default()),
         "banded-cholesky" => Box::new(banded_cholesky::BandedCholesky::default()),
         "sparse-cholesky" => Box::new(sparse_cholesky::SparseCholesky::default()),
         "sparse-lu" => Box::new(sparse_lu::SparseLu::default()),
+        "sparse-lu-supernodal" => Box::new(sparse_lu::SparseLu::supernodal()),
+        "gmres-cholesky" => Box::new(gmres::Gmres::new(false)),
+        "gmres-lagged-cholesky" => Box::new(gmres::Gmres::new(true)),
         "cg" => Box::new(cg::JacobiCg::default()),
         "filtered-pcg" => Box::new(filtered_pcg::FilteredPcg::default()),
         "pcg-multigrid" => Box::new(multigrid::MultigridPcg::default()),
@@ -164,7 +174,8 @@ pub const ND_MIN_UNKNOWNS: usize = 5000;
 /// The automatic choice, made in `analyze` from the pattern: dense LU for tiny systems; for
 /// symmetric ones the block-tridiagonal solver when the pattern is (a chain), else banded
 /// Cholesky when the band is narrow (`n·b² < 50·nnz`), else sparse Cholesky, either with a
-/// fallback to sparse LU; otherwise block LU when the matrix is block-diagonal with small dense
+/// fallback to sparse LU; otherwise the block-tridiagonal LU when the pattern is (a damped chain,
+/// with the same fallback), else block LU when the matrix is block-diagonal with small dense
 /// blocks ([`dense_blocks`]: independent Super-Helix strands), sparse LU for the rest.
 #[derive(Default)]
 pub struct Auto {
@@ -193,8 +204,12 @@ impl LinearSolver for Auto {
             (Box::new(CholeskyOrLu::new(Box::new(SparseCholesky::with(Ordering::Cheaper, Variant::Supernodal)))), "auto: symmetric, at least 5000 unknowns (nested dissection considered), sparse LU if not positive definite")
         } else if self.symmetric {
             (Box::new(CholeskyOrLu::new(Box::new(sparse_cholesky::SparseCholesky::default()))), "auto: symmetric, wide band, sparse LU if not positive definite")
+        } else if block_tridiagonal_lu::fits(a) {
+            (Box::new(CholeskyOrLu::new(Box::new(block_tridiagonal_lu::BlockTridiagonalLu::default()))), "auto: not symmetric and block-tridiagonal (a damped chain): block LU, O(n), sparse LU if a pivot block or multiplier fails its check")
         } else if dense_blocks(a) {
             (Box::new(block_lu::BlockLu::default()), "auto: not symmetric, block-diagonal with dense blocks")
+        } else if a.n >= GMRES_MIN_UNKNOWNS && structurally_symmetric(a) {
+            (Box::new(gmres::Gmres::new(true)), GMRES_REASON)
         } else {
             (Box::new(sparse_lu::SparseLu::default()), "auto: not symmetric (friction or exact damping Jacobians)")
         };
@@ -223,6 +238,18 @@ impl LinearSolver for Auto {
     }
 }
 
+/// From this many unknowns on, `auto` solves a non-symmetric system with a structurally
+/// symmetric pattern (the default cloth) by GMRES preconditioned with the lagged Cholesky factor
+/// of its symmetric part, instead of sparse LU with partial pivoting (measured in `benches/cloth.rs`).
+pub const GMRES_MIN_UNKNOWNS: usize = 1000;
+
+const GMRES_REASON: &str = "auto: not symmetric, structurally symmetric, at least 1000 unknowns (the default cloth): GMRES preconditioned by the lagged Cholesky factor of (A + Aᵀ)/2, measured faster than sparse LU; sparse LU if that part is not positive definite";
+
+/// Whether every entry `(i, j)` of the pattern of `a` has its `(j, i)`.
+pub fn structurally_symmetric(a: &CscMatrix) -> bool {
+    (0..a.n).all(|j| a.row_idx[a.col_ptr[j]..a.col_ptr[j + 1]].iter().all(|&i| a.index_of(j, i).is_some()))
+}
+
 /// Whether `a` is block-diagonal with dense blocks of at most 128 unknowns (their dense storage
 /// `Σ b²` at most twice the entries: at least half full): [`block_lu::BlockLu`] then beats sparse LU (on one
 /// Super-Helix strand of 10 elements, a dense 30 × 30 block: see `benches/strands.rs`).
@@ -234,7 +261,8 @@ pub fn dense_blocks(a: &CscMatrix) -> bool {
 
 /// Sparse Cholesky that switches to sparse LU for the rest of the run the first time a
 /// factorisation finds the matrix not positive definite (stiff springs under compression).
-/// Both are analysed up front so the switch allocates nothing mid-run.
+/// Both are analysed up front so the switch allocates nothing mid-run. (Any checked direct
+/// solver can be wrapped: the block-tridiagonal LU switches when a pivot or multiplier check fails.)
 pub struct CholeskyOrLu {
     chol: Box<dyn LinearSolver>,
     lu: sparse_lu::SparseLu,
@@ -319,6 +347,12 @@ pub(crate) fn load_slots(slots: &[usize], a: &CscMatrix, values: &mut [f64]) -> 
         }
     }
     Ok(())
+}
+
+/// The [`LinearSolver::direct_slots`] of a solver with storage of its own, from where it keeps
+/// entry `(row, col)` of the pattern of `a` (`None`: not read, [`NO_SLOT`]), in `a.values` order.
+pub(crate) fn pattern_slots(a: &CscMatrix, slot: impl Fn(usize, usize) -> Option<usize>) -> Vec<usize> {
+    (0..a.n).flat_map(|j| a.row_idx[a.col_ptr[j]..a.col_ptr[j + 1]].iter().map(move |&i| (i, j))).map(|(i, j)| slot(i, j).unwrap_or(NO_SLOT)).collect()
 }
 
 /// The error for `factor` or `solve` called before `analyze`.

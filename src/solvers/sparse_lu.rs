@@ -20,6 +20,17 @@ const NAME: &str = "sparse-lu";
 pub struct SparseLu {
     ws: Option<Workspace>,
     factored: bool,
+    /// faer's supernodal numeric LU (`sparse-lu-supernodal`): dense kernels on the supernodes,
+    /// far faster on the cloth's fill, but it allocates its update blocks on every `factor`.
+    supernodal: bool,
+}
+
+impl SparseLu {
+    /// `sparse-lu-supernodal`: faer picks simplicial or supernodal by its flop ratio (supernodal
+    /// on the cloth), and `factor` allocates (listed in `tests/allocations.rs`).
+    pub fn supernodal() -> SparseLu {
+        SparseLu { supernodal: true, ..SparseLu::default() }
+    }
 }
 
 /// Everything `analyze` builds.
@@ -70,7 +81,11 @@ impl Workspace {
 
 impl LinearSolver for SparseLu {
     fn name(&self) -> &'static str {
-        NAME
+        if self.supernodal {
+            "sparse-lu-supernodal"
+        } else {
+            NAME
+        }
     }
 
     fn analyze(&mut self, a: &CscMatrix) -> Result<()> {
@@ -81,7 +96,7 @@ impl LinearSolver for SparseLu {
         // faer's supernodal numeric LU allocates its update blocks on every call; the simplicial
         // one only grows its L/U arrays, which the warm-ups below pre-size.
         let params = LuSymbolicParams {
-            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
+            supernodal_flop_ratio_threshold: if self.supernodal { SupernodalThreshold::AUTO } else { SupernodalThreshold::FORCE_SIMPLICIAL },
             ..Default::default()
         };
         let symbolic = factorize_symbolic_lu(pattern, params).map_err(|e| PbmError::LinearSolveFailed {
