@@ -199,7 +199,8 @@ fn steps_allocate_nothing_after_the_first() {
         "faer's supernodal numeric LU allocates its update blocks on every call (measured cheaper on the cloth than the simplicial LU that does not)",
     )];
     for (solver, _why) in ALLOCATES {
-        let m = models::build("cloth", &[("n".to_string(), "8".to_string())]).unwrap();
+        // (32² nodes: on much smaller grids faer's flop ratio picks its simplicial LU)
+        let m = models::build("cloth", &[("n".to_string(), "32".to_string())]).unwrap();
         let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
         let mut ws = Workspace::new(&m, solver).unwrap();
         let mut s = State::initial(&m);

@@ -136,7 +136,8 @@ fn check_jacobian_passes_on_inexact_jacobians_by_design_and_names_each_in_notes(
 fn the_automatic_solver_choice_is_what_it_was_before_forces_declared_symmetry() {
     let cases: [(&[&str], &str); 8] = [
         (&["--model", "chain"], "block-tridiagonal"),
-        (&["--model", "chain", "--param", "c=0.3"], "sparse-lu"),
+        // (damping along the springs: not symmetric, and since issue 19 the block-tridiagonal LU)
+        (&["--model", "chain", "--param", "c=0.3"], "block-tridiagonal-lu"),
         (&["--model", "cube", "--param", "c=0", "--param", "mu=0"], "sparse-cholesky"),
         (&["--model", "cloth", "--param", "n=8", "--param", "definite=true", "--param", "damping_jacobian=bw"], "banded-cholesky"),
         (&["--model", "cloth", "--param", "n=8", "--param", "definite=true"], "sparse-lu"),
@@ -508,6 +509,8 @@ fn newton_jacobian_policy_and_the_damped_chains_solver_are_recorded_in_the_summa
     assert!(sim(&args, &out2, &[]).status.success());
     let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out2.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["newton"]["jacobian"], "every-iteration");
-    assert_clear_error(&["simulate", "--model", "chain", "--newton-jacobian", "lazy", "--out", dir.join("bad").to_str().unwrap()], "every-iteration, every-step, reuse");
+    let bad = dir.join("bad");
+    let bad_args = ["simulate", "--model", "chain", "--integrator", "backward-euler", "--h", "0.001", "--steps", "1", "--newton-jacobian", "lazy", "--out", bad.to_str().unwrap()];
+    assert_clear_error(&bad_args, "every-iteration, every-step, reuse");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -95,7 +95,7 @@ pub const NAMES: [&str; 15] = ["auto", "dense-lu", "block-tridiagonal", "block-t
 /// One line per solver for `pbm list`.
 pub fn descriptions() -> Vec<(&'static str, &'static str)> {
     vec![
-        ("auto", "symmetric: block-tridiagonal when the pattern is (a chain), else banded-cholesky when the band is narrow (n·b² < 50·nnz), else sparse-cholesky (nested dissection from 5000 unknowns), either falling back to sparse-lu if not positive definite; otherwise block-tridiagonal-lu when the pattern is (a damped chain), falling back to sparse-lu if a check fails, else block-lu when block-diagonal with dense blocks (≤ 128 unknowns each, Σb² ≤ 2·nnz), else gmres-lagged-cholesky from 1000 unknowns on a structurally symmetric pattern (the default cloth), else sparse-lu; dense-lu up to 8 unknowns"),
+        ("auto", "symmetric: block-tridiagonal when the pattern is (a chain), else banded-cholesky when the band is narrow (n·b² < 50·nnz), else sparse-cholesky (nested dissection from 5000 unknowns), either falling back to sparse-lu if not positive definite; otherwise block-tridiagonal-lu when the pattern is (a damped chain), falling back to sparse-lu if a check fails, else block-lu when block-diagonal with dense blocks (≤ 128 unknowns each, Σb² ≤ 2·nnz), else gmres-cholesky from 1000 unknowns on a structurally symmetric pattern (the default cloth), else sparse-lu; dense-lu up to 8 unknowns"),
         ("dense-lu", "dense LU with partial pivoting (faer); for small systems"),
         ("block-tridiagonal", "block Thomas algorithm LDLᵀ for SPD systems of 3×3 blocks each coupled to its two neighbours (chains), O(n), two chains in SIMD lanes"),
         ("block-tridiagonal-lu", "block LU without pivoting across blocks for non-symmetric systems of 3×3 blocks each coupled to its two neighbours (damped chains), O(n); each factorisation checks its pivot blocks (|det| ≥ 1e-10·∏ row norms) and multipliers (≤ 1e4)"),
@@ -176,7 +176,9 @@ pub const ND_MIN_UNKNOWNS: usize = 5000;
 /// Cholesky when the band is narrow (`n·b² < 50·nnz`), else sparse Cholesky, either with a
 /// fallback to sparse LU; otherwise the block-tridiagonal LU when the pattern is (a damped chain,
 /// with the same fallback), else block LU when the matrix is block-diagonal with small dense
-/// blocks ([`dense_blocks`]: independent Super-Helix strands), sparse LU for the rest.
+/// blocks ([`dense_blocks`]: independent Super-Helix strands), else GMRES preconditioned by the
+/// Cholesky factor of the symmetric part from [`GMRES_MIN_UNKNOWNS`] unknowns on a
+/// structurally symmetric pattern (the default cloth), sparse LU for the rest.
 #[derive(Default)]
 pub struct Auto {
     symmetric: bool,
@@ -209,7 +211,7 @@ impl LinearSolver for Auto {
         } else if dense_blocks(a) {
             (Box::new(block_lu::BlockLu::default()), "auto: not symmetric, block-diagonal with dense blocks")
         } else if a.n >= GMRES_MIN_UNKNOWNS && structurally_symmetric(a) {
-            (Box::new(gmres::Gmres::new(true)), GMRES_REASON)
+            (Box::new(gmres::Gmres::new(false)), GMRES_REASON)
         } else {
             (Box::new(sparse_lu::SparseLu::default()), "auto: not symmetric (friction or exact damping Jacobians)")
         };
@@ -239,11 +241,14 @@ impl LinearSolver for Auto {
 }
 
 /// From this many unknowns on, `auto` solves a non-symmetric system with a structurally
-/// symmetric pattern (the default cloth) by GMRES preconditioned with the lagged Cholesky factor
-/// of its symmetric part, instead of sparse LU with partial pivoting (measured in `benches/cloth.rs`).
+/// symmetric pattern (the default cloth) by GMRES preconditioned with the Cholesky factor of its
+/// symmetric part, instead of sparse LU with partial pivoting (`benches/cloth.rs`, `cloth-default-step`).
 pub const GMRES_MIN_UNKNOWNS: usize = 1000;
 
-const GMRES_REASON: &str = "auto: not symmetric, structurally symmetric, at least 1000 unknowns (the default cloth): GMRES preconditioned by the lagged Cholesky factor of (A + Aᵀ)/2, measured faster than sparse LU; sparse LU if that part is not positive definite";
+/// (`pbm simulate` on the default cloth 32², semi-implicit at h = 1/60, on a loaded machine:
+/// sparse LU 259 ms a step, gmres-cholesky 28.5 ms with 3.5 GMRES iterations, the lagged factor
+/// 36.5 ms with 5.)
+const GMRES_REASON: &str = "auto: not symmetric, structurally symmetric, at least 1000 unknowns (the default cloth): GMRES preconditioned by the Cholesky factor of (A + Aᵀ)/2, measured 9x faster than sparse LU on the 32² cloth; sparse LU if that part is not positive definite";
 
 /// Whether every entry `(i, j)` of the pattern of `a` has its `(j, i)`.
 pub fn structurally_symmetric(a: &CscMatrix) -> bool {

@@ -113,7 +113,8 @@ impl LinearSolver for SparseLu {
         })?;
         let col_perm = symbolic.col_perm().arrays().0.to_vec();
         let mut ws = Workspace { n, nnz: a.nnz(), symbolic, numeric: NumericLu::new(), mem };
-        if n > 0 {
+        // (the supernodal factorisation takes only the analysed pattern, and allocates anyway)
+        if n > 0 && !self.supernodal {
             let (l_bound, u_bound) = fill_bounds(a, &col_perm);
             for (col_ptr, row_idx, values) in
                 [warm_up_lower(&col_perm, l_bound), warm_up_upper(&col_perm, u_bound)]
