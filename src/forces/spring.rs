@@ -392,8 +392,8 @@ impl Force for Springs {
                 // both patterns share their slots (they are declared alike): one scatter of the
                 // combined block `−γ·∂F/∂x − β·∂F/∂ẋ` per block, as `add_block_yv` (a zero scale
                 // contributes nothing)
-                let m: [f64; 9] = std::array::from_fn(|e| (if sy == 0.0 { 0.0 } else { sy * kx.as_slice()[e] }) + (if sv == 0.0 { 0.0 } else { sv * kv.as_slice()[e] }));
-                let neg: [f64; 9] = std::array::from_fn(|e| -m[e]);
+                let m: [f64; 9] = crate::solvers::lanes::build(|e| (if sy == 0.0 { 0.0 } else { sy * kx.as_slice()[e] }) + (if sv == 0.0 { 0.0 } else { sv * kv.as_slice()[e] }));
+                let neg: [f64; 9] = crate::solvers::lanes::build(|e| -m[e]);
                 for b in 0..blocks {
                     part.add_block_scaled(k / 9 + b, if b == 1 || b == 2 { &neg } else { &m });
                 }

@@ -25,6 +25,7 @@
 //! A failed check is an error, and `auto` then switches to sparse LU with partial pivoting for
 //! the rest of the run ([`CholeskyOrLu`](super::CholeskyOrLu)).
 
+use super::lanes::build;
 use super::{LinearSolver, SolveInfo};
 use crate::error::{PbmError, Result};
 use crate::sparse::CscMatrix;
@@ -69,7 +70,7 @@ type M3 = [f64; 9];
 /// `m·n`, both column-major.
 #[inline(always)]
 fn mul(m: &[f64], n: &[f64]) -> M3 {
-    std::array::from_fn(|e| {
+    build(|e| {
         let (r, c) = (e % 3, e / 3);
         m[r] * n[3 * c] + m[r + 3] * n[3 * c + 1] + m[r + 6] * n[3 * c + 2]
     })
@@ -78,7 +79,7 @@ fn mul(m: &[f64], n: &[f64]) -> M3 {
 /// `m·x`, `m` column-major.
 #[inline(always)]
 fn mul_vec(m: &[f64], x: &[f64; 3]) -> [f64; 3] {
-    std::array::from_fn(|r| m[r] * x[0] + m[r + 3] * x[1] + m[r + 6] * x[2])
+    build(|r| m[r] * x[0] + m[r + 3] * x[1] + m[r + 6] * x[2])
 }
 
 /// The adjugate (column-major) and the determinant of `p` (column-major).
@@ -91,7 +92,7 @@ fn adjugate(p: &M3) -> (M3, f64) {
         let (c0, c1) = ((c + 1) % 3, (c + 2) % 3);
         at(r0, c0) * at(r1, c1) - at(r0, c1) * at(r1, c0)
     };
-    let adj: M3 = std::array::from_fn(|e| cof(e / 3, e % 3));
+    let adj: M3 = build(|e| cof(e / 3, e % 3));
     let det = at(0, 0) * adj[0] + at(0, 1) * adj[1] + at(0, 2) * adj[2];
     (adj, det)
 }
@@ -143,7 +144,7 @@ impl BlockTridiagonalLu {
             return a;
         }
         let lc = mul(&self.factor[k * STEP + 9..k * STEP + 18], &v[SUP..SUP + 9]);
-        std::array::from_fn(|e| a[e] - lc[e])
+        build(|e| a[e] - lc[e])
     }
 
     fn factor_values(&mut self) -> Result<()> {
@@ -173,7 +174,7 @@ impl BlockTridiagonalLu {
             let g = mul(b, &adj);
             let t = mul(&g, c);
             let ac = mul(&adj, c);
-            p = std::array::from_fn(|e| next[e] - t[e] * inv);
+            p = build(|e| next[e] - t[e] * inv);
             let l = &mut rest[9..18];
             for (o, &x) in l.iter_mut().zip(&g) {
                 *o = x * inv;
@@ -246,7 +247,7 @@ impl LinearSolver for BlockTridiagonalLu {
         for k in 1..nb {
             let l = &self.factor[k * STEP + 9..k * STEP + 18];
             let lz = mul_vec(l, &z);
-            z = std::array::from_fn(|r| rhs[3 * k + r] - lz[r]);
+            z = build(|r| rhs[3 * k + r] - lz[r]);
             x[3 * k..3 * k + 3].copy_from_slice(&z);
         }
         // backward: x_k = P_k⁻¹·z_k − U_k·x_{k+1}
@@ -256,7 +257,7 @@ impl LinearSolver for BlockTridiagonalLu {
             let zk = [x[3 * k], x[3 * k + 1], x[3 * k + 2]];
             let pz = mul_vec(&f[..9], &zk);
             let ux = mul_vec(&f[18..], &after);
-            after = std::array::from_fn(|r| pz[r] - ux[r]);
+            after = build(|r| pz[r] - ux[r]);
             x[3 * k..3 * k + 3].copy_from_slice(&after);
         }
         Ok(SolveInfo { iterations: 0 })
