@@ -136,7 +136,8 @@ fn check_jacobian_passes_on_inexact_jacobians_by_design_and_names_each_in_notes(
 fn the_automatic_solver_choice_is_what_it_was_before_forces_declared_symmetry() {
     let cases: [(&[&str], &str); 8] = [
         (&["--model", "chain"], "block-tridiagonal"),
-        (&["--model", "chain", "--param", "c=0.3"], "sparse-lu"),
+        // (damping along the springs: not symmetric, and since issue 19 the block-tridiagonal LU)
+        (&["--model", "chain", "--param", "c=0.3"], "block-tridiagonal-lu"),
         (&["--model", "cube", "--param", "c=0", "--param", "mu=0"], "sparse-cholesky"),
         (&["--model", "cloth", "--param", "n=8", "--param", "definite=true", "--param", "damping_jacobian=bw"], "banded-cholesky"),
         (&["--model", "cloth", "--param", "n=8", "--param", "definite=true"], "sparse-lu"),
@@ -654,4 +655,31 @@ fn an_output_too_large_for_the_disk_is_refused_before_the_first_step() {
     let frames = ["simulate", "--model", "chain", "--integrator", "symplectic-euler", "--h", "0.01", "--steps", "1000000000000", "--obj-every", "1", "--out", d];
     assert_refused_up_front(&frames, &["with its frames", "of disk space at"]);
     assert!(!dir.exists());
+}
+
+#[test]
+fn newton_jacobian_policy_and_the_damped_chains_solver_are_recorded_in_the_summary() {
+    let dir = temp_dir("jacobian");
+    let out = dir.join("run");
+    let args = ["simulate", "--model", "chain", "--param", "n=20", "--param", "c=0.1", "--integrator", "backward-euler", "--h", "0.001", "--steps", "10"];
+    let o = sim(&args, &out, &["--newton-jacobian", "reuse"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["newton"]["jacobian"], "reuse");
+    // one factorisation for the run's single h (unless a chord iteration stalled), counted
+    let per_step = s["newton"]["factorizations_per_step"].as_f64().unwrap();
+    assert!(per_step > 0.0 && per_step < 1.0, "{per_step}");
+    assert_eq!(s["newton"]["factorizations"], s["counters"]["factorizations"]);
+    // damping along the springs: not symmetric, still block tridiagonal
+    assert_eq!(s["solver"], "block-tridiagonal-lu");
+    assert!(s["solver_reason"].as_str().unwrap().contains("not symmetric and block-tridiagonal"), "{}", s["solver_reason"]);
+    // the default is full Newton
+    let out2 = dir.join("default");
+    assert!(sim(&args, &out2, &[]).status.success());
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out2.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["newton"]["jacobian"], "every-iteration");
+    let bad = dir.join("bad");
+    let bad_args = ["simulate", "--model", "chain", "--integrator", "backward-euler", "--h", "0.001", "--steps", "1", "--newton-jacobian", "lazy", "--out", bad.to_str().unwrap()];
+    assert_clear_error(&bad_args, "every-iteration, every-step, reuse");
+    let _ = std::fs::remove_dir_all(&dir);
 }
