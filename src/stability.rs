@@ -125,10 +125,18 @@ pub fn search(model: &Model, integrator: &dyn Integrator, opts: &StabilityOption
     crate::integrators::check_step(opts.h_min)?;
     crate::integrators::check_step(opts.h_max)?;
     if !(opts.growth > 1.0 && opts.growth.is_finite()) {
-        return Err(PbmError::InvalidSetting { what: "--growth", requirement: "a finite number above 1", value: opts.growth.to_string() });
+        return Err(PbmError::InvalidSetting {
+            what: "--growth",
+            requirement: "a finite number above 1",
+            value: opts.growth.to_string(),
+        });
     }
     if !(opts.t_end > 0.0 && opts.t_end.is_finite()) {
-        return Err(PbmError::InvalidSetting { what: "--t-end", requirement: "positive and finite", value: opts.t_end.to_string() });
+        return Err(PbmError::InvalidSetting {
+            what: "--t-end",
+            requirement: "positive and finite",
+            value: opts.t_end.to_string(),
+        });
     }
     let rest = rest_energy(model);
     let mut runs = 0;
@@ -206,7 +214,16 @@ pub fn linearize(model: &Model) -> Result<Model> {
         Some(d) => Box::new(crate::mass::LumpedMass { diagonal: d.to_vec() }),
         None => Box::new(FrozenMass { m: Triplets { pattern: pm, values: mv } }),
     };
-    Model::new(&model.name, model.params.clone(), vec![0.0; n], vec![0.0; n], mass, vec![Box::new(force)], model.fixed.clone(), model.dofs_per_node)
+    Model::new(
+        &model.name,
+        model.params.clone(),
+        vec![0.0; n],
+        vec![0.0; n],
+        mass,
+        vec![Box::new(force)],
+        model.fixed.clone(),
+        model.dofs_per_node,
+    )
 }
 
 /// A constant sparse mass matrix (a configuration-dependent one frozen at a state).
@@ -273,20 +290,28 @@ pub fn step_matrix(lin: &Model, integrator: &dyn Integrator, h: f64, solver: &st
     Ok(map)
 }
 
-/// Spectral radius of a dense matrix by faer's eigenvalue solver (nalgebra's Schur iteration has
-/// no cap and can stall on the defective maps of models with zero-stiffness directions).
-/// Eigenvalues within [`UNIT_CLUSTER`] of 1 are left out as neutral; `NaN` if the solver fails.
+/// Spectral radius of a dense matrix: nalgebra's real Schur iteration with an iteration cap,
+/// tried at the convergence thresholds ε, 1e-13 and 1e-11 (the defective maps of models with
+/// zero-stiffness directions can keep it from converging at ε), then faer's eigenvalue solver
+/// (whose aggressive early deflation was seen to loop without end on a damped chain's step map,
+/// so it comes last). Eigenvalues within [`UNIT_CLUSTER`] of 1 are left out as neutral; `NaN`
+/// if every solver fails.
 pub fn radius(map: &nalgebra::DMatrix<f64>) -> f64 {
     if map.iter().any(|x| !x.is_finite()) {
         return f64::INFINITY;
     }
+    let largest = |ev: &mut dyn Iterator<Item = (f64, f64)>| {
+        ev.filter(|(re, im)| (re - 1.0).hypot(*im) >= UNIT_CLUSTER).map(|(re, im)| re.hypot(im)).fold(0.0, f64::max)
+    };
+    let cap = 100 * map.nrows().max(1);
+    for eps in [f64::EPSILON, 1e-13, 1e-11] {
+        if let Some(schur) = map.clone().try_schur(eps, cap) {
+            return largest(&mut schur.complex_eigenvalues().iter().map(|z| (z.re, z.im)));
+        }
+    }
     let m = faer::Mat::<f64>::from_fn(map.nrows(), map.ncols(), |i, j| map[(i, j)]);
     match m.eigenvalues() {
-        Ok(ev) => ev
-            .iter()
-            .filter(|z| (z.re - 1.0).hypot(z.im) >= UNIT_CLUSTER)
-            .map(|z| z.re.hypot(z.im))
-            .fold(0.0, f64::max),
+        Ok(ev) => largest(&mut ev.iter().map(|z| (z.re, z.im))),
         Err(_) => f64::NAN,
     }
 }
@@ -295,7 +320,11 @@ pub fn radius(map: &nalgebra::DMatrix<f64>) -> f64 {
 pub fn spectral_radius(lin: &Model, integrator: &dyn Integrator, h: f64, opts: &StabilityOptions) -> Result<f64> {
     let r = radius(&step_matrix(lin, integrator, h, &opts.solver)?);
     if r.is_nan() {
-        return Err(PbmError::InvalidSetting { what: "eigenvalues of the step map", requirement: "computable", value: format!("h = {h}") });
+        return Err(PbmError::InvalidSetting {
+            what: "eigenvalues of the step map",
+            requirement: "computable",
+            value: format!("h = {h}"),
+        });
     }
     Ok(r)
 }
@@ -320,7 +349,11 @@ pub fn predicted_limit(model: &Model, integrator: &dyn Integrator, opts: &Stabil
 /// amplitude growth over the horizon, `ρ(h)^(T/h)`, squared (energy goes as amplitude²), exceeds
 /// the budget `G`; `T` is the horizon a trial run covers (`min(T, max_steps·h)`). Transient
 /// growth of non-normal maps is not counted, so this is a prediction, not a bound.
-pub fn predicted_limit_within_growth(model: &Model, integrator: &dyn Integrator, opts: &StabilityOptions) -> Result<Option<f64>> {
+pub fn predicted_limit_within_growth(
+    model: &Model,
+    integrator: &dyn Integrator,
+    opts: &StabilityOptions,
+) -> Result<Option<f64>> {
     let horizon = |h: f64| opts.max_steps.map_or(opts.t_end, |n| opts.t_end.min(n as f64 * h));
     let budget = opts.growth.ln();
     first_unstable_h(model, integrator, opts, |h, rho| 2.0 * (horizon(h) / h).ceil() * rho.ln() > budget)
@@ -328,11 +361,20 @@ pub fn predicted_limit_within_growth(model: &Model, integrator: &dyn Integrator,
 
 /// The first `h` in the search range at which `unstable(h, ρ(h))` holds, by doubling from
 /// `h_min` and bisecting to 1e-6 relative; `Ok(None)` if it never holds in the range.
-fn first_unstable_h(model: &Model, integrator: &dyn Integrator, opts: &StabilityOptions, unstable_at: impl Fn(f64, f64) -> bool) -> Result<Option<f64>> {
+fn first_unstable_h(
+    model: &Model,
+    integrator: &dyn Integrator,
+    opts: &StabilityOptions,
+    unstable_at: impl Fn(f64, f64) -> bool,
+) -> Result<Option<f64>> {
     let free = model.fixed.iter().filter(|&&f| !f).count();
     let dim = 2 * free * (1 + integrator.history());
     if dim > opts.max_dense {
-        return Err(PbmError::InvalidSetting { what: "dense eigen-analysis", requirement: "at most max_dense first-order unknowns", value: dim.to_string() });
+        return Err(PbmError::InvalidSetting {
+            what: "dense eigen-analysis",
+            requirement: "at most max_dense first-order unknowns",
+            value: dim.to_string(),
+        });
     }
     let lin = linearize(model)?;
     let unstable = |h: f64| -> Result<bool> { Ok(unstable_at(h, spectral_radius(&lin, integrator, h, opts)?)) };

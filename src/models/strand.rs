@@ -57,8 +57,8 @@
 use crate::drawing::Drawing;
 use crate::error::{PbmError, Result};
 use crate::forces::gravity::Gravity;
-use crate::forces::rod_damping::RodDamping;
 use crate::forces::rod_bend_twist::RodBendTwist;
+use crate::forces::rod_damping::RodDamping;
 use crate::forces::rod_elastic::RodVertex;
 use crate::forces::spring::{End, Spring, Springs};
 use crate::forces::Force;
@@ -67,10 +67,16 @@ use crate::model::Model;
 use crate::params::{ParamSpec, Params};
 use std::f64::consts::PI;
 
-pub const SUMMARY: &str = "hair strand clamped at the root: Super-Helix (kind=super-helix) or discrete elastic rod (kind=rod), natural helix";
+pub const SUMMARY: &str =
+    "hair strand clamped at the root: Super-Helix (kind=super-helix) or discrete elastic rod (kind=rod), natural helix";
 
 pub const SPECS: [ParamSpec; 14] = [
-    ParamSpec::choice("kind", "rod", &["super-helix", "rod"], "strand model: Super-Helix (reduced coordinates) or discrete elastic rod"),
+    ParamSpec::choice(
+        "kind",
+        "rod",
+        &["super-helix", "rod"],
+        "strand model: Super-Helix (reduced coordinates) or discrete elastic rod",
+    ),
     ParamSpec::count("elements", "10", 2, "elements (edges) along the strand"),
     ParamSpec::positive("length", "0.1", "strand length L (m)"),
     ParamSpec::positive("radius", "50e-6", "cross-section radius r (m)"),
@@ -82,8 +88,17 @@ pub const SPECS: [ParamSpec; 14] = [
     ParamSpec::nonneg("curvature", "0", "natural curvature κ (1/m)"),
     ParamSpec::real("torsion", "0", "natural torsion τ (1/m)"),
     ParamSpec::count("strands", "1", 1, "independent identical strands sharing the root (kind=super-helix)"),
-    ParamSpec::nonneg("damping_time", "0", "Kelvin–Voigt damping time η: −η·K·q̇ on the curvatures, kind=super-helix (s)"),
-    ParamSpec::choice("start", "rest", &["rest", "straight"], "initial shape, at rest: the natural helix (rest) or the straight strand (straight)"),
+    ParamSpec::nonneg(
+        "damping_time",
+        "0",
+        "Kelvin–Voigt damping time η: −η·K·q̇ on the curvatures, kind=super-helix (s)",
+    ),
+    ParamSpec::choice(
+        "start",
+        "rest",
+        &["rest", "straight"],
+        "initial shape, at rest: the natural helix (rest) or the straight strand (straight)",
+    ),
 ];
 
 /// Material constants of a strand built from `p`.
@@ -114,7 +129,8 @@ pub fn constants(p: &Params) -> Result<StrandConstants> {
             reason: "must satisfy −1 < ν < 0.5".into(),
         });
     }
-    let (n, l, r, e, rho, g) = (p.count("elements"), p.real("length"), p.real("radius"), p.real("E"), p.real("rho"), p.real("g"));
+    let (n, l, r, e, rho, g) =
+        (p.count("elements"), p.real("length"), p.real("radius"), p.real("E"), p.real("rho"), p.real("g"));
     let area = PI * r * r;
     let i = PI * r.powi(4) / 4.0;
     let gmod = e / (2.0 * (1.0 + nu));
@@ -162,7 +178,8 @@ pub fn footprint(p: &Params) -> super::Footprint {
         return super::Footprint { dofs: s * q, pattern: s * (3.0 * q * q + 2.0 * q) };
     }
     let dofs = 4.0 * n + 7.0;
-    super::Footprint { dofs, pattern: 36.0 * n + 242.0 * n + dofs * (1.0 + damped) }
+    // stretch springs 36 a spring, bend–twist 11×11 a vertex, the diagonal mass and damping
+    super::Footprint { dofs, pattern: 36.0 * n + 121.0 * n + dofs * (1.0 + damped) }
 }
 
 /// Build the strand.
@@ -191,15 +208,20 @@ pub fn build(p: &Params) -> Result<Model> {
     // Lumped masses: nodes by Voronoi length, twists by ρ·J·Δl; the fixed ghost as the root node.
     let area = PI * r * r;
     let twist_mass = rho * PI * r.powi(4) / 2.0 * dl;
-    let node_mass: Vec<f64> =
-        (0..=n).map(|j| rho * area * dl * if j == 0 || j == n { 0.5 } else { 1.0 }).collect();
+    let node_mass: Vec<f64> = (0..=n).map(|j| rho * area * dl * if j == 0 || j == n { 0.5 } else { 1.0 }).collect();
     let mut diagonal: Vec<f64> = node_mass.iter().flat_map(|&m| [m, m, m]).collect();
     diagonal.extend(std::iter::repeat_n(twist_mass, n));
     diagonal.extend([node_mass[0]; 3]);
     diagonal.push(0.5 * twist_mass);
 
     let springs = (0..n)
-        .map(|j| Spring { a: End::Particle(3 * (j + 1)), b: End::Particle(3 * j), k: c.ks / dl, rest: dl, damping: 0.0 })
+        .map(|j| Spring {
+            a: End::Particle(3 * (j + 1)),
+            b: End::Particle(3 * j),
+            k: c.ks / dl,
+            rest: dl,
+            damping: 0.0,
+        })
         .collect();
     let vertices: Vec<RodVertex> = (0..n)
         .map(|i| {
@@ -223,7 +245,8 @@ pub fn build(p: &Params) -> Result<Model> {
         Box::new(Gravity::on_particles(&node_dofs, &node_mass, g)),
     ];
     if damping > 0.0 {
-        forces.push(Box::new(RodDamping { dofs: diagonal.iter().enumerate().map(|(k, &m)| (k, damping * m)).collect() }));
+        forces
+            .push(Box::new(RodDamping { dofs: diagonal.iter().enumerate().map(|(k, &m)| (k, damping * m)).collect() }));
     }
     let mut fixed = vec![false; ndof];
     fixed[0..3].fill(true);
@@ -231,7 +254,8 @@ pub fn build(p: &Params) -> Result<Model> {
     // the centreline: nodes x₀ … x_N (no twists, no ghost node)
     let mut drawing = Drawing::particles(node_dofs);
     drawing.polylines.push((0..=n).collect());
-    Model::new("strand", p.pairs(), y0, vec![0.0; ndof], Box::new(LumpedMass { diagonal }), forces, fixed, 3).map(|m| m.with_drawing(drawing))
+    Model::new("strand", p.pairs(), y0, vec![0.0; ndof], Box::new(LumpedMass { diagonal }), forces, fixed, 3)
+        .map(|m| m.with_drawing(drawing))
 }
 
 /// The straight rod `x_j = (j·Δl, 0, 0)`, `θ = 0` (layout of the module docs).
@@ -259,15 +283,19 @@ pub fn rod_rest_state(n: usize, dl: f64, kappa: f64, tau: f64) -> Vec<f64> {
     use crate::forces::rod_dual::V3;
     use crate::forces::rod_elastic::transport;
     type R = [[f64; 3]; 3];
-    let mul = |a: &R, b: &R| -> R { std::array::from_fn(|i| std::array::from_fn(|c| a[i][0] * b[0][c] + a[i][1] * b[1][c] + a[i][2] * b[2][c])) };
+    let mul = |a: &R, b: &R| -> R {
+        std::array::from_fn(|i| std::array::from_fn(|c| a[i][0] * b[0][c] + a[i][1] * b[1][c] + a[i][2] * b[2][c]))
+    };
     // Rodrigues: rotation by `angle` about the unit `k`
     let rot = |k: [f64; 3], angle: f64| -> R {
         let (sn, cs) = angle.sin_cos();
         let kx = [[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]];
-        std::array::from_fn(|i| std::array::from_fn(|c| {
-            let k2 = k[i] * k[c] - if i == c { 1.0 } else { 0.0 };
-            (if i == c { 1.0 } else { 0.0 }) + sn * kx[i][c] + (1.0 - cs) * k2
-        }))
+        std::array::from_fn(|i| {
+            std::array::from_fn(|c| {
+                let k2 = k[i] * k[c] - if i == c { 1.0 } else { 0.0 };
+                (if i == c { 1.0 } else { 0.0 }) + sn * kx[i][c] + (1.0 - cs) * k2
+            })
+        })
     };
     let step = |i: usize| {
         let (voronoi, m_bar, _) = rest_curvature(i, dl, kappa, tau);
