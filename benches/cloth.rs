@@ -18,7 +18,11 @@ fn bench_steps(c: &mut Criterion) {
     for n in [16, 32, 64, 128] {
         let m = perf_cloth(n).unwrap();
         let start = moving_state(&m, H, 10).unwrap();
-        let choices: &[&str] = if n <= 64 { &["auto", "amd-supernodal", "nd-supernodal", "pcg-block-jacobi", "pcg-multigrid", "lagged-cholesky"] } else { &["auto", "amd-supernodal", "pcg-multigrid", "lagged-cholesky"] };
+        let choices: &[&str] = if n <= 64 {
+            &["auto", "amd-supernodal", "nd-supernodal", "pcg-block-jacobi", "pcg-multigrid", "lagged-cholesky"]
+        } else {
+            &["auto", "amd-supernodal", "pcg-multigrid", "lagged-cholesky"]
+        };
         for &choice in choices {
             let mut ws = Workspace::new(&m, "auto").unwrap();
             if choice != "auto" {
@@ -112,7 +116,11 @@ fn bench_default(c: &mut Criterion) {
                 SemiImplicit.step(&m, &mut start, H, &mut ws).unwrap();
             }
         }
-        let solvers: &[&str] = if n <= 32 { &["auto", "gmres-cholesky", "gmres-lagged-cholesky", "sparse-lu-supernodal", "sparse-lu"] } else { &["auto", "gmres-cholesky", "gmres-lagged-cholesky", "sparse-lu-supernodal"] };
+        let solvers: &[&str] = if n <= 32 {
+            &["auto", "gmres-cholesky", "gmres-lagged-cholesky", "sparse-lu-supernodal", "sparse-lu"]
+        } else {
+            &["auto", "gmres-cholesky", "gmres-lagged-cholesky", "sparse-lu-supernodal"]
+        };
         for &solver in solvers {
             let mut ws = Workspace::new(&m, solver).unwrap();
             let mut s = start.clone();

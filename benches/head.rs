@@ -34,7 +34,8 @@ fn bench_head(c: &mut Criterion) {
     });
     // the same step with the other definite rod Jacobians (from the same start state)
     for rh in ["frame-projected", "projected"] {
-        let (m2, _) = build_scene(&Params::resolve("head", &SPECS, &[("rod_hessian".into(), rh.into())]).unwrap()).unwrap();
+        let (m2, _) =
+            build_scene(&Params::resolve("head", &SPECS, &[("rod_hessian".into(), rh.into())]).unwrap()).unwrap();
         let mut ws2 = Workspace::new(&m2, "auto").unwrap();
         si.prepare(&m2, &mut ws2).unwrap();
         g.bench_function(format!("step/100-guides/semi-implicit/rod_hessian={rh}"), |b| {
@@ -55,7 +56,9 @@ fn bench_head(c: &mut Criterion) {
     g.bench_function("interpolate/100000x32", |b| b.iter(|| hairs.interpolate(&sc.head, start.t, black_box(&mut buf))));
     let cam = Camera::head_view(1024, 1024, sc.head.radius, sc.length);
     g.sample_size(10);
-    g.bench_function("render/1024/100000-hairs", |b| b.iter(|| black_box(render(&buf, 32, &hairs.tone, &sc.head, start.t, &cam))));
+    g.bench_function("render/1024/100000-hairs", |b| {
+        b.iter(|| black_box(render(&buf, 32, &hairs.tone, &sc.head, start.t, &cam)))
+    });
     g.finish();
 }
 

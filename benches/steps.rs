@@ -64,7 +64,10 @@ fn bench_steps(c: &mut Criterion) {
     for h in [0.01, 0.001] {
         let mut ws = Workspace::new(&m, "auto").unwrap();
         let st = be.step(&m, &mut start.clone(), h, &mut ws).unwrap();
-        eprintln!("backward-euler on chain-1000 at h = {h}: {} Newton iterations, {} factorizations", st.newton_iterations, st.factorizations);
+        eprintln!(
+            "backward-euler on chain-1000 at h = {h}: {} Newton iterations, {} factorizations",
+            st.newton_iterations, st.factorizations
+        );
     }
 }
 
@@ -92,7 +95,10 @@ fn bench_damped(c: &mut Criterion) {
         ("backward-euler", "auto", "every-step"),
         ("backward-euler", "auto", "reuse"),
     ] {
-        let settings = NewtonSettings { jacobian: integrators::JacobianPolicy::parse(jacobian).unwrap(), ..NewtonSettings::default() };
+        let settings = NewtonSettings {
+            jacobian: integrators::JacobianPolicy::parse(jacobian).unwrap(),
+            ..NewtonSettings::default()
+        };
         let integ = integrators::by_name(name, settings).unwrap();
         let mut ws = Workspace::new(&m, solver).unwrap();
         integ.prepare(&m, &mut ws).unwrap();
@@ -141,7 +147,14 @@ fn bench_phases(c: &mut Criterion) {
         b.iter(|| {
             let product = Product { s: h, xy: &xy, xv: &xv, out: &mut out };
             let target = ws.solver.direct_values();
-            ws.asm.assemble_fused(&m, (black_box(&s.y), &s.v, s.t), Some(&mut f), (1.0, 0.0, h * h), Some(product), target);
+            ws.asm.assemble_fused(
+                &m,
+                (black_box(&s.y), &s.v, s.t),
+                Some(&mut f),
+                (1.0, 0.0, h * h),
+                Some(product),
+                target,
+            );
         })
     });
     group.bench_function("factorisation", |b| b.iter(|| black_box(ws.solver.factor_direct().unwrap())));

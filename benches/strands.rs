@@ -21,7 +21,13 @@ const CURVATURE: f64 = 30.0;
 const TORSION: f64 = 10.0;
 
 fn strand(elements: usize, strands: usize) -> pbm_testbed::Model {
-    let p = [("kind", "super-helix".to_string()), ("elements", elements.to_string()), ("strands", strands.to_string()), ("curvature", CURVATURE.to_string()), ("torsion", TORSION.to_string())];
+    let p = [
+        ("kind", "super-helix".to_string()),
+        ("elements", elements.to_string()),
+        ("strands", strands.to_string()),
+        ("curvature", CURVATURE.to_string()),
+        ("torsion", TORSION.to_string()),
+    ];
     models::build("strand", &p.map(|(k, v)| (k.to_string(), v))).unwrap()
 }
 
@@ -109,7 +115,9 @@ fn split(c: &mut Criterion, elements: usize, references: bool) {
     g.bench_function("mass-matrix-from-frames", |b| b.iter(|| frames.mass_matrix(0, black_box(&mut values))));
     // The mass matrix by its own pass of the twists (when no velocity is known: explicit steps).
     let mut tw = TwistBuf::new(&geom);
-    g.bench_function("mass-matrix-by-twists", |b| b.iter(|| mass_matrix_by_twists(&geom, black_box(&s.y), &mut tw, &mut values)));
+    g.bench_function("mass-matrix-by-twists", |b| {
+        b.iter(|| mass_matrix_by_twists(&geom, black_box(&s.y), &mut tw, &mut values))
+    });
     if references {
         // The same pass for a bundle of four strands side by side (lanes, wide registers when
         // the processor has them): per strand a quarter of this.

@@ -18,7 +18,13 @@ use pbm_testbed::models;
 fn main() {
     let arg = |i: usize, d: usize| std::env::args().nth(i).and_then(|a| a.parse().ok()).unwrap_or(d);
     let (strands, elements, steps) = (arg(1, 100), arg(2, 10), arg(3, 4));
-    let p = [("kind", "super-helix".to_string()), ("elements", elements.to_string()), ("strands", strands.to_string()), ("curvature", "30".to_string()), ("torsion", "10".to_string())];
+    let p = [
+        ("kind", "super-helix".to_string()),
+        ("elements", elements.to_string()),
+        ("strands", strands.to_string()),
+        ("curvature", "30".to_string()),
+        ("torsion", "10".to_string()),
+    ];
     let m = models::build("strand", &p.map(|(k, v)| (k.to_string(), v))).unwrap();
     let si = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
     let mut ws = Workspace::new(&m, "auto").unwrap();

@@ -48,6 +48,8 @@ fn main() -> Result<()> {
     opts.h_count = cli.h_count;
     opts.solvers = cli.solvers;
     opts.repeats = cli.repeats;
-    pbm_testbed::experiments::run_from_binary("convergence", || pbm_testbed::experiments::convergence::run(&opts, &cli.out))?;
+    pbm_testbed::experiments::run_from_binary("convergence", || {
+        pbm_testbed::experiments::convergence::run(&opts, &cli.out)
+    })?;
     Ok(())
 }

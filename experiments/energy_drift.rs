@@ -44,6 +44,8 @@ fn main() -> Result<()> {
     opts.t_end = cli.t_end;
     opts.t_end_large = cli.t_end_large;
     opts.max_rows = cli.max_rows;
-    pbm_testbed::experiments::run_from_binary("energy-drift", || pbm_testbed::experiments::energy_drift::run(&opts, &cli.out))?;
+    pbm_testbed::experiments::run_from_binary("energy-drift", || {
+        pbm_testbed::experiments::energy_drift::run(&opts, &cli.out)
+    })?;
     Ok(())
 }

@@ -31,7 +31,8 @@ struct Args {
 
 fn main() -> anyhow::Result<()> {
     let a = Args::parse();
-    let mut o = Options { diffsol: a.diffsol, russell: a.russell, repeats: a.repeats, steps: a.steps, ..Options::default() };
+    let mut o =
+        Options { diffsol: a.diffsol, russell: a.russell, repeats: a.repeats, steps: a.steps, ..Options::default() };
     if let Some(ns) = a.ns {
         o.ns = ns;
     }

@@ -83,7 +83,10 @@ fn index(reports: &[Report]) -> String {
             s.push_str(&format!("### {}\n\n![{}]({}{})\n\n{}\n\n", f.title, f.title, f.file, ext, f.caption));
         }
         if !r.data.is_empty() {
-            s.push_str(&format!("Data: {}\n", r.data.iter().map(|d| format!("[`{d}`]({d})")).collect::<Vec<_>>().join(", ")));
+            s.push_str(&format!(
+                "Data: {}\n",
+                r.data.iter().map(|d| format!("[`{d}`]({d})")).collect::<Vec<_>>().join(", ")
+            ));
         }
     }
     s

@@ -65,6 +65,8 @@ fn main() -> Result<()> {
     opts.h_min = cli.h_min;
     opts.h_max = cli.h_max;
     opts.region_resolution = cli.region_resolution;
-    pbm_testbed::experiments::run_from_binary("stability", || pbm_testbed::experiments::stability::run(&opts, &cli.out))?;
+    pbm_testbed::experiments::run_from_binary("stability", || {
+        pbm_testbed::experiments::stability::run(&opts, &cli.out)
+    })?;
     Ok(())
 }

@@ -27,7 +27,13 @@ struct Cli {
 
 fn main() -> Result<()> {
     let c = Cli::parse();
-    let o = Options { curvature: c.curvature, torsion: c.torsion, elements: c.elements, cantilever: c.cantilever, ..Options::default() };
+    let o = Options {
+        curvature: c.curvature,
+        torsion: c.torsion,
+        elements: c.elements,
+        cantilever: c.cantilever,
+        ..Options::default()
+    };
     pbm_testbed::experiments::run_from_binary("strand", || run(&o, &c.out))?;
     Ok(())
 }

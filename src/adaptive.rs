@@ -43,7 +43,6 @@ pub struct AdaptiveStats {
     pub min_h: f64,
 }
 
-
 /// Mesh edges (pairs of `x` dof indices) of a model: the edges of its drawing's triangles
 /// (the cloth), else none.
 fn edges(model: &Model) -> Vec<(usize, usize)> {
@@ -51,12 +50,18 @@ fn edges(model: &Model) -> Vec<(usize, usize)> {
 }
 
 fn largest_stretch_change(edges: &[(usize, usize)], y0: &[f64], y1: &[f64]) -> f64 {
-    let len = |y: &[f64], a: usize, b: usize| ((y[a] - y[b]).powi(2) + (y[a + 1] - y[b + 1]).powi(2) + (y[a + 2] - y[b + 2]).powi(2)).sqrt();
+    let len = |y: &[f64], a: usize, b: usize| {
+        ((y[a] - y[b]).powi(2) + (y[a + 1] - y[b + 1]).powi(2) + (y[a + 2] - y[b + 2]).powi(2)).sqrt()
+    };
     edges
         .iter()
         .map(|&(a, b)| {
             let l0 = len(y0, a, b);
-            if l0 > 0.0 { (len(y1, a, b) / l0 - 1.0).abs() } else { 0.0 }
+            if l0 > 0.0 {
+                (len(y1, a, b) / l0 - 1.0).abs()
+            } else {
+                0.0
+            }
         })
         .fold(0.0, f64::max)
 }
@@ -92,7 +97,11 @@ fn advance(c: &mut Ctx, s: &mut State, h: f64, depth: usize, backups: &mut [Stat
             None
         }
         Ok(_) => Some(PbmError::NonFiniteState { t: s.t, step: s.steps }),
-        Err(e @ (PbmError::NewtonDidNotConverge { .. } | PbmError::LinearSolveFailed { .. } | PbmError::CgDidNotConverge { .. })) => Some(e),
+        Err(
+            e @ (PbmError::NewtonDidNotConverge { .. }
+            | PbmError::LinearSolveFailed { .. }
+            | PbmError::CgDidNotConverge { .. }),
+        ) => Some(e),
         Err(e) => return Err(e),
     };
     if depth >= c.settings.max_halvings {
@@ -116,7 +125,11 @@ pub fn run(
 ) -> Result<(RunOutcome, AdaptiveStats)> {
     integrators::check_step(cfg.h)?;
     if !(settings.max_stretch_change > 0.0) {
-        return Err(PbmError::InvalidSetting { what: "max stretch change", requirement: "positive", value: settings.max_stretch_change.to_string() });
+        return Err(PbmError::InvalidSetting {
+            what: "max stretch change",
+            requirement: "positive",
+            value: settings.max_stretch_change.to_string(),
+        });
     }
     let mut state = State::initial(model);
     let mut ws = Workspace::new(model, &cfg.solver)?;
@@ -125,7 +138,15 @@ pub fn run(
         o.observe(model, &state, &StepStats::default())?;
     }
     let mut backups: Vec<State> = (0..=settings.max_halvings).map(|_| state.clone()).collect();
-    let mut c = Ctx { model, integ: integrator, ws: &mut ws, edges: edges(model), settings, stats: RunStats::default(), adaptive: AdaptiveStats::default() };
+    let mut c = Ctx {
+        model,
+        integ: integrator,
+        ws: &mut ws,
+        edges: edges(model),
+        settings,
+        stats: RunStats::default(),
+        adaptive: AdaptiveStats::default(),
+    };
     let start = Instant::now();
     for k in 0..cfg.steps {
         let t_end = state.t + cfg.h;
@@ -151,7 +172,10 @@ mod tests {
     use crate::integrators::NewtonSettings;
 
     fn drape() -> Model {
-        let p: Vec<(String, String)> = [("n", "16"), ("scene", "drape"), ("mu", "0")].iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+        let p: Vec<(String, String)> = [("n", "16"), ("scene", "drape"), ("mu", "0")]
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect();
         crate::models::build("cloth", &p).unwrap()
     }
 
@@ -226,13 +250,28 @@ mod tests {
             bdf2.step(&m, &mut s, 0.5 * h, &mut ws).unwrap();
         }
         let scale = 1.0; // the oscillator's amplitude (x0 = 1 m)
-        assert!((out.state.y[0] - s.y[0]).abs() < 1e-10 * scale, "adaptive {} against plain variable-step BDF2 {}", out.state.y[0], s.y[0]);
-        assert!((out.state.v[0] - s.v[0]).abs() < 1e-10 * scale * 10.0, "ω = 10 rad/s: {} against {}", out.state.v[0], s.v[0]);
+        assert!(
+            (out.state.y[0] - s.y[0]).abs() < 1e-10 * scale,
+            "adaptive {} against plain variable-step BDF2 {}",
+            out.state.y[0],
+            s.y[0]
+        );
+        assert!(
+            (out.state.v[0] - s.v[0]).abs() < 1e-10 * scale * 10.0,
+            "ω = 10 rad/s: {} against {}",
+            out.state.v[0],
+            s.v[0]
+        );
         // and second-order accurate against x(t) = cos(10 t): BDF2's phase error after ωt = 4 at
         // ωh = 0.05 is about (ωh)²·ωt/3 = 3.3e-3 (measured 1.3e-3; without h_prev restored, 0.18)
         let t = out.state.t;
         assert!((t - steps as f64 * h).abs() < 1e-12);
-        assert!((out.state.y[0] - (10.0 * t).cos()).abs() < 4e-3, "x({t}) = {} against cos(10 t) = {}", out.state.y[0], (10.0 * t).cos());
+        assert!(
+            (out.state.y[0] - (10.0 * t).cos()).abs() < 4e-3,
+            "x({t}) = {} against cos(10 t) = {}",
+            out.state.y[0],
+            (10.0 * t).cos()
+        );
     }
 
     #[test]
@@ -246,8 +285,10 @@ mod tests {
         assert_eq!(a.rejected_steps, 0);
         assert_eq!(out.state.y, plain.state.y);
         // with scripted motion (the head turning from t = 0): the same, pins and contacts moved
-        let p: Vec<(String, String)> =
-            [("guides", "3"), ("elements", "4"), ("t_start", "0"), ("motion", "turn")].iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+        let p: Vec<(String, String)> = [("guides", "3"), ("elements", "4"), ("t_start", "0"), ("motion", "turn")]
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect();
         // (a model each: the rods' reference frames and the contact candidates live in the model)
         let head = || crate::models::build("head", &p).unwrap();
         let cfg = RunConfig::new(1.0 / 240.0, 20);

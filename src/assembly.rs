@@ -75,7 +75,9 @@ fn runs(pairs: impl Iterator<Item = (u32, u32)>) -> Vec<(u32, u32, u32)> {
     let mut out: Vec<(u32, u32, u32)> = Vec::new();
     for (k, t) in pairs {
         match out.last_mut() {
-            Some((k0, t0, len)) if *k0 as u64 + *len as u64 == k as u64 && *t0 as u64 + *len as u64 == t as u64 => *len += 1,
+            Some((k0, t0, len)) if *k0 as u64 + *len as u64 == k as u64 && *t0 as u64 + *len as u64 == t as u64 => {
+                *len += 1
+            }
             _ => out.push((k, t, 1)),
         }
     }
@@ -91,7 +93,11 @@ fn dense_layout(s: &[u32]) -> Option<(u32, u32)> {
     }
     let base = s[0];
     let stride = if n > 1 { s[n].checked_sub(base)? } else { 0 };
-    let fits = s.chunks_exact(n).enumerate().all(|(c, col)| col.iter().enumerate().all(|(r, &t)| t != NO_ENTRY && t as u64 == base as u64 + c as u64 * stride as u64 + r as u64));
+    let fits = s.chunks_exact(n).enumerate().all(|(c, col)| {
+        col.iter()
+            .enumerate()
+            .all(|(r, &t)| t != NO_ENTRY && t as u64 == base as u64 + c as u64 * stride as u64 + r as u64)
+    });
     fits.then_some((base, stride))
 }
 
@@ -259,7 +265,9 @@ impl SystemPart<'_> {
         }
         // a zero scale contributes nothing (as in `add_block`)
         let (sy, sv) = (self.scale_y, self.scale_v);
-        let m: [f64; 9] = std::array::from_fn(|e| (if sy == 0.0 { 0.0 } else { sy * my[e] }) + (if sv == 0.0 { 0.0 } else { sv * mv[e] }));
+        let m: [f64; 9] = std::array::from_fn(|e| {
+            (if sy == 0.0 { 0.0 } else { sy * my[e] }) + (if sv == 0.0 { 0.0 } else { sv * mv[e] })
+        });
         add_block(self.target, self.blocks_y, self.slots_y, b, 1.0, &m);
     }
 
@@ -475,8 +483,10 @@ impl Assembly {
         let blocks_v = blocks(&entry_v, &mut self.force_ranges.iter().map(|(_, rv)| rv.clone()));
         let same_yv = self.force_ranges.iter().map(|(ry, rv)| entry_y[ry.clone()] == entry_v[rv.clone()]).collect();
         let dense = self.force_ranges.iter().map(|(ry, _)| dense_layouts(&entry_y[ry.clone()])).collect();
-        let lower_only =
-            (0..self.system.n).all(|j| (self.system.col_ptr[j]..self.system.col_ptr[j + 1]).all(|k| self.system.row_idx[k] >= j || slots[k] == NO_SLOT));
+        let lower_only = (0..self.system.n).all(|j| {
+            (self.system.col_ptr[j]..self.system.col_ptr[j + 1])
+                .all(|k| self.system.row_idx[k] >= j || slots[k] == NO_SLOT)
+        });
         let mut d = Direct {
             set: Default::default(),
             add: Default::default(),
@@ -587,7 +597,9 @@ impl Assembly {
             && model.mass.added_by_forces()
             && model.forces.iter().enumerate().all(|(i, force)| match force.mass_block() {
                 None => true,
-                Some((n, with_v)) => dense_fit(&d.dense[i], d.same_yv[i], !self.force_ranges[i].1.is_empty(), n, with_v).is_some(),
+                Some((n, with_v)) => {
+                    dense_fit(&d.dense[i], d.same_yv[i], !self.force_ranges[i].1.is_empty(), n, with_v).is_some()
+                }
             });
         if by_forces {
             self.fused(model, state, f, (0.0, beta, gamma), (alpha, evaluate), product, target);
@@ -648,7 +660,14 @@ impl Assembly {
                 None => force.jacobians(y, v, t, dy, dv),
             }
             if let Some(p) = part.product.as_mut() {
-                force.add_jacobian_product(self.dfdy.slice(ry.clone()), self.dfdv.slice(rv.clone()), p.s, p.xy, p.xv, p.out);
+                force.add_jacobian_product(
+                    self.dfdy.slice(ry.clone()),
+                    self.dfdv.slice(rv.clone()),
+                    p.s,
+                    p.xy,
+                    p.xv,
+                    p.out,
+                );
             }
             part.add_y(0, &self.dfdy.values[ry.clone()], 1.0);
             part.add_v(0, &self.dfdv.values[rv.clone()], 1.0);
@@ -767,8 +786,9 @@ mod tests {
     #[test]
     fn direct_band_and_sparse_cholesky_assembly_equal_the_csc_assembly_on_every_model() {
         // pinned dofs (cloth, strand), damped and undamped springs, bending and contact terms
-        let cases =
-            crate::models::CATALOGUE.iter().flat_map(|i| [(i, "block-tridiagonal"), (i, "banded-cholesky"), (i, "sparse-cholesky")]);
+        let cases = crate::models::CATALOGUE
+            .iter()
+            .flat_map(|i| [(i, "block-tridiagonal"), (i, "banded-cholesky"), (i, "sparse-cholesky")]);
         let mut block_tridiagonal_models = 0;
         for (info, solver) in cases {
             let model = crate::models::build_small(info).unwrap();
@@ -796,7 +816,11 @@ mod tests {
                     if t != NO_SLOT {
                         // the same sums in the same order: equal up to round-off of the largest entry
                         let (csc, direct) = (asm.system.values[k], target[t]);
-                        assert!((csc - direct).abs() <= 1e-14 * scale, "{} {solver}: slot {k}: {csc} vs {direct}", info.name);
+                        assert!(
+                            (csc - direct).abs() <= 1e-14 * scale,
+                            "{} {solver}: slot {k}: {csc} vs {direct}",
+                            info.name
+                        );
                     }
                 }
             }
@@ -810,18 +834,22 @@ mod tests {
         // forces with the one-pass fast path (springs: the undamped kernel on the default chain,
         // the damped one on a damped chain) and without it (the rest)
         let max = |x: &[f64]| x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let mut models: Vec<Model> = crate::models::CATALOGUE.iter().map(|i| crate::models::build_small(i).unwrap()).collect();
+        let mut models: Vec<Model> =
+            crate::models::CATALOGUE.iter().map(|i| crate::models::build_small(i).unwrap()).collect();
         models.push(crate::models::build("chain", &[("n".into(), "7".into()), ("c".into(), "0.3".into())]).unwrap());
         // more springs than one batch of the undamped kernel (64)
         models.push(crate::models::build("chain", &[("n".into(), "150".into())]).unwrap());
         // symmetric cloth blocks (Baraff–Witkin damping Jacobian): only the read half is formed
-        let bw = [("n", "5"), ("damping_jacobian", "bw"), ("definite", "true")].map(|(k, v)| (k.to_string(), v.to_string()));
+        let bw =
+            [("n", "5"), ("damping_jacobian", "bw"), ("definite", "true")].map(|(k, v)| (k.to_string(), v.to_string()));
         models.push(crate::models::build("cloth", &bw).unwrap());
         // and the other definite bend Jacobian (the default one above is majorized)
-        let gn = [("n", "5"), ("damping_jacobian", "bw"), ("definite", "true"), ("bend_jacobian", "gauss-newton")].map(|(k, v)| (k.to_string(), v.to_string()));
+        let gn = [("n", "5"), ("damping_jacobian", "bw"), ("definite", "true"), ("bend_jacobian", "gauss-newton")]
+            .map(|(k, v)| (k.to_string(), v.to_string()));
         models.push(crate::models::build("cloth", &gn).unwrap());
         // and the sparse Cholesky's permuted lower triangle, with both orderings
-        let mut cases: Vec<(&Model, Box<dyn LinearSolver>)> = models.iter().map(|m| (m, Box::new(BandedCholesky::default()) as Box<dyn LinearSolver>)).collect();
+        let mut cases: Vec<(&Model, Box<dyn LinearSolver>)> =
+            models.iter().map(|m| (m, Box::new(BandedCholesky::default()) as Box<dyn LinearSolver>)).collect();
         for m in models.iter().filter(|m| m.name == "cloth") {
             for ordering in [Ordering::Amd, Ordering::NestedDissection] {
                 cases.push((m, Box::new(SparseCholesky::with(ordering, Variant::Auto))));
@@ -867,19 +895,43 @@ mod tests {
                 }
                 let (fs, ps) = (max(&f_ref), max(&p_ref));
                 for i in 0..n {
-                    assert!((f[i] - f_ref[i]).abs() <= 1e-14 * fs, "{}: force dof {i}: {} vs {}", info.name, f[i], f_ref[i]);
-                    assert!((p[i] - p_ref[i]).abs() <= 1e-14 * ps, "{}: product dof {i}: {} vs {}", info.name, p[i], p_ref[i]);
+                    assert!(
+                        (f[i] - f_ref[i]).abs() <= 1e-14 * fs,
+                        "{}: force dof {i}: {} vs {}",
+                        info.name,
+                        f[i],
+                        f_ref[i]
+                    );
+                    assert!(
+                        (p[i] - p_ref[i]).abs() <= 1e-14 * ps,
+                        "{}: product dof {i}: {} vs {}",
+                        info.name,
+                        p[i],
+                        p_ref[i]
+                    );
                 }
                 // and with the mass of the state itself (evaluated after the forces here: no
                 // model adds it through these solvers' storage), the same matrix
                 target.iter_mut().for_each(|x| *x = f64::NAN);
                 let mut p = vec![0.25; n];
                 let product = Product { s: 0.7, xy: &xy, xv: &xv, out: &mut p };
-                asm.assemble_fused_with_mass(&model, (&y, &v, 0.0), None, (alpha, beta, gamma), Some(product), target, true);
+                asm.assemble_fused_with_mass(
+                    &model,
+                    (&y, &v, 0.0),
+                    None,
+                    (alpha, beta, gamma),
+                    Some(product),
+                    target,
+                    true,
+                );
                 for (k, &t) in slots.iter().enumerate() {
                     if t != NO_SLOT {
                         let (csc, fused) = (asm.system.values[k], target[t]);
-                        assert!((csc - fused).abs() <= 1e-14 * scale, "{}: with its mass: slot {k}: {csc} vs {fused}", info.name);
+                        assert!(
+                            (csc - fused).abs() <= 1e-14 * scale,
+                            "{}: with its mass: slot {k}: {csc} vs {fused}",
+                            info.name
+                        );
                     }
                 }
             }
@@ -894,7 +946,8 @@ mod tests {
         // without air drag, two strands so the offsets matter.
         use crate::solvers::block_lu::BlockLu;
         for damping in ["0", "0.4"] {
-            let set = [("kind", "super-helix"), ("elements", "5"), ("strands", "2"), ("damping", damping)].map(|(k, v)| (k.to_string(), v.to_string()));
+            let set = [("kind", "super-helix"), ("elements", "5"), ("strands", "2"), ("damping", damping)]
+                .map(|(k, v)| (k.to_string(), v.to_string()));
             let model = crate::models::build("strand", &set).unwrap();
             let n = model.ndof();
             let y: Vec<f64> = (0..n).map(|i| [10.0, 0.0, 30.0][i % 3] + 5.0 * (i as f64 * 1.7).sin()).collect();
@@ -915,8 +968,12 @@ mod tests {
             let mut p_ref = vec![0.0; n];
             asm.add_jacobian_product(&model, 0.7, &xy, &xv, &mut p_ref);
             let mut p_abs = vec![0.0; n];
-            let (ay, av): (Vec<f64>, Vec<f64>) = (xy.iter().map(|x| x.abs()).collect(), xv.iter().map(|x| x.abs()).collect());
-            let abs = |t: &Triplets| Triplets { pattern: t.pattern.clone(), values: t.values.iter().map(|x| x.abs()).collect() };
+            let (ay, av): (Vec<f64>, Vec<f64>) =
+                (xy.iter().map(|x| x.abs()).collect(), xv.iter().map(|x| x.abs()).collect());
+            let abs = |t: &Triplets| Triplets {
+                pattern: t.pattern.clone(),
+                values: t.values.iter().map(|x| x.abs()).collect(),
+            };
             abs(&asm.dfdy).mul_vec_add(0.7, &ay, &mut p_abs);
             abs(&asm.dfdv).mul_vec_add(0.7, &av, &mut p_abs);
             for (alpha, beta, gamma) in [(1.0, 1e-3, 1e-6), (0.0, 0.01, 2.5e-3), (1.0, 0.0, 1e-4)] {
@@ -938,8 +995,19 @@ mod tests {
                 }
                 let fs = f_ref.iter().fold(0.0f64, |m, x| m.max(x.abs()));
                 for i in 0..n {
-                    assert!((f[i] - f_ref[i]).abs() <= 1e-14 * fs, "damping {damping}: force dof {i}: {} vs {}", f[i], f_ref[i]);
-                    assert!((p[i] - p_ref[i]).abs() <= 1e-14 * p_abs[i], "damping {damping}: product dof {i}: {} vs {} (terms {:.2e})", p[i], p_ref[i], p_abs[i]);
+                    assert!(
+                        (f[i] - f_ref[i]).abs() <= 1e-14 * fs,
+                        "damping {damping}: force dof {i}: {} vs {}",
+                        f[i],
+                        f_ref[i]
+                    );
+                    assert!(
+                        (p[i] - p_ref[i]).abs() <= 1e-14 * p_abs[i],
+                        "damping {damping}: product dof {i}: {} vs {} (terms {:.2e})",
+                        p[i],
+                        p_ref[i],
+                        p_abs[i]
+                    );
                 }
                 // the strands' triplets (fields and springs) are still poisoned: the fast paths ran
                 assert!(asm.dfdy.values.iter().filter(|x| x.is_nan()).count() == 2 * 15 * 15 + 2 * 15);
@@ -950,11 +1018,22 @@ mod tests {
                     let mass = std::mem::replace(&mut asm.mass.values, vec![f64::NAN; 2 * 15 * 15]);
                     let target = lu.direct_values();
                     target.iter_mut().for_each(|x| *x = f64::NAN);
-                    let evaluated = asm.assemble_fused_with_mass(&model, (&y, &v, 0.0), None, (alpha, beta, gamma), None, target, false);
+                    let evaluated = asm.assemble_fused_with_mass(
+                        &model,
+                        (&y, &v, 0.0),
+                        None,
+                        (alpha, beta, gamma),
+                        None,
+                        target,
+                        false,
+                    );
                     assert!(!evaluated, "damping {damping}: the mass was evaluated, not added by the fields");
                     for (k, &t) in slots.iter().enumerate() {
                         let (csc, fused) = (asm.system.values[k], target[t]);
-                        assert!((csc - fused).abs() <= 1e-14 * scale, "damping {damping}: with the fields' mass: slot {k}: {csc} vs {fused}");
+                        assert!(
+                            (csc - fused).abs() <= 1e-14 * scale,
+                            "damping {damping}: with the fields' mass: slot {k}: {csc} vs {fused}"
+                        );
                     }
                     assert!(asm.mass.values.iter().all(|x| x.is_nan()));
                     asm.mass.values = mass;
@@ -966,7 +1045,15 @@ mod tests {
                     let mut asm2 = Assembly::new(&fresh);
                     assert!(asm2.connect_direct(&slots));
                     let target = lu.direct_values();
-                    assert!(asm2.assemble_fused_with_mass(&fresh, (&y, &v, 0.0), None, (alpha, beta, gamma), None, target, true));
+                    assert!(asm2.assemble_fused_with_mass(
+                        &fresh,
+                        (&y, &v, 0.0),
+                        None,
+                        (alpha, beta, gamma),
+                        None,
+                        target,
+                        true
+                    ));
                     let geom = crate::models::strand_super_helix::geometry_of(&fresh).unwrap();
                     let m = geom.ndof();
                     let top = asm.mass.values.iter().fold(0.0f64, |t, x| t.max(x.abs()));
@@ -978,9 +1065,15 @@ mod tests {
                         let mut p0 = vec![0.0; m * m];
                         fr.mass_matrix(0, &mut p0);
                         let block = &asm2.mass.values[s * m * m..(s + 1) * m * m];
-                        assert!(block.iter().zip(&p0).all(|(a, b)| a.to_bits() == b.to_bits()), "damping {damping}: strand {s}: not the kept P⁰");
+                        assert!(
+                            block.iter().zip(&p0).all(|(a, b)| a.to_bits() == b.to_bits()),
+                            "damping {damping}: strand {s}: not the kept P⁰"
+                        );
                         let by_twists = &asm.mass.values[s * m * m..(s + 1) * m * m];
-                        assert!(block.iter().zip(by_twists).all(|(a, b)| (a - b).abs() <= 1e-13 * top), "damping {damping}: strand {s}");
+                        assert!(
+                            block.iter().zip(by_twists).all(|(a, b)| (a - b).abs() <= 1e-13 * top),
+                            "damping {damping}: strand {s}"
+                        );
                     }
                 }
                 asm.eval_jacobians(&model, &y, &v, 0.0);

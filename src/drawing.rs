@@ -89,12 +89,19 @@ impl Drawing {
     /// The triangles as first dofs of their corners (those read from the state), for renderers
     /// that take positions straight from `y`.
     pub fn triangle_dofs(&self) -> Vec<[usize; 3]> {
-        self.triangles.iter().filter_map(|t| Some([self.vertex_dof(t[0])?, self.vertex_dof(t[1])?, self.vertex_dof(t[2])?])).collect()
+        self.triangles
+            .iter()
+            .filter_map(|t| Some([self.vertex_dof(t[0])?, self.vertex_dof(t[1])?, self.vertex_dof(t[2])?]))
+            .collect()
     }
 
     /// An error unless every point's dofs lie within `ndof` and every element's vertex exists.
     pub fn check(&self, ndof: usize) -> Result<()> {
-        let bad = |value: String| PbmError::InvalidSetting { what: "drawing", requirement: "points within the state and elements on existing vertices", value };
+        let bad = |value: String| PbmError::InvalidSetting {
+            what: "drawing",
+            requirement: "points within the state and elements on existing vertices",
+            value,
+        };
         if let Points::Dofs(dofs) = &self.points {
             if let Some(d) = dofs.iter().find(|&&d| d + 3 > ndof) {
                 return Err(bad(format!("point at dof {d} of {ndof}")));
@@ -141,8 +148,16 @@ mod tests {
 
     #[test]
     fn anchors_come_before_points_in_the_vertex_numbering() {
-        let d = Drawing { anchors: vec![[0.0; 3]], points: Points::Dofs(vec![0, 3]), polylines: vec![vec![0, 1, 2]], triangles: vec![[0, 1, 2]] };
-        assert_eq!((d.vertex_dof(0), d.vertex_dof(1), d.vertex_dof(2), d.vertex_dof(3)), (None, Some(0), Some(3), None));
+        let d = Drawing {
+            anchors: vec![[0.0; 3]],
+            points: Points::Dofs(vec![0, 3]),
+            polylines: vec![vec![0, 1, 2]],
+            triangles: vec![[0, 1, 2]],
+        };
+        assert_eq!(
+            (d.vertex_dof(0), d.vertex_dof(1), d.vertex_dof(2), d.vertex_dof(3)),
+            (None, Some(0), Some(3), None)
+        );
         assert_eq!(d.triangle_edges(), vec![(0, 3)]);
         assert!(d.check(6).is_ok() && d.check(5).is_err());
     }

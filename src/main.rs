@@ -23,7 +23,11 @@ macro_rules! say {
 }
 
 #[derive(Parser)]
-#[command(name = "pbm", version, about = "Verification-focused testbed for time integrators of physically based animation")]
+#[command(
+    name = "pbm",
+    version,
+    about = "Verification-focused testbed for time integrators of physically based animation"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -261,7 +265,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             solvers::validate_name(&solver)?;
             let newton = newton.settings()?;
             let integ = integrators::by_name(&integrator, newton)?;
-            let opts = stability::StabilityOptions { t_end, growth, h_min, h_max, solver, newton, max_dense, ..Default::default() };
+            let opts = stability::StabilityOptions {
+                t_end,
+                growth,
+                h_min,
+                h_max,
+                solver,
+                newton,
+                max_dense,
+                ..Default::default()
+            };
             if h_min >= h_max {
                 anyhow::bail!("--h-min ({h_min}) must be below --h-max ({h_max})");
             }
@@ -294,7 +307,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::CheckJacobian { model, samples, seed, json } => {
             let opts = verify::JacobianCheckOptions::default();
-            let (m, shrunk) = models::build_within(&model.model, &params::parse_assignments(&model.params)?, opts.max_dofs)?;
+            let (m, shrunk) =
+                models::build_within(&model.model, &params::parse_assignments(&model.params)?, opts.max_dofs)?;
             let mut report = verify::check_model_samples(&m, samples, seed, &opts)?;
             if !shrunk.is_empty() {
                 let counts: Vec<String> = shrunk.iter().map(|(k, v)| format!("{k}={v}")).collect();
@@ -337,7 +351,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 say!("{}", serde_json::to_string_pretty(&value)?);
             }
             if !eq.converged {
-                return Err(PbmError::NoEquilibrium { iterations: eq.iterations, residual: eq.residual, tolerance: eq.tolerance }.into());
+                return Err(PbmError::NoEquilibrium {
+                    iterations: eq.iterations,
+                    residual: eq.residual,
+                    tolerance: eq.tolerance,
+                }
+                .into());
             }
             Ok(())
         }
@@ -415,13 +434,16 @@ fn simulate(a: &SimulateArgs) -> anyhow::Result<()> {
     run_output::check_out(&a.out, a.force)?;
     if a.solver == "dense-lu" {
         // its n² is known from the footprint: refuse before building the model
-        solvers::dense_lu::ensure_fits(models::footprint(&a.model.model, &params::parse_assignments(&a.model.params)?)?.dofs)?;
+        solvers::dense_lu::ensure_fits(
+            models::footprint(&a.model.model, &params::parse_assignments(&a.model.params)?)?.dofs,
+        )?;
     }
     let m = a.model.build()?;
     if a.obj_every.is_some() {
         pbm_testbed::obj::drawing_of(&m)?;
     }
-    let what = || format!("the output of {} steps{}", a.steps, if a.obj_every.is_some() { " with its frames" } else { "" });
+    let what =
+        || format!("the output of {} steps{}", a.steps, if a.obj_every.is_some() { " with its frames" } else { "" });
     pbm_testbed::memory::ensure_disk(what, pbm_testbed::memory::output_bytes(&m, a.steps as f64, a.obj_every), &a.out)?;
     let staging = run_output::Staging::begin(&a.out, a.force)?;
     let _ = ctrlc::set_handler(run_output::request_interrupt);
@@ -433,7 +455,8 @@ fn simulate(a: &SimulateArgs) -> anyhow::Result<()> {
         observers.push(f);
     }
     let run = if a.adaptive {
-        pbm_testbed::adaptive::run(&m, integ.as_ref(), &cfg, Default::default(), &mut observers).map(|(o, a)| (o, Some(a)))
+        pbm_testbed::adaptive::run(&m, integ.as_ref(), &cfg, Default::default(), &mut observers)
+            .map(|(o, a)| (o, Some(a)))
     } else {
         driver::run(&m, integ.as_ref(), &cfg, &mut observers).map(|o| (o, None))
     };
@@ -492,7 +515,8 @@ fn simulate(a: &SimulateArgs) -> anyhow::Result<()> {
     summary["v_end"] = json!(outcome.state.v);
     summary["newton_iterations"] = json!(outcome.stats.newton_iterations);
     summary["newton"]["factorizations"] = json!(outcome.stats.factorizations);
-    summary["newton"]["factorizations_per_step"] = json!(outcome.stats.factorizations as f64 / outcome.stats.steps.max(1) as f64);
+    summary["newton"]["factorizations_per_step"] =
+        json!(outcome.stats.factorizations as f64 / outcome.stats.steps.max(1) as f64);
     summary["counters"] = json!(outcome.stats);
     summary["wall_s"] = json!(outcome.wall_s);
     if let Some(s) = adaptive_stats {
@@ -533,7 +557,11 @@ fn jacobian_table(r: &verify::JacobianReport) -> String {
     let mut s = String::new();
     let seed = r.seed.map_or(String::new(), |s| format!(", seed {s}"));
     let _ = writeln!(s, "check-jacobian {}: {} dofs, {} states{seed}", r.model, r.ndof, r.states_checked);
-    let _ = writeln!(s, "  {:<26} {:>10} {:>10} {:>8} {:>10} {:>10}  result", "force", "∂F/∂y rel", "∂F/∂ẏ rel", "outside", "F+∇U", "asymmetry");
+    let _ = writeln!(
+        s,
+        "  {:<26} {:>10} {:>10} {:>8} {:>10} {:>10}  result",
+        "force", "∂F/∂y rel", "∂F/∂ẏ rel", "outside", "F+∇U", "asymmetry"
+    );
     for f in r.forces.iter().chain(std::iter::once(&r.total)) {
         let result = match (f.pass, f.inexact.is_empty()) {
             (true, true) => "pass".to_string(),
@@ -557,4 +585,3 @@ fn jacobian_table(r: &verify::JacobianReport) -> String {
     let _ = write!(s, "{}", if r.pass { "pass" } else { "FAIL" });
     s
 }
-

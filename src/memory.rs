@@ -50,9 +50,12 @@ fn cgroup_value(path: &str) -> Option<f64> {
 /// The memory this process can still allocate (bytes), if known: see the module docs.
 pub fn available_memory() -> Option<f64> {
     let avail = meminfo(&std::fs::read_to_string("/proc/meminfo").ok()?, "MemAvailable")?;
-    let group = [("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory.current"), ("/sys/fs/cgroup/memory/memory.limit_in_bytes", "/sys/fs/cgroup/memory/memory.usage_in_bytes")]
-        .iter()
-        .find_map(|(max, cur)| Some((cgroup_value(max)? - cgroup_value(cur).unwrap_or(0.0)).max(0.0)));
+    let group = [
+        ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory.current"),
+        ("/sys/fs/cgroup/memory/memory.limit_in_bytes", "/sys/fs/cgroup/memory/memory.usage_in_bytes"),
+    ]
+    .iter()
+    .find_map(|(max, cur)| Some((cgroup_value(max)? - cgroup_value(cur).unwrap_or(0.0)).max(0.0)));
     Some(group.map_or(avail, |g| g.min(avail)))
 }
 
@@ -95,7 +98,9 @@ pub fn output_bytes(model: &crate::model::Model, steps: f64, obj_every: Option<u
 /// (no error when the available memory is unknown).
 pub fn ensure_memory(what: impl FnOnce() -> String, need: f64) -> Result<()> {
     match available_memory() {
-        Some(avail) if !(need <= avail) => Err(PbmError::TooLarge { what: what(), resource: "memory".into(), need, available: avail }),
+        Some(avail) if !(need <= avail) => {
+            Err(PbmError::TooLarge { what: what(), resource: "memory".into(), need, available: avail })
+        }
         _ => Ok(()),
     }
 }
@@ -104,9 +109,12 @@ pub fn ensure_memory(what: impl FnOnce() -> String, need: f64) -> Result<()> {
 /// disk holding `path`.
 pub fn ensure_disk(what: impl FnOnce() -> String, need: f64, path: &Path) -> Result<()> {
     match free_disk(path) {
-        Some(free) if !(need <= free) => {
-            Err(PbmError::TooLarge { what: what(), resource: format!("disk space at '{}'", path.display()), need, available: free })
-        }
+        Some(free) if !(need <= free) => Err(PbmError::TooLarge {
+            what: what(),
+            resource: format!("disk space at '{}'", path.display()),
+            need,
+            available: free,
+        }),
         _ => Ok(()),
     }
 }
@@ -139,7 +147,12 @@ mod tests {
         let d = free_disk(&std::env::temp_dir().join("no/such/folder")).expect("statvfs");
         assert!(d > 0.0, "{d}");
         let e = ensure_memory(|| "a test".into(), 1e30).unwrap_err().to_string();
-        assert!(e.starts_with("a test needs an estimated ") && e.contains(" of memory but ") && e.ends_with(" is available"), "{e}");
+        assert!(
+            e.starts_with("a test needs an estimated ")
+                && e.contains(" of memory but ")
+                && e.ends_with(" is available"),
+            "{e}"
+        );
         assert!(ensure_memory(|| "a test".into(), 1.0).is_ok());
         assert!(ensure_disk(|| "x".into(), f64::INFINITY, Path::new("/tmp")).is_err());
     }

@@ -135,7 +135,20 @@ impl Model {
         if p.iter().any(|&(r, c)| r >= n || c >= n) {
             return Err(PbmError::DimensionMismatch { what: "mass matrix pattern", expected: n, got: p.len() });
         }
-        Ok(Model { name: name.to_string(), params, y0, v0, mass, forces, fixed, dofs_per_node, sliding: Vec::new(), kinematics: None, newton_hint: None, drawing: None })
+        Ok(Model {
+            name: name.to_string(),
+            params,
+            y0,
+            v0,
+            mass,
+            forces,
+            fixed,
+            dofs_per_node,
+            sliding: Vec::new(),
+            kinematics: None,
+            newton_hint: None,
+            drawing: None,
+        })
     }
 
     /// Attach the advice for a Newton solve that does not converge (see [`Model::newton_hint`]).

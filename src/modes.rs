@@ -91,8 +91,10 @@ mod tests {
     #[test]
     fn straight_chain_has_the_fixed_free_spring_chain_frequencies() {
         let (n, k, m) = (6usize, 100.0f64, 0.1f64);
-        let over: Vec<(String, String)> =
-            [("n", "6"), ("k", "100"), ("m", "0.1"), ("g", "0")].iter().map(|(a, b)| (a.to_string(), b.to_string())).collect();
+        let over: Vec<(String, String)> = [("n", "6"), ("k", "100"), ("m", "0.1"), ("g", "0")]
+            .iter()
+            .map(|(a, b)| (a.to_string(), b.to_string()))
+            .collect();
         let model = models::build("chain", &over).unwrap();
         let f = natural_frequencies(&model, &model.y0).unwrap();
         let top = f.iter().cloned().fold(0.0, f64::max);

@@ -4,15 +4,21 @@
 //! per triangle (the cloth, in the orientation of [`crate::models::cloth::triangle_nodes`]);
 //! indices 1-based. A model without a drawing has no frames (the CLI refuses `--obj-every`).
 
-use crate::driver::Observer;
 use crate::drawing::Drawing;
+use crate::driver::Observer;
 use crate::error::{PbmError, Result};
 use crate::integrators::{State, StepStats};
 use crate::model::Model;
 use crate::run_output::{StagedFile, Staging};
 
 /// Write one frame of `drawing` at state `y` (`points`: a buffer of `drawing.point_count()`).
-pub fn write_frame(f: &mut StagedFile, drawing: &Drawing, y: &[f64], points: &mut [[f64; 3]], comment: std::fmt::Arguments<'_>) -> Result<()> {
+pub fn write_frame(
+    f: &mut StagedFile,
+    drawing: &Drawing,
+    y: &[f64],
+    points: &mut [[f64; 3]],
+    comment: std::fmt::Arguments<'_>,
+) -> Result<()> {
     write!(f, "# {comment}\n")?;
     drawing.points_into(y, points);
     for p in drawing.anchors.iter().chain(points.iter()) {

@@ -67,7 +67,22 @@ mod tests {
 
     #[test]
     fn data_numbers_read_back_exactly_and_never_run_to_hundreds_of_digits() {
-        let cases = [0.0, -0.0, 1.0, -2.5, 1e-4, 9.999e14, 1e15, 1e-300, 6.162975822039155e-31, f64::MAX, f64::MIN_POSITIVE, 5e-324, 0.1 + 0.2, -3.14159e-7];
+        let cases = [
+            0.0,
+            -0.0,
+            1.0,
+            -2.5,
+            1e-4,
+            9.999e14,
+            1e15,
+            1e-300,
+            6.162975822039155e-31,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            5e-324,
+            0.1 + 0.2,
+            -3.14159e-7,
+        ];
         for x in cases {
             let s = Num(x).to_string();
             assert_eq!(s.parse::<f64>().unwrap().to_bits(), x.to_bits(), "{x:?} written as {s}");

@@ -89,7 +89,8 @@ impl ParamSpec {
         let open = h.rfind('(')?;
         let close = h[open..].find(')')? + open;
         let u = &h[open + 1..close];
-        let unitish = !u.is_empty() && u.chars().count() <= 12 && !u.contains(' ') && !u.contains('=') && !u.contains(',');
+        let unitish =
+            !u.is_empty() && u.chars().count() <= 12 && !u.contains(' ') && !u.contains('=') && !u.contains(',');
         unitish.then_some(u)
     }
 
@@ -239,7 +240,8 @@ impl Params {
 mod tests {
     use super::*;
 
-    const SPECS: [ParamSpec; 2] = [ParamSpec::positive("k", "100", "stiffness"), ParamSpec::count("n", "10", 1, "count")];
+    const SPECS: [ParamSpec; 2] =
+        [ParamSpec::positive("k", "100", "stiffness"), ParamSpec::count("n", "10", 1, "count")];
 
     #[test]
     fn defaults_fill_in_and_overrides_apply() {

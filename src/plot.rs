@@ -889,8 +889,13 @@ impl Canvas {
     /// A canvas holding the given RGB pixels (3 bytes a pixel, rows from the top), with world
     /// coordinates equal to pixel coordinates (y down); `None` if the length does not fit.
     pub fn from_rgb(width: u32, height: u32, pixels: Vec<u8>) -> Option<Canvas> {
-        (width > 0 && height > 0 && pixels.len() == 3 * width as usize * height as usize)
-            .then_some(Canvas { width, height, pixels, origin: (0.0, 0.0), scale: (1.0, 1.0) })
+        (width > 0 && height > 0 && pixels.len() == 3 * width as usize * height as usize).then_some(Canvas {
+            width,
+            height,
+            pixels,
+            origin: (0.0, 0.0),
+            scale: (1.0, 1.0),
+        })
     }
 
     pub fn width(&self) -> u32 {

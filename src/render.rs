@@ -64,7 +64,11 @@ pub fn sphere_triangles(centre: [f64; 3], radius: f64, rings: usize, colour: [u8
     let pt = |i: usize, j: usize| {
         let th = std::f64::consts::PI * i as f64 / rings as f64;
         let ph = 2.0 * std::f64::consts::PI * j as f64 / segs as f64;
-        [centre[0] + radius * th.sin() * ph.cos(), centre[1] + radius * th.sin() * ph.sin(), centre[2] + radius * th.cos()]
+        [
+            centre[0] + radius * th.sin() * ph.cos(),
+            centre[1] + radius * th.sin() * ph.sin(),
+            centre[2] + radius * th.cos(),
+        ]
     };
     let mut out = Vec::with_capacity(2 * rings * segs);
     for i in 0..rings {
@@ -85,7 +89,8 @@ pub fn ground_triangles(height: f64, half: f64, k: usize) -> Vec<Tri> {
         for j in 0..k {
             let (x0, y0) = (-half + i as f64 * step, -half + j as f64 * step);
             let c = if (i + j) % 2 == 0 { [205, 205, 200] } else { [180, 180, 175] };
-            let (a, b, cc, d) = ([x0, y0, height], [x0 + step, y0, height], [x0 + step, y0 + step, height], [x0, y0 + step, height]);
+            let (a, b, cc, d) =
+                ([x0, y0, height], [x0 + step, y0, height], [x0 + step, y0 + step, height], [x0, y0 + step, height]);
             out.push(Tri { p: [a, b, cc], front: c, back: c });
             out.push(Tri { p: [a, cc, d], front: c, back: c });
         }
@@ -99,7 +104,11 @@ pub fn render(tris: &[Tri], camera: &Camera, world_box: ([f64; 3], [f64; 3]), wi
     let (lo, hi) = world_box;
     let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
     for k in 0..8 {
-        let c = [if k & 1 == 0 { lo[0] } else { hi[0] }, if k & 2 == 0 { lo[1] } else { hi[1] }, if k & 4 == 0 { lo[2] } else { hi[2] }];
+        let c = [
+            if k & 1 == 0 { lo[0] } else { hi[0] },
+            if k & 2 == 0 { lo[1] } else { hi[1] },
+            if k & 4 == 0 { lo[2] } else { hi[2] },
+        ];
         let (x, y, _) = camera.project(c);
         (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
     }
@@ -110,7 +119,11 @@ pub fn render(tris: &[Tri], camera: &Camera, world_box: ([f64; 3], [f64; 3]), wi
     // light from the upper left, a little towards the viewer
     let light = {
         let (r, u, b) = camera.basis();
-        let l = [-0.4 * r[0] + 0.7 * u[0] + 0.6 * b[0], -0.4 * r[1] + 0.7 * u[1] + 0.6 * b[1], -0.4 * r[2] + 0.7 * u[2] + 0.6 * b[2]];
+        let l = [
+            -0.4 * r[0] + 0.7 * u[0] + 0.6 * b[0],
+            -0.4 * r[1] + 0.7 * u[1] + 0.6 * b[1],
+            -0.4 * r[2] + 0.7 * u[2] + 0.6 * b[2],
+        ];
         let n = dot(l, l).sqrt();
         [l[0] / n, l[1] / n, l[2] / n]
     };

@@ -61,10 +61,7 @@ impl CscMatrix {
 
     /// For each entry of `entries`, its position in `values` (every entry must be in the pattern).
     pub fn scatter_map(&self, entries: &[(usize, usize)]) -> Vec<usize> {
-        entries
-            .iter()
-            .map(|&(r, c)| self.index_of(r, c).expect("scatter entry outside the analysed pattern"))
-            .collect()
+        entries.iter().map(|&(r, c)| self.index_of(r, c).expect("scatter entry outside the analysed pattern")).collect()
     }
 
     /// `out = A·x`.

@@ -104,15 +104,16 @@ pub fn attempt(model: &Model, y0: &[f64], settings: &StaticSettings) -> Result<E
     let mut last = (f64::NAN, f64::NAN);
     let mut previous = f64::INFINITY;
     let mut stalls = 0usize;
-    let stop = |y: &[f64], residual: f64, (scale, tolerance): (f64, f64), converged: bool, iterations: usize| Equilibrium {
-        x: y.to_vec(),
-        residual,
-        residual_scale: scale,
-        tolerance,
-        converged,
-        iterations,
-        potential_energy: model.potential_energy(y),
-    };
+    let stop =
+        |y: &[f64], residual: f64, (scale, tolerance): (f64, f64), converged: bool, iterations: usize| Equilibrium {
+            x: y.to_vec(),
+            residual,
+            residual_scale: scale,
+            tolerance,
+            converged,
+            iterations,
+            potential_energy: model.potential_energy(y),
+        };
     for iteration in 0..settings.max_iterations {
         let fnorm = free_norm(model, &f);
         if !fnorm.is_finite() {
@@ -132,15 +133,18 @@ pub fn attempt(model: &Model, y0: &[f64], settings: &StaticSettings) -> Result<E
             return Ok(stop(&y, fnorm, last, true, iteration));
         }
         asm.eval_jacobians(model, &y, &zero, 0.0);
-        let stiffness_scale = asm.dfdy.values.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(f64::MIN_POSITIVE) / mass_scale;
+        let stiffness_scale =
+            asm.dfdy.values.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(f64::MIN_POSITIVE) / mass_scale;
         let phi0 = merit(&y, &mut ft);
         let mut accepted = false;
         for _attempt in 0..30 {
             asm.assemble(mu * stiffness_scale, 0.0, 1.0);
-            let direction_ok = solver.factor(&asm.system).is_ok() && {
-                dy.iter_mut().for_each(|x| *x = 0.0);
-                solver.solve(&asm.system, &f, &mut dy).is_ok()
-            } && dy.iter().all(|x| x.is_finite())
+            let direction_ok = solver.factor(&asm.system).is_ok()
+                && {
+                    dy.iter_mut().for_each(|x| *x = 0.0);
+                    solver.solve(&asm.system, &f, &mut dy).is_ok()
+                }
+                && dy.iter().all(|x| x.is_finite())
                 && dy.iter().fold(0.0f64, |m, x| m.max(x.abs())) <= 10.0 * size;
             let slope: f64 = dy.iter().zip(&f).map(|(a, b)| a * b).sum(); // −∇U·Δy
             if direction_ok && (!conservative || slope > 0.0) {

@@ -71,23 +71,41 @@ fn steps_allocate_nothing_after_the_first() {
     // the head with its default (definite, approximate) Jacobians, which the catalogue's small
     // instance replaces by the exact ones for the Jacobian checks
     let hd = [("guides", "4"), ("elements", "4")];
-    cases.push(("head (default Jacobians)".into(), models::build("head", &hd.map(|(k, v)| (k.to_string(), v.to_string()))).unwrap()));
+    cases.push((
+        "head (default Jacobians)".into(),
+        models::build("head", &hd.map(|(k, v)| (k.to_string(), v.to_string()))).unwrap(),
+    ));
     // the other starts, with the default Jacobians: curly natural helices (crossing their
     // neighbours, so contact is active from the first step) and straight guides along the normals
     // (curly straight guides are stressed: there the default Jacobians leave Newton's tail linear,
     // NEWTON_HINT, and implicit midpoint fails with the exact ones)
     for (start, curl) in [("rest", "curly"), ("straight", "straight")] {
         let p = [("guides", "4"), ("elements", "4"), ("start", start), ("curl", curl)];
-        cases.push((format!("head start={start} curl={curl}"), models::build("head", &p.map(|(k, v)| (k.to_string(), v.to_string()))).unwrap()));
+        cases.push((
+            format!("head start={start} curl={curl}"),
+            models::build("head", &p.map(|(k, v)| (k.to_string(), v.to_string()))).unwrap(),
+        ));
     }
     for rh in ["frame-projected", "projected"] {
         let p = [("guides", "4"), ("elements", "4"), ("rod_hessian", rh)];
-        cases.push((format!("head rod_hessian={rh}"), models::build("head", &p.map(|(k, v)| (k.to_string(), v.to_string()))).unwrap()));
+        cases.push((
+            format!("head rod_hessian={rh}"),
+            models::build("head", &p.map(|(k, v)| (k.to_string(), v.to_string()))).unwrap(),
+        ));
     }
     for (label, m) in &cases {
         let m = &*m;
         for &name in &integrators::NAMES {
-            for solver in ["auto", "dense-lu", "block-lu", "sparse-cholesky", "sparse-lu", "cg", "filtered-pcg", "lagged-cholesky"] {
+            for solver in [
+                "auto",
+                "dense-lu",
+                "block-lu",
+                "sparse-cholesky",
+                "sparse-lu",
+                "cg",
+                "filtered-pcg",
+                "lagged-cholesky",
+            ] {
                 if m.ndof() > 300 && (solver == "dense-lu" || solver == "block-lu") {
                     continue;
                 }
@@ -124,22 +142,36 @@ fn steps_allocate_nothing_after_the_first() {
                 let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
                 let listed = STEP_FAILS.iter().any(|&(l, n, so, _)| l == label && n == name && so == solver);
                 match error {
-                    None if allocated > 0 => failures.push(format!("{label}/{name}/{solver}: {allocated} allocations in 10 steps")),
-                    None if listed => failures.push(format!("{label}/{name}/{solver}: listed in STEP_FAILS but its steps ran: take it off the list")),
+                    None if allocated > 0 => {
+                        failures.push(format!("{label}/{name}/{solver}: {allocated} allocations in 10 steps"))
+                    }
+                    None if listed => failures.push(format!(
+                        "{label}/{name}/{solver}: listed in STEP_FAILS but its steps ran: take it off the list"
+                    )),
                     None => ran += 1,
                     // a step that fails returns early, so its allocations were not counted
-                    Some(e) if !listed => failures.push(format!("{label}/{name}/{solver}: a step failed, so its allocations went unchecked: {e}")),
+                    Some(e) if !listed => failures.push(format!(
+                        "{label}/{name}/{solver}: a step failed, so its allocations went unchecked: {e}"
+                    )),
                     Some(_) => failed_as_listed += 1,
                 }
             }
         }
     }
-    assert_eq!(failed_as_listed + failures.iter().filter(|f| f.contains("listed in STEP_FAILS")).count(), STEP_FAILS.len(), "every STEP_FAILS entry names a combination that is tried");
+    assert_eq!(
+        failed_as_listed + failures.iter().filter(|f| f.contains("listed in STEP_FAILS")).count(),
+        STEP_FAILS.len(),
+        "every STEP_FAILS entry names a combination that is tried"
+    );
     eprintln!("allocations: {ran} model × integrator × solver combinations ran and were counted, {failed_as_listed} failed their steps as listed");
     // the filter path: sliding constraints through filtered PCG (symmetric, definite cloth), and
     // the multigrid-preconditioned CG on a cloth grid (17² nodes: two levels below the finest)
     let cases = [
-        ("cloth top-edge-sliding", &[("n", "6"), ("pins", "top-edge-sliding"), ("definite", "true"), ("damping_jacobian", "bw")][..], "filtered-pcg"),
+        (
+            "cloth top-edge-sliding",
+            &[("n", "6"), ("pins", "top-edge-sliding"), ("definite", "true"), ("damping_jacobian", "bw")][..],
+            "filtered-pcg",
+        ),
         ("cloth", &[("n", "17"), ("definite", "true"), ("damping_jacobian", "bw")][..], "pcg-multigrid"),
         ("cloth", &[("n", "17"), ("definite", "true"), ("damping_jacobian", "bw")][..], "lagged-cholesky"),
     ];
@@ -176,7 +208,10 @@ fn steps_allocate_nothing_after_the_first() {
         let m = models::build(label, &params).unwrap();
         for name in ["semi-implicit", "backward-euler", "implicit-midpoint", "bdf2"] {
             for policy in pbm_testbed::integrators::JacobianPolicy::NAMES {
-                let settings = NewtonSettings { jacobian: pbm_testbed::integrators::JacobianPolicy::parse(policy).unwrap(), ..NewtonSettings::default() };
+                let settings = NewtonSettings {
+                    jacobian: pbm_testbed::integrators::JacobianPolicy::parse(policy).unwrap(),
+                    ..NewtonSettings::default()
+                };
                 let integ = integrators::by_name(name, settings).unwrap();
                 let mut ws = Workspace::new(&m, solver).unwrap();
                 let mut s = State::initial(&m);
@@ -190,7 +225,9 @@ fn steps_allocate_nothing_after_the_first() {
                 }
                 let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
                 if allocated > 0 {
-                    failures.push(format!("{label} {params:?}/{name}/{solver}/{policy}: {allocated} allocations in 10 steps"));
+                    failures.push(format!(
+                        "{label} {params:?}/{name}/{solver}/{policy}: {allocated} allocations in 10 steps"
+                    ));
                 }
             }
         }
@@ -216,8 +253,14 @@ fn steps_allocate_nothing_after_the_first() {
     }
     // the head's per-step hooks as the driver calls them (scripted motion and contact refresh
     // before the step, the impulses between guides after it), on curly guides that do collide
-    let params: Vec<(String, String)> = [("guides", "100"), ("elements", "6"), ("curl", "curly")].iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
-    let (m, scene) = models::head::build_scene(&pbm_testbed::params::Params::resolve("head", &models::head::SPECS, &params).unwrap()).unwrap();
+    let params: Vec<(String, String)> = [("guides", "100"), ("elements", "6"), ("curl", "curly")]
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
+    let (m, scene) = models::head::build_scene(
+        &pbm_testbed::params::Params::resolve("head", &models::head::SPECS, &params).unwrap(),
+    )
+    .unwrap();
     let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
     let mut ws = Workspace::new(&m, "auto").unwrap();
     let mut s = State::initial(&m);
@@ -236,7 +279,10 @@ fn steps_allocate_nothing_after_the_first() {
         step(&mut s);
     }
     let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
-    assert!(impulses() > impulses_before, "no impulses between the curly guides in the counted steps: the hook check would be vacuous");
+    assert!(
+        impulses() > impulses_before,
+        "no impulses between the curly guides in the counted steps: the hook check would be vacuous"
+    );
     if allocated > 0 {
         failures.push(format!("head hooks (begin_step, step, end_step): {allocated} allocations in 10 steps"));
     }

@@ -41,7 +41,20 @@ fn list_names_every_model_with_parameters_integrator_and_solver() {
     let out = pbm(&["list"]);
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
-    for word in ["oscillator", "chain", "cube", "k_contact", "explicit-euler", "symplectic-euler", "backward-euler", "semi-implicit", "implicit-midpoint", "bdf2", "sparse-cholesky", "cg"] {
+    for word in [
+        "oscillator",
+        "chain",
+        "cube",
+        "k_contact",
+        "explicit-euler",
+        "symplectic-euler",
+        "backward-euler",
+        "semi-implicit",
+        "implicit-midpoint",
+        "bdf2",
+        "sparse-cholesky",
+        "cg",
+    ] {
         assert!(text.contains(word), "pbm list lacks {word}");
     }
     let v = json(&pbm(&["list", "--json"]));
@@ -61,8 +74,21 @@ fn list_names_every_model_with_parameters_integrator_and_solver() {
 fn simulate_writes_energy_csv_and_summary_json() {
     let dir = temp_dir("simulate").join("nested");
     let out = pbm(&[
-        "simulate", "--model", "chain", "--param", "n=5", "--param", "c=0.1", "--integrator", "backward-euler", "--h", "0.01",
-        "--steps", "20", "--out", dir.to_str().unwrap(),
+        "simulate",
+        "--model",
+        "chain",
+        "--param",
+        "n=5",
+        "--param",
+        "c=0.1",
+        "--integrator",
+        "backward-euler",
+        "--h",
+        "0.01",
+        "--steps",
+        "20",
+        "--out",
+        dir.to_str().unwrap(),
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let csv = std::fs::read_to_string(dir.join("energy.csv")).unwrap();
@@ -70,8 +96,22 @@ fn simulate_writes_energy_csv_and_summary_json() {
     assert_eq!(lines[0], "t,kinetic,potential,total");
     assert_eq!(lines.len(), 1 + 21, "one row per step including t = 0");
     assert!(lines[1].starts_with("0,"));
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
-    for key in ["model", "integrator", "solver", "h", "steps", "t_end", "x_end", "v_end", "energy0", "energy_end", "newton_iterations", "wall_s"] {
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "model",
+        "integrator",
+        "solver",
+        "h",
+        "steps",
+        "t_end",
+        "x_end",
+        "v_end",
+        "energy0",
+        "energy_end",
+        "newton_iterations",
+        "wall_s",
+    ] {
         assert!(!s[key].is_null(), "summary.json lacks {key}");
     }
     assert_eq!(s["x_end"].as_array().unwrap().len(), 15);
@@ -81,11 +121,31 @@ fn simulate_writes_energy_csv_and_summary_json() {
 
 #[test]
 fn stability_prints_measured_and_predicted_limits() {
-    let v = json(&pbm(&["stability", "--model", "oscillator", "--param", "c=4", "--integrator", "explicit-euler", "--json"]));
+    let v = json(&pbm(&[
+        "stability",
+        "--model",
+        "oscillator",
+        "--param",
+        "c=4",
+        "--integrator",
+        "explicit-euler",
+        "--json",
+    ]));
     let (h, p) = (v["h_max"].as_f64().unwrap(), v["predicted_h_max"].as_f64().unwrap());
     assert!((p - 0.04).abs() < 1e-6, "predicted {p}: closed form c/k = 0.04");
     assert!((h / p - 1.0).abs() < 0.03, "measured {h}");
-    let v = json(&pbm(&["stability", "--model", "oscillator", "--integrator", "backward-euler", "--t-end", "5", "--growth", "3", "--json"]));
+    let v = json(&pbm(&[
+        "stability",
+        "--model",
+        "oscillator",
+        "--integrator",
+        "backward-euler",
+        "--t-end",
+        "5",
+        "--growth",
+        "3",
+        "--json",
+    ]));
     assert!(v["predicted_h_max"].is_null());
 }
 
@@ -113,13 +173,20 @@ fn check_jacobian_passes_on_inexact_jacobians_by_design_and_names_each_in_notes(
         let notes: Vec<&str> = v["notes"].as_array().unwrap().iter().map(|n| n.as_str().unwrap()).collect();
         assert!(notes[0].contains("max_dofs"), "{args:?}: {notes:?}");
         for name in inexact {
-            assert!(notes.iter().any(|n| n.starts_with(name) && n.contains("deliberately inexact") && n.ends_with("pass")), "{args:?}: no note on {name}: {notes:#?}");
-            let force = v["forces"].as_array().unwrap().iter().find(|f| f["name"] == *name).expect("the force is reported");
+            assert!(
+                notes.iter().any(|n| n.starts_with(name) && n.contains("deliberately inexact") && n.ends_with("pass")),
+                "{args:?}: no note on {name}: {notes:#?}"
+            );
+            let force =
+                v["forces"].as_array().unwrap().iter().find(|f| f["name"] == *name).expect("the force is reported");
             let checks = force["inexact"].as_array().unwrap();
             assert!(!checks.is_empty(), "{name}");
             for c in checks {
                 assert!(!c["reason"].as_str().unwrap().is_empty() && c["pass"] == true, "{name}: {c}");
-                assert!(c["checks"].as_array().unwrap().iter().any(|x| x == "finite differences where exact"), "{name}: {c}");
+                assert!(
+                    c["checks"].as_array().unwrap().iter().any(|x| x == "finite differences where exact"),
+                    "{name}: {c}"
+                );
             }
         }
     }
@@ -139,7 +206,10 @@ fn the_automatic_solver_choice_is_what_it_was_before_forces_declared_symmetry() 
         // (damping along the springs: not symmetric, and since issue 19 the block-tridiagonal LU)
         (&["--model", "chain", "--param", "c=0.3"], "block-tridiagonal-lu"),
         (&["--model", "cube", "--param", "c=0", "--param", "mu=0"], "sparse-cholesky"),
-        (&["--model", "cloth", "--param", "n=8", "--param", "definite=true", "--param", "damping_jacobian=bw"], "banded-cholesky"),
+        (
+            &["--model", "cloth", "--param", "n=8", "--param", "definite=true", "--param", "damping_jacobian=bw"],
+            "banded-cholesky",
+        ),
         (&["--model", "cloth", "--param", "n=8", "--param", "definite=true"], "sparse-lu"),
         (&["--model", "strand"], "sparse-cholesky"),
         (&["--model", "strand", "--param", "kind=super-helix"], "block-lu"),
@@ -147,10 +217,27 @@ fn the_automatic_solver_choice_is_what_it_was_before_forces_declared_symmetry() 
     ];
     for (k, (args, solver)) in cases.iter().enumerate() {
         let dir = temp_dir(&format!("auto-{k}"));
-        let run = [&["simulate"], *args, &["--integrator", "semi-implicit", "--h", "0.001", "--steps", "1", "--solver", "auto", "--out", dir.to_str().unwrap()]].concat();
+        let run = [
+            &["simulate"],
+            *args,
+            &[
+                "--integrator",
+                "semi-implicit",
+                "--h",
+                "0.001",
+                "--steps",
+                "1",
+                "--solver",
+                "auto",
+                "--out",
+                dir.to_str().unwrap(),
+            ],
+        ]
+        .concat();
         let out = pbm(&run);
         assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
-        let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
         assert_eq!(s["solver"], *solver, "{args:?}");
         let _ = std::fs::remove_dir_all(&dir);
     }
@@ -171,62 +258,270 @@ fn static_finds_the_hanging_chain() {
 fn bad_input_exits_nonzero_with_one_clear_line() {
     let d = temp_dir("bad");
     let o = d.to_str().unwrap();
-    assert_clear_error(&["simulate", "--model", "nope", "--integrator", "bdf2", "--h", "0.01", "--steps", "1", "--out", o], "unknown model 'nope'");
-    assert_clear_error(&["simulate", "--model", "chain", "--integrator", "rk77", "--h", "0.01", "--steps", "1", "--out", o], "unknown integrator");
-    assert_clear_error(&["simulate", "--model", "chain", "--param", "q=1", "--integrator", "bdf2", "--h", "0.01", "--steps", "1", "--out", o], "no parameter 'q'");
-    assert_clear_error(&["simulate", "--model", "chain", "--param", "k=inf", "--integrator", "bdf2", "--h", "0.01", "--steps", "1", "--out", o], "finite");
-    assert_clear_error(&["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "0", "--steps", "1", "--out", o], "h must be positive");
-    assert_clear_error(&["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "NaN", "--steps", "1", "--out", o], "h must be positive");
+    assert_clear_error(
+        &["simulate", "--model", "nope", "--integrator", "bdf2", "--h", "0.01", "--steps", "1", "--out", o],
+        "unknown model 'nope'",
+    );
+    assert_clear_error(
+        &["simulate", "--model", "chain", "--integrator", "rk77", "--h", "0.01", "--steps", "1", "--out", o],
+        "unknown integrator",
+    );
+    assert_clear_error(
+        &[
+            "simulate",
+            "--model",
+            "chain",
+            "--param",
+            "q=1",
+            "--integrator",
+            "bdf2",
+            "--h",
+            "0.01",
+            "--steps",
+            "1",
+            "--out",
+            o,
+        ],
+        "no parameter 'q'",
+    );
+    assert_clear_error(
+        &[
+            "simulate",
+            "--model",
+            "chain",
+            "--param",
+            "k=inf",
+            "--integrator",
+            "bdf2",
+            "--h",
+            "0.01",
+            "--steps",
+            "1",
+            "--out",
+            o,
+        ],
+        "finite",
+    );
+    assert_clear_error(
+        &["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "0", "--steps", "1", "--out", o],
+        "h must be positive",
+    );
+    assert_clear_error(
+        &["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "NaN", "--steps", "1", "--out", o],
+        "h must be positive",
+    );
     // negative values reach the range checks (not clap's "unexpected argument '-1'")
-    assert_clear_error(&["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "-1", "--steps", "1", "--out", o], "h must be positive");
-    assert_clear_error(&["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "-0.01", "--steps", "1", "--out", o], "h must be positive");
-    assert_clear_error(&["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "0.01", "--steps", "-3", "--out", o], "--steps");
+    assert_clear_error(
+        &["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "-1", "--steps", "1", "--out", o],
+        "h must be positive",
+    );
+    assert_clear_error(
+        &["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "-0.01", "--steps", "1", "--out", o],
+        "h must be positive",
+    );
+    assert_clear_error(
+        &["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "0.01", "--steps", "-3", "--out", o],
+        "--steps",
+    );
     // clap's own errors are one line too
     assert_clear_error(&["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "0.01", "--out", o], "--steps");
-    assert_clear_error(&["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "0.01", "--steps", "1", "--solver", "magic", "--out", o], "unknown solver");
-    assert_clear_error(&["simulate", "--model", "chain", "--integrator", "bdf2", "--h", "0.01", "--steps", "1", "--newton-merit", "armijo", "--out", o], "unknown Newton merit 'armijo'");
+    assert_clear_error(
+        &[
+            "simulate",
+            "--model",
+            "chain",
+            "--integrator",
+            "bdf2",
+            "--h",
+            "0.01",
+            "--steps",
+            "1",
+            "--solver",
+            "magic",
+            "--out",
+            o,
+        ],
+        "unknown solver",
+    );
+    assert_clear_error(
+        &[
+            "simulate",
+            "--model",
+            "chain",
+            "--integrator",
+            "bdf2",
+            "--h",
+            "0.01",
+            "--steps",
+            "1",
+            "--newton-merit",
+            "armijo",
+            "--out",
+            o,
+        ],
+        "unknown Newton merit 'armijo'",
+    );
     // a solver whose pattern the model does not have says which ones fit
     assert_clear_error(
-        &["simulate", "--model", "cube", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "1", "--solver", "block-tridiagonal", "--out", o],
+        &[
+            "simulate",
+            "--model",
+            "cube",
+            "--integrator",
+            "semi-implicit",
+            "--h",
+            "0.01",
+            "--steps",
+            "1",
+            "--solver",
+            "block-tridiagonal",
+            "--out",
+            o,
+        ],
         "pass --solver auto",
     );
     // a lower-triangle solver on a model whose Jacobians are not symmetric (the cube's friction
     // and damped springs) would solve another system: refused, with the solvers that fit
     assert_clear_error(
-        &["simulate", "--model", "cube", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "1", "--solver", "sparse-cholesky", "--out", o],
+        &[
+            "simulate",
+            "--model",
+            "cube",
+            "--integrator",
+            "semi-implicit",
+            "--h",
+            "0.01",
+            "--steps",
+            "1",
+            "--solver",
+            "sparse-cholesky",
+            "--out",
+            o,
+        ],
         "pass --solver auto, sparse-lu or dense-lu",
     );
     // every solver the refusals suggest runs the cube; none they name is refused
     for refused in ["sparse-cholesky", "block-tridiagonal", "banded-cholesky"] {
-        let out = pbm(&["simulate", "--model", "cube", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "1", "--solver", refused, "--out", o]);
+        let out = pbm(&[
+            "simulate",
+            "--model",
+            "cube",
+            "--integrator",
+            "semi-implicit",
+            "--h",
+            "0.01",
+            "--steps",
+            "1",
+            "--solver",
+            refused,
+            "--out",
+            o,
+        ]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(!err.contains("cholesky,") && !err.contains("cholesky or") && !err.contains(" cg"), "{refused}: {err}");
     }
     for fits in ["auto", "sparse-lu", "dense-lu"] {
         let dd = temp_dir(&format!("cube-{fits}"));
-        let out = pbm(&["simulate", "--model", "cube", "--param", "n=3", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "2", "--solver", fits, "--out", dd.to_str().unwrap()]);
+        let out = pbm(&[
+            "simulate",
+            "--model",
+            "cube",
+            "--param",
+            "n=3",
+            "--integrator",
+            "semi-implicit",
+            "--h",
+            "0.01",
+            "--steps",
+            "2",
+            "--solver",
+            fits,
+            "--out",
+            dd.to_str().unwrap(),
+        ]);
         assert!(out.status.success(), "{fits}: {}", String::from_utf8_lossy(&out.stderr));
         let _ = std::fs::remove_dir_all(&dd);
     }
     // a Newton failure: no files are written
     assert_clear_error(
-        &["simulate", "--model", "chain", "--param", "k=100000", "--integrator", "backward-euler", "--h", "0.05", "--steps", "5", "--newton-max-iterations", "2", "--out", o],
+        &[
+            "simulate",
+            "--model",
+            "chain",
+            "--param",
+            "k=100000",
+            "--integrator",
+            "backward-euler",
+            "--h",
+            "0.05",
+            "--steps",
+            "5",
+            "--newton-max-iterations",
+            "2",
+            "--out",
+            o,
+        ],
         "Newton did not converge",
     );
     assert!(!d.join("energy.csv").exists() && !d.join("summary.json").exists());
     // on the head (30 guides, default Jacobians: fails at the first step) the line says what to change
     assert_clear_error_mentioning_all(
-        &["simulate", "--model", "head", "--param", "guides=30", "--integrator", "backward-euler", "--h", "0.016667", "--steps", "2", "--out", o],
-        &["Newton did not converge at t = 0.016667: 25 iterations", "--param rod_hessian=exact --param friction_jacobian=exact, and beyond 30 straight guides --adaptive"],
+        &[
+            "simulate",
+            "--model",
+            "head",
+            "--param",
+            "guides=30",
+            "--integrator",
+            "backward-euler",
+            "--h",
+            "0.016667",
+            "--steps",
+            "2",
+            "--out",
+            o,
+        ],
+        &[
+            "Newton did not converge at t = 0.016667: 25 iterations",
+            "--param rod_hessian=exact --param friction_jacobian=exact, and beyond 30 straight guides --adaptive",
+        ],
     );
     // implicit midpoint on the head (fails at step 7 of 12 straight guides): the line says to switch
     assert_clear_error(
-        &["simulate", "--model", "head", "--param", "guides=12", "--integrator", "implicit-midpoint", "--h", "0.016667", "--steps", "10", "--out", o],
+        &[
+            "simulate",
+            "--model",
+            "head",
+            "--param",
+            "guides=12",
+            "--integrator",
+            "implicit-midpoint",
+            "--h",
+            "0.016667",
+            "--steps",
+            "10",
+            "--out",
+            o,
+        ],
         "implicit midpoint cannot run the guides' stiff rods at h = 1/60",
     );
     // explicit Euler far beyond its limit: the blow-up is caught (growth past 1e6) and nothing written
     assert_clear_error_mentioning_all(
-        &["simulate", "--model", "chain", "--param", "k=10000", "--integrator", "explicit-euler", "--h", "0.05", "--steps", "2000", "--out", o],
+        &[
+            "simulate",
+            "--model",
+            "chain",
+            "--param",
+            "k=10000",
+            "--integrator",
+            "explicit-euler",
+            "--h",
+            "0.05",
+            "--steps",
+            "2000",
+            "--out",
+            o,
+        ],
         &["blew up at step", "t = "],
     );
     assert!(!d.exists());
@@ -236,10 +531,27 @@ fn bad_input_exits_nonzero_with_one_clear_line() {
 fn simulate_on_the_head_reports_the_post_step_impacts() {
     let dir = temp_dir("head-impacts");
     let d = dir.to_str().unwrap();
-    let args = ["simulate", "--model", "head", "--param", "guides=60", "--param", "curl=curly", "--integrator", "semi-implicit", "--h", "0.016667", "--steps", "10", "--out", d];
+    let args = [
+        "simulate",
+        "--model",
+        "head",
+        "--param",
+        "guides=60",
+        "--param",
+        "curl=curly",
+        "--integrator",
+        "semi-implicit",
+        "--h",
+        "0.016667",
+        "--steps",
+        "10",
+        "--out",
+        d,
+    ];
     let out = pbm(&args);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     let impacts = &v["model_counters"]["impacts"];
     // curly guides snapping at h = 1/60 collide within the first steps (tests/head.rs)
     assert!(impacts["impulses"].as_u64().unwrap() > 0, "{impacts}");
@@ -250,7 +562,23 @@ fn simulate_on_the_head_reports_the_post_step_impacts() {
 fn simulate_writes_obj_frames_of_the_cloth() {
     let dir = temp_dir("obj");
     let d = dir.to_str().unwrap();
-    let out = pbm(&["simulate", "--model", "cloth", "--param", "n=5", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "6", "--obj-every", "3", "--out", d]);
+    let out = pbm(&[
+        "simulate",
+        "--model",
+        "cloth",
+        "--param",
+        "n=5",
+        "--integrator",
+        "semi-implicit",
+        "--h",
+        "0.01",
+        "--steps",
+        "6",
+        "--obj-every",
+        "3",
+        "--out",
+        d,
+    ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     // frames at steps 0, 3, 6
     for k in 0..3 {
@@ -259,7 +587,24 @@ fn simulate_writes_obj_frames_of_the_cloth() {
         assert_eq!(text.lines().filter(|l| l.starts_with("f ")).count(), 32);
     }
     assert!(!dir.join("frames/frame_00003.obj").exists());
-    assert_clear_error(&["simulate", "--model", "cloth", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "1", "--obj-every", "0", "--out", d], "--obj-every");
+    assert_clear_error(
+        &[
+            "simulate",
+            "--model",
+            "cloth",
+            "--integrator",
+            "semi-implicit",
+            "--h",
+            "0.01",
+            "--steps",
+            "1",
+            "--obj-every",
+            "0",
+            "--out",
+            d,
+        ],
+        "--obj-every",
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -269,14 +614,33 @@ fn simulate_adaptive_reports_its_rejections() {
     // (t ≈ 0.13 s); --adaptive halves those steps and the run completes
     let dir = temp_dir("adaptive");
     let d = dir.to_str().unwrap();
-    let base = ["simulate", "--model", "cloth", "--param", "n=12", "--param", "scene=drape", "--param", "mu=0", "--integrator", "backward-euler", "--h", "0.016666666666666666", "--steps", "12", "--out", d];
+    let base = [
+        "simulate",
+        "--model",
+        "cloth",
+        "--param",
+        "n=12",
+        "--param",
+        "scene=drape",
+        "--param",
+        "mu=0",
+        "--integrator",
+        "backward-euler",
+        "--h",
+        "0.016666666666666666",
+        "--steps",
+        "12",
+        "--out",
+        d,
+    ];
     let out = pbm(&base);
     assert!(!out.status.success(), "the plain run was expected to fail");
     let mut args = base.to_vec();
     args.push("--adaptive");
     let out = pbm(&args);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert!(s["adaptive"]["rejected_steps"].as_u64().unwrap() > 0, "{}", s["adaptive"]);
     assert!(s["adaptive"]["min_h"].as_f64().unwrap() < 0.0166);
     assert!((s["t_end"].as_f64().unwrap() - 0.2).abs() < 1e-12);
@@ -290,10 +654,22 @@ fn sim(args: &[&str], out: &std::path::Path, extra: &[&str]) -> Output {
     pbm(&a)
 }
 
-const CHAIN5: [&str; 10] = ["simulate", "--model", "chain", "--param", "n=5", "--integrator", "backward-euler", "--h", "0.01", "--obj-every=5"];
+const CHAIN5: [&str; 10] = [
+    "simulate",
+    "--model",
+    "chain",
+    "--param",
+    "n=5",
+    "--integrator",
+    "backward-euler",
+    "--h",
+    "0.01",
+    "--obj-every=5",
+];
 
 fn no_partial_folders(parent: &std::path::Path) -> bool {
-    std::fs::read_dir(parent).map_or(true, |d| d.filter_map(|e| e.ok()).all(|e| !e.file_name().to_string_lossy().contains("pbm-partial")))
+    std::fs::read_dir(parent)
+        .map_or(true, |d| d.filter_map(|e| e.ok()).all(|e| !e.file_name().to_string_lossy().contains("pbm-partial")))
 }
 
 #[test]
@@ -303,7 +679,19 @@ fn out_is_checked_before_the_first_step() {
     let file = dir.join("a-file");
     std::fs::write(&file, "keep").unwrap();
     // a 64² cloth for 10⁶ steps would run for hours: the refusal comes at once
-    let big = ["simulate", "--model", "cloth", "--param", "n=64", "--integrator", "backward-euler", "--h", "0.01", "--steps", "1000000"];
+    let big = [
+        "simulate",
+        "--model",
+        "cloth",
+        "--param",
+        "n=64",
+        "--integrator",
+        "backward-euler",
+        "--h",
+        "0.01",
+        "--steps",
+        "1000000",
+    ];
     for out in [file.clone(), file.join("below"), PathBuf::from("/proc/pbm-cannot-be-here")] {
         let start = std::time::Instant::now();
         let o = sim(&big, &out, &[]);
@@ -355,7 +743,22 @@ fn an_interrupted_run_leaves_out_untouched_and_no_temporary_folder() {
     for (signal, wait_ms) in [("-INT", 300u64), ("-TERM", 800)] {
         let out = dir.join("run");
         let child = Command::new(env!("CARGO_BIN_EXE_pbm"))
-            .args(["simulate", "--model", "chain", "--param", "n=20", "--integrator", "backward-euler", "--h", "0.001", "--steps", "100000000", "--obj-every", "1000", "--out"])
+            .args([
+                "simulate",
+                "--model",
+                "chain",
+                "--param",
+                "n=20",
+                "--integrator",
+                "backward-euler",
+                "--h",
+                "0.001",
+                "--steps",
+                "100000000",
+                "--obj-every",
+                "1000",
+                "--out",
+            ])
             .arg(&out)
             .stderr(std::process::Stdio::piped())
             .spawn()
@@ -385,7 +788,8 @@ fn a_blow_up_exits_3_and_writes_nothing_unless_kept() {
     // (E_n − E₀)/S first exceeds 10⁶ at 2ⁿ > 3·10⁶ + 1: step n = 22 of the 10⁶ asked
     let dir = temp_dir("blowup");
     let out = dir.join("run");
-    let args = ["simulate", "--model", "oscillator", "--integrator", "explicit-euler", "--h", "0.1", "--steps", "1000000"];
+    let args =
+        ["simulate", "--model", "oscillator", "--integrator", "explicit-euler", "--h", "0.1", "--steps", "1000000"];
     let o = sim(&args, &out, &[]);
     assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
     let err = String::from_utf8_lossy(&o.stderr);
@@ -394,7 +798,8 @@ fn a_blow_up_exits_3_and_writes_nothing_unless_kept() {
     assert!(!out.exists());
     let o = sim(&args, &out, &["--keep-partial"]);
     assert_eq!(o.status.code(), Some(3));
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["status"], "blew_up");
     let steps = s["steps_completed"].as_u64().unwrap();
     assert_eq!(steps, 22);
@@ -404,12 +809,28 @@ fn a_blow_up_exits_3_and_writes_nothing_unless_kept() {
     // a Newton failure kept
     let out2 = dir.join("newton");
     let o = sim(
-        &["simulate", "--model", "chain", "--param", "k=100000", "--integrator", "backward-euler", "--h", "0.05", "--steps", "5", "--newton-max-iterations", "2", "--keep-partial"],
+        &[
+            "simulate",
+            "--model",
+            "chain",
+            "--param",
+            "k=100000",
+            "--integrator",
+            "backward-euler",
+            "--h",
+            "0.05",
+            "--steps",
+            "5",
+            "--newton-max-iterations",
+            "2",
+            "--keep-partial",
+        ],
         &out2,
         &[],
     );
     assert_eq!(o.status.code(), Some(2));
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out2.join("summary.json")).unwrap()).unwrap();
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out2.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["status"], "newton_failed");
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -422,7 +843,8 @@ fn a_successful_run_says_ok_and_records_its_settings() {
     assert!(o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.starts_with("wrote ") && err.contains("10 steps in") && err.contains(" J"), "{err}");
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["status"], "ok");
     assert_eq!(s["newton"]["rel_tol"], 1e-8);
     assert_eq!(s["flags"]["obj_every"], 5);
@@ -431,7 +853,11 @@ fn a_successful_run_says_ok_and_records_its_settings() {
     assert_eq!(s["version"], env!("CARGO_PKG_VERSION"));
     // built from a checkout: the commit is recorded (7+ hex digits)
     if std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(".git").exists() {
-        assert!(s["git_commit"].as_str().is_some_and(|c| c.len() >= 7 && c.chars().all(|x| x.is_ascii_hexdigit())), "{}", s["git_commit"]);
+        assert!(
+            s["git_commit"].as_str().is_some_and(|c| c.len() >= 7 && c.chars().all(|x| x.is_ascii_hexdigit())),
+            "{}",
+            s["git_commit"]
+        );
     }
     // a chain's system is symmetric and block-tridiagonal: auto says so
     assert_eq!(s["solver"], "block-tridiagonal");
@@ -475,7 +901,10 @@ fn the_catalogue_describes_every_parameter() {
     let out = pbm(&["list", "cloth"]);
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains("damping_jacobian") && !text.contains("oscillator") && !text.contains("integrators:"), "{text}");
+    assert!(
+        text.contains("damping_jacobian") && !text.contains("oscillator") && !text.contains("integrators:"),
+        "{text}"
+    );
     let first_choice = pins["choices"][0].as_str().unwrap();
     assert!(text.lines().any(|l| l.contains("pins") && l.contains(first_choice) && l.contains("choice")), "{text}");
     let one = json(&pbm(&["list", "chain", "--json"]));
@@ -483,7 +912,23 @@ fn the_catalogue_describes_every_parameter() {
     assert_clear_error(&["list", "nope"], "unknown model 'nope'");
     // a repeated --param is refused, not silently the last
     assert_clear_error(
-        &["simulate", "--model", "chain", "--param", "k=1", "--param", "k=2", "--integrator", "bdf2", "--h", "0.01", "--steps", "1", "--out", "/tmp/pbm-never-written"],
+        &[
+            "simulate",
+            "--model",
+            "chain",
+            "--param",
+            "k=1",
+            "--param",
+            "k=2",
+            "--integrator",
+            "bdf2",
+            "--h",
+            "0.01",
+            "--steps",
+            "1",
+            "--out",
+            "/tmp/pbm-never-written",
+        ],
         "given once per key",
     );
 }
@@ -500,7 +945,10 @@ fn check_jacobian_prints_one_row_per_force_and_a_verdict() {
     let v = json(&pbm(&["check-jacobian", "--model", "chain", "--param", "c=0.2", "--samples", "2", "--json"]));
     for f in v["forces"].as_array().unwrap() {
         let name = f["name"].as_str().unwrap();
-        assert!(lines.iter().any(|l| l.trim_start().starts_with(name) && l.ends_with("pass")), "no row for {name}: {text}");
+        assert!(
+            lines.iter().any(|l| l.trim_start().starts_with(name) && l.ends_with("pass")),
+            "no row for {name}: {text}"
+        );
     }
     assert!(lines.iter().any(|l| l.trim_start().starts_with("total")), "{text}");
     assert_eq!(*lines.last().unwrap(), "pass");
@@ -512,7 +960,19 @@ fn check_jacobian_prints_one_row_per_force_and_a_verdict() {
 fn energy_csv_numbers_are_short_and_round_trip() {
     let dir = std::env::temp_dir().join(format!("pbm-cli-short-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let out = pbm(&["simulate", "--model", "chain", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "3", "--out", dir.to_str().unwrap()]);
+    let out = pbm(&[
+        "simulate",
+        "--model",
+        "chain",
+        "--integrator",
+        "semi-implicit",
+        "--h",
+        "0.01",
+        "--steps",
+        "3",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let csv = std::fs::read_to_string(dir.join("energy.csv")).unwrap();
     for field in csv.lines().skip(1).flat_map(|l| l.split(',')) {
@@ -541,9 +1001,15 @@ fn one_word_has_one_meaning_and_old_names_say_their_new_one() {
         let model = m["name"].as_str().unwrap();
         for p in m["params"].as_array().unwrap() {
             let name = p["name"].as_str().unwrap().to_string();
-            let (ty, unit, help) = (p["type"].as_str().unwrap().to_string(), p["unit"].clone(), p["help"].as_str().unwrap().to_lowercase());
+            let (ty, unit, help) = (
+                p["type"].as_str().unwrap().to_string(),
+                p["unit"].clone(),
+                p["help"].as_str().unwrap().to_lowercase(),
+            );
             match seen.get(&name) {
-                Some((t0, u0, m0)) if *t0 != ty || *u0 != unit => clashes.push(format!("'{name}': {t0} {u0} in {m0}, {ty} {unit} in {model}")),
+                Some((t0, u0, m0)) if *t0 != ty || *u0 != unit => {
+                    clashes.push(format!("'{name}': {t0} {u0} in {m0}, {ty} {unit} in {model}"))
+                }
                 Some(_) => {}
                 None => {
                     seen.insert(name.clone(), (ty.clone(), unit.clone(), model.to_string()));
@@ -559,7 +1025,10 @@ fn one_word_has_one_meaning_and_old_names_say_their_new_one() {
                 assert_eq!(unit, u, "{model}.{name}: {p}");
             }
             if help.contains("friction coefficient") {
-                assert!(name == "mu" || name.starts_with("mu_"), "{model}.{name} is a friction coefficient: call it mu or mu_<contact>");
+                assert!(
+                    name == "mu" || name.starts_with("mu_"),
+                    "{model}.{name} is a friction coefficient: call it mu or mu_<contact>"
+                );
             }
             if help.contains("regularisation") {
                 assert_eq!(name, "friction_eps", "{model}: a friction regularisation is friction_eps");
@@ -587,17 +1056,49 @@ fn one_word_has_one_meaning_and_old_names_say_their_new_one() {
         ("strand", "internal_damping", "damping_time"),
         ("head", "epsilon", "friction_eps"),
     ] {
-        let args = ["simulate", "--model", model, "--param", &format!("{old}=1"), "--integrator", "semi-implicit", "--h", "0.01", "--steps", "1", "--out", "/tmp/pbm-never-written"];
+        let args = [
+            "simulate",
+            "--model",
+            model,
+            "--param",
+            &format!("{old}=1"),
+            "--integrator",
+            "semi-implicit",
+            "--h",
+            "0.01",
+            "--steps",
+            "1",
+            "--out",
+            "/tmp/pbm-never-written",
+        ];
         let out = pbm(&args);
         assert_eq!(out.status.code(), Some(2), "{args:?}");
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(err.trim_end(), format!("error: parameter '{old}' of model '{model}' is now '{new}'"), "{args:?}");
-        let known = v["models"].as_array().unwrap().iter().find(|m| m["name"] == model).unwrap()["params"].as_array().unwrap().iter().any(|p| p["name"] == new);
+        let known = v["models"].as_array().unwrap().iter().find(|m| m["name"] == model).unwrap()["params"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|p| p["name"] == new);
         assert!(known, "{model} has no '{new}'");
     }
     // the old boolean spelling gets the choice message
     assert_clear_error(
-        &["simulate", "--model", "head", "--param", "hair_impacts=on", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "1", "--out", "/tmp/pbm-never-written"],
+        &[
+            "simulate",
+            "--model",
+            "head",
+            "--param",
+            "hair_impacts=on",
+            "--integrator",
+            "semi-implicit",
+            "--h",
+            "0.01",
+            "--steps",
+            "1",
+            "--out",
+            "/tmp/pbm-never-written",
+        ],
         "must be one of false|true",
     );
 }
@@ -627,9 +1128,27 @@ fn a_model_too_large_for_memory_is_refused_before_it_is_built() {
     let cloth: Vec<&str> = ["simulate", "--model", "cloth", "--param", "n=5000"].iter().chain(&run).copied().collect();
     assert_refused_up_front(&cloth, &["model 'cloth' (7.50e7 dofs)", "of memory"]);
     // a billion guides (it used to grow by 50 MB/s with no output)
-    let head: Vec<&str> = ["simulate", "--model", "head", "--param", "guides=1000000000"].iter().chain(&run).copied().collect();
+    let head: Vec<&str> =
+        ["simulate", "--model", "head", "--param", "guides=1000000000"].iter().chain(&run).copied().collect();
     assert_refused_up_front(&head, &["model 'head' (4.70e10 dofs)", "of memory"]);
-    assert_clear_error(&["simulate", "--model", "head", "--param", "guides=1e9", "--integrator", "semi-implicit", "--h", "0.01", "--steps", "1", "--out", d], "guides");
+    assert_clear_error(
+        &[
+            "simulate",
+            "--model",
+            "head",
+            "--param",
+            "guides=1e9",
+            "--integrator",
+            "semi-implicit",
+            "--h",
+            "0.01",
+            "--steps",
+            "1",
+            "--out",
+            d,
+        ],
+        "guides",
+    );
     // the other commands build through the same check
     assert_refused_up_front(&["static", "--model", "cloth", "--param", "n=5000"], &["model 'cloth'"]);
     assert!(!dir.exists());
@@ -640,7 +1159,23 @@ fn a_solver_too_large_for_memory_is_refused_before_it_allocates() {
     let dir = temp_dir("solver-too-large");
     let d = dir.to_str().unwrap();
     // 120,000 unknowns: a dense factor of 16·n² = 2.3e11 bytes (it used to panic in faer)
-    let args = ["simulate", "--model", "cloth", "--param", "n=200", "--solver", "dense-lu", "--integrator", "backward-euler", "--h", "0.01", "--steps", "1", "--out", d];
+    let args = [
+        "simulate",
+        "--model",
+        "cloth",
+        "--param",
+        "n=200",
+        "--solver",
+        "dense-lu",
+        "--integrator",
+        "backward-euler",
+        "--h",
+        "0.01",
+        "--steps",
+        "1",
+        "--out",
+        d,
+    ];
     assert_refused_up_front(&args, &["solver 'dense-lu' (120000 unknowns", "of memory"]);
     assert!(!dir.exists());
 }
@@ -650,9 +1185,35 @@ fn an_output_too_large_for_the_disk_is_refused_before_the_first_step() {
     let dir = temp_dir("disk");
     let d = dir.to_str().unwrap();
     // 2⁶⁴ − 1 steps: 1.8e21 bytes of energy rows (it used to wrap and run forever)
-    let args = ["simulate", "--model", "oscillator", "--integrator", "symplectic-euler", "--h", "0.01", "--steps", "18446744073709551615", "--out", d];
+    let args = [
+        "simulate",
+        "--model",
+        "oscillator",
+        "--integrator",
+        "symplectic-euler",
+        "--h",
+        "0.01",
+        "--steps",
+        "18446744073709551615",
+        "--out",
+        d,
+    ];
     assert_refused_up_front(&args, &["the output of 18446744073709551615 steps", "of disk space at"]);
-    let frames = ["simulate", "--model", "chain", "--integrator", "symplectic-euler", "--h", "0.01", "--steps", "1000000000000", "--obj-every", "1", "--out", d];
+    let frames = [
+        "simulate",
+        "--model",
+        "chain",
+        "--integrator",
+        "symplectic-euler",
+        "--h",
+        "0.01",
+        "--steps",
+        "1000000000000",
+        "--obj-every",
+        "1",
+        "--out",
+        d,
+    ];
     assert_refused_up_front(&frames, &["with its frames", "of disk space at"]);
     assert!(!dir.exists());
 }
@@ -661,10 +1222,25 @@ fn an_output_too_large_for_the_disk_is_refused_before_the_first_step() {
 fn newton_jacobian_policy_and_the_damped_chains_solver_are_recorded_in_the_summary() {
     let dir = temp_dir("jacobian");
     let out = dir.join("run");
-    let args = ["simulate", "--model", "chain", "--param", "n=20", "--param", "c=0.1", "--integrator", "backward-euler", "--h", "0.001", "--steps", "10"];
+    let args = [
+        "simulate",
+        "--model",
+        "chain",
+        "--param",
+        "n=20",
+        "--param",
+        "c=0.1",
+        "--integrator",
+        "backward-euler",
+        "--h",
+        "0.001",
+        "--steps",
+        "10",
+    ];
     let o = sim(&args, &out, &["--newton-jacobian", "reuse"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["newton"]["jacobian"], "reuse");
     // one factorisation for the run's single h (unless a chord iteration stalled), counted
     let per_step = s["newton"]["factorizations_per_step"].as_f64().unwrap();
@@ -672,14 +1248,33 @@ fn newton_jacobian_policy_and_the_damped_chains_solver_are_recorded_in_the_summa
     assert_eq!(s["newton"]["factorizations"], s["counters"]["factorizations"]);
     // damping along the springs: not symmetric, still block tridiagonal
     assert_eq!(s["solver"], "block-tridiagonal-lu");
-    assert!(s["solver_reason"].as_str().unwrap().contains("not symmetric and block-tridiagonal"), "{}", s["solver_reason"]);
+    assert!(
+        s["solver_reason"].as_str().unwrap().contains("not symmetric and block-tridiagonal"),
+        "{}",
+        s["solver_reason"]
+    );
     // the default is full Newton
     let out2 = dir.join("default");
     assert!(sim(&args, &out2, &[]).status.success());
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out2.join("summary.json")).unwrap()).unwrap();
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out2.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["newton"]["jacobian"], "every-iteration");
     let bad = dir.join("bad");
-    let bad_args = ["simulate", "--model", "chain", "--integrator", "backward-euler", "--h", "0.001", "--steps", "1", "--newton-jacobian", "lazy", "--out", bad.to_str().unwrap()];
+    let bad_args = [
+        "simulate",
+        "--model",
+        "chain",
+        "--integrator",
+        "backward-euler",
+        "--h",
+        "0.001",
+        "--steps",
+        "1",
+        "--newton-jacobian",
+        "lazy",
+        "--out",
+        bad.to_str().unwrap(),
+    ];
     assert_clear_error(&bad_args, "every-iteration, every-step, reuse");
     let _ = std::fs::remove_dir_all(&dir);
 }

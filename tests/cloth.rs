@@ -178,7 +178,14 @@ fn definite_stiffness_stays_positive_semidefinite_while_damped_conditions_shrink
     // too (before it did, the crumpled start below blew up on some seeds). Tolerance: round-off
     // of entries of size k·A·c² ≈ 1e3.
     for forces_bw in ["exact", "bw"] {
-        let opts = [("n", "5"), ("pins", "none"), ("k_stretch", "5000"), ("k_shear", "500"), ("damping_time", "1e-3"), ("damping_jacobian", forces_bw)];
+        let opts = [
+            ("n", "5"),
+            ("pins", "none"),
+            ("k_stretch", "5000"),
+            ("k_shear", "500"),
+            ("damping_time", "1e-3"),
+            ("damping_jacobian", forces_bw),
+        ];
         let exact = build(&opts);
         let clamped = build(&[&opts[..], &[("definite", "true")]].concat());
         let mut y = exact.y0.clone();
@@ -338,7 +345,8 @@ fn semi_implicit_and_backward_euler_are_stable_on_the_hanging_cloth_with_stiff_s
     // ρ·l² ≈ 8e-4 kg, ω_max ≈ 2·√(k/m) ≈ 5e3 rad/s, h·ω_max ≈ 80 at h = 1/60 (explicit
     // Euler's limit is far below the step).
     for forces in ["bw", "springs"] {
-        let params = [("n", "12"), ("k_stretch", "5000"), ("k_shear", "500"), ("pins", "two-corners"), ("forces", forces)];
+        let params =
+            [("n", "12"), ("k_stretch", "5000"), ("k_shear", "500"), ("pins", "two-corners"), ("forces", forces)];
         stable_on_hang(&build(&params), forces);
     }
 }
@@ -357,7 +365,13 @@ fn semi_implicit_with_the_definite_stiffness_recovers_from_a_crumpled_start() {
     let h = 1.0 / 60.0;
     let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
     for bend in ["gauss-newton", "majorized"] {
-        let m = build(&[("n", "12"), ("k_stretch", "5000"), ("k_shear", "500"), ("definite", "true"), ("bend_jacobian", bend)]);
+        let m = build(&[
+            ("n", "12"),
+            ("k_stretch", "5000"),
+            ("k_shear", "500"),
+            ("definite", "true"),
+            ("bend_jacobian", bend),
+        ]);
         for seed in 1..=8 {
             let (y, v) = verify::random_state(&m, seed, 0.25);
             let e0 = m.total_energy(&y, &v);
@@ -370,7 +384,10 @@ fn semi_implicit_with_the_definite_stiffness_recovers_from_a_crumpled_start() {
             }
             let e1 = m.total_energy(&s.y, &s.v);
             let w = max_stretch(&m, &s.y);
-            println!("{bend} seed {seed}: E {e0:.4} → peak {peak:.4} → {e1:.4} J, max |w| {:.4} → {w:.4}", max_stretch(&m, &y));
+            println!(
+                "{bend} seed {seed}: E {e0:.4} → peak {peak:.4} → {e1:.4} J, max |w| {:.4} → {w:.4}",
+                max_stretch(&m, &y)
+            );
             assert!(s.is_finite() && peak < e0, "{bend} seed {seed}: energy {e0} rose to {peak}");
             assert!(e1 < 1e-2 * e0, "{bend} seed {seed}: energy {e0} → {e1}");
             assert!(w < 1.1, "{bend} seed {seed}: |w| = {w}");
@@ -379,9 +396,14 @@ fn semi_implicit_with_the_definite_stiffness_recovers_from_a_crumpled_start() {
     // the exact stiffness at the same start (recorded only)
     let m = build(&[("n", "12"), ("k_stretch", "5000"), ("k_shear", "500")]);
     let (y, v) = verify::random_state(&m, 7, 0.25);
-    let out = driver::run_from(&m, integ.as_ref(), &RunConfig::new(h, 60), State::new(0.0, y.clone(), v.clone()), &mut []);
+    let out =
+        driver::run_from(&m, integ.as_ref(), &RunConfig::new(h, 60), State::new(0.0, y.clone(), v.clone()), &mut []);
     match out {
-        Ok(out) => println!("definite=false: E {:.4} → {:.4} J", m.total_energy(&y, &v), m.total_energy(&out.state.y, &out.state.v)),
+        Ok(out) => println!(
+            "definite=false: E {:.4} → {:.4} J",
+            m.total_energy(&y, &v),
+            m.total_energy(&out.state.y, &out.state.v)
+        ),
         Err(e) => println!("definite=false: {e}"),
     }
 }
@@ -491,7 +513,13 @@ fn cloth_forces_block_product_and_one_pass_equal_the_triplet_product_and_separat
         let scale = ty.values.iter().chain(&tv.values).fold(0.0f64, |a, x| a.max(x.abs()));
         for i in 0..n {
             // the same sums in another order: round-off of a few dozen terms of size `scale`
-            assert!((fast[i] - slow[i]).abs() <= 1e-13 * scale.max(1.0), "{} dof {i}: {} vs {}", f.name(), fast[i], slow[i]);
+            assert!(
+                (fast[i] - slow[i]).abs() <= 1e-13 * scale.max(1.0),
+                "{} dof {i}: {} vs {}",
+                f.name(),
+                fast[i],
+                slow[i]
+            );
         }
         let mut force = vec![0.0; n];
         f.add_force(&y, &v, 0.0, &mut force);

@@ -17,7 +17,8 @@ const H: f64 = 1.0 / 60.0;
 /// `(peak kinetic energy, largest kinetic energy over the last second, final state)` of 4 s of
 /// the semi-implicit drape.
 fn drape(extra: &[(&str, &str)]) -> (f64, f64, Vec<f64>) {
-    let mut p = vec![("n", "12"), ("scene", "drape"), ("pins", "none"), ("definite", "true"), ("damping_jacobian", "bw")];
+    let mut p =
+        vec![("n", "12"), ("scene", "drape"), ("pins", "none"), ("definite", "true"), ("damping_jacobian", "bw")];
     p.extend_from_slice(extra);
     let m = build(&p);
     let si = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
@@ -55,7 +56,9 @@ fn semi_implicit_drape_settles_on_the_sphere_without_jitter() {
     assert!(ground < 1e-4, "a node is {ground:e} m below the ground");
     // draped, not stuck: the cloth (1 m wide, sphere 0.5 m wide) reaches the ground
     assert!(on_ground >= 4, "only {on_ground} nodes on the ground");
-    eprintln!("peak {peak:e} J, last second {late:e} J, sphere {sphere:e} m, ground {ground:e} m, {on_ground} on the ground");
+    eprintln!(
+        "peak {peak:e} J, last second {late:e} J, sphere {sphere:e} m, ground {ground:e} m, {on_ground} on the ground"
+    );
 }
 
 #[test]

@@ -47,7 +47,8 @@ fn cloth_render_films_the_drape_and_the_blow_up() {
     for f in ["drape.gif", "drape_final.png", "summary.json"] {
         assert!(dir.join("cloth").join(f).exists(), "{f} missing");
     }
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("cloth/summary.json")).unwrap()).unwrap();
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("cloth/summary.json")).unwrap()).unwrap();
     // explicit Euler blows up at one of the candidate steps on the stiff hanging cloth
     assert!(s["blowup_h"].as_f64().is_some(), "{s}");
     assert!(dir.join("cloth/blowup_cloth.gif").exists());

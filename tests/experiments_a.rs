@@ -44,10 +44,17 @@ fn str_of<'a>(v: &'a Value, key: &str) -> &'a str {
 fn stability_limits_match_predictions_and_a_stable_methods_are_unbounded() {
     let root = temp_dir("stability");
     let report = stability::run(&stability::Options::tiny(), &root).unwrap();
-    check_files(&root, &report, "stability/limits.csv", "model,params,k,integrator,t_end,measured_h_max,bounded,predicted_h_max");
+    check_files(
+        &root,
+        &report,
+        "stability/limits.csv",
+        "model,params,k,integrator,t_end,measured_h_max,bounded,predicted_h_max",
+    );
     let s = summary(&root.join("stability"));
     let limits = s["limits"].as_array().unwrap();
-    let row = |name: &str| limits.iter().find(|r| str_of(r, "integrator") == name && str_of(r, "model") == "oscillator").unwrap();
+    let row = |name: &str| {
+        limits.iter().find(|r| str_of(r, "integrator") == name && str_of(r, "model") == "oscillator").unwrap()
+    };
 
     // explicit Euler on the damped oscillator: within 5 % of the predicted c/k (m = 1)
     let ee = row("explicit-euler");
@@ -118,7 +125,12 @@ fn energy_grows_under_explicit_euler_decays_under_backward_euler_and_is_kept_by_
 fn fitted_orders_are_one_for_the_euler_family_and_two_for_midpoint_and_bdf2() {
     let root = temp_dir("convergence");
     let report = convergence::run(&convergence::Options::tiny(), &root).unwrap();
-    check_files(&root, &report, "convergence/errors.csv", "model,integrator,solver,solver_requested,h,steps,error,wall_s");
+    check_files(
+        &root,
+        &report,
+        "convergence/errors.csv",
+        "model,integrator,solver,solver_requested,h,steps,error,wall_s",
+    );
     let s = summary(&root.join("convergence"));
     let orders = s["orders"].as_array().unwrap();
     assert_eq!(orders.len(), convergence::Options::tiny().integrators.len());
@@ -158,7 +170,9 @@ fn the_undamped_swinging_super_helix_loses_energy_under_backward_euler_and_keeps
     }
     let runs = s["runs"].as_array().unwrap();
     let get = |integ: &str, h: f64, key: &str| {
-        runs.iter().find(|r| str_of(r, "integrator") == integ && r["h"].as_f64() == Some(h)).unwrap()[key].as_f64().unwrap()
+        runs.iter().find(|r| str_of(r, "integrator") == integ && r["h"].as_f64() == Some(h)).unwrap()[key]
+            .as_f64()
+            .unwrap()
     };
     // Backward Euler's numerical dissipation is first order: the rate doubles with h (measured 1.93×).
     let (be1, be2) = (get("backward-euler", 1e-3, "drift_rate"), get("backward-euler", 2e-3, "drift_rate"));

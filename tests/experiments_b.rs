@@ -73,7 +73,10 @@ fn newton_converges_quadratically_and_semi_implicit_departs_only_on_nonlinear_mo
     // Semi-implicit = backward Euler on the linear oscillator; departs increasingly on the chain.
     let dep = csv(&dir.join("departure.csv"));
     let of = |m: &str| -> Vec<(f64, f64)> {
-        dep.iter().filter(|r| r["model"] == m).map(|r| (r["h"].parse().unwrap(), r["one_step_rel_diff"].parse().unwrap())).collect()
+        dep.iter()
+            .filter(|r| r["model"] == m)
+            .map(|r| (r["h"].parse().unwrap(), r["one_step_rel_diff"].parse().unwrap()))
+            .collect()
     };
     let osc = of("oscillator");
     assert!(!osc.is_empty());
@@ -98,14 +101,20 @@ fn newton_converges_quadratically_and_semi_implicit_departs_only_on_nonlinear_mo
     let pol = csv(&dir.join("policies.csv"));
     for model in ["chain c=0.1", "cloth (default)", "strand (rod)"] {
         let get = |method: &str, col: &str| -> f64 {
-            let row = pol.iter().find(|r| r["model"] == model && r["method"] == method).unwrap_or_else(|| panic!("{model} {method} in {pol:?}"));
+            let row = pol
+                .iter()
+                .find(|r| r["model"] == model && r["method"] == method)
+                .unwrap_or_else(|| panic!("{model} {method} in {pol:?}"));
             row[col].parse().unwrap()
         };
         for method in ["full-newton", "every-step", "reuse"] {
             let d = get(method, "max_rel_distance");
             assert!(d <= 1e-6, "{model} {method}: {d:e} from converged backward Euler");
         }
-        assert!(get("reuse", "factorizations_per_step") <= get("full-newton", "factorizations_per_step"), "{model}: {pol:?}");
+        assert!(
+            get("reuse", "factorizations_per_step") <= get("full-newton", "factorizations_per_step"),
+            "{model}: {pol:?}"
+        );
         assert!(get("semi-implicit", "max_rel_distance") > 0.0, "{model}");
     }
     std::fs::remove_dir_all(&reports).unwrap();
@@ -133,7 +142,11 @@ fn sparse_cholesky_cost_is_linear_on_the_banded_chain() {
     // the non-symmetric families are timed beside the symmetric ones, with auto and sparse LU
     for family in ["chain-damped", "cloth"] {
         for solver in ["auto", "sparse-lu"] {
-            let ok = s["timings"].as_array().unwrap().iter().any(|t| t["family"] == family && t["solver"] == solver && t["failure"].is_null());
+            let ok = s["timings"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|t| t["family"] == family && t["solver"] == solver && t["failure"].is_null());
             assert!(ok, "no timing of {solver} on {family}");
         }
     }

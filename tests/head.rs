@@ -16,8 +16,10 @@ use pbm_testbed::params::Params;
 use pbm_testbed::{Model, Result};
 
 fn scene(extra: &[(&str, &str)]) -> (Model, HeadScene) {
-    let mut o: Vec<(String, String)> =
-        [("guides", "30"), ("elements", "6"), ("t_start", "0.1")].iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+    let mut o: Vec<(String, String)> = [("guides", "30"), ("elements", "6"), ("t_start", "0.1")]
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
     o.extend(extra.iter().map(|(k, v)| (k.to_string(), v.to_string())));
     build_scene(&Params::resolve("head", &SPECS, &o).unwrap()).unwrap()
 }
@@ -53,8 +55,18 @@ fn crowded(motion: &str, k_hair: &str) -> (Model, HeadScene) {
 
 /// Runs the scripted motion (45 steps of 1/60 s) and returns the penetration maxima after `t_start`.
 fn penetrations(m: &Model, sc: &HeadScene, what: &str) -> PenetrationMax {
-    let integ = integrators::by_name("semi-implicit", NewtonSettings { rel_tol: 1e-6, abs_tol: 1e-9, ..NewtonSettings::default() }).unwrap();
-    let mut pen = Pen { scene: sc, grid: penetration::grid_for(sc), after_start: PenetrationMax::default(), crossings: 0, last: Vec::new() };
+    let integ = integrators::by_name(
+        "semi-implicit",
+        NewtonSettings { rel_tol: 1e-6, abs_tol: 1e-9, ..NewtonSettings::default() },
+    )
+    .unwrap();
+    let mut pen = Pen {
+        scene: sc,
+        grid: penetration::grid_for(sc),
+        after_start: PenetrationMax::default(),
+        crossings: 0,
+        last: Vec::new(),
+    };
     let out = match driver::run(m, integ.as_ref(), &RunConfig::new(1.0 / 60.0, 45), &mut [&mut pen]) {
         Ok(o) => o,
         Err(e) => panic!("{what}: {e}"),
@@ -83,9 +95,17 @@ fn guides_stay_out_of_the_head_and_apart_while_in_contact_during_the_motion() {
         let (m, sc) = crowded(motion, "5");
         let what = format!("semi-implicit/{motion}");
         let p = penetrations(&m, &sc, &what);
-        assert!(p.states_in_contact > 0 && p.hair_pairs > 0, "{what}: no active hair–hair contact, the hair check would be vacuous");
+        assert!(
+            p.states_in_contact > 0 && p.hair_pairs > 0,
+            "{what}: no active hair–hair contact, the hair check would be vacuous"
+        );
         assert!(p.head <= 1e-3, "{what}: {:.3e} m into the head", p.head);
-        assert!(p.hair <= sc.wisp_radius, "{what}: guides overlap by {:.3e} m > wisp radius {:.1e} m", p.hair, sc.wisp_radius);
+        assert!(
+            p.hair <= sc.wisp_radius,
+            "{what}: guides overlap by {:.3e} m > wisp radius {:.1e} m",
+            p.hair,
+            sc.wisp_radius
+        );
         assert_eq!(p.hair_crossings, 0, "{what}: guides passed through each other");
     }
 }
@@ -102,7 +122,12 @@ fn without_hair_contact_the_crowded_guides_overlap_beyond_the_penetration_bound(
 /// A free 3-element rod lying downhill on a plane tilted by `alpha` (a sphere of radius 100 m),
 /// friction `mu`; returns how far it slid in `t_end`.
 fn slide(alpha_deg: f64, mu: f64, t_end: f64) -> f64 {
-    let p = Params::resolve("strand", &pbm_testbed::models::strand::SPECS, &[("elements".into(), "3".into()), ("length".into(), "0.03".into())]).unwrap();
+    let p = Params::resolve(
+        "strand",
+        &pbm_testbed::models::strand::SPECS,
+        &[("elements".into(), "3".into()), ("length".into(), "0.03".into())],
+    )
+    .unwrap();
     let c = pbm_testbed::models::strand::constants(&p).unwrap();
     let mat = RodMaterial { c, radius: 1e-4, rho: 1300.0, g: 9.81, damping: 0.0, kappa: 0.0, tau: 0.0 };
     let big = 100.0;
@@ -131,7 +156,17 @@ fn slide(alpha_deg: f64, mu: f64, t_end: f64) -> f64 {
         viscous_friction: false,
     }));
     let n_dof = parts.y0.len();
-    let m = Model::new("rod-on-slope", vec![], parts.y0.clone(), vec![0.0; n_dof], Box::new(LumpedMass { diagonal: parts.diagonal.clone() }), forces, vec![false; n_dof], 3).unwrap();
+    let m = Model::new(
+        "rod-on-slope",
+        vec![],
+        parts.y0.clone(),
+        vec![0.0; n_dof],
+        Box::new(LumpedMass { diagonal: parts.diagonal.clone() }),
+        forces,
+        vec![false; n_dof],
+        3,
+    )
+    .unwrap();
     let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
     let h = 1e-3;
     let out = driver::run(&m, integ.as_ref(), &RunConfig::new(h, (t_end / h).round() as usize), &mut []).unwrap();
@@ -166,7 +201,14 @@ fn the_pipeline_is_deterministic() {
         let mut buf = vec![[0.0f32; 3]; 3000 * 16];
         hairs.sample_guides(&sc, &out.state.y);
         hairs.interpolate(&sc.head, out.state.t, &mut buf);
-        let img = render(&buf, 16, &hairs.tone, &sc.head, out.state.t, &Camera::head_view(160, 160, sc.head.radius, sc.length));
+        let img = render(
+            &buf,
+            16,
+            &hairs.tone,
+            &sc.head,
+            out.state.t,
+            &Camera::head_view(160, 160, sc.head.radius, sc.length),
+        );
         (out.state.y, buf, img.hash(), img.rgb.iter().filter(|&&b| b < 120).count())
     };
     let (a, b) = (run(), run());
@@ -197,7 +239,16 @@ fn max_node_speed(sc: &HeadScene, v: &[f64]) -> f64 {
 #[test]
 fn curly_guides_from_the_draped_start_explode_with_the_exact_rod_hessian_and_not_projected() {
     let run = |hessian: &str| -> f64 {
-        let (m, sc) = scene(&[("curl", "curly"), ("elements", "10"), ("guides", "12"), ("length", "0.2"), ("k_head", "0"), ("k_hair", "0"), ("motion", "none"), ("rod_hessian", hessian)]);
+        let (m, sc) = scene(&[
+            ("curl", "curly"),
+            ("elements", "10"),
+            ("guides", "12"),
+            ("length", "0.2"),
+            ("k_head", "0"),
+            ("k_hair", "0"),
+            ("motion", "none"),
+            ("rod_hessian", hessian),
+        ]);
         let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
         let mut vmax = 0.0f64;
         struct Speed<'a>(&'a HeadScene, &'a mut f64);
@@ -208,10 +259,22 @@ fn curly_guides_from_the_draped_start_explode_with_the_exact_rod_hessian_and_not
             }
         }
         let out = driver::run(&m, integ.as_ref(), &RunConfig::new(1.0 / 60.0, 60), &mut [&mut Speed(&sc, &mut vmax)]);
-        if out.is_err() { f64::INFINITY } else { vmax }
+        if out.is_err() {
+            f64::INFINITY
+        } else {
+            vmax
+        }
     };
     let (exact, projected) = (run("exact"), run("projected"));
-    let (m, sc) = scene(&[("curl", "curly"), ("elements", "10"), ("guides", "12"), ("length", "0.2"), ("k_head", "0"), ("k_hair", "0"), ("motion", "none")]);
+    let (m, sc) = scene(&[
+        ("curl", "curly"),
+        ("elements", "10"),
+        ("guides", "12"),
+        ("length", "0.2"),
+        ("k_head", "0"),
+        ("k_hair", "0"),
+        ("motion", "none"),
+    ]);
     let u_el: f64 = m.forces.iter().filter(|f| f.name() != "gravity").filter_map(|f| f.potential(&m.y0)).sum();
     let line = 1300.0 * std::f64::consts::PI * 1e-4f64.powi(2);
     let (guide_mass, tip_mass) = (line * sc.length, line * sc.length / 10.0 / 2.0);
@@ -226,13 +289,20 @@ fn curly_guides_from_the_draped_start_explode_with_the_exact_rod_hessian_and_not
 /// Jacobian of the several-guide bend–twist force matches finite differences.
 #[test]
 fn identical_curly_guides_in_one_model_evolve_like_a_single_guide() {
-    let p = Params::resolve("strand", &pbm_testbed::models::strand::SPECS, &[("elements".into(), "8".into()), ("length".into(), "0.16".into())]).unwrap();
+    let p = Params::resolve(
+        "strand",
+        &pbm_testbed::models::strand::SPECS,
+        &[("elements".into(), "8".into()), ("length".into(), "0.16".into())],
+    )
+    .unwrap();
     let c = pbm_testbed::models::strand::constants(&p).unwrap();
     let mat = RodMaterial { c, radius: 1e-4, rho: 1300.0, g: 9.81, damping: 2.0, kappa: 50.0, tau: 20.0 };
-    let shape: Vec<[f64; 3]> = (0..=8).map(|j| {
-        let a = 0.25 * j as f64;
-        [c.dl * j as f64 * a.cos(), 0.3 * c.dl * j as f64 * a.sin(), -0.8 * c.dl * j as f64]
-    }).collect();
+    let shape: Vec<[f64; 3]> = (0..=8)
+        .map(|j| {
+            let a = 0.25 * j as f64;
+            [c.dl * j as f64 * a.cos(), 0.3 * c.dl * j as f64 * a.sin(), -0.8 * c.dl * j as f64]
+        })
+        .collect();
     let build = |offsets: &[usize]| {
         let mut parts = RodParts::default();
         for &k in offsets {
@@ -241,7 +311,17 @@ fn identical_curly_guides_in_one_model_evolve_like_a_single_guide() {
         }
         let (forces, bt) = parts.forces(&mat, RodHessian::Projected);
         let n = parts.y0.len();
-        let m = Model::new("guides", vec![], parts.y0.clone(), vec![0.0; n], Box::new(LumpedMass { diagonal: parts.diagonal.clone() }), forces, parts.fixed.clone(), 3).unwrap();
+        let m = Model::new(
+            "guides",
+            vec![],
+            parts.y0.clone(),
+            vec![0.0; n],
+            Box::new(LumpedMass { diagonal: parts.diagonal.clone() }),
+            forces,
+            parts.fixed.clone(),
+            3,
+        )
+        .unwrap();
         (m, parts, bt)
     };
     let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
@@ -260,13 +340,25 @@ fn identical_curly_guides_in_one_model_evolve_like_a_single_guide() {
             // matrix is badly conditioned (twist inertia ρJΔl ≈ 4e-15 against bending ≈ 1e-5,
             // cond ≈ 1e10), so ulp-level differences grow to ~6e-10 in 40 steps (measured,
             // printed below). A per-guide indexing error (offsets, rest data) would be O(1).
-            assert!((b.y[g.offset + i] - a.y[i]).abs() <= 1e-8 * scale, "guide {k} dof {i}: {} vs {}", b.y[g.offset + i], a.y[i]);
+            assert!(
+                (b.y[g.offset + i] - a.y[i]).abs() <= 1e-8 * scale,
+                "guide {k} dof {i}: {} vs {}",
+                b.y[g.offset + i],
+                a.y[i]
+            );
         }
     }
     eprintln!("three curly guides vs each alone: max relative difference {worst:.1e}");
     // the moved state is well away from the natural shape; the exact Jacobian matches FD there
     let exact = bt3.clone().with_hessian(RodHessian::Exact);
-    let rep = pbm_testbed::verify::check_force(&exact, b.y.len(), &b.y, &b.v, 0.0, &pbm_testbed::verify::JacobianCheckOptions::default());
+    let rep = pbm_testbed::verify::check_force(
+        &exact,
+        b.y.len(),
+        &b.y,
+        &b.v,
+        0.0,
+        &pbm_testbed::verify::JacobianCheckOptions::default(),
+    );
     assert!(rep.pass, "{rep:#?}");
     assert_eq!(p3.vertices.len(), 3 * 8); // vertex 0 at the clamp's ghost edge and 1 … 7
 }
@@ -287,7 +379,11 @@ fn max_speed_during_motion(extra: &[(&str, &str)], h: f64, steps: usize) -> f64 
         }
     }
     let out = driver::run(&m, integ.as_ref(), &RunConfig::new(h, steps), &mut [&mut Speed(&sc, &mut vmax)]);
-    if out.is_err() { f64::INFINITY } else { vmax }
+    if out.is_err() {
+        f64::INFINITY
+    } else {
+        vmax
+    }
 }
 
 /// Issue 6: semi-implicit stays stable with contact on at h = 1/60. 30 guides × 10 elements with
@@ -378,7 +474,8 @@ fn backward_euler_with_exact_jacobians_converges_on_30_straight_guides_within_th
     let base = [("guides", "30"), ("elements", "10"), ("t_start", "0.5"), ("motion", "turn"), ("curl", "straight")];
     let exact = [&base[..], &[("friction_jacobian", "exact"), ("rod_hessian", "exact")]].concat();
     let h = 1.0 / 60.0;
-    let (v, its) = newton_run("backward-euler", Merit::Energy, &exact, h, 150).unwrap_or_else(|e| panic!("exact Jacobians: {e}"));
+    let (v, its) =
+        newton_run("backward-euler", Merit::Energy, &exact, h, 150).unwrap_or_else(|e| panic!("exact Jacobians: {e}"));
     eprintln!("backward Euler, 30 straight guides, exact Jacobians, h = 1/60: max node speed {v:.3e} m/s, ≤ {its} Newton iterations a step");
     assert!(v < 2.0, "max node speed {v} m/s at h = 1/60");
     let default = newton_run("backward-euler", Merit::Auto, &base, h, 1);
@@ -399,7 +496,10 @@ fn the_default_head_starts_with_the_guides_apart_and_outside_the_head() {
         let o = [("curl".to_string(), curl.to_string())];
         let (m, sc) = build_scene(&Params::resolve("head", &SPECS, &o).unwrap()).unwrap();
         let s = sc.separation;
-        eprintln!("{curl}: drape {} pairs overlapping, deepest {:.2e} m; after {} sweeps {} pairs", s.overlapping_pairs_before, s.deepest_before, s.sweeps, s.overlapping_pairs);
+        eprintln!(
+            "{curl}: drape {} pairs overlapping, deepest {:.2e} m; after {} sweeps {} pairs",
+            s.overlapping_pairs_before, s.deepest_before, s.sweeps, s.overlapping_pairs
+        );
         assert!(s.overlapping_pairs_before > 0, "the drape no longer overlaps: {s:?}");
         let p = penetration::measure(&sc, &m.y0, 0.0, &mut penetration::grid_for(&sc));
         assert_eq!(p.hair_pairs, 0, "{curl}: {p:?}");
@@ -418,7 +518,9 @@ fn the_default_head_starts_with_the_guides_apart_and_outside_the_head() {
 fn backward_euler_with_exact_jacobians_and_halving_runs_the_default_head_through_the_turn() {
     let p = [("friction_jacobian", "exact"), ("rod_hessian", "exact")].map(|(k, v)| (k.to_string(), v.to_string()));
     let (m, sc) = build_scene(&Params::resolve("head", &SPECS, &p).unwrap()).unwrap();
-    let be = integrators::by_name("backward-euler", NewtonSettings { merit: Merit::Energy, ..NewtonSettings::default() }).unwrap();
+    let be =
+        integrators::by_name("backward-euler", NewtonSettings { merit: Merit::Energy, ..NewtonSettings::default() })
+            .unwrap();
     struct Speed<'a>(&'a HeadScene, f64);
     impl Observer for Speed<'_> {
         fn observe(&mut self, _m: &Model, s: &State, _st: &StepStats) -> Result<()> {
@@ -428,7 +530,8 @@ fn backward_euler_with_exact_jacobians_and_halving_runs_the_default_head_through
     }
     let mut w = Speed(&sc, 0.0);
     let cfg = RunConfig::new(1.0 / 60.0, 150);
-    let (out, a) = pbm_testbed::adaptive::run(&m, be.as_ref(), &cfg, Default::default(), &mut [&mut w]).unwrap_or_else(|e| panic!("{e}"));
+    let (out, a) = pbm_testbed::adaptive::run(&m, be.as_ref(), &cfg, Default::default(), &mut [&mut w])
+        .unwrap_or_else(|e| panic!("{e}"));
     eprintln!("backward Euler, default head, exact Jacobians, halving: {a:?}, max node speed {:.3e} m/s, ≤ {} Newton iterations", w.1, out.stats.max_newton_iterations);
     assert!((out.state.t - 2.5).abs() < 1e-9);
     assert!(a.rejected_steps <= 10 && a.min_h >= cfg.h / 8.0, "{a:?}");
@@ -471,7 +574,10 @@ fn lone_guide_energy(integrator: &str, h: f64, steps: usize) -> (f64, f64) {
 #[test]
 fn implicit_midpoint_pumps_energy_into_a_lone_guide_at_h_1_60_and_not_at_0_1_ms() {
     let (e0, im) = lone_guide_energy("implicit-midpoint", 1.0 / 60.0, 18);
-    eprintln!("implicit midpoint, one guide, no contact, h = 1/60: max energy {im:.3e} J, start {e0:.3e} J (×{:.0})", im / e0);
+    eprintln!(
+        "implicit midpoint, one guide, no contact, h = 1/60: max energy {im:.3e} J, start {e0:.3e} J (×{:.0})",
+        im / e0
+    );
     assert!(im > 10.0 * e0, "implicit midpoint no longer gains energy at h = 1/60 ({im:.3e} from {e0:.3e} J)");
     let (_, small) = lone_guide_energy("implicit-midpoint", 1e-4, 3000);
     let (_, be) = lone_guide_energy("backward-euler", 1.0 / 60.0, 18);
@@ -496,7 +602,13 @@ fn impulses_stop_curly_guides_passing_through_each_other_at_h_1_60() {
     let run = |impacts: &str| {
         let (m, sc) = scene(&[("guides", "60"), ("elements", "10"), ("curl", "curly"), ("hair_impacts", impacts)]);
         let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
-        let mut pen = Pen { scene: &sc, grid: penetration::grid_for(&sc), after_start: PenetrationMax::default(), crossings: 0, last: Vec::new() };
+        let mut pen = Pen {
+            scene: &sc,
+            grid: penetration::grid_for(&sc),
+            after_start: PenetrationMax::default(),
+            crossings: 0,
+            last: Vec::new(),
+        };
         let out = driver::run(&m, integ.as_ref(), &RunConfig::new(1.0 / 60.0, 40), &mut [&mut pen]).unwrap();
         let speed = max_node_speed(&sc, &out.state.v);
         (pen.crossings, pen.after_start.head, speed, sc.impacts.as_ref().map(|f| f.stats()))
@@ -507,7 +619,9 @@ fn impulses_stop_curly_guides_passing_through_each_other_at_h_1_60() {
     assert!(crossed > 0, "the curly guides no longer cross without impulses: this test shows nothing");
     let (crossed, head, speed, stats) = run("true");
     let stats = stats.expect("hair_impacts=true");
-    eprintln!("hair_impacts=true: {crossed} crossings, {stats:?}, {head:.2e} m into the head, end speed {speed:.3} m/s");
+    eprintln!(
+        "hair_impacts=true: {crossed} crossings, {stats:?}, {head:.2e} m into the head, end speed {speed:.3} m/s"
+    );
     assert_eq!(crossed, 0, "guides passed through each other despite the impulses ({stats:?})");
     assert_eq!(stats.unresolved, 0, "{stats:?}");
     assert!(stats.impulses > 0);
@@ -529,7 +643,8 @@ fn elastic_force(m: &Model) -> Vec<f64> {
     f
 }
 
-const ELASTIC_ONLY: [(&str, &str); 6] = [("g", "0"), ("damping", "0"), ("k_head", "0"), ("k_hair", "0"), ("mu_head", "0"), ("mu_hair", "0")];
+const ELASTIC_ONLY: [(&str, &str); 6] =
+    [("g", "0"), ("damping", "0"), ("k_head", "0"), ("k_hair", "0"), ("mu_head", "0"), ("mu_hair", "0")];
 
 /// The round-off scale of the rods' elastic force at a state of the default head: the stretch
 /// springs `k_s/Δl` (`k_s = E·π·r²`, 4.7e3 N/m) times the rounding of a coordinate of size
@@ -560,10 +675,14 @@ fn rest_start_has_no_elastic_force_and_is_clamped_along_the_scalp_normal() {
         p.push(("curl", curl));
         let (rest, sc) = default_head(&[p.clone(), vec![("start", "rest")]].concat());
         let (straight, _) = default_head(&[p, vec![("start", "straight")]].concat());
-        let (fr, fs, bound) = (max_abs(&elastic_force(&rest)), max_abs(&elastic_force(&straight)), elastic_round_off(&sc));
+        let (fr, fs, bound) =
+            (max_abs(&elastic_force(&rest)), max_abs(&elastic_force(&straight)), elastic_round_off(&sc));
         eprintln!("{curl}: largest elastic force at t = 0: rest {fr:.3e} N, straight {fs:.3e} N; round-off scale {bound:.2e} N");
         assert!(fs > 1e6 * bound, "{curl}: the straight start should be stressed ({fs:.3e} N)");
-        assert!(fr <= bound, "{curl}: the rest start is not at rest: {fr:.3e} N against a round-off scale of {bound:.3e} N");
+        assert!(
+            fr <= bound,
+            "{curl}: the rest start is not at rest: {fr:.3e} N against a round-off scale of {bound:.3e} N"
+        );
         let dl = sc.length / sc.guides[0].elements as f64;
         for (g, u) in sc.guides.iter().zip(&sc.roots) {
             let x0 = &rest.y0[g.node(0)..g.node(0) + 3];
@@ -588,7 +707,11 @@ fn straight_start_lays_each_guide_along_the_scalp_normal() {
         for j in 0..=g.elements {
             for r in 0..3 {
                 let want = (sc.head.radius + j as f64 * dl) * u[r];
-                assert!((m.y0[g.node(j) + r] - want).abs() <= 4.0 * f64::EPSILON * (sc.head.radius + sc.length), "node {j}: {} vs {want}", m.y0[g.node(j) + r]);
+                assert!(
+                    (m.y0[g.node(j) + r] - want).abs() <= 4.0 * f64::EPSILON * (sc.head.radius + sc.length),
+                    "node {j}: {} vs {want}",
+                    m.y0[g.node(j) + r]
+                );
             }
         }
         assert!((0..g.elements).all(|j| m.y0[g.twist(j)] == 0.0));
@@ -629,7 +752,8 @@ fn each_start_runs_the_default_head_and_curled_rest_starts_cross_each_other() {
             let (m, sc) = default_head(&[("curl", curl), ("start", start)]);
             let p = penetration::measure(&sc, &m.y0, 0.0, &mut penetration::grid_for(&sc));
             let mut tips = Tips(&sc, 0.0);
-            let out = driver::run(&m, integ.as_ref(), &RunConfig::new(1.0 / 60.0, 60), &mut [&mut tips]).unwrap_or_else(|e| panic!("{curl} {start}: {e}"));
+            let out = driver::run(&m, integ.as_ref(), &RunConfig::new(1.0 / 60.0, 60), &mut [&mut tips])
+                .unwrap_or_else(|e| panic!("{curl} {start}: {e}"));
             assert!(out.state.is_finite(), "{curl} {start}");
             let (e0, e1) = (m.total_energy(&m.y0, &m.v0), m.total_energy(&out.state.y, &out.state.v));
             eprintln!(
@@ -638,7 +762,10 @@ fn each_start_runs_the_default_head_and_curled_rest_starts_cross_each_other() {
             );
             assert_eq!(p.head, 0.0, "{curl} {start}: {p:?}");
             if curl != "straight" && start == "rest" {
-                assert!(p.hair_pairs > 0 && p.hair_min_dist < 0.1 * sc.wisp_radius, "the {curl} rest start no longer crosses guides ({p:?}): rest may become the default");
+                assert!(
+                    p.hair_pairs > 0 && p.hair_min_dist < 0.1 * sc.wisp_radius,
+                    "the {curl} rest start no longer crosses guides ({p:?}): rest may become the default"
+                );
             } else {
                 assert_eq!(p.hair_pairs, 0, "{curl} {start}: {p:?}");
             }

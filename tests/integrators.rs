@@ -87,15 +87,31 @@ fn semi_implicit_equals_backward_euler_on_linear_models() {
         let a = final_state(m, "semi-implicit", h, steps);
         let scale = a.y.iter().chain(&a.v).fold(1e-300f64, |s, x| s.max(x.abs()));
         let be1 = integrators::by_name("backward-euler", first_iterate).unwrap();
-        let b1 = driver::run(m, be1.as_ref(), &RunConfig { newton: first_iterate, ..RunConfig::new(h, steps) }, &mut []).unwrap();
+        let b1 =
+            driver::run(m, be1.as_ref(), &RunConfig { newton: first_iterate, ..RunConfig::new(h, steps) }, &mut [])
+                .unwrap();
         let (dy1, dv1) = (max_diff(&a.y, &b1.state.y), max_diff(&a.v, &b1.state.v));
         assert!(dy1 <= 1e-12 * scale && dv1 <= 1e-12 * scale, "{}: first iterate differs by {dy1:e}, {dv1:e}", m.name);
         assert_eq!(b1.stats.newton_iterations, steps, "{}", m.name);
         let b = driver::run(m, integrator("backward-euler").as_ref(), &RunConfig::new(h, steps), &mut []).unwrap();
         let (dy, dv) = (max_diff(&a.y, &b.state.y), max_diff(&a.v, &b.state.v));
-        println!("{}: converged backward Euler {} iterations in {steps} steps, {:.1e} of the state from semi-implicit", m.name, b.stats.newton_iterations, dy.max(dv) / scale);
-        assert!(b.stats.max_newton_iterations <= 3, "{}: {} Newton iterations in a step", m.name, b.stats.max_newton_iterations);
-        assert!(dy <= 1e-7 * scale && dv <= 1e-7 * scale, "{}: y differs by {dy:e}, v by {dv:e}, scale {scale:e}", m.name);
+        println!(
+            "{}: converged backward Euler {} iterations in {steps} steps, {:.1e} of the state from semi-implicit",
+            m.name,
+            b.stats.newton_iterations,
+            dy.max(dv) / scale
+        );
+        assert!(
+            b.stats.max_newton_iterations <= 3,
+            "{}: {} Newton iterations in a step",
+            m.name,
+            b.stats.max_newton_iterations
+        );
+        assert!(
+            dy <= 1e-7 * scale && dv <= 1e-7 * scale,
+            "{}: y differs by {dy:e}, v by {dv:e}, scale {scale:e}",
+            m.name
+        );
     }
 }
 
@@ -187,7 +203,8 @@ fn newton_residual_falls_quadratically_on_the_nonlinear_chain() {
     // a large step on a stiff chain, so that Newton needs several iterations
     let m = model("chain", &[("k", "1000")]);
     // tight tolerance so that each step shows its whole convergence history
-    let be = integrators::by_name("backward-euler", NewtonSettings { rel_tol: 1e-13, ..NewtonSettings::default() }).unwrap();
+    let be =
+        integrators::by_name("backward-euler", NewtonSettings { rel_tol: 1e-13, ..NewtonSettings::default() }).unwrap();
     let mut ws = Workspace::new(&m, "auto").unwrap();
     let mut s = State::initial(&m);
     let mut checked = 0;
@@ -237,10 +254,9 @@ fn measured_stability_limits_match_closed_forms_on_the_damped_oscillator() {
     // Symplectic Euler's stable orbits are ellipses on which the energy swings by a factor
     // (1 + hω/2)/(1 − hω/2) (undamped): near hω = 2 that exceeds any modest growth limit, so its
     // energy criterion needs a large G (1e4 ⇒ hω within 0.02 % of 2) to measure the spectral limit.
-    for (name, closed, growth) in [
-        ("explicit-euler", c / k, 2.0),
-        ("symplectic-euler", 2.0 / omega * ((1.0 + zeta * zeta).sqrt() - zeta), 1e4),
-    ] {
+    for (name, closed, growth) in
+        [("explicit-euler", c / k, 2.0), ("symplectic-euler", 2.0 / omega * ((1.0 + zeta * zeta).sqrt() - zeta), 1e4)]
+    {
         let (measured, predicted) = measured_and_predicted(&m, name, growth);
         let predicted = predicted.unwrap();
         // the spectral radius is computed to round-off and bisected to 1e-6
@@ -326,7 +342,11 @@ fn catalogue_stability_functions_equal_the_spectral_radius_of_each_step_map() {
             let map = stability::step_matrix(&m, integ.as_ref(), 1.0, "dense-lu").unwrap();
             let rho = map.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max);
             let closed = r(integrators::Complex::new(re, im));
-            assert!((rho - closed).abs() <= 1e-12 * closed.max(1.0), "{} at z = {re}{im:+}i: step map {rho}, closed form {closed}", info.name);
+            assert!(
+                (rho - closed).abs() <= 1e-12 * closed.max(1.0),
+                "{} at z = {re}{im:+}i: step map {rho}, closed form {closed}",
+                info.name
+            );
             checked += 1;
         }
     }
@@ -346,7 +366,11 @@ fn explicit_euler_on_the_undamped_oscillator_stays_within_the_growth_budget_up_t
     let (mut lo, mut hi) = (1e-6, 1e-2);
     for _ in 0..200 {
         let mid = 0.5 * (lo + hi);
-        if f(mid) > 0.0 { hi = mid } else { lo = mid }
+        if f(mid) > 0.0 {
+            hi = mid
+        } else {
+            lo = mid
+        }
     }
     let h_star = lo;
     assert!((h_star / (growth.ln() / (omega2 * t_end)) - 1.0).abs() < 1e-3);
@@ -355,5 +379,9 @@ fn explicit_euler_on_the_undamped_oscillator_stays_within_the_growth_budget_up_t
     let g = r.predicted_h_max_within_growth.expect("a growth-budget prediction");
     assert!((g / h_star - 1.0).abs() < 2e-3, "growth-budget prediction {g:e} against h* = {h_star:e}");
     assert!((r.h_max / h_star - 1.0).abs() < 2e-3, "measured {:e} against h* = {h_star:e}", r.h_max);
-    assert!(r.predicted_h_max.unwrap() < 0.1 * h_star, "the ρ = 1 + 1e-8 crossing is far below: {:?}", r.predicted_h_max);
+    assert!(
+        r.predicted_h_max.unwrap() < 0.1 * h_star,
+        "the ρ = 1 + 1e-8 crossing is far below: {:?}",
+        r.predicted_h_max
+    );
 }

@@ -71,12 +71,25 @@ fn variations(info: &ModelInfo) -> Vec<Vec<(String, String)>> {
         "strand" => &[
             &[("kind", "rod"), ("elements", "3"), ("curvature", "30"), ("torsion", "10"), ("damping", "0.3")],
             &[("kind", "super-helix")],
-            &[("kind", "super-helix"), ("elements", "3"), ("strands", "2"), ("curvature", "30"), ("torsion", "10"), ("damping", "0.3"), ("damping_time", "0.01")],
+            &[
+                ("kind", "super-helix"),
+                ("elements", "3"),
+                ("strands", "2"),
+                ("curvature", "30"),
+                ("torsion", "10"),
+                ("damping", "0.3"),
+                ("damping_time", "0.01"),
+            ],
         ],
         // the small instance has the exact Jacobians; these are the default (definite) ones
         "head" => &[
             &[("head_jacobian", "definite"), ("rod_hessian", "gauss-newton"), ("friction_jacobian", "viscous")],
-            &[("head_jacobian", "definite"), ("rod_hessian", "projected"), ("friction_jacobian", "viscous"), ("hair_jacobian", "majorized")],
+            &[
+                ("head_jacobian", "definite"),
+                ("rod_hessian", "projected"),
+                ("friction_jacobian", "viscous"),
+                ("hair_jacobian", "majorized"),
+            ],
             &[("rod_hessian", "frame-projected")],
             // the natural-helix and straight starts (exact Jacobians of the small instance)
             &[("start", "rest"), ("curl", "curly")],
@@ -271,7 +284,10 @@ proptest! {
 /// the PSD ones their eigenvalues checked), and at random states some clamps are active.
 #[test]
 fn inexact_cloth_jacobians_are_compared_where_their_clamps_are_inactive() {
-    let p: Vec<(String, String)> = [("n", "4"), ("definite", "true"), ("damping_jacobian", "bw")].iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+    let p: Vec<(String, String)> = [("n", "4"), ("definite", "true"), ("damping_jacobian", "bw")]
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
     let model = models::build("cloth", &p).unwrap();
     let opts = JacobianCheckOptions::default();
     let at_rest = verify::check_model(&model, &model.y0, &model.v0, 0.0, &opts);

@@ -31,7 +31,9 @@ fn the_oscillator_rests_at_the_origin() {
 fn chain_with_pinned_particle(n: usize, c: f64) -> Model {
     let (m, k, l, g) = (0.1, 100.0, 0.1, 9.81);
     let y0: Vec<f64> = (0..=n).flat_map(|i| [i as f64 * l, 0.0, 0.0]).collect();
-    let springs = (1..=n).map(|i| Spring { a: End::Particle(3 * i), b: End::Particle(3 * (i - 1)), k, rest: l, damping: c }).collect();
+    let springs = (1..=n)
+        .map(|i| Spring { a: End::Particle(3 * i), b: End::Particle(3 * (i - 1)), k, rest: l, damping: c })
+        .collect();
     let dofs: Vec<usize> = (0..=n).map(|i| 3 * i).collect();
     let mut fixed = vec![false; 3 * (n + 1)];
     fixed[..3].iter_mut().for_each(|f| *f = true);
@@ -61,7 +63,12 @@ fn every_integrator_treats_a_pinned_particle_like_a_fixed_anchor() {
             let a = driver::run(&anchored, integ.as_ref(), &cfg, &mut []).unwrap().state;
             let b = driver::run(&pinned, integ.as_ref(), &cfg, &mut []).unwrap().state;
             assert!(b.y[..3].iter().all(|&x| x == 0.0) && b.v[..3].iter().all(|&x| x == 0.0), "{name}: pin moved");
-            let d = a.y.iter().zip(&b.y[3..]).chain(a.v.iter().zip(&b.v[3..])).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
+            let d =
+                a.y.iter()
+                    .zip(&b.y[3..])
+                    .chain(a.v.iter().zip(&b.v[3..]))
+                    .map(|(p, q)| (p - q).abs())
+                    .fold(0.0, f64::max);
             // the same equations, solved through a larger system: round-off (and CG's 1e-10) only
             assert!(d < 1e-8, "{name}/{solver}: pinned and anchored chains differ by {d:e}");
         }

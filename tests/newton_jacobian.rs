@@ -68,7 +68,8 @@ fn settings(policy: JacobianPolicy) -> NewtonSettings {
 fn check(label: &str, m: &Model, h: f64, steps: usize) -> Vec<usize> {
     let full = integrators::by_name("backward-euler", NewtonSettings::default()).unwrap();
     let policies = [JacobianPolicy::EveryIteration, JacobianPolicy::EveryStep, JacobianPolicy::Reuse];
-    let integ: Vec<_> = policies.iter().map(|&p| integrators::by_name("backward-euler", settings(p)).unwrap()).collect();
+    let integ: Vec<_> =
+        policies.iter().map(|&p| integrators::by_name("backward-euler", settings(p)).unwrap()).collect();
     let mut ws: Vec<Workspace> = policies.iter().map(|_| Workspace::new(m, "auto").unwrap()).collect();
     let mut ws_full = Workspace::new(m, "auto").unwrap();
     let mut factorizations = vec![0; policies.len()];
@@ -127,7 +128,10 @@ fn reuse_keeps_one_factor_across_steps_of_the_same_h_and_refactors_when_h_change
     let integ = integrators::by_name("backward-euler", settings(JacobianPolicy::Reuse)).unwrap();
     let mut ws = Workspace::new(&m, "auto").unwrap();
     let mut s = State::initial(&m);
-    let counts: Vec<usize> = [1e-3, 1e-3, 1e-3, 2e-3, 2e-3].iter().map(|&h| integ.step(&m, &mut s, h, &mut ws).unwrap().factorizations).collect();
+    let counts: Vec<usize> = [1e-3, 1e-3, 1e-3, 2e-3, 2e-3]
+        .iter()
+        .map(|&h| integ.step(&m, &mut s, h, &mut ws).unwrap().factorizations)
+        .collect();
     assert_eq!(counts[0], 1, "the first step factors once (the linearised iteration): {counts:?}");
     assert_eq!(counts[1..3], [0, 0], "the same h reuses the factor: {counts:?}");
     assert!(counts[3] >= 1, "a new h refactors: {counts:?}");

@@ -54,7 +54,8 @@ fn run(name: &str, args: &[&str], steps: usize, every: usize) -> (Frame, Frame, 
     a.extend_from_slice(&["--steps", &s, "--obj-every", &k, "--out", dir.to_str().unwrap()]);
     let out = Command::new(env!("CARGO_BIN_EXE_pbm")).args(&a).output().expect("pbm runs");
     assert!(out.status.success(), "{a:?}: {}", String::from_utf8_lossy(&out.stderr));
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     let frames = steps / every + 1;
     assert_eq!(summary["frames"].as_u64(), Some(frames as u64));
     let first = read_frame(&dir.join("frames/frame_00000.obj"));
@@ -85,7 +86,12 @@ fn assert_reads(v: &[f64; 3], y: &[f64], d: usize, what: &str) {
 
 #[test]
 fn oscillator_frame_is_its_mass_on_the_x_axis_and_its_anchor_joined_by_a_line() {
-    let (first, last, x) = run("osc", &["--model", "oscillator", "--param", "x0=0.7", "--integrator", "symplectic-euler", "--h", "0.01"], 20, 5);
+    let (first, last, x) = run(
+        "osc",
+        &["--model", "oscillator", "--param", "x0=0.7", "--integrator", "symplectic-euler", "--h", "0.01"],
+        20,
+        5,
+    );
     for (fr, xm) in [(&first, 0.7), (&last, x[0])] {
         assert_eq!(fr.v, vec![[0.0, 0.0, 0.0], [xm, 0.0, 0.0]]);
         assert_eq!((fr.l.clone(), fr.f.len()), (vec![vec![0, 1]], 0));
@@ -96,7 +102,8 @@ fn oscillator_frame_is_its_mass_on_the_x_axis_and_its_anchor_joined_by_a_line() 
 #[test]
 fn chain_frame_is_the_pin_and_the_particles_as_one_polyline() {
     let (n, l) = (5, 0.1);
-    let (first, last, x) = run("chain", &["--model", "chain", "--param", "n=5", "--integrator", "backward-euler", "--h", "0.01"], 10, 5);
+    let (first, last, x) =
+        run("chain", &["--model", "chain", "--param", "n=5", "--integrator", "backward-euler", "--h", "0.01"], 10, 5);
     // the start: particle i at (i·L, 0, 0), the pin at the origin
     let start: Vec<[f64; 3]> = (0..=n).map(|i| [i as f64 * l, 0.0, 0.0]).collect();
     assert_eq!(first.v.len(), n + 1);
@@ -112,7 +119,8 @@ fn chain_frame_is_the_pin_and_the_particles_as_one_polyline() {
 
 #[test]
 fn cube_frame_is_its_particles_and_every_spring_as_a_line() {
-    let (first, last, x) = run("cube", &["--model", "cube", "--param", "n=3", "--integrator", "semi-implicit", "--h", "0.005"], 10, 10);
+    let (first, last, x) =
+        run("cube", &["--model", "cube", "--param", "n=3", "--integrator", "semi-implicit", "--h", "0.005"], 10, 10);
     let m = pbm_testbed::models::build("cube", &[("n".into(), "3".into())]).unwrap();
     assert_eq!(first.v.len(), 27);
     for (p, v) in first.v.iter().enumerate() {
@@ -141,7 +149,8 @@ fn cube_frame_is_its_particles_and_every_spring_as_a_line() {
 #[test]
 fn cloth_frame_is_its_nodes_and_triangles() {
     let n = 5;
-    let (first, last, x) = run("cloth", &["--model", "cloth", "--param", "n=5", "--integrator", "semi-implicit", "--h", "0.01"], 6, 3);
+    let (first, last, x) =
+        run("cloth", &["--model", "cloth", "--param", "n=5", "--integrator", "semi-implicit", "--h", "0.01"], 6, 3);
     // hang scene at rest: node (r, c) at (c·l − ½, 0, −r·l), l = 1/4
     let l = 0.25;
     assert_eq!(first.v.len(), n * n);
@@ -165,7 +174,23 @@ fn cloth_frame_is_its_nodes_and_triangles() {
 #[test]
 fn rod_strand_frame_is_its_centreline_nodes_without_twists_or_the_ghost() {
     let ne = 6;
-    let (first, last, x) = run("rod", &["--model", "strand", "--param", "elements=6", "--param", "start=straight", "--integrator", "backward-euler", "--h", "0.001"], 4, 2);
+    let (first, last, x) = run(
+        "rod",
+        &[
+            "--model",
+            "strand",
+            "--param",
+            "elements=6",
+            "--param",
+            "start=straight",
+            "--integrator",
+            "backward-euler",
+            "--h",
+            "0.001",
+        ],
+        4,
+        2,
+    );
     // straight start: x_j = (j·Δl, 0, 0), Δl = 0.1/6; N + 1 vertices, one polyline root → tip
     let dl = 0.1 / ne as f64;
     assert_eq!(first.v.len(), ne + 1, "no twist angles or ghost node as vertices");
@@ -197,15 +222,32 @@ fn helix(tau: f64, kappa: f64, s: f64) -> [f64; 3] {
 fn super_helix_frame_is_each_strands_centreline_at_element_ends() {
     let (ne, strands, len, tau, kappa) = (5, 2, 0.1, 8.0, 20.0);
     let args = [
-        "--model", "strand", "--param", "kind=super-helix", "--param", "elements=5", "--param", "strands=2", "--param", "curvature=20",
-        "--param", "torsion=8", "--integrator", "backward-euler", "--h", "0.001",
+        "--model",
+        "strand",
+        "--param",
+        "kind=super-helix",
+        "--param",
+        "elements=5",
+        "--param",
+        "strands=2",
+        "--param",
+        "curvature=20",
+        "--param",
+        "torsion=8",
+        "--integrator",
+        "backward-euler",
+        "--h",
+        "0.001",
     ];
     let (first, last, x) = run("sh", &args, 4, 2);
     let ell = len / ne as f64;
     // the start is the natural helix: element ends on its closed form (1e-15 m: ~100 ulps of
     // the 0.1 m strand, the chained products of five 3×3 rotations)
     assert_eq!(first.v.len(), strands * (ne + 1), "no curvatures as vertices");
-    assert_eq!(first.l, (0..strands).map(|s| (s * (ne + 1)..(s + 1) * (ne + 1)).collect::<Vec<_>>()).collect::<Vec<_>>());
+    assert_eq!(
+        first.l,
+        (0..strands).map(|s| (s * (ne + 1)..(s + 1) * (ne + 1)).collect::<Vec<_>>()).collect::<Vec<_>>()
+    );
     for s in 0..strands {
         for j in 0..=ne {
             let want = helix(tau, kappa, j as f64 * ell);
@@ -237,13 +279,27 @@ fn super_helix_frame_is_each_strands_centreline_at_element_ends() {
 fn head_frame_is_one_centreline_polyline_per_guide_rooted_on_the_scalp() {
     let (guides, ne, r_head) = (4, 4, 0.1);
     let args = [
-        "--model", "head", "--param", "guides=4", "--param", "elements=4", "--param", "t_start=0", "--integrator", "semi-implicit", "--h",
+        "--model",
+        "head",
+        "--param",
+        "guides=4",
+        "--param",
+        "elements=4",
+        "--param",
+        "t_start=0",
+        "--integrator",
+        "semi-implicit",
+        "--h",
         "0.016666666666666666",
     ];
     let (first, last, x) = run("head", &args, 6, 3);
     let stride = 4 * ne + 7; // a guide's dofs [x₀ … x_N, θ₀ … θ_{N−1}, x₋₁, θ₋₁]
     assert_eq!(x.len(), guides * stride);
-    let m = pbm_testbed::models::build("head", &[("guides".into(), "4".into()), ("elements".into(), "4".into()), ("t_start".into(), "0".into())]).unwrap();
+    let m = pbm_testbed::models::build(
+        "head",
+        &[("guides".into(), "4".into()), ("elements".into(), "4".into()), ("t_start".into(), "0".into())],
+    )
+    .unwrap();
     for (fr, y) in [(&first, &m.y0), (&last, &x)] {
         assert_eq!(fr.v.len(), guides * (ne + 1), "no twists or ghost nodes as vertices");
         assert_eq!(fr.l.len(), guides);

@@ -15,7 +15,8 @@ fn strand_sag_and_frequency_converge_at_second_order_and_the_files_are_written()
     for f in &report.figures {
         assert!(root.join(format!("{}.png", f.file)).is_file() && root.join(format!("{}.svg", f.file)).is_file());
     }
-    let s: Value = serde_json::from_str(&std::fs::read_to_string(root.join("space-convergence/summary.json")).unwrap()).unwrap();
+    let s: Value =
+        serde_json::from_str(&std::fs::read_to_string(root.join("space-convergence/summary.json")).unwrap()).unwrap();
     for study in s["sag"].as_array().unwrap().iter().chain(s["frequency"].as_array().unwrap()) {
         let p = study["fitted_order"].as_f64().unwrap_or(f64::NAN);
         println!("{}: fitted order {p:.3}, errors {}", study["name"], study["errors"]);

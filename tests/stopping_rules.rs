@@ -52,7 +52,10 @@ impl Force for Scaled {
 
 /// `model` with every force multiplied by `s`.
 fn scaled(mut model: Model, s: f64) -> Model {
-    model.forces = std::mem::take(&mut model.forces).into_iter().map(|inner| Box::new(Scaled { inner, s }) as Box<dyn Force>).collect();
+    model.forces = std::mem::take(&mut model.forces)
+        .into_iter()
+        .map(|inner| Box::new(Scaled { inner, s }) as Box<dyn Force>)
+        .collect();
     model
 }
 
@@ -83,7 +86,10 @@ fn equilibria_keep_their_shape_when_every_force_is_scaled_by_1e_minus_8_and_by_1
         for s in [1e-8, 1e8] {
             let eq = solve(&scaled(build(), s));
             let diff = shape_difference(&model, &reference, &eq);
-            println!("{name} {set:?} ×{s:e}: {} iterations (reference {}), shape difference {diff:.2e}", eq.iterations, reference.iterations);
+            println!(
+                "{name} {set:?} ×{s:e}: {} iterations (reference {}), shape difference {diff:.2e}",
+                eq.iterations, reference.iterations
+            );
             // the residual scale follows the forces
             let ratio = eq.residual_scale / (s * reference.residual_scale);
             assert!((ratio - 1.0).abs() < 1e-6, "{name} ×{s:e}: residual scale ratio {ratio}");
@@ -99,7 +105,15 @@ fn equilibria_keep_their_shape_when_every_force_is_scaled_by_1e_minus_8_and_by_1
 #[test]
 fn a_real_hair_sags_under_its_weight_instead_of_staying_straight() {
     for n in ["10", "40"] {
-        let set = [("kind", "super-helix"), ("length", "0.01"), ("elements", n), ("radius", "50e-6"), ("E", "3e9"), ("rho", "1300"), ("g", "9.81")];
+        let set = [
+            ("kind", "super-helix"),
+            ("length", "0.01"),
+            ("elements", n),
+            ("radius", "50e-6"),
+            ("E", "3e9"),
+            ("rho", "1300"),
+            ("g", "9.81"),
+        ];
         let model = models::build("strand", &pairs(&set)).unwrap();
         let eq = solve(&model);
         assert!(eq.iterations > 0 && eq.converged);
@@ -108,7 +122,10 @@ fn a_real_hair_sags_under_its_weight_instead_of_staying_straight() {
         let (w, ei) = (rho * std::f64::consts::PI * r * r * g, e * std::f64::consts::PI * r.powi(4) / 4.0);
         let linear = w * l.powi(4) / (8.0 * ei);
         let err = (drop - linear).abs() / linear;
-        println!("N = {n}: tip drop {drop:.6e} m against w·L⁴/(8EI) = {linear:.6e} m ({err:.2e}), {} iterations", eq.iterations);
+        println!(
+            "N = {n}: tip drop {drop:.6e} m against w·L⁴/(8EI) = {linear:.6e} m ({err:.2e}), {} iterations",
+            eq.iterations
+        );
         assert!(err < 5e-3, "tip drop {drop:e} against {linear:e}");
     }
 }
@@ -125,7 +142,10 @@ fn the_start_is_accepted_without_an_iteration_only_when_it_balances() {
         assert!(loaded.iterations > 0, "{kind}: {loaded:?}");
         // the rod's stiff stretch puts its round-off floor at ~1e-6 of its weight (measured
         // 1.4e-6); the residual it reaches is far below (8e-8)
-        assert!(loaded.residual <= loaded.tolerance && loaded.residual < 1e-6 * loaded.residual_scale, "{kind}: {loaded:?}");
+        assert!(
+            loaded.residual <= loaded.tolerance && loaded.residual < 1e-6 * loaded.residual_scale,
+            "{kind}: {loaded:?}"
+        );
     }
 }
 
@@ -165,7 +185,8 @@ fn backward_euler_on_a_real_hair_converges_whatever_the_units() {
     let moved = |y: &[f64]| y.iter().zip(&model.y0).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
     let differ = |a: &[f64], b: &[f64]| a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
     let (y, its) = backward_euler(&model, NewtonSettings::default(), h, steps);
-    let (floor, floor_its) = backward_euler(&model, NewtonSettings { rel_tol: 0.0, ..NewtonSettings::default() }, h, steps);
+    let (floor, floor_its) =
+        backward_euler(&model, NewtonSettings { rel_tol: 0.0, ..NewtonSettings::default() }, h, steps);
     let scale = moved(&floor);
     let err = differ(&y, &floor) / scale;
     println!("default: {its} Newton iterations, {err:.2e} of the motion ({scale:.3e} m) from the floor's ({floor_its} iterations)");

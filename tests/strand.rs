@@ -57,7 +57,8 @@ fn solve_tightest(m: &Model, y0: &[f64], max_iterations: usize) -> (statics::Equ
 #[test]
 fn super_helix_only_parameters_are_refused_for_the_rod() {
     for (key, value) in [("strands", "2"), ("damping_time", "0.1")] {
-        let err = models::build("strand", &params(&[("kind", "rod".into()), (key, value.into())])).err().expect("refused");
+        let err =
+            models::build("strand", &params(&[("kind", "rod".into()), (key, value.into())])).err().expect("refused");
         assert!(matches!(err, PbmError::InvalidParameter { .. }), "{err}");
         assert!(err.to_string().contains("kind=super-helix"), "{err}");
     }
@@ -156,7 +157,13 @@ fn natural_helix_is_the_rest_shape_and_converges_to_the_closed_form() {
     let (mut hs, mut er, mut ep) = (Vec::new(), Vec::new(), Vec::new());
     let mut mirror = None;
     for n in [10usize, 20, 40] {
-        let set = [("elements", n.to_string()), ("g", "0".into()), ("curvature", kappa.to_string()), ("torsion", tau.to_string()), ("start", "straight".into())];
+        let set = [
+            ("elements", n.to_string()),
+            ("g", "0".into()),
+            ("curvature", kappa.to_string()),
+            ("torsion", tau.to_string()),
+            ("start", "straight".into()),
+        ];
         let m = build(&set);
         let eq = statics::solve(&m, &tight()).expect("the helix is found");
         let (r, p, spread) = discrete_helix(&eq.x, n);
@@ -183,7 +190,13 @@ fn natural_helix_is_the_rest_shape_and_converges_to_the_closed_form() {
     assert!(pr > 1.8 && pp > 1.8, "orders {pr:.2} {pp:.2}");
     assert!(er[2] < 2e-2 && ep[2] < 2e-2);
     // Negative torsion: the mirror image, a left-handed helix of the same radius.
-    let set = [("elements", "20".to_string()), ("g", "0".into()), ("curvature", kappa.to_string()), ("torsion", (-tau).to_string()), ("start", "straight".into())];
+    let set = [
+        ("elements", "20".to_string()),
+        ("g", "0".into()),
+        ("curvature", kappa.to_string()),
+        ("torsion", (-tau).to_string()),
+        ("start", "straight".into()),
+    ];
     let m = build(&set);
     let (r, p, _) = discrete_helix(&statics::solve(&m, &tight()).expect("left-handed helix").x, 20);
     println!("helix N= 20, τ = −{tau}: radius {r:.6e}, pitch {p:.6e}");
@@ -211,14 +224,23 @@ fn natural_helix_nodes_lie_on_the_helix_through_the_clamp_at_second_order() {
     let (kappa, tau, length) = (40.0, 30.0, 0.1);
     let (mut hs, mut errs) = (Vec::new(), Vec::new());
     for n in [10usize, 20, 40, 80] {
-        let set = [("elements", n.to_string()), ("g", "0".into()), ("length", length.to_string()), ("curvature", kappa.to_string()), ("torsion", tau.to_string()), ("start", "straight".into())];
+        let set = [
+            ("elements", n.to_string()),
+            ("g", "0".into()),
+            ("length", length.to_string()),
+            ("curvature", kappa.to_string()),
+            ("torsion", tau.to_string()),
+            ("start", "straight".into()),
+        ];
         let m = build(&set);
         // absolute tolerance above the round-off floor ε·k_s·N ≈ 4e-13 N at N = 80; a residual
         // of 1e-11 N moves the nodes by ~1e-11 N/(B/Δl³) ≈ 1e-12 m, far below the errors measured
         let settings = StaticSettings { abs_tol: 1e-11, rel_tol: 0.0, max_iterations: 2000 };
         let eq = statics::solve(&m, &settings).expect("the helix is found");
         let dl = length / n as f64;
-        let err = (0..=n).map(|j| (node(&eq.x, j) - root_helix(kappa, tau, j as f64 * dl)).norm()).fold(0.0f64, f64::max) / length;
+        let err =
+            (0..=n).map(|j| (node(&eq.x, j) - root_helix(kappa, tau, j as f64 * dl)).norm()).fold(0.0f64, f64::max)
+                / length;
         let e0 = m.potential_energy(&m.y0);
         println!("helix through the clamp N={n:3}: max node distance to the closed form {err:.3e}·L, U_eq/U_straight {:.1e}, {} iterations", eq.potential_energy / e0, eq.iterations);
         assert!(eq.potential_energy.abs() < 1e-9 * e0, "the rest shape has zero energy");
@@ -241,7 +263,15 @@ fn the_rods_rest_start_is_the_natural_helix_with_zero_elastic_energy() {
     // 1e-9 of the straight start's largest force); a left-handed helix too, with edges of
     // length Δl. The rest state is the one the statics finds from the straight start.
     for (kappa, tau) in [(40.0, 30.0), (20.0, -10.0), (50.0, 20.0)] {
-        let set = |start: &str| [("elements", "20".to_string()), ("g", "0".into()), ("curvature", kappa.to_string()), ("torsion", tau.to_string()), ("start", start.to_string())];
+        let set = |start: &str| {
+            [
+                ("elements", "20".to_string()),
+                ("g", "0".into()),
+                ("curvature", kappa.to_string()),
+                ("torsion", tau.to_string()),
+                ("start", start.to_string()),
+            ]
+        };
         let (rest, straight) = (build(&set("rest")), build(&set("straight")));
         let (u_rest, u_straight) = (rest.potential_energy(&rest.y0), straight.potential_energy(&straight.y0));
         let n = rest.ndof();
@@ -305,14 +335,20 @@ fn elastica_tip(w: f64, ei: f64, l: f64, steps: usize) -> (f64, f64) {
 fn rod_self_weight_sag_converges_to_the_elastica_at_second_order() {
     // Real hair, L = 5 cm: w·L³/EI = 0.85, where the linear formula w·L⁴/8EI overestimates the
     // drop by 0.9 %: the reference must be the elastica.
-    let set0 = [("length", "0.05".to_string()), ("radius", "50e-6".into()), ("E", "3e9".into()), ("rho", "1300".into())];
+    let set0 =
+        [("length", "0.05".to_string()), ("radius", "50e-6".into()), ("E", "3e9".into()), ("rho", "1300".into())];
     let c = constants(&set0);
     let (x_ref, drop_ref) = elastica_tip(c.weight, c.bend, c.length, 20_000);
     // the reference against itself at half the steps: RK4 converged far below the rod's errors
     let (x_half, drop_half) = elastica_tip(c.weight, c.bend, c.length, 10_000);
     assert!((drop_half - drop_ref).abs() < 1e-10 * drop_ref && (x_half - x_ref).abs() < 1e-10 * c.length);
     let linear = c.weight * c.length.powi(4) / (8.0 * c.bend);
-    println!("elastica L = {} m, wL³/EI = {:.3}: tip ({x_ref:.6e}, −{drop_ref:.6e}) m, linear drop {linear:.6e} (+{:.2} %)", c.length, c.weight * c.length.powi(3) / c.bend, 100.0 * (linear / drop_ref - 1.0));
+    println!(
+        "elastica L = {} m, wL³/EI = {:.3}: tip ({x_ref:.6e}, −{drop_ref:.6e}) m, linear drop {linear:.6e} (+{:.2} %)",
+        c.length,
+        c.weight * c.length.powi(3) / c.bend,
+        100.0 * (linear / drop_ref - 1.0)
+    );
     assert!(linear / drop_ref - 1.0 > 5e-3, "the load is in the nonlinear range");
     let (mut hs, mut ed, mut ex) = (Vec::new(), Vec::new(), Vec::new());
     for n in [5usize, 10, 20, 40, 80] {
@@ -485,7 +521,6 @@ fn clamped_column_buckles_at_the_euler_load() {
         }
     }
 }
-
 
 /// The complete elliptic integral of the first kind `K(p) = π/(2·AGM(1, √(1 − p²)))`.
 fn elliptic_k(p: f64) -> f64 {

@@ -87,8 +87,14 @@ fn the_natural_helix_is_exact_for_any_number_of_elements() {
     }
     // The model's static equilibrium without gravity, from the straight start, is that helix.
     for n in [3usize, 10] {
-        let m = build(&[("elements", n.to_string()), ("g", "0".into()), ("curvature", kappa.to_string()), ("torsion", tau.to_string())]);
-        let eq = statics::solve(&m, &StaticSettings { abs_tol: 1e-14, rel_tol: 1e-12, max_iterations: 50 }).expect("helix");
+        let m = build(&[
+            ("elements", n.to_string()),
+            ("g", "0".into()),
+            ("curvature", kappa.to_string()),
+            ("torsion", tau.to_string()),
+        ]);
+        let eq =
+            statics::solve(&m, &StaticSettings { abs_tol: 1e-14, rel_tol: 1e-12, max_iterations: 50 }).expect("helix");
         let tip = Vector3::from(strand::tip(&m, &eq.x).unwrap());
         let err = (tip - screw_helix(kappa, tau, length)).norm() / length;
         println!("natural helix statics N={n:2}: tip error/L {err:.2e}, {} iterations", eq.iterations);
@@ -272,7 +278,14 @@ fn the_momentum_jacobian_of_the_super_helix_mass_equals_central_differences_of_m
 fn every_super_helix_force_matches_finite_differences_on_strongly_curved_states() {
     // The catalogue property test samples near the straight start (series branch); here up to
     // |Ω|ℓ ≈ 3 rad per element (closed-form branch), with velocities, damping and a tip load.
-    let set = [("elements", "3".to_string()), ("length", "0.06".into()), ("damping", "0.7".into()), ("damping_time", "0.01".into()), ("curvature", "30".into()), ("torsion", "-20".into())];
+    let set = [
+        ("elements", "3".to_string()),
+        ("length", "0.06".into()),
+        ("damping", "0.7".into()),
+        ("damping_time", "0.01".into()),
+        ("curvature", "30".into()),
+        ("torsion", "-20".into()),
+    ];
     let mut m = build(&set);
     let geom = strand_super_helix::geometry_of(&m).unwrap();
     m.forces.push(Box::new(SuperHelixField::new(FieldKind::TipLoad { force: [-1e-5, 2e-5, 3e-5] }, geom, 0)));
@@ -306,7 +319,10 @@ fn cantilever_tip_drop_converges_to_the_beam_formula() {
         let drop = -strand::tip(&m, &eq.x).unwrap()[2];
         let exact = c.weight * c.length.powi(4) / (8.0 * c.bend);
         let e = (drop - exact).abs() / exact;
-        println!("super-helix cantilever N={n:3}: tip drop {drop:.8e}, wL⁴/8EI {exact:.8e}, rel err {e:.3e}, {} iterations", eq.iterations);
+        println!(
+            "super-helix cantilever N={n:3}: tip drop {drop:.8e}, wL⁴/8EI {exact:.8e}, rel err {e:.3e}, {} iterations",
+            eq.iterations
+        );
         hs.push(1.0 / n as f64);
         errs.push(e);
     }
@@ -439,7 +455,8 @@ fn the_strand_experiment_writes_its_figures_and_tables() {
         assert!(err < 1e-13, "natural helix radius error {err}");
     }
     let cant = std::fs::read_to_string(dir.join("strand/cantilever.csv")).unwrap();
-    let rows: Vec<Vec<f64>> = cant.lines().skip(1).map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
+    let rows: Vec<Vec<f64>> =
+        cant.lines().skip(1).map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
     // Halving Δl divides the Super-Helix's error by 4 (second order) and the rod's by ~2.
     assert!((rows[0][2] / rows[1][2] - 4.0).abs() < 0.1 && rows[1][1] > rows[1][2], "{rows:?}");
     std::fs::remove_dir_all(&dir).ok();
@@ -453,14 +470,20 @@ fn analytic_jacobians_and_mass_matrix_equal_the_nested_dual_reference() {
     // and a tip load on the last point.
     let geom = Geometry { elements: 5, ell: 0.02, line_mass: 1.3e-5, section: 2e-3 };
     let n = geom.ndof();
-    let kinds = [FieldKind::Gravity { g: 9.81 }, FieldKind::Inertia, FieldKind::Drag { c: 0.7 }, FieldKind::TipLoad { force: [-1e-5, 2e-5, 3e-5] }];
+    let kinds = [
+        FieldKind::Gravity { g: 9.81 },
+        FieldKind::Inertia,
+        FieldKind::Drag { c: 0.7 },
+        FieldKind::TipLoad { force: [-1e-5, 2e-5, 3e-5] },
+    ];
     let (mut worst, mut worst_force) = (0.0f64, 0.0f64);
     for seed in 0..3u64 {
         let q = random(seed, n, 80.0);
         let v = random(seed + 11, n, 40.0);
         for kind in kinds {
             let f = SuperHelixField::new(kind, geom, 0);
-            let (mut ay, mut av, mut dy, mut dv) = (vec![0.0; n * n], vec![0.0; n * n], vec![0.0; n * n], vec![0.0; n * n]);
+            let (mut ay, mut av, mut dy, mut dv) =
+                (vec![0.0; n * n], vec![0.0; n * n], vec![0.0; n * n], vec![0.0; n * n]);
             f.jacobians(&q, &v, 0.0, &mut ay, &mut av);
             f.jacobians_by_duals(&q, &v, &mut dy, &mut dv);
             // The plain force (through the frames) against one Tv chain pass: same sums in
@@ -559,7 +582,11 @@ fn the_straight_strands_twist_mass_is_the_sections_closed_form_and_m_is_positive
     assert!(mm.clone().cholesky().is_some() && twist.cholesky().is_some(), "M(0) not positive definite");
     // the smallest eigenvalue is the twist block's (bending rows carry ρA ≫ ρJ/ℓ²): the
     // eigen-solver's absolute error is ~ε·λ_max, so compare at that resolution
-    assert!(eig.min() > 0.0 && (eig.min() - tw_min).abs() <= 1e3 * f64::EPSILON * eig.max(), "λ_min {:.4e} vs twist {tw_min:.4e}", eig.min());
+    assert!(
+        eig.min() > 0.0 && (eig.min() - tw_min).abs() <= 1e3 * f64::EPSILON * eig.max(),
+        "λ_min {:.4e} vs twist {tw_min:.4e}",
+        eig.min()
+    );
     assert!(tw_max <= eig.max());
 }
 
@@ -586,12 +613,19 @@ fn rotary_mass_equals_an_independent_quadrature_of_the_frames_angular_velocity()
         for (a, ca) in c.iter_mut().enumerate() {
             let mut rm: kin::M3<Dual<f64, 1>> = kin::identity();
             for j in 0..nel {
-                let qj: [Dual<f64, 1>; 3] = std::array::from_fn(|k| if 3 * j + k == a { Dual::var(q[3 * j + k], 0) } else { Dual::lift(q[3 * j + k]) });
+                let qj: [Dual<f64, 1>; 3] = std::array::from_fn(|k| {
+                    if 3 * j + k == a {
+                        Dual::var(q[3 * j + k], 0)
+                    } else {
+                        Dual::lift(q[3 * j + k])
+                    }
+                });
                 for k in 0..kin::QUAD {
                     let (u, mass) = with.quadrature(k);
                     let r = kin::mat_mul(&rm, &kin::local_rotation(&qj, u));
                     let col = |i: usize| [r[0][i], r[1][i], r[2][i]];
-                    let dot_d = |x: [Dual<f64, 1>; 3], y: [Dual<f64, 1>; 3]| (0..3).map(|t| x[t].d[0] * y[t].v).sum::<f64>();
+                    let dot_d =
+                        |x: [Dual<f64, 1>; 3], y: [Dual<f64, 1>; 3]| (0..3).map(|t| x[t].d[0] * y[t].v).sum::<f64>();
                     ca.push([dot_d(col(1), col(2)), dot_d(col(2), col(0)), dot_d(col(0), col(1))]);
                     if a == 0 {
                         weights.push(mass);
@@ -601,7 +635,13 @@ fn rotary_mass_equals_an_independent_quadrature_of_the_frames_angular_velocity()
             }
         }
         let reference = DMatrix::from_fn(n, n, |a, d| {
-            weights.iter().enumerate().map(|(p, m)| m * b * b * (c[a][p][0] * c[d][p][0] + 0.5 * (c[a][p][1] * c[d][p][1] + c[a][p][2] * c[d][p][2]))).sum::<f64>()
+            weights
+                .iter()
+                .enumerate()
+                .map(|(p, m)| {
+                    m * b * b * (c[a][p][0] * c[d][p][0] + 0.5 * (c[a][p][1] * c[d][p][1] + c[a][p][2] * c[d][p][2]))
+                })
+                .sum::<f64>()
         });
         let err = (&diff - &reference).amax() / reference.amax();
         worst = worst.max(err);
@@ -649,19 +689,36 @@ fn implicit_integrators_run_the_curly_super_helix_from_its_natural_shape_and_the
     // times those so that a drift is caught.
     let mut report = Vec::new();
     for damping in ["0", "2"] {
-        let m = build(&[("elements", "10".into()), ("curvature", "20".into()), ("torsion", "10".into()), ("damping", damping.into()), ("start", "rest".into())]);
+        let m = build(&[
+            ("elements", "10".into()),
+            ("curvature", "20".into()),
+            ("torsion", "10".into()),
+            ("damping", damping.into()),
+            ("start", "rest".into()),
+        ]);
         let c = constants(&[]);
         let scale = c.weight * c.length * c.length;
         for integrator in ["semi-implicit", "backward-euler", "bdf2", "implicit-midpoint"] {
             for h in [1.0 / 60.0, 1e-3] {
-                let (e0, top, spread) = run(&m, integrator, h, 1.0).unwrap_or_else(|e| panic!("{integrator} damping={damping} h={h:.3e}: {e}"));
+                let (e0, top, spread) = run(&m, integrator, h, 1.0)
+                    .unwrap_or_else(|e| panic!("{integrator} damping={damping} h={h:.3e}: {e}"));
                 let rise = (top - e0) / scale;
-                report.push(format!("{integrator:17} c={damping} h={h:.2e}: max(E − E₀) = {rise:+.1e}·mgL, max|E − E₀| = {:.2e}·mgL", spread / scale));
+                report.push(format!(
+                    "{integrator:17} c={damping} h={h:.2e}: max(E − E₀) = {rise:+.1e}·mgL, max|E − E₀| = {:.2e}·mgL",
+                    spread / scale
+                ));
                 if integrator == "implicit-midpoint" && damping == "0" {
                     let bound = if h > 0.01 { 4e-3 } else { 2e-5 };
-                    assert!(spread / scale < bound, "undamped midpoint h={h:.3e}: |E − E₀| reached {:.2e}·mgL", spread / scale);
+                    assert!(
+                        spread / scale < bound,
+                        "undamped midpoint h={h:.3e}: |E − E₀| reached {:.2e}·mgL",
+                        spread / scale
+                    );
                 } else {
-                    assert!(rise <= 1e-9, "{integrator} damping={damping} h={h:.3e}: energy rose above its start by {rise:.2e}·mgL");
+                    assert!(
+                        rise <= 1e-9,
+                        "{integrator} damping={damping} h={h:.3e}: energy rose above its start by {rise:.2e}·mgL"
+                    );
                 }
             }
         }
@@ -677,7 +734,14 @@ fn implicit_midpoint_and_bdf2_keep_second_order_on_the_curly_super_helix_whose_m
     // h·ω ≤ 0.05). The configuration at t = 0.05 s against the same method at h/8 of the finest
     // step (its own error 1/64 of the finest's); observed orders from h = 2e-4 to 5e-5. With
     // M frozen at the step's start both were first order here (0.97 and 1.1 measured before).
-    let m = build(&[("elements", "5".into()), ("curvature", "20".into()), ("torsion", "10".into()), ("E", "1e5".into()), ("g", "0".into()), ("start", "straight".into())]);
+    let m = build(&[
+        ("elements", "5".into()),
+        ("curvature", "20".into()),
+        ("torsion", "10".into()),
+        ("E", "1e5".into()),
+        ("g", "0".into()),
+        ("start", "straight".into()),
+    ]);
     let t_end = 0.05;
     let hs = [2e-4, 1e-4, 5e-5];
     for integrator in ["implicit-midpoint", "bdf2"] {
@@ -685,7 +749,13 @@ fn implicit_midpoint_and_bdf2_keep_second_order_on_the_curly_super_helix_whose_m
         let top = reference.iter().fold(0.0f64, |a, x| a.max(x.abs()));
         let errs: Vec<f64> = hs
             .iter()
-            .map(|&h| final_state(&m, integrator, h, t_end).iter().zip(&reference).fold(0.0f64, |a, (x, y)| a.max((x - y).abs())) / top)
+            .map(|&h| {
+                final_state(&m, integrator, h, t_end)
+                    .iter()
+                    .zip(&reference)
+                    .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()))
+                    / top
+            })
             .collect();
         let order = fitted_order(&hs, &errs);
         println!("{integrator}: relative errors {errs:?} at h = {hs:?}: observed order {order:.2}");
@@ -724,7 +794,13 @@ fn backward_euler_and_bdf2_run_the_curly_super_helix_from_straight_and_lose_ener
     // 3e-5): not a singular M (M is positive definite at q = 0 with the rotary inertia, and the
     // state stays finite until the energy has grown by orders of magnitude).
     for damping in ["0", "2"] {
-        let m = build(&[("elements", "10".into()), ("curvature", "20".into()), ("torsion", "10".into()), ("damping", damping.into()), ("start", "straight".into())]);
+        let m = build(&[
+            ("elements", "10".into()),
+            ("curvature", "20".into()),
+            ("torsion", "10".into()),
+            ("damping", damping.into()),
+            ("start", "straight".into()),
+        ]);
         let c = constants(&[]);
         let scale = c.weight * c.length * c.length;
         let mut runs = vec![("backward-euler", 1.0 / 60.0), ("backward-euler", 1e-3), ("bdf2", 1.0 / 60.0)];
@@ -732,10 +808,14 @@ fn backward_euler_and_bdf2_run_the_curly_super_helix_from_straight_and_lose_ener
             runs.push(("bdf2", 1e-3));
         }
         for (integrator, h) in runs {
-            let (e0, top, spread) = run(&m, integrator, h, 1.0).unwrap_or_else(|e| panic!("straight {integrator} damping={damping} h={h:.3e}: {e}"));
+            let (e0, top, spread) = run(&m, integrator, h, 1.0)
+                .unwrap_or_else(|e| panic!("straight {integrator} damping={damping} h={h:.3e}: {e}"));
             let rise = (top - e0) / scale;
             println!("straight {integrator:15} c={damping} h={h:.2e}: max(E − E₀) = {rise:+.1e}·mgL, max|E − E₀| = {:.2e}·mgL", spread / scale);
-            assert!(rise <= 1e-9, "straight {integrator} damping={damping} h={h:.3e}: energy rose above its start by {rise:.2e}·mgL");
+            assert!(
+                rise <= 1e-9,
+                "straight {integrator} damping={damping} h={h:.3e}: energy rose above its start by {rise:.2e}·mgL"
+            );
         }
     }
 }
@@ -750,7 +830,12 @@ fn explicit_and_symplectic_euler_run_the_straight_super_helix_below_their_measur
     // modes at any h, so its limit shrinks with T), symplectic Euler 1.97e-7 s over T = 0.02 s.
     // At half the limit the run stays below the criterion, at twice it exceeds it (so this can
     // fail if the mass or the stiffest mode changes).
-    let m = build(&[("elements", "10".into()), ("curvature", "20".into()), ("torsion", "10".into()), ("start", "straight".into())]);
+    let m = build(&[
+        ("elements", "10".into()),
+        ("curvature", "20".into()),
+        ("torsion", "10".into()),
+        ("start", "straight".into()),
+    ]);
     let rest = pbm_testbed::stability::rest_energy(&m);
     for (integrator, limit, t_end) in [("explicit-euler", 7.73e-7, 1e-4), ("symplectic-euler", 1.97e-7, 0.02)] {
         let growth = |h: f64| match run(&m, integrator, h, t_end) {
@@ -791,13 +876,27 @@ fn cantilever_mode_ratio() -> f64 {
     let simpson = |f: &dyn Fn(f64) -> f64| {
         let n = 2000;
         let h = 1.0 / n as f64;
-        (0..=n).map(|i| f(i as f64 * h) * if i == 0 || i == n { 1.0 } else if i % 2 == 1 { 4.0 } else { 2.0 }).sum::<f64>() * h / 3.0
+        (0..=n)
+            .map(|i| {
+                f(i as f64 * h)
+                    * if i == 0 || i == n {
+                        1.0
+                    } else if i % 2 == 1 {
+                        4.0
+                    } else {
+                        2.0
+                    }
+            })
+            .sum::<f64>()
+            * h
+            / 3.0
     };
     simpson(&|x| dphi(x).powi(2)) / simpson(&|x| phi(x).powi(2))
 }
 
 #[test]
-fn first_bending_frequency_of_a_2cm_strand_converges_to_the_cantilever_and_rotary_inertia_lowers_it_by_rayleighs_shift() {
+fn first_bending_frequency_of_a_2cm_strand_converges_to_the_cantilever_and_rotary_inertia_lowers_it_by_rayleighs_shift()
+{
     // Linearised about the straight rest (g = 0, κ̄ = τ̄ = 0), the bending coordinates (twist is
     // decoupled at q = 0) give K·v = ω²·M·v with K = ℓ·EI, M = M(0). Against the Euler–Bernoulli
     // cantilever f₁ = 1.8751²/(2π)·√(EI/(ρA·L⁴)) (53.13 Hz for r = 50 µm, E = 3 GPa, ρ = 1300,
@@ -836,12 +935,19 @@ fn first_bending_frequency_of_a_2cm_strand_converges_to_the_cantilever_and_rotar
         shifts.push(shift);
     }
     let order = fitted_order(&hs, &errs);
-    println!("Super-Helix, L = 2 cm, f₁(Euler–Bernoulli) = {f_exact:.6} Hz:\n{}\nobserved order {order:.2}", rows.join("\n"));
+    println!(
+        "Super-Helix, L = 2 cm, f₁(Euler–Bernoulli) = {f_exact:.6} Hz:\n{}\nobserved order {order:.2}",
+        rows.join("\n")
+    );
     assert!((f_exact - 53.13).abs() < 0.01, "the field notes' f₁: {f_exact}");
     assert!(errs.windows(2).all(|w| w[1] < w[0]) && order > 1.8, "not second order: {errs:?}, {order:.2}");
     assert!(errs[3] < 1e-3, "N = 40 off the cantilever by {:.2e}", errs[3]);
     assert!(shifts.iter().all(|&s| s < 0.0), "rotary inertia must lower f₁: {shifts:?}");
-    assert!((shifts[3] / shift_exact - 1.0).abs() < 1e-2, "rotary shift {:.4e} vs Rayleigh {shift_exact:.4e}", shifts[3]);
+    assert!(
+        (shifts[3] / shift_exact - 1.0).abs() < 1e-2,
+        "rotary shift {:.4e} vs Rayleigh {shift_exact:.4e}",
+        shifts[3]
+    );
 }
 
 #[test]
@@ -856,7 +962,13 @@ fn first_bending_frequency_of_the_2cm_rod_for_comparison() {
     let f_exact = 1.875_104_068_711_961f64.powi(2) / (2.0 * PI) * (e * inertia / (rho * area * length.powi(4))).sqrt();
     let mut errs = Vec::new();
     for nel in [5usize, 10, 20, 40] {
-        let set = vec![("kind".to_string(), "rod".to_string()), ("elements".into(), nel.to_string()), ("length".into(), length.to_string()), ("g".into(), "0".into()), ("start".into(), "straight".into())];
+        let set = vec![
+            ("kind".to_string(), "rod".to_string()),
+            ("elements".into(), nel.to_string()),
+            ("length".into(), length.to_string()),
+            ("g".into(), "0".into()),
+            ("start".into(), "straight".into()),
+        ];
         let m = models::build("strand", &set).unwrap();
         let k = stiffness(&m, &m.y0);
         let free: Vec<usize> = (0..m.ndof()).filter(|&i| !m.fixed[i]).collect();

@@ -224,7 +224,10 @@ fn max_speed(v: &[f64]) -> f64 {
 
 fn inside(opts: &Options, y: &[f64]) -> bool {
     y.chunks(3).all(|p| {
-        p[0].abs() <= opts.box_half_width && p[1].abs() <= opts.box_half_width && p[2] >= opts.box_z.0 && p[2] <= opts.box_z.1
+        p[0].abs() <= opts.box_half_width
+            && p[1].abs() <= opts.box_half_width
+            && p[2] >= opts.box_z.0
+            && p[2] <= opts.box_z.1
     })
 }
 
@@ -329,8 +332,11 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
     // As many frames of `steps_per_frame` steps as fit in the duration.
     let frames = ((opts.duration / (steps_per_frame as f64 * h)).round() as usize).max(1);
     let steps = steps_per_frame * frames;
-    let films: Vec<Film> =
-        opts.integrators.iter().map(|name| film(opts, &model, name, h, steps, steps_per_frame)).collect::<Result<_>>()?;
+    let films: Vec<Film> = opts
+        .integrators
+        .iter()
+        .map(|name| film(opts, &model, name, h, steps, steps_per_frame))
+        .collect::<Result<_>>()?;
 
     // Panels.
     let view_x = (-0.9, 0.9);
@@ -370,7 +376,8 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
     // The first frame after the first blow-up (or the last frame) is also kept as a PNG.
     let still = films.iter().map(|f| f.frames.len()).filter(|&l| l <= frames).min().unwrap_or(frames);
     for frame in 0..=frames {
-        let panels: Vec<Panel> = films.iter().zip(&colours).map(|(f, &c)| frame_panel(f, frame, c)).collect::<Result<_>>()?;
+        let panels: Vec<Panel> =
+            films.iter().zip(&colours).map(|(f, &c)| frame_panel(f, frame, c)).collect::<Result<_>>()?;
         let refs: Vec<&Canvas> = panels.iter().map(|p| &p.canvas).collect();
         let canvas = Canvas::side_by_side(&refs);
         if frame == still {
@@ -417,7 +424,11 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
     output::write_atomic(&dir.join("film_strip.svg"), svg_side_by_side(&panel_refs).as_bytes())?;
 
     // Speeds.
-    let mut fig = Figure::new(format!("Largest particle speed of the falling cube, h = {h} s"), "time t [s]", "largest particle speed [m/s]");
+    let mut fig = Figure::new(
+        format!("Largest particle speed of the falling cube, h = {h} s"),
+        "time t [s]",
+        "largest particle speed [m/s]",
+    );
     fig.y_log = true;
     let mut rows_csv = Vec::new();
     for f in &films {
@@ -436,11 +447,25 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
     let describe: Vec<String> = films
         .iter()
         .map(|f| match f.blew_up_at {
-            Some(t) => format!("{} blows up at t = {t:.3} s ({}; largest speed before that {:.2} m/s)", f.integrator, f.reason.as_deref().unwrap_or("?"), f.max_speed),
-            None => format!("{} stays bounded for the whole {:.2} s (largest speed {:.2} m/s)", f.integrator, steps as f64 * h, f.max_speed),
+            Some(t) => format!(
+                "{} blows up at t = {t:.3} s ({}; largest speed before that {:.2} m/s)",
+                f.integrator,
+                f.reason.as_deref().unwrap_or("?"),
+                f.max_speed
+            ),
+            None => format!(
+                "{} stays bounded for the whole {:.2} s (largest speed {:.2} m/s)",
+                f.integrator,
+                steps as f64 * h,
+                f.max_speed
+            ),
         })
         .collect();
-    let chosen = if opts.h.is_none() { " (the smallest tried step at which the first blows up and the others do not)" } else { "" };
+    let chosen = if opts.h.is_none() {
+        " (the smallest tried step at which the first blows up and the others do not)"
+    } else {
+        ""
+    };
     let summary = Summary {
         experiment: "blowup",
         options: opts,

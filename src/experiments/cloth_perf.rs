@@ -26,7 +26,15 @@ use crate::solvers::sparse_cholesky::{Ordering, SparseCholesky, Variant};
 use crate::solvers::LinearSolver;
 
 /// The solver choices compared (names used in the CSV and the figure).
-pub const CHOICES: [&str; 7] = ["amd-supernodal", "amd-simplicial", "nd-supernodal", "nd-simplicial", "pcg-jacobi", "pcg-block-jacobi", "pcg-multigrid"];
+pub const CHOICES: [&str; 7] = [
+    "amd-supernodal",
+    "amd-simplicial",
+    "nd-supernodal",
+    "nd-simplicial",
+    "pcg-jacobi",
+    "pcg-block-jacobi",
+    "pcg-multigrid",
+];
 
 /// Build the solver of a choice.
 pub fn solver_of(choice: &str) -> Box<dyn LinearSolver> {
@@ -50,10 +58,11 @@ pub fn perf_cloth(n: usize) -> Result<Model> {
 
 /// [`perf_cloth`] with further `cloth` parameters (`extra` overrides the defaults above).
 pub fn perf_cloth_with(n: usize, extra: &[(String, String)]) -> Result<Model> {
-    let mut p: Vec<(String, String)> = [("n", n.to_string()), ("definite", "true".into()), ("damping_jacobian", "bw".into())]
-        .into_iter()
-        .map(|(k, v)| (k.to_string(), v))
-        .collect();
+    let mut p: Vec<(String, String)> =
+        [("n", n.to_string()), ("definite", "true".into()), ("damping_jacobian", "bw".into())]
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .collect();
     p.retain(|(k, _)| !extra.iter().any(|(e, _)| e == k));
     p.extend(extra.iter().cloned());
     crate::models::build("cloth", &p)
@@ -262,7 +271,20 @@ pub fn run(opts: &Options, reports: &Path) -> Result<Report> {
     let f = |x: f64| format!("{x:.6e}");
     write_csv(
         &dir.join("timings.csv"),
-        &["n", "dofs", "choice", "step_s", "jacobians_s", "assembly_s", "factor_s", "solve_s", "factor_entries", "cg_iterations", "fused_s", "factor_flops"],
+        &[
+            "n",
+            "dofs",
+            "choice",
+            "step_s",
+            "jacobians_s",
+            "assembly_s",
+            "factor_s",
+            "solve_s",
+            "factor_entries",
+            "cg_iterations",
+            "fused_s",
+            "factor_flops",
+        ],
         &timings
             .iter()
             .map(|t| {
@@ -293,7 +315,8 @@ pub fn run(opts: &Options, reports: &Path) -> Result<Report> {
     let mut exponents = Vec::new();
     let mut parts = Vec::new();
     for choice in &opts.choices {
-        let pts: Vec<(f64, f64)> = timings.iter().filter(|t| &t.choice == choice).map(|t| (t.dofs as f64, t.step_s)).collect();
+        let pts: Vec<(f64, f64)> =
+            timings.iter().filter(|t| &t.choice == choice).map(|t| (t.dofs as f64, t.step_s)).collect();
         if pts.is_empty() {
             continue;
         }
@@ -313,7 +336,14 @@ pub fn run(opts: &Options, reports: &Path) -> Result<Report> {
     fig.save(&dir.join("cloth_step_scaling"))?;
     output::write_json(
         &dir.join("summary.json"),
-        &Summary { experiment: "cloth-perf", timings_machine_dependent: true, options: opts, exponents, skipped: &skipped, timings: &timings },
+        &Summary {
+            experiment: "cloth-perf",
+            timings_machine_dependent: true,
+            options: opts,
+            exponents,
+            skipped: &skipped,
+            timings: &timings,
+        },
     )?;
     Ok(Report {
         experiment: "cloth-perf".into(),

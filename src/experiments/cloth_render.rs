@@ -52,7 +52,16 @@ impl Options {
     /// A few-second version for the tests.
     pub fn tiny() -> Options {
         // 6×6 nodes: 4.6× heavier nodes than at 24×24, so explicit Euler's limit is larger
-        Options { n: 6, drape_s: 0.5, drape_every: 10, blowup_h: vec![2e-3, 5e-3, 1e-2], blowup_s: 0.3, blowup_frames: 5, width: 160, height: 140 }
+        Options {
+            n: 6,
+            drape_s: 0.5,
+            drape_every: 10,
+            blowup_h: vec![2e-3, 5e-3, 1e-2],
+            blowup_s: 0.3,
+            blowup_frames: 5,
+            width: 160,
+            height: 140,
+        }
     }
 }
 
@@ -65,9 +74,18 @@ fn cloth(n: usize, extra: &[(&str, &str)]) -> Result<Model> {
     crate::models::build("cloth", &p)
 }
 
-fn frame(model: &Model, y: &[f64], extra: &[Tri], cam: &Camera, bx: ([f64; 3], [f64; 3]), opts: &Options, caption: &str) -> Result<Canvas> {
+fn frame(
+    model: &Model,
+    y: &[f64],
+    extra: &[Tri],
+    cam: &Camera,
+    bx: ([f64; 3], [f64; 3]),
+    opts: &Options,
+    caption: &str,
+) -> Result<Canvas> {
     // the drawing's triangles as particle indices (its corners are read from y)
-    let faces: Vec<[usize; 3]> = model.drawing.as_ref().map_or_else(Vec::new, |d| d.triangle_dofs()).iter().map(|t| t.map(|d| d / 3)).collect();
+    let faces: Vec<[usize; 3]> =
+        model.drawing.as_ref().map_or_else(Vec::new, |d| d.triangle_dofs()).iter().map(|t| t.map(|d| d / 3)).collect();
     let mut tris = mesh_triangles(y, &faces, FRONT, BACK);
     tris.extend_from_slice(extra);
     let mut c = render(&tris, cam, bx, opts.width, opts.height);
@@ -106,18 +124,26 @@ pub fn run(opts: &Options, reports: &Path) -> Result<Report> {
     for k in 1..=steps {
         si.step(&m, &mut s, h, &mut ws)?;
         if k % opts.drape_every == 0 || k == steps {
-            gif.add_frame(&frame(&m, &s.y, &scenery, &cam, bx, opts, &format!("drape, semi-implicit, h = 1/60, t = {:.2} s", s.t))?)?;
+            gif.add_frame(&frame(
+                &m,
+                &s.y,
+                &scenery,
+                &cam,
+                bx,
+                opts,
+                &format!("drape, semi-implicit, h = 1/60, t = {:.2} s", s.t),
+            )?)?;
         }
     }
     gif.finish()?;
     let kinetic = m.kinetic_energy(&s.y, &s.v);
-    let pen = s
-        .y
-        .chunks_exact(3)
-        .map(|p| radius - (p[0] * p[0] + p[1] * p[1] + (p[2] - radius).powi(2)).sqrt())
-        .fold(f64::NEG_INFINITY, f64::max)
-        .max(0.0);
-    frame(&m, &s.y, &scenery, &cam, bx, opts, &format!("drape at t = {:.2} s (kinetic energy {kinetic:.1e} J)", s.t))?.save_png(&dir.join("drape_final.png"))?;
+    let pen =
+        s.y.chunks_exact(3)
+            .map(|p| radius - (p[0] * p[0] + p[1] * p[1] + (p[2] - radius).powi(2)).sqrt())
+            .fold(f64::NEG_INFINITY, f64::max)
+            .max(0.0);
+    frame(&m, &s.y, &scenery, &cam, bx, opts, &format!("drape at t = {:.2} s (kinetic energy {kinetic:.1e} J)", s.t))?
+        .save_png(&dir.join("drape_final.png"))?;
 
     // the blow-up: explicit vs semi-implicit on the hanging cloth
     let hang = cloth(opts.n, &[("pins", "top-edge"), ("definite", "true"), ("damping_jacobian", "bw")])?;
@@ -156,7 +182,12 @@ pub fn run(opts: &Options, reports: &Path) -> Result<Report> {
         let names = ["explicit-euler", "semi-implicit"];
         let mut runs: Vec<(Box<dyn integrators::Integrator>, Workspace, State, Option<f64>)> = Vec::new();
         for name in names {
-            runs.push((integrators::by_name(name, NewtonSettings::default())?, Workspace::new(&hang, "auto")?, State::initial(&hang), None));
+            runs.push((
+                integrators::by_name(name, NewtonSettings::default())?,
+                Workspace::new(&hang, "auto")?,
+                State::initial(&hang),
+                None,
+            ));
         }
         let hcam = Camera { azimuth: -1.2, elevation: 0.25 };
         let hbx = ([-0.6, -0.3, -1.1], [0.6, 0.3, 0.05]);
@@ -196,7 +227,8 @@ pub fn run(opts: &Options, reports: &Path) -> Result<Report> {
             None => "semi-implicit Euler at the same step stays finite".to_string(),
             Some(t) => format!("semi-implicit Euler at the same step also failed (at t = {t:.3} s)"),
         };
-        let last = last.ok_or_else(|| PbmError::Io { path: blow_gif.display().to_string(), reason: "no frame filmed".into() })?;
+        let last = last
+            .ok_or_else(|| PbmError::Io { path: blow_gif.display().to_string(), reason: "no frame filmed".into() })?;
         last.save_png(&dir.join("blowup_cloth.png"))?;
         figures.push(FigureEntry {
             file: "cloth/blowup_cloth".into(),
@@ -209,7 +241,13 @@ pub fn run(opts: &Options, reports: &Path) -> Result<Report> {
     }
     output::write_json(
         &dir.join("summary.json"),
-        &Summary { experiment: "cloth-render", drape_final_kinetic_j: kinetic, drape_max_sphere_penetration_m: pen, blowup_h: chosen.map(|c| c.0), blowup_explicit_at_s: blow_at },
+        &Summary {
+            experiment: "cloth-render",
+            drape_final_kinetic_j: kinetic,
+            drape_max_sphere_penetration_m: pen,
+            blowup_h: chosen.map(|c| c.0),
+            blowup_explicit_at_s: blow_at,
+        },
     )?;
     Ok(Report { experiment: "cloth".into(), figures, data: vec!["cloth/summary.json".into()] })
 }

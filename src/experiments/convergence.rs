@@ -13,7 +13,9 @@ use std::path::Path;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::stability::{check_integrators, csv_text, default_param, fit_loglog, params_cell, progress_bar, sci, LogLogFit};
+use super::stability::{
+    check_integrators, csv_text, default_param, fit_loglog, params_cell, progress_bar, sci, LogLogFit,
+};
 use super::{FigureEntry, Report};
 use crate::driver::{self, RunConfig};
 use crate::error::{PbmError, Result};
@@ -75,10 +77,17 @@ impl Options {
     pub fn tiny() -> Options {
         Options {
             models: vec![("oscillator".into(), vec![])],
-            integrators: ["explicit-euler", "symplectic-euler", "backward-euler", "semi-implicit", "implicit-midpoint", "bdf2"]
-                .iter()
-                .map(|s| s.to_string())
-                .collect(),
+            integrators: [
+                "explicit-euler",
+                "symplectic-euler",
+                "backward-euler",
+                "semi-implicit",
+                "implicit-midpoint",
+                "bdf2",
+            ]
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
             repeats: 1,
             progress: false,
             ..Options::default()
@@ -161,7 +170,15 @@ impl Reference {
 
 /// Run `integrator` with `solver` for `steps` steps of `h`, `repeats` times; the error and the
 /// median wall time.
-fn timed(model: &Model, reference: &Reference, integrator: &str, solver: &str, h: f64, steps: usize, repeats: usize) -> Result<ErrorRow> {
+fn timed(
+    model: &Model,
+    reference: &Reference,
+    integrator: &str,
+    solver: &str,
+    h: f64,
+    steps: usize,
+    repeats: usize,
+) -> Result<ErrorRow> {
     let integ = integrators::by_name(integrator, NewtonSettings::default())?;
     let cfg = RunConfig { h, steps, solver: solver.to_string(), newton: NewtonSettings::default(), progress: false };
     let mut walls = Vec::new();
@@ -197,7 +214,11 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         crate::solvers::validate_name(s)?;
     }
     if opts.h_count < 2 {
-        return Err(PbmError::InvalidSetting { what: "h_count", requirement: "at least 2", value: opts.h_count.to_string() });
+        return Err(PbmError::InvalidSetting {
+            what: "h_count",
+            requirement: "at least 2",
+            value: opts.h_count.to_string(),
+        });
     }
     let dir = reports_dir.join("convergence");
     output::ensure_dir(&dir)?;
@@ -206,7 +227,11 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
     // Models and their references (reference runs in parallel).
     let mut built = Vec::new();
     for (name, overrides) in &opts.models {
-        let p = if name == "oscillator" { default_param(overrides, "c", opts.oscillator_c.to_string()) } else { overrides.clone() };
+        let p = if name == "oscillator" {
+            default_param(overrides, "c", opts.oscillator_c.to_string())
+        } else {
+            overrides.clone()
+        };
         match models::build(name, &p) {
             Ok(m) => built.push((name.clone(), p, m)),
             Err(e) => notes.push(format!("skipped model {name}: {e}")),
@@ -216,17 +241,29 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         .into_par_iter()
         .map(|(name, p, m)| {
             let osc = name == "oscillator";
-            let (t_end, h0) = if osc { (opts.t_end_oscillator, opts.h_largest_oscillator) } else { (opts.t_end_other, opts.h_largest_other) };
+            let (t_end, h0) = if osc {
+                (opts.t_end_oscillator, opts.h_largest_oscillator)
+            } else {
+                (opts.t_end_other, opts.h_largest_other)
+            };
             let hs: Vec<f64> = (0..opts.h_count).map(|i| h0 / 2f64.powi(i as i32)).collect();
             let reference = if osc {
-                Reference::Oscillator { m: param(&m, "m"), k: param(&m, "k"), c: param(&m, "c"), x0: param(&m, "x0"), v0: param(&m, "v0") }
+                Reference::Oscillator {
+                    m: param(&m, "m"),
+                    k: param(&m, "k"),
+                    c: param(&m, "c"),
+                    x0: param(&m, "x0"),
+                    v0: param(&m, "v0"),
+                }
             } else {
                 let h_ref = hs[hs.len() - 1] / opts.reference_factor.max(1) as f64;
                 let steps = (t_end / h_ref).round() as usize;
-                let integ = integrators::by_name(&opts.reference_integrator, NewtonSettings::default()).map_err(|e| e.to_string())?;
+                let integ = integrators::by_name(&opts.reference_integrator, NewtonSettings::default())
+                    .map_err(|e| e.to_string())?;
                 let mut cfg = RunConfig::new(h_ref, steps);
                 cfg.progress = opts.progress;
-                let out = driver::run(&m, integ.as_ref(), &cfg, &mut []).map_err(|e| format!("reference run for {name} failed: {e}"))?;
+                let out = driver::run(&m, integ.as_ref(), &cfg, &mut [])
+                    .map_err(|e| format!("reference run for {name} failed: {e}"))?;
                 Reference::Run(out.state.y)
             };
             let _ = params_cell(&p);
@@ -273,7 +310,18 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
     bar.finish_and_clear();
 
     // errors.csv
-    let header = ["model", "integrator", "solver", "solver_requested", "h", "steps", "error", "wall_s", "newton_iterations", "linear_iterations"];
+    let header = [
+        "model",
+        "integrator",
+        "solver",
+        "solver_requested",
+        "h",
+        "steps",
+        "error",
+        "wall_s",
+        "newton_iterations",
+        "linear_iterations",
+    ];
     let csv_rows: Vec<Vec<String>> = rows
         .iter()
         .map(|r| {
@@ -300,7 +348,11 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         let name = &m.name;
         let conv: Vec<&ErrorRow> = rows.iter().filter(|r| &r.model == name && r.solver_requested == "auto").collect();
         let title = format!("Convergence at t = {t_end} s: {name}");
-        let y_label = if name == "oscillator" { "error √((x − x*)² + ((ẋ − ẋ*)/ω)²) [m]" } else { "error max_i |y_i − y*_i| [m]" };
+        let y_label = if name == "oscillator" {
+            "error √((x − x*)² + ((ẋ − ẋ*)/ω)²) [m]"
+        } else {
+            "error max_i |y_i − y*_i| [m]"
+        };
         let mut fig = Figure::new(title.clone(), "step h [s]", y_label);
         fig.x_log = true;
         fig.y_log = true;
@@ -340,7 +392,11 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         let against = if name == "oscillator" {
             "the exact solution".to_string()
         } else {
-            format!("a reference run ({}) at h = {} s", opts.reference_integrator, sci(h_lo / opts.reference_factor as f64))
+            format!(
+                "a reference run ({}) at h = {} s",
+                opts.reference_integrator,
+                sci(h_lo / opts.reference_factor as f64)
+            )
         };
         let caption = format!(
             "Error at t = {t_end} s of the {name} against {against}, for h from {} to {} s. Fitted orders (least-squares log-log slope ± standard error): {}.",
@@ -357,8 +413,11 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         fig.y_log = true;
         let mut best: Vec<(String, f64, f64)> = Vec::new();
         for integ in &opts.integrators {
-            let pts: Vec<(f64, f64)> = conv.iter().filter(|r| &r.integrator == integ).map(|r| (r.wall_s, r.error)).collect();
-            if let Some(r) = conv.iter().filter(|r| &r.integrator == integ).min_by(|a, b| a.h.partial_cmp(&b.h).unwrap()) {
+            let pts: Vec<(f64, f64)> =
+                conv.iter().filter(|r| &r.integrator == integ).map(|r| (r.wall_s, r.error)).collect();
+            if let Some(r) =
+                conv.iter().filter(|r| &r.integrator == integ).min_by(|a, b| a.h.partial_cmp(&b.h).unwrap())
+            {
                 best.push((integ.clone(), r.error, r.wall_s));
             }
             if !pts.is_empty() {
@@ -386,7 +445,8 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         figures.push(FigureEntry { file: format!("convergence/{file}"), title, caption });
 
         // Work-precision across solvers
-        let solver_rows: Vec<&ErrorRow> = rows.iter().filter(|r| &r.model == name && r.solver_requested != "auto").collect();
+        let solver_rows: Vec<&ErrorRow> =
+            rows.iter().filter(|r| &r.model == name && r.solver_requested != "auto").collect();
         if !solver_rows.is_empty() {
             let title = format!("Work-precision by linear solver: {name}");
             let mut fig = Figure::new(title.clone(), "median wall time of the run [s]", y_label);
@@ -396,14 +456,18 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
             for integ in &opts.solver_integrators {
                 let mut times = Vec::new();
                 for s in &opts.solvers {
-                    let mine: Vec<&&ErrorRow> = solver_rows.iter().filter(|r| &r.integrator == integ && &r.solver_requested == s).collect();
+                    let mine: Vec<&&ErrorRow> =
+                        solver_rows.iter().filter(|r| &r.integrator == integ && &r.solver_requested == s).collect();
                     if mine.is_empty() {
                         continue;
                     }
                     if let Some(r) = mine.iter().min_by(|a, b| a.h.partial_cmp(&b.h).unwrap()) {
                         times.push(format!("{s} {} s", sci(r.wall_s)));
                     }
-                    fig.series.push(Series::line_and_points(format!("{integ} / {s}"), mine.iter().map(|r| (r.wall_s, r.error)).collect()));
+                    fig.series.push(Series::line_and_points(
+                        format!("{integ} / {s}"),
+                        mine.iter().map(|r| (r.wall_s, r.error)).collect(),
+                    ));
                 }
                 if !times.is_empty() {
                     parts.push(format!("{integ}: {}", times.join(", ")));

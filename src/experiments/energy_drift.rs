@@ -13,7 +13,9 @@ use std::path::Path;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::stability::{check_integrators, csv_text, fit_loglog, num, params_cell, progress_bar, sci, with_param, LogLogFit};
+use super::stability::{
+    check_integrators, csv_text, fit_loglog, num, params_cell, progress_bar, sci, with_param, LogLogFit,
+};
 use super::{FigureEntry, Report};
 use crate::driver::{self, EnergyRecorder, RunConfig};
 use crate::error::{PbmError, Result};
@@ -166,10 +168,17 @@ struct RunResult {
     series: Vec<(f64, f64)>,
 }
 
-fn run_one(model_name: &str, params: &[(String, String)], integrator: &str, h: f64, opts: &Options) -> Result<RunResult> {
+fn run_one(
+    model_name: &str,
+    params: &[(String, String)],
+    integrator: &str,
+    h: f64,
+    opts: &Options,
+) -> Result<RunResult> {
     let model = models::build(model_name, params)?;
     let integ = integrators::by_name(integrator, NewtonSettings::default())?;
-    let t_end = if model.ndof() > opts.large_dofs || model.mass.depends_on_state() { opts.t_end_large } else { opts.t_end };
+    let t_end =
+        if model.ndof() > opts.large_dofs || model.mass.depends_on_state() { opts.t_end_large } else { opts.t_end };
     let steps = (t_end / h).round().max(1.0) as usize;
     let e_rest = crate::stability::rest_energy(&model);
     let mut rec = EnergyRecorder::with_capacity(steps);
@@ -179,7 +188,11 @@ fn run_one(model_name: &str, params: &[(String, String)], integrator: &str, h: f
     let e0 = rec.rows.first().map(|r| r[3]).unwrap_or(f64::NAN);
     let scale = e0 - e_rest;
     if scale.is_nan() || scale <= 0.0 {
-        return Err(PbmError::InvalidSetting { what: "initial energy above rest", requirement: "positive", value: format!("{scale}") });
+        return Err(PbmError::InvalidSetting {
+            what: "initial energy above rest",
+            requirement: "positive",
+            value: format!("{scale}"),
+        });
     }
     let eps = |r: &[f64; 4]| (r[3] - e_rest) / scale;
     let outcome_s = match &outcome {
@@ -189,7 +202,12 @@ fn run_one(model_name: &str, params: &[(String, String)], integrator: &str, h: f
     };
     let max_rel_dev = rec.rows.iter().map(|r| (eps(r) - 1.0).abs()).filter(|d| d.is_finite()).fold(0.0, f64::max);
     let half = |second: bool| {
-        rec.rows.iter().filter(|r| (r[0] > 0.5 * t_end) == second).map(|r| (eps(r) - 1.0).abs()).filter(|d| d.is_finite()).fold(0.0, f64::max)
+        rec.rows
+            .iter()
+            .filter(|r| (r[0] > 0.5 * t_end) == second)
+            .map(|r| (eps(r) - 1.0).abs())
+            .filter(|d| d.is_finite())
+            .fold(0.0, f64::max)
     };
     let (max_rel_dev_first_half, max_rel_dev_second_half) = (half(false), half(true));
     let last = rec.rows.last().copied();
@@ -251,7 +269,8 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
     let results: Vec<std::result::Result<RunResult, String>> = jobs
         .par_iter()
         .map(|(c, integ, h)| {
-            let r = run_one(&cases[*c].0, &cases[*c].1, integ, *h, opts).map_err(|e| format!("{} / {integ} / h={h}: {e}", cases[*c].0));
+            let r = run_one(&cases[*c].0, &cases[*c].1, integ, *h, opts)
+                .map_err(|e| format!("{} / {integ} / h={h}: {e}", cases[*c].0));
             bar.inc(1);
             r
         })
@@ -272,7 +291,9 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
             .iter()
             .filter(|r| &r.row.model == name)
             .flat_map(|r| {
-                r.series.iter().map(move |(t, e)| vec![r.row.integrator.clone(), format!("{}", r.row.h), format!("{t}"), format!("{e}")])
+                r.series.iter().map(move |(t, e)| {
+                    vec![r.row.integrator.clone(), format!("{}", r.row.h), format!("{t}"), format!("{e}")]
+                })
             })
             .collect();
         let file = format!("energy_{name}.csv");
@@ -280,8 +301,21 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         data.push(format!("energy-drift/{file}"));
     }
     let header = [
-        "model", "params", "integrator", "h", "t_end", "outcome", "t_reached", "e_rest", "e0", "eps_final", "drift_rate",
-        "max_rel_dev", "max_rel_dev_first_half", "max_rel_dev_second_half", "wall_s",
+        "model",
+        "params",
+        "integrator",
+        "h",
+        "t_end",
+        "outcome",
+        "t_reached",
+        "e_rest",
+        "e0",
+        "eps_final",
+        "drift_rate",
+        "max_rel_dev",
+        "max_rel_dev_first_half",
+        "max_rel_dev_second_half",
+        "wall_s",
     ];
     let drift_rows: Vec<Vec<String>> = runs
         .iter()
@@ -313,7 +347,8 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
     let mut slopes = Vec::new();
     for (name, _) in &cases {
         for integ in &opts.integrators {
-            let mine: Vec<&DriftRow> = runs.iter().map(|r| &r.row).filter(|r| &r.model == name && &r.integrator == integ).collect();
+            let mine: Vec<&DriftRow> =
+                runs.iter().map(|r| &r.row).filter(|r| &r.model == name && &r.integrator == integ).collect();
             if mine.is_empty() {
                 continue;
             }
@@ -322,12 +357,19 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
             let dev_pts: Vec<(f64, f64)> = done.iter().map(|r| (r.h, r.max_rel_dev)).collect();
             let pos = done.iter().all(|r| r.drift_rate.unwrap() > 0.0);
             let neg = done.iter().all(|r| r.drift_rate.unwrap() < 0.0);
-            let sign = if done.is_empty() { 0 } else if pos { 1 } else if neg { -1 } else { 0 };
+            let sign = if done.is_empty() {
+                0
+            } else if pos {
+                1
+            } else if neg {
+                -1
+            } else {
+                0
+            };
             let blow_ups = mine.iter().filter(|r| r.outcome == "blow-up").count();
             let max_rate = rate_pts.iter().map(|p| p.1).fold(0.0, f64::max);
-            let oscillating = done
-                .iter()
-                .all(|r| r.max_rel_dev < 0.5 && r.max_rel_dev_second_half <= 1.5 * r.max_rel_dev_first_half);
+            let oscillating =
+                done.iter().all(|r| r.max_rel_dev < 0.5 && r.max_rel_dev_second_half <= 1.5 * r.max_rel_dev_first_half);
             let behaviour = if done.is_empty() && blow_ups > 0 {
                 "blow-up at every h"
             } else if !done.is_empty() && max_rate < 1e-10 {
@@ -360,12 +402,17 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         let mine: Vec<&RunResult> = runs.iter().filter(|r| &r.row.model == name).collect();
         if let Some(hs) = h_show {
             let title = format!("Energy over time: {name}, h = {hs} s");
-            let mut fig = Figure::new(title.clone(), "time t [s]", "energy above rest ε(t) = (E − E_rest)/(E₀ − E_rest) [-]");
+            let mut fig =
+                Figure::new(title.clone(), "time t [s]", "energy above rest ε(t) = (E − E_rest)/(E₀ − E_rest) [-]");
             fig.y_log = true;
             let mut parts = Vec::new();
             for integ in &opts.integrators {
                 if let Some(r) = mine.iter().find(|r| &r.row.integrator == integ && r.row.h == hs) {
-                    let label = if r.row.outcome == "blow-up" { format!("{integ} (blew up at t = {:.3} s)", r.row.t_reached) } else { integ.clone() };
+                    let label = if r.row.outcome == "blow-up" {
+                        format!("{integ} (blew up at t = {:.3} s)", r.row.t_reached)
+                    } else {
+                        integ.clone()
+                    };
                     fig.series.push(Series::line(label, r.series.clone()));
                     match r.row.eps_final {
                         Some(e) => parts.push(format!("{integ} {}", sci(e))),
@@ -447,10 +494,17 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
             .map(|r| r.row.max_rel_dev)
             .fold(None, |a: Option<f64>, d| Some(a.map_or(d, |a| a.max(d))));
         let se = slopes.iter().find(|s| &s.model == name && s.integrator == "symplectic-euler");
-        let mut caption = format!("Drift rate r = ln ε(T)/T of the undamped {name} against h, with least-squares log-log slopes: {}.", parts.join("; "));
+        let mut caption = format!(
+            "Drift rate r = ln ε(T)/T of the undamped {name} against h, with least-squares log-log slopes: {}.",
+            parts.join("; ")
+        );
         if let Some((s, f)) = se.and_then(|s| Some((s, s.max_dev_fit?))) {
-            let bounded = if s.behaviour == "bounded oscillation" { "stays bounded, and its" } else { "is not bounded here;" };
-            caption += &format!(" Symplectic Euler's energy error {bounded} largest deviation max|ε − 1| scales with slope {:.2}.", f.slope);
+            let bounded =
+                if s.behaviour == "bounded oscillation" { "stays bounded, and its" } else { "is not bounded here;" };
+            caption += &format!(
+                " Symplectic Euler's energy error {bounded} largest deviation max|ε − 1| scales with slope {:.2}.",
+                f.slope
+            );
         }
         if let Some(d) = im {
             caption += &format!(" Implicit midpoint's largest deviation is {} over all h.", sci(d));

@@ -151,7 +151,15 @@ fn simulate(o: &Options, curl: &str, frame_steps: &[usize], steps: usize) -> Res
     let integ = integrators::by_name(&o.integrator, NewtonSettings::default())?;
     let mut cfg = RunConfig::new(o.h, steps);
     cfg.progress = true;
-    let mut rec = Recorder { scene: &scene, grid: penetration::grid_for(&scene), max: PenetrationMax::default(), frame_steps: frame_steps.to_vec(), frames: Vec::new(), step: 0, last: Vec::new() };
+    let mut rec = Recorder {
+        scene: &scene,
+        grid: penetration::grid_for(&scene),
+        max: PenetrationMax::default(),
+        frame_steps: frame_steps.to_vec(),
+        frames: Vec::new(),
+        step: 0,
+        last: Vec::new(),
+    };
     let out = driver::run(&model, integ.as_ref(), &cfg, &mut [&mut rec])?;
     let (frames, max) = (rec.frames, rec.max);
     let hairs = HairSet::new(&scene, o.render_hairs, o.points, o.spread, o.seed);
@@ -306,11 +314,22 @@ pub fn run(o: &Options, out: &Path) -> Result<Report> {
         .collect();
     let caption = format!(
         "{} guides ({} elements, {}), {} render hairs × {} points, {} with h = {:.4} s; {}.",
-        o.guides, o.elements, o.motion, o.render_hairs, o.points, o.integrator, o.h, penetrations.join("; ")
+        o.guides,
+        o.elements,
+        o.motion,
+        o.render_hairs,
+        o.points,
+        o.integrator,
+        o.h,
+        penetrations.join("; ")
     );
     Ok(Report {
         experiment: dir_name.clone(),
-        figures: vec![FigureEntry { file: format!("{dir_name}/comparison"), title: format!("A head of hair: straight vs curly, {} guides at h = 1/{:.0} s", o.guides, 1.0 / o.h), caption }],
+        figures: vec![FigureEntry {
+            file: format!("{dir_name}/comparison"),
+            title: format!("A head of hair: straight vs curly, {} guides at h = 1/{:.0} s", o.guides, 1.0 / o.h),
+            caption,
+        }],
         data: vec![format!("{dir_name}/summary.json")],
     })
 }

@@ -39,18 +39,18 @@ pub fn default_models() -> Vec<(String, Vec<(String, String)>)> {
         ("cloth".into(), p(&[("n", "6"), ("pins", "top-edge")])),
     ]
 }
-pub mod newton;
-pub mod scaling;
+pub mod blowup;
 pub mod cloth_perf;
 pub mod cloth_render;
-pub mod blowup;
-pub mod stability;
-pub mod energy_drift;
 pub mod convergence;
-pub mod strand;
-pub mod space_convergence;
+pub mod energy_drift;
 pub mod head;
+pub mod newton;
 pub mod peers;
+pub mod scaling;
+pub mod space_convergence;
+pub mod stability;
+pub mod strand;
 
 /// Drive one experiment from its binary: run it, print each figure's file and caption on stdout,
 /// and the wall time on stderr.

@@ -155,7 +155,8 @@ fn policies(opts: &Options) -> Result<Vec<PolicyRow>> {
         let model = build_model(name, &params)?;
         let reference = integrators::by_name("backward-euler", NewtonSettings::default())?;
         for (method, integrator, policy) in methods {
-            let integ = integrators::by_name(integrator, NewtonSettings { jacobian: policy, ..NewtonSettings::default() })?;
+            let integ =
+                integrators::by_name(integrator, NewtonSettings { jacobian: policy, ..NewtonSettings::default() })?;
             let mut ws = Workspace::new(&model, "auto")?;
             let mut ws_ref = Workspace::new(&model, "auto")?;
             integ.prepare(&model, &mut ws)?;
@@ -333,7 +334,12 @@ pub fn convergence_rates(r: &[f64]) -> Vec<Option<f64>> {
 /// `scan` of a backward-Euler run) whose tight-tolerance backward-Euler solve takes the most iterations.
 fn residual_histories(opts: &Options, names: &[&str]) -> Result<Vec<ResidualHistory>> {
     let m = build_model("chain", &[("k", format!("{}", opts.residual_k))])?;
-    let tight = NewtonSettings { abs_tol: 0.0, rel_tol: opts.residual_rel_tol, max_iterations: 12, ..NewtonSettings::default() };
+    let tight = NewtonSettings {
+        abs_tol: 0.0,
+        rel_tol: opts.residual_rel_tol,
+        max_iterations: 12,
+        ..NewtonSettings::default()
+    };
     let h = opts.residual_h;
     // The states of a backward-Euler run with default settings.
     let be = integrators::by_name("backward-euler", NewtonSettings::default())?;
@@ -367,7 +373,12 @@ fn residual_histories(opts: &Options, names: &[&str]) -> Result<Vec<ResidualHist
         .iter()
         .map(|&name| {
             let residuals = history(name, &states[best.0])?;
-            Ok(ResidualHistory { integrator: name.into(), step: best.0, rates: convergence_rates(&residuals), residuals })
+            Ok(ResidualHistory {
+                integrator: name.into(),
+                step: best.0,
+                rates: convergence_rates(&residuals),
+                residuals,
+            })
         })
         .collect()
 }
@@ -519,12 +530,20 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         );
         fig.x_log = true;
         for &k in &opts.ks {
-            let sel: Vec<&IterationRow> = rows.iter().filter(|r| &r.model == m && r.integrator == lead && r.k == k).collect();
-            fig.series.push(Series::line_and_points(format!("mean, k = {k} N/m"), sel.iter().map(|r| (r.h, r.mean_iterations)).collect()));
+            let sel: Vec<&IterationRow> =
+                rows.iter().filter(|r| &r.model == m && r.integrator == lead && r.k == k).collect();
+            fig.series.push(Series::line_and_points(
+                format!("mean, k = {k} N/m"),
+                sel.iter().map(|r| (r.h, r.mean_iterations)).collect(),
+            ));
         }
         for &k in &opts.ks {
-            let sel: Vec<&IterationRow> = rows.iter().filter(|r| &r.model == m && r.integrator == lead && r.k == k).collect();
-            fig.series.push(Series::dashed(format!("max, k = {k} N/m"), sel.iter().filter(|r| r.failure.is_none()).map(|r| (r.h, r.max_iterations as f64)).collect()));
+            let sel: Vec<&IterationRow> =
+                rows.iter().filter(|r| &r.model == m && r.integrator == lead && r.k == k).collect();
+            fig.series.push(Series::dashed(
+                format!("max, k = {k} N/m"),
+                sel.iter().filter(|r| r.failure.is_none()).map(|r| (r.h, r.max_iterations as f64)).collect(),
+            ));
         }
         fig.save(&dir.join(format!("iterations_vs_h_{m}")))?;
         let sel: Vec<&IterationRow> = rows.iter().filter(|r| &r.model == m && r.integrator == lead).collect();
@@ -542,13 +561,23 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         figures.push(FigureEntry { file: format!("newton/iterations_vs_h_{m}"), title: fig.title.clone(), caption });
     }
     // Against k at the step size nearest 1e-2.
-    if let Some(&h_mid) = opts.hs.iter().min_by(|a, b| (a.ln() - 0.01f64.ln()).abs().total_cmp(&(b.ln() - 0.01f64.ln()).abs())) {
-        let mut fig = Figure::new(format!("Newton iterations per step against stiffness, h = {h_mid:.3} s"), "spring stiffness k [N/m]", "mean Newton iterations per step [-]");
+    if let Some(&h_mid) =
+        opts.hs.iter().min_by(|a, b| (a.ln() - 0.01f64.ln()).abs().total_cmp(&(b.ln() - 0.01f64.ln()).abs()))
+    {
+        let mut fig = Figure::new(
+            format!("Newton iterations per step against stiffness, h = {h_mid:.3} s"),
+            "spring stiffness k [N/m]",
+            "mean Newton iterations per step [-]",
+        );
         fig.x_log = true;
         let mut spread = Vec::new();
         for m in &models {
             for i in &opts.integrators {
-                let pts: Vec<(f64, f64)> = rows.iter().filter(|r| &r.model == m && &r.integrator == i && r.h == h_mid).map(|r| (r.k, r.mean_iterations)).collect();
+                let pts: Vec<(f64, f64)> = rows
+                    .iter()
+                    .filter(|r| &r.model == m && &r.integrator == i && r.h == h_mid)
+                    .map(|r| (r.k, r.mean_iterations))
+                    .collect();
                 if let (Some(first), Some(last)) = (pts.first(), pts.last()) {
                     spread.push((format!("{i} on the {m} {:.2} → {:.2}", first.1, last.1), last.1 - first.1));
                 }
@@ -584,7 +613,11 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
             ]);
         }
     }
-    write_csv(&dir.join("residuals.csv"), &["integrator", "step", "newton_iteration", "residual_norm", "rate"], &res_rows)?;
+    write_csv(
+        &dir.join("residuals.csv"),
+        &["integrator", "step", "newton_iteration", "residual_norm", "rate"],
+        &res_rows,
+    )?;
     let mut fig = Figure::new(
         format!("Newton residual within one step, chain k = {} N/m, h = {} s", opts.residual_k, opts.residual_h),
         "Newton iteration [-]",
@@ -598,7 +631,8 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         ));
     }
     let n_max = histories.iter().map(|h| h.residuals.len()).max().unwrap_or(1) as f64;
-    fig.series.push(Series::dashed("round-off floor 1e-13 N·s", vec![(1.0, ROUND_OFF_FLOOR), (n_max, ROUND_OFF_FLOOR)]));
+    fig.series
+        .push(Series::dashed("round-off floor 1e-13 N·s", vec![(1.0, ROUND_OFF_FLOOR), (n_max, ROUND_OFF_FLOOR)]));
     fig.save(&dir.join("residual_history"))?;
     let be_hist = &histories[0];
     let asym = asymptotic_rates(&be_hist.rates);
@@ -629,13 +663,17 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
     write_csv(
         &dir.join("departure.csv"),
         &["model", "h", "one_step_rel_diff", "run_rel_diff"],
-        &dep.iter().map(|r| vec![r.model.clone(), format!("{}", r.h), format!("{}", r.one_step), format!("{}", r.run)]).collect::<Vec<_>>(),
+        &dep.iter()
+            .map(|r| vec![r.model.clone(), format!("{}", r.h), format!("{}", r.one_step), format!("{}", r.run)])
+            .collect::<Vec<_>>(),
     )?;
-    let mut fig = Figure::new("Semi-implicit against converged backward Euler", "step h [s]", "‖v_SI − v_BE‖ / ‖v_BE‖ [-]");
+    let mut fig =
+        Figure::new("Semi-implicit against converged backward Euler", "step h [s]", "‖v_SI − v_BE‖ / ‖v_BE‖ [-]");
     fig.x_log = true;
     fig.y_log = true;
     let mut slopes = Vec::new();
-    let dep_models: Vec<String> = opts.departure_models.iter().filter(|m| dep.iter().any(|r| &r.model == *m)).cloned().collect();
+    let dep_models: Vec<String> =
+        opts.departure_models.iter().filter(|m| dep.iter().any(|r| &r.model == *m)).cloned().collect();
     for m in &dep_models {
         let sel: Vec<DepartureRow> = dep.iter().filter(|r| &r.model == m).cloned().collect();
         let s1 = departure_slope(&sel, false);
@@ -646,9 +684,14 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
             None if max1 == 0.0 => format!("{m}, {what} (exactly 0: not drawn)"),
             None => format!("{m}, {what} (round-off)"),
         };
-        fig.series.push(Series::line_and_points(label("one step", s1), sel.iter().map(|r| (r.h, r.one_step)).collect()));
-        fig.series.push(Series::dashed(label(&format!("{} s run", opts.departure_run), s2), sel.iter().map(|r| (r.h, r.run)).collect()));
-        let min_of = |f: fn(&DepartureRow) -> f64| sel.iter().map(f).filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
+        fig.series
+            .push(Series::line_and_points(label("one step", s1), sel.iter().map(|r| (r.h, r.one_step)).collect()));
+        fig.series.push(Series::dashed(
+            label(&format!("{} s run", opts.departure_run), s2),
+            sel.iter().map(|r| (r.h, r.run)).collect(),
+        ));
+        let min_of =
+            |f: fn(&DepartureRow) -> f64| sel.iter().map(f).filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
         let max_of = |f: fn(&DepartureRow) -> f64| sel.iter().map(f).filter(|v| v.is_finite()).fold(0.0, f64::max);
         slopes.push(DepartureSlope {
             model: m.clone(),
@@ -661,17 +704,23 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         });
     }
     fig.save(&dir.join("departure"))?;
-    let describe: Vec<String> = slopes
-        .iter()
-        .map(|s| match s.one_step_slope {
-            Some(v) => format!(
+    let describe: Vec<String> =
+        slopes
+            .iter()
+            .map(|s| match s.one_step_slope {
+                Some(v) => format!(
                 "{} {:.1e} to {:.1e} for one step (fitted slope {v:.2}) and {:.1e} to {:.1e} after the run (slope {})",
                 s.model, s.min_one_step, s.max_one_step, s.min_run, s.max_run, fmt_opt(s.run_slope)
             ),
-            None if s.max_one_step == 0.0 => format!("{} exactly 0 at every h (one Newton step solves a linear model exactly)", s.model),
-            None => format!("{} at most {:.1e} (round-off: one Newton step solves a linear model exactly)", s.model, s.max_one_step),
-        })
-        .collect();
+                None if s.max_one_step == 0.0 => {
+                    format!("{} exactly 0 at every h (one Newton step solves a linear model exactly)", s.model)
+                }
+                None => format!(
+                    "{} at most {:.1e} (round-off: one Newton step solves a linear model exactly)",
+                    s.model, s.max_one_step
+                ),
+            })
+            .collect();
     figures.push(FigureEntry {
         file: "newton/departure".into(),
         title: fig.title.clone(),
@@ -690,7 +739,16 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
     };
     write_csv(
         &dir.join("policies.csv"),
-        &["model", "h", "method", "steps", "iterations_per_step", "factorizations_per_step", "us_per_step", "max_rel_distance"],
+        &[
+            "model",
+            "h",
+            "method",
+            "steps",
+            "iterations_per_step",
+            "factorizations_per_step",
+            "us_per_step",
+            "max_rel_distance",
+        ],
         &policy_rows
             .iter()
             .map(|r| {
@@ -726,6 +784,9 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
     Ok(Report {
         experiment: "newton".into(),
         figures,
-        data: ["iterations.csv", "residuals.csv", "departure.csv", "policies.csv", "summary.json"].iter().map(|f| format!("newton/{f}")).collect(),
+        data: ["iterations.csv", "residuals.csv", "departure.csv", "policies.csv", "summary.json"]
+            .iter()
+            .map(|f| format!("newton/{f}"))
+            .collect(),
     })
 }

@@ -86,7 +86,14 @@ fn run_pbm(opts: &Options, n: usize, integrator: &str) -> Result<(f64, u64, Vec<
     let s = |x: f64| format!("{x}");
     let model = build_model(
         "chain",
-        &[("n", n.to_string()), ("k", s(opts.k)), ("m", s(opts.m)), ("L", s(opts.l)), ("c", s(opts.c)), ("g", s(opts.g))],
+        &[
+            ("n", n.to_string()),
+            ("k", s(opts.k)),
+            ("m", s(opts.m)),
+            ("L", s(opts.l)),
+            ("c", s(opts.c)),
+            ("g", s(opts.g)),
+        ],
     )?;
     let method = integrators::by_name(integrator, NewtonSettings::default())?;
     let mut ws = Workspace::new(&model, "auto")?;
@@ -105,7 +112,11 @@ fn run_pbm(opts: &Options, n: usize, integrator: &str) -> Result<(f64, u64, Vec<
 
 /// Run a peer binary once: (µs a step, Newton iterations, free positions).
 fn run_peer(binary: &Path, opts: &Options, n: usize, flags: &[&str]) -> Result<(f64, u64, Vec<f64>)> {
-    let fail = |reason: String| PbmError::InvalidSetting { what: "peer program", requirement: "runs and prints its JSON line", value: format!("{}: {reason}", binary.display()) };
+    let fail = |reason: String| PbmError::InvalidSetting {
+        what: "peer program",
+        requirement: "runs and prints its JSON line",
+        value: format!("{}: {reason}", binary.display()),
+    };
     let args: Vec<String> = [n as f64, opts.k, opts.m, opts.l, opts.c, opts.g, opts.h, opts.steps as f64]
         .iter()
         .enumerate()
@@ -113,14 +124,20 @@ fn run_peer(binary: &Path, opts: &Options, n: usize, flags: &[&str]) -> Result<(
         .collect();
     let out = Command::new(binary).args(&args).args(flags).output().map_err(|e| fail(e.to_string()))?;
     if !out.status.success() {
-        return Err(fail(format!("exit {}: {}", out.status, String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or(""))));
+        return Err(fail(format!(
+            "exit {}: {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or("")
+        )));
     }
     let text = String::from_utf8_lossy(&out.stdout);
-    let line = text.lines().rev().find(|l| l.trim_start().starts_with('{')).ok_or_else(|| fail("no JSON line".into()))?;
+    let line =
+        text.lines().rev().find(|l| l.trim_start().starts_with('{')).ok_or_else(|| fail("no JSON line".into()))?;
     let v: serde_json::Value = serde_json::from_str(line).map_err(|e| fail(e.to_string()))?;
     let us = v["us_per_step"].as_f64().ok_or_else(|| fail("no us_per_step".into()))?;
     let iterations = v["newton_iterations"].as_u64().unwrap_or(0);
-    let x: Vec<f64> = v["x_end"].as_array().ok_or_else(|| fail("no x_end".into()))?.iter().filter_map(|x| x.as_f64()).collect();
+    let x: Vec<f64> =
+        v["x_end"].as_array().ok_or_else(|| fail("no x_end".into()))?.iter().filter_map(|x| x.as_f64()).collect();
     if x.len() != 3 * n {
         return Err(fail(format!("x_end has {} numbers, expected {}", x.len(), 3 * n)));
     }
@@ -146,7 +163,13 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// Time one program `repeats` times; the reference positions give its distance from pbm.
-fn time(program: &str, n: usize, opts: &Options, reference: Option<&[f64]>, mut run: impl FnMut() -> Result<(f64, u64, Vec<f64>)>) -> (Timing, Option<Vec<f64>>) {
+fn time(
+    program: &str,
+    n: usize,
+    opts: &Options,
+    reference: Option<&[f64]>,
+    mut run: impl FnMut() -> Result<(f64, u64, Vec<f64>)>,
+) -> (Timing, Option<Vec<f64>>) {
     let mut us = Vec::new();
     let mut last = None;
     let mut iterations = None;
@@ -158,7 +181,15 @@ fn time(program: &str, n: usize, opts: &Options, reference: Option<&[f64]>, mut 
                 last = Some(x);
             }
             Err(e) => {
-                let t = Timing { program: program.into(), n, us_per_step: f64::NAN, us_per_step_min: f64::NAN, newton_iterations: None, distance_from_pbm: None, failure: Some(e.to_string()) };
+                let t = Timing {
+                    program: program.into(),
+                    n,
+                    us_per_step: f64::NAN,
+                    us_per_step_min: f64::NAN,
+                    newton_iterations: None,
+                    distance_from_pbm: None,
+                    failure: Some(e.to_string()),
+                };
                 return (t, None);
             }
         }
@@ -169,7 +200,18 @@ fn time(program: &str, n: usize, opts: &Options, reference: Option<&[f64]>, mut 
         _ => None,
     };
     let min = us.iter().copied().fold(f64::INFINITY, f64::min);
-    (Timing { program: program.into(), n, us_per_step: median(us), us_per_step_min: min, newton_iterations: iterations, distance_from_pbm, failure: None }, last)
+    (
+        Timing {
+            program: program.into(),
+            n,
+            us_per_step: median(us),
+            us_per_step_min: min,
+            newton_iterations: iterations,
+            distance_from_pbm,
+            failure: None,
+        },
+        last,
+    )
 }
 
 #[derive(Serialize)]
@@ -208,10 +250,13 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         let r = reference.as_deref();
         if let Some(b) = &opts.diffsol {
             timings.push(time("diffsol (Jacobian reused)", n, opts, r, || run_peer(b, opts, n, &[])).0);
-            timings.push(time("diffsol (Jacobian every step)", n, opts, r, || run_peer(b, opts, n, &["--jac-every-step"])).0);
+            timings.push(
+                time("diffsol (Jacobian every step)", n, opts, r, || run_peer(b, opts, n, &["--jac-every-step"])).0,
+            );
         }
         if let Some(b) = &opts.russell {
-            timings.push(time("russell (modified Newton)", n, opts, r, || run_peer(b, opts, n, &["--modified-newton"])).0);
+            timings
+                .push(time("russell (modified Newton)", n, opts, r, || run_peer(b, opts, n, &["--modified-newton"])).0);
             if n <= opts.russell_full_max_n {
                 timings.push(time("russell (full Newton)", n, opts, r, || run_peer(b, opts, n, &[])).0);
             }
@@ -246,11 +291,18 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
             })
             .collect::<Vec<_>>(),
     )?;
-    let pbm_be = |n: usize| timings.iter().find(|t| t.n == n && t.program == "pbm backward Euler").map(|t| t.us_per_step);
+    let pbm_be =
+        |n: usize| timings.iter().find(|t| t.n == n && t.program == "pbm backward Euler").map(|t| t.us_per_step);
     let ratios: Vec<Ratio> = timings
         .iter()
         .filter(|t| !t.program.starts_with("pbm") && t.failure.is_none())
-        .filter_map(|t| pbm_be(t.n).map(|p| Ratio { n: t.n, peer: t.program.clone(), peer_over_pbm_backward_euler: t.us_per_step / p }))
+        .filter_map(|t| {
+            pbm_be(t.n).map(|p| Ratio {
+                n: t.n,
+                peer: t.program.clone(),
+                peer_over_pbm_backward_euler: t.us_per_step / p,
+            })
+        })
         .collect();
 
     let mut fig = Figure::new(
@@ -262,7 +314,11 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
     fig.y_log = true;
     let mut exponents = Vec::new();
     for p in &programs {
-        let pts: Vec<(f64, f64)> = timings.iter().filter(|t| &t.program == p && t.failure.is_none()).map(|t| (t.n as f64, t.us_per_step)).collect();
+        let pts: Vec<(f64, f64)> = timings
+            .iter()
+            .filter(|t| &t.program == p && t.failure.is_none())
+            .map(|t| (t.n as f64, t.us_per_step))
+            .collect();
         let e = fitted_exponent(&pts);
         exponents.push((p.clone(), e));
         let label = match e {
@@ -282,7 +338,10 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
     ));
     md.push_str("![time per step against n](peers_chain.png)\n\n| program | n | µs a step | Newton iterations | distance | peer / pbm backward Euler |\n|---|---|---|---|---|---|\n");
     for t in &timings {
-        let ratio = ratios.iter().find(|r| r.n == t.n && r.peer == t.program).map_or("–".to_string(), |r| format!("{:.1}", r.peer_over_pbm_backward_euler));
+        let ratio = ratios
+            .iter()
+            .find(|r| r.n == t.n && r.peer == t.program)
+            .map_or("–".to_string(), |r| format!("{:.1}", r.peer_over_pbm_backward_euler));
         let us = match &t.failure {
             Some(f) => format!("failed: {f}"),
             None => format!("{:.1}", t.us_per_step),
@@ -296,9 +355,17 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         ));
     }
     output::write_atomic(&dir.join("README.md"), md.as_bytes())?;
-    let summary = Summary { experiment: "peers", timings_machine_dependent: true, options: opts, timings: &timings, ratios: &ratios, exponents };
+    let summary = Summary {
+        experiment: "peers",
+        timings_machine_dependent: true,
+        options: opts,
+        timings: &timings,
+        ratios: &ratios,
+        exponents,
+    };
     output::write_json(&dir.join("summary.json"), &summary)?;
-    let n_quoted = if ratios.iter().any(|r| r.n == 1000) { 1000 } else { ratios.iter().map(|r| r.n).max().unwrap_or(0) };
+    let n_quoted =
+        if ratios.iter().any(|r| r.n == 1000) { 1000 } else { ratios.iter().map(|r| r.n).max().unwrap_or(0) };
     let caption = ratios
         .iter()
         .filter(|r| r.n == n_quoted)
@@ -310,7 +377,11 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         figures: vec![FigureEntry {
             file: "peers/peers_chain".into(),
             title: fig.title.clone(),
-            caption: if caption.is_empty() { "pbm alone: no peer program was given. Timings are machine-dependent.".to_string() } else { format!("Peer time per step over pbm backward Euler's at n = {n_quoted}: {caption}. Timings are machine-dependent.") },
+            caption: if caption.is_empty() {
+                "pbm alone: no peer program was given. Timings are machine-dependent.".to_string()
+            } else {
+                format!("Peer time per step over pbm backward Euler's at n = {n_quoted}: {caption}. Timings are machine-dependent.")
+            },
         }],
         data: vec!["peers/timings.csv".into(), "peers/summary.json".into(), "peers/README.md".into()],
     })

@@ -12,8 +12,8 @@ use serde::Serialize;
 use super::newton::{build_model, fitted_exponent, progress_bar, write_csv};
 use super::{FigureEntry, Report};
 use crate::error::Result;
-use crate::integrators::{Integrator, State, Workspace};
 use crate::integrators::semi_implicit::SemiImplicit;
+use crate::integrators::{Integrator, State, Workspace};
 use crate::model::Model;
 use crate::output;
 use crate::plot::{Figure, Series};
@@ -111,7 +111,10 @@ pub struct Timing {
 /// triangle, so the solvers would otherwise refuse it).
 fn family_model(family: &str, n: usize) -> Result<Model> {
     match family {
-        "cube" => build_model("cube", &[("n", n.to_string()), ("height", "1000".into()), ("c", "0".into()), ("mu", "0".into())]),
+        "cube" => build_model(
+            "cube",
+            &[("n", n.to_string()), ("height", "1000".into()), ("c", "0".into()), ("mu", "0".into())],
+        ),
         "chain-damped" => build_model("chain", &[("n", n.to_string()), ("c", "0.1".into())]),
         _ => build_model(family, &[("n", n.to_string())]),
     }
@@ -148,7 +151,19 @@ impl Case {
         let probe_s = t.elapsed().as_secs_f64().max(1e-9);
         let steps = ((opts.target_repeat_s / probe_s).ceil() as usize)
             .clamp(opts.min_steps_per_repeat.max(1), opts.steps_per_repeat.max(1));
-        Ok(Case { family, n, dofs, solver: solver.into(), model, ws, state, probe_s, steps, per_step: Vec::new(), failure: None })
+        Ok(Case {
+            family,
+            n,
+            dofs,
+            solver: solver.into(),
+            model,
+            ws,
+            state,
+            probe_s,
+            steps,
+            per_step: Vec::new(),
+            failure: None,
+        })
     }
 
     /// One timed repeat.
@@ -266,7 +281,10 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         bar.inc(1);
         let too_slow = live.iter().any(|c| c.family == family && c.solver == solver && c.probe_s > opts.max_step_s);
         if too_slow {
-            skipped.push(format!("{family} n = {n} with {solver}: not timed, a smaller size already took over {} s a step", opts.max_step_s));
+            skipped.push(format!(
+                "{family} n = {n} with {solver}: not timed, a smaller size already took over {} s a step",
+                opts.max_step_s
+            ));
             continue;
         }
         match Case::set_up(opts, family, n, dofs, &solver) {
@@ -355,12 +373,19 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
                 Some(e) => format!("{solver} (exponent {e:.2})"),
                 None => format!("{solver} (no fit)"),
             };
-            fig.series.push(Series::line_and_points(label, sel.iter().map(|t| (t.dofs as f64, t.median_step_s)).collect()));
+            fig.series
+                .push(Series::line_and_points(label, sel.iter().map(|t| (t.dofs as f64, t.median_step_s)).collect()));
             let last = sel.iter().filter(|t| t.failure.is_none()).max_by_key(|t| t.dofs);
             if let (Some(e), Some(l)) = (e, last) {
                 parts.push(format!("{solver} {e:.2} ({:.2} ms at {} dofs)", 1e3 * l.median_step_s, l.dofs));
             }
-            exponents.push(Exponent { family: family.to_string(), solver: solver.clone(), exponent: e, exponent_from_min: exponent_of(&timings, family, solver, true), dofs_range: (d0, d1) });
+            exponents.push(Exponent {
+                family: family.to_string(),
+                solver: solver.clone(),
+                exponent: e,
+                exponent_from_min: exponent_of(&timings, family, solver, true),
+                dofs_range: (d0, d1),
+            });
         }
         // Reference slope 1 through the first sparse-cholesky point (or the first point).
         let anchor = timings
@@ -371,7 +396,10 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         if let Some(a) = anchor {
             let dmax = timings.iter().filter(|t| t.family == *family).map(|t| t.dofs).max().unwrap_or(a.dofs) as f64;
             let d0 = a.dofs as f64;
-            fig.series.push(Series::dashed("slope 1 (linear cost)", vec![(d0, 0.5 * a.median_step_s), (dmax, 0.5 * a.median_step_s * dmax / d0)]));
+            fig.series.push(Series::dashed(
+                "slope 1 (linear cost)",
+                vec![(d0, 0.5 * a.median_step_s), (dmax, 0.5 * a.median_step_s * dmax / d0)],
+            ));
         }
         fig.save(&dir.join(format!("scaling_{family}")))?;
         let structure = match *family {

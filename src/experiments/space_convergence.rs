@@ -100,7 +100,8 @@ pub fn gci(values: &[f64], ratio: f64) -> Option<Gci> {
 
 /// Least-squares slope of `log e` against `log n`, negated: the observed order in `1/n`.
 pub fn fitted_order(n: &[f64], e: &[f64]) -> f64 {
-    let pts: Vec<(f64, f64)> = n.iter().zip(e).filter(|(_, &e)| e > 0.0 && e.is_finite()).map(|(a, b)| (a.ln(), b.ln())).collect();
+    let pts: Vec<(f64, f64)> =
+        n.iter().zip(e).filter(|(_, &e)| e > 0.0 && e.is_finite()).map(|(a, b)| (a.ln(), b.ln())).collect();
     let m = pts.len() as f64;
     if pts.len() < 2 {
         return f64::NAN;
@@ -230,7 +231,11 @@ fn helix_error(kind: &str, n: usize, (kappa, tau, l): (f64, f64, f64)) -> Result
     };
     let points: Vec<(f64, [f64; 3])> = if let Some(geom) = strand_super_helix::geometry_of(&m) {
         let per = 4;
-        centreline(&geom, &eq.x[..geom.ndof()], per).into_iter().enumerate().map(|(i, (x, _))| (i as f64 * geom.ell / per as f64, x)).collect()
+        centreline(&geom, &eq.x[..geom.ndof()], per)
+            .into_iter()
+            .enumerate()
+            .map(|(i, (x, _))| (i as f64 * geom.ell / per as f64, x))
+            .collect()
     } else {
         let dl = l / n as f64;
         (0..=n).map(|j| (j as f64 * dl, [eq.x[3 * j], eq.x[3 * j + 1], eq.x[3 * j + 2]])).collect()
@@ -300,7 +305,11 @@ pub fn run(o: &Options, out: &Path) -> Result<Report> {
             sag_studies.push(Study::new(format!("{kind} L = {l} m"), o.elements.clone(), values, reference, errors));
         }
     }
-    output::write_atomic(&dir.join("sag.csv"), output::csv_string(&["super_helix", "length_m", "elements", "tip_drop_m", "elastica_m", "rel_error"], rows).as_bytes())?;
+    output::write_atomic(
+        &dir.join("sag.csv"),
+        output::csv_string(&["super_helix", "length_m", "elements", "tip_drop_m", "elastica_m", "rel_error"], rows)
+            .as_bytes(),
+    )?;
 
     // First bending frequency.
     let lf = o.frequency_length;
@@ -315,7 +324,10 @@ pub fn run(o: &Options, out: &Path) -> Result<Report> {
         }
         freq_studies.push(Study::new(kind.to_string(), o.elements.clone(), values, f_ref, errors));
     }
-    output::write_atomic(&dir.join("frequency.csv"), output::csv_string(&["super_helix", "elements", "f1_hz", "euler_bernoulli_hz", "rel_error"], rows).as_bytes())?;
+    output::write_atomic(
+        &dir.join("frequency.csv"),
+        output::csv_string(&["super_helix", "elements", "f1_hz", "euler_bernoulli_hz", "rel_error"], rows).as_bytes(),
+    )?;
 
     // Natural helix.
     let mut helix_studies = Vec::new();
@@ -329,7 +341,10 @@ pub fn run(o: &Options, out: &Path) -> Result<Report> {
         s.gci = None; // the values are errors themselves
         helix_studies.push(s);
     }
-    output::write_atomic(&dir.join("helix.csv"), output::csv_string(&["super_helix", "elements", "max_distance_over_L"], rows).as_bytes())?;
+    output::write_atomic(
+        &dir.join("helix.csv"),
+        output::csv_string(&["super_helix", "elements", "max_distance_over_L"], rows).as_bytes(),
+    )?;
 
     // Hanging cloth.
     let measured: Vec<(f64, f64)> = o.cloth.iter().map(|&n| cloth_hanging(n).unwrap_or((f64::NAN, f64::NAN))).collect();
@@ -346,51 +361,92 @@ pub fn run(o: &Options, out: &Path) -> Result<Report> {
         measured.iter().map(|m| m.1).collect(),
     );
     let rows = o.cloth.iter().zip(&measured).map(|(&n, m)| vec![n as f64, m.0, bottom_exact, m.1]);
-    output::write_atomic(&dir.join("cloth.csv"), output::csv_string(&["nodes_per_side", "bottom_elongation_m", "closed_form_m", "worst_row_rel_error"], rows).as_bytes())?;
+    output::write_atomic(
+        &dir.join("cloth.csv"),
+        output::csv_string(&["nodes_per_side", "bottom_elongation_m", "closed_form_m", "worst_row_rel_error"], rows)
+            .as_bytes(),
+    )?;
 
-    let summary = Summary { sag: sag_studies, frequency: freq_studies, helix: helix_studies, cloth: cloth_study, frequency_reference_hz: f_ref };
+    let summary = Summary {
+        sag: sag_studies,
+        frequency: freq_studies,
+        helix: helix_studies,
+        cloth: cloth_study,
+        frequency_reference_hz: f_ref,
+    };
     output::write_json(&dir.join("summary.json"), &summary)?;
 
     // Figures.
-    let slope = |label: &str, x0: f64, e0: f64, p: f64| {
-        Series::dashed(label, vec![(x0, e0), (x0 * 16.0, e0 / 16f64.powf(p))])
-    };
+    let slope =
+        |label: &str, x0: f64, e0: f64, p: f64| Series::dashed(label, vec![(x0, e0), (x0 * 16.0, e0 / 16f64.powf(p))]);
     let mut fig = Figure::new("Strand self-weight sag against the elastica", "elements N", "relative tip-drop error");
     fig.x_log = true;
     fig.y_log = true;
     for s in &summary.sag {
-        fig.series.push(Series::line_and_points(s.name.clone(), ns.iter().cloned().zip(s.errors.iter().cloned()).collect()));
+        fig.series
+            .push(Series::line_and_points(s.name.clone(), ns.iter().cloned().zip(s.errors.iter().cloned()).collect()));
     }
     let e0 = summary.sag.iter().map(|s| s.errors[0]).fold(0.0f64, f64::max);
     fig.series.push(slope("order 2", ns[0], e0, 2.0));
     fig.save(&dir.join("sag"))?;
 
-    let mut ffig = Figure::new(format!("First bending frequency of a {} cm strand", lf * 100.0), "elements N", "|f₁ − f₁(Euler–Bernoulli)| / f₁");
+    let mut ffig = Figure::new(
+        format!("First bending frequency of a {} cm strand", lf * 100.0),
+        "elements N",
+        "|f₁ − f₁(Euler–Bernoulli)| / f₁",
+    );
     ffig.x_log = true;
     ffig.y_log = true;
     for s in &summary.frequency {
-        ffig.series.push(Series::line_and_points(s.name.clone(), ns.iter().cloned().zip(s.errors.iter().cloned()).collect()));
+        ffig.series
+            .push(Series::line_and_points(s.name.clone(), ns.iter().cloned().zip(s.errors.iter().cloned()).collect()));
     }
     let e0 = summary.frequency.iter().map(|s| s.errors[0]).filter(|e| e.is_finite()).fold(0.0f64, f64::max);
     ffig.series.push(slope("order 2", ns[0], e0.max(1e-12), 2.0));
     ffig.save(&dir.join("frequency"))?;
 
-    let mut hfig = Figure::new(format!("Natural helix (κ = {}, τ = {} 1/m) against the closed form", o.helix.0, o.helix.1), "elements N", "max distance / L");
+    let mut hfig = Figure::new(
+        format!("Natural helix (κ = {}, τ = {} 1/m) against the closed form", o.helix.0, o.helix.1),
+        "elements N",
+        "max distance / L",
+    );
     hfig.x_log = true;
     hfig.y_log = true;
     for s in &summary.helix {
-        hfig.series.push(Series::line_and_points(s.name.clone(), ns.iter().cloned().zip(s.errors.iter().map(|&e| e.max(1e-17))).collect()));
+        hfig.series.push(Series::line_and_points(
+            s.name.clone(),
+            ns.iter().cloned().zip(s.errors.iter().map(|&e| e.max(1e-17))).collect(),
+        ));
     }
     hfig.save(&dir.join("helix"))?;
 
     let cx: Vec<f64> = cloth_levels.iter().map(|&c| c as f64).collect();
-    let mut cfig = Figure::new("Hanging cloth (stretch only) against its closed form", "cells per side", "worst relative row-elongation error");
+    let mut cfig = Figure::new(
+        "Hanging cloth (stretch only) against its closed form",
+        "cells per side",
+        "worst relative row-elongation error",
+    );
     cfig.x_log = true;
     cfig.y_log = true;
-    cfig.series.push(Series::line_and_points("cloth", cx.iter().cloned().zip(summary.cloth.errors.iter().cloned()).collect()));
+    cfig.series
+        .push(Series::line_and_points("cloth", cx.iter().cloned().zip(summary.cloth.errors.iter().cloned()).collect()));
     cfig.save(&dir.join("cloth"))?;
 
-    let describe = |studies: &[Study]| studies.iter().map(|s| format!("{}: {:.2e} at N = {}, {}", s.name, s.errors[s.errors.len() - 1], s.levels[s.levels.len() - 1], fmt_order(s))).collect::<Vec<_>>().join("; ");
+    let describe = |studies: &[Study]| {
+        studies
+            .iter()
+            .map(|s| {
+                format!(
+                    "{}: {:.2e} at N = {}, {}",
+                    s.name,
+                    s.errors[s.errors.len() - 1],
+                    s.levels[s.levels.len() - 1],
+                    fmt_order(s)
+                )
+            })
+            .collect::<Vec<_>>()
+            .join("; ")
+    };
     let fr = &summary.frequency;
     Ok(Report {
         experiment: "space-convergence".into(),

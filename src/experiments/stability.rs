@@ -260,8 +260,13 @@ fn dominant_eigenvalue(model: &Model) -> Result<(f64, f64)> {
         g[(i, i)] -= 1.0;
     }
     let m = faer::Mat::<f64>::from_fn(g.nrows(), g.ncols(), |i, j| g[(i, j)]);
-    let ev = m.eigenvalues().map_err(|e| PbmError::InvalidSetting { what: "eigenvalues", requirement: "computable", value: format!("{e:?}") })?;
-    let best = ev.iter().fold((0.0f64, 0.0f64), |b, z| if z.re.hypot(z.im) > b.0.hypot(b.1) { (z.re, z.im) } else { b });
+    let ev = m.eigenvalues().map_err(|e| PbmError::InvalidSetting {
+        what: "eigenvalues",
+        requirement: "computable",
+        value: format!("{e:?}"),
+    })?;
+    let best =
+        ev.iter().fold((0.0f64, 0.0f64), |b, z| if z.re.hypot(z.im) > b.0.hypot(b.1) { (z.re, z.im) } else { b });
     Ok((best.0, best.1.abs()))
 }
 
@@ -302,7 +307,11 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
     let start = std::time::Instant::now();
     check_integrators(&opts.integrators)?;
     if opts.k_values.iter().any(|k| !(*k > 0.0 && k.is_finite())) {
-        return Err(PbmError::InvalidSetting { what: "k values", requirement: "positive and finite", value: format!("{:?}", opts.k_values) });
+        return Err(PbmError::InvalidSetting {
+            what: "k values",
+            requirement: "positive and finite",
+            value: format!("{:?}", opts.k_values),
+        });
     }
     let dir = reports_dir.join("stability");
     output::ensure_dir(&dir)?;
@@ -318,7 +327,10 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         };
         let swept = matches!(name.as_str(), "oscillator" | "chain");
         let instances: Vec<Case> = if swept {
-            opts.k_values.iter().map(|&k| Case { model: name.clone(), params: with_param(&base, "k", k.to_string()), k: Some(k) }).collect()
+            opts.k_values
+                .iter()
+                .map(|&k| Case { model: name.clone(), params: with_param(&base, "k", k.to_string()), k: Some(k) })
+                .collect()
         } else {
             vec![Case { model: name.clone(), params: base, k: None }]
         };
@@ -390,8 +402,20 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
 
     // limits.csv
     let header = [
-        "model", "params", "k", "integrator", "t_end", "measured_h_max", "bounded", "predicted_h_max",
-        "predicted_status", "relative_difference", "lambda_re", "lambda_im", "trial_runs", "wall_s",
+        "model",
+        "params",
+        "k",
+        "integrator",
+        "t_end",
+        "measured_h_max",
+        "bounded",
+        "predicted_h_max",
+        "predicted_status",
+        "relative_difference",
+        "lambda_re",
+        "lambda_im",
+        "trial_runs",
+        "wall_s",
     ];
     let csv_rows: Vec<Vec<String>> = rows
         .iter()
@@ -493,7 +517,9 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         let mut parts = Vec::new();
         for m in &model_names {
             let mut d: Vec<&&LimitRow> = finite.iter().filter(|r| &r.model == m).collect();
-            d.sort_by(|a, b| a.relative_difference.unwrap().abs().partial_cmp(&b.relative_difference.unwrap().abs()).unwrap());
+            d.sort_by(|a, b| {
+                a.relative_difference.unwrap().abs().partial_cmp(&b.relative_difference.unwrap().abs()).unwrap()
+            });
             let med = d[d.len() / 2].relative_difference.unwrap().abs();
             let w = d[d.len() - 1];
             parts.push(format!(
@@ -531,9 +557,17 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
             );
         }
         if !unbounded.is_empty() {
-            caption += &format!(" Not shown, stable over the whole range h ≤ {} s on every model: {}.", opts.h_max, unbounded.join(", "));
+            caption += &format!(
+                " Not shown, stable over the whole range h ≤ {} s on every model: {}.",
+                opts.h_max,
+                unbounded.join(", ")
+            );
         }
-        figures.push(FigureEntry { file: "stability/measured_vs_predicted".into(), title: "Stability limit: measured against predicted".into(), caption });
+        figures.push(FigureEntry {
+            file: "stability/measured_vs_predicted".into(),
+            title: "Stability limit: measured against predicted".into(),
+            caption,
+        });
     }
 
     // Figures 2–3: h_max against k for each swept model.
@@ -549,10 +583,16 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         let mut stable_names = Vec::new();
         let mut slopes = Vec::new();
         for name in &opts.integrators {
-            let pts: Vec<(f64, f64)> =
-                mine.iter().filter(|r| &r.integrator == name && r.bounded).map(|r| (r.k.unwrap(), r.measured_h_max)).collect();
-            let pred: Vec<(f64, f64)> =
-                mine.iter().filter(|r| &r.integrator == name).filter_map(|r| Some((r.k.unwrap(), r.predicted_h_max?))).collect();
+            let pts: Vec<(f64, f64)> = mine
+                .iter()
+                .filter(|r| &r.integrator == name && r.bounded)
+                .map(|r| (r.k.unwrap(), r.measured_h_max))
+                .collect();
+            let pred: Vec<(f64, f64)> = mine
+                .iter()
+                .filter(|r| &r.integrator == name)
+                .filter_map(|r| Some((r.k.unwrap(), r.predicted_h_max?)))
+                .collect();
             if pts.is_empty() {
                 if mine.iter().any(|r| &r.integrator == name) {
                     stable_names.push(name.clone());
@@ -577,7 +617,8 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
             if slopes.is_empty() { "none".to_string() } else { slopes.join(", ") }
         );
         if !stable_names.is_empty() {
-            caption += &format!(" Stable over the whole range h ≤ {} s at every k: {}.", opts.h_max, stable_names.join(", "));
+            caption +=
+                &format!(" Stable over the whole range h ≤ {} s at every k: {}.", opts.h_max, stable_names.join(", "));
         }
         let nonlinear: Vec<String> = mine
             .iter()
@@ -679,7 +720,11 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
             x_range: xr,
             y_range: yr,
             resolution: res,
-            region_label: if partitioned { "ρ ≤ 1 (oscillator family ẍ = −kx − cẋ)".into() } else { "ρ(step map) ≤ 1".into() },
+            region_label: if partitioned {
+                "ρ ≤ 1 (oscillator family ẍ = −kx − cẋ)".into()
+            } else {
+                "ρ(step map) ≤ 1".into()
+            },
             overlays,
             legend: LegendPosition::Auto,
         };
@@ -709,7 +754,10 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
         }
         figures.push(FigureEntry { file: format!("stability/{file}"), title, caption });
     }
-    output::write_atomic(&dir.join("regions.csv"), csv_text(&["integrator", "re_z", "im_z", "spectral_radius"], &region_rows).as_bytes())?;
+    output::write_atomic(
+        &dir.join("regions.csv"),
+        csv_text(&["integrator", "re_z", "im_z", "spectral_radius"], &region_rows).as_bytes(),
+    )?;
 
     let summary = Summary {
         experiment: "stability",

@@ -50,7 +50,14 @@ pub fn run(o: &Options, out: &Path) -> Result<Report> {
     output::ensure_dir(&dir)?;
     let (kappa, tau, length) = (o.curvature, o.torsion, 0.3);
     let om2 = kappa * kappa + tau * tau;
-    let set = [("kind", "super-helix".to_string()), ("elements", o.elements.to_string()), ("length", length.to_string()), ("g", "0".into()), ("curvature", kappa.to_string()), ("torsion", tau.to_string())];
+    let set = [
+        ("kind", "super-helix".to_string()),
+        ("elements", o.elements.to_string()),
+        ("length", length.to_string()),
+        ("g", "0".into()),
+        ("curvature", kappa.to_string()),
+        ("torsion", tau.to_string()),
+    ];
     let m = models::build("strand", &pairs(&set))?;
     let eq = statics::solve(&m, &StaticSettings { abs_tol: 1e-14, rel_tol: 1e-12, max_iterations: 50 })?;
     let geom = strand_super_helix::geometry_of(&m).expect("a super-helix strand");
@@ -65,7 +72,11 @@ pub fn run(o: &Options, out: &Path) -> Result<Report> {
     let t_pts: Vec<(f64, f64)> = frames.iter().map(|f| (f.node as f64 * ds, f.torsion)).collect();
     let ek = frames.iter().fold(0.0f64, |a, f| a.max((f.curvature - exact_k).abs() / exact_k));
     let et = frames.iter().fold(0.0f64, |a, f| a.max((f.torsion - exact_t).abs() / exact_t));
-    let mut fig = Figure::new(format!("Frenet curvature and torsion of a Super-Helix (N = {}, κ = {kappa}, τ = {tau} 1/m)", o.elements), "arc length s [m]", "κ, τ [1/m]");
+    let mut fig = Figure::new(
+        format!("Frenet curvature and torsion of a Super-Helix (N = {}, κ = {kappa}, τ = {tau} 1/m)", o.elements),
+        "arc length s [m]",
+        "κ, τ [1/m]",
+    );
     fig.series.push(Series::points("discrete κ (frenet.rs)", k_pts));
     fig.series.push(Series::dashed(format!("κ = {kappa}"), vec![(0.0, exact_k), (length, exact_k)]));
     fig.series.push(Series::points("discrete τ (frenet.rs)", t_pts));
@@ -73,7 +84,10 @@ pub fn run(o: &Options, out: &Path) -> Result<Report> {
     fig.y_range = Some((0.0, 1.25 * exact_k.max(exact_t)));
     fig.save(&dir.join("curvature_torsion"))?;
     let rows = frames.iter().map(|f| vec![f.node as f64 * ds, f.curvature, f.radius, f.torsion]);
-    output::write_atomic(&dir.join("frenet.csv"), output::csv_string(&["s", "curvature", "radius", "torsion"], rows).as_bytes())?;
+    output::write_atomic(
+        &dir.join("frenet.csv"),
+        output::csv_string(&["s", "curvature", "radius", "torsion"], rows).as_bytes(),
+    )?;
 
     // Glyphs: an orthographic view with the helix axis ω = (τ, 0, κ)/|Ω| up, tilted by 0.3 rad.
     let om = om2.sqrt();
@@ -122,7 +136,10 @@ pub fn run(o: &Options, out: &Path) -> Result<Report> {
         });
         helix_rows.push(vec![n as f64, worst]);
     }
-    output::write_atomic(&dir.join("natural_helix.csv"), output::csv_string(&["elements", "max_rel_radius_error"], helix_rows.clone()).as_bytes())?;
+    output::write_atomic(
+        &dir.join("natural_helix.csv"),
+        output::csv_string(&["elements", "max_rel_radius_error"], helix_rows.clone()).as_bytes(),
+    )?;
 
     // Cantilever (L = 1 cm, small deflection): both kinds against w·L⁴/(8·EI).
     let mut cant = Vec::new();
@@ -140,7 +157,10 @@ pub fn run(o: &Options, out: &Path) -> Result<Report> {
         }
         cant.push(row);
     }
-    output::write_atomic(&dir.join("cantilever.csv"), output::csv_string(&["elements", "rod_rel_err", "super_helix_rel_err"], cant.clone()).as_bytes())?;
+    output::write_atomic(
+        &dir.join("cantilever.csv"),
+        output::csv_string(&["elements", "rod_rel_err", "super_helix_rel_err"], cant.clone()).as_bytes(),
+    )?;
     let order = |col: usize| {
         let (a, b) = (&cant[0], &cant[cant.len() - 1]);
         (a[col] / b[col]).ln() / (b[0] / a[0]).ln()

@@ -128,7 +128,6 @@ fn stack(g: &[Vector3<f64>; 4]) -> V12 {
     V12::from_fn(|i, _| g[i / 3][i % 3])
 }
 
-
 #[inline(always)]
 fn dihedral(x: &[Vector3<f64>; 4], hessian: Option<&mut HingeHessian>) -> Option<(f64, [Vector3<f64>; 4])> {
     let e = x[2] - x[1];
@@ -270,7 +269,8 @@ impl BwBend {
         let exact = self.damping_jacobian == DampingJacobian::Exact && self.jacobian == BendJacobian::Exact;
         let mut hess = HingeHessian::default();
         for (e, h) in self.hinges.iter().enumerate() {
-            let Some((theta, g)) = dihedral(&Self::positions(h, y), if want_hess { Some(&mut hess) } else { None }) else {
+            let Some((theta, g)) = dihedral(&Self::positions(h, y), if want_hess { Some(&mut hess) } else { None })
+            else {
                 // a degenerate hinge (a triangle of zero area): no force, zero blocks
                 if self.jacobian == BendJacobian::Majorized {
                     for (k, tri) in split(&h.nodes).iter().enumerate() {
@@ -308,7 +308,12 @@ impl BwBend {
             match self.jacobian {
                 BendJacobian::GaussNewton => {
                     // blocks c·gᵢgⱼᵀ; product ∇θ·(∇θ·(w·k_b·xy + w·k_d·xv))
-                    sink.element_mixed::<4, f64>(e, &h.nodes, |cy, cv| mix(cy, wk, cv, wd), |&c, i, j| Some(g[i] * (c * g[j]).transpose()));
+                    sink.element_mixed::<4, f64>(
+                        e,
+                        &h.nodes,
+                        |cy, cv| mix(cy, wk, cv, wd),
+                        |&c, i, j| Some(g[i] * (c * g[j]).transpose()),
+                    );
                     sink.product::<4>(&h.nodes, |xy, xv| {
                         let p: f64 = (0..4).map(|b| g[b].dot(&(wk * xy[b] + wd * xv[b]))).sum();
                         std::array::from_fn(|a| p * g[a])
@@ -321,10 +326,18 @@ impl BwBend {
                     let [ta, tb] = split(&h.nodes);
                     let (ga, gb) = ([g[0], g[1], g[2]], [g[3], g[1], g[2]]);
                     let twice = |i: usize, j: usize| if i == 0 && j == 0 { 2.0 } else { 1.0 };
-                    sink.element_mixed::<3, f64>(2 * e, &ta, |cy, cv| mix(cy, wk, cv, wd), |&c, i, j| Some(ga[i] * (twice(i, j) * c * ga[j]).transpose()));
-                    sink.element_mixed::<3, f64>(2 * e + 1, &tb, |cy, cv| mix(cy, wk, cv, wd), |&c, i, j| {
-                        (i == 0 || j == 0).then(|| gb[i] * (twice(i, j) * c * gb[j]).transpose())
-                    });
+                    sink.element_mixed::<3, f64>(
+                        2 * e,
+                        &ta,
+                        |cy, cv| mix(cy, wk, cv, wd),
+                        |&c, i, j| Some(ga[i] * (twice(i, j) * c * ga[j]).transpose()),
+                    );
+                    sink.element_mixed::<3, f64>(
+                        2 * e + 1,
+                        &tb,
+                        |cy, cv| mix(cy, wk, cv, wd),
+                        |&c, i, j| (i == 0 || j == 0).then(|| gb[i] * (twice(i, j) * c * gb[j]).transpose()),
+                    );
                     // the product ∇θ·p + d·q, p = ∇θ·x̃, q = d·x̃, x̃ = w·k_b·xy + w·k_d·xv
                     sink.product::<4>(&h.nodes, |xy, xv| {
                         let xt: [Vector3<f64>; 4] = std::array::from_fn(|b| wk * xy[b] + wd * xv[b]);
@@ -370,11 +383,26 @@ impl Force for BwBend {
         self.eval(y, v, None, BlockSink::Triplets(dfdy, dfdv));
     }
 
-    fn add_force_and_jacobians(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64], dfdy: &mut [f64], dfdv: &mut [f64]) {
+    fn add_force_and_jacobians(
+        &self,
+        y: &[f64],
+        v: &[f64],
+        _t: f64,
+        f: &mut [f64],
+        dfdy: &mut [f64],
+        dfdv: &mut [f64],
+    ) {
         self.eval(y, v, Some(f), BlockSink::Triplets(dfdy, dfdv));
     }
 
-    fn add_force_and_system(&self, y: &[f64], v: &[f64], _t: f64, f: Option<&mut [f64]>, part: &mut crate::assembly::SystemPart<'_>) -> bool {
+    fn add_force_and_system(
+        &self,
+        y: &[f64],
+        v: &[f64],
+        _t: f64,
+        f: Option<&mut [f64]>,
+        part: &mut crate::assembly::SystemPart<'_>,
+    ) -> bool {
         self.eval(y, v, f, BlockSink::System { part, symmetric: self.symmetric() });
         true
     }
@@ -392,7 +420,15 @@ impl Force for BwBend {
             let tris = self.hinges.iter().flat_map(|h| split(&h.nodes));
             super::cloth_triangle::add_element_products::<3>(tris, dfdy.values, dfdv.values, s, xy, xv, out);
         } else {
-            super::cloth_triangle::add_element_products::<4>(self.hinges.iter().map(|h| h.nodes), dfdy.values, dfdv.values, s, xy, xv, out);
+            super::cloth_triangle::add_element_products::<4>(
+                self.hinges.iter().map(|h| h.nodes),
+                dfdy.values,
+                dfdv.values,
+                s,
+                xy,
+                xv,
+                out,
+            );
         }
     }
 
@@ -400,7 +436,10 @@ impl Force for BwBend {
         Some(
             self.hinges
                 .iter()
-                .map(|h| dihedral_angle_gradient(&Self::positions(h, y)).map_or(0.0, |(theta, _)| 0.5 * self.k * h.weight * theta * theta))
+                .map(|h| {
+                    dihedral_angle_gradient(&Self::positions(h, y))
+                        .map_or(0.0, |(theta, _)| 0.5 * self.k * h.weight * theta * theta)
+                })
                 .sum(),
         )
     }
@@ -484,8 +523,18 @@ mod tests {
     fn angle_gradient_and_hessian_match_central_differences() {
         // a folded, skewed hinge (θ ≈ 1 rad) and a nearly flat one
         let cases = [
-            [Vector3::new(0.3, 0.9, 0.2), Vector3::new(0.0, 0.0, 0.0), Vector3::new(1.0, 0.1, -0.1), Vector3::new(0.6, -0.5, 0.8)],
-            [Vector3::new(0.5, 1.0, 0.01), Vector3::new(0.0, 0.0, 0.0), Vector3::new(1.0, 0.0, 0.0), Vector3::new(0.4, -1.0, 0.02)],
+            [
+                Vector3::new(0.3, 0.9, 0.2),
+                Vector3::new(0.0, 0.0, 0.0),
+                Vector3::new(1.0, 0.1, -0.1),
+                Vector3::new(0.6, -0.5, 0.8),
+            ],
+            [
+                Vector3::new(0.5, 1.0, 0.01),
+                Vector3::new(0.0, 0.0, 0.0),
+                Vector3::new(1.0, 0.0, 0.0),
+                Vector3::new(0.4, -1.0, 0.02),
+            ],
         ];
         for x in cases {
             let (th, g, h) = dihedral_angle(&x).unwrap();
@@ -509,7 +558,8 @@ mod tests {
     #[test]
     fn angle_sign_and_value() {
         // flat: 0; opposite vertex x₃ lifted by 45° about the edge (x axis): |θ| = π/4
-        let x = [Vector3::new(0.5, 1.0, 0.0), Vector3::zeros(), Vector3::new(1.0, 0.0, 0.0), Vector3::new(0.5, -1.0, 0.0)];
+        let x =
+            [Vector3::new(0.5, 1.0, 0.0), Vector3::zeros(), Vector3::new(1.0, 0.0, 0.0), Vector3::new(0.5, -1.0, 0.0)];
         assert!(theta_of(&x).abs() < 1e-15);
         let s = std::f64::consts::FRAC_1_SQRT_2;
         let y = [x[0], x[1], x[2], Vector3::new(0.5, -s, s)];

@@ -36,7 +36,8 @@ impl BwShear {
     /// `k·s + k_d·ṡ ≠ 0` (beyond `1e-9·k·|w_u||w_v|`, where the dropped term is far below any
     /// check's tolerance), or Baraff–Witkin damping with `ẇ_u` or `ẇ_v ≠ 0`.
     fn triangle_inexact(&self, t: &ClothTriangle, y: &[f64], v: &[f64]) -> bool {
-        let (mut wu, mut wv, mut wud, mut wvd) = (Vector3::zeros(), Vector3::zeros(), Vector3::zeros(), Vector3::zeros());
+        let (mut wu, mut wv, mut wud, mut wvd) =
+            (Vector3::zeros(), Vector3::zeros(), Vector3::zeros(), Vector3::zeros());
         for m in 0..3 {
             let (x, xd) = (node(y, t.nodes[m]), node(v, t.nodes[m]));
             wu += t.alpha[m] * x;
@@ -46,14 +47,17 @@ impl BwShear {
         }
         let coef = self.k * wu.dot(&wv) + self.kd * (wud.dot(&wv) + wu.dot(&wvd));
         let dropped_curvature = self.definite && coef.abs() > 1e-9 * self.k * wu.norm() * wv.norm();
-        let dropped_damping = self.kd != 0.0 && self.damping_jacobian == DampingJacobian::BaraffWitkin && (wud.norm() > 0.0 || wvd.norm() > 0.0);
+        let dropped_damping = self.kd != 0.0
+            && self.damping_jacobian == DampingJacobian::BaraffWitkin
+            && (wud.norm() > 0.0 || wvd.norm() > 0.0);
         dropped_curvature || dropped_damping
     }
 
     /// Force (if `f` is given) and Jacobian blocks (into `sink`) of every triangle, one pass.
     fn eval(&self, y: &[f64], v: &[f64], mut f: Option<&mut [f64]>, mut sink: BlockSink<'_, '_>) {
         for (e, t) in self.triangles.iter().enumerate() {
-            let (mut wu, mut wv, mut wud, mut wvd) = (Vector3::zeros(), Vector3::zeros(), Vector3::zeros(), Vector3::zeros());
+            let (mut wu, mut wv, mut wud, mut wvd) =
+                (Vector3::zeros(), Vector3::zeros(), Vector3::zeros(), Vector3::zeros());
             for m in 0..3 {
                 let (x, xd) = (node(y, t.nodes[m]), node(v, t.nodes[m]));
                 wu += t.alpha[m] * x;
@@ -86,7 +90,13 @@ impl BwShear {
             sink.element_mixed::<3, _>(
                 e,
                 &t.nodes,
-                |sy, sv| (mix(sy, -ak, sv, -akd), if exact { mix(sy, -akd, 0.0, 0.0) } else { 0.0 }, mix(sy, -curvature, 0.0, 0.0)),
+                |sy, sv| {
+                    (
+                        mix(sy, -ak, sv, -akd),
+                        if exact { mix(sy, -akd, 0.0, 0.0) } else { 0.0 },
+                        mix(sy, -curvature, 0.0, 0.0),
+                    )
+                },
                 |&(cg, ch, ci), a, b| {
                     let mut m = g[a] * (cg * g[b] + ch * h[b]).transpose();
                     let d = ci * (al[a] * be[b] + be[a] * al[b]);
@@ -98,7 +108,8 @@ impl BwShear {
             );
             // product: gₐ·Σ_b (−k·g_b·xy_b − k_d·g_b·xv_b − k_d·h_b·xy_b) − c·(αₐ·Σβ_b·xy_b + βₐ·Σα_b·xy_b)
             sink.product::<3>(&t.nodes, |xy, xv| {
-                let dot = |u: &[Vector3<f64>; 3], x: &[Vector3<f64>; 3]| u[0].dot(&x[0]) + u[1].dot(&x[1]) + u[2].dot(&x[2]);
+                let dot =
+                    |u: &[Vector3<f64>; 3], x: &[Vector3<f64>; 3]| u[0].dot(&x[0]) + u[1].dot(&x[1]) + u[2].dot(&x[2]);
                 let mut p = -ak * dot(&g, xy) - akd * dot(&g, xv);
                 if exact {
                     p -= akd * dot(&h, xy);
@@ -129,11 +140,26 @@ impl Force for BwShear {
         self.eval(y, v, None, BlockSink::Triplets(dfdy, dfdv));
     }
 
-    fn add_force_and_jacobians(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64], dfdy: &mut [f64], dfdv: &mut [f64]) {
+    fn add_force_and_jacobians(
+        &self,
+        y: &[f64],
+        v: &[f64],
+        _t: f64,
+        f: &mut [f64],
+        dfdy: &mut [f64],
+        dfdv: &mut [f64],
+    ) {
         self.eval(y, v, Some(f), BlockSink::Triplets(dfdy, dfdv));
     }
 
-    fn add_force_and_system(&self, y: &[f64], v: &[f64], _t: f64, f: Option<&mut [f64]>, part: &mut crate::assembly::SystemPart<'_>) -> bool {
+    fn add_force_and_system(
+        &self,
+        y: &[f64],
+        v: &[f64],
+        _t: f64,
+        f: Option<&mut [f64]>,
+        part: &mut crate::assembly::SystemPart<'_>,
+    ) -> bool {
         self.eval(y, v, f, BlockSink::System { part, symmetric: self.symmetric() });
         true
     }
@@ -147,7 +173,15 @@ impl Force for BwShear {
         xv: &[f64],
         out: &mut [f64],
     ) {
-        super::cloth_triangle::add_element_products::<3>(self.triangles.iter().map(|t| t.nodes), dfdy.values, dfdv.values, s, xy, xv, out);
+        super::cloth_triangle::add_element_products::<3>(
+            self.triangles.iter().map(|t| t.nodes),
+            dfdy.values,
+            dfdv.values,
+            s,
+            xy,
+            xv,
+            out,
+        );
     }
 
     fn potential(&self, y: &[f64]) -> Option<f64> {

@@ -15,7 +15,9 @@
 //! [`DampingJacobian::BaraffWitkin`] drops the non-symmetric `ŵ·ẇᵀP/ℓ` term, so with both the
 //! stiffness `−∂F/∂x` is positive semi-definite.
 
-use super::cloth_triangle::{combine, mix3, node, push_element_pattern, scatter_scaled, BlockSink, ClothTriangle, DampingJacobian};
+use super::cloth_triangle::{
+    combine, mix3, node, push_element_pattern, scatter_scaled, BlockSink, ClothTriangle, DampingJacobian,
+};
 use super::{Exactness, Force, Inexact, JacobianExactness};
 use nalgebra::{Matrix3, Vector3};
 
@@ -91,7 +93,8 @@ impl BwStretch {
         let n = w / l;
         let rate = n.dot(&wd);
         let clamped = self.definite && self.k * (1.0 - 1.0 / l) + self.kd * rate / l < 0.0;
-        let dropped = self.kd != 0.0 && self.damping_jacobian == DampingJacobian::BaraffWitkin && (wd - rate * n).norm() > 0.0;
+        let dropped =
+            self.kd != 0.0 && self.damping_jacobian == DampingJacobian::BaraffWitkin && (wd - rate * n).norm() > 0.0;
         clamped || dropped
     }
 
@@ -141,11 +144,26 @@ impl Force for BwStretch {
         self.eval(y, v, None, BlockSink::Triplets(dfdy, dfdv));
     }
 
-    fn add_force_and_jacobians(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64], dfdy: &mut [f64], dfdv: &mut [f64]) {
+    fn add_force_and_jacobians(
+        &self,
+        y: &[f64],
+        v: &[f64],
+        _t: f64,
+        f: &mut [f64],
+        dfdy: &mut [f64],
+        dfdv: &mut [f64],
+    ) {
         self.eval(y, v, Some(f), BlockSink::Triplets(dfdy, dfdv));
     }
 
-    fn add_force_and_system(&self, y: &[f64], v: &[f64], _t: f64, f: Option<&mut [f64]>, part: &mut crate::assembly::SystemPart<'_>) -> bool {
+    fn add_force_and_system(
+        &self,
+        y: &[f64],
+        v: &[f64],
+        _t: f64,
+        f: Option<&mut [f64]>,
+        part: &mut crate::assembly::SystemPart<'_>,
+    ) -> bool {
         self.eval(y, v, f, BlockSink::System { part, symmetric: self.symmetric() });
         true
     }
@@ -159,7 +177,15 @@ impl Force for BwStretch {
         xv: &[f64],
         out: &mut [f64],
     ) {
-        super::cloth_triangle::add_element_products::<3>(self.triangles.iter().map(|t| t.nodes), dfdy.values, dfdv.values, s, xy, xv, out);
+        super::cloth_triangle::add_element_products::<3>(
+            self.triangles.iter().map(|t| t.nodes),
+            dfdy.values,
+            dfdv.values,
+            s,
+            xy,
+            xv,
+            out,
+        );
     }
 
     fn potential(&self, y: &[f64]) -> Option<f64> {

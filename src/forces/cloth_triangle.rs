@@ -106,7 +106,12 @@ impl BlockSink<'_, '_> {
     /// Element number `e` (each element `K` nodes, dof indices `nodes`): its blocks
     /// `(∂Fₐ/∂x_b, ∂Fₐ/∂ẋ_b) = block(a, b)`.
     #[inline(always)]
-    pub fn element<const K: usize>(&mut self, e: usize, nodes: &[usize; K], mut block: impl FnMut(usize, usize) -> (Matrix3<f64>, Matrix3<f64>)) {
+    pub fn element<const K: usize>(
+        &mut self,
+        e: usize,
+        nodes: &[usize; K],
+        mut block: impl FnMut(usize, usize) -> (Matrix3<f64>, Matrix3<f64>),
+    ) {
         match self {
             BlockSink::None => {}
             BlockSink::Triplets(dfdy, dfdv) => {
@@ -126,7 +131,11 @@ impl BlockSink<'_, '_> {
                 });
                 let mut w = [Vector3::zeros(); K];
                 let add = |part: &mut SystemPart<'_>, a: usize, b: usize, my: &Matrix3<f64>, mv: &Matrix3<f64>| {
-                    part.add_block_yv(first + a * K + b, my.as_slice().try_into().expect("3×3"), mv.as_slice().try_into().expect("3×3"));
+                    part.add_block_yv(
+                        first + a * K + b,
+                        my.as_slice().try_into().expect("3×3"),
+                        mv.as_slice().try_into().expect("3×3"),
+                    );
                 };
                 if *symmetric && part.lower_only {
                     // each node pair once: the block the solver reads (row node ≥ column node),
@@ -205,14 +214,17 @@ impl BlockSink<'_, '_> {
             BlockSink::None => {}
             BlockSink::Triplets(..) => {
                 let (py, pv) = (prepare(1.0, 0.0), prepare(0.0, 1.0));
-                self.element::<K>(e, nodes, |a, b| (block(&py, a, b).unwrap_or_else(Matrix3::zeros), block(&pv, a, b).unwrap_or_else(Matrix3::zeros)));
+                self.element::<K>(e, nodes, |a, b| {
+                    (block(&py, a, b).unwrap_or_else(Matrix3::zeros), block(&pv, a, b).unwrap_or_else(Matrix3::zeros))
+                });
             }
             BlockSink::System { part, symmetric } => {
                 let first = e * K * K;
                 let (sy, sv, same) = part.scales();
                 let lower = *symmetric && part.lower_only;
                 // each block once: the lower one when the solver reads only those
-                let (py, pv) = if same { (prepare(sy, sv), None) } else { (prepare(1.0, 0.0), Some(prepare(0.0, 1.0))) };
+                let (py, pv) =
+                    if same { (prepare(sy, sv), None) } else { (prepare(1.0, 0.0), Some(prepare(0.0, 1.0))) };
                 for a in 0..K {
                     for b in 0..if lower { a + 1 } else { K } {
                         let (r, c) = if lower && nodes[a] < nodes[b] { (b, a) } else { (a, b) };
@@ -235,7 +247,11 @@ impl BlockSink<'_, '_> {
     /// `product(xy, xv)[a] = Σ_b ∂Fₐ/∂x_b·xy[b] + ∂Fₐ/∂ẋ_b·xv[b]` in closed form (see
     /// [`element_mixed`](Self::element_mixed)).
     #[inline(always)]
-    pub fn product<const K: usize>(&mut self, nodes: &[usize; K], product: impl FnOnce(&[Vector3<f64>; K], &[Vector3<f64>; K]) -> [Vector3<f64>; K]) {
+    pub fn product<const K: usize>(
+        &mut self,
+        nodes: &[usize; K],
+        product: impl FnOnce(&[Vector3<f64>; K], &[Vector3<f64>; K]) -> [Vector3<f64>; K],
+    ) {
         let BlockSink::System { part, .. } = self else { return };
         let Some(prod) = part.product.as_mut() else { return };
         let xy = std::array::from_fn(|b| node(prod.xy, nodes[b]));
@@ -276,12 +292,14 @@ pub fn add_element_products<const K: usize>(
 ) {
     let d = 9 * K * K;
     for ((nodes, ky), kv) in elements.zip(ky.chunks_exact(d)).zip(kv.chunks_exact(d)) {
-        let (py, pv): ([Vector3<f64>; K], [Vector3<f64>; K]) = (std::array::from_fn(|b| node(xy, nodes[b])), std::array::from_fn(|b| node(xv, nodes[b])));
+        let (py, pv): ([Vector3<f64>; K], [Vector3<f64>; K]) =
+            (std::array::from_fn(|b| node(xy, nodes[b])), std::array::from_fn(|b| node(xv, nodes[b])));
         for (a, &p) in nodes.iter().enumerate() {
             let mut w = Vector3::zeros();
             for b in 0..K {
                 let i = 9 * (a * K + b);
-                w += Matrix3::from_column_slice(&ky[i..i + 9]) * py[b] + Matrix3::from_column_slice(&kv[i..i + 9]) * pv[b];
+                w += Matrix3::from_column_slice(&ky[i..i + 9]) * py[b]
+                    + Matrix3::from_column_slice(&kv[i..i + 9]) * pv[b];
             }
             let o = &mut out[p..p + 3];
             o[0] += s * w.x;

@@ -162,7 +162,8 @@ impl Force for HeadContact {
     }
 
     fn exact_slots(&self, y: &[f64], v: &[f64], t: f64, dfdy: &mut [bool], dfdv: &mut [bool]) {
-        let (c, om, o) = (Vector3::from(self.head.centre(t)), Vector3::from(self.head.omega(t)), Vector3::from(self.head.pivot()));
+        let (c, om, o) =
+            (Vector3::from(self.head.centre(t)), Vector3::from(self.head.omega(t)), Vector3::from(self.head.pivot()));
         for (k, &i) in self.particles.iter().enumerate() {
             let x = Vector3::new(y[i], y[i + 1], y[i + 2]);
             let d = x - c;
@@ -197,14 +198,29 @@ mod tests {
     #[test]
     fn jacobians_of_the_moving_head_match_finite_differences() {
         let head = Head { radius: 0.1, motion: Motion::Shake, t_start: 0.0 };
-        let c = HeadContact { particles: vec![0, 3, 6], head, radius: 0.102, stiffness: 10.0, friction: 0.4, epsilon: 1e-2, definite: false, viscous_friction: false };
+        let c = HeadContact {
+            particles: vec![0, 3, 6],
+            head,
+            radius: 0.102,
+            stiffness: 10.0,
+            friction: 0.4,
+            epsilon: 1e-2,
+            definite: false,
+            viscous_friction: false,
+        };
         let t = 0.37;
         let ctr = head.centre(t);
         // two nodes inside the contact sphere (one sliding fast, one slow), one outside
         let y = vec![
-            ctr[0] + 0.06, ctr[1] + 0.07, ctr[2] + 0.03,
-            ctr[0] - 0.02, ctr[1] + 0.01, ctr[2] + 0.099,
-            ctr[0] + 0.2, ctr[1], ctr[2],
+            ctr[0] + 0.06,
+            ctr[1] + 0.07,
+            ctr[2] + 0.03,
+            ctr[0] - 0.02,
+            ctr[1] + 0.01,
+            ctr[2] + 0.099,
+            ctr[0] + 0.2,
+            ctr[1],
+            ctr[2],
         ];
         let v = vec![0.3, -0.2, 0.1, 0.004, -0.003, 0.001, 0.1, 0.1, 0.1];
         let rep = check_force(&c, 9, &y, &v, t, &JacobianCheckOptions::default());
@@ -214,7 +230,16 @@ mod tests {
     #[test]
     fn viscous_friction_damps_at_least_as_much_as_the_exact_linearisation_and_is_symmetric() {
         let head = Head { radius: 0.1, motion: Motion::Turn, t_start: 0.0 };
-        let exact = HeadContact { particles: vec![0], head, radius: 0.103, stiffness: 10.0, friction: 0.3, epsilon: 1e-3, definite: true, viscous_friction: false };
+        let exact = HeadContact {
+            particles: vec![0],
+            head,
+            radius: 0.103,
+            stiffness: 10.0,
+            friction: 0.3,
+            epsilon: 1e-3,
+            definite: true,
+            viscous_friction: false,
+        };
         let viscous = HeadContact { viscous_friction: true, ..exact.clone() };
         let t = 0.4;
         let c = head.centre(t);

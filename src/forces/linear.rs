@@ -61,7 +61,9 @@ impl LinearSprings {
     /// `−k`, then `−c`).
     fn add_product(&self, s: f64, xy: &[f64], xv: &[f64], out: &mut [f64]) {
         let r = self.dofs();
-        for ((((o, &xy), &xv), &k), &c) in out[r.clone()].iter_mut().zip(&xy[r.clone()]).zip(&xv[r]).zip(&self.k).zip(&self.c) {
+        for ((((o, &xy), &xv), &k), &c) in
+            out[r.clone()].iter_mut().zip(&xy[r.clone()]).zip(&xv[r]).zip(&self.k).zip(&self.c)
+        {
             *o += s * -k * xy;
             *o += s * -c * xv;
         }
@@ -78,7 +80,9 @@ impl Force for LinearSprings {
     }
     fn add_force(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64]) {
         let r = self.dofs();
-        for ((((f, &y), &v), &k), (&c, &rest)) in f[r.clone()].iter_mut().zip(&y[r.clone()]).zip(&v[r]).zip(&self.k).zip(self.c.iter().zip(&self.rest)) {
+        for ((((f, &y), &v), &k), (&c, &rest)) in
+            f[r.clone()].iter_mut().zip(&y[r.clone()]).zip(&v[r]).zip(&self.k).zip(self.c.iter().zip(&self.rest))
+        {
             *f += -k * (y - rest) - c * v;
         }
     }
@@ -91,13 +95,35 @@ impl Force for LinearSprings {
         }
     }
     fn potential(&self, y: &[f64]) -> Option<f64> {
-        Some(y[self.dofs()].iter().zip(&self.k).zip(&self.rest).map(|((&y, &k), &rest)| 0.5 * k * (y - rest) * (y - rest)).sum())
+        Some(
+            y[self.dofs()]
+                .iter()
+                .zip(&self.k)
+                .zip(&self.rest)
+                .map(|((&y, &k), &rest)| 0.5 * k * (y - rest) * (y - rest))
+                .sum(),
+        )
     }
-    fn add_jacobian_product(&self, _dfdy: TripletsRef<'_>, _dfdv: TripletsRef<'_>, s: f64, xy: &[f64], xv: &[f64], out: &mut [f64]) {
+    fn add_jacobian_product(
+        &self,
+        _dfdy: TripletsRef<'_>,
+        _dfdv: TripletsRef<'_>,
+        s: f64,
+        xy: &[f64],
+        xv: &[f64],
+        out: &mut [f64],
+    ) {
         self.add_product(s, xy, xv, out);
     }
     /// The diagonal entries straight into the solver's storage, one pass for all the springs.
-    fn add_force_and_system(&self, y: &[f64], v: &[f64], t: f64, f: Option<&mut [f64]>, part: &mut SystemPart<'_>) -> bool {
+    fn add_force_and_system(
+        &self,
+        y: &[f64],
+        v: &[f64],
+        t: f64,
+        f: Option<&mut [f64]>,
+        part: &mut SystemPart<'_>,
+    ) -> bool {
         if let Some(f) = f {
             self.add_force(y, v, t, f);
         }

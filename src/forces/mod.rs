@@ -19,12 +19,12 @@ pub mod gravity;
 pub mod head_contact;
 pub mod linear;
 pub mod linearized;
-pub mod sphere_contact;
 pub mod rod_analytic;
 pub mod rod_bend_twist;
 pub mod rod_damping;
 pub mod rod_dual;
 pub mod rod_elastic;
+pub mod sphere_contact;
 pub mod spring;
 pub mod strand_contact;
 
@@ -79,7 +79,11 @@ impl JacobianExactness {
 impl Inexact {
     /// `Exactness::Inexact` with these fields.
     pub fn exactness(reason: &str, negative_semidefinite: bool, exact_where: &str) -> Exactness {
-        Exactness::Inexact(Inexact { reason: reason.to_string(), negative_semidefinite, exact_where: exact_where.to_string() })
+        Exactness::Inexact(Inexact {
+            reason: reason.to_string(),
+            negative_semidefinite,
+            exact_where: exact_where.to_string(),
+        })
     }
 }
 
@@ -168,7 +172,14 @@ pub trait Force: Send + Sync {
     /// (when given). Returns `false` (the default: nothing written) for forces without one; the
     /// assembly then goes through `add_force_and_jacobians`, `add_jacobian_product` and its scatter
     /// maps, which must give the same sums (tested on every catalogue model).
-    fn add_force_and_system(&self, _y: &[f64], _v: &[f64], _t: f64, _f: Option<&mut [f64]>, _part: &mut SystemPart<'_>) -> bool {
+    fn add_force_and_system(
+        &self,
+        _y: &[f64],
+        _v: &[f64],
+        _t: f64,
+        _f: Option<&mut [f64]>,
+        _part: &mut SystemPart<'_>,
+    ) -> bool {
         false
     }
 

@@ -63,16 +63,21 @@ pub enum Second {
 }
 
 /// Energy, gradient and (per `second`) Hessian of vertex `v`'s bend–twist energy at local unknowns `q`.
-pub fn bend_twist_derivatives(q: &[f64; LOCAL], v: &RodVertex, bend: f64, twist: f64, second: Second, grad: &mut [f64; LOCAL], hess: &mut [[f64; LOCAL]; LOCAL]) -> f64 {
+pub fn bend_twist_derivatives(
+    q: &[f64; LOCAL],
+    v: &RodVertex,
+    bend: f64,
+    twist: f64,
+    second: Second,
+    grad: &mut [f64; LOCAL],
+    hess: &mut [[f64; LOCAL]; LOCAL],
+) -> f64 {
     let g = geometry(q, v);
     let t = [g.tangent[0].0, g.tangent[1].0];
     let m1 = [g.m1[0].0, g.m1[1].0];
     let m2 = [g.m2[0].0, g.m2[1].0];
     let kb = g.kb.0;
-    let e = [
-        [q[3] - q[0], q[4] - q[1], q[5] - q[2]],
-        [q[6] - q[3], q[7] - q[4], q[8] - q[5]],
-    ];
+    let e = [[q[3] - q[0], q[4] - q[1], q[5] - q[2]], [q[6] - q[3], q[7] - q[4], q[8] - q[5]]];
     let r = [dot(e[0], e[0]).sqrt(), dot(e[1], e[1]).sqrt()];
     let chi = 1.0 + dot(t[0], t[1]);
     let kappa = [[dot(kb, m2[0]), -dot(kb, m1[0])], [dot(kb, m2[1]), -dot(kb, m1[1])]];
@@ -83,7 +88,12 @@ pub fn bend_twist_derivatives(q: &[f64; LOCAL], v: &RodVertex, bend: f64, twist:
     ];
     let dm = g.twist - v.twist_bar;
     let mu = ct * dm;
-    let energy = 0.5 * cb * ((kappa[0][0] - v.omega_bar[0][0]).powi(2) + (kappa[0][1] - v.omega_bar[0][1]).powi(2) + (kappa[1][0] - v.omega_bar[1][0]).powi(2) + (kappa[1][1] - v.omega_bar[1][1]).powi(2))
+    let energy = 0.5
+        * cb
+        * ((kappa[0][0] - v.omega_bar[0][0]).powi(2)
+            + (kappa[0][1] - v.omega_bar[0][1]).powi(2)
+            + (kappa[1][0] - v.omega_bar[1][0]).powi(2)
+            + (kappa[1][1] - v.omega_bar[1][1]).powi(2))
         + 0.5 * ct * dm * dm;
     // tangent basis s_b (b = 0..4: α₀, β₀, α₁, β₁) and its edge
     let s = [m1[0], m2[0], m1[1], m2[1]];
@@ -126,7 +136,11 @@ pub fn bend_twist_derivatives(q: &[f64; LOCAL], v: &RodVertex, bend: f64, twist:
     }
     let mut gx = [0.0; 6];
     for b in 0..6 {
-        gx[b] = lam[0][0] * lk[0][0][b] + lam[0][1] * lk[0][1][b] + lam[1][0] * lk[1][0][b] + lam[1][1] * lk[1][1][b] + mu * lm[b];
+        gx[b] = lam[0][0] * lk[0][0][b]
+            + lam[0][1] * lk[0][1][b]
+            + lam[1][0] * lk[1][0][b]
+            + lam[1][1] * lk[1][1][b]
+            + mu * lm[b];
     }
     // tangent gradients gⱼ and the gradient over the local unknowns
     let gt = [lin(gx[0], s[0], gx[1], s[1]), lin(gx[2], s[2], gx[3], s[3])];
@@ -147,7 +161,12 @@ pub fn bend_twist_derivatives(q: &[f64; LOCAL], v: &RodVertex, bend: f64, twist:
     let mut hx = [[0.0; 6]; 6];
     for a in 0..6 {
         for b in 0..6 {
-            hx[a][b] = cb * (lk[0][0][a] * lk[0][0][b] + lk[0][1][a] * lk[0][1][b] + lk[1][0][a] * lk[1][0][b] + lk[1][1][a] * lk[1][1][b]) + ct * lm[a] * lm[b];
+            hx[a][b] = cb
+                * (lk[0][0][a] * lk[0][0][b]
+                    + lk[0][1][a] * lk[0][1][b]
+                    + lk[1][0][a] * lk[1][0][b]
+                    + lk[1][1][a] * lk[1][1][b])
+                + ct * lm[a] * lm[b];
         }
     }
     let lam = if exact { lam } else { [[0.0; 2]; 2] };
@@ -334,11 +353,18 @@ mod tests {
         let gs = d.g.iter().fold(0.0f64, |a, x| a.max(x.abs()));
         let hs = d.h.iter().flatten().fold(0.0f64, |a, x| a.max(x.abs()));
         let ge = (0..LOCAL).map(|k| (g[k] - d.g[k]).abs()).fold(0.0, f64::max) / gs;
-        let he = (0..LOCAL).flat_map(|r| (0..LOCAL).map(move |c| (r, c))).map(|(r, c)| (h[r][c] - d.h[r][c]).abs()).fold(0.0, f64::max) / hs;
+        let he = (0..LOCAL)
+            .flat_map(|r| (0..LOCAL).map(move |c| (r, c)))
+            .map(|(r, c)| (h[r][c] - d.h[r][c]).abs())
+            .fold(0.0, f64::max)
+            / hs;
         if ge > 1e-9 || he > 1e-9 {
             eprintln!("{what}: grad err {ge:.2e}, hess err {he:.2e}");
             for r in 0..LOCAL {
-                eprintln!("{:?}", (0..LOCAL).map(|c| format!("{:+.3e}", (h[r][c] - d.h[r][c]) / hs)).collect::<Vec<_>>());
+                eprintln!(
+                    "{:?}",
+                    (0..LOCAL).map(|c| format!("{:+.3e}", (h[r][c] - d.h[r][c]) / hs)).collect::<Vec<_>>()
+                );
             }
             eprintln!("g an {:?}\ng du {:?}", g, d.g);
         }
@@ -417,7 +443,10 @@ mod tests {
                     let (q, v) = random_state(&mut rng, bend, spread);
                     let (ge, he) = compare(q, &v, &format!("bend {bend}, anchors {spread}"));
                     worst = (worst.0.max(ge), worst.1.max(he));
-                    assert!(ge < 1e-11 && he < 1e-11, "bend {bend}, anchors {spread}: gradient {ge:.1e}, Hessian {he:.1e}");
+                    assert!(
+                        ge < 1e-11 && he < 1e-11,
+                        "bend {bend}, anchors {spread}: gradient {ge:.1e}, Hessian {he:.1e}"
+                    );
                 }
             }
         }
@@ -470,7 +499,10 @@ mod tests {
                     let scale = exact.iter().flatten().fold(0.0f64, |a, x| a.max(x.abs()));
                     for second in [Second::GaussNewton, Second::FrameProjected] {
                         let h = derivatives(&q, &v, second);
-                        let err = (0..LOCAL).flat_map(|r| (0..LOCAL).map(move |c| (r, c))).map(|(r, c)| (h[r][c] - exact[r][c]).abs()).fold(0.0, f64::max);
+                        let err = (0..LOCAL)
+                            .flat_map(|r| (0..LOCAL).map(move |c| (r, c)))
+                            .map(|(r, c)| (h[r][c] - exact[r][c]).abs())
+                            .fold(0.0, f64::max);
                         assert!(err <= 1e-12 * scale, "{second:?} at rest: {err:.1e} of {scale:.1e}");
                     }
                 }

@@ -21,8 +21,8 @@ use super::rod_analytic::{bend_twist_derivatives, Second};
 use super::rod_dual::Scalar;
 use super::rod_dual::V3;
 use super::rod_elastic::{geometry, transport, RodVertex, LOCAL};
-use std::sync::{Arc, RwLock};
 use super::Force;
+use std::sync::{Arc, RwLock};
 
 /// Bend + twist energy of vertex `v` at local unknowns `q`.
 pub fn bend_twist_energy<T: Scalar>(q: &[T; LOCAL], v: &RodVertex, bend: f64, twist: f64) -> T {
@@ -193,7 +193,15 @@ impl Force for RodBendTwist {
         self.evaluate(y, None, dfdy);
     }
 
-    fn add_force_and_jacobians(&self, y: &[f64], _v: &[f64], _t: f64, f: &mut [f64], dfdy: &mut [f64], _dfdv: &mut [f64]) {
+    fn add_force_and_jacobians(
+        &self,
+        y: &[f64],
+        _v: &[f64],
+        _t: f64,
+        f: &mut [f64],
+        dfdy: &mut [f64],
+        _dfdv: &mut [f64],
+    ) {
         self.evaluate(y, Some(f), dfdy);
     }
 
@@ -221,11 +229,23 @@ impl Force for RodBendTwist {
     fn jacobian_exactness(&self) -> super::JacobianExactness {
         let (reason, exact_where) = match self.hessian {
             RodHessian::Exact => return super::JacobianExactness::exact(),
-            RodHessian::Projected => ("rod_hessian=projected: each vertex's 11×11 Hessian clamped to its PSD part", "vertices whose Hessian is PSD (not marked)"),
-            RodHessian::GaussNewton => ("rod_hessian=gauss-newton: each vertex's Gauss–Newton part Jᵀ·(E_κκ·Σ∇κ∇κᵀ + E_mm·∇m∇mᵀ)·J", "the natural shape (not marked)"),
-            RodHessian::FrameProjected => ("rod_hessian=frame-projected: each vertex's Hessian PSD in the material-frame coordinates", "the natural shape (not marked)"),
+            RodHessian::Projected => (
+                "rod_hessian=projected: each vertex's 11×11 Hessian clamped to its PSD part",
+                "vertices whose Hessian is PSD (not marked)",
+            ),
+            RodHessian::GaussNewton => (
+                "rod_hessian=gauss-newton: each vertex's Gauss–Newton part Jᵀ·(E_κκ·Σ∇κ∇κᵀ + E_mm·∇m∇mᵀ)·J",
+                "the natural shape (not marked)",
+            ),
+            RodHessian::FrameProjected => (
+                "rod_hessian=frame-projected: each vertex's Hessian PSD in the material-frame coordinates",
+                "the natural shape (not marked)",
+            ),
         };
-        super::JacobianExactness { dfdy: super::Inexact::exactness(reason, true, exact_where), dfdv: super::Exactness::Exact }
+        super::JacobianExactness {
+            dfdy: super::Inexact::exactness(reason, true, exact_where),
+            dfdv: super::Exactness::Exact,
+        }
     }
 
     fn exact_slots(&self, _y: &[f64], _v: &[f64], _t: f64, dfdy: &mut [bool], _dfdv: &mut [bool]) {
@@ -244,14 +264,17 @@ mod tests {
     #[test]
     fn equals_the_separate_bend_and_twist_terms() {
         // a curly guide through a bent polyline, then perturbed
-        let p = [("elements", "5"), ("curvature", "30"), ("torsion", "12")].map(|(k, v)| (k.to_string(), v.to_string()));
+        let p =
+            [("elements", "5"), ("curvature", "30"), ("torsion", "12")].map(|(k, v)| (k.to_string(), v.to_string()));
         let params = crate::params::Params::resolve("strand", &models::strand::SPECS, &p).unwrap();
         let c = models::strand::constants(&params).unwrap();
         let mat = RodMaterial { c, radius: 5e-5, rho: 1300.0, g: 9.81, damping: 0.0, kappa: 30.0, tau: 12.0 };
-        let nodes: Vec<[f64; 3]> = (0..=5).map(|j| {
-            let a = 0.3 * j as f64;
-            [c.dl * j as f64 * a.cos(), c.dl * j as f64 * a.sin(), 0.001 * j as f64]
-        }).collect();
+        let nodes: Vec<[f64; 3]> = (0..=5)
+            .map(|j| {
+                let a = 0.3 * j as f64;
+                [c.dl * j as f64 * a.cos(), c.dl * j as f64 * a.sin(), 0.001 * j as f64]
+            })
+            .collect();
         let mut parts = RodParts::default();
         parts.append(&nodes, &mat, true);
         let mut y = parts.y0.clone();
@@ -261,7 +284,10 @@ mod tests {
         let v = vec![0.0; y.len()];
         let verts = parts.vertices.clone();
         let both = RodBendTwist::new(c.bend, c.twist, verts.clone());
-        let (b2, t2) = (RodElastic::new("b", RodTerm::Bend { stiffness: c.bend }, verts.clone()), RodElastic::new("t", RodTerm::Twist { stiffness: c.twist }, verts));
+        let (b2, t2) = (
+            RodElastic::new("b", RodTerm::Bend { stiffness: c.bend }, verts.clone()),
+            RodElastic::new("t", RodTerm::Twist { stiffness: c.twist }, verts),
+        );
         let n = y.len();
         let (mut f1, mut f2) = (vec![0.0; n], vec![0.0; n]);
         both.add_force(&y, &v, 0.0, &mut f1);
@@ -312,7 +338,9 @@ mod tests {
         let q = [0.0, 0.0, 0.0, 0.02, 0.0, 0.0, 0.04, 0.001, 0.0, 0.0, 0.1];
         let qd: [Dual2<LOCAL>; LOCAL] = std::array::from_fn(|k| Dual2::var(q[k], k));
         let h = bend_twist_energy(&qd, &v, 2.4e-7, 1.6e-7).h;
-        let eig = |h: &[[f64; LOCAL]; LOCAL]| nalgebra::SymmetricEigen::new(nalgebra::SMatrix::<f64, LOCAL, LOCAL>::from_fn(|r, c| h[r][c])).eigenvalues;
+        let eig = |h: &[[f64; LOCAL]; LOCAL]| {
+            nalgebra::SymmetricEigen::new(nalgebra::SMatrix::<f64, LOCAL, LOCAL>::from_fn(|r, c| h[r][c])).eigenvalues
+        };
         let scale = eig(&h).iter().fold(0.0f64, |a, l| a.max(l.abs()));
         assert!(eig(&h).min() < -1e-3 * scale, "the test vertex must be a saddle: {:?}", eig(&h));
         let mut p = h;
@@ -323,7 +351,8 @@ mod tests {
         let d: [[f64; LOCAL]; LOCAL] = std::array::from_fn(|r| std::array::from_fn(|c| h[r][c] - p[r][c]));
         assert!(eig(&d).max() < 1e-12 * scale);
         // a convex vertex (its own Hessian plus a large multiple of the identity) is left bit for bit
-        let mut convex: [[f64; LOCAL]; LOCAL] = std::array::from_fn(|r| std::array::from_fn(|c| p[r][c] + if r == c { scale } else { 0.0 }));
+        let mut convex: [[f64; LOCAL]; LOCAL] =
+            std::array::from_fn(|r| std::array::from_fn(|c| p[r][c] + if r == c { scale } else { 0.0 }));
         let before = convex;
         project_psd(&mut convex);
         assert_eq!(before, convex);

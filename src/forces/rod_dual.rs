@@ -124,9 +124,7 @@ impl<const N: usize> Mul for Dual2<N> {
         for r in 0..N {
             out.g[r] = self.v * b.g[r] + b.v * self.g[r];
             for c in 0..N {
-                out.h[r][c] = self.v * b.h[r][c]
-                    + b.v * self.h[r][c]
-                    + (self.g[r] * b.g[c] + b.g[r] * self.g[c]);
+                out.h[r][c] = self.v * b.h[r][c] + b.v * self.h[r][c] + (self.g[r] * b.g[c] + b.g[r] * self.g[c]);
             }
         }
         out

@@ -25,8 +25,8 @@
 //! energy above (exact to round-off, checked against finite differences in `tests/jacobians.rs`).
 
 use super::rod_dual::{Dual2, Scalar, V3};
-use std::f64::consts::TAU;
 use super::Force;
+use std::f64::consts::TAU;
 
 /// Local unknowns of one vertex: `xᵢ₋₁, xᵢ, xᵢ₊₁` (9) then `θᵢ₋₁, θᵢ`.
 pub const LOCAL: usize = 11;

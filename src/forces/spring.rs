@@ -126,7 +126,12 @@ fn spring_force(s: &Spring, y: &[f64], v: &[f64]) -> Option<Vector3<f64>> {
 
 /// Force on end `a` and the blocks `∂F_a/∂x_a`, `∂F_a/∂ẋ_a`.
 #[inline(always)]
-fn spring_terms(s: &Spring, y: &[f64], v: &[f64], definite: bool) -> Option<(Vector3<f64>, Matrix3<f64>, Matrix3<f64>)> {
+fn spring_terms(
+    s: &Spring,
+    y: &[f64],
+    v: &[f64],
+    definite: bool,
+) -> Option<(Vector3<f64>, Matrix3<f64>, Matrix3<f64>)> {
     let d = position(s.a, y) - position(s.b, y);
     let l = d.norm();
     if l <= f64::MIN_POSITIVE {
@@ -195,7 +200,8 @@ impl Springs {
         let mut k = 0;
         for s in &self.springs {
             let blocks = block_count(s);
-            let (fa, kx, kv) = spring_terms(s, y, v, self.definite).unwrap_or((Vector3::zeros(), Matrix3::zeros(), Matrix3::zeros()));
+            let (fa, kx, kv) =
+                spring_terms(s, y, v, self.definite).unwrap_or((Vector3::zeros(), Matrix3::zeros(), Matrix3::zeros()));
             if let Some(f) = f.as_deref_mut() {
                 add3(f, s.a, fa);
                 add3(f, s.b, -fa);
@@ -330,7 +336,15 @@ impl Force for Springs {
         self.terms(y, v, None, dfdy, dfdv);
     }
 
-    fn add_force_and_jacobians(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64], dfdy: &mut [f64], dfdv: &mut [f64]) {
+    fn add_force_and_jacobians(
+        &self,
+        y: &[f64],
+        v: &[f64],
+        _t: f64,
+        f: &mut [f64],
+        dfdy: &mut [f64],
+        dfdv: &mut [f64],
+    ) {
         self.terms(y, v, Some(f), dfdy, dfdv);
     }
 
@@ -363,7 +377,14 @@ impl Force for Springs {
 
     /// One pass per spring: its force, its blocks straight into the system, and its share of
     /// the right-hand-side product from its first block (as `add_jacobian_product`).
-    fn add_force_and_system(&self, y: &[f64], v: &[f64], _t: f64, mut f: Option<&mut [f64]>, part: &mut SystemPart<'_>) -> bool {
+    fn add_force_and_system(
+        &self,
+        y: &[f64],
+        v: &[f64],
+        _t: f64,
+        mut f: Option<&mut [f64]>,
+        part: &mut SystemPart<'_>,
+    ) -> bool {
         if !self.damped {
             self.undamped_system(y, f, part);
             return true;
@@ -374,7 +395,8 @@ impl Force for Springs {
             if blocks == 0 {
                 continue;
             }
-            let (fa, kx, kv) = spring_terms(s, y, v, self.definite).unwrap_or((Vector3::zeros(), Matrix3::zeros(), Matrix3::zeros()));
+            let (fa, kx, kv) =
+                spring_terms(s, y, v, self.definite).unwrap_or((Vector3::zeros(), Matrix3::zeros(), Matrix3::zeros()));
             if let Some(f) = f.as_deref_mut() {
                 add3(f, s.a, fa);
                 add3(f, s.b, -fa);
@@ -392,7 +414,10 @@ impl Force for Springs {
                 // both patterns share their slots (they are declared alike): one scatter of the
                 // combined block `−γ·∂F/∂x − β·∂F/∂ẋ` per block, as `add_block_yv` (a zero scale
                 // contributes nothing)
-                let m: [f64; 9] = crate::solvers::lanes::build(|e| (if sy == 0.0 { 0.0 } else { sy * kx.as_slice()[e] }) + (if sv == 0.0 { 0.0 } else { sv * kv.as_slice()[e] }));
+                let m: [f64; 9] = crate::solvers::lanes::build(|e| {
+                    (if sy == 0.0 { 0.0 } else { sy * kx.as_slice()[e] })
+                        + (if sv == 0.0 { 0.0 } else { sv * kv.as_slice()[e] })
+                });
                 let neg: [f64; 9] = crate::solvers::lanes::build(|e| -m[e]);
                 for b in 0..blocks {
                     part.add_block_scaled(k / 9 + b, if b == 1 || b == 2 { &neg } else { &m });
@@ -505,7 +530,14 @@ mod tests {
             let xy: Vec<f64> = (0..9).map(|i| 1.0 - 0.3 * i as f64).collect();
             let xv: Vec<f64> = (0..9).map(|i| (i as f64).sqrt()).collect();
             let mut fast = vec![0.5; 9];
-            f.add_jacobian_product(ty.slice(0..ty.values.len()), tv.slice(0..tv.values.len()), 0.7, &xy, &xv, &mut fast);
+            f.add_jacobian_product(
+                ty.slice(0..ty.values.len()),
+                tv.slice(0..tv.values.len()),
+                0.7,
+                &xy,
+                &xv,
+                &mut fast,
+            );
             let mut slow = vec![0.5; 9];
             ty.mul_vec_add(0.7, &xy, &mut slow);
             tv.mul_vec_add(0.7, &xv, &mut slow);
@@ -590,7 +622,11 @@ mod tests {
         let block = |t: &Triplets| Matrix3::from_column_slice(&t.values[..9]);
         let (exact, definite) = (block(&triplets(&f, &y, &v).0), block(&triplets(&g, &y, &v).0));
         let sym = -(exact + exact.transpose()) * 0.5;
-        assert!(sym.symmetric_eigenvalues().min() < -1.0, "the exact block is indefinite: {:?}", sym.symmetric_eigenvalues());
+        assert!(
+            sym.symmetric_eigenvalues().min() < -1.0,
+            "the exact block is indefinite: {:?}",
+            sym.symmetric_eigenvalues()
+        );
         assert!((definite - definite.transpose()).norm() < 1e-12 * s0.k);
         assert!((-definite).symmetric_eigenvalues().min() > -1e-12 * s0.k);
         // here k·(1 − L/ℓ) + c·(u·d̂)/ℓ < 0: exactly −k·d̂d̂ᵀ

@@ -150,7 +150,21 @@ impl StrandContact {
         };
         let mobility = vec![1.0; n];
         StrandContact {
-            inner: Arc::new(Inner { segments, strand, distance, margin, stiffness, friction, epsilon, slots, jacobian_factor: 1.0, viscous_friction: false, midpoint: false, mobility, cand: RwLock::new(cand) }),
+            inner: Arc::new(Inner {
+                segments,
+                strand,
+                distance,
+                margin,
+                stiffness,
+                friction,
+                epsilon,
+                slots,
+                jacobian_factor: 1.0,
+                viscous_friction: false,
+                midpoint: false,
+                mobility,
+                cand: RwLock::new(cand),
+            }),
         }
     }
 
@@ -222,7 +236,13 @@ impl StrandContact {
                 slots[base + count[seg]] = slot;
                 count[seg] += 1;
             } else {
-                let (worst, _) = (0..k).fold((0, f64::NEG_INFINITY), |(bi, bd), i| if slots[base + i].dist > bd { (i, slots[base + i].dist) } else { (bi, bd) });
+                let (worst, _) = (0..k).fold((0, f64::NEG_INFINITY), |(bi, bd), i| {
+                    if slots[base + i].dist > bd {
+                        (i, slots[base + i].dist)
+                    } else {
+                        (bi, bd)
+                    }
+                });
                 if slot.dist < slots[base + worst].dist {
                     slots[base + worst] = slot;
                 }
@@ -263,7 +283,11 @@ impl StrandContact {
             *pairs += 1;
             let (si, sj) = if me.midpoint {
                 let (mi, mj) = (me.mobility[i], me.mobility[j]);
-                if mi + mj > 0.0 { (mi / (mi + mj), mj / (mi + mj)) } else { (0.0, 0.0) }
+                if mi + mj > 0.0 {
+                    (mi / (mi + mj), mj / (mi + mj))
+                } else {
+                    (0.0, 0.0)
+                }
             } else {
                 (1.0, 1.0)
             };
@@ -271,7 +295,10 @@ impl StrandContact {
                 insert(i, ContactSlot { u: s, q: toward(p, q, si), qdot: qv, n, dist: d, share: si });
             }
             if sj > 0.0 {
-                insert(j, ContactSlot { u: t, q: toward(q, p, sj), qdot: pv, n: [-n[0], -n[1], -n[2]], dist: d, share: sj });
+                insert(
+                    j,
+                    ContactSlot { u: t, q: toward(q, p, sj), qdot: pv, n: [-n[0], -n[1], -n[2]], dist: d, share: sj },
+                );
             }
         });
     }
@@ -300,7 +327,11 @@ impl StrandContact {
                 kx[r][col] = -k * n[r] * n[col] + if me.viscous_friction { 0.0 } else { mu * k * w[r] / s * n[col] };
                 // T·P = P/s − wwᵀ/s³ (since P·w = w)
                 let pr = if r == col { 1.0 } else { 0.0 } - n[r] * n[col];
-                kv[r][col] = if me.viscous_friction { -mu * fnorm * pr / s } else { -mu * fnorm * (pr / s - w[r] * w[col] / (s2 * s)) };
+                kv[r][col] = if me.viscous_friction {
+                    -mu * fnorm * pr / s
+                } else {
+                    -mu * fnorm * (pr / s - w[r] * w[col] / (s2 * s))
+                };
             }
         }
         Some((f, kx, kv))
@@ -400,10 +431,12 @@ impl Force for StrandContact {
         let me = &*self.inner;
         let viscous = me.viscous_friction && me.friction != 0.0;
         let majorized = me.jacobian_factor != 1.0;
-        let why = |viscous_part: &str| match (viscous, majorized) {
+        let why = |viscous_part: &str| {
+            match (viscous, majorized) {
             (true, true) => format!("{viscous_part}; hair_jacobian=majorized: each segment's blocks doubled (dominating the pair's exact stiffness)"),
             (true, false) => viscous_part.to_string(),
             _ => "hair_jacobian=majorized: each segment's blocks doubled (dominating the pair's exact stiffness)".to_string(),
+        }
         };
         let exact_where = "segments without a contact";
         let (dfdy, dfdv) = if viscous || majorized {

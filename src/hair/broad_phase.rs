@@ -55,7 +55,11 @@ impl SegmentGrid {
 
     /// Bin the segments `(a, b)` given by `endpoints(i)`, then call `pair(i, j)` once for every
     /// candidate pair `i < j` in neighbouring cells. Allocates nothing.
-    pub fn for_each_candidate(&mut self, endpoints: impl Fn(usize) -> ([f64; 3], [f64; 3]), mut pair: impl FnMut(usize, usize)) {
+    pub fn for_each_candidate(
+        &mut self,
+        endpoints: impl Fn(usize) -> ([f64; 3], [f64; 3]),
+        mut pair: impl FnMut(usize, usize),
+    ) {
         let n = self.bucket.len();
         let mid = |i: usize| {
             let (a, b) = endpoints(i);
@@ -215,7 +219,8 @@ mod tests {
             for i in 0..=200 {
                 for j in 0..=200 {
                     let (s, t) = (i as f64 / 200.0, j as f64 / 200.0);
-                    let a: [f64; 3] = std::array::from_fn(|k| p0[k] + s * (p1[k] - p0[k]) - q0[k] - t * (q1[k] - q0[k]));
+                    let a: [f64; 3] =
+                        std::array::from_fn(|k| p0[k] + s * (p1[k] - p0[k]) - q0[k] - t * (q1[k] - q0[k]));
                     best = best.min(dot(a, a));
                 }
             }
@@ -258,7 +263,11 @@ mod tests {
         let segs: Vec<([f64; 3], [f64; 3])> = (0..n)
             .map(|_| {
                 let a = [lcg(&mut st), lcg(&mut st), lcg(&mut st)];
-                let b = [a[0] + 0.05 * (lcg(&mut st) - 0.5), a[1] + 0.05 * (lcg(&mut st) - 0.5), a[2] + 0.05 * (lcg(&mut st) - 0.5)];
+                let b = [
+                    a[0] + 0.05 * (lcg(&mut st) - 0.5),
+                    a[1] + 0.05 * (lcg(&mut st) - 0.5),
+                    a[2] + 0.05 * (lcg(&mut st) - 0.5),
+                ];
                 (a, b)
             })
             .collect();
@@ -266,12 +275,15 @@ mod tests {
         let lmax = segs.iter().map(|(a, b)| dot(sub(*a, *b), sub(*a, *b)).sqrt()).fold(0.0, f64::max);
         let mut grid = SegmentGrid::new(n, lmax + d);
         let mut found = Vec::new();
-        grid.for_each_candidate(|i| segs[i], |i, j| {
-            let (_, _, d2) = closest_points(segs[i].0, segs[i].1, segs[j].0, segs[j].1);
-            if d2 < d * d {
-                found.push((i, j));
-            }
-        });
+        grid.for_each_candidate(
+            |i| segs[i],
+            |i, j| {
+                let (_, _, d2) = closest_points(segs[i].0, segs[i].1, segs[j].0, segs[j].1);
+                if d2 < d * d {
+                    found.push((i, j));
+                }
+            },
+        );
         let mut brute = Vec::new();
         for i in 0..n {
             for j in i + 1..n {

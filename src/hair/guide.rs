@@ -18,9 +18,9 @@
 //! `x₁` and `θ₀` are free. A free guide has no ghost and vertices `1 … N−1` only.
 
 use crate::forces::gravity::Gravity;
+use crate::forces::rod_bend_twist::{RodBendTwist, RodHessian};
 use crate::forces::rod_damping::RodDamping;
 use crate::forces::rod_dual::V3;
-use crate::forces::rod_bend_twist::{RodBendTwist, RodHessian};
 use crate::forces::rod_elastic::{transport, RodVertex};
 use crate::forces::spring::{End, Spring, Springs};
 use crate::forces::Force;
@@ -117,12 +117,21 @@ impl RodParts {
     /// `perpendicular(t₋₁)` on the ghost edge, parallel-transported along the centreline (so the
     /// initial reference twists are 0 and `θⱼ − θⱼ₋₁` is vertex `j`'s twist, `θ₋₁ = 0`). `None`:
     /// the ghost along the first edge, every `θ = 0`.
-    pub fn append_shaped(&mut self, nodes: &[[f64; 3]], root: Option<([f64; 3], &[f64])>, m: &RodMaterial, clamp: bool) -> GuideDofs {
+    pub fn append_shaped(
+        &mut self,
+        nodes: &[[f64; 3]],
+        root: Option<([f64; 3], &[f64])>,
+        m: &RodMaterial,
+        clamp: bool,
+    ) -> GuideDofs {
         let n = nodes.len() - 1;
         let dl = m.c.dl;
         let offset = self.y0.len();
-        let tangents: Vec<[f64; 3]> =
-            (0..n).map(|j| unit([nodes[j + 1][0] - nodes[j][0], nodes[j + 1][1] - nodes[j][1], nodes[j + 1][2] - nodes[j][2]])).collect();
+        let tangents: Vec<[f64; 3]> = (0..n)
+            .map(|j| {
+                unit([nodes[j + 1][0] - nodes[j][0], nodes[j + 1][1] - nodes[j][1], nodes[j + 1][2] - nodes[j][2]])
+            })
+            .collect();
         // the ghost edge's tangent and reference director, then edge 0's
         let (ghost_t, ghost_d, first_d) = match root {
             None => (tangents[0], perpendicular(tangents[0]), perpendicular(tangents[0])),
@@ -157,7 +166,13 @@ impl RodParts {
         }
         self.diagonal.extend(std::iter::repeat_n(twist_mass, n));
         for j in 0..n {
-            self.springs.push(Spring { a: End::Particle(g.node(j + 1)), b: End::Particle(g.node(j)), k: m.c.ks / dl, rest: dl, damping: 0.0 });
+            self.springs.push(Spring {
+                a: End::Particle(g.node(j + 1)),
+                b: End::Particle(g.node(j)),
+                k: m.c.ks / dl,
+                rest: dl,
+                damping: 0.0,
+            });
         }
         if clamp {
             // the ghost node one edge behind the root along the root tangent, its twist 0
@@ -171,7 +186,11 @@ impl RodParts {
             let (nodes, twists, prev) = if i == 0 {
                 ([g.ghost_node(), g.node(0), g.node(1)], [g.ghost_twist(), g.twist(0)], (ghost_t, ghost_d))
             } else {
-                ([g.node(i - 1), g.node(i), g.node(i + 1)], [g.twist(i - 1), g.twist(i)], (tangents[i - 1], directors[i - 1]))
+                (
+                    [g.node(i - 1), g.node(i), g.node(i + 1)],
+                    [g.twist(i - 1), g.twist(i)],
+                    (tangents[i - 1], directors[i - 1]),
+                )
             };
             self.vertices.push(RodVertex {
                 nodes,
@@ -217,7 +236,15 @@ impl RodParts {
 /// centred at the origin) leaving along the unit `normal`: the root edge along the normal, then
 /// edges of length `dl` turning towards the unit `comb` direction and kept at least `clearance`
 /// outside the head.
-pub fn drape(root: [f64; 3], normal: [f64; 3], comb: [f64; 3], head_r: f64, clearance: f64, n: usize, dl: f64) -> Vec<[f64; 3]> {
+pub fn drape(
+    root: [f64; 3],
+    normal: [f64; 3],
+    comb: [f64; 3],
+    head_r: f64,
+    clearance: f64,
+    n: usize,
+    dl: f64,
+) -> Vec<[f64; 3]> {
     let mut pts = vec![root, [root[0] + dl * normal[0], root[1] + dl * normal[1], root[2] + dl * normal[2]]];
     let mut dir = normal;
     let keep = head_r + clearance;

@@ -84,7 +84,13 @@ pub struct ImpactFilter {
 impl ImpactFilter {
     /// A filter over `segments` (node `x` dofs) of guides `strand`, nodes of inverse mass
     /// `inv_mass[x dof]`, restoring separations up to `target` (m), for states of `ndof` entries.
-    pub fn new(segments: Vec<[usize; 2]>, strand: Vec<usize>, inv_mass: Vec<f64>, target: f64, ndof: usize) -> ImpactFilter {
+    pub fn new(
+        segments: Vec<[usize; 2]>,
+        strand: Vec<usize>,
+        inv_mass: Vec<f64>,
+        target: f64,
+        ndof: usize,
+    ) -> ImpactFilter {
         let n = segments.len();
         let buf = Buffers {
             y0: vec![0.0; ndof],

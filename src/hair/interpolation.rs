@@ -70,7 +70,9 @@ fn catmull_rom(node: impl Fn(usize) -> [f64; 3], n: usize, s: f64) -> [f64; 3] {
     let (p0, p1, p2, p3) = (p(i as isize - 1), p(i as isize), p(i as isize + 1), p(i as isize + 2));
     let (u2, u3) = (u * u, u * u * u);
     std::array::from_fn(|d| {
-        0.5 * (2.0 * p1[d] + (-p0[d] + p2[d]) * u + (2.0 * p0[d] - 5.0 * p1[d] + 4.0 * p2[d] - p3[d]) * u2
+        0.5 * (2.0 * p1[d]
+            + (-p0[d] + p2[d]) * u
+            + (2.0 * p0[d] - 5.0 * p1[d] + 4.0 * p2[d] - p3[d]) * u2
             + (-p0[d] + 3.0 * p1[d] - 3.0 * p2[d] + p3[d]) * u3)
     })
 }
@@ -172,12 +174,15 @@ impl HairSet {
                 let o = self.offset[h];
                 let coord = |i: u32, d: usize| &g[(3 * i as usize + d) * p..(3 * i as usize + d + 1) * p];
                 // the blend at the root, so the hair starts on its own scalp point
-                let shift: [f32; 3] = std::array::from_fn(|d| r[d] as f32 - (b[0] * coord(t3[0], d)[0] + b[1] * coord(t3[1], d)[0] + b[2] * coord(t3[2], d)[0]));
+                let shift: [f32; 3] = std::array::from_fn(|d| {
+                    r[d] as f32 - (b[0] * coord(t3[0], d)[0] + b[1] * coord(t3[1], d)[0] + b[2] * coord(t3[2], d)[0])
+                });
                 let mut k0 = 0;
                 while k0 < p {
                     let n = BLOCK.min(p - k0);
                     for (d, qd) in q.iter_mut().enumerate() {
-                        let (a0, a1, a2) = (&coord(t3[0], d)[k0..k0 + n], &coord(t3[1], d)[k0..k0 + n], &coord(t3[2], d)[k0..k0 + n]);
+                        let (a0, a1, a2) =
+                            (&coord(t3[0], d)[k0..k0 + n], &coord(t3[1], d)[k0..k0 + n], &coord(t3[2], d)[k0..k0 + n]);
                         let (base, step) = (shift[d], ds * o[d]);
                         for (k, (x, ((u0, u1), u2))) in qd[..n].iter_mut().zip(a0.iter().zip(a1).zip(a2)).enumerate() {
                             *x = b[0] * u0 + b[1] * u1 + b[2] * u2 + base + step * (k0 + k) as f32;
@@ -199,7 +204,9 @@ impl HairSet {
                             }
                         }
                     }
-                    for (out, ((x, y), z)) in pts[k0..k0 + n].iter_mut().zip(q[0][..n].iter().zip(&q[1][..n]).zip(&q[2][..n])) {
+                    for (out, ((x, y), z)) in
+                        pts[k0..k0 + n].iter_mut().zip(q[0][..n].iter().zip(&q[1][..n]).zip(&q[2][..n]))
+                    {
                         *out = [*x, *y, *z];
                     }
                     k0 += n;
@@ -221,7 +228,10 @@ mod tests {
     /// multiple of the task size and a moved head are included.
     #[test]
     fn hair_points_are_the_barycentric_blend_of_guide_nodes_shifted_to_the_root() {
-        let o: Vec<(String, String)> = [("guides", "20"), ("elements", "5"), ("motion", "turn"), ("t_start", "0")].iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+        let o: Vec<(String, String)> = [("guides", "20"), ("elements", "5"), ("motion", "turn"), ("t_start", "0")]
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect();
         let (m, sc) = build_scene(&Params::resolve("head", &SPECS, &o).unwrap()).unwrap();
         let (count, p, t) = (HAIRS_PER_TASK + 37, 6, 0.7);
         let mut hairs = HairSet::new(&sc, count, p, 0.006, 11);
@@ -236,9 +246,12 @@ mod tests {
         for h in 0..count {
             let (tri, b) = (hairs.tri[h], hairs.bary[h].map(f64::from));
             let r = sc.head.transform(&rot, hairs.root[h]);
-            let blend = |j: usize| -> [f64; 3] { std::array::from_fn(|d| (0..3).map(|i| b[i] * node(tri[i], j)[d]).sum()) };
+            let blend =
+                |j: usize| -> [f64; 3] { std::array::from_fn(|d| (0..3).map(|i| b[i] * node(tri[i], j)[d]).sum()) };
             for k in 0..p {
-                let want: [f64; 3] = std::array::from_fn(|d| blend(k)[d] + r[d] - blend(0)[d] + 0.006 * k as f64 / (p - 1) as f64 * hairs.offset[h][d] as f64);
+                let want: [f64; 3] = std::array::from_fn(|d| {
+                    blend(k)[d] + r[d] - blend(0)[d] + 0.006 * k as f64 / (p - 1) as f64 * hairs.offset[h][d] as f64
+                });
                 let dist = (0..3).map(|d| (want[d] - c[d]).powi(2)).sum::<f64>().sqrt();
                 let want = if k > 0 && dist < keep {
                     pushed += 1;

@@ -156,7 +156,14 @@ impl Sweep {
     /// centrelines meet at `t` of the step ([`meeting_time`]), every node moving on a straight line
     /// from `y0` to `y1`; candidates are the pairs whose swept boxes overlap
     /// ([`overlapping_boxes`]).
-    pub fn for_each_meeting(&mut self, segments: &[[usize; 2]], strand: &[usize], y0: &[f64], y1: &[f64], mut meet: impl FnMut(usize, usize, f64)) {
+    pub fn for_each_meeting(
+        &mut self,
+        segments: &[[usize; 2]],
+        strand: &[usize],
+        y0: &[f64],
+        y1: &[f64],
+        mut meet: impl FnMut(usize, usize, f64),
+    ) {
         let Sweep { start, end, boxes, order } = self;
         start.clear();
         end.clear();
@@ -165,7 +172,10 @@ impl Sweep {
             let (a0, b0, a1, b1) = (at(y0, s[0]), at(y0, s[1]), at(y1, s[0]), at(y1, s[1]));
             start.push([a0, b0]);
             end.push([a1, b1]);
-            boxes.push([std::array::from_fn(|i| a0[i].min(b0[i]).min(a1[i]).min(b1[i])), std::array::from_fn(|i| a0[i].max(b0[i]).max(a1[i]).max(b1[i]))]);
+            boxes.push([
+                std::array::from_fn(|i| a0[i].min(b0[i]).min(a1[i]).min(b1[i])),
+                std::array::from_fn(|i| a0[i].max(b0[i]).max(a1[i]).max(b1[i])),
+            ]);
         }
         let (start, end) = (&*start, &*end);
         overlapping_boxes(boxes, order, |i, j| {
@@ -265,10 +275,18 @@ mod tests {
         // stopping 1 mm short is no crossing
         assert!(!sweep(0.0, 0.499, 0.0));
         // cd tilted and moving down through the still ab (its midpoint, at y = 0, from z = 0.05 to −0.35)
-        let (ab, cd0, cd1) = ([[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]], [[-0.2, -1.0, -0.3], [0.1, 1.0, 0.4]], [[-0.2, -1.0, -0.4], [0.1, 1.0, -0.3]]);
+        let (ab, cd0, cd1) = (
+            [[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]],
+            [[-0.2, -1.0, -0.3], [0.1, 1.0, 0.4]],
+            [[-0.2, -1.0, -0.4], [0.1, 1.0, -0.3]],
+        );
         assert!(segments_cross([ab[0], ab[1], cd0[0], cd0[1]], [ab[0], ab[1], cd1[0], cd1[1]]));
         // parallel segments sliding past each other never meet
-        let (p, q0, q1) = ([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]], [[0.0, 0.1, 0.0], [1.0, 0.1, 0.0]], [[0.5, 0.1, 0.0], [1.5, 0.1, 0.0]]);
+        let (p, q0, q1) = (
+            [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]],
+            [[0.0, 0.1, 0.0], [1.0, 0.1, 0.0]],
+            [[0.5, 0.1, 0.0], [1.5, 0.1, 0.0]],
+        );
         assert!(!segments_cross([p[0], p[1], q0[0], q0[1]], [p[0], p[1], q1[0], q1[1]]));
     }
 }

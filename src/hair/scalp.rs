@@ -103,7 +103,9 @@ pub fn delaunay(points: &[[f64; 2]]) -> Vec<[usize; 3]> {
 pub fn triangulate(u: &[[f64; 3]]) -> Vec<[usize; 3]> {
     let proj: Vec<[f64; 2]> = u.iter().map(|p| [p[0] / (1.0 + p[2]), p[1] / (1.0 + p[2])]).collect();
     let tris = delaunay(&proj);
-    let dist = |a: usize, b: usize| ((u[a][0] - u[b][0]).powi(2) + (u[a][1] - u[b][1]).powi(2) + (u[a][2] - u[b][2]).powi(2)).sqrt();
+    let dist = |a: usize, b: usize| {
+        ((u[a][0] - u[b][0]).powi(2) + (u[a][1] - u[b][1]).powi(2) + (u[a][2] - u[b][2]).powi(2)).sqrt()
+    };
     let edges: Vec<f64> = tris.iter().flat_map(|t| [dist(t[0], t[1]), dist(t[1], t[2]), dist(t[2], t[0])]).collect();
     if edges.is_empty() {
         return tris;
@@ -111,9 +113,7 @@ pub fn triangulate(u: &[[f64; 3]]) -> Vec<[usize; 3]> {
     let mut sorted = edges.clone();
     sorted.sort_by(f64::total_cmp);
     let median = sorted[sorted.len() / 2];
-    tris.into_iter()
-        .filter(|t| dist(t[0], t[1]).max(dist(t[1], t[2])).max(dist(t[2], t[0])) <= 2.5 * median)
-        .collect()
+    tris.into_iter().filter(|t| dist(t[0], t[1]).max(dist(t[1], t[2])).max(dist(t[2], t[0])) <= 2.5 * median).collect()
 }
 
 #[cfg(test)]

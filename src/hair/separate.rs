@@ -31,10 +31,23 @@ pub struct Separation {
 /// no two segments of different guides are closer than `distance` (with 2 % to spare), for at
 /// most `max_sweeps` sweeps. `head_r`, `clearance`: the head sphere at the origin and the gap kept
 /// outside it; `dl`: the edge length.
-pub fn separate(guides: &mut [Vec<[f64; 3]>], head_r: f64, clearance: f64, distance: f64, dl: f64, max_sweeps: usize) -> Separation {
+pub fn separate(
+    guides: &mut [Vec<[f64; 3]>],
+    head_r: f64,
+    clearance: f64,
+    distance: f64,
+    dl: f64,
+    max_sweeps: usize,
+) -> Separation {
     let target = 1.02 * distance;
     let (pairs, deepest) = overlaps(guides, distance, dl);
-    let mut out = Separation { sweeps: 0, overlapping_pairs_before: pairs, deepest_before: deepest, overlapping_pairs: pairs, deepest };
+    let mut out = Separation {
+        sweeps: 0,
+        overlapping_pairs_before: pairs,
+        deepest_before: deepest,
+        overlapping_pairs: pairs,
+        deepest,
+    };
     for sweep in 0..=max_sweeps {
         if sweep > 0 {
             (out.overlapping_pairs, out.deepest) = overlaps(guides, distance, dl);
@@ -55,7 +68,9 @@ pub fn separate(guides: &mut [Vec<[f64; 3]>], head_r: f64, clearance: f64, dista
 /// A cheap rejection: segments `i` of `a` and `j` of `b` (each of length `Δl`) can only be closer
 /// than `reach − Δl` if their midpoints are within `reach`.
 fn near(a: &[[f64; 3]], i: usize, b: &[[f64; 3]], j: usize, reach: f64) -> bool {
-    let m = |p: &[[f64; 3]], k: usize| [0.5 * (p[k][0] + p[k + 1][0]), 0.5 * (p[k][1] + p[k + 1][1]), 0.5 * (p[k][2] + p[k + 1][2])];
+    let m = |p: &[[f64; 3]], k: usize| {
+        [0.5 * (p[k][0] + p[k + 1][0]), 0.5 * (p[k][1] + p[k + 1][1]), 0.5 * (p[k][2] + p[k + 1][2])]
+    };
     let (ma, mb) = (m(a, i), m(b, j));
     let d2 = (ma[0] - mb[0]).powi(2) + (ma[1] - mb[1]).powi(2) + (ma[2] - mb[2]).powi(2);
     d2 <= reach * reach
@@ -181,11 +196,14 @@ mod tests {
     fn separates_two_crossing_guides_and_keeps_lengths_roots_and_clearance() {
         let dl = 0.02;
         let (head_r, clearance, d) = (0.1, 0.006, 0.006);
-        let guide = |y0: f64, dz: f64| -> Vec<[f64; 3]> { (0..6).map(|j| [0.0, y0 + dl * j as f64, 0.2 + dz * j as f64]).collect() };
+        let guide = |y0: f64, dz: f64| -> Vec<[f64; 3]> {
+            (0..6).map(|j| [0.0, y0 + dl * j as f64, 0.2 + dz * j as f64]).collect()
+        };
         let a = guide(0.0, 0.0);
         // b crosses a near its fourth node (y ≈ 0.06), 1 mm above it
         let dir = [-0.8998, 0.4363, 0.0];
-        let b: Vec<[f64; 3]> = (0..6).map(|j| [0.05 + dl * j as f64 * dir[0], 0.036 + dl * j as f64 * dir[1], 0.201]).collect();
+        let b: Vec<[f64; 3]> =
+            (0..6).map(|j| [0.05 + dl * j as f64 * dir[0], 0.036 + dl * j as f64 * dir[1], 0.201]).collect();
         let b = {
             let mut b = b;
             let n = (dir[0] * dir[0] + dir[1] * dir[1]).sqrt();

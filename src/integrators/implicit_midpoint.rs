@@ -30,7 +30,8 @@ impl Integrator for ImplicitMidpoint {
         }
         ws.d.copy_from_slice(&s.v);
         ws.vn.copy_from_slice(&s.v);
-        let st = Stage { c_y: 0.25 * h, c_w: 0.5, a: h, t: s.t + 0.5 * h, t_lin: s.t, at_start: false, mass_at_stage: true };
+        let st =
+            Stage { c_y: 0.25 * h, c_w: 0.5, a: h, t: s.t + 0.5 * h, t_lin: s.t, at_start: false, mass_at_stage: true };
         let stats = solve_stage(model, ws, &st, &s.y, &s.v, &self.newton, false)?;
         for i in 0..s.y.len() {
             s.y[i] += 0.5 * h * (s.v[i] + ws.vn[i]);

@@ -49,7 +49,11 @@ impl JacobianPolicy {
             "every-iteration" => Ok(JacobianPolicy::EveryIteration),
             "every-step" => Ok(JacobianPolicy::EveryStep),
             "reuse" => Ok(JacobianPolicy::Reuse),
-            _ => Err(PbmError::UnknownName { kind: "Newton Jacobian policy", name: name.to_string(), known: Self::NAMES.join(", ") }),
+            _ => Err(PbmError::UnknownName {
+                kind: "Newton Jacobian policy",
+                name: name.to_string(),
+                known: Self::NAMES.join(", "),
+            }),
         }
     }
 
@@ -90,7 +94,10 @@ impl KeptFactor {
 /// correction both at most [`CONTRACTION`] times their predecessors (`dv_prev = ∞`: no
 /// predecessor). False for non-finite values.
 pub fn contracts(r_new: f64, r_old: f64, dv: f64, dv_prev: f64) -> bool {
-    r_new <= CONTRACTION * r_old && (dv_prev == f64::INFINITY || dv <= CONTRACTION * dv_prev) && r_new.is_finite() && dv.is_finite()
+    r_new <= CONTRACTION * r_old
+        && (dv_prev == f64::INFINITY || dv <= CONTRACTION * dv_prev)
+        && r_new.is_finite()
+        && dv.is_finite()
 }
 
 #[cfg(test)]

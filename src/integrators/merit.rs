@@ -56,7 +56,11 @@ impl Merit {
             "auto" => Ok(Merit::Auto),
             "residual" => Ok(Merit::Residual),
             "energy" => Ok(Merit::Energy),
-            _ => Err(PbmError::UnknownName { kind: "Newton merit", name: name.to_string(), known: Merit::NAMES.join(", ") }),
+            _ => Err(PbmError::UnknownName {
+                kind: "Newton merit",
+                name: name.to_string(),
+                known: Merit::NAMES.join(", "),
+            }),
         }
     }
 

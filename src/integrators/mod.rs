@@ -125,10 +125,11 @@ pub fn descriptions() -> Vec<(&'static str, &'static str)> {
 
 /// The catalogue entry called `name`.
 pub fn info(name: &str) -> Result<&'static IntegratorInfo> {
-    CATALOGUE
-        .iter()
-        .find(|i| i.name == name)
-        .ok_or_else(|| PbmError::UnknownName { kind: "integrator", name: name.to_string(), known: NAMES.join(", ") })
+    CATALOGUE.iter().find(|i| i.name == name).ok_or_else(|| PbmError::UnknownName {
+        kind: "integrator",
+        name: name.to_string(),
+        known: NAMES.join(", "),
+    })
 }
 
 /// Build the integrator called `name` with the given Newton settings.

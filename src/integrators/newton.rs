@@ -63,7 +63,15 @@ pub struct NewtonSettings {
 
 impl Default for NewtonSettings {
     fn default() -> Self {
-        NewtonSettings { abs_tol: 0.0, rel_tol: 1e-9, max_iterations: 25, line_search: true, max_backtracks: 12, merit: Merit::Auto, jacobian: JacobianPolicy::EveryIteration }
+        NewtonSettings {
+            abs_tol: 0.0,
+            rel_tol: 1e-9,
+            max_iterations: 25,
+            line_search: true,
+            max_backtracks: 12,
+            merit: Merit::Auto,
+            jacobian: JacobianPolicy::EveryIteration,
+        }
     }
 }
 
@@ -189,14 +197,13 @@ pub fn solve_stage(
             ws.a.fill(0.0);
             ws.rhs.fill(0.0);
         } else {
-            for (((((e, a), r), &v), &b), ((&c, &d), (&y, &w))) in ws
-                .e
-                .iter_mut()
-                .zip(ws.a.iter_mut())
-                .zip(ws.r.iter_mut())
-                .zip(&ws.vn)
-                .zip(&ws.b)
-                .zip(ws.c.iter().zip(&ws.d).zip(y_lin.iter().zip(w_lin)))
+            for (((((e, a), r), &v), &b), ((&c, &d), (&y, &w))) in
+                ws.e.iter_mut()
+                    .zip(ws.a.iter_mut())
+                    .zip(ws.r.iter_mut())
+                    .zip(&ws.vn)
+                    .zip(&ws.b)
+                    .zip(ws.c.iter().zip(&ws.d).zip(y_lin.iter().zip(w_lin)))
             {
                 *e = (b + st.c_y * v) - y;
                 *a = (c + st.c_w * v) - w;
@@ -214,7 +221,15 @@ pub fn solve_stage(
             if mass_last {
                 // (the later iterations' residuals take M(y_lin): evaluated unless one step)
                 let target = ws.solver.direct_values();
-                mass_pending = !ws.asm.assemble_fused_with_mass(model, state, Some(&mut ws.f), coeffs, Some(product), target, !one_step);
+                mass_pending = !ws.asm.assemble_fused_with_mass(
+                    model,
+                    state,
+                    Some(&mut ws.f),
+                    coeffs,
+                    Some(product),
+                    target,
+                    !one_step,
+                );
             } else {
                 ws.asm.assemble_fused(model, state, Some(&mut ws.f), coeffs, Some(product), ws.solver.direct_values());
             }
@@ -301,7 +316,15 @@ pub fn solve_stage(
                 ws.asm.eval_mass_at(model, y_lin, w_lin);
             }
             let y_mass = if frozen { Some(y_lin) } else { None };
-            rnorm = residual(model, st, y_mass, (&ws.b, &ws.c, &ws.d), &ws.vn, (&mut ws.e, &mut ws.a, &mut ws.f, &mut ws.rhs), &mut ws.r);
+            rnorm = residual(
+                model,
+                st,
+                y_mass,
+                (&ws.b, &ws.c, &ws.d),
+                &ws.vn,
+                (&mut ws.e, &mut ws.a, &mut ws.f, &mut ws.rhs),
+                &mut ws.r,
+            );
             stats.force_evals += 1;
             continue;
         }
@@ -359,7 +382,15 @@ pub fn solve_stage(
 /// ([`jacobian_policy::contracts`]), else undone, with the kept factor dropped so that the next
 /// iteration refreshes the Jacobian at `v`. Returns `‖r‖` at the (new or old) `v`, whose residual
 /// and state are in `ws.r`, `ws.e`, `ws.a` as after [`damped_update`].
-fn chord_update(model: &Model, ws: &mut Workspace, st: &Stage, y_mass: Option<&[f64]>, stats: &mut StepStats, rnorm: f64, dv_prev: &mut f64) -> Result<f64> {
+fn chord_update(
+    model: &Model,
+    ws: &mut Workspace,
+    st: &Stage,
+    y_mass: Option<&[f64]>,
+    stats: &mut StepStats,
+    rnorm: f64,
+    dv_prev: &mut f64,
+) -> Result<f64> {
     for (rhs, &r) in ws.rhs.iter_mut().zip(&ws.r) {
         *rhs = -r;
     }
@@ -369,7 +400,15 @@ fn chord_update(model: &Model, ws: &mut Workspace, st: &Stage, y_mass: Option<&[
     for (vt, (&v, &dx)) in ws.vt.iter_mut().zip(ws.vn.iter().zip(&ws.dx)) {
         *vt = v + dx;
     }
-    let trial = residual(model, st, y_mass, (&ws.b, &ws.c, &ws.d), &ws.vt, (&mut ws.e, &mut ws.a, &mut ws.f, &mut ws.rhs), &mut ws.r);
+    let trial = residual(
+        model,
+        st,
+        y_mass,
+        (&ws.b, &ws.c, &ws.d),
+        &ws.vt,
+        (&mut ws.e, &mut ws.a, &mut ws.f, &mut ws.rhs),
+        &mut ws.r,
+    );
     stats.force_evals += 1;
     if jacobian_policy::contracts(trial, rnorm, dv, *dv_prev) {
         std::mem::swap(&mut ws.vn, &mut ws.vt);
@@ -378,7 +417,15 @@ fn chord_update(model: &Model, ws: &mut Workspace, st: &Stage, y_mass: Option<&[
     }
     ws.kept.clear();
     stats.force_evals += 1;
-    Ok(residual(model, st, y_mass, (&ws.b, &ws.c, &ws.d), &ws.vn, (&mut ws.e, &mut ws.a, &mut ws.f, &mut ws.rhs), &mut ws.r))
+    Ok(residual(
+        model,
+        st,
+        y_mass,
+        (&ws.b, &ws.c, &ws.d),
+        &ws.vn,
+        (&mut ws.e, &mut ws.a, &mut ws.f, &mut ws.rhs),
+        &mut ws.r,
+    ))
 }
 
 /// The residual's round-off floor at the current iterate: `a·‖F(y + δ) − F(y)‖ + 8ε·a·S_F`
@@ -453,7 +500,13 @@ fn damped_update(
 /// (its fallback took over, once per run), evaluate the Jacobians at the same state `(y, ẏ, t)`
 /// into the triplet buffers (the fused pass skipped them), assemble the CSC matrix and factor that
 /// (evaluating `M` there first if `mass_pending`: the forces had added it).
-fn factor_assembled(model: &Model, ws: &mut Workspace, st: &Stage, (y, v, t): (&[f64], &[f64], f64), mass_pending: bool) -> Result<()> {
+fn factor_assembled(
+    model: &Model,
+    ws: &mut Workspace,
+    st: &Stage,
+    (y, v, t): (&[f64], &[f64], f64),
+    mass_pending: bool,
+) -> Result<()> {
     ws.mass_factored = false;
     ws.kept.clear();
     if ws.solver.factor_direct()? {

@@ -25,7 +25,15 @@ pub struct State {
 
 impl Clone for State {
     fn clone(&self) -> State {
-        State { t: self.t, y: self.y.clone(), v: self.v.clone(), y_prev: self.y_prev.clone(), v_prev: self.v_prev.clone(), steps: self.steps, h_prev: self.h_prev }
+        State {
+            t: self.t,
+            y: self.y.clone(),
+            v: self.v.clone(),
+            y_prev: self.y_prev.clone(),
+            v_prev: self.v_prev.clone(),
+            steps: self.steps,
+            h_prev: self.h_prev,
+        }
     }
     /// Copy into the existing buffers (no allocation when the sizes match: a retried step, a reset).
     fn clone_from(&mut self, o: &State) {

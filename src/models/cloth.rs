@@ -48,7 +48,8 @@ use crate::model::{Model, SlidingConstraint};
 use crate::params::{ParamSpec, Params};
 use std::collections::BTreeMap;
 
-pub const SUMMARY: &str = "n×n cloth patch: Baraff–Witkin stretch/shear/bend (or springs), pins, sphere and ground contact";
+pub const SUMMARY: &str =
+    "n×n cloth patch: Baraff–Witkin stretch/shear/bend (or springs), pins, sphere and ground contact";
 
 pub const SPECS: [ParamSpec; 19] = [
     ParamSpec::count("n", "32", 2, "nodes per side"),
@@ -85,7 +86,8 @@ pub fn triangle_nodes(n: usize) -> Vec<[usize; 3]> {
     let mut out = Vec::with_capacity(2 * (n - 1) * (n - 1));
     for r in 0..n - 1 {
         for c in 0..n - 1 {
-            let (tl, tr, bl, br) = (node_index(n, r, c), node_index(n, r, c + 1), node_index(n, r + 1, c), node_index(n, r + 1, c + 1));
+            let (tl, tr, bl, br) =
+                (node_index(n, r, c), node_index(n, r, c + 1), node_index(n, r + 1, c), node_index(n, r + 1, c + 1));
             out.push([tl, tr, br]);
             out.push([tl, br, bl]);
         }
@@ -151,7 +153,9 @@ fn pinned(n: usize, pins: &str) -> Vec<usize> {
     match pins {
         "two-corners" => vec![node_index(n, 0, 0), node_index(n, 0, last)],
         "top-edge" => (0..n).map(|c| node_index(n, 0, c)).collect(),
-        "four-corners" => vec![node_index(n, 0, 0), node_index(n, 0, last), node_index(n, last, 0), node_index(n, last, last)],
+        "four-corners" => {
+            vec![node_index(n, 0, 0), node_index(n, 0, last), node_index(n, last, 0), node_index(n, last, last)]
+        }
         "top-edge-sliding" => vec![node_index(n, 0, 0), node_index(n, 0, last)],
         _ => vec![],
     }
@@ -188,14 +192,18 @@ pub fn footprint(p: &Params) -> super::Footprint {
     let m = n - 1.0;
     let pattern = if p.choice("forces") == "bw" {
         let (triangles, hinges) = (2.0 * m * m, 3.0 * m * m - 2.0 * m);
-        let majorized = p.choice("bend_jacobian") == "majorized" || (p.choice("bend_jacobian") == "auto" && p.choice("definite") == "true");
+        let majorized = p.choice("bend_jacobian") == "majorized"
+            || (p.choice("bend_jacobian") == "auto" && p.choice("definite") == "true");
         2.0 * 162.0 * triangles + hinges * if majorized { 324.0 } else { 288.0 }
     } else {
         let springs = 2.0 * n * m + 2.0 * m * m + 2.0 * n * (n - 2.0).max(0.0);
         72.0 * springs
     };
     let contact = 36.0 * np * super::one_if(p.choice("scene") == "drape");
-    super::Footprint { dofs: 3.0 * np, pattern: pattern + 3.0 * np * (1.0 + super::one_if(p.real("drag") > 0.0)) + contact }
+    super::Footprint {
+        dofs: 3.0 * np,
+        pattern: pattern + 3.0 * np * (1.0 + super::one_if(p.real("drag") > 0.0)) + contact,
+    }
 }
 
 /// Build the cloth.
@@ -217,7 +225,8 @@ pub fn build(p: &Params) -> Result<Model> {
     }
     let masses = node_masses(n, size, density);
     let dofs: Vec<usize> = (0..np).map(|i| 3 * i).collect();
-    let damping_jacobian = if p.choice("damping_jacobian") == "bw" { DampingJacobian::BaraffWitkin } else { DampingJacobian::Exact };
+    let damping_jacobian =
+        if p.choice("damping_jacobian") == "bw" { DampingJacobian::BaraffWitkin } else { DampingJacobian::Exact };
     let bend_jacobian = match p.choice("bend_jacobian") {
         "exact" => BendJacobian::Exact,
         "gauss-newton" => BendJacobian::GaussNewton,
@@ -230,7 +239,12 @@ pub fn build(p: &Params) -> Result<Model> {
     if p.choice("forces") == "bw" {
         let triangles: Vec<ClothTriangle> = triangle_nodes(n)
             .into_iter()
-            .filter_map(|t| ClothTriangle::new([3 * t[0], 3 * t[1], 3 * t[2]], [rest_uv(n, l, t[0]), rest_uv(n, l, t[1]), rest_uv(n, l, t[2])]))
+            .filter_map(|t| {
+                ClothTriangle::new(
+                    [3 * t[0], 3 * t[1], 3 * t[2]],
+                    [rest_uv(n, l, t[0]), rest_uv(n, l, t[1]), rest_uv(n, l, t[2])],
+                )
+            })
             .collect();
         let area = 0.5 * l * l;
         let hinges: Vec<ClothHinge> = hinge_nodes(n)
@@ -241,7 +255,13 @@ pub fn build(p: &Params) -> Result<Model> {
                 ClothHinge { nodes: h.map(|i| 3 * i), weight: 3.0 * e2 / (2.0 * area) }
             })
             .collect();
-        forces.push(Box::new(BwStretch { triangles: triangles.clone(), k: ks, kd: beta * ks, definite, damping_jacobian }));
+        forces.push(Box::new(BwStretch {
+            triangles: triangles.clone(),
+            k: ks,
+            kd: beta * ks,
+            definite,
+            damping_jacobian,
+        }));
         forces.push(Box::new(BwShear { triangles, k: ksh, kd: beta * ksh, definite, damping_jacobian }));
         forces.push(Box::new(BwBend { hinges, k: kb, kd: beta * kb, damping_jacobian, jacobian: bend_jacobian }));
     } else {
@@ -253,11 +273,17 @@ pub fn build(p: &Params) -> Result<Model> {
     forces.push(Box::new(Gravity::on_particles(&dofs, &masses, g)));
     let drag = p.real("drag");
     if drag > 0.0 {
-        forces.push(Box::new(LinearDrag { particles: dofs.iter().zip(&masses).map(|(&i, &m)| (i, drag * m / density)).collect() }));
+        forces.push(Box::new(LinearDrag {
+            particles: dofs.iter().zip(&masses).map(|(&i, &m)| (i, drag * m / density)).collect(),
+        }));
     }
     if drape {
         let (kc, mu, eps) = (p.real("k_contact") * l * l, p.real("mu"), p.real("friction_eps"));
-        forces.push(Box::new(SphereContact { epsilon: eps, definite, ..SphereContact::new(dofs.clone(), [0.0, 0.0, radius], radius, kc, mu) }));
+        forces.push(Box::new(SphereContact {
+            epsilon: eps,
+            definite,
+            ..SphereContact::new(dofs.clone(), [0.0, 0.0, radius], radius, kc, mu)
+        }));
         forces.push(Box::new(GroundContact { epsilon: eps, ..GroundContact::new(dofs.clone(), 0.0, kc, mu) }));
     }
     let mut fixed = vec![false; 3 * np];
@@ -265,12 +291,25 @@ pub fn build(p: &Params) -> Result<Model> {
         fixed[3 * i..3 * i + 3].fill(true);
     }
     let drawing = Drawing { triangles: triangle_nodes(n), ..Drawing::particles(dofs.clone()) };
-    let mut model = Model::new("cloth", p.pairs(), y0, vec![0.0; 3 * np], Box::new(LumpedMass::particles3(&masses)), forces, fixed, 3)?.with_drawing(drawing);
+    let mut model = Model::new(
+        "cloth",
+        p.pairs(),
+        y0,
+        vec![0.0; 3 * np],
+        Box::new(LumpedMass::particles3(&masses)),
+        forces,
+        fixed,
+        3,
+    )?
+    .with_drawing(drawing);
     if p.choice("pins") == "top-edge-sliding" {
         // a curtain rod: the top row between the pinned corners slides along x (in both
         // scenes the top edge starts parallel to x), so its velocity has no y or z part
         model.sliding = (1..n - 1)
-            .map(|c| SlidingConstraint { node: 3 * node_index(n, 0, c), normals: vec![[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] })
+            .map(|c| SlidingConstraint {
+                node: 3 * node_index(n, 0, c),
+                normals: vec![[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            })
             .collect();
     }
     Ok(model)

@@ -120,7 +120,8 @@ pub fn footprint(p: &Params) -> super::Footprint {
 
 /// Build the cube.
 pub fn build(p: &Params) -> Result<Model> {
-    let (n, size, mass, k, c, g) = (p.count("n"), p.real("size"), p.real("mass"), p.real("k"), p.real("c"), p.real("g"));
+    let (n, size, mass, k, c, g) =
+        (p.count("n"), p.real("size"), p.real("mass"), p.real("k"), p.real("c"), p.real("g"));
     let np = n * n * n;
     let a = size / (n - 1) as f64;
     let masses = vec![mass / np as f64; np];
@@ -130,7 +131,10 @@ pub fn build(p: &Params) -> Result<Model> {
         Box::new(springs("shear springs", n, &SHEAR, a, k, c)),
         Box::new(springs("bend springs", n, &BEND, a, k, c)),
         Box::new(Gravity::on_particles(&dofs, &masses, g)),
-        Box::new(GroundContact { epsilon: p.real("friction_eps"), ..GroundContact::new(dofs.clone(), 0.0, p.real("k_ground"), p.real("mu")) }),
+        Box::new(GroundContact {
+            epsilon: p.real("friction_eps"),
+            ..GroundContact::new(dofs.clone(), 0.0, p.real("k_ground"), p.real("mu"))
+        }),
     ];
     Model::new(
         "cube",
@@ -145,7 +149,11 @@ pub fn build(p: &Params) -> Result<Model> {
     .map(|model| {
         // every spring (structural, shear, bend) as a 2-point line between its particles
         let mut d = Drawing::particles(dofs);
-        d.polylines = [&STRUCTURAL[..], &SHEAR[..], &BEND[..]].iter().flat_map(|o| pairs(n, o)).map(|(p, q, _)| vec![p, q]).collect();
+        d.polylines = [&STRUCTURAL[..], &SHEAR[..], &BEND[..]]
+            .iter()
+            .flat_map(|o| pairs(n, o))
+            .map(|(p, q, _)| vec![p, q])
+            .collect();
         model.with_drawing(d)
     })
 }
@@ -232,7 +240,11 @@ mod tests {
         // particle's contact spring adds k_ground to its z stiffness.
         let pressed = undeformed_positions(4, 0.5, 0.0, -0.51);
         let ground = omega_max(&m, &pressed);
-        println!("cube ω_max = {air:.1} rad/s (2/ω = {:.3e} s); in contact {ground:.1} rad/s (2/ω = {:.3e} s)", 2.0 / air, 2.0 / ground);
+        println!(
+            "cube ω_max = {air:.1} rad/s (2/ω = {:.3e} s); in contact {ground:.1} rad/s (2/ω = {:.3e} s)",
+            2.0 / air,
+            2.0 / ground
+        );
         for w in [air, ground] {
             assert!(2.0 / w < 1e-2 && 2.0 / w > 1e-4, "2/ω_max = {:e}", 2.0 / w);
         }
@@ -244,7 +256,8 @@ mod tests {
         let m = cube(&[("n", "2"), ("tilt", "10"), ("height", "0")]);
         let n = m.ndof();
         // Deformed, sinking 1 cm, sliding: every term active, no particle within 1e-4 of a kink.
-        let y: Vec<f64> = (0..n).map(|i| m.y0[i] + 0.01 * (1.3 * i as f64).sin() - if i % 3 == 2 { 0.01 } else { 0.0 }).collect();
+        let y: Vec<f64> =
+            (0..n).map(|i| m.y0[i] + 0.01 * (1.3 * i as f64).sin() - if i % 3 == 2 { 0.01 } else { 0.0 }).collect();
         let v: Vec<f64> = (0..n).map(|i| 0.5 * (0.7 * i as f64 + 0.3).cos()).collect();
         assert!(y.iter().skip(2).step_by(3).all(|z| z.abs() > 1e-4) && y.iter().skip(2).step_by(3).any(|&z| z < 0.0));
         let (mut ay, mut av) = (DMatrix::<f64>::zeros(n, n), DMatrix::<f64>::zeros(n, n));

@@ -47,8 +47,8 @@
 use crate::drawing::Drawing;
 use crate::error::{PbmError, Result};
 use crate::forces::head_contact::HeadContact;
-use crate::forces::rod_dual::V3;
 use crate::forces::rod_bend_twist::{RodBendTwist, RodHessian};
+use crate::forces::rod_dual::V3;
 use crate::forces::rod_elastic::transport;
 use crate::forces::strand_contact::StrandContact;
 use crate::hair::guide::{drape, GuideDofs, RodMaterial, RodParts};
@@ -60,7 +60,8 @@ use crate::mass::LumpedMass;
 use crate::model::{Kinematics, Model};
 use crate::params::{ParamSpec, Params};
 
-pub const SUMMARY: &str = "a head of hair: guide rod strands on a moving sphere with hair–head and hair–hair contact and friction";
+pub const SUMMARY: &str =
+    "a head of hair: guide rod strands on a moving sphere with hair–head and hair–hair contact and friction";
 
 pub const SPECS: [ParamSpec; 27] = [
     ParamSpec::count("guides", "100", 1, "guide strands on the scalp"),
@@ -221,7 +222,13 @@ fn combed(roots: &[[f64; 3]], head: &Head, wisp: f64, elements: usize, dl: f64) 
 /// twists against the parallel-transported reference directors are `θ₀ = τΔl/2`,
 /// `θⱼ = θⱼ₋₁ + τΔl` (the helix's material frame is the previous one transported across the
 /// vertex and turned by the natural twist `m̄`, half at the clamp's vertex 0).
-fn natural(roots: &[[f64; 3]], head_r: f64, elements: usize, dl: f64, (kappa, tau): (f64, f64)) -> (Vec<Vec<[f64; 3]>>, Vec<f64>) {
+fn natural(
+    roots: &[[f64; 3]],
+    head_r: f64,
+    elements: usize,
+    dl: f64,
+    (kappa, tau): (f64, f64),
+) -> (Vec<Vec<[f64; 3]>>, Vec<f64>) {
     let local = crate::models::strand::rod_rest_state(elements, dl, kappa, tau);
     let twists: Vec<f64> = (0..elements).map(|j| tau * dl * (j as f64 + 0.5)).collect();
     let polylines = roots
@@ -247,11 +254,24 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
         other => other,
     })?;
     let (kappa, tau) = curl(p.choice("curl"));
-    let m = RodMaterial { c, radius: p.real("radius"), rho: p.real("rho"), g: p.real("g"), damping: p.real("damping"), kappa, tau };
-    let head = Head { radius: p.real("head_radius"), motion: Motion::parse(p.choice("motion"))?, t_start: p.real("t_start") };
+    let m = RodMaterial {
+        c,
+        radius: p.real("radius"),
+        rho: p.real("rho"),
+        g: p.real("g"),
+        damping: p.real("damping"),
+        kappa,
+        tau,
+    };
+    let head =
+        Head { radius: p.real("head_radius"), motion: Motion::parse(p.choice("motion"))?, t_start: p.real("t_start") };
     let wisp = p.real("wisp_radius");
     if wisp >= c.dl {
-        return Err(invalid("wisp_radius", p.choice("wisp_radius"), "must be smaller than a segment (length/elements)"));
+        return Err(invalid(
+            "wisp_radius",
+            p.choice("wisp_radius"),
+            "must be smaller than a segment (length/elements)",
+        ));
     }
     let roots = fibonacci_roots(p.count("guides"));
     let start = p.choice("start");
@@ -259,7 +279,8 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
         let (polylines, separation) = combed(&roots, &head, wisp, c.elements, c.dl);
         (polylines, None, separation)
     } else {
-        let (polylines, shapes) = natural(&roots, head.radius, c.elements, c.dl, if start == "rest" { (kappa, tau) } else { (0.0, 0.0) });
+        let (polylines, shapes) =
+            natural(&roots, head.radius, c.elements, c.dl, if start == "rest" { (kappa, tau) } else { (0.0, 0.0) });
         // measured, not moved (a moved guide would no longer be at rest): max_sweeps = 0
         let mut copy = polylines.clone();
         let separation = separate(&mut copy, head.radius, 2.0 * wisp, 2.0 * wisp, c.dl, 0);
@@ -307,23 +328,59 @@ pub fn build_scene(p: &Params) -> Result<(Model, HeadScene)> {
         }
     }
     let impacts = (p.choice("hair_impacts") == "true").then(|| {
-        let inv_mass = parts.diagonal.iter().zip(&parts.fixed).map(|(&m, &f)| if f || m <= 0.0 { 0.0 } else { 1.0 / m }).collect();
-        ImpactFilter::new(segments.clone(), strand.clone(), inv_mass, 0.2 * wisp, parts.y0.len()).with_head(head, free_nodes)
+        let inv_mass =
+            parts.diagonal.iter().zip(&parts.fixed).map(|(&m, &f)| if f || m <= 0.0 { 0.0 } else { 1.0 / m }).collect();
+        ImpactFilter::new(segments.clone(), strand.clone(), inv_mass, 0.2 * wisp, parts.y0.len())
+            .with_head(head, free_nodes)
     });
-    let contact = StrandContact::new(segments, strand, 2.0 * wisp, wisp, p.real("k_hair"), p.real("mu_hair"), p.real("friction_eps"), 8)
-        .majorized(p.choice("hair_jacobian") == "majorized")
-        .midpoint(p.choice("hair_obstacle") == "midpoint")
-        .mobility(mobility)
-        .viscous_friction(p.choice("friction_jacobian") == "viscous");
+    let contact = StrandContact::new(
+        segments,
+        strand,
+        2.0 * wisp,
+        wisp,
+        p.real("k_hair"),
+        p.real("mu_hair"),
+        p.real("friction_eps"),
+        8,
+    )
+    .majorized(p.choice("hair_jacobian") == "majorized")
+    .midpoint(p.choice("hair_obstacle") == "midpoint")
+    .mobility(mobility)
+    .viscous_friction(p.choice("friction_jacobian") == "viscous");
     contact.refresh(&parts.y0, &vec![0.0; parts.y0.len()]);
     forces.push(Box::new(contact.clone()));
     let n = parts.y0.len();
-    let script = HeadScript { head, roots: script_roots, contact: contact.clone(), rods, first_vertex, impacts: impacts.clone() };
-    let model = Model::new("head", p.pairs(), parts.y0.clone(), vec![0.0; n], Box::new(LumpedMass { diagonal: parts.diagonal.clone() }), forces, parts.fixed.clone(), 3)?
-        .with_kinematics(Box::new(script))
-        .with_newton_hint(NEWTON_HINT)
-        .with_drawing(drawing(&parts.guides));
-    let scene = HeadScene { head, guides: parts.guides, roots, wisp_radius: wisp, length: c.length, contact, separation, impacts };
+    let script = HeadScript {
+        head,
+        roots: script_roots,
+        contact: contact.clone(),
+        rods,
+        first_vertex,
+        impacts: impacts.clone(),
+    };
+    let model = Model::new(
+        "head",
+        p.pairs(),
+        parts.y0.clone(),
+        vec![0.0; n],
+        Box::new(LumpedMass { diagonal: parts.diagonal.clone() }),
+        forces,
+        parts.fixed.clone(),
+        3,
+    )?
+    .with_kinematics(Box::new(script))
+    .with_newton_hint(NEWTON_HINT)
+    .with_drawing(drawing(&parts.guides));
+    let scene = HeadScene {
+        head,
+        guides: parts.guides,
+        roots,
+        wisp_radius: wisp,
+        length: c.length,
+        contact,
+        separation,
+        impacts,
+    };
     Ok((model, scene))
 }
 

@@ -18,7 +18,11 @@ use crate::params::{ParamSpec, Params};
 
 /// `1.0` if `b`, else `0.0` (for pattern counts of optional terms).
 fn one_if(b: bool) -> f64 {
-    if b { 1.0 } else { 0.0 }
+    if b {
+        1.0
+    } else {
+        0.0
+    }
 }
 
 /// A model's entry in the registry.
@@ -36,12 +40,61 @@ pub struct ModelInfo {
 
 /// Every model the testbed knows.
 pub const CATALOGUE: &[ModelInfo] = &[
-    ModelInfo { name: "oscillator", summary: oscillator::SUMMARY, params: &oscillator::SPECS, build: oscillator::build, footprint: oscillator::footprint, small: &[] },
-    ModelInfo { name: "chain", summary: chain::SUMMARY, params: &chain::SPECS, build: chain::build, footprint: chain::footprint, small: &[("n", "4")] },
-    ModelInfo { name: "cube", summary: cube::SUMMARY, params: &cube::SPECS, build: cube::build, footprint: cube::footprint, small: &[("n", "3")] },
-    ModelInfo { name: "cloth", summary: cloth::SUMMARY, params: &cloth::SPECS, build: cloth::build, footprint: cloth::footprint, small: &[("n", "4")] },
-    ModelInfo { name: "strand", summary: strand::SUMMARY, params: &strand::SPECS, build: strand::build, footprint: strand::footprint, small: &[("elements", "4")] },
-    ModelInfo { name: "head", summary: head::SUMMARY, params: &head::SPECS, build: head::build, footprint: head::footprint, small: &[("guides", "4"), ("elements", "4"), ("head_jacobian", "exact"), ("rod_hessian", "exact"), ("friction_jacobian", "exact"), ("hair_jacobian", "lagged")] },
+    ModelInfo {
+        name: "oscillator",
+        summary: oscillator::SUMMARY,
+        params: &oscillator::SPECS,
+        build: oscillator::build,
+        footprint: oscillator::footprint,
+        small: &[],
+    },
+    ModelInfo {
+        name: "chain",
+        summary: chain::SUMMARY,
+        params: &chain::SPECS,
+        build: chain::build,
+        footprint: chain::footprint,
+        small: &[("n", "4")],
+    },
+    ModelInfo {
+        name: "cube",
+        summary: cube::SUMMARY,
+        params: &cube::SPECS,
+        build: cube::build,
+        footprint: cube::footprint,
+        small: &[("n", "3")],
+    },
+    ModelInfo {
+        name: "cloth",
+        summary: cloth::SUMMARY,
+        params: &cloth::SPECS,
+        build: cloth::build,
+        footprint: cloth::footprint,
+        small: &[("n", "4")],
+    },
+    ModelInfo {
+        name: "strand",
+        summary: strand::SUMMARY,
+        params: &strand::SPECS,
+        build: strand::build,
+        footprint: strand::footprint,
+        small: &[("elements", "4")],
+    },
+    ModelInfo {
+        name: "head",
+        summary: head::SUMMARY,
+        params: &head::SPECS,
+        build: head::build,
+        footprint: head::footprint,
+        small: &[
+            ("guides", "4"),
+            ("elements", "4"),
+            ("head_jacobian", "exact"),
+            ("rod_hessian", "exact"),
+            ("friction_jacobian", "exact"),
+            ("hair_jacobian", "lagged"),
+        ],
+    },
 ];
 
 /// A model's size computed from its parameters before it is built: what
@@ -109,7 +162,11 @@ pub fn build_small(info: &ModelInfo) -> Result<Model> {
 /// again with every count parameter that `overrides` does not set taken from the model's small
 /// instance (`ModelInfo::small`: the same physics per element, fewer elements); the counts so
 /// set are returned. What the dense Jacobian check (`pbm check-jacobian`) runs on.
-pub fn build_within(name: &str, overrides: &[(String, String)], max_dofs: usize) -> Result<(Model, Vec<(String, String)>)> {
+pub fn build_within(
+    name: &str,
+    overrides: &[(String, String)],
+    max_dofs: usize,
+) -> Result<(Model, Vec<(String, String)>)> {
     // the full model is not built when its footprint already says it is too large
     if footprint(name, overrides)?.dofs <= max_dofs as f64 {
         let model = build(name, overrides)?;
@@ -121,7 +178,9 @@ pub fn build_within(name: &str, overrides: &[(String, String)], max_dofs: usize)
     let counts: Vec<(String, String)> = info
         .small
         .iter()
-        .filter(|(k, _)| info.params.iter().any(|p| p.name == *k && matches!(p.kind, crate::params::ParamKind::Count { .. })))
+        .filter(|(k, _)| {
+            info.params.iter().any(|p| p.name == *k && matches!(p.kind, crate::params::ParamKind::Count { .. }))
+        })
         .filter(|(k, _)| !overrides.iter().any(|(o, _)| o == k))
         .map(|(k, v)| (k.to_string(), v.to_string()))
         .collect();
@@ -180,7 +239,13 @@ mod tests {
             let f = footprint(name, &o).unwrap();
             let m = build(name, &o).unwrap();
             let entries = pattern_entries(&m) as f64;
-            println!("{name} {p:?}: dofs {} / {}, pattern {} / {entries} = {:.3}", f.dofs, m.ndof(), f.pattern, f.pattern / entries);
+            println!(
+                "{name} {p:?}: dofs {} / {}, pattern {} / {entries} = {:.3}",
+                f.dofs,
+                m.ndof(),
+                f.pattern,
+                f.pattern / entries
+            );
             assert_eq!(f.dofs, m.ndof() as f64, "{name} {p:?}");
             assert_eq!(f.pattern, entries, "{name} {p:?}");
         }
@@ -210,7 +275,11 @@ mod tests {
             ("cloth", &[("n", "4"), ("damping_time", "0"), ("drag", "0")], true),
             ("cloth", &[("n", "4"), ("forces", "springs")], false),
             ("cloth", &[("n", "4"), ("forces", "springs"), ("damping_time", "0")], true),
-            ("cloth", &[("n", "4"), ("scene", "drape"), ("definite", "true"), ("damping_jacobian", "bw"), ("mu", "0")], true),
+            (
+                "cloth",
+                &[("n", "4"), ("scene", "drape"), ("definite", "true"), ("damping_jacobian", "bw"), ("mu", "0")],
+                true,
+            ),
             ("cloth", &[("n", "4"), ("scene", "drape"), ("definite", "true"), ("damping_jacobian", "bw")], false),
             ("strand", &[("elements", "4")], true),
             ("strand", &[("elements", "4"), ("damping", "0.3"), ("curvature", "30")], true),
@@ -224,7 +293,11 @@ mod tests {
             let m = model(name, p);
             if m.symmetric() != *symmetric {
                 let forces: Vec<String> = m.forces.iter().map(|f| format!("{}: {}", f.name(), f.symmetric())).collect();
-                wrong.push(format!("{name} {p:?}: symmetric() = {}, was {symmetric} ({})", m.symmetric(), forces.join(", ")));
+                wrong.push(format!(
+                    "{name} {p:?}: symmetric() = {}, was {symmetric} ({})",
+                    m.symmetric(),
+                    forces.join(", ")
+                ));
             }
         }
         assert!(wrong.is_empty(), "{wrong:#?}");

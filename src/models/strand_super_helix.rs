@@ -64,7 +64,8 @@ pub fn build(p: &Params) -> Result<Model> {
     // for a strand alone.
     // one frames scratch for all the bundles of four, one for the strands left over (see
     // `field::Bundle`: it stays in the core's cache)
-    let (four, one) = (Arc::new(Mutex::new(Frames::<BUNDLE>::new(&geom))), Arc::new(Mutex::new(Frames::<1>::new(&geom))));
+    let (four, one) =
+        (Arc::new(Mutex::new(Frames::<BUNDLE>::new(&geom))), Arc::new(Mutex::new(Frames::<1>::new(&geom))));
     let mut first = 0;
     while first < strands {
         let size = if strands - first >= BUNDLE { BUNDLE } else { 1 };
@@ -84,7 +85,8 @@ pub fn build(p: &Params) -> Result<Model> {
     let ndof = n * strands;
     let mass = Box::new(SuperHelixMass::sharing(geom, strands, frames));
     let y0 = if p.choice("start") == "rest" { (0..ndof).map(|i| rest[i % 3]).collect() } else { vec![0.0; ndof] };
-    Model::new("strand", p.pairs(), y0, vec![0.0; ndof], mass, forces, vec![false; ndof], 3).map(|m| m.with_drawing(drawing(geom, strands)))
+    Model::new("strand", p.pairs(), y0, vec![0.0; ndof], mass, forces, vec![false; ndof], 3)
+        .map(|m| m.with_drawing(drawing(geom, strands)))
 }
 
 /// The centreline of every strand at its element ends `r(0), r(ℓ), …, r(Nℓ)`, chained from the

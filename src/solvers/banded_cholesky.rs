@@ -163,7 +163,13 @@ struct Split {
 /// Two-chain `LDLᵀ`: column `k` of both chains into `fp[k·W ..]` (lane 0: column `k` of `A`,
 /// lane 1: column `k` of the reversed matrix), the separator's dense `L_S` (below the diagonal)
 /// and `1/d` (on it) row-major `s×s` into `sep`.
-fn factor_split<const W: usize>(a: &[f64], fp: &mut [Pair], sep: &mut [f64], n: usize, Split { m, s }: Split) -> std::result::Result<(), (usize, f64)> {
+fn factor_split<const W: usize>(
+    a: &[f64],
+    fp: &mut [Pair],
+    sep: &mut [f64],
+    n: usize,
+    Split { m, s }: Split,
+) -> std::result::Result<(), (usize, f64)> {
     let (top, bot) = (down_start::<W>(a), up_start::<W>(a, n));
     let mut win: [[Pair; W]; W] = std::array::from_fn(|p| std::array::from_fn(|q| Pair([top[p][q], bot[p][q]])));
     for (k, col) in fp.chunks_exact_mut(W).take(m).enumerate() {
@@ -232,7 +238,14 @@ fn solve_window<const W: usize>(f: &[f64], z: &mut [f64], n: usize) {
 
 /// `x = A⁻¹·rhs` with the two-chain factor; `zp` (`m + W` pairs) is scratch: lane 0 the top
 /// chain's unknowns, lane 1 the bottom chain's (reversed).
-fn solve_split<const W: usize>(fp: &[Pair], sep: &[f64], zp: &mut [Pair], rhs: &[f64], x: &mut [f64], Split { m, s }: Split) {
+fn solve_split<const W: usize>(
+    fp: &[Pair],
+    sep: &[f64],
+    zp: &mut [Pair],
+    rhs: &[f64],
+    x: &mut [f64],
+    Split { m, s }: Split,
+) {
     let n = rhs.len();
     for (k, z) in zp[..m].iter_mut().enumerate() {
         *z = Pair([rhs[k], rhs[n - 1 - k]]);
@@ -253,8 +266,7 @@ fn solve_split<const W: usize>(fp: &[Pair], sep: &[f64], zp: &mut [Pair], rhs: &
     }
     super::separator::ldlt_solve(sep, s, &mut xs[..s]);
     x[m..m + s].copy_from_slice(&xs[..s]);
-    let mut recent: [Pair; W] =
-        std::array::from_fn(|p| if p < s { Pair([xs[p], xs[s - 1 - p]]) } else { Pair::ZERO });
+    let mut recent: [Pair; W] = std::array::from_fn(|p| if p < s { Pair([xs[p], xs[s - 1 - p]]) } else { Pair::ZERO });
     for k in (0..m).rev() {
         let Pair([top, bot]) = backward_step(&mut recent, &fp[k * W..], zp[k]);
         x[k] = top;
@@ -353,7 +365,10 @@ impl LinearSolver for BandedCholesky {
         self.factored = false;
         let w = self.b + 1;
         // the band and its factor, 8 bytes per entry each (and a third for the two-chain split)
-        crate::memory::ensure_memory(|| format!("solver 'banded-cholesky' ({} unknowns, bandwidth {})", a.n, self.b), 24.0 * ((a.n + w) * w) as f64)?;
+        crate::memory::ensure_memory(
+            || format!("solver 'banded-cholesky' ({} unknowns, bandwidth {})", a.n, self.b),
+            24.0 * ((a.n + w) * w) as f64,
+        )?;
         // w columns of padding: the window kernels read up to row n + b
         self.values = vec![0.0; (a.n + w) * w];
         self.factor = vec![0.0; (a.n + w) * w];

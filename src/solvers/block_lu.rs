@@ -111,7 +111,10 @@ fn pivot_and_scale(m: &mut [f64], b: usize, j: usize, s: usize, piv: &mut [usize
     let (p, pivot) = pivot(&m[j * b + j..(j + 1) * b]);
     let p = j + p;
     if pivot == 0.0 || !pivot.is_finite() {
-        return Err(PbmError::LinearSolveFailed { solver: NAME, reason: format!("matrix is singular (pivot {} is {pivot})", s + j) });
+        return Err(PbmError::LinearSolveFailed {
+            solver: NAME,
+            reason: format!("matrix is singular (pivot {} is {pivot})", s + j),
+        });
     }
     piv[j] = p;
     if p != j {
@@ -200,7 +203,17 @@ fn update1x2(l0: &[f64], l1: &[f64], l10: f64, j: usize, col: &mut [f64]) {
 /// so the same bits, see [`crate::super_helix::lanes`]).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn update4x2(wide: bool, l0: &[f64], l1: &[f64], l10: f64, j: usize, c0: &mut [f64], c1: &mut [f64], c2: &mut [f64], c3: &mut [f64]) {
+fn update4x2(
+    wide: bool,
+    l0: &[f64],
+    l1: &[f64],
+    l10: f64,
+    j: usize,
+    c0: &mut [f64],
+    c1: &mut [f64],
+    c2: &mut [f64],
+    c3: &mut [f64],
+) {
     #[cfg(target_arch = "x86_64")]
     if wide {
         // SAFETY: `wide` is only true when the processor has AVX (`lanes::wide_registers`).
@@ -214,19 +227,46 @@ fn update4x2(wide: bool, l0: &[f64], l1: &[f64], l10: f64, j: usize, c0: &mut [f
 #[allow(clippy::too_many_arguments)]
 #[target_feature(enable = "avx")]
 #[inline(never)]
-unsafe fn update4x2_avx(l0: &[f64], l1: &[f64], l10: f64, j: usize, c0: &mut [f64], c1: &mut [f64], c2: &mut [f64], c3: &mut [f64]) {
+unsafe fn update4x2_avx(
+    l0: &[f64],
+    l1: &[f64],
+    l10: f64,
+    j: usize,
+    c0: &mut [f64],
+    c1: &mut [f64],
+    c2: &mut [f64],
+    c3: &mut [f64],
+) {
     update4x2_body(l0, l1, l10, j, c0, c1, c2, c3)
 }
 
 #[allow(clippy::too_many_arguments)]
 #[inline(never)]
-fn update4x2_base(l0: &[f64], l1: &[f64], l10: f64, j: usize, c0: &mut [f64], c1: &mut [f64], c2: &mut [f64], c3: &mut [f64]) {
+fn update4x2_base(
+    l0: &[f64],
+    l1: &[f64],
+    l10: f64,
+    j: usize,
+    c0: &mut [f64],
+    c1: &mut [f64],
+    c2: &mut [f64],
+    c3: &mut [f64],
+) {
     update4x2_body(l0, l1, l10, j, c0, c1, c2, c3)
 }
 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn update4x2_body(l0: &[f64], l1: &[f64], l10: f64, j: usize, c0: &mut [f64], c1: &mut [f64], c2: &mut [f64], c3: &mut [f64]) {
+fn update4x2_body(
+    l0: &[f64],
+    l1: &[f64],
+    l10: f64,
+    j: usize,
+    c0: &mut [f64],
+    c1: &mut [f64],
+    c2: &mut [f64],
+    c3: &mut [f64],
+) {
     if [c0[j], c1[j], c2[j], c3[j]].iter().any(|&x| x == 0.0) {
         // keep the skips of zero multipliers exactly as step by step
         for col in [c0, c1, c2, c3] {
@@ -253,7 +293,8 @@ fn update4x2_body(l0: &[f64], l1: &[f64], l10: f64, j: usize, c0: &mut [f64], c1
         return;
     }
     let m = l0.len();
-    let (x0, x1, x2, x3) = (&mut c0[j + 2..j + 2 + m], &mut c1[j + 2..j + 2 + m], &mut c2[j + 2..j + 2 + m], &mut c3[j + 2..j + 2 + m]);
+    let (x0, x1, x2, x3) =
+        (&mut c0[j + 2..j + 2 + m], &mut c1[j + 2..j + 2 + m], &mut c2[j + 2..j + 2 + m], &mut c3[j + 2..j + 2 + m]);
     let l1 = &l1[..m];
     for r in 0..m {
         let (a, b) = (l0[r], l1[r]);
@@ -290,7 +331,16 @@ impl LinearSolver for BlockLu {
                 slots.push(offsets[k] + (c - s) * b + (r - s));
             }
         }
-        *self = BlockLu { n: a.n, starts, offsets, values: vec![0.0; total], pivots: vec![0; a.n], slots, factored: false, analyzed: true };
+        *self = BlockLu {
+            n: a.n,
+            starts,
+            offsets,
+            values: vec![0.0; total],
+            pivots: vec![0; a.n],
+            slots,
+            factored: false,
+            analyzed: true,
+        };
         Ok(())
     }
 
@@ -485,14 +535,19 @@ mod tests {
         let err = s.factor(&a).unwrap_err();
         assert!(err.to_string().contains("singular"), "{err}");
         // a chain-like pattern (every unknown tied to the next) is one block
-        let chain: Vec<(usize, usize)> = (0..5).flat_map(|i| [(i, i), (i + 1, i), (i, i + 1)]).filter(|&(r, c)| r < 6 && c < 6).collect();
+        let chain: Vec<(usize, usize)> =
+            (0..5).flat_map(|i| [(i, i), (i + 1, i), (i, i + 1)]).filter(|&(r, c)| r < 6 && c < 6).collect();
         assert_eq!(BlockLu::blocks(&CscMatrix::from_pattern(6, &chain)), vec![0, 6]);
     }
 
     #[test]
     fn the_pivot_is_the_first_entry_of_largest_magnitude_passing_over_nans() {
         // the rule of the one-pass search it replaced: `i == 0 || |x| > |best|`
-        let reference = |col: &[f64]| col.iter().enumerate().fold((0, 0.0f64), |(p, best), (i, &x)| if i == 0 || x.abs() > best.abs() { (i, x) } else { (p, best) });
+        let reference = |col: &[f64]| {
+            col.iter()
+                .enumerate()
+                .fold((0, 0.0f64), |(p, best), (i, &x)| if i == 0 || x.abs() > best.abs() { (i, x) } else { (p, best) })
+        };
         let nan = f64::NAN;
         let cases: [&[f64]; 9] = [
             &[1.0],

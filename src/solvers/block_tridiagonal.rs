@@ -87,7 +87,8 @@ fn diag_pair(v: &[f64], top: usize, bot: usize) -> Sym<Pair> {
 fn eliminate(p: &Sym<Pair>, c: &[Pair; 9], a_next: &Sym<Pair>, out: &mut [Pair]) -> (Sym<Pair>, [Pair; 3]) {
     let [a, b, cc, d, e, f] = *p;
     // adjugate (symmetric) and determinant
-    let adj: Sym<Pair> = [d * f - e * e, cc * e - b * f, b * e - cc * d, a * f - cc * cc, b * cc - a * e, a * d - b * b];
+    let adj: Sym<Pair> =
+        [d * f - e * e, cc * e - b * f, b * e - cc * d, a * f - cc * cc, b * cc - a * e, a * d - b * b];
     let det = a * adj[0] + b * adj[1] + cc * adj[2];
     // g = C·adj(P), t = g·Cᵀ (symmetric), independent of the division below (plain loops over
     // constant indices: fully unrolled, no closures left for the optimiser to keep out of line)
@@ -117,7 +118,9 @@ fn eliminate(p: &Sym<Pair>, c: &[Pair; 9], a_next: &Sym<Pair>, out: &mut [Pair])
 /// Whether all leading minors are positive and finite (Sylvester's criterion), without branches.
 #[inline(always)]
 fn positive(minors: &[Pair; 3]) -> bool {
-    minors.iter().fold(true, |ok, m| ok & (m.0[0] > 0.0) & (m.0[1] > 0.0) & (m.0[0] < f64::INFINITY) & (m.0[1] < f64::INFINITY))
+    minors
+        .iter()
+        .fold(true, |ok, m| ok & (m.0[0] > 0.0) & (m.0[1] > 0.0) & (m.0[0] < f64::INFINITY) & (m.0[1] < f64::INFINITY))
 }
 
 /// The first bad leading minor of `minors` as `(lane, minor, value)`.
@@ -303,9 +306,8 @@ impl LinearSolver for BlockTridiagonal {
             let z = [self.z[3 * k], self.z[3 * k + 1], self.z[3 * k + 2]];
             let pz = sym_mul(&f[..6], &z);
             let l = &f[6..];
-            let xk: [Pair; 3] = build(|c| {
-                (pz[c] - l[3 * c] * after[0]) - (l[3 * c + 1] * after[1] + l[3 * c + 2] * after[2])
-            });
+            let xk: [Pair; 3] =
+                build(|c| (pz[c] - l[3 * c] * after[0]) - (l[3 * c + 1] * after[1] + l[3 * c + 2] * after[2]));
             for r in 0..3 {
                 x[3 * k + r] = xk[r].0[0];
                 x[3 * (n - 1 - k) + r] = xk[r].0[1];

@@ -47,7 +47,9 @@ const STEP: usize = 27;
 
 /// Whether the whole pattern of `a` is block tridiagonal with 3×3 blocks.
 pub fn fits(a: &CscMatrix) -> bool {
-    a.n > 0 && a.n.is_multiple_of(3) && (0..a.n).all(|j| (a.col_ptr[j]..a.col_ptr[j + 1]).all(|k| (a.row_idx[k] / 3).abs_diff(j / 3) <= 1))
+    a.n > 0
+        && a.n.is_multiple_of(3)
+        && (0..a.n).all(|j| (a.col_ptr[j]..a.col_ptr[j + 1]).all(|k| (a.row_idx[k] / 3).abs_diff(j / 3) <= 1))
 }
 
 /// Block-tridiagonal LU; `analyze` checks the pattern and allocates everything.
@@ -202,7 +204,8 @@ impl LinearSolver for BlockTridiagonalLu {
         if !fits(a) {
             return Err(PbmError::InvalidSetting {
                 what: "the system matrix for --solver block-tridiagonal-lu",
-                requirement: "3×3 blocks each coupled only to its two neighbours (a chain); pass --solver auto or sparse-lu",
+                requirement:
+                    "3×3 blocks each coupled only to its two neighbours (a chain); pass --solver auto or sparse-lu",
                 value: format!("{} unknowns in another pattern", a.n),
             });
         }
@@ -273,7 +276,8 @@ mod tests {
     /// `diag`, every entry different (the upper blocks are not the lower ones transposed).
     fn matrix(blocks: usize, diag: f64) -> CscMatrix {
         let n = 3 * blocks;
-        let entries: Vec<(usize, usize)> = (0..n).flat_map(|i| (0..n).map(move |j| (i, j))).filter(|&(i, j)| (i / 3).abs_diff(j / 3) <= 1).collect();
+        let entries: Vec<(usize, usize)> =
+            (0..n).flat_map(|i| (0..n).map(move |j| (i, j))).filter(|&(i, j)| (i / 3).abs_diff(j / 3) <= 1).collect();
         let mut a = CscMatrix::from_pattern(n, &entries);
         for j in 0..n {
             for k in a.col_ptr[j]..a.col_ptr[j + 1] {
@@ -382,7 +386,10 @@ mod tests {
     fn a_pattern_that_is_not_block_tridiagonal_is_refused() {
         let a = matrix(5, 9.0);
         assert!(fits(&a));
-        let mut entries: Vec<(usize, usize)> = (0..a.n).flat_map(|j| (a.col_ptr[j]..a.col_ptr[j + 1]).map(move |k| (k, j))).map(|(k, j)| (a.row_idx[k], j)).collect();
+        let mut entries: Vec<(usize, usize)> = (0..a.n)
+            .flat_map(|j| (a.col_ptr[j]..a.col_ptr[j + 1]).map(move |k| (k, j)))
+            .map(|(k, j)| (a.row_idx[k], j))
+            .collect();
         // one entry above the band only: the symmetric check would not see it
         entries.push((1, 7));
         let wide = CscMatrix::from_pattern(a.n, &entries);

@@ -63,9 +63,7 @@ impl LinearSolver for JacobiCg {
             if !(d > 0.0 && d.is_finite()) {
                 return Err(PbmError::LinearSolveFailed {
                     solver: NAME,
-                    reason: format!(
-                        "diagonal entry {i} is {d}; Jacobi preconditioning needs positive diagonals"
-                    ),
+                    reason: format!("diagonal entry {i} is {d}; Jacobi preconditioning needs positive diagonals"),
                 });
             }
             *inv = 1.0 / d;
@@ -127,7 +125,10 @@ pub(crate) fn pcg(
         return Ok(SolveInfo { iterations: 0 });
     }
     if !norm_b.is_finite() || !x.iter().all(|v| v.is_finite()) {
-        return Err(PbmError::LinearSolveFailed { solver, reason: "right-hand side or starting guess is not finite".into() });
+        return Err(PbmError::LinearSolveFailed {
+            solver,
+            reason: "right-hand side or starting guess is not finite".into(),
+        });
     }
     let target = rel_tol * norm_b;
     let Buffers { r, z, p, q } = bufs;
@@ -143,7 +144,11 @@ pub(crate) fn pcg(
         return Ok(SolveInfo { iterations: 0 });
     }
     // z = M⁻¹·r, p = z; rᵀz
-    let restart = |precondition: &mut dyn FnMut(&[f64], &mut [f64]) -> Result<()>, r: &[f64], z: &mut [f64], p: &mut [f64]| -> Result<f64> {
+    let restart = |precondition: &mut dyn FnMut(&[f64], &mut [f64]) -> Result<()>,
+                   r: &[f64],
+                   z: &mut [f64],
+                   p: &mut [f64]|
+     -> Result<f64> {
         precondition(r, z)?;
         p.copy_from_slice(z);
         Ok(dot(r, z))
@@ -181,7 +186,6 @@ pub(crate) fn pcg(
     }
     Err(PbmError::CgDidNotConverge { iterations: max_iterations, residual: norm_r / norm_b })
 }
-
 
 #[cfg(test)]
 mod tests {

@@ -112,7 +112,6 @@ impl LinearSolver for DenseLu {
     }
 }
 
-
 fn check_finite(x: &[f64]) -> Result<()> {
     if x.iter().all(|v| v.is_finite()) {
         Ok(())
@@ -120,7 +119,6 @@ fn check_finite(x: &[f64]) -> Result<()> {
         Err(PbmError::LinearSolveFailed { solver: NAME, reason: "solution is not finite".into() })
     }
 }
-
 
 fn not_factored() -> PbmError {
     PbmError::LinearSolveFailed { solver: NAME, reason: "solve called without a successful factor".into() }
@@ -147,10 +145,11 @@ pub(crate) mod testing {
     /// unit, so `λ_min(A) ≥ min(m_min, 1)`, and a CG stop at `‖A·Δv − b‖ ≤ 1e-10·‖b‖` bounds the
     /// error by `1e-10·‖b‖/λ_min` (a Cholesky solve's own is far below that).
     pub fn hanging_cloth() -> (crate::Model, f64) {
-        let p: Vec<(String, String)> = [("n", "17"), ("definite", "true"), ("damping_jacobian", "bw"), ("pins", "top-edge")]
-            .iter()
-            .map(|(k, v)| (k.to_string(), v.to_string()))
-            .collect();
+        let p: Vec<(String, String)> =
+            [("n", "17"), ("definite", "true"), ("damping_jacobian", "bw"), ("pins", "top-edge")]
+                .iter()
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect();
         let m = crate::models::build("cloth", &p).unwrap();
         let mut asm = crate::assembly::Assembly::new(&m);
         asm.eval_mass(&m, &m.y0);

@@ -129,7 +129,8 @@ impl LinearSolver for FilteredPcg {
                 // velocity half, so the constraints would silently not hold
                 return Err(PbmError::InvalidSetting {
                     what: "filtered-pcg with sliding constraints",
-                    requirement: "a system of the model's size (use a velocity-form integrator, not semi-implicit-first-order)",
+                    requirement:
+                        "a system of the model's size (use a velocity-form integrator, not semi-implicit-first-order)",
                     value: format!("{n} unknowns for a model of {}", self.fixed.len()),
                 });
             }

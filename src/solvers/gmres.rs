@@ -271,7 +271,8 @@ impl LinearSolver for Gmres {
             }
         }
         // a fresh run with the same settings
-        let (lagged, rel_tol, restart, max_iterations, refactor_after, max_age) = (self.lagged, self.rel_tol, self.restart.max(1), self.max_iterations, self.refactor_after, self.max_age);
+        let (lagged, rel_tol, restart, max_iterations, refactor_after, max_age) =
+            (self.lagged, self.rel_tol, self.restart.max(1), self.max_iterations, self.refactor_after, self.max_age);
         *self = Gmres { rel_tol, restart, max_iterations, refactor_after, max_age, ..Gmres::new(lagged) };
         self.transpose = transpose;
         self.sym = a.clone();
@@ -365,7 +366,11 @@ mod tests {
         for j in 0..n {
             for k in a.col_ptr[j]..a.col_ptr[j + 1] {
                 let i = a.row_idx[k];
-                a.values[k] = if i == j { 4.5 } else { -1.0 + skew * if i > j { 1.0 } else { -1.0 } * (1.0 + 0.1 * ((i + j) as f64).sin()) };
+                a.values[k] = if i == j {
+                    4.5
+                } else {
+                    -1.0 + skew * if i > j { 1.0 } else { -1.0 } * (1.0 + 0.1 * ((i + j) as f64).sin())
+                };
             }
         }
         a

@@ -5,7 +5,9 @@
 
 /// A number the kernels run on: `f64` for one chain, [`Pair`] for two chains in the two lanes
 /// of one SIMD register.
-pub(crate) trait Lane: Copy + std::ops::Mul<Output = Self> + std::ops::Sub<Output = Self> + std::ops::Add<Output = Self> {
+pub(crate) trait Lane:
+    Copy + std::ops::Mul<Output = Self> + std::ops::Sub<Output = Self> + std::ops::Add<Output = Self>
+{
     const ZERO: Self;
     fn recip(self) -> Self;
     /// The first lane whose value is not a valid pivot (positive and finite), with that value.
@@ -69,7 +71,6 @@ impl Lane for Pair {
         }
     }
 }
-
 
 /// `[f(0), …, f(N − 1)]` by a plain loop. `std::array::from_fn` calls its closure through an
 /// iterator adaptor that the optimiser does not always inline into these kernels: measured on

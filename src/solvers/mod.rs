@@ -13,10 +13,10 @@ pub mod dense_lu;
 pub mod filtered_pcg;
 pub mod gmres;
 pub mod lagged_cholesky;
-pub mod multigrid;
 pub(crate) mod lanes;
-pub(crate) mod separator;
+pub mod multigrid;
 pub mod ordering;
+pub(crate) mod separator;
 pub mod sparse_cholesky;
 pub mod sparse_lu;
 
@@ -90,7 +90,23 @@ pub trait LinearSolver: Send {
 pub const NO_SLOT: usize = usize::MAX;
 
 /// The linear solvers by name; `auto` picks one from the system's size and symmetry.
-pub const NAMES: [&str; 15] = ["auto", "dense-lu", "block-tridiagonal", "block-tridiagonal-lu", "block-lu", "banded-cholesky", "sparse-cholesky", "sparse-lu", "sparse-lu-supernodal", "gmres-cholesky", "gmres-lagged-cholesky", "cg", "filtered-pcg", "pcg-multigrid", "lagged-cholesky"];
+pub const NAMES: [&str; 15] = [
+    "auto",
+    "dense-lu",
+    "block-tridiagonal",
+    "block-tridiagonal-lu",
+    "block-lu",
+    "banded-cholesky",
+    "sparse-cholesky",
+    "sparse-lu",
+    "sparse-lu-supernodal",
+    "gmres-cholesky",
+    "gmres-lagged-cholesky",
+    "cg",
+    "filtered-pcg",
+    "pcg-multigrid",
+    "lagged-cholesky",
+];
 
 /// One line per solver for `pbm list`.
 pub fn descriptions() -> Vec<(&'static str, &'static str)> {
@@ -198,14 +214,23 @@ impl LinearSolver for Auto {
         let (mut inner, reason): (Box<dyn LinearSolver>, &'static str) = if a.n <= 8 {
             (Box::new(dense_lu::DenseLu::default()), "auto: at most 8 unknowns, dense LU")
         } else if self.symmetric && block_tridiagonal::fits(a) {
-            (Box::new(CholeskyOrLu::new(Box::new(block_tridiagonal::BlockTridiagonal::default()))), "auto: symmetric and block-tridiagonal (a chain), sparse LU if not positive definite")
+            (
+                Box::new(CholeskyOrLu::new(Box::new(block_tridiagonal::BlockTridiagonal::default()))),
+                "auto: symmetric and block-tridiagonal (a chain), sparse LU if not positive definite",
+            )
         } else if self.symmetric && a.n * b * b < 50 * a.nnz() {
-            (Box::new(CholeskyOrLu::new(Box::new(banded_cholesky::BandedCholesky::default()))), "auto: symmetric with a narrow band (n·b² < 50·nnz), sparse LU if not positive definite")
+            (
+                Box::new(CholeskyOrLu::new(Box::new(banded_cholesky::BandedCholesky::default()))),
+                "auto: symmetric with a narrow band (n·b² < 50·nnz), sparse LU if not positive definite",
+            )
         } else if self.symmetric && a.n >= ND_MIN_UNKNOWNS {
             use sparse_cholesky::{Ordering, SparseCholesky, Variant};
             (Box::new(CholeskyOrLu::new(Box::new(SparseCholesky::with(Ordering::Cheaper, Variant::Supernodal)))), "auto: symmetric, at least 5000 unknowns (nested dissection considered), sparse LU if not positive definite")
         } else if self.symmetric {
-            (Box::new(CholeskyOrLu::new(Box::new(sparse_cholesky::SparseCholesky::default()))), "auto: symmetric, wide band, sparse LU if not positive definite")
+            (
+                Box::new(CholeskyOrLu::new(Box::new(sparse_cholesky::SparseCholesky::default()))),
+                "auto: symmetric, wide band, sparse LU if not positive definite",
+            )
         } else if block_tridiagonal_lu::fits(a) {
             (Box::new(CholeskyOrLu::new(Box::new(block_tridiagonal_lu::BlockTridiagonalLu::default()))), "auto: not symmetric and block-tridiagonal (a damped chain): block LU, O(n), sparse LU if a pivot block or multiplier fails its check")
         } else if dense_blocks(a) {
@@ -357,7 +382,10 @@ pub(crate) fn load_slots(slots: &[usize], a: &CscMatrix, values: &mut [f64]) -> 
 /// The [`LinearSolver::direct_slots`] of a solver with storage of its own, from where it keeps
 /// entry `(row, col)` of the pattern of `a` (`None`: not read, [`NO_SLOT`]), in `a.values` order.
 pub(crate) fn pattern_slots(a: &CscMatrix, slot: impl Fn(usize, usize) -> Option<usize>) -> Vec<usize> {
-    (0..a.n).flat_map(|j| a.row_idx[a.col_ptr[j]..a.col_ptr[j + 1]].iter().map(move |&i| (i, j))).map(|(i, j)| slot(i, j).unwrap_or(NO_SLOT)).collect()
+    (0..a.n)
+        .flat_map(|j| a.row_idx[a.col_ptr[j]..a.col_ptr[j + 1]].iter().map(move |&i| (i, j)))
+        .map(|(i, j)| slot(i, j).unwrap_or(NO_SLOT))
+        .collect()
 }
 
 /// The error for `factor` or `solve` called before `analyze`.

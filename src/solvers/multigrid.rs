@@ -331,7 +331,8 @@ impl MultigridPcg {
         // B = A·P: row i's columns are P's columns of the rows of A's row i
         let mut rows: Vec<Vec<usize>> = (0..nf)
             .map(|i| {
-                let mut r: Vec<usize> = (fine.row_ptr[i]..fine.row_ptr[i + 1]).flat_map(|k| p.row(fine.col[k]).map(|t| p.col[t])).collect();
+                let mut r: Vec<usize> =
+                    (fine.row_ptr[i]..fine.row_ptr[i + 1]).flat_map(|k| p.row(fine.col[k]).map(|t| p.col[t])).collect();
                 r.sort_unstable();
                 r.dedup();
                 r
@@ -464,7 +465,11 @@ impl LinearSolver for MultigridPcg {
         self.factored = false;
         let g = grid_side(a.n)?;
         if self.coarsest < 2 {
-            return Err(PbmError::InvalidSetting { what: "pcg-multigrid coarsest side", requirement: "at least 2", value: self.coarsest.to_string() });
+            return Err(PbmError::InvalidSetting {
+                what: "pcg-multigrid coarsest side",
+                requirement: "at least 2",
+                value: self.coarsest.to_string(),
+            });
         }
         // the finest level's block pattern from the CSC pattern
         let nb = g * g;
@@ -487,7 +492,8 @@ impl LinearSolver for MultigridPcg {
             }
         }
         // a node is dead (not interpolated to) when any of its dofs is pinned
-        let mut dead: Vec<bool> = (0..nb).map(|i| self.fixed.len() == a.n && self.fixed[3 * i..3 * i + 3].iter().any(|&f| f)).collect();
+        let mut dead: Vec<bool> =
+            (0..nb).map(|i| self.fixed.len() == a.n && self.fixed[3 * i..3 * i + 3].iter().any(|&f| f)).collect();
         self.levels = vec![Level { inv_diag: vec![[0.0; 9]; nb], a: fine, coarse: None }];
         let mut side = g;
         while side > self.coarsest {
@@ -497,10 +503,14 @@ impl LinearSolver for MultigridPcg {
             self.levels.push(level);
             side = gc;
         }
-        self.vectors = self.levels.iter().map(|l| {
-            let n = 3 * l.a.rows();
-            Vectors { b: vec![0.0; n], x: vec![0.0; n], r: vec![0.0; n] }
-        }).collect();
+        self.vectors = self
+            .levels
+            .iter()
+            .map(|l| {
+                let n = 3 * l.a.rows();
+                Vectors { b: vec![0.0; n], x: vec![0.0; n], r: vec![0.0; n] }
+            })
+            .collect();
         // the coarsest level as CSC for sparse Cholesky
         let last = &self.levels.last().expect("a level").a;
         let mut entries = Vec::new();

@@ -55,8 +55,12 @@ pub fn minimum_degree(a: &CscMatrix) -> Result<Vec<usize>> {
         col_ptr.push(row_idx.len());
     }
     let lower = SymbolicSparseColMatRef::new_checked(m, m, &col_ptr, None, &row_idx);
-    let s = factorize_symbolic_cholesky(lower, faer::Side::Lower, SymmetricOrdering::Amd, Default::default())
-        .map_err(|e| PbmError::LinearSolveFailed { solver: "sparse-cholesky", reason: format!("minimum-degree ordering failed: {e:?}") })?;
+    let s = factorize_symbolic_cholesky(lower, faer::Side::Lower, SymmetricOrdering::Amd, Default::default()).map_err(
+        |e| PbmError::LinearSolveFailed {
+            solver: "sparse-cholesky",
+            reason: format!("minimum-degree ordering failed: {e:?}"),
+        },
+    )?;
     let order: Vec<usize> = s.perm().map_or_else(|| (0..m).collect(), |p| p.arrays().0.to_vec());
     Ok(expand(&order, &first))
 }

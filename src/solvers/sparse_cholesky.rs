@@ -6,10 +6,11 @@
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering,
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymbolicCholeskyRaw,
+    SymmetricOrdering,
 };
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
 
 use super::{LinearSolver, SolveInfo};
@@ -80,7 +81,14 @@ impl SparseCholesky {
     /// Solve `A·x = b` for the values now loaded (assembled in place or by
     /// [`SparseCholesky::load`]) by conjugate gradients preconditioned by the factor held, which
     /// may be of earlier values ([`super::lagged_cholesky`]); `x` is the starting guess.
-    pub(crate) fn pcg_with_factor(&mut self, b: &[f64], x: &mut [f64], rel_tol: f64, max_iterations: usize, bufs: super::cg::Buffers<'_>) -> Result<SolveInfo> {
+    pub(crate) fn pcg_with_factor(
+        &mut self,
+        b: &[f64],
+        x: &mut [f64],
+        rel_tol: f64,
+        max_iterations: usize,
+        bufs: super::cg::Buffers<'_>,
+    ) -> Result<SolveInfo> {
         let ws = self.ws.as_mut().ok_or_else(|| super::not_analyzed(NAME))?;
         super::check_solve(NAME, ws.n, self.factored, b, x)?;
         let Workspace { n, lower_col_ptr, lower_row_idx, lower_values, fwd, px, symbolic, l_values, mem, .. } = ws;
@@ -159,13 +167,8 @@ struct Workspace {
 impl Workspace {
     /// Numeric `LLᵀ` of the values now in `lower_values`.
     fn factor_lower(&mut self) -> Result<()> {
-        let lower = SymbolicSparseColMatRef::new_checked(
-            self.n,
-            self.n,
-            &self.lower_col_ptr,
-            None,
-            &self.lower_row_idx,
-        );
+        let lower =
+            SymbolicSparseColMatRef::new_checked(self.n, self.n, &self.lower_col_ptr, None, &self.lower_row_idx);
         self.symbolic
             .factorize_numeric_llt(
                 &mut self.l_values,
@@ -177,10 +180,7 @@ impl Workspace {
                 Default::default(),
             )
             .map(|_| ())
-            .map_err(|_| PbmError::LinearSolveFailed {
-                solver: NAME,
-                reason: "matrix is not positive definite".into(),
-            })
+            .map_err(|_| PbmError::LinearSolveFailed { solver: NAME, reason: "matrix is not positive definite".into() })
     }
 
     /// `x ← A⁻¹·x` with the current factor: `Pᵀ·(P·A·Pᵀ)⁻¹·P·x`.
@@ -192,12 +192,24 @@ impl Workspace {
 /// `x ← A⁻¹·x` by the factor `l_values` of `P·A·Pᵀ` (`fwd` the ordering, `px` and `mem` scratch):
 /// [`Workspace::solve_in_place`] on the workspace's fields, so the lagged CG can multiply by `A`
 /// from the other fields while it preconditions.
-fn solve_with_factor(symbolic: &SymbolicCholesky<usize>, l_values: &[f64], fwd: &[usize], px: &mut [f64], mem: &mut MemBuffer, x: &mut [f64]) {
+fn solve_with_factor(
+    symbolic: &SymbolicCholesky<usize>,
+    l_values: &[f64],
+    fwd: &[usize],
+    px: &mut [f64],
+    mem: &mut MemBuffer,
+    x: &mut [f64],
+) {
     for (p, &i) in px.iter_mut().zip(fwd) {
         *p = x[i];
     }
     let n = px.len();
-    LltRef::new(symbolic, l_values).solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(px, n, 1), Par::Seq, MemStack::new(mem));
+    LltRef::new(symbolic, l_values).solve_in_place_with_conj(
+        Conj::No,
+        MatMut::from_column_major_slice_mut(px, n, 1),
+        Par::Seq,
+        MemStack::new(mem),
+    );
     for (&p, &i) in px.iter().zip(fwd) {
         x[i] = p;
     }
@@ -232,7 +244,8 @@ impl LinearSolver for SparseCholesky {
             },
             ..CholeskySymbolicParams::default()
         };
-        let symbolic_failed = |e| PbmError::LinearSolveFailed { solver: NAME, reason: format!("symbolic factorisation failed: {e:?}") };
+        let symbolic_failed =
+            |e| PbmError::LinearSolveFailed { solver: NAME, reason: format!("symbolic factorisation failed: {e:?}") };
         let fwd = match self.ordering {
             Ordering::Amd => super::ordering::minimum_degree(a)?,
             Ordering::NestedDissection => super::ordering::nested_dissection(a),
@@ -276,7 +289,8 @@ impl LinearSolver for SparseCholesky {
             upper_col_ptr[c + 1] += upper_col_ptr[c];
         }
         let upper = SymbolicSparseColMatRef::new_checked(n, n, &upper_col_ptr, None, &upper_row_idx);
-        let symbolic = factorize_symbolic_cholesky(upper, Side::Upper, SymmetricOrdering::Identity, params).map_err(symbolic_failed)?;
+        let symbolic = factorize_symbolic_cholesky(upper, Side::Upper, SymmetricOrdering::Identity, params)
+            .map_err(symbolic_failed)?;
         let req = StackReq::any_of(&[
             symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
             symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
@@ -354,16 +368,11 @@ impl LinearSolver for SparseCholesky {
         x.copy_from_slice(b);
         ws.solve_in_place(x);
         if !x.iter().all(|v| v.is_finite()) {
-            return Err(PbmError::LinearSolveFailed {
-                solver: NAME,
-                reason: "solution is not finite".into(),
-            });
+            return Err(PbmError::LinearSolveFailed { solver: NAME, reason: "solution is not finite".into() });
         }
         Ok(SolveInfo { iterations: 0 })
     }
 }
-
-
 
 #[cfg(test)]
 mod tests {
@@ -439,7 +448,9 @@ mod tests {
         let mut s = SparseCholesky::with(Ordering::Amd, Variant::Simplicial);
         s.analyze(&path).unwrap();
         assert_eq!(s.factor_flops(), Some(39.0 * 4.0 + 1.0));
-        for (ordering, variant) in [(Ordering::Amd, Variant::Supernodal), (Ordering::NestedDissection, Variant::Simplicial)] {
+        for (ordering, variant) in
+            [(Ordering::Amd, Variant::Supernodal), (Ordering::NestedDissection, Variant::Simplicial)]
+        {
             let mut other = SparseCholesky::with(ordering, variant);
             other.analyze(&path).unwrap();
             assert!(other.factor_flops().unwrap() >= 157.0, "{ordering:?} {variant:?}");

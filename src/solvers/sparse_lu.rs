@@ -69,13 +69,12 @@ impl Workspace {
     /// `x ← A⁻¹·x` with the current factor.
     fn solve_in_place(&mut self, x: &mut [f64]) {
         // The numeric part comes from `factorize_numeric_lu` with this symbolic part.
-        faer::sparse::linalg::lu::LuRef::new_unchecked(&self.symbolic, &self.numeric)
-            .solve_in_place_with_conj(
-                Conj::No,
-                MatMut::from_column_major_slice_mut(x, self.n, 1),
-                Par::Seq,
-                MemStack::new(&mut self.mem),
-            );
+        faer::sparse::linalg::lu::LuRef::new_unchecked(&self.symbolic, &self.numeric).solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(x, self.n, 1),
+            Par::Seq,
+            MemStack::new(&mut self.mem),
+        );
     }
 }
 
@@ -96,7 +95,11 @@ impl LinearSolver for SparseLu {
         // faer's supernodal numeric LU allocates its update blocks on every call; the simplicial
         // one only grows its L/U arrays, which the warm-ups below pre-size.
         let params = LuSymbolicParams {
-            supernodal_flop_ratio_threshold: if self.supernodal { SupernodalThreshold::AUTO } else { SupernodalThreshold::FORCE_SIMPLICIAL },
+            supernodal_flop_ratio_threshold: if self.supernodal {
+                SupernodalThreshold::AUTO
+            } else {
+                SupernodalThreshold::FORCE_SIMPLICIAL
+            },
             ..Default::default()
         };
         let symbolic = factorize_symbolic_lu(pattern, params).map_err(|e| PbmError::LinearSolveFailed {
@@ -118,10 +121,11 @@ impl LinearSolver for SparseLu {
             let (l_bound, u_bound) = fill_bounds(a, &col_perm);
             // L and U at their fill bounds: a value and a row index (16 bytes) per entry
             let fill = (l_bound + u_bound) as f64;
-            crate::memory::ensure_memory(|| format!("solver '{NAME}' ({n} unknowns, fill bound {fill:.3e} entries)"), 16.0 * fill)?;
-            for (col_ptr, row_idx, values) in
-                [warm_up_lower(&col_perm, l_bound), warm_up_upper(&col_perm, u_bound)]
-            {
+            crate::memory::ensure_memory(
+                || format!("solver '{NAME}' ({n} unknowns, fill bound {fill:.3e} entries)"),
+                16.0 * fill,
+            )?;
+            for (col_ptr, row_idx, values) in [warm_up_lower(&col_perm, l_bound), warm_up_upper(&col_perm, u_bound)] {
                 ws.factor_csc(&col_ptr, &row_idx, &values)?;
             }
             let mut x = vec![1.0; n];
@@ -264,8 +268,6 @@ fn warm_up(col_perm: &[usize], cols: Vec<Vec<usize>>) -> (Vec<usize>, Vec<usize>
     }
     (col_ptr, row_idx, values)
 }
-
-
 
 #[cfg(test)]
 mod tests {

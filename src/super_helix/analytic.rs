@@ -108,7 +108,8 @@ fn mat_t<const W: usize>(a: &M<W>, x: &V<W>, transpose: bool) -> V<W> {
     }
 }
 /// `D^k(u × x) = Σ coef·u⁽ᵃ⁾ × x⁽ᵇ⁾` (Leibniz): `(a, b, coef)` for `k = 0, 1, 2`.
-const JET_TERMS: [&[(usize, usize, f64)]; 3] = [&[(0, 0, 1.0)], &[(1, 0, 1.0), (0, 1, 1.0)], &[(2, 0, 1.0), (1, 1, 2.0), (0, 2, 1.0)]];
+const JET_TERMS: [&[(usize, usize, f64)]; 3] =
+    [&[(0, 0, 1.0)], &[(1, 0, 1.0), (0, 1, 1.0)], &[(2, 0, 1.0), (1, 1, 2.0), (0, 2, 1.0)]];
 
 /// Suffix moments of the points (see [`Frames::sums`]).
 #[derive(Debug, Clone, Copy, Default)]
@@ -207,7 +208,8 @@ fn cross_jet<const W: usize>(a: &Jet<W>, b: &Jet<W>) -> Jet<W> {
 #[cfg(test)]
 /// The rates `D^k(u × x + c)` of a rigid field from the jets of `u`, `x`, `c`.
 fn rigid_jet<const W: usize>(u: &Jet<W>, x: &Jet<W>, c: &Jet<W>) -> Jet<W> {
-    let mut out = [add(&cross(&u[0], &x[0]), &c[0]), add(&add(&cross(&u[1], &x[0]), &cross(&u[0], &x[1])), &c[1]), c[2]];
+    let mut out =
+        [add(&cross(&u[0], &x[0]), &c[0]), add(&add(&cross(&u[1], &x[0]), &cross(&u[0], &x[1])), &c[1]), c[2]];
     axpy(&mut out[2], 1.0, &cross(&u[2], &x[0]));
     axpy(&mut out[2], 2.0, &cross(&u[1], &x[1]));
     axpy(&mut out[2], 1.0, &cross(&u[0], &x[2]));
@@ -517,9 +519,15 @@ impl<const W: usize> Frames<W> {
         let mut rm: [M<W>; 3] = [eye, [[zero; 3]; 3], [[zero; 3]; 3]];
         let mut r: Jet<W> = [[zero; 3]; 3];
         // (by index: `p.map` would copy the whole numbers)
-        let parts = |p: &[Partials<W>; 3]| -> Jet<W> { [[p[0].v, p[1].v, p[2].v], [p[0].t, p[1].t, p[2].t], [p[0].tt, p[1].tt, p[2].tt]] };
+        let parts = |p: &[Partials<W>; 3]| -> Jet<W> {
+            [[p[0].v, p[1].v, p[2].v], [p[0].t, p[1].t, p[2].t], [p[0].tt, p[1].tt, p[2].tt]]
+        };
         let grad = |p: &[Partials<W>; 3], b: usize| -> Jet<W> {
-            [[p[0].g[b], p[1].g[b], p[2].g[b]], [p[0].gt[b], p[1].gt[b], p[2].gt[b]], [p[0].gtt[b], p[1].gtt[b], p[2].gtt[b]]]
+            [
+                [p[0].g[b], p[1].g[b], p[2].g[b]],
+                [p[0].gt[b], p[1].gt[b], p[2].gt[b]],
+                [p[0].gtt[b], p[1].gtt[b], p[2].gtt[b]],
+            ]
         };
         for j in 0..geom.elements {
             let qj = [gather(q, 3 * j), gather(q, 3 * j + 1), gather(q, 3 * j + 2)];
@@ -561,7 +569,8 @@ impl<const W: usize> Frames<W> {
             let dp_end = [apply(&rm, &grad(p_end, 0)), apply(&rm, &grad(p_end, 1)), apply(&rm, &grad(p_end, 2))];
             let ddp_end = rotated_second(&rv, p_end);
             if j + 1 == geom.elements {
-                self.points[geom.elements * pe] = Point { element: j, mass: 0.0, x: o, g: dp_end, ddp: local_second(p_end) };
+                self.points[geom.elements * pe] =
+                    Point { element: j, mass: 0.0, x: o, g: dp_end, ddp: local_second(p_end) };
             }
             for a in 0..3 {
                 let w = apply(&rm, &parts(&omega[a]));
@@ -578,8 +587,19 @@ impl<const W: usize> Frames<W> {
             self.elements[j] = Element { r_end: o[0], rot: rv, dw, ddp_end };
             let e = el.rotation(geom.ell, omega);
             let mm = mat3::<W>;
-            let (r0e0, r1e0, r0e1, r2e0, r1e1, r0e2) = (mm(&rm[0], &e[0]), mm(&rm[1], &e[0]), mm(&rm[0], &e[1]), mm(&rm[2], &e[0]), mm(&rm[1], &e[1]), mm(&rm[0], &e[2]));
-            rm = [r0e0, combination(&[(&r1e0, 1.0), (&r0e1, 1.0)]), combination(&[(&r2e0, 1.0), (&r1e1, 2.0), (&r0e2, 1.0)])];
+            let (r0e0, r1e0, r0e1, r2e0, r1e1, r0e2) = (
+                mm(&rm[0], &e[0]),
+                mm(&rm[1], &e[0]),
+                mm(&rm[0], &e[1]),
+                mm(&rm[2], &e[0]),
+                mm(&rm[1], &e[1]),
+                mm(&rm[0], &e[2]),
+            );
+            rm = [
+                r0e0,
+                combination(&[(&r1e0, 1.0), (&r0e1, 1.0)]),
+                combination(&[(&r2e0, 1.0), (&r1e1, 2.0), (&r0e2, 1.0)]),
+            ];
             r = o;
         }
     }
@@ -590,7 +610,13 @@ impl<const W: usize> Frames<W> {
     #[inline(always)]
     fn column(&self, co: &[f64; 3], hess: f64, d: usize, out: &mut Column<W>) {
         let col = &self.dofs[d];
-        let comb = |x: &Jet<W>| -> V<W> { [co[0] * x[0][0] + co[1] * x[1][0] + co[2] * x[2][0], co[0] * x[0][1] + co[1] * x[1][1] + co[2] * x[2][1], co[0] * x[0][2] + co[1] * x[1][2] + co[2] * x[2][2]] };
+        let comb = |x: &Jet<W>| -> V<W> {
+            [
+                co[0] * x[0][0] + co[1] * x[1][0] + co[2] * x[2][0],
+                co[0] * x[0][1] + co[1] * x[1][1] + co[2] * x[2][1],
+                co[0] * x[0][2] + co[1] * x[1][2] + co[2] * x[2][2],
+            ]
+        };
         // Rows a upstream of d's element: Σₖ coₖ·Pᵏ_ad = w_a·(Σₖ coₖ·U⁽ᵏ⁾_d) + c_a·(Σₖ coₖ·W⁽ᵏ⁾_d),
         // with the Hessian's c_a·… w_a·T_d.
         out.up = six(&add(&scale(&col.t, Lanes::splat(hess)), &comb(&col.u_all)), &comb(&col.w_all));
@@ -606,7 +632,24 @@ impl<const W: usize> Frames<W> {
         axpy(&mut a1, co[1], &w[0]);
         axpy(&mut a1, 2.0 * co[2], &w[1]);
         let (a2, cc, t) = (scale(&w[0], Lanes::splat(co[2])), comb(c), scale(&w[0], Lanes::splat(hess)));
-        out.down = [a0[0], a0[1], a0[2], a1[0], a1[1], a1[2], a2[0], a2[1], a2[2], cc[0], cc[1], cc[2], t[0], t[1], t[2], Lanes::ZERO];
+        out.down = [
+            a0[0],
+            a0[1],
+            a0[2],
+            a1[0],
+            a1[1],
+            a1[2],
+            a2[0],
+            a2[1],
+            a2[2],
+            cc[0],
+            cc[1],
+            cc[2],
+            t[0],
+            t[1],
+            t[2],
+            Lanes::ZERO,
+        ];
     }
 
     /// `Rⱼᵀfₚ` of every point (after the fields wrote `f`), for the Hessian sums.
@@ -722,7 +765,15 @@ impl<const W: usize> Frames<W> {
     /// `buf[b·3N..]` (rows upstream `up·rows_up[a]`, downstream `down·rows_down[a]`, each row
     /// read once for the three columns) and their mass below it.
     #[inline(always)]
-    fn element_columns(&mut self, terms: &Terms, hs: f64, mix: &impl Fn(Lanes<W>, Lanes<W>) -> Lanes<W>, i: usize, (cys, cvs): (&mut [Column<W>; 3], &mut [Column<W>; 3]), buf: &mut [Lanes<W>]) {
+    fn element_columns(
+        &mut self,
+        terms: &Terms,
+        hs: f64,
+        mix: &impl Fn(Lanes<W>, Lanes<W>) -> Lanes<W>,
+        i: usize,
+        (cys, cvs): (&mut [Column<W>; 3], &mut [Column<W>; 3]),
+        buf: &mut [Lanes<W>],
+    ) {
         let n = self.geom.ndof();
         let (mut up, mut down) = ([[Lanes::ZERO; 6]; 3], [[Lanes::ZERO; DOWN]; 3]);
         for b in 0..3 {
@@ -772,7 +823,9 @@ impl<const W: usize> Frames<W> {
         let DenseBlock { target, layout, scale_y: sy, scale_v: sv, scale_m: sm, mut product } = block;
         let strands = at.len().min(layout.len()).min(W);
         // a zero scale contributes nothing (as in the triplet path)
-        let mix = |y: Lanes<W>, v: Lanes<W>| (if sy == 0.0 { Lanes::ZERO } else { sy * y }) + (if sv == 0.0 { Lanes::ZERO } else { sv * v });
+        let mix = |y: Lanes<W>, v: Lanes<W>| {
+            (if sy == 0.0 { Lanes::ZERO } else { sy * y }) + (if sv == 0.0 { Lanes::ZERO } else { sv * v })
+        };
         let (mut acc_down, mut acc_up) = ([Lanes::ZERO; DOWN], [Lanes::ZERO; 6]);
         let mut eblock: ([[V<W>; 3]; 3], M<W>) = Default::default();
         let mut buf = std::mem::take(&mut self.column_buf);
@@ -881,7 +934,13 @@ impl<const W: usize> Frames<W> {
             let pt = &points[p];
             (lane(&pt.x[0], l), [lane(&pt.g[0][0], l), lane(&pt.g[1][0], l), lane(&pt.g[2][0], l)])
         };
-        mass_from_twists(&self.geom, point, |d| (lane(&dofs[d].w[0], l), lane(&dofs[d].c[0], l)), &mut self.twist_sums, m);
+        mass_from_twists(
+            &self.geom,
+            point,
+            |d| (lane(&dofs[d].w[0], l), lane(&dofs[d].c[0], l)),
+            &mut self.twist_sums,
+            m,
+        );
     }
 
     /// The row and column sums of the module docs in `O(N)`: a point downstream of dof `d`
@@ -945,7 +1004,24 @@ impl<const W: usize> Frames<W> {
                 // the dof's rows of the products (see `rows_up`, `rows_down`)
                 self.rows_up[3 * j + b] = six(&dof.w[0], &dof.c[0]);
                 let (l, g, t) = (&dof.l, &dof.g, &dof.t);
-                self.rows_down[3 * j + b] = [l[0][0], l[0][1], l[0][2], l[1][0], l[1][1], l[1][2], l[2][0], l[2][1], l[2][2], g[0], g[1], g[2], t[0], t[1], t[2], Lanes::ZERO];
+                self.rows_down[3 * j + b] = [
+                    l[0][0],
+                    l[0][1],
+                    l[0][2],
+                    l[1][0],
+                    l[1][1],
+                    l[1][2],
+                    l[2][0],
+                    l[2][1],
+                    l[2][2],
+                    g[0],
+                    g[1],
+                    g[2],
+                    t[0],
+                    t[1],
+                    t[2],
+                    Lanes::ZERO,
+                ];
             }
             // the same-element Hessian's suffix sums (y = x − r_{j+1})
             let r = self.elements[j].r_end;
@@ -1054,8 +1130,13 @@ impl Frames<1> {
             let o = r.add(&mat_vec(&rm, &l.p_end));
             let ddp_end = second(&l2.dp_end);
             if j + 1 == geom.elements {
-                self.points[geom.elements * pe] =
-                    Point { element: j, mass: 0.0, x: jet(&o), g: [0, 1, 2].map(|b| jet(&mat_vec(&rm, &l.dp_end[b]))), ddp: [0, 1, 2].map(|a| [0, 1, 2].map(|b| one(l2.dp_end[a].0.map(|c| c.d[b])))) };
+                self.points[geom.elements * pe] = Point {
+                    element: j,
+                    mass: 0.0,
+                    x: jet(&o),
+                    g: [0, 1, 2].map(|b| jet(&mat_vec(&rm, &l.dp_end[b]))),
+                    ddp: [0, 1, 2].map(|a| [0, 1, 2].map(|b| one(l2.dp_end[a].0.map(|c| c.d[b])))),
+                };
             }
             for a in 0..3 {
                 let w = mat_vec(&rm, &l.omega[a]);
@@ -1118,7 +1199,8 @@ mod tests {
             b.update_by_duals(&q, &v);
             let (fa, fb) = (flatten(&a), flatten(&b));
             let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-            let scale_of = |kind: usize| fb.iter().filter(|(k, _)| *k == kind).map(|(_, v)| norm(v)).fold(0.0, f64::max);
+            let scale_of =
+                |kind: usize| fb.iter().filter(|(k, _)| *k == kind).map(|(_, v)| norm(v)).fold(0.0, f64::max);
             for ((kind, x), (_, y)) in fa.iter().zip(&fb) {
                 let s = scale_of(*kind);
                 let err = norm(&[x[0] - y[0], x[1] - y[1], x[2] - y[2]]);
@@ -1162,10 +1244,15 @@ mod tests {
         let system = |fr: &mut Frames<4>, at: &[usize], target: &mut [f64], out: &mut [f64]| {
             let layout: Vec<(u32, u32)> = (0..at.len()).map(|l| ((l * nn) as u32, n as u32)).collect();
             let product = Some(Product { s: 0.3, xy: &xy, xv: &xv, out });
-            fr.system(terms, at, DenseBlock { target, layout: &layout, scale_y: -1e-6, scale_v: -1e-3, scale_m: 0.9, product });
+            fr.system(
+                terms,
+                at,
+                DenseBlock { target, layout: &layout, scale_y: -1e-6, scale_v: -1e-3, scale_m: 0.9, product },
+            );
         };
         let mut four = Frames::<4>::new(&geom);
-        let (qr, vr): (Vec<&[f64]>, Vec<&[f64]>) = (qs.iter().map(|v| v.as_slice()).collect(), vs.iter().map(|v| v.as_slice()).collect());
+        let (qr, vr): (Vec<&[f64]>, Vec<&[f64]>) =
+            (qs.iter().map(|v| v.as_slice()).collect(), vs.iter().map(|v| v.as_slice()).collect());
         four.update(&qr, &vr);
         forces(&mut four, &[0, 1, 2, 3]);
         let (mut dy4, mut dv4, mut q4) = (vec![0.0; 4 * nn], vec![0.0; 4 * nn], vec![0.0; 4 * n]);
@@ -1215,7 +1302,10 @@ mod tests {
         }
         for e in &fr.elements {
             let mut k = 100;
-            std::iter::once(&e.r_end).chain(e.dw.iter().flatten()).chain(e.ddp_end.iter().flatten()).for_each(|v| push(&mut k, v));
+            std::iter::once(&e.r_end)
+                .chain(e.dw.iter().flatten())
+                .chain(e.ddp_end.iter().flatten())
+                .for_each(|v| push(&mut k, v));
         }
         for d in &fr.dofs {
             let mut k = 200;
@@ -1251,7 +1341,10 @@ mod tests {
             let err = a.iter().zip(&b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
             worst = worst.max(err / top);
             assert!(err <= 1e-13 * top, "scale {scale}: {err:.2e} of {top:.2e}");
-            assert!((0..n).all(|d| (0..n).all(|r| a[d * n + r].to_bits() == a[r * n + d].to_bits())), "scale {scale}: not symmetric");
+            assert!(
+                (0..n).all(|d| (0..n).all(|r| a[d * n + r].to_bits() == a[r * n + d].to_bits())),
+                "scale {scale}: not symmetric"
+            );
             // another state: the product of the old one is not reused
             let q2 = random(seed + 9, n, 30.0);
             fr.update(&[&q2], &[&v]);
@@ -1281,9 +1374,12 @@ mod tests {
             let mut b = a.clone();
             a.sums();
             b.sums_by_points();
-            let rec = |d: &Dof<1>| -> Vec<V<1>> { [d.t, d.g].into_iter().chain(d.l).chain(d.w_gt).chain(d.u_gt).chain(d.w_all).chain(d.u_all).collect() };
+            let rec = |d: &Dof<1>| -> Vec<V<1>> {
+                [d.t, d.g].into_iter().chain(d.l).chain(d.w_gt).chain(d.u_gt).chain(d.w_all).chain(d.u_all).collect()
+            };
             let norm = |v: &V<1>| dot(v, v).sqrt().0[0];
-            let (ra, rb): (Vec<Vec<V<1>>>, Vec<Vec<V<1>>>) = (a.dofs.iter().map(rec).collect(), b.dofs.iter().map(rec).collect());
+            let (ra, rb): (Vec<Vec<V<1>>>, Vec<Vec<V<1>>>) =
+                (a.dofs.iter().map(rec).collect(), b.dofs.iter().map(rec).collect());
             for kind in 0..ra[0].len() {
                 let s = rb.iter().map(|r| norm(&r[kind])).fold(0.0, f64::max);
                 for (x, y) in ra.iter().zip(&rb) {
@@ -1293,7 +1389,10 @@ mod tests {
                 }
             }
             for (x, y) in a.after.iter().zip(&b.after) {
-                assert!(norm(&sub(&x.f, &y.f)) <= 1e-13 * norm(&y.f).max(1e-300) && norm(&sub(&x.s, &y.s)) <= 1e-13 * norm(&y.s).max(1e-300));
+                assert!(
+                    norm(&sub(&x.f, &y.f)) <= 1e-13 * norm(&y.f).max(1e-300)
+                        && norm(&sub(&x.s, &y.s)) <= 1e-13 * norm(&y.s).max(1e-300)
+                );
             }
         }
         println!("suffix-moment vs per-point sums: worst relative difference {worst:.1e}");

@@ -25,12 +25,12 @@
 //! (3N passes of `O(N)` on 8-component numbers).
 
 use super::analytic::{Frames, KeptMass, Terms};
-use super::lanes::{with_wide_registers, Lanes};
 use super::dual::Dual;
 use super::kinematics::{chain, for_each_point, tip, At, ChainBuf, Geometry, Local};
+use super::lanes::{with_wide_registers, Lanes};
+use crate::assembly::SystemPart;
 use crate::forces::rod_dual::{Scalar, V3};
 use crate::forces::Force;
-use crate::assembly::SystemPart;
 use crate::sparse::TripletsRef;
 use std::sync::{Arc, Mutex};
 
@@ -173,14 +173,12 @@ impl SuperHelixField {
         let zero = V3([S::cst(0.0); 3]);
         match (kind, at) {
             (FieldKind::Gravity { g }, At::Quadrature { mass, .. }) => [V3::cst([0.0, 0.0, -g * mass]), zero],
-            (FieldKind::Inertia, At::Quadrature { mass, .. }) => [
-                V3(x.0.map(|c| c.acceleration().scale(-mass))),
-                V3(x.0.map(|c| c.direction_rate().scale(-2.0 * mass))),
-            ],
-            (FieldKind::Drag { c }, At::Quadrature { mass, .. }) => [
-                V3(x.0.map(|v| v.velocity().scale(-c * mass))),
-                V3(x.0.map(|v| v.direction().scale(-c * mass))),
-            ],
+            (FieldKind::Inertia, At::Quadrature { mass, .. }) => {
+                [V3(x.0.map(|c| c.acceleration().scale(-mass))), V3(x.0.map(|c| c.direction_rate().scale(-2.0 * mass)))]
+            }
+            (FieldKind::Drag { c }, At::Quadrature { mass, .. }) => {
+                [V3(x.0.map(|v| v.velocity().scale(-c * mass))), V3(x.0.map(|v| v.direction().scale(-c * mass)))]
+            }
             (FieldKind::TipLoad { force }, At::Tip) => [V3::cst(force), zero],
             _ => [zero, zero],
         }
@@ -192,12 +190,14 @@ impl SuperHelixField {
     pub fn jacobians_by_duals(&self, y: &[f64], v: &[f64], dfdy: &mut [f64], dfdv: &mut [f64]) {
         let (o, n, kind) = (self.offset, self.geom.ndof(), self.kind);
         let lk = Local::new([Kd::cst(0.0); 3], &self.geom);
-        let (mut loc_k, mut seeded_k, mut buf_k) = (vec![lk; self.geom.elements], vec![lk; n], ChainBuf::<Kd>::new(&self.geom));
+        let (mut loc_k, mut seeded_k, mut buf_k) =
+            (vec![lk; self.geom.elements], vec![lk; n], ChainBuf::<Kd>::new(&self.geom));
         for j in 0..self.geom.elements {
             let tv = [0, 1, 2].map(|a| seed_tv(y[o + 3 * j + a], v[o + 3 * j + a]));
             loc_k[j] = Local::new(tv.map(Kd::lift), &self.geom);
             for a in 0..3 {
-                seeded_k[3 * j + a] = Local::new([0, 1, 2].map(|b| if a == b { Kd::var(tv[b], 0) } else { Kd::lift(tv[b]) }), &self.geom);
+                seeded_k[3 * j + a] =
+                    Local::new([0, 1, 2].map(|b| if a == b { Kd::var(tv[b], 0) } else { Kd::lift(tv[b]) }), &self.geom);
             }
         }
         let tipload = matches!(kind, FieldKind::TipLoad { .. });
@@ -372,7 +372,13 @@ impl<const W: usize> StrandFields<W> {
 
 /// Declare a strand's dense `n×n` block at `offset` (column-major) in `∂F/∂y`, and in `∂F/∂ẏ`
 /// when `with_dfdv`: every generalised force of a strand couples all its coordinates.
-fn push_dense_pattern(offset: usize, n: usize, with_dfdv: bool, dfdy: &mut Vec<(usize, usize)>, dfdv: &mut Vec<(usize, usize)>) {
+fn push_dense_pattern(
+    offset: usize,
+    n: usize,
+    with_dfdv: bool,
+    dfdy: &mut Vec<(usize, usize)>,
+    dfdv: &mut Vec<(usize, usize)>,
+) {
     for c in 0..n {
         for r in 0..n {
             dfdy.push((offset + r, offset + c));
@@ -395,35 +401,70 @@ impl<const W: usize> Force for StrandFields<W> {
     }
 
     fn add_force(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64]) {
-        self.with_frames(y, v, #[inline(always)] |fr, _| fr.add_generalized(&self.bundle.offsets, f));
+        self.with_frames(
+            y,
+            v,
+            #[inline(always)]
+            |fr, _| fr.add_generalized(&self.bundle.offsets, f),
+        );
     }
 
     fn jacobians(&self, y: &[f64], v: &[f64], _t: f64, dfdy: &mut [f64], dfdv: &mut [f64]) {
-        self.with_frames(y, v, #[inline(always)] |fr, terms| fr.jacobians(terms, dfdy, dfdv));
+        self.with_frames(
+            y,
+            v,
+            #[inline(always)]
+            |fr, terms| fr.jacobians(terms, dfdy, dfdv),
+        );
     }
 
-    fn add_force_and_jacobians(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64], dfdy: &mut [f64], dfdv: &mut [f64]) {
-        self.with_frames(y, v, #[inline(always)] |fr, terms| {
-            fr.add_generalized(&self.bundle.offsets, f);
-            fr.jacobians(terms, dfdy, dfdv);
-        });
+    fn add_force_and_jacobians(
+        &self,
+        y: &[f64],
+        v: &[f64],
+        _t: f64,
+        f: &mut [f64],
+        dfdy: &mut [f64],
+        dfdv: &mut [f64],
+    ) {
+        self.with_frames(
+            y,
+            v,
+            #[inline(always)]
+            |fr, terms| {
+                fr.add_generalized(&self.bundle.offsets, f);
+                fr.jacobians(terms, dfdy, dfdv);
+            },
+        );
     }
 
     /// (block LU): [`Frames::system`] adds `A`'s part and the product without the triplets.
-    fn add_force_and_system(&self, y: &[f64], v: &[f64], _t: f64, f: Option<&mut [f64]>, part: &mut SystemPart<'_>) -> bool {
+    fn add_force_and_system(
+        &self,
+        y: &[f64],
+        v: &[f64],
+        _t: f64,
+        f: Option<&mut [f64]>,
+        part: &mut SystemPart<'_>,
+    ) -> bool {
         let n = self.bundle.geom.ndof();
         // (the mass, when this force adds it, kept for later reads at this state if asked)
         let keep = part.keep_mass;
         let Some(block) = part.dense_block(n, self.has_dfdv()) else { return false };
-        self.with_frames(y, v, #[inline(always)] |fr, terms| {
-            if let Some(f) = f {
-                fr.add_generalized(&self.bundle.offsets, f);
-            }
-            fr.system(terms, &self.bundle.offsets, block);
-            if keep {
-                self.bundle.keep_mass(fr);
-            }
-        });
+        self.with_frames(
+            y,
+            v,
+            #[inline(always)]
+            |fr, terms| {
+                if let Some(f) = f {
+                    fr.add_generalized(&self.bundle.offsets, f);
+                }
+                fr.system(terms, &self.bundle.offsets, block);
+                if keep {
+                    self.bundle.keep_mass(fr);
+                }
+            },
+        );
         true
     }
 
@@ -432,11 +473,20 @@ impl<const W: usize> Force for StrandFields<W> {
     }
 
     /// The dense column-major blocks times `xy`, `xv` (one pass per column).
-    fn add_jacobian_product(&self, dfdy: TripletsRef<'_>, dfdv: TripletsRef<'_>, s: f64, xy: &[f64], xv: &[f64], out: &mut [f64]) {
+    fn add_jacobian_product(
+        &self,
+        dfdy: TripletsRef<'_>,
+        dfdv: TripletsRef<'_>,
+        s: f64,
+        xy: &[f64],
+        xv: &[f64],
+        out: &mut [f64],
+    ) {
         let n = self.bundle.geom.ndof();
         for (l, &o) in self.bundle.offsets.iter().enumerate() {
             let out = &mut out[o..o + n];
-            let blocks = [&dfdy.values[l * n * n..(l + 1) * n * n], dfdv.values.get(l * n * n..(l + 1) * n * n).unwrap_or(&[])];
+            let blocks =
+                [&dfdy.values[l * n * n..(l + 1) * n * n], dfdv.values.get(l * n * n..(l + 1) * n * n).unwrap_or(&[])];
             for (values, x) in blocks.into_iter().zip([xy, xv]) {
                 for (d, col) in values.chunks_exact(n).enumerate() {
                     let x = s * x[o + d];
@@ -451,7 +501,13 @@ impl<const W: usize> Force for StrandFields<W> {
     fn potential(&self, y: &[f64]) -> Option<f64> {
         // at rest the fields without a potential (drag) exert no force
         let (geom, n) = (&self.bundle.geom, self.bundle.geom.ndof());
-        Some(self.bundle.offsets.iter().map(|&o| self.kinds.iter().filter_map(|&k| potential(k, geom, &y[o..o + n])).sum::<f64>()).sum())
+        Some(
+            self.bundle
+                .offsets
+                .iter()
+                .map(|&o| self.kinds.iter().filter_map(|&k| potential(k, geom, &y[o..o + n])).sum::<f64>())
+                .sum(),
+        )
     }
 
     fn symmetric(&self) -> bool {

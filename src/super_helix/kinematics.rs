@@ -30,8 +30,10 @@ use crate::forces::rod_dual::{Scalar, V3};
 
 /// Gauss–Legendre points per element (exact for polynomials of degree 7 in `u`).
 pub const QUAD: usize = 4;
-const GAUSS_X: [f64; QUAD] = [-0.861_136_311_594_052_6, -0.339_981_043_584_856_3, 0.339_981_043_584_856_3, 0.861_136_311_594_052_6];
-const GAUSS_W: [f64; QUAD] = [0.347_854_845_137_453_9, 0.652_145_154_862_546_1, 0.652_145_154_862_546_1, 0.347_854_845_137_453_9];
+const GAUSS_X: [f64; QUAD] =
+    [-0.861_136_311_594_052_6, -0.339_981_043_584_856_3, 0.339_981_043_584_856_3, 0.861_136_311_594_052_6];
+const GAUSS_W: [f64; QUAD] =
+    [0.347_854_845_137_453_9, 0.652_145_154_862_546_1, 0.652_145_154_862_546_1, 0.347_854_845_137_453_9];
 
 /// A 3×3 matrix, row-major.
 pub type M3<S> = [[S; 3]; 3];
@@ -41,7 +43,8 @@ pub const SECTION_POINTS: usize = 3;
 /// Most sample points per element (`QUAD·SECTION_POINTS`).
 pub const MAX_POINTS: usize = QUAD * SECTION_POINTS;
 /// `(cos φᵢ, sin φᵢ)`, `φᵢ = 2πi/3`: the three material points of a cross-section.
-const SECTION_DIRS: [[f64; 2]; SECTION_POINTS] = [[1.0, 0.0], [-0.5, 0.866_025_403_784_438_6], [-0.5, -0.866_025_403_784_438_6]];
+const SECTION_DIRS: [[f64; 2]; SECTION_POINTS] =
+    [[1.0, 0.0], [-0.5, 0.866_025_403_784_438_6], [-0.5, -0.866_025_403_784_438_6]];
 
 /// One strand's discretisation: `elements` of length `ell`, line density `line_mass = ρ·π·r²`,
 /// and the cross-section's rotary inertia through `section`.
@@ -73,7 +76,12 @@ impl Geometry {
     /// inertia (`section = r/√2`) if `rotary`.
     pub fn disc(elements: usize, ell: f64, rho: f64, radius: f64, rotary: bool) -> Self {
         let line_mass = rho * std::f64::consts::PI * radius * radius;
-        Geometry { elements, ell, line_mass, section: if rotary { radius * std::f64::consts::FRAC_1_SQRT_2 } else { 0.0 } }
+        Geometry {
+            elements,
+            ell,
+            line_mass,
+            section: if rotary { radius * std::f64::consts::FRAC_1_SQRT_2 } else { 0.0 },
+        }
     }
     /// Number of reduced coordinates `3N`.
     pub fn ndof(&self) -> usize {
@@ -384,7 +392,13 @@ impl<S: Scalar> ChainBuf<S> {
     pub fn new(geom: &Geometry) -> Self {
         let z = V3([S::cst(0.0); 3]);
         let n = geom.ndof();
-        ChainBuf { w: vec![z; n], c: vec![z; n], own: vec![[S::cst(0.0); 2]; n], pre: vec![[z; 4]; geom.elements], out: vec![[S::cst(0.0); 2]; n] }
+        ChainBuf {
+            w: vec![z; n],
+            c: vec![z; n],
+            own: vec![[S::cst(0.0); 2]; n],
+            pre: vec![[z; 4]; geom.elements],
+            out: vec![[S::cst(0.0); 2]; n],
+        }
     }
 }
 

@@ -53,7 +53,15 @@ impl<const W: usize> Partials<W> {
         for (a, row) in h.iter_mut().enumerate() {
             row[a] = Lanes::splat(2.0);
         }
-        Partials { v: dot(q, q), g: q.map(|x| 2.0 * x), h, t: 2.0 * dot(q, v), tt: 2.0 * dot(v, v), gt: v.map(|x| 2.0 * x), gtt: [Lanes::ZERO; 3] }
+        Partials {
+            v: dot(q, q),
+            g: q.map(|x| 2.0 * x),
+            h,
+            t: 2.0 * dot(q, v),
+            tt: 2.0 * dot(v, v),
+            gt: v.map(|x| 2.0 * x),
+            gtt: [Lanes::ZERO; 3],
+        }
     }
 
     /// `out = φ(self)` from `φ, φ′, φ″, φ‴` at the value (chain rule; results are written into
@@ -82,7 +90,8 @@ impl<const W: usize> Partials<W> {
         for b in 0..3 {
             out.g[b] = x.g[b] * y.v + x.v * y.g[b];
             out.gt[b] = x.gt[b] * y.v + x.t * y.g[b] + x.g[b] * y.t + x.v * y.gt[b];
-            out.gtt[b] = x.gtt[b] * y.v + x.tt * y.g[b] + 2.0 * (x.gt[b] * y.t + x.t * y.gt[b]) + x.g[b] * y.tt + x.v * y.gtt[b];
+            out.gtt[b] =
+                x.gtt[b] * y.v + x.tt * y.g[b] + 2.0 * (x.gt[b] * y.t + x.t * y.gt[b]) + x.g[b] * y.tt + x.v * y.gtt[b];
         }
         // the Hessian is symmetric: the upper triangle, mirrored
         for a in 0..3 {
@@ -219,7 +228,11 @@ impl<const W: usize> Element<W> {
             [quadratic(q, v, 0, 1), quadratic(q, v, 1, 1), quadratic(q, v, 2, 1)],
             [quadratic(q, v, 0, 2), quadratic(q, v, 1, 2), quadratic(q, v, 2, 2)],
         ];
-        let coordinates = [Partials::coordinate(q[0], 0, v[0]), Partials::coordinate(q[1], 1, v[1]), Partials::coordinate(q[2], 2, v[2])];
+        let coordinates = [
+            Partials::coordinate(q[0], 0, v[0]),
+            Partials::coordinate(q[1], 1, v[1]),
+            Partials::coordinate(q[2], 2, v[2]),
+        ];
         Element { q: coordinates, s: Partials::norm2(q, v), quad, c2: Partials::default(), c3: Partials::default() }
     }
 
@@ -286,7 +299,8 @@ impl<const W: usize> Element<W> {
     pub fn e_fn(&mut self, u: f64, out: &mut [[Partials<W>; 3]; 2]) {
         let f = helix_derivatives(u * u * self.s.v);
         let u2 = u * u;
-        let scaled = |m: usize, p: f64| [f[m][0] * p, f[m][1] * p * u2, f[m][2] * p * u2 * u2, f[m][3] * p * u2 * u2 * u2];
+        let scaled =
+            |m: usize, p: f64| [f[m][0] * p, f[m][1] * p * u2, f[m][2] * p * u2 * u2, f[m][3] * p * u2 * u2 * u2];
         let (mut c1, mut c2) = (Partials::default(), Partials::default());
         self.s.compose(scaled(0, u), &mut c1);
         self.s.compose(scaled(1, u2), &mut c2);

@@ -27,10 +27,10 @@
 //! [`super::kinematics::mass_matrix`] (`O(N³)`) is the reference it is tested against.
 
 use super::analytic::{Frames, Terms};
+use super::field::BundleMass;
 use super::kinematics::{helix_values, Geometry, M3};
 #[cfg(test)]
 use super::kinematics::{mass_matrix, MassBuf};
-use super::field::BundleMass;
 use crate::mass::Mass;
 use std::sync::{Arc, Mutex};
 
@@ -88,7 +88,8 @@ fn v_axis(u: f64, q: &V, s: f64, (c, d, c1, d1): (f64, f64, f64, f64), a: usize)
         let lb = cross(&eb, &e);
         let dab = if a == b { 1.0 } else { 0.0 };
         for i in 0..3 {
-            gb[i] = 2.0 * q[b] * (c1 * l[i] + d1 * qq[i]) + c * lb[i] + d * (eb[i] * q[a] + q[i] * dab - 2.0 * q[b] * e[i]);
+            gb[i] =
+                2.0 * q[b] * (c1 * l[i] + d1 * qq[i]) + c * lb[i] + d * (eb[i] * q[a] + q[i] * dab - 2.0 * q[b] * e[i]);
         }
     }
     (value, grad)
@@ -162,7 +163,13 @@ pub struct TwistBuf {
 impl TwistBuf {
     pub fn new(geom: &Geometry) -> Self {
         let (p, n) = (geom.elements * geom.points_per_element(), geom.ndof());
-        TwistBuf { x: vec![[0.0; 3]; p], g: vec![[[0.0; 3]; 3]; p], w: vec![[0.0; 3]; n], c: vec![[0.0; 3]; n], sums: TwistSums::new(geom) }
+        TwistBuf {
+            x: vec![[0.0; 3]; p],
+            g: vec![[[0.0; 3]; 3]; p],
+            w: vec![[0.0; 3]; n],
+            c: vec![[0.0; 3]; n],
+            sums: TwistSums::new(geom),
+        }
     }
 }
 
@@ -220,12 +227,19 @@ pub fn mass_from_twists(
 ) {
     let (ne, n) = (geom.elements, geom.ndof());
     let six = |a: &V, b: &V| [a[0], a[1], a[2], b[0], b[1], b[2]];
-    let dot6 = |a: &[f64; 6], b: &[f64; 6]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4] + a[5] * b[5];
+    let dot6 =
+        |a: &[f64; 6], b: &[f64; 6]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4] + a[5] * b[5];
     // suffix moments over the points of later elements: Σm, Σm·x, Σm·|x|², Σm·x xᵀ
     let (mut sm, mut sx, mut ss, mut st) = (0.0, [0.0; 3], 0.0, [[0.0; 3]; 3]);
     for j in (0..ne).rev() {
         let pe = geom.points_per_element();
-        let all: [((V, [V; 3]), f64); super::kinematics::MAX_POINTS] = std::array::from_fn(|k| if k < pe { (point(j * pe + k), geom.sample(k).1) } else { (([0.0; 3], [[0.0; 3]; 3]), 0.0) });
+        let all: [((V, [V; 3]), f64); super::kinematics::MAX_POINTS] = std::array::from_fn(|k| {
+            if k < pe {
+                (point(j * pe + k), geom.sample(k).1)
+            } else {
+                (([0.0; 3], [[0.0; 3]; 3]), 0.0)
+            }
+        });
         let pts = &all[..pe];
         for b in 0..3 {
             let d = 3 * j + b;
@@ -336,7 +350,9 @@ impl SuperHelixMass {
     /// bundle and lane in it (or none at all).
     pub fn sharing(geom: Geometry, strands: usize, frames: Vec<(Arc<dyn BundleMass>, usize)>) -> Self {
         let n = geom.ndof();
-        let cache = (0..strands).map(|_| Cache { buf: TwistBuf::new(&geom), q: vec![0.0; n], m: vec![0.0; n * n], valid: false }).collect();
+        let cache = (0..strands)
+            .map(|_| Cache { buf: TwistBuf::new(&geom), q: vec![0.0; n], m: vec![0.0; n * n], valid: false })
+            .collect();
         let momentum = Mutex::new((Frames::new(&geom), vec![0.0; n * n]));
         SuperHelixMass { geom, strands, cache: Mutex::new(cache), frames, momentum }
     }
@@ -485,7 +501,8 @@ mod tests {
         for scale in [0.0, 1e-6, 1.0, 30.0, 80.0, 300.0] {
             let (y, v) = (random(scale, 2 * n), random(40.0, 2 * n));
             let bundle = Bundle::<4>::new(geom, vec![0, n]);
-            let model = SuperHelixMass::sharing(geom, 2, (0..2).map(|l| (bundle.clone() as Arc<dyn BundleMass>, l)).collect());
+            let model =
+                SuperHelixMass::sharing(geom, 2, (0..2).map(|l| (bundle.clone() as Arc<dyn BundleMass>, l)).collect());
             let mut values = vec![0.0; 2 * n * n];
             model.fill_at(&y, &v, &mut values);
             for s in 0..2 {
@@ -494,7 +511,10 @@ mod tests {
                 fr.update(&[&y[s * n..(s + 1) * n]], &[&v[s * n..(s + 1) * n]]);
                 fr.mass_matrix(0, &mut a);
                 mass_matrix_by_twists(&geom, &y[s * n..(s + 1) * n], &mut TwistBuf::new(&geom), &mut b);
-                assert!(a.iter().zip(&values[s * n * n..(s + 1) * n * n]).all(|(x, y)| x.to_bits() == y.to_bits()), "scale {scale}: not the frames' mass");
+                assert!(
+                    a.iter().zip(&values[s * n * n..(s + 1) * n * n]).all(|(x, y)| x.to_bits() == y.to_bits()),
+                    "scale {scale}: not the frames' mass"
+                );
                 let top = b.iter().fold(0.0f64, |m, x| m.max(x.abs()));
                 let err = a.iter().zip(&b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
                 worst = worst.max(err / top);

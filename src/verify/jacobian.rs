@@ -248,7 +248,9 @@ impl InexactCheck {
             self.exact_where, self.compared_entries, self.failing_entries, self.skipped_entries
         )];
         if let (Some(a), Some(e)) = (self.asymmetry, self.max_eigenvalue) {
-            parts.push(format!("−J symmetric positive semi-definite: asymmetry {a:.1e}, largest eigenvalue of J {e:.1e} (relative)"));
+            parts.push(format!(
+                "−J symmetric positive semi-definite: asymmetry {a:.1e}, largest eigenvalue of J {e:.1e} (relative)"
+            ));
         }
         format!(
             "{force}: {} is deliberately inexact ({}); checked against its definition: {}: {}",
@@ -548,7 +550,12 @@ fn steps(x: f64, rel_step: f64) -> (f64, f64, f64) {
 
 /// Analytic Jacobian as sorted columns `(row, value, exact)`, duplicate positions summed (and
 /// their `exact` flags, from the slots' mask, combined: exact only if every slot is).
-fn analytic_columns(n: usize, pattern: &[(usize, usize)], values: &[f64], exact: &[bool]) -> Vec<Vec<(usize, f64, bool)>> {
+fn analytic_columns(
+    n: usize,
+    pattern: &[(usize, usize)],
+    values: &[f64],
+    exact: &[bool],
+) -> Vec<Vec<(usize, f64, bool)>> {
     let mut cols: Vec<Vec<(usize, f64, bool)>> = vec![Vec::new(); n];
     for ((&(r, c), &x), &e) in pattern.iter().zip(values).zip(exact) {
         cols[c].push((r, x, e));
@@ -1119,11 +1126,20 @@ impl Force for Total<'_> {
     /// force's entries are.
     fn jacobian_exactness(&self) -> JacobianExactness {
         let sum = |pick: fn(&JacobianExactness) -> &Exactness| {
-            let names: Vec<&str> = self.forces.iter().filter(|f| *pick(&f.jacobian_exactness()) != Exactness::Exact).map(|f| f.name()).collect();
+            let names: Vec<&str> = self
+                .forces
+                .iter()
+                .filter(|f| *pick(&f.jacobian_exactness()) != Exactness::Exact)
+                .map(|f| f.name())
+                .collect();
             if names.is_empty() {
                 Exactness::Exact
             } else {
-                Inexact::exactness(&format!("the sum holds the inexact Jacobians of: {}", names.join(", ")), false, "where every force's is")
+                Inexact::exactness(
+                    &format!("the sum holds the inexact Jacobians of: {}", names.join(", ")),
+                    false,
+                    "where every force's is",
+                )
             }
         };
         JacobianExactness { dfdy: sum(|e| &e.dfdy), dfdv: sum(|e| &e.dfdv) }
@@ -1871,7 +1887,10 @@ mod tests {
     }
 
     fn inexact_nsd(negative_semidefinite: bool) -> JacobianExactness {
-        JacobianExactness { dfdy: Inexact::exactness("a test", negative_semidefinite, "nowhere"), dfdv: Exactness::Exact }
+        JacobianExactness {
+            dfdy: Inexact::exactness("a test", negative_semidefinite, "nowhere"),
+            dfdv: Exactness::Exact,
+        }
     }
 
     #[test]
@@ -1889,7 +1908,11 @@ mod tests {
         assert_eq!((c.compared_entries, c.skipped_entries), (27, 9), "{r}");
         assert!(c.max_eigenvalue.unwrap() <= 1e-12 && c.asymmetry.unwrap() <= 1e-12, "{r}");
         // the clamp is active: declared exact, the same Jacobian fails at the compressed spring
-        let liar = Declared { inner: two_springs(100.0, 0.0).definite(true), exactness: JacobianExactness::exact(), clear: false };
+        let liar = Declared {
+            inner: two_springs(100.0, 0.0).definite(true),
+            exactness: JacobianExactness::exact(),
+            clear: false,
+        };
         let r = check_force(&liar, 6, &y, &v, 0.0, &opts());
         assert!(r.failed.contains(&Check::Dfdy) && r.inexact.is_empty(), "{r}");
         // and the exact springs pass as exact, every entry compared
@@ -1921,7 +1944,11 @@ mod tests {
     fn an_inexact_jacobian_is_compared_with_differences_where_it_marks_itself_exact() {
         // a wrong Jacobian (no geometric stiffness) declared inexact but marking every slot exact
         let (y, v) = generic_state(7);
-        let f = Declared { inner: NoGeometricStiffness(two_springs(100.0, 0.0)), exactness: inexact_nsd(false), clear: false };
+        let f = Declared {
+            inner: NoGeometricStiffness(two_springs(100.0, 0.0)),
+            exactness: inexact_nsd(false),
+            clear: false,
+        };
         let r = check_force(&f, 6, &y, &v, 0.0, &opts());
         assert!(!r.pass && r.failed.contains(&Check::Dfdy), "{r}");
         assert!(!r.inexact[0].pass && r.inexact[0].failing_entries > 0, "{r}");
@@ -1930,10 +1957,18 @@ mod tests {
     #[test]
     fn an_exact_jacobian_is_compared_everywhere_whatever_its_slots_say() {
         // a deliberately wrong exact Jacobian (off by 0.1 %) that clears all its slots still fails
-        let f = Declared { inner: Faulty { jacobian_factor: 1.001, ..Faulty::correct(50.0) }, exactness: JacobianExactness::exact(), clear: true };
+        let f = Declared {
+            inner: Faulty { jacobian_factor: 1.001, ..Faulty::correct(50.0) },
+            exactness: JacobianExactness::exact(),
+            clear: true,
+        };
         let r = check_force(&f, 1, &[0.2], &[0.0], 0.0, &opts());
         assert!(r.failed.contains(&Check::Dfdy) && r.inexact.is_empty(), "{r}");
-        let f = Declared { inner: NoGeometricStiffness(two_springs(100.0, 0.0)), exactness: JacobianExactness::exact(), clear: true };
+        let f = Declared {
+            inner: NoGeometricStiffness(two_springs(100.0, 0.0)),
+            exactness: JacobianExactness::exact(),
+            clear: true,
+        };
         let (y, v) = generic_state(7);
         assert!(check_force(&f, 6, &y, &v, 0.0, &opts()).failed.contains(&Check::Dfdy));
     }
@@ -1941,11 +1976,21 @@ mod tests {
     #[test]
     fn a_model_report_notes_each_inexact_jacobian_and_the_total_compares_only_exact_entries() {
         let (y, v) = one_compressed_one_stretched();
-        let m = model_with(vec![Box::new(two_springs(100.0, 0.0).definite(true)), Box::new(Gravity::loads(vec![(2, -0.981), (5, -0.981)]))], y.clone());
+        let m = model_with(
+            vec![
+                Box::new(two_springs(100.0, 0.0).definite(true)),
+                Box::new(Gravity::loads(vec![(2, -0.981), (5, -0.981)])),
+            ],
+            y.clone(),
+        );
         let rep = check_model(&m, &y, &v, 0.0, &opts());
         assert!(rep.pass, "{rep}");
         assert_eq!(rep.notes.len(), 1, "{rep}");
-        assert!(rep.notes[0].starts_with("springs: dF/dy is deliberately inexact (definite: ") && rep.notes[0].ends_with(": pass"), "{rep}");
+        assert!(
+            rep.notes[0].starts_with("springs: dF/dy is deliberately inexact (definite: ")
+                && rep.notes[0].ends_with(": pass"),
+            "{rep}"
+        );
         assert_eq!(rep.total.inexact.len(), 1, "{rep}");
         assert!(rep.total.inexact[0].skipped_entries > 0 && rep.total.inexact[0].compared_entries > 0, "{rep}");
         let json = serde_json::to_value(&rep).unwrap();
