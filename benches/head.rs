@@ -13,7 +13,7 @@ use pbm_testbed::params::Params;
 use std::hint::black_box;
 
 fn bench_head(c: &mut Criterion) {
-    let (m, sc) = build_scene(&Params::resolve("head", &SPECS, &[]).unwrap()).unwrap();
+    let (m, sc) = build_scene(&Params::resolve("head", &SPECS, &[("start".into(), "combed".into())]).unwrap()).unwrap();
     let h = 1.0 / 60.0;
     let si = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
     let start = driver::run(&m, si.as_ref(), &RunConfig::new(h, 30), &mut []).unwrap().state;
@@ -34,8 +34,11 @@ fn bench_head(c: &mut Criterion) {
     });
     // the same step with the other definite rod Jacobians (from the same start state)
     for rh in ["frame-projected", "projected"] {
-        let (m2, _) =
-            build_scene(&Params::resolve("head", &SPECS, &[("rod_hessian".into(), rh.into())]).unwrap()).unwrap();
+        let (m2, _) = build_scene(
+            &Params::resolve("head", &SPECS, &[("rod_hessian".into(), rh.into()), ("start".into(), "combed".into())])
+                .unwrap(),
+        )
+        .unwrap();
         let mut ws2 = Workspace::new(&m2, "auto").unwrap();
         si.prepare(&m2, &mut ws2).unwrap();
         g.bench_function(format!("step/100-guides/semi-implicit/rod_hessian={rh}"), |b| {

@@ -70,7 +70,7 @@ fn steps_allocate_nothing_after_the_first() {
     cases.push(("strand kind=super-helix".into(), m));
     // the head with its default (definite, approximate) Jacobians, which the catalogue's small
     // instance replaces by the exact ones for the Jacobian checks
-    let hd = [("guides", "4"), ("elements", "4")];
+    let hd = [("guides", "4"), ("elements", "4"), ("start", "combed")];
     cases.push((
         "head (default Jacobians)".into(),
         models::build("head", &hd.map(|(k, v)| (k.to_string(), v.to_string()))).unwrap(),
@@ -87,7 +87,7 @@ fn steps_allocate_nothing_after_the_first() {
         ));
     }
     for rh in ["frame-projected", "projected"] {
-        let p = [("guides", "4"), ("elements", "4"), ("rod_hessian", rh)];
+        let p = [("guides", "4"), ("elements", "4"), ("rod_hessian", rh), ("start", "combed")];
         cases.push((
             format!("head rod_hessian={rh}"),
             models::build("head", &p.map(|(k, v)| (k.to_string(), v.to_string()))).unwrap(),
@@ -253,7 +253,7 @@ fn steps_allocate_nothing_after_the_first() {
     }
     // the head's per-step hooks as the driver calls them (scripted motion and contact refresh
     // before the step, the impulses between guides after it), on curly guides that do collide
-    let params: Vec<(String, String)> = [("guides", "100"), ("elements", "6"), ("curl", "curly")]
+    let params: Vec<(String, String)> = [("guides", "100"), ("elements", "6"), ("curl", "curly"), ("start", "combed")]
         .iter()
         .map(|(k, v)| (k.to_string(), v.to_string()))
         .collect();

@@ -16,7 +16,7 @@ use pbm_testbed::params::Params;
 use pbm_testbed::{Model, Result};
 
 fn scene(extra: &[(&str, &str)]) -> (Model, HeadScene) {
-    let mut o: Vec<(String, String)> = [("guides", "30"), ("elements", "6"), ("t_start", "0.1")]
+    let mut o: Vec<(String, String)> = [("guides", "30"), ("elements", "6"), ("t_start", "0.1"), ("start", "combed")]
         .iter()
         .map(|(k, v)| (k.to_string(), v.to_string()))
         .collect();
@@ -493,7 +493,7 @@ fn backward_euler_with_exact_jacobians_converges_on_30_straight_guides_within_th
 #[test]
 fn the_default_head_starts_with_the_guides_apart_and_outside_the_head() {
     for curl in ["straight", "curly"] {
-        let o = [("curl".to_string(), curl.to_string())];
+        let o = [("curl", curl), ("start", "combed")].map(|(k, v)| (k.to_string(), v.to_string()));
         let (m, sc) = build_scene(&Params::resolve("head", &SPECS, &o).unwrap()).unwrap();
         let s = sc.separation;
         eprintln!(
@@ -516,7 +516,8 @@ fn the_default_head_starts_with_the_guides_apart_and_outside_the_head() {
 /// node speed is the semi-implicit test's (2 m/s).
 #[test]
 fn backward_euler_with_exact_jacobians_and_halving_runs_the_default_head_through_the_turn() {
-    let p = [("friction_jacobian", "exact"), ("rod_hessian", "exact")].map(|(k, v)| (k.to_string(), v.to_string()));
+    let p = [("friction_jacobian", "exact"), ("rod_hessian", "exact"), ("start", "combed")]
+        .map(|(k, v)| (k.to_string(), v.to_string()));
     let (m, sc) = build_scene(&Params::resolve("head", &SPECS, &p).unwrap()).unwrap();
     let be =
         integrators::by_name("backward-euler", NewtonSettings { merit: Merit::Energy, ..NewtonSettings::default() })
@@ -629,8 +630,11 @@ fn impulses_stop_curly_guides_passing_through_each_other_at_h_1_60() {
     assert!(speed < 2.0, "end speed {speed} m/s");
 }
 
+/// The default head, combed unless `extra` names another `start` (the tests below were written
+/// for the draped, untangled guides; `start=rest` is the model's default).
 fn default_head(extra: &[(&str, &str)]) -> (Model, HeadScene) {
-    let o: Vec<(String, String)> = extra.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+    let o: Vec<(String, String)> =
+        std::iter::once(&("start", "combed")).chain(extra).map(|(k, v)| (k.to_string(), v.to_string())).collect();
     build_scene(&Params::resolve("head", &SPECS, &o).unwrap()).unwrap()
 }
 
@@ -733,17 +737,18 @@ impl Observer for Tips<'_> {
     }
 }
 
-/// Why `start=combed` stays the head's default (issue 17 item 3). A wavy or curly guide's
-/// natural shape, built in its root frame, stays outside the head, but neighbouring helices
-/// (curly: 3.4 cm across, wavy: 8 cm, roots about 2.5 cm apart) run through each other: at
-/// t = 0, of the default 100 guides, 693 (wavy) and 975 (curly) segment pairs of different guides
-/// are closer than the contact distance 2·wisp_radius, the closest 8 and 13 µm apart: crossed guides,
-/// which contact cannot uncross. `combed` (draped, then pulled apart) starts every curl with
-/// none, so it is the start that is right for every curl; the default curl's rest shape is the
+/// What each start lays down (issue 17 item 3), and why wavy and curly heads take `combed`. The
+/// default `start=rest` builds every guide's natural shape in its root frame: it stays outside
+/// the head, but neighbouring helices (curly: 3.4 cm across, wavy: 8 cm, roots about 2.5 cm
+/// apart) run through each other: at t = 0, of the default 100 guides, 693 (wavy) and 975
+/// (curly) segment pairs of different guides are closer than the contact distance 2·wisp_radius,
+/// the closest 8 and 13 µm apart: crossed guides, which contact cannot uncross. `combed` (draped,
+/// then pulled apart) starts every curl with none; the default curl's rest shape is the
 /// `straight` start (guides standing out along the normals, no overlap). The default head
 /// (100 guides, 10 elements, the turn from 0.5 s), 1 s at h = 1/60 under semi-implicit Euler,
 /// from each start: the initial overlaps, the energy and the largest tip speed (printed; the
-/// head section of docs/hair.md quotes them). Every run must finish with a finite state.
+/// head section of docs/hair.md quotes them). Every run must finish with a finite state, and the
+/// model's own default must be the `rest` start.
 #[test]
 fn each_start_runs_the_default_head_and_curled_rest_starts_cross_each_other() {
     let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
@@ -755,6 +760,11 @@ fn each_start_runs_the_default_head_and_curled_rest_starts_cross_each_other() {
             let out = driver::run(&m, integ.as_ref(), &RunConfig::new(1.0 / 60.0, 60), &mut [&mut tips])
                 .unwrap_or_else(|e| panic!("{curl} {start}: {e}"));
             assert!(out.state.is_finite(), "{curl} {start}");
+            if start == "rest" {
+                let o = [("curl".to_string(), curl.to_string())];
+                let (default, _) = build_scene(&Params::resolve("head", &SPECS, &o).unwrap()).unwrap();
+                assert_eq!(default.y0, m.y0, "curl={curl}: the default start is not `rest`");
+            }
             let (e0, e1) = (m.total_energy(&m.y0, &m.v0), m.total_energy(&out.state.y, &out.state.v));
             eprintln!(
                 "curl={curl} start={start}: at t = 0 {:.2e} m into the head, {} hair pairs closer than 2·wisp (closest {:.2e} m); energy {e0:.3e} → {e1:.3e} J, max tip speed {:.3} m/s",
@@ -764,7 +774,7 @@ fn each_start_runs_the_default_head_and_curled_rest_starts_cross_each_other() {
             if curl != "straight" && start == "rest" {
                 assert!(
                     p.hair_pairs > 0 && p.hair_min_dist < 0.1 * sc.wisp_radius,
-                    "the {curl} rest start no longer crosses guides ({p:?}): rest may become the default"
+                    "the {curl} rest start no longer crosses guides ({p:?}): docs/hair.md's advice to comb is stale"
                 );
             } else {
                 assert_eq!(p.hair_pairs, 0, "{curl} {start}: {p:?}");

@@ -144,6 +144,8 @@ fn simulate(o: &Options, curl: &str, frame_steps: &[usize], steps: usize) -> Res
         ("elements".into(), o.elements.to_string()),
         ("curl".into(), curl.into()),
         ("motion".into(), o.motion.clone()),
+        // the draped, untangled start: the rest helices of wavy and curly guides cross
+        ("start".into(), "combed".into()),
     ];
     overrides.extend(o.params.iter().cloned());
     let params = Params::resolve("head", &SPECS, &overrides)?;

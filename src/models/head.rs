@@ -4,13 +4,15 @@
 //! penalty contact and friction, while the head turns, nods or shakes.
 //!
 //! - **Roots**: a Fibonacci lattice on the scalp; guide `k` is dofs `k·(4N+7) ..` in the guide
-//!   layout (with the clamp's ghost node and twist). With `start=combed` (the default) the initial centrelines leave along the normal and drape down and outwards around the
-//!   head ([`crate::hair::guide::drape`]), then are pulled apart where they overlap
-//!   ([`crate::hair::separate`]: no two guides start within the contact distance); the head
-//!   stays still for `t_start` seconds while they settle. `start=rest` starts each guide in its
-//!   natural shape (the curl's helix in its root frame, no elastic force), `start=straight`
-//!   along its normal; neither is pulled apart, and wavy or curly rest helices start through
-//!   their neighbours (measured in tests/head.rs), which is why `combed` is the default.
+//!   layout (with the clamp's ghost node and twist).
+//! - **Start** (`start`): `rest` (the default, issue 17's contract) lays each guide in its natural
+//!   shape (the curl's helix in its root frame, no elastic force), `straight` along its normal;
+//!   neither is pulled apart, and wavy or curly rest helices start through their neighbours
+//!   (measured in tests/head.rs). `combed` leaves along the normal and drapes the guides down and
+//!   outwards around the head ([`crate::hair::guide::drape`]), then pulls them apart where they
+//!   overlap ([`crate::hair::separate`]: no two guides start within the contact distance): the
+//!   start for wavy and curly hair, and the one the head experiment takes. The head stays still
+//!   for `t_start` seconds while the guides settle.
 //! - **Curl** (`curl`): the natural helix of the strand, `straight` `κ = τ = 0`, `wavy`
 //!   `κ = 20, τ = 10` (helix radius 4 cm, pitch 12.6 cm), `curly` `κ = 50, τ = 20` (radius 1.7 cm,
 //!   pitch 4.3 cm) in 1/m.
@@ -89,12 +91,12 @@ pub const SPECS: [ParamSpec; 27] = [
     ParamSpec::choice("hair_obstacle", "partner", &["partner", "midpoint"], "what each segment of a touching pair is pushed from within a step: the frozen partner, each side taking all of the overlap (a resting pair overshoots and chatters, a pressed one acts as 2k), or the pair's frozen midpoint, each side taking its share (half; all against a driven root segment) at stiffness k/share"),
     ParamSpec::choice("hair_jacobian", "lagged", &["lagged", "majorized"], "hair–hair contact Jacobian: exact for the lagged force, or each segment’s own blocks doubled (bounds the lagged cross-strand coupling; for stiff k_hair)"),
     ParamSpec::choice("hair_impacts", "true", &["false", "true"], "after each step, inelastic impulses stop guide segments that passed through each other within it, and nodes that ended inside the head are put back on its surface (crate::hair::impacts)"),
-    ParamSpec::choice("start", "combed", &["combed", "rest", "straight"], START_HELP),
+    ParamSpec::choice("start", "rest", &["rest", "straight", "combed"], START_HELP),
     ParamSpec::choice("rod_hessian", "gauss-newton", &["gauss-newton", "frame-projected", "projected", "exact"], "bend–twist Jacobian (definite ones also drop compressed edges' transverse stiffness): Gauss–Newton part, PSD in the material-frame coordinates (6×6), per-vertex 11×11 PSD projection, or exact"),
 ];
 
-/// What `start` does, and why `combed` is the default.
-pub const START_HELP: &str = "initial shape, at rest: combed (draped around the head and pulled apart; the default, the only start without crossed guides for every curl), rest (each guide's natural helix in its root frame: wavy and curly neighbours start through each other) or straight (along the scalp normal)";
+/// What `start` does, and when to take `combed` instead of the default `rest`.
+pub const START_HELP: &str = "initial shape, at rest: rest (the default: each guide's natural helix in its root frame, no elastic force; wavy and curly neighbours start through each other), straight (along the scalp normal) or combed (draped around the head and pulled apart: the only start without crossed guides for every curl, taken by the head experiment)";
 
 /// The advice for full Newton on the head (measured in the README's head section): the default
 /// rod and friction Jacobians keep the semi-implicit step stable but make Newton's tail linear.
