@@ -464,7 +464,8 @@ fn bad_input_exits_nonzero_with_one_clear_line() {
         "Newton did not converge",
     );
     assert!(!d.join("energy.csv").exists() && !d.join("summary.json").exists());
-    // on the head (30 guides, default Jacobians: fails at the first step) the line says what to change
+    // on the combed head (30 guides, default Jacobians: fails at the first step) the line says
+    // what to change
     assert_clear_error_mentioning_all(
         &[
             "simulate",
@@ -472,6 +473,8 @@ fn bad_input_exits_nonzero_with_one_clear_line() {
             "head",
             "--param",
             "guides=30",
+            "--param",
+            "start=combed",
             "--integrator",
             "backward-euler",
             "--h",
@@ -486,7 +489,7 @@ fn bad_input_exits_nonzero_with_one_clear_line() {
             "--param rod_hessian=exact --param friction_jacobian=exact, and beyond 30 straight guides --adaptive",
         ],
     );
-    // implicit midpoint on the head (fails at step 7 of 12 straight guides): the line says to switch
+    // implicit midpoint on the combed head (fails at step 5 of 12 guides): the line says to switch
     assert_clear_error(
         &[
             "simulate",
@@ -494,6 +497,8 @@ fn bad_input_exits_nonzero_with_one_clear_line() {
             "head",
             "--param",
             "guides=12",
+            "--param",
+            "start=combed",
             "--integrator",
             "implicit-midpoint",
             "--h",

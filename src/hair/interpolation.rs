@@ -225,13 +225,15 @@ mod tests {
     /// With `P = N + 1` points the Catmull–Rom samples are the guide nodes, so every hair point is
     /// `Σ bᵢ·xᵢ(k) + (root − Σ bᵢ·xᵢ(0)) + σ·k/N·ξ` (checked in f64 against the f32 result), or,
     /// where that is inside the keep-out sphere `1.01·R`, on it. Hairs whose count is not a
-    /// multiple of the task size and a moved head are included.
+    /// multiple of the task size and a moved head are included; the combed start bends hairs
+    /// toward the scalp, so the keep-out branch is exercised.
     #[test]
     fn hair_points_are_the_barycentric_blend_of_guide_nodes_shifted_to_the_root() {
-        let o: Vec<(String, String)> = [("guides", "20"), ("elements", "5"), ("motion", "turn"), ("t_start", "0")]
-            .iter()
-            .map(|(k, v)| (k.to_string(), v.to_string()))
-            .collect();
+        let o: Vec<(String, String)> =
+            [("guides", "20"), ("elements", "5"), ("motion", "turn"), ("t_start", "0"), ("start", "combed")]
+                .iter()
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect();
         let (m, sc) = build_scene(&Params::resolve("head", &SPECS, &o).unwrap()).unwrap();
         let (count, p, t) = (HAIRS_PER_TASK + 37, 6, 0.7);
         let mut hairs = HairSet::new(&sc, count, p, 0.006, 11);
