@@ -829,6 +829,40 @@ mod tests {
         assert!(block_tridiagonal_models >= 1);
     }
 
+    /// 40 particles, 90 damped springs between them and 10 to anchors (either end), rest lengths
+    /// from 0.5 to 1.5 of the initial distances.
+    fn spring_network(definite: bool) -> Model {
+        use crate::forces::spring::{End, Spring, Springs};
+        let n = 40;
+        let y0: Vec<f64> = (0..3 * n).map(|i| (i as f64 * 1.37).sin() + 0.05 * i as f64).collect();
+        let dist = |a: &[f64], b: &[f64]| (0..3).map(|d| (a[d] - b[d]).powi(2)).sum::<f64>().sqrt();
+        let mut springs = Vec::new();
+        for s in 0..100 {
+            let (i, j) = (s % n, (7 * s + 3) % n);
+            let a = End::Particle(3 * i);
+            let (b, l) = if s % 10 == 9 || i == j {
+                let p = [0.3 * s as f64, -0.2, 0.1];
+                (End::Fixed(p), dist(&y0[3 * i..], &p))
+            } else {
+                (End::Particle(3 * j), dist(&y0[3 * i..], &y0[3 * j..]))
+            };
+            let (a, b) = if s % 4 == 1 { (b, a) } else { (a, b) };
+            let k = 10.0 + 3.0 * (s % 7) as f64;
+            springs.push(Spring { a, b, k, rest: l * (0.5 + 0.01 * s as f64), damping: 0.2 * (s % 5) as f64 });
+        }
+        Model::new(
+            "spring network",
+            vec![],
+            y0,
+            vec![0.0; 3 * n],
+            Box::new(crate::mass::LumpedMass::particles3(&vec![0.1; n])),
+            vec![Box::new(Springs::new("network", springs).definite(definite))],
+            vec![false; 3 * n],
+            3,
+        )
+        .unwrap()
+    }
+
     #[test]
     fn fused_assembly_equals_evaluating_then_assembling_on_every_model() {
         // forces with the one-pass fast path (springs: the undamped kernel on the default chain,
@@ -839,6 +873,12 @@ mod tests {
         models.push(crate::models::build("chain", &[("n".into(), "7".into()), ("c".into(), "0.3".into())]).unwrap());
         // more springs than one batch of the undamped kernel (64)
         models.push(crate::models::build("chain", &[("n".into(), "150".into())]).unwrap());
+        // and of the damped one, read whole (both triangles) by the block-tridiagonal LU below
+        models.push(crate::models::build("chain", &[("n".into(), "150".into()), ("c".into(), "0.3".into())]).unwrap());
+        // a damped spring network with anchors at either end, springs stretched and compressed,
+        // exact and definite, read whole by the block LU (one dense block)
+        models.push(spring_network(false));
+        models.push(spring_network(true));
         // symmetric cloth blocks (Baraff–Witkin damping Jacobian): only the read half is formed
         let bw =
             [("n", "5"), ("damping_jacobian", "bw"), ("definite", "true")].map(|(k, v)| (k.to_string(), v.to_string()));
@@ -855,6 +895,15 @@ mod tests {
                 cases.push((m, Box::new(SparseCholesky::with(ordering, Variant::Auto))));
             }
         }
+        for m in &models {
+            if m.name == "chain" && m.ndof() == 450 && !m.symmetric() {
+                cases.push((m, Box::new(crate::solvers::block_tridiagonal_lu::BlockTridiagonalLu::default())));
+            }
+            if m.name == "spring network" {
+                cases.push((m, Box::new(crate::solvers::block_lu::BlockLu::default())));
+            }
+        }
+        assert_eq!(cases.iter().filter(|(m, _)| m.name == "spring network").count(), 4);
         for (model, mut solver) in cases {
             let info = model;
             let mut asm = evaluated(&model);

@@ -109,7 +109,8 @@ fn signed_ends(s: &Spring) -> impl Iterator<Item = (usize, f64)> {
     a.into_iter().chain(b)
 }
 
-/// Force on end `a` alone (the cheap path for force evaluations).
+/// Force on end `a` alone: the readable reference of `Springs::batched_force` (tested equal).
+#[cfg(test)]
 fn spring_force(s: &Spring, y: &[f64], v: &[f64]) -> Option<Vector3<f64>> {
     let d = position(s.a, y) - position(s.b, y);
     let l = d.norm();
@@ -215,21 +216,6 @@ impl Springs {
     }
 }
 
-/// Add a spring's blocks `s_p·s_q·m` (in the order of `write_blocks`) as entries `k..` of `∂F/∂y`
-/// (`dfdy`) or `∂F/∂ẏ` of the system.
-#[inline(always)]
-fn add_blocks(part: &mut SystemPart<'_>, dfdy: bool, k: usize, m: &Matrix3<f64>, blocks: usize) {
-    let m: &[f64; 9] = m.as_slice().try_into().expect("3×3");
-    for b in 0..blocks {
-        let sign = if b == 1 || b == 2 { -1.0 } else { 1.0 };
-        if dfdy {
-            part.add_block_y(k / 9 + b, m, sign);
-        } else {
-            part.add_block_v(k / 9 + b, m, sign);
-        }
-    }
-}
-
 /// Springs per batch of [`Springs::undamped_system`]: the geometry of a batch (its square roots
 /// and divisions) is computed in one tight loop over stack arrays, which the compiler runs two
 /// springs per SIMD instruction and the processor overlaps; the scatter loop follows.
@@ -300,6 +286,124 @@ impl Springs {
     }
 }
 
+impl Springs {
+    /// `add_force_and_system` with damping, batched as [`Springs::undamped_system`]. Expanding
+    /// the module's formulas, `∂F_a/∂x_a = α·I + β·d̂d̂ᵀ + γ·d̂uᵀ` and `∂F_a/∂ẋ_a = −c·d̂d̂ᵀ` with
+    /// `α = −k·(1 − L/ℓ) − (c/ℓ)·(u·d̂)`, `β = −k·L/ℓ + 2·(c/ℓ)·(u·d̂)`, `γ = −c/ℓ`, or with
+    /// `definite` `α = −max(0, k·(1 − L/ℓ) + (c/ℓ)·(u·d̂))`, `β = −α − k`, `γ = 0`; the blocks
+    /// are written entry by entry and the product `∂F_a/∂x_a·x + ∂F_a/∂ẋ_a·w` is
+    /// `α·x + d̂·(β·(d̂·x) + γ·(u·x) − c·(d̂·w))`. Equal to [`spring_terms`] (tested).
+    fn damped_system(&self, y: &[f64], v: &[f64], mut f: Option<&mut [f64]>, part: &mut SystemPart<'_>) {
+        let (sy, sv, same) = part.scales();
+        let mut first = 0;
+        for batch in self.springs.chunks(BATCH) {
+            let mut d = [[0.0f64; 3]; BATCH];
+            let mut u = [[0.0f64; 3]; BATCH];
+            let mut inv_l = [0.0f64; BATCH];
+            for ((s, d), u) in batch.iter().zip(d.iter_mut()).zip(u.iter_mut()) {
+                let x = position(s.a, y) - position(s.b, y);
+                let w = velocity(s.a, v) - velocity(s.b, v);
+                *d = [x.x, x.y, x.z];
+                *u = [w.x, w.y, w.z];
+            }
+            for (d, inv) in d.iter().zip(inv_l.iter_mut()) {
+                let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                *inv = if l > f64::MIN_POSITIVE { 1.0 / l } else { 0.0 };
+            }
+            for (((s, d), u), &inv_l) in batch.iter().zip(&d).zip(&u).zip(&inv_l) {
+                let blocks = block_count(s);
+                if blocks == 0 {
+                    continue;
+                }
+                if inv_l > 0.0 {
+                    let n = [d[0] * inv_l, d[1] * inv_l, d[2] * inv_l];
+                    let un = u[0] * n[0] + u[1] * n[1] + u[2] * n[2];
+                    let (ratio, cl) = (s.rest * inv_l, s.damping * inv_l);
+                    let (alpha, beta, gamma) = if self.definite {
+                        let coef = (s.k * (1.0 - ratio) + cl * un).max(0.0);
+                        (-coef, coef - s.k, 0.0)
+                    } else {
+                        (-s.k * (1.0 - ratio) - cl * un, -s.k * ratio + 2.0 * cl * un, -cl)
+                    };
+                    let delta = -s.damping;
+                    // F_a = −k·(ℓ − L)·d̂ − c·(u·d̂)·d̂ = [−k·(1 − L/ℓ) − (c/ℓ)·(u·d̂)]·d
+                    let fk = -s.k * (1.0 - ratio) - cl * un;
+                    let fa = Vector3::new(fk * d[0], fk * d[1], fk * d[2]);
+                    if let Some(f) = f.as_deref_mut() {
+                        add3(f, s.a, fa);
+                        add3(f, s.b, -fa);
+                    }
+                    if let Some(p) = part.product.as_mut() {
+                        let (x, w) = (difference(s, p.xy), difference(s, p.xv));
+                        let nx = n[0] * x.x + n[1] * x.y + n[2] * x.z;
+                        let ux = u[0] * x.x + u[1] * x.y + u[2] * x.z;
+                        let nw = n[0] * w.x + n[1] * w.y + n[2] * w.z;
+                        let c = beta * nx + gamma * ux + delta * nw;
+                        let out = Vector3::new(alpha * x.x + c * n[0], alpha * x.y + c * n[1], alpha * x.z + c * n[2]);
+                        add3(p.out, s.a, p.s * out);
+                        add3(p.out, s.b, -p.s * out);
+                    }
+                    if same {
+                        // one scatter of `−γ·∂F/∂x − β·∂F/∂ẋ = a₀·I + a₁·d̂d̂ᵀ + a₂·d̂uᵀ` per block
+                        // (column-major, entry r + 3·c; a zero scale adds nothing)
+                        let (ay, av) = (if sy == 0.0 { 0.0 } else { sy }, if sv == 0.0 { 0.0 } else { sv });
+                        let (a0, a1, a2) = (ay * alpha, ay * beta + av * delta, ay * gamma);
+                        let m: [f64; 9] = std::array::from_fn(|e| {
+                            let (r, c) = (e % 3, e / 3);
+                            (if r == c { a0 } else { 0.0 }) + n[r] * (a1 * n[c] + a2 * u[c])
+                        });
+                        let neg: [f64; 9] = std::array::from_fn(|e| -m[e]);
+                        for b in 0..blocks {
+                            part.add_block_scaled(first + b, if b == 1 || b == 2 { &neg } else { &m });
+                        }
+                    } else {
+                        let kx: [f64; 9] = std::array::from_fn(|e| {
+                            let (r, c) = (e % 3, e / 3);
+                            (if r == c { alpha } else { 0.0 }) + n[r] * (beta * n[c] + gamma * u[c])
+                        });
+                        let kv: [f64; 9] = std::array::from_fn(|e| delta * (n[e % 3] * n[e / 3]));
+                        for b in 0..blocks {
+                            let sign = if b == 1 || b == 2 { -1.0 } else { 1.0 };
+                            part.add_block_y(first + b, &kx, sign);
+                            part.add_block_v(first + b, &kv, sign);
+                        }
+                    }
+                }
+                first += blocks;
+            }
+        }
+    }
+
+    /// The forces alone, batched as [`Springs::undamped_system`]: `F_a = [−k·(1 − L/ℓ) −
+    /// c·(u·d)/ℓ²]·d`. Equal to the per-spring `spring_force` (tested).
+    fn batched_force(&self, y: &[f64], v: &[f64], f: &mut [f64]) {
+        for batch in self.springs.chunks(BATCH) {
+            let mut d = [[0.0f64; 3]; BATCH];
+            let mut ud = [0.0f64; BATCH];
+            let mut inv_l = [0.0f64; BATCH];
+            for ((s, d), ud) in batch.iter().zip(d.iter_mut()).zip(ud.iter_mut()) {
+                let x = position(s.a, y) - position(s.b, y);
+                *d = [x.x, x.y, x.z];
+                if self.damped {
+                    *ud = (velocity(s.a, v) - velocity(s.b, v)).dot(&x);
+                }
+            }
+            for (d, inv) in d.iter().zip(inv_l.iter_mut()) {
+                let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                *inv = if l > f64::MIN_POSITIVE { 1.0 / l } else { 0.0 };
+            }
+            for (((s, d), &ud), &inv_l) in batch.iter().zip(&d).zip(&ud).zip(&inv_l) {
+                if inv_l > 0.0 {
+                    let fk = -s.k * (1.0 - s.rest * inv_l) - s.damping * ud * (inv_l * inv_l);
+                    let fa = Vector3::new(fk * d[0], fk * d[1], fk * d[2]);
+                    add3(f, s.a, fa);
+                    add3(f, s.b, -fa);
+                }
+            }
+        }
+    }
+}
+
 impl Force for Springs {
     fn name(&self) -> &str {
         &self.name
@@ -324,12 +428,7 @@ impl Force for Springs {
     }
 
     fn add_force(&self, y: &[f64], v: &[f64], _t: f64, f: &mut [f64]) {
-        for s in &self.springs {
-            if let Some(fa) = spring_force(s, y, v) {
-                add3(f, s.a, fa);
-                add3(f, s.b, -fa);
-            }
-        }
+        self.batched_force(y, v, f);
     }
 
     fn jacobians(&self, y: &[f64], v: &[f64], _t: f64, dfdy: &mut [f64], dfdv: &mut [f64]) {
@@ -382,51 +481,13 @@ impl Force for Springs {
         y: &[f64],
         v: &[f64],
         _t: f64,
-        mut f: Option<&mut [f64]>,
+        f: Option<&mut [f64]>,
         part: &mut SystemPart<'_>,
     ) -> bool {
-        if !self.damped {
+        if self.damped {
+            self.damped_system(y, v, f, part);
+        } else {
             self.undamped_system(y, f, part);
-            return true;
-        }
-        let mut k = 0;
-        for s in &self.springs {
-            let blocks = block_count(s);
-            if blocks == 0 {
-                continue;
-            }
-            let (fa, kx, kv) =
-                spring_terms(s, y, v, self.definite).unwrap_or((Vector3::zeros(), Matrix3::zeros(), Matrix3::zeros()));
-            if let Some(f) = f.as_deref_mut() {
-                add3(f, s.a, fa);
-                add3(f, s.b, -fa);
-            }
-            if let Some(p) = part.product.as_mut() {
-                let mut w = kx * difference(s, p.xy);
-                if self.damped {
-                    w += kv * difference(s, p.xv);
-                }
-                add3(p.out, s.a, p.s * w);
-                add3(p.out, s.b, -p.s * w);
-            }
-            let (sy, sv, same) = part.scales();
-            if same {
-                // both patterns share their slots (they are declared alike): one scatter of the
-                // combined block `−γ·∂F/∂x − β·∂F/∂ẋ` per block, as `add_block_yv` (a zero scale
-                // contributes nothing)
-                let m: [f64; 9] = crate::solvers::lanes::build(|e| {
-                    (if sy == 0.0 { 0.0 } else { sy * kx.as_slice()[e] })
-                        + (if sv == 0.0 { 0.0 } else { sv * kv.as_slice()[e] })
-                });
-                let neg: [f64; 9] = crate::solvers::lanes::build(|e| -m[e]);
-                for b in 0..blocks {
-                    part.add_block_scaled(k / 9 + b, if b == 1 || b == 2 { &neg } else { &m });
-                }
-            } else {
-                add_blocks(part, true, k, &kx, blocks);
-                add_blocks(part, false, k, &kv, blocks);
-            }
-            k += 9 * blocks;
         }
         true
     }
@@ -520,6 +581,48 @@ mod tests {
         let mut tv = Triplets { values: vec![0.0; pv.len()], pattern: pv };
         f.jacobians(y, v, 0.0, &mut ty.values, &mut tv.values);
         (ty, tv)
+    }
+
+    /// The batched force pass equals the per-spring reference on springs of every kind, and on
+    /// a damped set longer than a batch with coincident ends in it (particles 1 and 8 of spring 1: no force).
+    #[test]
+    fn batched_forces_equal_the_per_spring_reference() {
+        let (short, y, v) = springs(3.0);
+        let long: Vec<Spring> = (0..150)
+            .map(|i| Spring {
+                a: End::Particle(3 * (i % 50)),
+                b: if i % 9 == 0 { End::Fixed([0.1, 0.0, -0.3]) } else { End::Particle(3 * ((i * 7 + 1) % 50)) },
+                k: 5.0 + i as f64,
+                rest: 0.3 + 0.01 * i as f64,
+                damping: 0.1 * (i % 4) as f64,
+            })
+            .collect();
+        let yl: Vec<f64> =
+            (0..150).map(|i| if i / 3 == 8 || i / 3 == 1 { 0.25 } else { (i as f64 * 0.91).sin() }).collect();
+        let vl: Vec<f64> = (0..150).map(|i| (i as f64 * 0.37).cos()).collect();
+        for (set, y, v) in [(short, y, v), (Springs::new("long", long), yl, vl)] {
+            let n = y.len();
+            let mut fast = vec![0.5; n];
+            set.add_force(&y, &v, 0.0, &mut fast);
+            let mut slow = vec![0.5; n];
+            for s in set.springs() {
+                if let Some(fa) = spring_force(s, &y, &v) {
+                    add3(&mut slow, s.a, fa);
+                    add3(&mut slow, s.b, -fa);
+                }
+            }
+            let scale = slow.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            // the same terms in another order (u·d/ℓ² instead of u·d̂ then ·d̂): a few round-offs
+            for i in 0..n {
+                assert!(
+                    (fast[i] - slow[i]).abs() <= 1e-14 * scale,
+                    "{}: dof {i}: {} vs {}",
+                    set.name,
+                    fast[i],
+                    slow[i]
+                );
+            }
+        }
     }
 
     #[test]

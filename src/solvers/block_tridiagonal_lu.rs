@@ -4,12 +4,18 @@
 //!
 //! ```text
 //! A = L·U:  P₀ = A₀₀,   Lₖ = Bₖ·Pₖ₋₁⁻¹,   Pₖ = Aₖₖ − Lₖ·Cₖ      (Bₖ = Aₖ,ₖ₋₁, Cₖ = Aₖ₋₁,ₖ)
-//! solve:  zₖ = bₖ − Lₖ·zₖ₋₁,   xₖ = Pₖ⁻¹·zₖ − Uₖ·xₖ₊₁            (Uₖ = Pₖ⁻¹·Cₖ₊₁)
+//! solve:  zₖ = bₖ − Lₖ·zₖ₋₁,   xₖ = Pₖ⁻¹·(zₖ − Cₖ₊₁·xₖ₊₁)
 //! ```
 //!
 //! (Golub & Van Loan, *Matrix Computations*, 4th ed., §4.5.1, block tridiagonal LU.) Each pivot
 //! block is inverted as `adj(P)/det(P)`, so the division runs beside the products
-//! `Bₖ₊₁·adj(Pₖ)·Cₖ₊₁`, as in the symmetric [`block_tridiagonal`](super::block_tridiagonal).
+//! `Bₖ₊₁·adj(Pₖ)·Cₖ₊₁`. As in the symmetric [`block_tridiagonal`](super::block_tridiagonal), two
+//! chains run in the two SIMD lanes ([`Pair`]): blocks `0..m` top-down, blocks `N−1` down to
+//! `N−m` bottom-up (the same recursion on the reversed matrix, where `Aₖ,ₖ₊₁` and `Aₖ₊₁,ₖ` trade
+//! places), and the `s = N − 2m ∈ {1, 2}` blocks between them are solved last as one dense
+//! separator by LU with partial pivoting: for `s = 1` its matrix is `P_top + P_bot − Aₘₘ` (both
+//! chains' Schur updates of block `m`), for `s = 2` `[[P_top, Aₘ,ₘ₊₁], [Aₘ₊₁,ₘ, P_bot]]`. So the
+//! factorisation and both substitutions are chains of `N/2` dependent blocks, not `N`.
 //!
 //! Without pivoting the factorisation is backward stable only while the pivot blocks stay
 //! regular and the multipliers small (block diagonally dominant systems, such as `M + h·C + h²·K`
@@ -19,16 +25,17 @@
 //! - **pivot**: `|det Pₖ| ≥ 1e-10·∏ᵢ ‖row i of Pₖ‖₂` (Hadamard's bound `|det P| ≤ ∏ ‖rowᵢ‖`
 //!   makes the ratio scale-free; below `1e-10` the block is numerically singular for this
 //!   purpose, its condition number above about `1e10`);
-//! - **growth**: `maxₖ maxᵢⱼ |Lₖ|ᵢⱼ ≤ 1e4` (the rounding error of LU without pivoting grows
+//! - **growth**: `maxₖ maxᵢⱼ |Lₖ|ᵢⱼ ≤ 1e4` (both chains' multipliers) (the rounding error of LU without pivoting grows
 //!   with `‖L‖·‖U‖/‖A‖`; at `1e4` it stays near `1e-12` relative).
 //!
-//! A failed check is an error, and `auto` then switches to sparse LU with partial pivoting for
+//! The separator passes the same pivot check on its `3s×3s` determinant. A failed check is an error, and `auto` then switches to sparse LU with partial pivoting for
 //! the rest of the run ([`CholeskyOrLu`](super::CholeskyOrLu)).
 
-use super::lanes::build;
+use super::lanes::{build, Lane, Pair};
 use super::{LinearSolver, SolveInfo};
 use crate::error::{PbmError, Result};
 use crate::sparse::CscMatrix;
+use nalgebra::{linalg::LU, Matrix6, Vector6, U6};
 
 const NAME: &str = "block-tridiagonal-lu";
 
@@ -42,7 +49,10 @@ pub const MULTIPLIER_MAX: f64 = 1e4;
 const ROW: usize = 27;
 const SUB: usize = 9;
 const SUP: usize = 18;
-/// Factor values per block row: `Pₖ⁻¹`, `Lₖ` (zero for `k = 0`) and `Uₖ` (zero for the last).
+/// Factor values per chain step (pairs: lane 0 the top chain's block `k`, lane 1 the bottom
+/// chain's block `N−1−k`): `P⁻¹`, the multiplier `L = B·P⁻¹` of the next block toward the
+/// separator (`B` the next block's coupling to this one) and the coupling `C` of this block to
+/// the next (the back substitution is `x = P⁻¹·(z − C·x_next)`: no `U = P⁻¹·C` is formed).
 const STEP: usize = 27;
 
 /// Whether the whole pattern of `a` is block tridiagonal with 3×3 blocks.
@@ -58,12 +68,16 @@ pub struct BlockTridiagonalLu {
     n: usize,
     /// Block rows `N = n/3`.
     blocks: usize,
+    /// Chain steps `m` per lane.
+    m: usize,
     /// `ROW` values per block row (the assembly writes here).
     values: Vec<f64>,
     /// Index in `values` of every entry of the analysed pattern.
     slots: Vec<usize>,
-    /// `STEP` values per block row.
-    factor: Vec<f64>,
+    /// `STEP` pairs per chain step.
+    factor: Vec<Pair>,
+    /// The separator's LU (`s = 1` padded with the identity to 6×6).
+    sep: Option<LU<f64, U6, U6>>,
     factored: bool,
 }
 
@@ -71,7 +85,7 @@ type M3 = [f64; 9];
 
 /// `m·n`, both column-major.
 #[inline(always)]
-fn mul(m: &[f64], n: &[f64]) -> M3 {
+fn mul<T: Lane>(m: &[T; 9], n: &[T; 9]) -> [T; 9] {
     build(|e| {
         let (r, c) = (e % 3, e / 3);
         m[r] * n[3 * c] + m[r + 3] * n[3 * c + 1] + m[r + 6] * n[3 * c + 2]
@@ -80,13 +94,13 @@ fn mul(m: &[f64], n: &[f64]) -> M3 {
 
 /// `m·x`, `m` column-major.
 #[inline(always)]
-fn mul_vec(m: &[f64], x: &[f64; 3]) -> [f64; 3] {
+fn mul_vec<T: Lane>(m: &[T], x: &[T; 3]) -> [T; 3] {
     build(|r| m[r] * x[0] + m[r + 3] * x[1] + m[r + 6] * x[2])
 }
 
 /// The adjugate (column-major) and the determinant of `p` (column-major).
 #[inline(always)]
-fn adjugate(p: &M3) -> (M3, f64) {
+fn adjugate<T: Lane>(p: &[T; 9]) -> ([T; 9], T) {
     let at = |r: usize, c: usize| p[r + 3 * c];
     // adj(P)ᵢⱼ = cofactor(j, i)
     let cof = |r: usize, c: usize| {
@@ -94,18 +108,24 @@ fn adjugate(p: &M3) -> (M3, f64) {
         let (c0, c1) = ((c + 1) % 3, (c + 2) % 3);
         at(r0, c0) * at(r1, c1) - at(r0, c1) * at(r1, c0)
     };
-    let adj: M3 = build(|e| cof(e / 3, e % 3));
+    let adj: [T; 9] = build(|e| cof(e / 3, e % 3));
     let det = at(0, 0) * adj[0] + at(0, 1) * adj[1] + at(0, 2) * adj[2];
     (adj, det)
 }
 
-/// `det² > PIVOT_RATIO_MIN²·∏ ‖rowᵢ‖²` and both finite (the pivot check, squared so that it
-/// needs no square root; false for NaN and for a zero block).
+/// `det² > PIVOT_RATIO_MIN²·∏ ‖rowᵢ‖²` over the rows of `p` (`k×k`, column-major) and both
+/// finite: the pivot check, squared so that it needs no square root; false for NaN and for a
+/// zero block.
 #[inline(always)]
-fn pivot_ok(p: &M3, det: f64) -> bool {
-    let row = |r: usize| p[r] * p[r] + p[r + 3] * p[r + 3] + p[r + 6] * p[r + 6];
-    let bound = row(0) * row(1) * row(2);
+fn pivot_ok(p: &[f64], k: usize, det: f64) -> bool {
+    let bound: f64 = (0..k).map(|r| (0..k).map(|c| p[r + k * c] * p[r + k * c]).sum::<f64>()).product();
     det * det > PIVOT_RATIO_MIN * PIVOT_RATIO_MIN * bound && det.is_finite() && bound.is_finite()
+}
+
+/// Lane `l` of a 3×3 block of pairs.
+#[inline(always)]
+fn lane(p: &[Pair; 9], l: usize) -> M3 {
+    std::array::from_fn(|e| p[e].0[l])
 }
 
 impl BlockTridiagonalLu {
@@ -113,40 +133,124 @@ impl BlockTridiagonalLu {
         PbmError::LinearSolveFailed { solver: NAME, reason }
     }
 
-    /// The error for the first pivot block or multiplier that fails its check.
-    fn locate_failure(&self) -> PbmError {
-        for k in 0..self.blocks {
-            let f = &self.factor[k * STEP..(k + 1) * STEP];
-            let l_max = f[9..18].iter().fold(0.0f64, |m, x| m.max(x.abs()));
-            if !(l_max <= MULTIPLIER_MAX) {
-                return self.failed(format!(
-                    "multiplier growth without pivoting: |L| = {l_max:.3e} > {MULTIPLIER_MAX:.0e} at block row {k} (rows {}..{})",
-                    3 * k,
-                    3 * k + 3
-                ));
-            }
-            let p = self.pivot(k);
-            let (_, det) = adjugate(&p);
-            if !pivot_ok(&p, det) {
-                return self.failed(format!(
-                    "pivot block {k} (rows {}..{}) is numerically singular: det = {det:.3e}, below {PIVOT_RATIO_MIN:.0e} of its rows' norms' product",
-                    3 * k,
-                    3 * k + 3
-                ));
-            }
-        }
-        self.failed("a pivot block or multiplier failed its check".into())
+    /// 3×3 block at `off` of block row `k`'s values.
+    #[inline(always)]
+    fn block(&self, k: usize, off: usize) -> M3 {
+        self.values[k * ROW + off..k * ROW + off + 9].try_into().expect("3×3")
     }
 
-    /// Pivot block `Pₖ` rebuilt from the stored factor: `Aₖₖ − Lₖ·Cₖ` (for error reports only).
-    fn pivot(&self, k: usize) -> M3 {
-        let v = &self.values[k * ROW..(k + 1) * ROW];
-        let a: M3 = v[..9].try_into().expect("3×3");
-        if k == 0 {
-            return a;
+    /// Chain step `k`'s couplings on both lanes: `(B, C, A_next)` with `B` the next block's
+    /// coupling to this one and `C` this one's to the next: `(Aₖ₊₁,ₖ, Aₖ,ₖ₊₁, Aₖ₊₁,ₖ₊₁)` on
+    /// the top chain, `(Aⱼ₋₁,ⱼ, Aⱼ,ⱼ₋₁, Aⱼ₋₁,ⱼ₋₁)` with `j = N−1−k` on the bottom one.
+    #[inline(always)]
+    fn couplings(&self, k: usize) -> ([Pair; 9], [Pair; 9], [Pair; 9]) {
+        let j = self.blocks - 1 - k;
+        let v = &self.values;
+        let (top, bot) = ((k + 1) * ROW, j * ROW);
+        let next_bot = (j - 1) * ROW;
+        (
+            build(|e| Pair([v[top + SUB + e], v[bot + SUP + e]])),
+            build(|e| Pair([v[top + SUP + e], v[bot + SUB + e]])),
+            build(|e| Pair([v[top + e], v[next_bot + e]])),
+        )
+    }
+
+    /// One step of both chains from their pivot blocks `p`: stores `P⁻¹`, `L`, `U` of step
+    /// `k` and returns the next pivot blocks, the determinants of `p` and the largest `|L|`.
+    #[inline(always)]
+    fn eliminate(&mut self, k: usize, p: &[Pair; 9]) -> ([Pair; 9], Pair, f64) {
+        let (b, c, a_next) = self.couplings(k);
+        let (adj, det) = adjugate(p);
+        let inv = det.recip();
+        // g = B·adj(P), t = g·C: independent of the division; P' = A' − t/det
+        let g = mul(&b, &adj);
+        let t = mul(&g, &c);
+        let next: [Pair; 9] = build(|e| a_next[e] - t[e] * inv);
+        let f = &mut self.factor[k * STEP..(k + 1) * STEP];
+        let mut l_max = Pair::ZERO;
+        for e in 0..9 {
+            f[e] = adj[e] * inv;
+            f[9 + e] = g[e] * inv;
+            f[18 + e] = c[e];
+            let a = f[9 + e];
+            l_max = Pair([l_max.0[0].max(a.0[0].abs()), l_max.0[1].max(a.0[1].abs())]);
         }
-        let lc = mul(&self.factor[k * STEP + 9..k * STEP + 18], &v[SUP..SUP + 9]);
-        build(|e| a[e] - lc[e])
+        (next, det, l_max.0[0].max(l_max.0[1]))
+    }
+
+    /// Block row of lane `l` at chain step `k`.
+    fn row_of(&self, lane: usize, k: usize) -> usize {
+        if lane == 0 {
+            k
+        } else {
+            self.blocks - 1 - k
+        }
+    }
+
+    fn singular(&self, what: String, det: f64) -> PbmError {
+        self.failed(format!(
+            "{what} is numerically singular: det = {det:.3e}, below {PIVOT_RATIO_MIN:.0e} of its rows' norms' product"
+        ))
+    }
+
+    /// The pivot blocks after `m` steps and the separator matrix (6×6, column-major) with its size `3s`.
+    fn separator(&self, p: &[Pair; 9]) -> ([f64; 36], usize) {
+        let (nb, m) = (self.blocks, self.m);
+        let s = nb - 2 * m;
+        let mut sep = [0.0f64; 36];
+        let (top, bot) = (lane(p, 0), lane(p, 1));
+        if s == 1 {
+            let a = self.block(m, 0);
+            for c in 0..3 {
+                for r in 0..3 {
+                    sep[r + 6 * c] = top[r + 3 * c] + bot[r + 3 * c] - a[r + 3 * c];
+                }
+                sep[3 + c + 6 * (3 + c)] = 1.0;
+            }
+        } else {
+            let (sub, sup) = (self.block(m + 1, SUB), self.block(m + 1, SUP));
+            for c in 0..3 {
+                for r in 0..3 {
+                    sep[r + 6 * c] = top[r + 3 * c];
+                    sep[3 + r + 6 * (3 + c)] = bot[r + 3 * c];
+                    sep[r + 6 * (3 + c)] = sup[r + 3 * c];
+                    sep[3 + r + 6 * c] = sub[r + 3 * c];
+                }
+            }
+        }
+        (sep, 3 * s)
+    }
+
+    /// The error for the first pivot block or multiplier (in chain order) that fails its check.
+    fn locate_failure(&mut self) -> PbmError {
+        let nb = self.blocks;
+        let mut p: [Pair; 9] = build(|e| Pair([self.values[e], self.values[(nb - 1) * ROW + e]]));
+        for k in 0..self.m {
+            let (next, det, _) = self.eliminate(k, &p);
+            for l in 0..2 {
+                let row = self.row_of(l, k);
+                if !pivot_ok(&lane(&p, l), 3, det.0[l]) {
+                    return self.singular(format!("pivot block {row} (rows {}..{})", 3 * row, 3 * row + 3), det.0[l]);
+                }
+                let f = &self.factor[k * STEP..(k + 1) * STEP];
+                let l_max = f[9..18].iter().fold(0.0f64, |m, x| m.max(x.0[l].abs()));
+                if !(l_max <= MULTIPLIER_MAX) {
+                    return self.failed(format!(
+                        "multiplier growth without pivoting: |L| = {l_max:.3e} > {MULTIPLIER_MAX:.0e} at block row {row} (rows {}..{})",
+                        3 * row,
+                        3 * row + 3
+                    ));
+                }
+            }
+            p = next;
+        }
+        let (sep, k) = self.separator(&p);
+        let det = Matrix6::from_column_slice(&sep).determinant();
+        let first = self.m;
+        self.singular(
+            format!("the separator, block rows {first}..{} (rows {}..{})", first + k / 3, 3 * first, 3 * first + k),
+            det,
+        )
     }
 
     fn factor_values(&mut self) -> Result<()> {
@@ -155,41 +259,26 @@ impl BlockTridiagonalLu {
             return Err(super::not_analyzed(NAME));
         }
         let nb = self.blocks;
-        let v = &self.values;
-        let mut p: M3 = v[..9].try_into().expect("3×3");
+        let mut p: [Pair; 9] = build(|e| Pair([self.values[e], self.values[(nb - 1) * ROW + e]]));
         let (mut ok, mut l_max) = (true, 0.0f64);
-        for k in 0..nb {
-            let (adj, det) = adjugate(&p);
-            ok &= pivot_ok(&p, det);
-            let inv = 1.0 / det;
-            let (f, rest) = self.factor[k * STEP..].split_at_mut(STEP);
-            for (o, &x) in f[..9].iter_mut().zip(&adj) {
-                *o = x * inv;
-            }
-            if k + 1 == nb {
-                f[18..].fill(0.0);
-                break;
-            }
-            let next = &v[(k + 1) * ROW..(k + 2) * ROW];
-            let (b, c) = (&next[SUB..SUB + 9], &next[SUP..SUP + 9]);
-            // g = B·adj(P), t = g·C: independent of the division; P' = A' − t/det
-            let g = mul(b, &adj);
-            let t = mul(&g, c);
-            let ac = mul(&adj, c);
-            p = build(|e| next[e] - t[e] * inv);
-            let l = &mut rest[9..18];
-            for (o, &x) in l.iter_mut().zip(&g) {
-                *o = x * inv;
-                l_max = l_max.max(o.abs());
-            }
-            for (o, &x) in f[18..].iter_mut().zip(&ac) {
-                *o = x * inv;
-            }
+        for k in 0..self.m {
+            let (next, det, lm) = self.eliminate(k, &p);
+            ok &= pivot_ok(&lane(&p, 0), 3, det.0[0]) & pivot_ok(&lane(&p, 1), 3, det.0[1]);
+            l_max = l_max.max(lm);
+            p = next;
         }
         // (NaN multipliers fail here too)
         if !ok || !(l_max <= MULTIPLIER_MAX) {
             return Err(self.locate_failure());
         }
+        let (sep, _) = self.separator(&p);
+        let lu = Matrix6::from_column_slice(&sep).lu();
+        // the pivot check on the separator's rows (the identity padding leaves the ratio as is)
+        let det = lu.determinant();
+        if !pivot_ok(&sep, 6, det) {
+            return Err(self.locate_failure());
+        }
+        self.sep = Some(lu);
         self.factored = true;
         Ok(())
     }
@@ -210,9 +299,10 @@ impl LinearSolver for BlockTridiagonalLu {
             });
         }
         let nb = a.n / 3;
-        *self = BlockTridiagonalLu { n: a.n, blocks: nb, ..BlockTridiagonalLu::default() };
+        let m = (nb - 1) / 2;
+        *self = BlockTridiagonalLu { n: a.n, blocks: nb, m, ..BlockTridiagonalLu::default() };
         self.values = vec![0.0; nb * ROW];
-        self.factor = vec![0.0; nb * STEP];
+        self.factor = vec![Pair::ZERO; m * STEP];
         self.slots = super::pattern_slots(a, |i, j| {
             let (bi, bj, e) = (i / 3, j / 3, i % 3 + 3 * (j % 3));
             Some(match bi as isize - bj as isize {
@@ -243,25 +333,50 @@ impl LinearSolver for BlockTridiagonalLu {
 
     fn solve(&mut self, _a: &CscMatrix, rhs: &[f64], x: &mut [f64]) -> Result<SolveInfo> {
         super::check_solve(NAME, self.n, self.factored, rhs, x)?;
-        let nb = self.blocks;
-        // forward: z_k = b_k − L_k·z_{k−1}, kept in x
-        let mut z = [rhs[0], rhs[1], rhs[2]];
-        x[..3].copy_from_slice(&z);
-        for k in 1..nb {
+        let (nb, m) = (self.blocks, self.m);
+        let load = |k: usize| -> [Pair; 3] { build(|r| Pair([rhs[3 * k + r], rhs[3 * (nb - 1 - k) + r]])) };
+        let store = |x: &mut [f64], k: usize, z: &[Pair; 3]| {
+            for r in 0..3 {
+                x[3 * k + r] = z[r].0[0];
+                x[3 * (nb - 1 - k) + r] = z[r].0[1];
+            }
+        };
+        // forward, toward the separator: z_next = b_next − L·z (z kept in x)
+        let mut pending = load(0);
+        for k in 0..m {
             let l = &self.factor[k * STEP + 9..k * STEP + 18];
+            let z = pending;
+            let next = load(k + 1);
             let lz = mul_vec(l, &z);
-            z = build(|r| rhs[3 * k + r] - lz[r]);
-            x[3 * k..3 * k + 3].copy_from_slice(&z);
+            pending = build(|r| next[r] - lz[r]);
+            store(x, k, &z);
         }
-        // backward: x_k = P_k⁻¹·z_k − U_k·x_{k+1}
-        let mut after = [0.0f64; 3];
-        for k in (0..nb).rev() {
+        // separator
+        let s = nb - 2 * m;
+        let mut b6 = Vector6::zeros();
+        for r in 0..3 {
+            if s == 1 {
+                b6[r] = pending[r].0[0] + pending[r].0[1] - rhs[3 * m + r];
+            } else {
+                b6[r] = pending[r].0[0];
+                b6[3 + r] = pending[r].0[1];
+            }
+        }
+        let lu = self.sep.as_ref().ok_or_else(|| super::not_analyzed(NAME))?;
+        if !lu.solve_mut(&mut b6) {
+            return Err(self.failed("the separator is singular".into()));
+        }
+        x[3 * m..3 * m + 3 * s].copy_from_slice(&b6.as_slice()[..3 * s]);
+        // backward, away from it: x = P⁻¹·(z − C·x_next)
+        let last = nb - 1 - m;
+        let mut after: [Pair; 3] = build(|r| Pair([x[3 * m + r], x[3 * last + r]]));
+        for k in (0..m).rev() {
             let f = &self.factor[k * STEP..(k + 1) * STEP];
-            let zk = [x[3 * k], x[3 * k + 1], x[3 * k + 2]];
-            let pz = mul_vec(&f[..9], &zk);
-            let ux = mul_vec(&f[18..], &after);
-            after = build(|r| pz[r] - ux[r]);
-            x[3 * k..3 * k + 3].copy_from_slice(&after);
+            let zk: [Pair; 3] = build(|r| Pair([x[3 * k + r], x[3 * (nb - 1 - k) + r]]));
+            let cx = mul_vec(&f[18..], &after);
+            let d: [Pair; 3] = build(|r| zk[r] - cx[r]);
+            after = mul_vec(&f[..9], &d);
+            store(x, k, &after);
         }
         Ok(SolveInfo { iterations: 0 })
     }
@@ -300,7 +415,7 @@ mod tests {
     #[test]
     fn agrees_with_dense_lu_on_non_symmetric_block_tridiagonal_matrices() {
         // κ < 20 here: the two factorisations agree to κ·n·ε ≈ 1e-12 relative to the solution
-        for blocks in [1, 2, 3, 4, 17, 40] {
+        for blocks in [1, 2, 3, 4, 5, 6, 17, 40] {
             let a = matrix(blocks, 9.0);
             assert!(a.asymmetry() > 1e-3, "the test matrix must not be symmetric: {:e}", a.asymmetry());
             let b: Vec<f64> = (0..a.n).map(|i| (i as f64 * 0.37).sin() + 0.5).collect();

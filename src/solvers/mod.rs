@@ -111,7 +111,7 @@ pub const NAMES: [&str; 15] = [
 /// One line per solver for `pbm list`.
 pub fn descriptions() -> Vec<(&'static str, &'static str)> {
     vec![
-        ("auto", "symmetric: block-tridiagonal when the pattern is (a chain), else banded-cholesky when the band is narrow (n·b² < 50·nnz), else sparse-cholesky (nested dissection from 5000 unknowns), either falling back to sparse-lu if not positive definite; otherwise block-tridiagonal-lu when the pattern is (a damped chain), falling back to sparse-lu if a check fails, else block-lu when block-diagonal with dense blocks (≤ 128 unknowns each, Σb² ≤ 2·nnz), else gmres-cholesky from 1000 unknowns on a structurally symmetric pattern (the default cloth), else sparse-lu; dense-lu up to 8 unknowns"),
+        ("auto", "symmetric: block-tridiagonal when the pattern is (a chain), else banded-cholesky when the band is narrow (n·b² < 50·nnz), else sparse-cholesky (nested dissection from 5000 unknowns), either falling back to sparse-lu if not positive definite; otherwise block-tridiagonal-lu when the pattern is (a damped chain), falling back to sparse-lu if a check fails, else block-lu when block-diagonal with dense blocks (≤ 128 unknowns each, Σb² ≤ 2·nnz), else gmres-lagged-cholesky from 1000 unknowns on a structurally symmetric pattern (the default cloth), else sparse-lu; dense-lu up to 8 unknowns"),
         ("dense-lu", "dense LU with partial pivoting (faer); for small systems"),
         ("block-tridiagonal", "block Thomas algorithm LDLᵀ for SPD systems of 3×3 blocks each coupled to its two neighbours (chains), O(n), two chains in SIMD lanes"),
         ("block-tridiagonal-lu", "block LU without pivoting across blocks for non-symmetric systems of 3×3 blocks each coupled to its two neighbours (damped chains), O(n); each factorisation checks its pivot blocks (|det| ≥ 1e-10·∏ row norms) and multipliers (≤ 1e4)"),
@@ -192,8 +192,8 @@ pub const ND_MIN_UNKNOWNS: usize = 5000;
 /// Cholesky when the band is narrow (`n·b² < 50·nnz`), else sparse Cholesky, either with a
 /// fallback to sparse LU; otherwise the block-tridiagonal LU when the pattern is (a damped chain,
 /// with the same fallback), else block LU when the matrix is block-diagonal with small dense
-/// blocks ([`dense_blocks`]: independent Super-Helix strands), else GMRES preconditioned by the
-/// Cholesky factor of the symmetric part from [`GMRES_MIN_UNKNOWNS`] unknowns on a
+/// blocks ([`dense_blocks`]: independent Super-Helix strands), else GMRES preconditioned by a
+/// Cholesky factor of the symmetric part kept over steps from [`GMRES_MIN_UNKNOWNS`] unknowns on a
 /// structurally symmetric pattern (the default cloth), sparse LU for the rest.
 #[derive(Default)]
 pub struct Auto {
@@ -236,7 +236,7 @@ impl LinearSolver for Auto {
         } else if dense_blocks(a) {
             (Box::new(block_lu::BlockLu::default()), "auto: not symmetric, block-diagonal with dense blocks")
         } else if a.n >= GMRES_MIN_UNKNOWNS && structurally_symmetric(a) {
-            (Box::new(gmres::Gmres::new(false)), GMRES_REASON)
+            (Box::new(gmres::Gmres::new(true)), GMRES_REASON)
         } else {
             (Box::new(sparse_lu::SparseLu::default()), "auto: not symmetric (friction or exact damping Jacobians)")
         };
@@ -270,10 +270,12 @@ impl LinearSolver for Auto {
 /// symmetric part, instead of sparse LU with partial pivoting (`benches/cloth.rs`, `cloth-default-step`).
 pub const GMRES_MIN_UNKNOWNS: usize = 1000;
 
-/// (`pbm simulate` on the default cloth 32², semi-implicit at h = 1/60, on a loaded machine:
-/// sparse LU 259 ms a step, gmres-cholesky 28.5 ms with 3.5 GMRES iterations, the lagged factor
-/// 36.5 ms with 5.)
-const GMRES_REASON: &str = "auto: not symmetric, structurally symmetric, at least 1000 unknowns (the default cloth): GMRES preconditioned by the Cholesky factor of (A + Aᵀ)/2, measured 9x faster than sparse LU on the 32² cloth; sparse LU if that part is not positive definite";
+/// (`cargo bench --bench cloth -- cloth-default-step`, one semi-implicit step at h = 1/60 of a
+/// running simulation: 32² lagged 4.5 ms, fresh factor 6.6 ms, supernodal LU 11.2 ms, simplicial
+/// LU 70 ms; 64² lagged 27 ms, fresh 46 ms, supernodal LU 93 ms. `pbm simulate` from rest, 20
+/// steps of 32²: lagged 7.3 ms a step with 5.2 GMRES iterations, fresh 9.0 ms with 3.3. The
+/// lagged factor only preconditions: every solve still reaches the true residual 1e-10·‖b‖.)
+const GMRES_REASON: &str = "auto: not symmetric, structurally symmetric, at least 1000 unknowns (the default cloth): GMRES preconditioned by a Cholesky factor of (A + Aᵀ)/2 kept over steps (to the same 1e-10 true residual), measured 2.5x faster than supernodal LU and 1.5x faster than a fresh factor each step on the 32² cloth; sparse LU if that part is not positive definite";
 
 /// Whether every entry `(i, j)` of the pattern of `a` has its `(j, i)`.
 pub fn structurally_symmetric(a: &CscMatrix) -> bool {
