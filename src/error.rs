@@ -57,7 +57,7 @@ pub enum PbmError {
     #[error("output folder '{path}' already holds files; pass --force to replace it whole, or choose another --out")]
     OutputNotEmpty { path: String },
 
-    #[error("{what} needs an estimated {} of {resource} but {} is available", crate::memory::Bytes(*need), crate::memory::Bytes(*available))]
+    #[error("{what} needs an estimated {} of {resource} but {} is available", Bytes(*need), Bytes(*available))]
     TooLarge { what: String, resource: String, need: f64, available: f64 },
 
     #[error("i/o on '{path}': {reason}")]
@@ -82,6 +82,26 @@ impl std::fmt::Display for Short {
 
 /// The library's result type.
 pub type Result<T> = std::result::Result<T, PbmError>;
+
+/// Bytes in a short binary-prefixed form: `512 B`, `22.3 GiB`, `1.9 TiB`.
+#[derive(Debug, Clone, Copy)]
+pub struct Bytes(pub f64);
+
+impl std::fmt::Display for Bytes {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        const UNITS: [&str; 9] = ["B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB", "ZiB", "YiB"];
+        let (mut x, mut i) = (self.0, 0);
+        while x >= 1024.0 && i + 1 < UNITS.len() {
+            x /= 1024.0;
+            i += 1;
+        }
+        match i {
+            0 => write!(f, "{x:.0} B"),
+            _ if x >= 1024.0 => write!(f, "{x:.2e} {}", UNITS[i]),
+            _ => write!(f, "{x:.1} {}", UNITS[i]),
+        }
+    }
+}
 
 #[cfg(test)]
 mod tests {

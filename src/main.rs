@@ -444,7 +444,7 @@ fn simulate(a: &SimulateArgs) -> anyhow::Result<()> {
     }
     let what =
         || format!("the output of {} steps{}", a.steps, if a.obj_every.is_some() { " with its frames" } else { "" });
-    pbm_testbed::memory::ensure_disk(what, pbm_testbed::memory::output_bytes(&m, a.steps as f64, a.obj_every), &a.out)?;
+    pbm_testbed::memory::ensure_disk(what, run_output::output_bytes(&m, a.steps as f64, a.obj_every), &a.out)?;
     let staging = run_output::Staging::begin(&a.out, a.force)?;
     let _ = ctrlc::set_handler(run_output::request_interrupt);
     let cfg = RunConfig { h: a.h, steps: a.steps, solver: a.solver.clone(), newton: newton.clone(), progress: true };

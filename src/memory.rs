@@ -14,25 +14,7 @@
 use crate::error::{PbmError, Result};
 use std::path::Path;
 
-/// Bytes in a short binary-prefixed form: `512 B`, `22.3 GiB`, `1.9 TiB`.
-#[derive(Debug, Clone, Copy)]
-pub struct Bytes(pub f64);
-
-impl std::fmt::Display for Bytes {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        const UNITS: [&str; 9] = ["B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB", "ZiB", "YiB"];
-        let (mut x, mut i) = (self.0, 0);
-        while x >= 1024.0 && i + 1 < UNITS.len() {
-            x /= 1024.0;
-            i += 1;
-        }
-        match i {
-            0 => write!(f, "{x:.0} B"),
-            _ if x >= 1024.0 => write!(f, "{x:.2e} {}", UNITS[i]),
-            _ => write!(f, "{x:.1} {}", UNITS[i]),
-        }
-    }
-}
+pub use crate::error::Bytes;
 
 /// A `key:  N kB` line of `/proc/meminfo`, in bytes.
 fn meminfo(text: &str, key: &str) -> Option<f64> {
@@ -75,23 +57,6 @@ pub fn free_disk(path: &Path) -> Option<f64> {
     // SAFETY: `c` is a valid NUL-terminated path and `s` a writable statvfs.
     let rc = unsafe { libc::statvfs(c.as_ptr(), &mut s) };
     (rc == 0).then(|| s.f_bavail as f64 * s.f_frsize as f64)
-}
-
-/// Most bytes of an `energy.csv` row: four shortest round-trip numbers of ≤ 24 characters
-/// (`-1.2345678901234567e-300`), three commas and the newline.
-pub const ENERGY_ROW_BYTES: f64 = 100.0;
-
-/// An upper estimate of what `pbm simulate` writes for `model` over `steps` steps with a frame
-/// every `obj_every`: `energy.csv` (a row per step and the start), the frames
-/// ([`crate::obj::frame_bytes`] each) and `summary.json` (its final state and velocity, 25
-/// characters a number, and 16 KiB of settings and counters).
-pub fn output_bytes(model: &crate::model::Model, steps: f64, obj_every: Option<usize>) -> f64 {
-    let csv = ENERGY_ROW_BYTES * (steps + 1.0);
-    let frames = match (obj_every, model.drawing.as_ref()) {
-        (Some(k), Some(d)) if k > 0 => ((steps / k as f64).floor() + 1.0) * crate::obj::frame_bytes(d),
-        _ => 0.0,
-    };
-    csv + frames + 50.0 * model.ndof() as f64 + 16384.0
 }
 
 /// An error naming `what`, the estimate and the memory available when `need` bytes do not fit

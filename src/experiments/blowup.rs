@@ -13,10 +13,10 @@ use serde::Serialize;
 use super::newton::{build_model, solver_for, write_csv};
 use super::{FigureEntry, Report};
 use crate::error::Result;
-use crate::integrators::{self, Integrator, NewtonSettings, State, Workspace};
+use crate::io::output;
+use crate::io::plot::{palette, Canvas, Figure, GifWriter, Rgb, Series};
 use crate::model::Model;
-use crate::output;
-use crate::plot::{palette, Canvas, Figure, GifWriter, Rgb, Series};
+use crate::time::integrators::{self, Integrator, NewtonSettings, State, Workspace};
 
 /// What to film.
 #[derive(Debug, Clone, Serialize)]
@@ -91,7 +91,7 @@ pub struct Wireframe {
 impl Wireframe {
     /// The structural edges of an `n×n×n` cube.
     pub fn cube(n: usize) -> Wireframe {
-        Wireframe { edges: crate::models::cube::edges(n) }
+        Wireframe { edges: crate::physics::models::cube::edges(n) }
     }
 
     /// The 3-D segments of the state `y`.

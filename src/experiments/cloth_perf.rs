@@ -13,17 +13,17 @@ use serde::Serialize;
 
 use super::newton::{fitted_exponent, progress_bar, write_csv};
 use super::{FigureEntry, Report};
-use crate::assembly::Product;
 use crate::error::Result;
-use crate::integrators::semi_implicit::SemiImplicit;
-use crate::integrators::{Integrator, State, Workspace};
+use crate::io::output;
+use crate::io::plot::{Figure, Series};
+use crate::linalg::solvers::filtered_pcg::{FilteredPcg, Preconditioner};
+use crate::linalg::solvers::multigrid::MultigridPcg;
+use crate::linalg::solvers::sparse_cholesky::{Ordering, SparseCholesky, Variant};
+use crate::linalg::solvers::LinearSolver;
+use crate::model::assembly::Product;
 use crate::model::Model;
-use crate::output;
-use crate::plot::{Figure, Series};
-use crate::solvers::filtered_pcg::{FilteredPcg, Preconditioner};
-use crate::solvers::multigrid::MultigridPcg;
-use crate::solvers::sparse_cholesky::{Ordering, SparseCholesky, Variant};
-use crate::solvers::LinearSolver;
+use crate::time::integrators::semi_implicit::SemiImplicit;
+use crate::time::integrators::{Integrator, State, Workspace};
 
 /// The solver choices compared (names used in the CSV and the figure).
 pub const CHOICES: [&str; 7] = [
@@ -46,7 +46,7 @@ pub fn solver_of(choice: &str) -> Box<dyn LinearSolver> {
         "nd-simplicial" => Box::new(SparseCholesky::with(Ordering::NestedDissection, Variant::Simplicial)),
         "pcg-jacobi" => pcg(Preconditioner::Jacobi),
         "pcg-multigrid" => Box::new(MultigridPcg::default()),
-        "lagged-cholesky" => Box::new(crate::solvers::lagged_cholesky::LaggedCholesky::default()),
+        "lagged-cholesky" => Box::new(crate::linalg::solvers::lagged_cholesky::LaggedCholesky::default()),
         _ => pcg(Preconditioner::BlockJacobi),
     }
 }
@@ -65,7 +65,7 @@ pub fn perf_cloth_with(n: usize, extra: &[(String, String)]) -> Result<Model> {
             .collect();
     p.retain(|(k, _)| !extra.iter().any(|(e, _)| e == k));
     p.extend(extra.iter().cloned());
-    crate::models::build("cloth", &p)
+    crate::physics::models::build("cloth", &p)
 }
 
 /// A start state in motion: `steps` semi-implicit steps of `h` from rest with the auto solver.

@@ -1,4 +1,4 @@
-//! Shaded renders of the cloth ([`crate::render`]) into `<reports>/cloth/`:
+//! Shaded renders of the cloth ([`crate::io::render`]) into `<reports>/cloth/`:
 //! - `drape.gif` and `drape_final.png`: the semi-implicit drape over the sphere and the ground
 //!   at `h = 1/60` (definite stiffness, Baraff–Witkin damping Jacobian, no pins);
 //! - `blowup_cloth.gif` and `blowup_cloth.png`: the hanging cloth (top edge pinned) under
@@ -11,11 +11,11 @@ use serde::Serialize;
 
 use super::{FigureEntry, Report};
 use crate::error::{PbmError, Result};
-use crate::integrators::{self, NewtonSettings, State, Workspace};
+use crate::io::output;
+use crate::io::plot::{Canvas, GifWriter};
+use crate::io::render::{ground_triangles, mesh_triangles, render, sphere_triangles, Camera, Tri};
 use crate::model::Model;
-use crate::output;
-use crate::plot::{Canvas, GifWriter};
-use crate::render::{ground_triangles, mesh_triangles, render, sphere_triangles, Camera, Tri};
+use crate::time::integrators::{self, NewtonSettings, State, Workspace};
 
 /// What to film.
 #[derive(Debug, Clone, Serialize)]
@@ -71,7 +71,7 @@ const BACK: [u8; 3] = [220, 140, 60];
 fn cloth(n: usize, extra: &[(&str, &str)]) -> Result<Model> {
     let mut p = vec![("n".to_string(), n.to_string())];
     p.extend(extra.iter().map(|(k, v)| (k.to_string(), v.to_string())));
-    crate::models::build("cloth", &p)
+    crate::physics::models::build("cloth", &p)
 }
 
 fn frame(

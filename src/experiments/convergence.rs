@@ -2,7 +2,7 @@
 //! integrator, the fitted order `p` in `error ≈ C·h^p` (least squares in log-log, with the
 //! slope's standard error), and work-precision diagrams (error against median wall time).
 //!
-//! Errors: the damped oscillator against [`crate::models::oscillator::exact`],
+//! Errors: the damped oscillator against [`crate::physics::models::oscillator::exact`],
 //! `e = √((x − x*)² + ((ẋ − ẋ*)/ω)²)` with `ω = √(k/m)`; every other model against a reference
 //! run (`reference_integrator` at `h_min / reference_factor`), `e = max_i |y_i − y*_i|`.
 //!
@@ -17,13 +17,13 @@ use super::stability::{
     check_integrators, csv_text, default_param, fit_loglog, params_cell, progress_bar, sci, LogLogFit,
 };
 use super::{FigureEntry, Report};
-use crate::driver::{self, RunConfig};
 use crate::error::{PbmError, Result};
-use crate::integrators::{self, NewtonSettings};
+use crate::io::output;
+use crate::io::plot::{Figure, LegendPosition, Series};
 use crate::model::Model;
-use crate::models::{self, oscillator};
-use crate::output;
-use crate::plot::{Figure, LegendPosition, Series};
+use crate::physics::models::{self, oscillator};
+use crate::time::driver::{self, RunConfig};
+use crate::time::integrators::{self, NewtonSettings};
 
 /// What the convergence experiment runs.
 #[derive(Debug, Clone, Serialize)]
@@ -211,7 +211,7 @@ pub fn run(opts: &Options, reports_dir: &Path) -> Result<Report> {
     check_integrators(&opts.solver_integrators)?;
     check_integrators(std::slice::from_ref(&opts.reference_integrator))?;
     for s in &opts.solvers {
-        crate::solvers::validate_name(s)?;
+        crate::linalg::solvers::validate_name(s)?;
     }
     if opts.h_count < 2 {
         return Err(PbmError::InvalidSetting {

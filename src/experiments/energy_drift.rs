@@ -2,7 +2,7 @@
 //! integrator at several steps `h`.
 //!
 //! Energy is measured above the rest state, `ε(t) = (E(t) − E_rest)/(E(0) − E_rest)` with
-//! `E_rest` the static equilibrium's energy ([`crate::stability::rest_energy`]); the drift rate
+//! `E_rest` the static equilibrium's energy ([`crate::analysis::stability::rest_energy`]); the drift rate
 //! of a run to `T` is the mean exponential rate `r = ln ε(T) / T` (1/s): `r > 0` energy grows,
 //! `r < 0` it decays. Also reported: the largest deviation `δ = max_t |ε(t) − 1|`.
 //!
@@ -17,12 +17,12 @@ use super::stability::{
     check_integrators, csv_text, fit_loglog, num, params_cell, progress_bar, sci, with_param, LogLogFit,
 };
 use super::{FigureEntry, Report};
-use crate::driver::{self, EnergyRecorder, RunConfig};
 use crate::error::{PbmError, Result};
-use crate::integrators::{self, NewtonSettings};
-use crate::models;
-use crate::output;
-use crate::plot::{Figure, LegendPosition, Series};
+use crate::io::output;
+use crate::io::plot::{Figure, LegendPosition, Series};
+use crate::physics::models;
+use crate::time::driver::{self, EnergyRecorder, RunConfig};
+use crate::time::integrators::{self, NewtonSettings};
 
 /// What the energy-drift experiment runs.
 #[derive(Debug, Clone, Serialize)]
@@ -180,7 +180,7 @@ fn run_one(
     let t_end =
         if model.ndof() > opts.large_dofs || model.mass.depends_on_state() { opts.t_end_large } else { opts.t_end };
     let steps = (t_end / h).round().max(1.0) as usize;
-    let e_rest = crate::stability::rest_energy(&model);
+    let e_rest = crate::analysis::stability::rest_energy(&model);
     let mut rec = EnergyRecorder::with_capacity(steps);
     let t0 = std::time::Instant::now();
     let outcome = driver::run(&model, integ.as_ref(), &RunConfig::new(h, steps), &mut [&mut rec]);

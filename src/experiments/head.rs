@@ -5,18 +5,18 @@
 //! between steps ([`penetration::crossings`]) in `summary.json`.
 
 use super::{FigureEntry, Report};
-use crate::driver::{self, Observer, RunConfig};
 use crate::error::Result;
-use crate::hair::broad_phase::SegmentGrid;
-use crate::hair::interpolation::HairSet;
-use crate::hair::penetration::{self, PenetrationMax};
-use crate::hair::render::{render, Camera, Image};
-use crate::integrators::{self, NewtonSettings, State, StepStats};
+use crate::io::output;
+use crate::io::plot::{Canvas, GifWriter};
+use crate::model::params::Params;
 use crate::model::Model;
-use crate::models::head::{build_scene, HeadScene, SPECS};
-use crate::output;
-use crate::params::Params;
-use crate::plot::{Canvas, GifWriter};
+use crate::physics::hair::broad_phase::SegmentGrid;
+use crate::physics::hair::interpolation::HairSet;
+use crate::physics::hair::penetration::{self, PenetrationMax};
+use crate::physics::hair::render::{render, Camera, Image};
+use crate::physics::models::head::{build_scene, HeadScene, SPECS};
+use crate::time::driver::{self, Observer, RunConfig};
+use crate::time::integrators::{self, NewtonSettings, State, StepStats};
 use serde_json::json;
 use std::path::Path;
 use std::time::Instant;

@@ -14,12 +14,12 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::{FigureEntry, Report};
-use crate::driver::{self, RunConfig};
 use crate::error::{PbmError, Result};
-use crate::integrators::{self, NewtonSettings, State, Workspace};
+use crate::io::output;
+use crate::io::plot::{Figure, Series};
 use crate::model::Model;
-use crate::output;
-use crate::plot::{Figure, Series};
+use crate::time::driver::{self, RunConfig};
+use crate::time::integrators::{self, NewtonSettings, State, Workspace};
 
 /// What to sweep.
 #[derive(Debug, Clone, Serialize)]
@@ -137,7 +137,7 @@ pub struct PolicyRow {
 /// default cloth and a rod strand: each step from converged backward Euler's state (so that the
 /// distance is one step's), the method's workspace kept across steps (as a run keeps it).
 fn policies(opts: &Options) -> Result<Vec<PolicyRow>> {
-    use crate::integrators::JacobianPolicy;
+    use crate::time::integrators::JacobianPolicy;
     let small = opts.policy_small;
     let cases: [(&str, &str, Vec<(&str, String)>, f64); 3] = [
         ("chain c=0.1", "chain", vec![("n", if small { "100" } else { "1000" }.into()), ("c", "0.1".into())], 1e-3),
@@ -223,7 +223,7 @@ pub fn solver_for(model: &Model) -> &'static str {
 /// Build a model with `key=value` overrides.
 pub fn build_model(name: &str, overrides: &[(&str, String)]) -> Result<Model> {
     let o: Vec<(String, String)> = overrides.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
-    crate::models::build(name, &o)
+    crate::physics::models::build(name, &o)
 }
 
 /// A CSV file of text cells (the caller formats numbers), written atomically.

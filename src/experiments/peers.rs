@@ -17,9 +17,9 @@ use serde::Serialize;
 use super::newton::{build_model, fitted_exponent, write_csv};
 use super::{FigureEntry, Report};
 use crate::error::{PbmError, Result};
-use crate::integrators::{self, NewtonSettings, State, Workspace};
-use crate::output;
-use crate::plot::{Figure, Series};
+use crate::io::output;
+use crate::io::plot::{Figure, Series};
+use crate::time::integrators::{self, NewtonSettings, State, Workspace};
 
 /// What to time.
 #[derive(Debug, Clone, Serialize)]

@@ -12,11 +12,11 @@ use serde::Serialize;
 use super::newton::{build_model, fitted_exponent, progress_bar, write_csv};
 use super::{FigureEntry, Report};
 use crate::error::Result;
-use crate::integrators::semi_implicit::SemiImplicit;
-use crate::integrators::{Integrator, State, Workspace};
+use crate::io::output;
+use crate::io::plot::{Figure, Series};
 use crate::model::Model;
-use crate::output;
-use crate::plot::{Figure, Series};
+use crate::time::integrators::semi_implicit::SemiImplicit;
+use crate::time::integrators::{Integrator, State, Workspace};
 
 /// What to time.
 #[derive(Debug, Clone, Serialize)]

@@ -17,13 +17,13 @@
 //! `p = ln|(f₃ − f₂)/(f₂ − f₁)| / ln r`, `GCI = 1.25·|(f₂ − f₁)/f₁| / (rᵖ − 1)` (Roache 1994).
 
 use super::{FigureEntry, Report};
+use crate::analysis::modes;
+use crate::analysis::statics::{self, StaticSettings};
 use crate::error::Result;
-use crate::models::{self, cloth, strand, strand_super_helix};
-use crate::modes;
-use crate::output;
-use crate::plot::{Figure, Series};
-use crate::statics::{self, StaticSettings};
-use crate::super_helix::kinematics::centreline;
+use crate::io::output;
+use crate::io::plot::{Figure, Series};
+use crate::physics::models::{self, cloth, strand, strand_super_helix};
+use crate::physics::super_helix::kinematics::centreline;
 use serde::Serialize;
 use std::f64::consts::PI;
 use std::path::Path;

@@ -1,5 +1,5 @@
 //! Stability experiment: the largest stable step `h_max` of every integrator on every model,
-//! measured by bisection ([`crate::stability::search`]) and predicted by the spectral radius of
+//! measured by bisection ([`crate::analysis::stability::search`]) and predicted by the spectral radius of
 //! the integrator's own one-step map on the linearised model, swept over the stiffness `k` of
 //! the oscillator and the chain; plus each integrator's stability region `{z = hλ : ρ(z) ≤ 1}`
 //! for `ẏ = λy`, computed from the real integrator's `step_matrix` on a 1-dof linear model with
@@ -13,15 +13,15 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::{FigureEntry, Report};
+use crate::analysis::stability::{self, StabilityOptions};
 use crate::error::{PbmError, Result};
-use crate::forces::linear::LinearSpring;
-use crate::integrators::{self, NewtonSettings};
-use crate::mass::LumpedMass;
+use crate::io::output;
+use crate::io::plot::{Figure, LegendPosition, RegionPlot, Series};
+use crate::model::mass::LumpedMass;
 use crate::model::Model;
-use crate::models;
-use crate::output;
-use crate::plot::{Figure, LegendPosition, RegionPlot, Series};
-use crate::stability::{self, StabilityOptions};
+use crate::physics::forces::linear::LinearSpring;
+use crate::physics::models;
+use crate::time::integrators::{self, NewtonSettings};
 
 /// What the stability experiment sweeps.
 #[derive(Debug, Clone, Serialize)]

@@ -4,14 +4,14 @@
 //! cantilever tip drop of both strand kinds against `w·L⁴/(8·EI)` (writes `<out>/strand/`).
 
 use super::{FigureEntry, Report};
+use crate::analysis::statics::{self, StaticSettings};
 use crate::error::Result;
-use crate::frenet::frenet_frames;
-use crate::models::{self, strand, strand_super_helix};
-use crate::output;
-use crate::params::Params;
-use crate::plot::{palette, Canvas, Figure, Rgb, Series};
-use crate::statics::{self, StaticSettings};
-use crate::super_helix::kinematics::{centreline, Geometry};
+use crate::io::output;
+use crate::io::plot::{palette, Canvas, Figure, Rgb, Series};
+use crate::model::params::Params;
+use crate::physics::frenet::frenet_frames;
+use crate::physics::models::{self, strand, strand_super_helix};
+use crate::physics::super_helix::kinematics::{centreline, Geometry};
 use std::path::Path;
 
 /// Sweep settings.
