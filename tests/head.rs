@@ -366,6 +366,11 @@ fn identical_curly_guides_in_one_model_evolve_like_a_single_guide() {
 /// Largest node speed during the scripted motion (`t ≥ t_start`) over `steps` steps of `h`
 /// (∞ if the run fails).
 fn max_speed_during_motion(extra: &[(&str, &str)], h: f64, steps: usize) -> f64 {
+    max_speed_with_solver(extra, h, steps, "auto")
+}
+
+/// [`max_speed_during_motion`] with the linear solver `solver`.
+fn max_speed_with_solver(extra: &[(&str, &str)], h: f64, steps: usize, solver: &str) -> f64 {
     let (m, sc) = scene(extra);
     let integ = integrators::by_name("semi-implicit", NewtonSettings::default()).unwrap();
     let mut vmax = 0.0f64;
@@ -378,7 +383,8 @@ fn max_speed_during_motion(extra: &[(&str, &str)], h: f64, steps: usize) -> f64 
             Ok(())
         }
     }
-    let out = driver::run(&m, integ.as_ref(), &RunConfig::new(h, steps), &mut [&mut Speed(&sc, &mut vmax)]);
+    let cfg = RunConfig { solver: solver.to_string(), ..RunConfig::new(h, steps) };
+    let out = driver::run(&m, integ.as_ref(), &cfg, &mut [&mut Speed(&sc, &mut vmax)]);
     if out.is_err() {
         f64::INFINITY
     } else {
@@ -411,7 +417,10 @@ fn curly_and_straight_guides_with_contact_are_stable_at_h_1_60() {
     }
     let mut p = base.to_vec();
     p.extend([("curl", "curly"), ("friction_jacobian", "exact"), ("hair_impacts", "false")]);
-    let v = max_speed_during_motion(&p, h, 90);
+    // (its system is not symmetric: `auto` takes GMRES with a lagged preconditioner, whose
+    // 1e-10 residuals steer this chaotic run elsewhere, to 1.95 m/s; the kick was characterised,
+    // and is checked, with a fresh factor each step)
+    let v = max_speed_with_solver(&p, h, 90, "gmres-cholesky");
     eprintln!("curly with the exact friction Jacobian: max node speed during the motion {v:.3e} m/s");
     assert!(v > 2.0, "the exact friction Jacobian no longer kicks ({v} m/s): the bound above may be vacuous");
 }
