@@ -114,7 +114,7 @@ fn run_pbm(opts: &Options, n: usize, integrator: &str) -> Result<(f64, u64, Vec<
 fn run_peer(binary: &Path, opts: &Options, n: usize, flags: &[&str]) -> Result<(f64, u64, Vec<f64>)> {
     let fail = |reason: String| PbmError::InvalidSetting {
         what: "peer program",
-        requirement: "runs and prints its JSON line",
+        requirement: "a program that exits 0 and prints one JSON line",
         value: format!("{}: {reason}", binary.display()),
     };
     let args: Vec<String> = [n as f64, opts.k, opts.m, opts.l, opts.c, opts.g, opts.h, opts.steps as f64]

@@ -216,6 +216,20 @@ impl Springs {
     }
 }
 
+/// `1/ℓ` for the batched passes, `0` for coincident ends (no force, no blocks, as
+/// `spring_terms`) and NaN for a non-finite `ℓ` (a non-finite state gives non-finite forces, as
+/// the per-spring reference does, so a blow-up is seen as one).
+#[inline(always)]
+fn inverse_length(l: f64) -> f64 {
+    if l <= f64::MIN_POSITIVE {
+        0.0
+    } else if l.is_finite() {
+        1.0 / l
+    } else {
+        f64::NAN
+    }
+}
+
 /// Springs per batch of [`Springs::undamped_system`]: the geometry of a batch (its square roots
 /// and divisions) is computed in one tight loop over stack arrays, which the compiler runs two
 /// springs per SIMD instruction and the processor overlaps; the scatter loop follows.
@@ -238,7 +252,7 @@ impl Springs {
             for (d, inv) in d.iter().zip(inv_l.iter_mut()) {
                 let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
                 // coincident ends (direction undefined): no force, no blocks, as `spring_terms`
-                *inv = if l > f64::MIN_POSITIVE { 1.0 / l } else { 0.0 };
+                *inv = inverse_length(l);
             }
             // pass 2: each spring's force, product and blocks
             for ((s, d), &inv_l) in batch.iter().zip(&d).zip(&inv_l) {
@@ -246,7 +260,7 @@ impl Springs {
                 if blocks == 0 {
                     continue;
                 }
-                if inv_l > 0.0 {
+                if inv_l != 0.0 {
                     let n = [d[0] * inv_l, d[1] * inv_l, d[2] * inv_l];
                     let exact = s.rest * inv_l;
                     // `definite`: no negative transverse stiffness while compressed (ℓ < L)
@@ -308,14 +322,14 @@ impl Springs {
             }
             for (d, inv) in d.iter().zip(inv_l.iter_mut()) {
                 let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                *inv = if l > f64::MIN_POSITIVE { 1.0 / l } else { 0.0 };
+                *inv = inverse_length(l);
             }
             for (((s, d), u), &inv_l) in batch.iter().zip(&d).zip(&u).zip(&inv_l) {
                 let blocks = block_count(s);
                 if blocks == 0 {
                     continue;
                 }
-                if inv_l > 0.0 {
+                if inv_l != 0.0 {
                     let n = [d[0] * inv_l, d[1] * inv_l, d[2] * inv_l];
                     let un = u[0] * n[0] + u[1] * n[1] + u[2] * n[2];
                     let (ratio, cl) = (s.rest * inv_l, s.damping * inv_l);
@@ -390,10 +404,10 @@ impl Springs {
             }
             for (d, inv) in d.iter().zip(inv_l.iter_mut()) {
                 let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                *inv = if l > f64::MIN_POSITIVE { 1.0 / l } else { 0.0 };
+                *inv = inverse_length(l);
             }
             for (((s, d), &ud), &inv_l) in batch.iter().zip(&d).zip(&ud).zip(&inv_l) {
-                if inv_l > 0.0 {
+                if inv_l != 0.0 {
                     let fk = -s.k * (1.0 - s.rest * inv_l) - s.damping * ud * (inv_l * inv_l);
                     let fa = Vector3::new(fk * d[0], fk * d[1], fk * d[2]);
                     add3(f, s.a, fa);
@@ -622,6 +636,28 @@ mod tests {
                     slow[i]
                 );
             }
+        }
+    }
+
+    /// A non-finite state gives non-finite forces on the same dofs as the reference (a blow-up
+    /// must be seen, not hidden behind a skipped spring).
+    #[test]
+    fn batched_forces_of_a_non_finite_state_are_non_finite_where_the_reference_is() {
+        let (set, mut y, v) = springs(3.0);
+        for bad in [f64::NAN, f64::INFINITY] {
+            y[4] = bad;
+            let mut fast = vec![0.0; 9];
+            set.add_force(&y, &v, 0.0, &mut fast);
+            let mut slow = vec![0.0; 9];
+            for s in set.springs() {
+                if let Some(fa) = spring_force(s, &y, &v) {
+                    add3(&mut slow, s.a, fa);
+                    add3(&mut slow, s.b, -fa);
+                }
+            }
+            let finite = |f: &[f64]| f.iter().map(|x| x.is_finite()).collect::<Vec<_>>();
+            assert_eq!(finite(&fast), finite(&slow), "y[4] = {bad}: {fast:?} vs {slow:?}");
+            assert!(fast.iter().any(|x| !x.is_finite()));
         }
     }
 
