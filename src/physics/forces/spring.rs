@@ -221,12 +221,13 @@ impl Springs {
 /// the per-spring reference does, so a blow-up is seen as one).
 #[inline(always)]
 fn inverse_length(l: f64) -> f64 {
+    // three selects, no branch, so that the batch's loop stays vectorised (1/NaN is NaN)
+    let inv = 1.0 / l;
+    let inv = if l == f64::INFINITY { f64::NAN } else { inv };
     if l <= f64::MIN_POSITIVE {
         0.0
-    } else if l.is_finite() {
-        1.0 / l
     } else {
-        f64::NAN
+        inv
     }
 }
 
