@@ -9,7 +9,7 @@ use pbm_testbed::experiments::blowup::{self, Options};
 #[derive(Parser)]
 #[command(about = "Animated GIF and film strip of the cube blowing up under explicit Euler")]
 struct Args {
-    /// Reports directory (the experiment writes into <out>/blowup/).
+    /// Reports directory (the experiment writes into OUT/blowup/).
     #[arg(long, default_value = "reports")]
     out: PathBuf,
     /// Step size (s); without it the smallest candidate at which explicit Euler blows up is used.

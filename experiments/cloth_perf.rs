@@ -9,7 +9,7 @@ use pbm_testbed::experiments::cloth_perf::{self, Options};
 #[derive(Parser)]
 #[command(about = "Time per semi-implicit cloth step (and phases) against n×n nodes, per solver choice")]
 struct Args {
-    /// Reports directory (the experiment writes into <out>/cloth-perf/).
+    /// Reports directory (the experiment writes into OUT/cloth-perf/).
     #[arg(long, default_value = "reports")]
     out: PathBuf,
     /// Nodes per side.

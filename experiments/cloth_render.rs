@@ -9,7 +9,7 @@ use pbm_testbed::experiments::cloth_render::{self, Options};
 #[derive(Parser)]
 #[command(about = "Shaded renders of the cloth: the drape and the explicit-Euler blow-up")]
 struct Args {
-    /// Reports directory (the experiment writes into <out>/cloth/).
+    /// Reports directory (the experiment writes into OUT/cloth/).
     #[arg(long, default_value = "reports")]
     out: PathBuf,
     /// Nodes per side.

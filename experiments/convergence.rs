@@ -1,5 +1,5 @@
 //! `convergence`: error against step, fitted orders and work-precision diagrams
-//! (writes `<out>/convergence/`).
+//! (writes `OUT/convergence/`).
 
 use anyhow::Result;
 use clap::Parser;
@@ -29,7 +29,7 @@ struct Cli {
     /// Repeats per timed run (median wall time).
     #[arg(long, default_value_t = 3)]
     repeats: usize,
-    /// Output directory (the experiment writes into <out>/convergence/).
+    /// Output directory (the experiment writes into OUT/convergence/).
     #[arg(long, default_value = "reports")]
     out: std::path::PathBuf,
 }

@@ -1,5 +1,5 @@
 //! `energy-drift`: energy over long runs of the undamped models, and the drift rate against h
-//! (writes `<out>/energy-drift/`).
+//! (writes `OUT/energy-drift/`).
 
 use anyhow::Result;
 use clap::Parser;
@@ -26,7 +26,7 @@ struct Cli {
     /// Most rows of ε(t) per run in the CSV.
     #[arg(long, default_value_t = 1000)]
     max_rows: usize,
-    /// Output directory (the experiment writes into <out>/energy-drift/).
+    /// Output directory (the experiment writes into OUT/energy-drift/).
     #[arg(long, default_value = "reports")]
     out: std::path::PathBuf,
 }

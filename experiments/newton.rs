@@ -8,7 +8,7 @@ use pbm_testbed::experiments::newton::{self, Options};
 #[derive(Parser)]
 #[command(about = "Newton iterations per step, residual history of one step, semi-implicit vs backward Euler")]
 struct Args {
-    /// Reports directory (the experiment writes into <out>/newton/).
+    /// Reports directory (the experiment writes into OUT/newton/).
     #[arg(long, default_value = "reports")]
     out: PathBuf,
     /// Models of the iteration sweep.

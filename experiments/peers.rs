@@ -9,7 +9,7 @@ use pbm_testbed::experiments::peers::{self, Options};
 #[derive(Parser)]
 #[command(about = "Time per step of the damped chain beside the peer programs in ../shared/peers/")]
 struct Args {
-    /// Reports directory (the experiment writes into <out>/peers/).
+    /// Reports directory (the experiment writes into OUT/peers/).
     #[arg(long, default_value = "reports")]
     out: PathBuf,
     /// The diffsol_chain3d binary.

@@ -8,7 +8,7 @@ use pbm_testbed::experiments::scaling::{self, Options};
 #[derive(Parser)]
 #[command(about = "Time per semi-implicit step against degrees of freedom, per linear solver")]
 struct Args {
-    /// Reports directory (the experiment writes into <out>/scaling/).
+    /// Reports directory (the experiment writes into OUT/scaling/).
     #[arg(long, default_value = "reports")]
     out: PathBuf,
     /// Chain sizes (free particles).

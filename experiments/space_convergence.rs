@@ -1,6 +1,6 @@
 //! `space-convergence`: the spatial discretisations under refinement against independent
 //! references (strand sag against the elastica, first bending frequency, natural helix, hanging
-//! cloth), with observed orders and grid-convergence indices (writes `<out>/space-convergence/`).
+//! cloth), with observed orders and grid-convergence indices (writes `OUT/space-convergence/`).
 
 use anyhow::Result;
 use clap::Parser;
@@ -18,7 +18,7 @@ struct Cli {
     /// Nodes per side of the hanging cloth, comma separated (n − 1 doubling).
     #[arg(long, value_delimiter = ',', default_value = "5,9,17,33")]
     cloth: Vec<usize>,
-    /// Output directory (the experiment writes into <out>/space-convergence/).
+    /// Output directory (the experiment writes into OUT/space-convergence/).
     #[arg(long, default_value = "reports")]
     out: std::path::PathBuf,
 }

@@ -1,5 +1,5 @@
 //! `stability`: measured against predicted stability limits, swept over stiffness, and the
-//! integrators' stability regions (writes `<out>/stability/`).
+//! integrators' stability regions (writes `OUT/stability/`).
 
 use anyhow::Result;
 use clap::Parser;
@@ -43,7 +43,7 @@ struct Cli {
     /// Cells per axis of the region pictures.
     #[arg(long, default_value_t = 240)]
     region_resolution: usize,
-    /// Output directory (the experiment writes into <out>/stability/).
+    /// Output directory (the experiment writes into OUT/stability/).
     #[arg(long, default_value = "reports")]
     out: std::path::PathBuf,
 }

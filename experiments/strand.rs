@@ -1,5 +1,5 @@
 //! `strand`: Frenet frame figure of a Super-Helix at rest, natural-helix errors and the cantilever
-//! table of both strand kinds (writes `<out>/strand/`).
+//! table of both strand kinds (writes `OUT/strand/`).
 
 use anyhow::Result;
 use clap::Parser;
@@ -20,7 +20,7 @@ struct Cli {
     /// Element counts of the cantilever table, comma separated.
     #[arg(long, value_delimiter = ',', default_value = "4,8,16,32")]
     cantilever: Vec<usize>,
-    /// Output directory (the experiment writes into <out>/strand/).
+    /// Output directory (the experiment writes into OUT/strand/).
     #[arg(long, default_value = "reports")]
     out: std::path::PathBuf,
 }

@@ -313,7 +313,7 @@ pub struct ResidualHistory {
     /// Index of the step (0-based) in the run.
     pub step: usize,
     pub residuals: Vec<f64>,
-    /// `rates[i]` = log(r[i+2]/r[i+1]) / log(r[i+1]/r[i]) (None when a residual is below the floor).
+    /// `rates[i] = log(r[i+2]/r[i+1]) / log(r[i+1]/r[i])` (None when a residual is below the floor).
     pub rates: Vec<Option<f64>>,
 }
 

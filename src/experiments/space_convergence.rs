@@ -1,6 +1,6 @@
 //! `space-convergence`: how the spatial discretisations converge under refinement, each against an
 //! independent reference, with the observed order and Roache's grid-convergence index (GCI,
-//! ASME V&V 20) on the three finest levels (writes `<out>/space-convergence/`):
+//! ASME V&V 20) on the three finest levels (writes `OUT/space-convergence/`):
 //!
 //! - the self-weight sag of both strand kinds (5…80 elements; L = 0.01, 0.05, 0.1 m of real hair)
 //!   against the inextensible elastica `EI·θ'' = −w·(L − s)·cos θ`, `θ(0) = 0`, `θ'(L) = 0`,

@@ -1,7 +1,7 @@
 //! `strand`: the Frenet frame of a Super-Helix strand at rest in its natural helix (tangent,
 //! normal, binormal glyphs along the centreline; curvature and torsion against arc length versus
 //! the closed forms `κ`, `τ`), the natural-helix errors for several element counts, and the
-//! cantilever tip drop of both strand kinds against `w·L⁴/(8·EI)` (writes `<out>/strand/`).
+//! cantilever tip drop of both strand kinds against `w·L⁴/(8·EI)` (writes `OUT/strand/`).
 
 use super::{FigureEntry, Report};
 use crate::analysis::statics::{self, StaticSettings};

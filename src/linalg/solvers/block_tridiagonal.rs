@@ -11,7 +11,7 @@
 //! ([`banded_cholesky`](super::banded_cholesky)) it is one long chain of dependent pivots, but a
 //! 3×3 pivot block is inverted as `adj(P)/det(P)`, so the one division of a block runs beside
 //! the products `Bₖ₊₁·adj(Pₖ)·Bₖ₊₁ᵀ` instead of three divisions one after the other. Two chains
-//! run in the two SIMD lanes ([`Pair`]): blocks `0..m` top-down, blocks `N−1` down to `N−m`
+//! run in the two SIMD lanes (`Pair`): blocks `0..m` top-down, blocks `N−1` down to `N−m`
 //! bottom-up (the same recursion on the reversed matrix), and the `s = N − 2m ∈ {1, 2}` blocks
 //! between them are factorised last as one dense separator (one level of nested dissection).
 //! Positive definiteness is checked on every pivot block by Sylvester's criterion.

@@ -10,7 +10,7 @@
 //! (Golub & Van Loan, *Matrix Computations*, 4th ed., §4.5.1, block tridiagonal LU.) Each pivot
 //! block is inverted as `adj(P)/det(P)`, so the division runs beside the products
 //! `Bₖ₊₁·adj(Pₖ)·Cₖ₊₁`. As in the symmetric [`block_tridiagonal`](super::block_tridiagonal), two
-//! chains run in the two SIMD lanes ([`Pair`]): blocks `0..m` top-down, blocks `N−1` down to
+//! chains run in the two SIMD lanes (`Pair`): blocks `0..m` top-down, blocks `N−1` down to
 //! `N−m` bottom-up (the same recursion on the reversed matrix, where `Aₖ,ₖ₊₁` and `Aₖ₊₁,ₖ` trade
 //! places), and the `s = N − 2m ∈ {1, 2}` blocks between them are solved last as one dense
 //! separator by LU with partial pivoting: for `s = 1` its matrix is `P_top + P_bot − Aₘₘ` (both

@@ -7,7 +7,7 @@
 //! `O(N²)` for a band ordering. The separator here is a level of a breadth-first level
 //! structure rooted at a pseudo-peripheral node (George & Liu's "automatic nested dissection"),
 //! so it needs no coordinates: on a grid the levels are straight or diagonal lines across it.
-//! Of the levels that leave at least [`BALANCE`] of the part on either side, the smallest is
+//! Of the levels that leave at least `BALANCE` of the part on either side, the smallest is
 //! taken (not the median one): on the cloth's stencil that saves 5 % of the factorisation's
 //! arithmetic at 64×64 nodes and 17 % at 128×128 (`SparseCholesky::factor_flops`).
 //!

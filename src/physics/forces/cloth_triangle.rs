@@ -279,7 +279,7 @@ fn add_node_vectors(prod: &mut crate::model::assembly::Product<'_>, nodes: &[usi
 }
 
 /// Add `s·(Ky·xy + Kv·xv)` into `out` for elements of `K` nodes whose Jacobian values
-/// (`ky`, `kv`) were written by [`write_blocks`] in element order (`nodes` of each element):
+/// (`ky`, `kv`) were written by `write_blocks` in element order (`nodes` of each element):
 /// the product read block by block instead of entry by entry through the triplet pattern.
 pub fn add_element_products<const K: usize>(
     elements: impl Iterator<Item = [usize; K]>,

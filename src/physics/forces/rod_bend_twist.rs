@@ -1,5 +1,5 @@
 //! Bending and twisting of discrete elastic rods in one force term: the same per-vertex energies
-//! as two [`RodElastic`] terms (`RodTerm::Bend` + `RodTerm::Twist`, Bergou et al. 2008), evaluated
+//! as two `RodElastic` terms (`RodTerm::Bend` + `RodTerm::Twist`, Bergou et al. 2008), evaluated
 //! together, with the closed-form gradient and Hessian of [`super::rod_analytic`] (the dual-number
 //! energy [`bend_twist_energy`] stays as the tests' reference: equal to round-off).
 //!

@@ -3,7 +3,7 @@
 //!
 //! **Candidates, refreshed once per step (outside the solve).** At the start of every step
 //! ([`StrandContact::refresh`], called from the model's kinematics hook) the sweep and prune of
-//! [`overlapping_boxes`](crate::physics::hair::broad_phase::overlapping_boxes) lists segment
+//! [`overlapping_boxes`] lists segment
 //! pairs of different strands; each pair closer than `d + margin` (`d` the contact distance, twice
 //! the wisp radius) becomes a contact on *both* segments: for segment `a` the closest-point
 //! parameter `u`, the partner's closest point `q`, its velocity `q̇` and the unit normal

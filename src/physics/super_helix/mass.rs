@@ -408,7 +408,7 @@ impl Mass for SuperHelixMass {
         let n = self.geom.ndof();
         self.with_blocks_at(y, Some(v), |s, m| block_times(n, m, &x[s * n..(s + 1) * n], &mut out[s * n..(s + 1) * n]));
     }
-    /// Per strand, the Jacobian of the unit drag field at `(q, u)` ([`unit_drag`]): one frames
+    /// Per strand, the Jacobian of the unit drag field at `(q, u)` (`unit_drag`): one frames
     /// pass and one Jacobian fill (`O(N²)`).
     fn add_momentum_jacobian(&self, y: &[f64], u: &[f64], s: f64, values: &mut [f64]) {
         let n = self.geom.ndof();
