@@ -231,6 +231,15 @@ fn inverse_length(l: f64) -> f64 {
     }
 }
 
+/// `inverse_length(|d|)` of every spring of a batch, in one tight loop (vectorised: the batch's
+/// square roots and divisions run two or four at a time).
+#[inline(always)]
+fn inverse_lengths(d: &[[f64; 3]; BATCH], inv_l: &mut [f64; BATCH]) {
+    for (d, inv) in d.iter().zip(inv_l.iter_mut()) {
+        *inv = inverse_length((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
+    }
+}
+
 /// Springs per batch of [`Springs::undamped_system`]: the geometry of a batch (its square roots
 /// and divisions) is computed in one tight loop over stack arrays, which the compiler runs two
 /// springs per SIMD instruction and the processor overlaps; the scatter loop follows.
@@ -250,11 +259,7 @@ impl Springs {
                 let x = position(s.a, y) - position(s.b, y);
                 *d = [x.x, x.y, x.z];
             }
-            for (d, inv) in d.iter().zip(inv_l.iter_mut()) {
-                let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                // coincident ends (direction undefined): no force, no blocks, as `spring_terms`
-                *inv = inverse_length(l);
-            }
+            inverse_lengths(&d, &mut inv_l);
             // pass 2: each spring's force, product and blocks
             for ((s, d), &inv_l) in batch.iter().zip(&d).zip(&inv_l) {
                 let blocks = block_count(s);
@@ -321,10 +326,7 @@ impl Springs {
                 *d = [x.x, x.y, x.z];
                 *u = [w.x, w.y, w.z];
             }
-            for (d, inv) in d.iter().zip(inv_l.iter_mut()) {
-                let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                *inv = inverse_length(l);
-            }
+            inverse_lengths(&d, &mut inv_l);
             for (((s, d), u), &inv_l) in batch.iter().zip(&d).zip(&u).zip(&inv_l) {
                 let blocks = block_count(s);
                 if blocks == 0 {
@@ -403,10 +405,7 @@ impl Springs {
                     *ud = (velocity(s.a, v) - velocity(s.b, v)).dot(&x);
                 }
             }
-            for (d, inv) in d.iter().zip(inv_l.iter_mut()) {
-                let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                *inv = inverse_length(l);
-            }
+            inverse_lengths(&d, &mut inv_l);
             for (((s, d), &ud), &inv_l) in batch.iter().zip(&d).zip(&ud).zip(&inv_l) {
                 if inv_l != 0.0 {
                     let fk = -s.k * (1.0 - s.rest * inv_l) - s.damping * ud * (inv_l * inv_l);
